@@ -1,0 +1,56 @@
+// Every parameter of the engine, as one composed options struct with named presets, validated
+// once (Check names the field and the bad value), and settable by name so that the server's
+// configuration file and the tools' flags share one table.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "core/augmentation/augmentation.h"
+#include "core/common/status.h"
+#include "core/features/features.h"
+#include "core/geometry/homography.h"
+#include "core/matching/matcher.h"
+#include "core/reasoning/reasoning.h"
+
+namespace reacq {
+
+struct EngineOptions {
+  FeatureOptions features;
+  MatchOptions matching;
+  RansacOptions ransac;
+  ConfidenceOptions confidence;
+  ReasoningOptions reasoning;
+  AugmentationOptions augmentation;
+  // A gesture must hold at least this many keypoints to become a model.
+  int min_model_keypoints = 12;
+  // RANSAC runs only on views with at least this many correspondences (>= 4).
+  int min_correspondences = 8;
+  // Matcher: "index" (shared approximate index, sub-linear in views) or "exhaustive".
+  std::string matcher = "exhaustive";
+
+  Status Check() const;
+
+  // The paper's Table 2 configuration, literally.
+  static EngineOptions Paper();
+  // The product's defaults (what measured best on real frames; see docs/TUNING.md).
+  static EngineOptions Defaults();
+};
+
+// "paper" or "default"; INVALID_ARGUMENT naming the preset otherwise.
+StatusOr<EngineOptions> PresetOptions(const std::string& name);
+
+struct OptionInfo {
+  std::string name;         // e.g. "s_min"
+  std::string description;  // with unit
+  std::string default_value;
+};
+
+// The settable options, in a stable order, with the defaults of EngineOptions::Defaults().
+std::vector<OptionInfo> DescribeOptions();
+// Sets one option by name (underscores or dashes); INVALID_ARGUMENT for an unknown name or an
+// unparsable value (naming both). Range checks are left to Check().
+Status SetOption(EngineOptions* options, const std::string& name, const std::string& value);
+StatusOr<std::string> GetOption(const EngineOptions& options, const std::string& name);
+
+}  // namespace reacq

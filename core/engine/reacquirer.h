@@ -1,0 +1,121 @@
+// The reacquisition engine: the one entry point of the server, the tools and the tests.
+// Teach(frame, gesture, name) builds an object from one example; Detect(frame) finds every
+// known object in a frame (multiple-view reasoning) and grows the models (augmentation).
+// Thread-safe: any number of threads may call any method at once.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <shared_mutex>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/camera/camera.h"
+#include "core/common/status.h"
+#include "core/engine/options.h"
+#include "core/model/model.h"
+#include "core/reasoning/reasoning.h"
+#include "core/store/object_store.h"
+
+namespace reacq {
+
+struct Frame {
+  cv::Mat image;  // BGR or grey, 8-bit
+  std::string camera_id = "default";
+  int64_t timestamp_ns = 0;
+  std::optional<Pose6D> robot_pose;
+  // When set, registered for camera_id (replacing an earlier one) before the frame is used.
+  std::optional<CameraCalibration> calibration;
+};
+
+struct TeachOptions {
+  // Add the gesture as a new view of the existing object `name` instead of creating one.
+  bool add_view_to_existing = false;
+};
+
+struct TeachResult {
+  int64_t object_id = 0;
+  int64_t view_id = 0;
+  std::string name;
+  int num_keypoints = 0;  // in the new view
+  int num_views = 0;
+};
+
+struct ViewAdded {
+  int64_t object_id = 0;
+  int64_t view_id = 0;
+  int64_t replaced_view_id = 0;  // 0 when no view was replaced
+  double scale_to_teach = 1.0;
+  std::string reason;
+};
+
+struct DetectResult {
+  std::vector<Detection> detections;  // at most one per object, by confidence
+  std::vector<ViewAdded> views_added;  // durable in the store when reported
+  int num_frame_features = 0;
+  double extract_ms = 0.0;
+  double match_ms = 0.0;
+};
+
+struct ObjectSummary {
+  int64_t id = 0;
+  std::string name;
+  int num_views = 0;
+  int num_keypoints = 0;  // in the teach view
+  int64_t created_ns = 0;
+  std::optional<LastSeen> last_seen;
+  std::optional<WorldEstimate> world;
+};
+
+class Reacquirer {
+ public:
+  // Validates `options`; loads every object from `store` when given (the engine then writes every
+  // change through it; it does not own it and it must outlive the engine).
+  static StatusOr<std::unique_ptr<Reacquirer>> Create(const EngineOptions& options,
+                                                      ObjectStore* store = nullptr);
+  ~Reacquirer();
+  Reacquirer(const Reacquirer&) = delete;
+  Reacquirer& operator=(const Reacquirer&) = delete;
+
+  const EngineOptions& options() const { return options_; }
+
+  // Errors: INVALID_ARGUMENT (empty image, bad polygon, NaN pose, empty name),
+  // FAILED_PRECONDITION (too few keypoints, saying how many), ALREADY_EXISTS (duplicate name,
+  // case-insensitive), NOT_FOUND (add_view_to_existing of an unknown name), store errors.
+  StatusOr<TeachResult> Teach(const Frame& frame, const Polygon& gesture, const std::string& name,
+                              const TeachOptions& teach_options = {});
+  // Errors: INVALID_ARGUMENT (empty image, NaN pose, bad calibration).
+  StatusOr<DetectResult> Detect(const Frame& frame);
+
+  Status RegisterCamera(const std::string& camera_id, const CameraCalibration& calibration);
+  std::vector<ObjectSummary> ListObjects() const;
+  StatusOr<Object> GetObject(int64_t id) const;
+  StatusOr<ObjectSummary> GetSummary(int64_t id) const;
+  // Exact, then case-insensitive match; NOT_FOUND naming the closest known names otherwise.
+  StatusOr<ObjectSummary> QueryByName(const std::string& name) const;
+  Status RenameObject(int64_t id, const std::string& new_name);
+  Status RemoveObject(int64_t id);
+  int num_objects() const;
+  int num_views() const;
+
+ private:
+  struct Entry;
+  explicit Reacquirer(const EngineOptions& options, ObjectStore* store);
+  Status Load();
+
+  EngineOptions options_;
+  ObjectStore* store_;
+  mutable std::shared_mutex mutex_;  // guards everything below
+  std::map<int64_t, std::unique_ptr<Entry>> objects_;
+  std::map<std::string, CameraCalibration> cameras_;
+  int64_t next_object_id_ = 1;
+  int64_t detect_counter_ = 0;
+};
+
+}  // namespace reacq

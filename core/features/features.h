@@ -1,0 +1,52 @@
+// SIFT keypoints and descriptors of a frame (paper Sec. 3.1), and the keypoints inside a
+// gesture polygon. Descriptors are kept as 8-bit SIFT values (OpenCV's SIFT output is integral
+// in [0, 255]), 128 bytes per keypoint; matching uses their L2-normalised float form.
+#pragma once
+
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/common/status.h"
+#include "core/geometry/polygon.h"
+
+namespace reacq {
+
+constexpr int kDescriptorSize = 128;
+
+struct FeatureOptions {
+  int max_features = 0;             // 0 = keep all; else the strongest max_features
+  int octave_layers = 3;            // SIFT scales per octave
+  double contrast_threshold = 0.04;  // SIFT DoG contrast threshold (lower = more keypoints)
+  double edge_threshold = 10.0;      // SIFT edge response threshold
+  double sigma = 1.6;                // SIFT base blur
+  // Frames whose longer side is below this many px are upsampled 2x before SIFT (small frames
+  // hold few stable keypoints); keypoint positions are reported in the original frame. 0 = off.
+  int upsample_below_px = 0;
+  Status Check() const;
+};
+
+struct FeatureSet {
+  std::vector<cv::Point2d> points;  // keypoint positions, px, as observed (distorted)
+  std::vector<float> scales;        // keypoint size, px (SIFT diameter)
+  cv::Mat descriptors;              // N x 128, CV_8U
+  int image_width = 0;
+  int image_height = 0;
+  int size() const { return static_cast<int>(points.size()); }
+};
+
+// Converts colour to grey, runs SIFT. An empty image is INVALID_ARGUMENT.
+StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions& options);
+
+// Indices of the keypoints strictly inside `polygon`.
+std::vector<int> KeypointsInPolygon(const FeatureSet& features, const Polygon& polygon);
+// The subset of `features` at `indices`, in that order.
+FeatureSet SelectFeatures(const FeatureSet& features, const std::vector<int>& indices);
+
+// N x 128 float rows of unit L2 norm (a zero row stays zero).
+cv::Mat NormalizeDescriptors(const cv::Mat& descriptors_u8);
+
+// Decodes JPEG/PNG/... bytes; INVALID_ARGUMENT when undecodable or empty.
+StatusOr<cv::Mat> DecodeImage(const std::string& bytes);
+
+}  // namespace reacq

@@ -1,0 +1,72 @@
+// Seeded RANSAC homography (paper Alg. 1) with the distortion-aware inlier test, a refit on the
+// inliers, and sanity checks on the result.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/camera/camera.h"
+#include "core/common/status.h"
+#include "core/geometry/polygon.h"
+
+namespace reacq {
+
+using Homography = cv::Matx33d;
+
+struct RansacOptions {
+  int num_iterations = 600;          // N: hypotheses drawn
+  double inlier_threshold_px = 10.0;  // t_d: max distance of a re-distorted projection, px
+  uint64_t seed = 0;                 // same input + seed = bit-identical output
+  int refit_rounds = 3;              // refits on the inliers (each re-selects inliers)
+  Status Check() const;
+};
+
+struct RansacReport {
+  bool success = false;
+  int num_trials = 0;
+  Homography frame_from_view = Homography::eye();  // maps undistorted view px to undistorted frame px
+  std::vector<char> inlier_mask;  // one per correspondence
+  int num_inliers = 0;
+  double mean_error_px = 0.0;  // over inliers
+};
+
+// `view_points` are undistorted view points; `frame_points_undistorted` the matched frame points
+// undistorted with `frame_camera`; `frame_points` the same points as observed (distorted). The
+// inlier test projects each view point, re-distorts it with `frame_camera` and compares with the
+// observed frame point. Needs at least 4 correspondences.
+RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_points,
+                                      const std::vector<cv::Point2d>& frame_points_undistorted,
+                                      const std::vector<cv::Point2d>& frame_points,
+                                      const CameraCalibration& frame_camera,
+                                      const RansacOptions& options);
+
+// Least-squares homography (normalised DLT) from n >= 4 correspondences; false if degenerate.
+bool FitHomography(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
+                   Homography* to_from);
+
+cv::Point2d Apply(const Homography& h, const cv::Point2d& p);
+Polygon Apply(const Homography& h, const Polygon& polygon);
+// Symmetric linear scale change implied by h: max(s, 1/s), s = sqrt(|det| of the upper-left 2x2
+// after normalising h(2,2) = 1), evaluated at `at` (the local Jacobian, which is exact for an
+// affine h and the right local measure for a projective one).
+double SymmetricScale(const Homography& h, const cv::Point2d& at);
+double LinearScale(const Homography& h, const cv::Point2d& at);
+
+struct HomographySanityOptions {
+  double min_area_ratio = 1.0 / 16.0;    // projected area / view area
+  double max_area_ratio = 16.0;
+  double min_inside_fraction = 0.5;      // of the projected polygon's area inside the frame
+  Status Check() const;
+};
+
+// Rejects degenerate hypotheses: the projection of the view gesture's convex hull must stay
+// convex with the same orientation (no fold, no reflection, nothing behind the camera), its area
+// ratio to the view's must be within limits, and most of it must be inside the frame.
+// Returns an empty string when sane, else the reason.
+std::string HomographyDegeneracy(const Homography& frame_from_view, const Polygon& view_gesture,
+                                 int frame_width, int frame_height,
+                                 const HomographySanityOptions& options);
+
+}  // namespace reacq

@@ -1,0 +1,70 @@
+// Multiple-view reasoning (paper Sec. 3.3): single-view hypotheses -> at most one detection per
+// model, with degenerate homographies rejected and overlapping detections of two models
+// resolved (ALGORITHM.md).
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/common/status.h"
+#include "core/geometry/homography.h"
+#include "core/geometry/polygon.h"
+
+namespace reacq {
+
+struct ConfidenceOptions {
+  double alpha = 1.0 / 12.0;  // inlier-count discount: full weight from 1/alpha inliers on
+  double t_c = 0.10;          // minimum single-view confidence to output a hypothesis
+  Status Check() const;
+};
+
+// c = (inliers / view_size) * min(alpha * inliers, 1)  (ALGORITHM.md step 5).
+double Confidence(int num_inliers, int view_size, double alpha);
+
+// One view's hypothesis in one frame (output of single-view matching, Alg. 1).
+struct ViewHypothesis {
+  int64_t object_id = 0;
+  int view_index = 0;  // index into the object's views
+  int64_t view_id = 0;
+  Homography frame_from_view = Homography::eye();  // undistorted px
+  double confidence = 0.0;
+  int num_inliers = 0;
+  int num_matches = 0;
+  Polygon polygon;  // reconstituted teach gesture in the frame, observed (distorted) px
+};
+
+struct ReasoningOptions {
+  double t_c_match = 0.10;  // minimum model confidence to report a detection
+  // Two models' detections overlapping by at least this IoU (convex hulls) compete: the less
+  // confident is dropped, unless both are at least `high_confidence`.
+  double overlap_iou = 0.5;
+  double high_confidence = 0.5;
+  HomographySanityOptions sanity;
+  Status Check() const;
+};
+
+struct Detection {
+  int64_t object_id = 0;
+  std::string name;
+  double confidence = 0.0;
+  Polygon polygon;  // reconstituted teach gesture, observed px
+  Homography frame_from_view = Homography::eye();
+  Homography frame_from_teach = Homography::eye();
+  int64_t view_id = 0;
+  int view_index = 0;
+  int num_inliers = 0;
+  int num_matches = 0;
+};
+
+// The most confident hypothesis of each object (ties: more inliers, then lower view index),
+// kept when its confidence >= t_c_match. Input hypotheses must already be sane.
+std::vector<ViewHypothesis> BestPerModel(const std::vector<ViewHypothesis>& hypotheses,
+                                         const ReasoningOptions& options);
+
+// Drops the less confident of two detections of different objects that overlap by >=
+// overlap_iou, unless both are >= high_confidence. Output sorted by confidence, descending.
+std::vector<Detection> ResolveOverlaps(std::vector<Detection> detections,
+                                       const ReasoningOptions& options);
+
+}  // namespace reacq

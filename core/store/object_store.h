@@ -1,0 +1,49 @@
+// The persistence interface the engine writes through. Implementations (SQLite in
+// server/store/, PostgreSQL later) must make each call durable before returning OK: the engine
+// acknowledges a Teach, and reports an added view, only after the store said OK.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/common/status.h"
+#include "core/model/model.h"
+
+namespace reacq {
+
+class ObjectStore {
+ public:
+  virtual ~ObjectStore() = default;
+
+  // Every stored object with all its views, ordered by id.
+  virtual StatusOr<std::vector<Object>> LoadAll() = 0;
+  // A new object with its views; ALREADY_EXISTS for a duplicate id or name.
+  virtual Status InsertObject(const Object& object) = 0;
+  virtual Status InsertView(int64_t object_id, const View& view) = 0;
+  virtual Status DeleteView(int64_t object_id, int64_t view_id) = 0;
+  virtual Status DeleteObject(int64_t object_id) = 0;
+  virtual Status RenameObject(int64_t object_id, const std::string& new_name) = 0;
+  virtual Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
+                                const std::optional<WorldEstimate>& world) = 0;
+};
+
+// A store in memory (serialised bytes, so that round trips are exercised): for tests and for
+// running without persistence.
+class MemoryObjectStore : public ObjectStore {
+ public:
+  StatusOr<std::vector<Object>> LoadAll() override;
+  Status InsertObject(const Object& object) override;
+  Status InsertView(int64_t object_id, const View& view) override;
+  Status DeleteView(int64_t object_id, int64_t view_id) override;
+  Status DeleteObject(int64_t object_id) override;
+  Status RenameObject(int64_t object_id, const std::string& new_name) override;
+  Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
+                        const std::optional<WorldEstimate>& world) override;
+
+ private:
+  std::vector<std::pair<int64_t, std::string>> objects_;  // id -> serialised object
+};
+
+}  // namespace reacq
