@@ -16,6 +16,10 @@ reacq_library(reacq_engine SOURCES engine/options.cc engine/reacquirer.cc
   DEPS reacq_features reacq_matching reacq_augmentation reacq_store Threads::Threads
   PRIVATE_DEPS spdlog::spdlog)
 
-# The engine's command-line tool: teach from one image, detect in others.
-reacq_program(reacq-detect-image SOURCES tools/detect_image_main.cc
-  DEPS reacq_engine opencv_imgcodecs opencv_imgproc)
+reacq_library(reacq_viz SOURCES viz/annotate.cc DEPS reacq_geometry PRIVATE_DEPS opencv_imgproc)
+
+# The engine's command-line tool (teach on one image, detect in others, no server): a developer
+# tool, built but not installed.
+add_executable(reacq-detect-image tools/detect_image_main.cc)
+target_compile_options(reacq-detect-image PRIVATE ${REACQ_WARNINGS})
+target_link_libraries(reacq-detect-image PRIVATE reacq_engine reacq_viz opencv_imgcodecs)

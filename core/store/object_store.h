@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <vector>
@@ -43,6 +44,7 @@ class MemoryObjectStore : public ObjectStore {
                         const std::optional<WorldEstimate>& world) override;
 
  private:
+  std::mutex mutex_;
   std::vector<std::pair<int64_t, std::string>> objects_;  // id -> serialised object
 };
 

@@ -1,0 +1,271 @@
+#include "core/engine/options.h"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <functional>
+#include <sstream>
+
+namespace reacq {
+
+Status EngineOptions::Check() const {
+  REACQ_RETURN_IF_ERROR(features.Check());
+  REACQ_RETURN_IF_ERROR(matching.Check());
+  REACQ_RETURN_IF_ERROR(ransac.Check());
+  REACQ_RETURN_IF_ERROR(confidence.Check());
+  REACQ_RETURN_IF_ERROR(reasoning.Check());
+  REACQ_RETURN_IF_ERROR(augmentation.Check());
+  if (min_model_keypoints < 4) {
+    return InvalidArgument("min_model_keypoints = " + std::to_string(min_model_keypoints) +
+                           " must be >= 4 (a homography needs 4 points)");
+  }
+  if (min_correspondences < 4) {
+    return InvalidArgument("min_correspondences = " + std::to_string(min_correspondences) +
+                           " must be >= 4");
+  }
+  if (matcher != "exhaustive" && matcher != "index") {
+    return InvalidArgument("matcher = '" + matcher + "' must be 'exhaustive' or 'index'");
+  }
+  return Status::Ok();
+}
+
+EngineOptions EngineOptions::Paper() {
+  EngineOptions o;  // the struct defaults are the paper's Table 2 (ALGORITHM.md)
+  o.matching.min_similarity = 0.9;
+  o.matching.max_distance_ratio = 1.0;
+  o.ransac.num_iterations = 600;
+  o.ransac.inlier_threshold_px = 10.0;
+  o.confidence.t_c = 0.10;
+  o.reasoning.t_c_match = 0.10;
+  o.augmentation.h_min = 1.2;
+  o.augmentation.d_min_m = 0.5;
+  o.confidence.alpha = 1.0 / 12.0;
+  o.ransac.seed = 0;
+  return o;
+}
+
+EngineOptions EngineOptions::Defaults() {
+  EngineOptions o = Paper();
+  return o;
+}
+
+StatusOr<EngineOptions> PresetOptions(const std::string& name) {
+  if (name == "paper") return EngineOptions::Paper();
+  if (name == "default" || name == "defaults") return EngineOptions::Defaults();
+  return InvalidArgument("unknown preset '" + name + "' (known: default, paper)");
+}
+
+namespace {
+
+std::string Normalise(std::string name) {
+  std::replace(name.begin(), name.end(), '-', '_');
+  return name;
+}
+
+std::string Fmt(double v) {
+  std::ostringstream s;
+  s.precision(10);
+  s << v;
+  return s.str();
+}
+
+bool ParseDouble(const std::string& text, double* out) {
+  // Accept fractions like "1/12" (alpha is given that way in the spec).
+  const size_t slash = text.find('/');
+  if (slash != std::string::npos) {
+    double a, b;
+    if (!ParseDouble(text.substr(0, slash), &a) || !ParseDouble(text.substr(slash + 1), &b) ||
+        b == 0.0) {
+      return false;
+    }
+    *out = a / b;
+    return true;
+  }
+  try {
+    size_t used = 0;
+    const double v = std::stod(text, &used);
+    if (used != text.size()) return false;
+    *out = v;
+    return true;
+  } catch (...) {
+    return false;
+  }
+}
+
+bool ParseInt(const std::string& text, long long* out) {
+  try {
+    size_t used = 0;
+    const long long v = std::stoll(text, &used);
+    if (used != text.size()) return false;
+    *out = v;
+    return true;
+  } catch (...) {
+    return false;
+  }
+}
+
+bool ParseBool(std::string text, bool* out) {
+  std::transform(text.begin(), text.end(), text.begin(), ::tolower);
+  if (text == "1" || text == "true" || text == "on" || text == "yes") {
+    *out = true;
+    return true;
+  }
+  if (text == "0" || text == "false" || text == "off" || text == "no") {
+    *out = false;
+    return true;
+  }
+  return false;
+}
+
+struct Entry {
+  const char* name;
+  const char* description;
+  std::function<std::string(const EngineOptions&)> get;
+  std::function<bool(EngineOptions*, const std::string&)> set;
+};
+
+template <typename T>
+Entry DoubleEntry(const char* name, const char* description, T EngineOptions::*group,
+                  double T::*field) {
+  return {name, description,
+          [=](const EngineOptions& o) { return Fmt(o.*group.*field); },
+          [=](EngineOptions* o, const std::string& v) {
+            double d;
+            if (!ParseDouble(v, &d)) return false;
+            (o->*group).*field = d;
+            return true;
+          }};
+}
+
+template <typename T, typename I>
+Entry IntEntry(const char* name, const char* description, T EngineOptions::*group, I T::*field) {
+  return {name, description,
+          [=](const EngineOptions& o) { return std::to_string(o.*group.*field); },
+          [=](EngineOptions* o, const std::string& v) {
+            long long i;
+            if (!ParseInt(v, &i)) return false;
+            if (std::is_unsigned<I>::value && i < 0) return false;
+            (o->*group).*field = static_cast<I>(i);
+            return true;
+          }};
+}
+
+Entry TopIntEntry(const char* name, const char* description, int EngineOptions::*field) {
+  return {name, description, [=](const EngineOptions& o) { return std::to_string(o.*field); },
+          [=](EngineOptions* o, const std::string& v) {
+            long long i;
+            if (!ParseInt(v, &i)) return false;
+            o->*field = static_cast<int>(i);
+            return true;
+          }};
+}
+
+const std::vector<Entry>& Table() {
+  static const std::vector<Entry> table = {
+      IntEntry("N", "RANSAC iterations", &EngineOptions::ransac, &RansacOptions::num_iterations),
+      DoubleEntry("s_min", "minimum descriptor dot product for a match",
+                  &EngineOptions::matching, &MatchOptions::min_similarity),
+      DoubleEntry("ratio",
+                  "distinctiveness: best/second-best descriptor distance ratio (1 = off)",
+                  &EngineOptions::matching, &MatchOptions::max_distance_ratio),
+      DoubleEntry("t_d", "RANSAC inlier distance, px", &EngineOptions::ransac,
+                  &RansacOptions::inlier_threshold_px),
+      IntEntry("refit_rounds", "least-squares refits on the inliers", &EngineOptions::ransac,
+               &RansacOptions::refit_rounds),
+      IntEntry("seed", "RANSAC random seed", &EngineOptions::ransac, &RansacOptions::seed),
+      DoubleEntry("alpha", "inlier-count discount of the confidence (full weight at 1/alpha)",
+                  &EngineOptions::confidence, &ConfidenceOptions::alpha),
+      DoubleEntry("t_c", "minimum single-view confidence", &EngineOptions::confidence,
+                  &ConfidenceOptions::t_c),
+      DoubleEntry("t_c_match", "minimum model confidence to report", &EngineOptions::reasoning,
+                  &ReasoningOptions::t_c_match),
+      DoubleEntry("overlap_iou", "IoU at which two models' detections compete",
+                  &EngineOptions::reasoning, &ReasoningOptions::overlap_iou),
+      DoubleEntry("high_confidence", "both detections above this survive an overlap",
+                  &EngineOptions::reasoning, &ReasoningOptions::high_confidence),
+      {"min_area_ratio", "minimum projected/view area ratio of a sane homography",
+       [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.min_area_ratio); },
+       [](EngineOptions* o, const std::string& v) {
+         return ParseDouble(v, &o->reasoning.sanity.min_area_ratio);
+       }},
+      {"max_area_ratio", "maximum projected/view area ratio of a sane homography",
+       [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.max_area_ratio); },
+       [](EngineOptions* o, const std::string& v) {
+         return ParseDouble(v, &o->reasoning.sanity.max_area_ratio);
+       }},
+      {"min_inside_fraction", "minimum fraction of the projected gesture inside the frame",
+       [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.min_inside_fraction); },
+       [](EngineOptions* o, const std::string& v) {
+         return ParseDouble(v, &o->reasoning.sanity.min_inside_fraction);
+       }},
+      {"augmentation", "grow models with new views (false = single view, the paper's ablation)",
+       [](const EngineOptions& o) { return std::string(o.augmentation.enabled ? "true" : "false"); },
+       [](EngineOptions* o, const std::string& v) { return ParseBool(v, &o->augmentation.enabled); }},
+      DoubleEntry("h_min", "minimum scale change for a new view", &EngineOptions::augmentation,
+                  &AugmentationOptions::h_min),
+      DoubleEntry("d_min", "minimum robot displacement for a new view, m",
+                  &EngineOptions::augmentation, &AugmentationOptions::d_min_m),
+      IntEntry("min_frame_gap", "frames between new views when the pose is unknown",
+               &EngineOptions::augmentation, &AugmentationOptions::min_frame_gap),
+      IntEntry("min_inliers_for_new_view", "drift guard: inliers of the source hypothesis",
+               &EngineOptions::augmentation, &AugmentationOptions::min_inliers_for_new_view),
+      DoubleEntry("t_c_augment", "drift guard: confidence of the source hypothesis",
+                  &EngineOptions::augmentation, &AugmentationOptions::t_c_augment),
+      IntEntry("max_views", "views per model (when full the most scale-redundant is replaced)",
+               &EngineOptions::augmentation, &AugmentationOptions::max_views),
+      IntEntry("max_features", "SIFT keypoints kept per frame (0 = all)",
+               &EngineOptions::features, &FeatureOptions::max_features),
+      IntEntry("octave_layers", "SIFT scales per octave", &EngineOptions::features,
+               &FeatureOptions::octave_layers),
+      DoubleEntry("contrast_threshold", "SIFT contrast threshold", &EngineOptions::features,
+                  &FeatureOptions::contrast_threshold),
+      DoubleEntry("edge_threshold", "SIFT edge threshold", &EngineOptions::features,
+                  &FeatureOptions::edge_threshold),
+      DoubleEntry("sigma", "SIFT base blur", &EngineOptions::features, &FeatureOptions::sigma),
+      IntEntry("upsample_below_px", "upsample frames whose longer side is below this, px (0 = off)",
+               &EngineOptions::features, &FeatureOptions::upsample_below_px),
+      TopIntEntry("min_model_keypoints", "keypoints a gesture needs to become a model",
+                  &EngineOptions::min_model_keypoints),
+      TopIntEntry("min_correspondences", "correspondences a view needs before RANSAC",
+                  &EngineOptions::min_correspondences),
+      {"matcher", "'index' (shared approximate index) or 'exhaustive'",
+       [](const EngineOptions& o) { return o.matcher; },
+       [](EngineOptions* o, const std::string& v) {
+         o->matcher = v;
+         return true;
+       }},
+  };
+  return table;
+}
+
+}  // namespace
+
+std::vector<OptionInfo> DescribeOptions() {
+  const EngineOptions defaults = EngineOptions::Defaults();
+  std::vector<OptionInfo> out;
+  for (const Entry& e : Table()) out.push_back({e.name, e.description, e.get(defaults)});
+  return out;
+}
+
+Status SetOption(EngineOptions* options, const std::string& name, const std::string& value) {
+  const std::string n = Normalise(name);
+  for (const Entry& e : Table()) {
+    if (n == e.name) {
+      if (!e.set(options, value)) {
+        return InvalidArgument("option " + n + ": cannot parse value '" + value + "'");
+      }
+      return Status::Ok();
+    }
+  }
+  return InvalidArgument("unknown engine option '" + name + "'");
+}
+
+StatusOr<std::string> GetOption(const EngineOptions& options, const std::string& name) {
+  const std::string n = Normalise(name);
+  for (const Entry& e : Table()) {
+    if (n == e.name) return e.get(options);
+  }
+  return InvalidArgument("unknown engine option '" + name + "'");
+}
+
+}  // namespace reacq

@@ -1,0 +1,168 @@
+#include "core/features/features.h"
+
+#include <cmath>
+#include <sstream>
+
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace reacq {
+
+Status FeatureOptions::Check() const {
+  if (max_features < 0) {
+    return InvalidArgument("features.max_features = " + std::to_string(max_features) +
+                           " must be >= 0 (0 = all)");
+  }
+  if (octave_layers < 1 || octave_layers > 10) {
+    return InvalidArgument("features.octave_layers = " + std::to_string(octave_layers) +
+                           " must be in [1, 10]");
+  }
+  if (!(contrast_threshold > 0.0 && contrast_threshold < 1.0)) {
+    std::ostringstream m;
+    m << "features.contrast_threshold = " << contrast_threshold << " must be in (0, 1)";
+    return InvalidArgument(m.str());
+  }
+  if (!(edge_threshold > 1.0)) {
+    std::ostringstream m;
+    m << "features.edge_threshold = " << edge_threshold << " must be > 1";
+    return InvalidArgument(m.str());
+  }
+  if (!(sigma > 0.0 && sigma < 10.0)) {
+    std::ostringstream m;
+    m << "features.sigma = " << sigma << " must be in (0, 10)";
+    return InvalidArgument(m.str());
+  }
+  if (upsample_below_px < 0) {
+    return InvalidArgument("features.upsample_below_px = " + std::to_string(upsample_below_px) +
+                           " must be >= 0");
+  }
+  return Status::Ok();
+}
+
+namespace {
+
+StatusOr<cv::Mat> ToGray8(const cv::Mat& image) {
+  if (image.empty()) return InvalidArgument("image is empty");
+  cv::Mat src = image;
+  if (src.depth() != CV_8U) {
+    if (src.depth() == CV_16U) {
+      src.convertTo(src, CV_8U, 1.0 / 257.0);
+    } else {
+      return InvalidArgument("image depth " + std::to_string(src.depth()) +
+                             " is not supported (8- or 16-bit unsigned)");
+    }
+  }
+  cv::Mat gray;
+  switch (src.channels()) {
+    case 1: gray = src; break;
+    case 3: cv::cvtColor(src, gray, cv::COLOR_BGR2GRAY); break;
+    case 4: cv::cvtColor(src, gray, cv::COLOR_BGRA2GRAY); break;
+    default:
+      return InvalidArgument("image has " + std::to_string(src.channels()) +
+                             " channels (1, 3 or 4 supported)");
+  }
+  return gray;
+}
+
+}  // namespace
+
+StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions& options) {
+  StatusOr<cv::Mat> gray_or = ToGray8(image);
+  if (!gray_or.ok()) return gray_or.status();
+  const cv::Mat& gray = *gray_or;
+  FeatureSet out;
+  out.image_width = gray.cols;
+  out.image_height = gray.rows;
+  try {
+    cv::Mat input = gray;
+    double factor = 1.0;
+    if (options.upsample_below_px > 0 &&
+        std::max(gray.cols, gray.rows) < options.upsample_below_px) {
+      cv::resize(gray, input, cv::Size(), 2.0, 2.0, cv::INTER_LINEAR);
+      factor = 2.0;
+    }
+    cv::Ptr<cv::SIFT> sift =
+        cv::SIFT::create(options.max_features, options.octave_layers, options.contrast_threshold,
+                         options.edge_threshold, options.sigma, CV_8U);
+    std::vector<cv::KeyPoint> keypoints;
+    cv::Mat descriptors;
+    sift->detectAndCompute(input, cv::noArray(), keypoints, descriptors);
+    out.points.reserve(keypoints.size());
+    out.scales.reserve(keypoints.size());
+    for (const auto& k : keypoints) {
+      // Pixel centres: x_in = (x_orig + 0.5) * factor - 0.5 for cv::resize.
+      out.points.emplace_back((k.pt.x + 0.5) / factor - 0.5, (k.pt.y + 0.5) / factor - 0.5);
+      out.scales.push_back(static_cast<float>(k.size / factor));
+    }
+    if (descriptors.empty()) descriptors = cv::Mat(0, kDescriptorSize, CV_8U);
+    if (descriptors.type() != CV_8U) descriptors.convertTo(descriptors, CV_8U);
+    out.descriptors = descriptors;
+  } catch (const cv::Exception& e) {
+    return Internal(std::string("SIFT extraction failed: ") + e.what());
+  }
+  return out;
+}
+
+std::vector<int> KeypointsInPolygon(const FeatureSet& features, const Polygon& polygon) {
+  std::vector<int> indices;
+  if (polygon.size() < 3) return indices;
+  const cv::Rect2d box = BoundingBox(polygon);
+  for (int i = 0; i < features.size(); ++i) {
+    const cv::Point2d& p = features.points[i];
+    if (p.x < box.x || p.y < box.y || p.x > box.x + box.width || p.y > box.y + box.height) {
+      continue;
+    }
+    if (PointInPolygon(polygon, p)) indices.push_back(i);
+  }
+  return indices;
+}
+
+FeatureSet SelectFeatures(const FeatureSet& features, const std::vector<int>& indices) {
+  FeatureSet out;
+  out.image_width = features.image_width;
+  out.image_height = features.image_height;
+  out.points.reserve(indices.size());
+  out.scales.reserve(indices.size());
+  out.descriptors = cv::Mat(static_cast<int>(indices.size()), kDescriptorSize, CV_8U);
+  for (size_t r = 0; r < indices.size(); ++r) {
+    const int i = indices[r];
+    out.points.push_back(features.points[i]);
+    out.scales.push_back(features.scales.empty() ? 0.f : features.scales[i]);
+    features.descriptors.row(i).copyTo(out.descriptors.row(static_cast<int>(r)));
+  }
+  return out;
+}
+
+cv::Mat NormalizeDescriptors(const cv::Mat& descriptors_u8) {
+  cv::Mat out;
+  descriptors_u8.convertTo(out, CV_32F);
+  for (int r = 0; r < out.rows; ++r) {
+    float* row = out.ptr<float>(r);
+    double sum = 0;
+    for (int c = 0; c < out.cols; ++c) sum += static_cast<double>(row[c]) * row[c];
+    if (sum > 0) {
+      const float inv = static_cast<float>(1.0 / std::sqrt(sum));
+      for (int c = 0; c < out.cols; ++c) row[c] *= inv;
+    }
+  }
+  return out;
+}
+
+StatusOr<cv::Mat> DecodeImage(const std::string& bytes) {
+  if (bytes.empty()) return InvalidArgument("image is empty (0 bytes)");
+  try {
+    cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U,
+                   const_cast<char*>(bytes.data()));  // imdecode only reads
+    cv::Mat image = cv::imdecode(buffer, cv::IMREAD_COLOR);
+    if (image.empty()) {
+      return InvalidArgument("image of " + std::to_string(bytes.size()) +
+                             " bytes could not be decoded (not a JPEG/PNG/... image)");
+    }
+    return image;
+  } catch (const cv::Exception& e) {
+    return InvalidArgument(std::string("image could not be decoded: ") + e.what());
+  }
+}
+
+}  // namespace reacq

@@ -1,0 +1,342 @@
+#include "core/geometry/homography.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include <Eigen/Dense>
+
+namespace reacq {
+
+Status RansacOptions::Check() const {
+  if (num_iterations < 1) {
+    return InvalidArgument("ransac.num_iterations (N) = " + std::to_string(num_iterations) +
+                           " must be >= 1");
+  }
+  if (!(inlier_threshold_px > 0.0) || !std::isfinite(inlier_threshold_px)) {
+    std::ostringstream m;
+    m << "ransac.inlier_threshold_px (t_d) = " << inlier_threshold_px << " must be > 0";
+    return InvalidArgument(m.str());
+  }
+  if (refit_rounds < 0) {
+    return InvalidArgument("ransac.refit_rounds = " + std::to_string(refit_rounds) +
+                           " must be >= 0");
+  }
+  return Status::Ok();
+}
+
+Status HomographySanityOptions::Check() const {
+  if (!(min_area_ratio > 0.0) || !(max_area_ratio > min_area_ratio)) {
+    std::ostringstream m;
+    m << "sanity area ratio range [" << min_area_ratio << ", " << max_area_ratio
+      << "] must satisfy 0 < min < max";
+    return InvalidArgument(m.str());
+  }
+  if (!(min_inside_fraction >= 0.0 && min_inside_fraction <= 1.0)) {
+    std::ostringstream m;
+    m << "sanity.min_inside_fraction = " << min_inside_fraction << " must be in [0, 1]";
+    return InvalidArgument(m.str());
+  }
+  return Status::Ok();
+}
+
+cv::Point2d Apply(const Homography& h, const cv::Point2d& p) {
+  const double w = h(2, 0) * p.x + h(2, 1) * p.y + h(2, 2);
+  return {(h(0, 0) * p.x + h(0, 1) * p.y + h(0, 2)) / w,
+          (h(1, 0) * p.x + h(1, 1) * p.y + h(1, 2)) / w};
+}
+
+Polygon Apply(const Homography& h, const Polygon& polygon) {
+  Polygon out;
+  out.reserve(polygon.size());
+  for (const auto& p : polygon) out.push_back(Apply(h, p));
+  return out;
+}
+
+namespace {
+
+// Hartley normalisation: centroid to origin, mean distance sqrt(2).
+Eigen::Matrix3d NormalisingTransform(const std::vector<cv::Point2d>& pts) {
+  double mx = 0, my = 0;
+  for (const auto& p : pts) {
+    mx += p.x;
+    my += p.y;
+  }
+  mx /= static_cast<double>(pts.size());
+  my /= static_cast<double>(pts.size());
+  double d = 0;
+  for (const auto& p : pts) d += std::hypot(p.x - mx, p.y - my);
+  d /= static_cast<double>(pts.size());
+  const double s = d > 1e-12 ? std::sqrt(2.0) / d : 1.0;
+  Eigen::Matrix3d t;
+  t << s, 0, -s * mx, 0, s, -s * my, 0, 0, 1;
+  return t;
+}
+
+bool ToHomography(const Eigen::Matrix3d& m, Homography* out) {
+  if (!m.allFinite()) return false;
+  double scale = m(2, 2);
+  if (std::abs(scale) < 1e-12) scale = m.norm();
+  if (std::abs(scale) < 1e-300) return false;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) (*out)(r, c) = m(r, c) / scale;
+  }
+  return std::isfinite((*out)(0, 0));
+}
+
+}  // namespace
+
+bool FitHomography(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
+                   Homography* to_from) {
+  const size_t n = from.size();
+  if (n < 4 || to.size() != n) return false;
+  const Eigen::Matrix3d tf = NormalisingTransform(from);
+  const Eigen::Matrix3d tt = NormalisingTransform(to);
+  Eigen::Matrix<double, 9, 9> ata = Eigen::Matrix<double, 9, 9>::Zero();
+  for (size_t i = 0; i < n; ++i) {
+    const double x = tf(0, 0) * from[i].x + tf(0, 2);
+    const double y = tf(1, 1) * from[i].y + tf(1, 2);
+    const double u = tt(0, 0) * to[i].x + tt(0, 2);
+    const double v = tt(1, 1) * to[i].y + tt(1, 2);
+    Eigen::Matrix<double, 9, 1> r1, r2;
+    r1 << -x, -y, -1, 0, 0, 0, u * x, u * y, u;
+    r2 << 0, 0, 0, -x, -y, -1, v * x, v * y, v;
+    ata.noalias() += r1 * r1.transpose();
+    ata.noalias() += r2 * r2.transpose();
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> solver(ata);
+  if (solver.info() != Eigen::Success) return false;
+  const Eigen::Matrix<double, 9, 1> h = solver.eigenvectors().col(0);
+  // For a minimal sample the null space must be one-dimensional.
+  if (n == 4 && solver.eigenvalues()(1) < 1e-12 * std::max(1.0, solver.eigenvalues()(8))) {
+    return false;
+  }
+  Eigen::Matrix3d hn;
+  hn << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), h(8);
+  const Eigen::Matrix3d m = tt.inverse() * hn * tf;
+  return ToHomography(m, to_from);
+}
+
+namespace {
+
+// SplitMix64: a tiny generator whose sequence is defined by the code here (std distributions
+// are implementation-defined), so a seed gives the same samples on every platform.
+class SplitMix64 {
+ public:
+  explicit SplitMix64(uint64_t seed) : state_(seed) {}
+  uint64_t Next() {
+    uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  // Uniform in [0, n) (the modulo bias is negligible for n << 2^64).
+  size_t Below(size_t n) { return static_cast<size_t>(Next() % n); }
+
+ private:
+  uint64_t state_;
+};
+
+bool Collinear(const cv::Point2d& a, const cv::Point2d& b, const cv::Point2d& c) {
+  const double cross = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  const double scale = std::max({std::abs(b.x - a.x), std::abs(b.y - a.y), std::abs(c.x - a.x),
+                                 std::abs(c.y - a.y), 1e-9});
+  return std::abs(cross) < 1e-3 * scale * scale;
+}
+
+bool DegenerateSample(const cv::Point2d* p[4]) {
+  return Collinear(*p[0], *p[1], *p[2]) || Collinear(*p[0], *p[1], *p[3]) ||
+         Collinear(*p[0], *p[2], *p[3]) || Collinear(*p[1], *p[2], *p[3]);
+}
+
+// The oriented quadrilaterals of a valid sample keep their turn directions under a
+// homography that does not fold the plane (a cheap rejection of impossible samples).
+bool SameOrientation(const cv::Point2d* a[4], const cv::Point2d* b[4]) {
+  auto sign = [](const cv::Point2d& o, const cv::Point2d& p, const cv::Point2d& q) {
+    return ((p.x - o.x) * (q.y - o.y) - (p.y - o.y) * (q.x - o.x)) > 0;
+  };
+  return sign(*a[0], *a[1], *a[2]) == sign(*b[0], *b[1], *b[2]) &&
+         sign(*a[0], *a[1], *a[3]) == sign(*b[0], *b[1], *b[3]) &&
+         sign(*a[0], *a[2], *a[3]) == sign(*b[0], *b[2], *b[3]) &&
+         sign(*a[1], *a[2], *a[3]) == sign(*b[1], *b[2], *b[3]);
+}
+
+struct Score {
+  int inliers = 0;
+  double error = 0.0;  // summed over inliers, px
+  bool Better(const Score& o) const {
+    return inliers > o.inliers || (inliers == o.inliers && error < o.error);
+  }
+};
+
+// Scores h; stops early once it cannot reach `best.inliers` (it could still tie, so the bound is
+// strict). `mask`, when given, receives the inlier flags of a complete scoring.
+Score ScoreHomography(const Homography& h, const std::vector<cv::Point2d>& view_points,
+                      const std::vector<cv::Point2d>& frame_points,
+                      const CameraCalibration& camera, double threshold, int must_reach,
+                      std::vector<char>* mask) {
+  Score s;
+  const size_t n = view_points.size();
+  const bool distort = !camera.IsIdeal() && camera.HasDistortion();
+  const double t2 = threshold * threshold;
+  // H unrolled into nine scalars: the scoring loop is the hot path of RANSAC.
+  const double h00 = h(0, 0), h01 = h(0, 1), h02 = h(0, 2), h10 = h(1, 0), h11 = h(1, 1),
+               h12 = h(1, 2), h20 = h(2, 0), h21 = h(2, 1), h22 = h(2, 2);
+  if (mask) mask->assign(n, 0);
+  for (size_t i = 0; i < n; ++i) {
+    if (s.inliers + static_cast<int>(n - i) < must_reach) break;
+    const cv::Point2d& p = view_points[i];
+    const double w = h20 * p.x + h21 * p.y + h22;
+    if (w <= 1e-12) continue;  // behind the camera
+    cv::Point2d q((h00 * p.x + h01 * p.y + h02) / w, (h10 * p.x + h11 * p.y + h12) / w);
+    if (distort) q = DistortPoint(camera, q);
+    const double dx = q.x - frame_points[i].x;
+    const double dy = q.y - frame_points[i].y;
+    const double d2 = dx * dx + dy * dy;
+    if (d2 <= t2) {
+      ++s.inliers;
+      s.error += std::sqrt(d2);
+      if (mask) (*mask)[i] = 1;
+    }
+  }
+  return s;
+}
+
+}  // namespace
+
+RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_points,
+                                      const std::vector<cv::Point2d>& frame_points_undistorted,
+                                      const std::vector<cv::Point2d>& frame_points,
+                                      const CameraCalibration& frame_camera,
+                                      const RansacOptions& options) {
+  RansacReport report;
+  const size_t n = view_points.size();
+  if (n < 4 || frame_points_undistorted.size() != n || frame_points.size() != n) return report;
+
+  SplitMix64 rng(options.seed ^ (0x5851F42D4C957F2Dull * static_cast<uint64_t>(n)));
+  Score best;
+  Homography best_h = Homography::eye();
+  bool have = false;
+  std::vector<cv::Point2d> from(4), to(4);
+  for (int trial = 0; trial < options.num_iterations; ++trial) {
+    ++report.num_trials;
+    size_t idx[4];
+    for (int k = 0; k < 4; ++k) {
+      bool fresh;
+      do {
+        idx[k] = rng.Below(n);
+        fresh = true;
+        for (int j = 0; j < k; ++j) fresh = fresh && idx[j] != idx[k];
+      } while (!fresh);
+    }
+    const cv::Point2d* a[4];
+    const cv::Point2d* b[4];
+    for (int k = 0; k < 4; ++k) {
+      a[k] = &view_points[idx[k]];
+      b[k] = &frame_points_undistorted[idx[k]];
+    }
+    if (DegenerateSample(a) || DegenerateSample(b) || !SameOrientation(a, b)) continue;
+    for (int k = 0; k < 4; ++k) {
+      from[k] = *a[k];
+      to[k] = *b[k];
+    }
+    Homography h;
+    if (!FitHomography(from, to, &h)) continue;
+    const Score s = ScoreHomography(h, view_points, frame_points, frame_camera,
+                                    options.inlier_threshold_px, have ? best.inliers : 0, nullptr);
+    if (!have || s.Better(best)) {
+      best = s;
+      best_h = h;
+      have = true;
+    }
+  }
+  if (!have || best.inliers < 4) return report;
+
+  // Refit on the inliers (least squares), keeping the refit only when it scores at least as well.
+  std::vector<char> mask;
+  ScoreHomography(best_h, view_points, frame_points, frame_camera, options.inlier_threshold_px, 0,
+                  &mask);
+  for (int round = 0; round < options.refit_rounds; ++round) {
+    from.clear();
+    to.clear();
+    for (size_t i = 0; i < n; ++i) {
+      if (mask[i]) {
+        from.push_back(view_points[i]);
+        to.push_back(frame_points_undistorted[i]);
+      }
+    }
+    Homography h;
+    if (!FitHomography(from, to, &h)) break;
+    std::vector<char> new_mask;
+    const Score s = ScoreHomography(h, view_points, frame_points, frame_camera,
+                                    options.inlier_threshold_px, 0, &new_mask);
+    if (s.inliers < best.inliers || (s.inliers == best.inliers && s.error >= best.error)) break;
+    best = s;
+    best_h = h;
+    mask.swap(new_mask);
+  }
+  report.success = true;
+  report.frame_from_view = best_h;
+  report.inlier_mask = std::move(mask);
+  report.num_inliers = best.inliers;
+  report.mean_error_px = best.inliers > 0 ? best.error / best.inliers : 0.0;
+  return report;
+}
+
+double LinearScale(const Homography& h, const cv::Point2d& at) {
+  const double w = h(2, 0) * at.x + h(2, 1) * at.y + h(2, 2);
+  if (std::abs(w) < 1e-12) return std::numeric_limits<double>::infinity();
+  const double u = (h(0, 0) * at.x + h(0, 1) * at.y + h(0, 2)) / w;
+  const double v = (h(1, 0) * at.x + h(1, 1) * at.y + h(1, 2)) / w;
+  const double j00 = (h(0, 0) - u * h(2, 0)) / w;
+  const double j01 = (h(0, 1) - u * h(2, 1)) / w;
+  const double j10 = (h(1, 0) - v * h(2, 0)) / w;
+  const double j11 = (h(1, 1) - v * h(2, 1)) / w;
+  return std::sqrt(std::abs(j00 * j11 - j01 * j10));
+}
+
+double SymmetricScale(const Homography& h, const cv::Point2d& at) {
+  const double s = LinearScale(h, at);
+  if (!(s > 0.0) || !std::isfinite(s)) return std::numeric_limits<double>::infinity();
+  return std::max(s, 1.0 / s);
+}
+
+std::string HomographyDegeneracy(const Homography& frame_from_view, const Polygon& view_gesture,
+                                 int frame_width, int frame_height,
+                                 const HomographySanityOptions& options) {
+  const Polygon hull = ConvexHull(view_gesture);
+  if (hull.size() < 3) return "view gesture has no area";
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      if (!std::isfinite(frame_from_view(r, c))) return "non-finite homography";
+    }
+  }
+  for (const auto& p : hull) {
+    const double w =
+        frame_from_view(2, 0) * p.x + frame_from_view(2, 1) * p.y + frame_from_view(2, 2);
+    if (w <= 1e-12) return "gesture maps behind the camera";
+  }
+  const Polygon projected = Apply(frame_from_view, hull);
+  if (!IsConvex(projected)) return "projected gesture is not convex (folded)";
+  const double view_area = SignedArea(hull);
+  const double frame_area = SignedArea(projected);
+  if ((view_area > 0) != (frame_area > 0)) return "homography mirrors the gesture";
+  const double ratio = std::abs(frame_area) / std::abs(view_area);
+  if (ratio < options.min_area_ratio || ratio > options.max_area_ratio) {
+    std::ostringstream m;
+    m << "area ratio " << ratio << " outside [" << options.min_area_ratio << ", "
+      << options.max_area_ratio << "]";
+    return m.str();
+  }
+  const Polygon frame_rect = RectPolygon(cv::Rect2d(0, 0, frame_width, frame_height));
+  const double inside = ConvexIntersectionArea(projected, frame_rect) / std::abs(frame_area);
+  if (inside < options.min_inside_fraction) {
+    std::ostringstream m;
+    m << "only " << inside << " of the projected gesture is inside the frame";
+    return m.str();
+  }
+  return "";
+}
+
+}  // namespace reacq

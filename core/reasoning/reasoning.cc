@@ -1,0 +1,90 @@
+#include "core/reasoning/reasoning.h"
+
+#include <algorithm>
+#include <map>
+#include <sstream>
+
+namespace reacq {
+
+Status ConfidenceOptions::Check() const {
+  if (!(alpha > 0.0 && alpha <= 1.0)) {
+    std::ostringstream m;
+    m << "confidence.alpha = " << alpha << " must be in (0, 1]";
+    return InvalidArgument(m.str());
+  }
+  if (!(t_c >= 0.0 && t_c <= 1.0)) {
+    std::ostringstream m;
+    m << "confidence.t_c = " << t_c << " must be in [0, 1]";
+    return InvalidArgument(m.str());
+  }
+  return Status::Ok();
+}
+
+Status ReasoningOptions::Check() const {
+  if (!(t_c_match >= 0.0 && t_c_match <= 1.0)) {
+    std::ostringstream m;
+    m << "reasoning.t_c_match = " << t_c_match << " must be in [0, 1]";
+    return InvalidArgument(m.str());
+  }
+  if (!(overlap_iou > 0.0 && overlap_iou <= 1.0)) {
+    std::ostringstream m;
+    m << "reasoning.overlap_iou = " << overlap_iou << " must be in (0, 1]";
+    return InvalidArgument(m.str());
+  }
+  if (!(high_confidence >= 0.0 && high_confidence <= 1.0)) {
+    std::ostringstream m;
+    m << "reasoning.high_confidence = " << high_confidence << " must be in [0, 1]";
+    return InvalidArgument(m.str());
+  }
+  return sanity.Check();
+}
+
+double Confidence(int num_inliers, int view_size, double alpha) {
+  if (view_size <= 0 || num_inliers <= 0) return 0.0;
+  const double proportion = static_cast<double>(num_inliers) / view_size;
+  return proportion * std::min(alpha * num_inliers, 1.0);
+}
+
+std::vector<ViewHypothesis> BestPerModel(const std::vector<ViewHypothesis>& hypotheses,
+                                         const ReasoningOptions& options) {
+  std::map<int64_t, const ViewHypothesis*> best;
+  for (const ViewHypothesis& h : hypotheses) {
+    const ViewHypothesis*& b = best[h.object_id];
+    if (b == nullptr || h.confidence > b->confidence ||
+        (h.confidence == b->confidence &&
+         (h.num_inliers > b->num_inliers ||
+          (h.num_inliers == b->num_inliers && h.view_index < b->view_index)))) {
+      b = &h;
+    }
+  }
+  std::vector<ViewHypothesis> out;
+  for (const auto& [id, h] : best) {
+    if (h->confidence >= options.t_c_match) out.push_back(*h);
+  }
+  return out;
+}
+
+std::vector<Detection> ResolveOverlaps(std::vector<Detection> detections,
+                                       const ReasoningOptions& options) {
+  std::stable_sort(detections.begin(), detections.end(),
+                   [](const Detection& a, const Detection& b) {
+                     if (a.confidence != b.confidence) return a.confidence > b.confidence;
+                     return a.object_id < b.object_id;
+                   });
+  std::vector<Detection> kept;
+  for (Detection& d : detections) {
+    bool drop = false;
+    for (const Detection& k : kept) {
+      if (k.object_id == d.object_id) continue;
+      if (HullIoU(k.polygon, d.polygon) >= options.overlap_iou &&
+          !(k.confidence >= options.high_confidence && d.confidence >= options.high_confidence)) {
+        drop = true;
+        break;
+      }
+    }
+    if (!drop) kept.push_back(std::move(d));
+  }
+  return kept;
+}
+
+}  // namespace reacq

@@ -1,0 +1,97 @@
+#include <algorithm>
+
+#include "core/store/object_store.h"
+
+namespace reacq {
+namespace {
+
+template <typename Vec>
+auto FindId(Vec& objects, int64_t id) {
+  return std::find_if(objects.begin(), objects.end(), [id](const auto& e) { return e.first == id; });
+}
+
+}  // namespace
+
+StatusOr<std::vector<Object>> MemoryObjectStore::LoadAll() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  std::vector<Object> out;
+  for (const auto& [id, bytes] : objects_) {
+    StatusOr<Object> o = DeserializeObject(bytes);
+    if (!o.ok()) return o.status();
+    out.push_back(std::move(*o));
+  }
+  std::sort(out.begin(), out.end(), [](const Object& a, const Object& b) { return a.id < b.id; });
+  return out;
+}
+
+Status MemoryObjectStore::InsertObject(const Object& object) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (FindId(objects_, object.id) != objects_.end()) {
+    return AlreadyExists("object id " + std::to_string(object.id) + " already stored");
+  }
+  objects_.emplace_back(object.id, SerializeObject(object));
+  return Status::Ok();
+}
+
+namespace {
+
+template <typename Vec, typename Fn>
+Status Modify(Vec& objects, int64_t id, Fn fn) {
+  auto it = FindId(objects, id);
+  if (it == objects.end()) return NotFound("object " + std::to_string(id) + " is not stored");
+  StatusOr<Object> o = DeserializeObject(it->second);
+  if (!o.ok()) return o.status();
+  REACQ_RETURN_IF_ERROR(fn(*o));
+  it->second = SerializeObject(*o);
+  return Status::Ok();
+}
+
+}  // namespace
+
+Status MemoryObjectStore::InsertView(int64_t object_id, const View& view) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return Modify(objects_, object_id, [&](Object& o) {
+    o.views.push_back(view);
+    o.next_view_id = std::max(o.next_view_id, view.id + 1);
+    return Status::Ok();
+  });
+}
+
+Status MemoryObjectStore::DeleteView(int64_t object_id, int64_t view_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return Modify(objects_, object_id, [&](Object& o) {
+    auto it = std::find_if(o.views.begin(), o.views.end(),
+                           [&](const View& v) { return v.id == view_id; });
+    if (it == o.views.end()) return NotFound("view " + std::to_string(view_id) + " is not stored");
+    o.views.erase(it);
+    return Status::Ok();
+  });
+}
+
+Status MemoryObjectStore::DeleteObject(int64_t object_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  auto it = FindId(objects_, object_id);
+  if (it == objects_.end()) return NotFound("object " + std::to_string(object_id) + " is not stored");
+  objects_.erase(it);
+  return Status::Ok();
+}
+
+Status MemoryObjectStore::RenameObject(int64_t object_id, const std::string& new_name) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return Modify(objects_, object_id, [&](Object& o) {
+    o.name = new_name;
+    return Status::Ok();
+  });
+}
+
+Status MemoryObjectStore::UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
+                                         const std::optional<WorldEstimate>& world) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return Modify(objects_, object_id, [&](Object& o) {
+    o.last_seen = last_seen;
+    if (world) o.world = world;
+    return Status::Ok();
+  });
+}
+
+}  // namespace reacq
