@@ -6,7 +6,7 @@ reacq_library(reacq_geometry SOURCES geometry/polygon.cc geometry/homography.cc
   DEPS reacq_camera opencv_core PRIVATE_DEPS Eigen3::Eigen opencv_imgproc)
 reacq_library(reacq_features SOURCES features/features.cc
   DEPS reacq_geometry opencv_core PRIVATE_DEPS opencv_imgproc opencv_imgcodecs opencv_features2d)
-reacq_library(reacq_matching SOURCES matching/matcher.cc
+reacq_library(reacq_matching SOURCES matching/matcher.cc matching/index.cc
   DEPS reacq_features PRIVATE_DEPS Eigen3::Eigen)
 reacq_library(reacq_model SOURCES model/model.cc model/serialize.cc DEPS reacq_geometry)
 reacq_library(reacq_reasoning SOURCES reasoning/reasoning.cc DEPS reacq_geometry)

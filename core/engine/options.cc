@@ -23,6 +23,7 @@ Status EngineOptions::Check() const {
     return InvalidArgument("min_correspondences = " + std::to_string(min_correspondences) +
                            " must be >= 4");
   }
+  REACQ_RETURN_IF_ERROR(index.Check());
   if (matcher != "exhaustive" && matcher != "index") {
     return InvalidArgument("matcher = '" + matcher + "' must be 'exhaustive' or 'index'");
   }
@@ -172,6 +173,8 @@ const std::vector<Entry>& Table() {
                   &RansacOptions::inlier_threshold_px),
       IntEntry("refit_rounds", "least-squares refits on the inliers", &EngineOptions::ransac,
                &RansacOptions::refit_rounds),
+      DoubleEntry("refit_threshold_px", "RANSAC refit: fit only inliers this close, px",
+                  &EngineOptions::ransac, &RansacOptions::refit_threshold_px),
       IntEntry("seed", "RANSAC random seed", &EngineOptions::ransac, &RansacOptions::seed),
       DoubleEntry("alpha", "inlier-count discount of the confidence (full weight at 1/alpha)",
                   &EngineOptions::confidence, &ConfidenceOptions::alpha),
@@ -228,6 +231,13 @@ const std::vector<Entry>& Table() {
                   &EngineOptions::min_model_keypoints),
       TopIntEntry("min_correspondences", "correspondences a view needs before RANSAC",
                   &EngineOptions::min_correspondences),
+      IntEntry("index_leaves_checked", "index: tree leaves visited per frame feature",
+               &EngineOptions::index, &IndexOptions::leaves_checked),
+      IntEntry("index_min_descriptors", "index: below this many view descriptors search exhaustively",
+               &EngineOptions::index, &IndexOptions::min_descriptors),
+      IntEntry("index_branching", "index: children per tree node", &EngineOptions::index,
+               &IndexOptions::branching),
+      IntEntry("index_depth", "index: tree depth", &EngineOptions::index, &IndexOptions::depth),
       {"matcher", "'index' (shared approximate index) or 'exhaustive'",
        [](const EngineOptions& o) { return o.matcher; },
        [](EngineOptions* o, const std::string& v) {

@@ -10,6 +10,7 @@
 #include "core/common/status.h"
 #include "core/features/features.h"
 #include "core/geometry/homography.h"
+#include "core/matching/index.h"
 #include "core/matching/matcher.h"
 #include "core/reasoning/reasoning.h"
 
@@ -26,8 +27,10 @@ struct EngineOptions {
   int min_model_keypoints = 12;
   // RANSAC runs only on views with at least this many correspondences (>= 4).
   int min_correspondences = 8;
-  // Matcher: "index" (shared approximate index, sub-linear in views) or "exhaustive".
-  std::string matcher = "exhaustive";
+  // Matcher: "index" (shared approximate index, sub-linear in views) or "exhaustive" (every view
+  // feature against every frame feature: the definition the index must agree with).
+  std::string matcher = "index";
+  IndexOptions index;
 
   Status Check() const;
 

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <sstream>
 
+#include <opencv2/core/utility.hpp>
 #include <spdlog/spdlog.h>
 
 #include "core/augmentation/augmentation.h"
@@ -17,7 +18,6 @@ namespace reacq {
 // One object in memory, with what matching needs precomputed.
 struct Reacquirer::Entry {
   Object object;
-  std::vector<cv::Mat> normalized;  // per view: unit-norm float descriptors
   int64_t last_view_counter = 0;    // detect_counter_ when a view was last added
 };
 
@@ -81,8 +81,21 @@ Homography Inverse(const Homography& h) { return h.inv(); }
 
 }  // namespace
 
+namespace {
+
+IndexOptions IndexOptionsFor(const EngineOptions& options) {
+  IndexOptions o = options.index;
+  o.exhaustive = options.matcher == "exhaustive";
+  o.seed = options.ransac.seed;
+  return o;
+}
+
+}  // namespace
+
 Reacquirer::Reacquirer(const EngineOptions& options, ObjectStore* store)
-    : options_(options), store_(store) {}
+    : options_(options),
+      store_(store),
+      index_(std::make_unique<DescriptorIndex>(IndexOptionsFor(options))) {}
 
 Reacquirer::~Reacquirer() = default;
 
@@ -101,7 +114,7 @@ Status Reacquirer::Load() {
   std::unique_lock lock(mutex_);
   for (Object& o : *objects) {
     auto entry = std::make_unique<Entry>();
-    for (const View& v : o.views) entry->normalized.push_back(NormalizeDescriptors(v.descriptors));
+    for (const View& v : o.views) index_->AddView(o.id, v.id, v.descriptors);
     next_object_id_ = std::max(next_object_id_, o.id + 1);
     const int64_t id = o.id;
     entry->object = std::move(o);
@@ -174,7 +187,7 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
     view.scale_to_teach = std::sqrt(Area(gesture) / std::max(1.0, Area(o.views[0].gesture)));
     if (store_) REACQ_RETURN_IF_ERROR(store_->InsertView(o.id, view));
     o.next_view_id = view.id + 1;
-    existing->normalized.push_back(NormalizeDescriptors(view.descriptors));
+    index_->AddView(o.id, view.id, view.descriptors);
     o.views.push_back(std::move(view));
     existing->last_view_counter = detect_counter_;
     result.object_id = o.id;
@@ -203,7 +216,7 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
   }
   if (store_) REACQ_RETURN_IF_ERROR(store_->InsertObject(o));
   ++next_object_id_;
-  entry->normalized.push_back(NormalizeDescriptors(o.views[0].descriptors));
+  index_->AddView(o.id, o.views[0].id, o.views[0].descriptors);
   entry->last_view_counter = detect_counter_;
   result.object_id = o.id;
   result.view_id = o.views[0].id;
@@ -223,7 +236,6 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   if (!features_or.ok()) return features_or.status();
   const FeatureSet& features = *features_or;
   result.num_frame_features = features.size();
-  const cv::Mat frame_normalized = NormalizeDescriptors(features.descriptors);
   result.extract_ms = MsSince(t0);
   const auto t1 = std::chrono::steady_clock::now();
 
@@ -235,44 +247,60 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     if (auto it = cameras_.find(frame.camera_id); it != cameras_.end()) camera = it->second;
     const std::vector<cv::Point2d> frame_undistorted = UndistortPoints(camera, features.points);
 
-    std::vector<cv::Point2d> vp, fu, fd;
-    for (const auto& [id, entry] : objects_) {
-      const Object& o = entry->object;
-      for (size_t vi = 0; vi < o.views.size(); ++vi) {
+    // One pass over the shared index gives every view's correspondences; RANSAC runs only on
+    // views with enough of them, in parallel, each with the same seed (deterministic).
+    std::vector<ViewMatches> candidates =
+        index_->Match(features.descriptors, options_.matching, options_.min_correspondences);
+    std::vector<std::optional<ViewHypothesis>> results(candidates.size());
+    cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& r) {
+      std::vector<cv::Point2d> vp, fu, fd;
+      for (int ci = r.start; ci < r.end; ++ci) {
+        const ViewMatches& vm = candidates[ci];
+        auto it = objects_.find(vm.object_id);
+        if (it == objects_.end()) continue;
+        const Object& o = it->second->object;
+        int vi = -1;
+        for (size_t k = 0; k < o.views.size(); ++k) {
+          if (o.views[k].id == vm.view_id) vi = static_cast<int>(k);
+        }
+        if (vi < 0) continue;
         const View& view = o.views[vi];
-        const std::vector<Correspondence> matches =
-            MatchExhaustive(entry->normalized[vi], frame_normalized, options_.matching);
-        if (static_cast<int>(matches.size()) < options_.min_correspondences) continue;
         vp.clear();
         fu.clear();
         fd.clear();
-        for (const Correspondence& c : matches) {
+        for (const Correspondence& c : vm.correspondences) {
           vp.push_back(view.points_undistorted[c.view_index]);
           fu.push_back(frame_undistorted[c.frame_index]);
           fd.push_back(features.points[c.frame_index]);
         }
-        RansacReport r = EstimateHomographyRansac(vp, fu, fd, camera, options_.ransac);
-        if (!r.success) continue;
-        const double c = Confidence(r.num_inliers, view.num_keypoints(), options_.confidence.alpha);
+        RansacReport rep = EstimateHomographyRansac(vp, fu, fd, camera, options_.ransac);
+        if (!rep.success) continue;
+        const double c =
+            Confidence(rep.num_inliers, view.num_keypoints(), options_.confidence.alpha);
         if (c < options_.confidence.t_c) continue;
         const std::string why =
-            HomographyDegeneracy(r.frame_from_view, view.teach_gesture_undistorted, features.image_width,
-                                 features.image_height, options_.reasoning.sanity);
+            HomographyDegeneracy(rep.frame_from_view, view.teach_gesture_undistorted,
+                                 features.image_width, features.image_height,
+                                 options_.reasoning.sanity);
         if (!why.empty()) {
           spdlog::debug("detect: object {} view {} rejected: {}", o.id, view.id, why);
           continue;
         }
         ViewHypothesis h;
         h.object_id = o.id;
-        h.view_index = static_cast<int>(vi);
+        h.view_index = vi;
         h.view_id = view.id;
-        h.frame_from_view = r.frame_from_view;
+        h.frame_from_view = rep.frame_from_view;
         h.confidence = c;
-        h.num_inliers = r.num_inliers;
-        h.num_matches = static_cast<int>(matches.size());
-        h.polygon = DistortPoints(camera, Apply(r.frame_from_view, view.teach_gesture_undistorted));
-        hypotheses.push_back(std::move(h));
+        h.num_inliers = rep.num_inliers;
+        h.num_matches = static_cast<int>(vm.correspondences.size());
+        h.polygon =
+            DistortPoints(camera, Apply(rep.frame_from_view, view.teach_gesture_undistorted));
+        results[ci] = std::move(h);
       }
+    });
+    for (auto& h : results) {
+      if (h) hypotheses.push_back(std::move(*h));
     }
     for (const ViewHypothesis& h : BestPerModel(hypotheses, options_.reasoning)) {
       const Object& o = objects_.at(h.object_id)->object;
@@ -389,11 +417,11 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       replaced = o.views[decision.replace_view_index].id;
     }
     if (decision.replace_view_index >= 1) {
+      index_->RemoveView(o.id, replaced);
       o.views.erase(o.views.begin() + decision.replace_view_index);
-      entry.normalized.erase(entry.normalized.begin() + decision.replace_view_index);
     }
     o.next_view_id = view.id + 1;
-    entry.normalized.push_back(NormalizeDescriptors(view.descriptors));
+    index_->AddView(o.id, view.id, view.descriptors);
     ViewAdded added{o.id, view.id, replaced, view.scale_to_teach, decision.reason};
     spdlog::info("augment: object {} '{}' +view {} ({} keypoints, scale {:.2f} to teach; {})", o.id,
                  o.name, view.id, view.num_keypoints(), view.scale_to_teach, decision.reason);
@@ -479,6 +507,7 @@ Status Reacquirer::RemoveObject(int64_t id) {
   if (it == objects_.end()) return NotFound("no object with id " + std::to_string(id));
   if (store_) REACQ_RETURN_IF_ERROR(store_->DeleteObject(id));
   spdlog::info("delete: object {} '{}'", id, it->second->object.name);
+  index_->RemoveObject(id);
   objects_.erase(it);
   return Status::Ok();
 }

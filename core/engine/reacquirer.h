@@ -19,6 +19,7 @@
 #include "core/camera/camera.h"
 #include "core/common/status.h"
 #include "core/engine/options.h"
+#include "core/matching/index.h"
 #include "core/model/model.h"
 #include "core/reasoning/reasoning.h"
 #include "core/store/object_store.h"
@@ -116,6 +117,7 @@ class Reacquirer {
   std::map<std::string, CameraCalibration> cameras_;
   int64_t next_object_id_ = 1;
   int64_t detect_counter_ = 0;
+  std::unique_ptr<DescriptorIndex> index_;  // over every view of every object
 };
 
 }  // namespace reacq

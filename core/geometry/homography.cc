@@ -19,6 +19,11 @@ Status RansacOptions::Check() const {
     m << "ransac.inlier_threshold_px (t_d) = " << inlier_threshold_px << " must be > 0";
     return InvalidArgument(m.str());
   }
+  if (!(refit_threshold_px > 0.0)) {
+    std::ostringstream m;
+    m << "ransac.refit_threshold_px = " << refit_threshold_px << " must be > 0";
+    return InvalidArgument(m.str());
+  }
   if (refit_rounds < 0) {
     return InvalidArgument("ransac.refit_rounds = " + std::to_string(refit_rounds) +
                            " must be >= 0");
@@ -253,15 +258,23 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
   }
   if (!have || best.inliers < 4) return report;
 
-  // Refit on the inliers (least squares), keeping the refit only when it scores at least as well.
+  // Refit on the inliers (least squares). Each round fits the inliers that lie within
+  // refit_threshold_px of the current model (all inliers when fewer than 8 do), then re-scores at
+  // t_d. The refit is the result (ALGORITHM.md: "then refit it on all inliers"), unless it loses
+  // more than a twentieth of the inliers, which only a degenerate inlier set does.
   std::vector<char> mask;
   ScoreHomography(best_h, view_points, frame_points, frame_camera, options.inlier_threshold_px, 0,
                   &mask);
+  const double tight = std::min(options.refit_threshold_px, options.inlier_threshold_px);
   for (int round = 0; round < options.refit_rounds; ++round) {
+    std::vector<char> tight_mask;
+    const Score tight_score = ScoreHomography(best_h, view_points, frame_points, frame_camera,
+                                              tight, 0, &tight_mask);
+    const std::vector<char>& use = tight_score.inliers >= 8 ? tight_mask : mask;
     from.clear();
     to.clear();
     for (size_t i = 0; i < n; ++i) {
-      if (mask[i]) {
+      if (use[i]) {
         from.push_back(view_points[i]);
         to.push_back(frame_points_undistorted[i]);
       }
@@ -271,10 +284,12 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
     std::vector<char> new_mask;
     const Score s = ScoreHomography(h, view_points, frame_points, frame_camera,
                                     options.inlier_threshold_px, 0, &new_mask);
-    if (s.inliers < best.inliers || (s.inliers == best.inliers && s.error >= best.error)) break;
+    if (20 * s.inliers < 19 * best.inliers) break;
+    const bool same = new_mask == mask;
     best = s;
     best_h = h;
     mask.swap(new_mask);
+    if (same) break;
   }
   report.success = true;
   report.frame_from_view = best_h;

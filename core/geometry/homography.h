@@ -19,7 +19,11 @@ struct RansacOptions {
   int num_iterations = 600;          // N: hypotheses drawn
   double inlier_threshold_px = 10.0;  // t_d: max distance of a re-distorted projection, px
   uint64_t seed = 0;                 // same input + seed = bit-identical output
-  int refit_rounds = 3;              // refits on the inliers (each re-selects inliers)
+  int refit_rounds = 3;              // least-squares refits on the inliers (each re-selects them)
+  // The refits fit only the inliers within this distance (px), when at least 8 are, so that the
+  // loose t_d (parallax tolerance) does not blur the final homography; inliers and confidence
+  // are still counted at t_d.
+  double refit_threshold_px = 3.0;
   Status Check() const;
 };
 

@@ -133,8 +133,8 @@ int main(int argc, char** argv) {
     std::printf("%s: %zu detection(s)\n", images[k].c_str(), result->detections.size());
     for (const reacq::Detection& d : result->detections) {
       ++found;
-      std::printf("  %s  confidence %.3f  inliers %d/%d  polygon", d.name.c_str(), d.confidence,
-                  d.num_inliers, d.num_matches);
+      std::printf("  %s  confidence %.3f  inliers %d/%d  view %lld  polygon", d.name.c_str(),
+                  d.confidence, d.num_inliers, d.num_matches, static_cast<long long>(d.view_id));
       for (const auto& p : d.polygon) std::printf(" %.1f,%.1f", p.x, p.y);
       std::printf("\n");
       char label[256];

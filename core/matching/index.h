@@ -1,0 +1,98 @@
+// A shared index over the descriptors of every view of every model, so that matching a frame
+// costs close to the frame's own feature extraction however many views the database holds
+// (issue 6; the paper's Sec. 5 names a vocabulary tree, Nister & Stewenius 2006, as the way out).
+//
+// The index answers the engine's matching rule (MatchExhaustive: for each view feature the most
+// similar frame feature, kept when similarity >= s_min and, with the ratio test on, clearly better
+// than the second best) but compares each view feature only with the frame features that fall in
+// the same or a nearby leaf of a hierarchical k-means tree over unit descriptors. Below
+// `min_descriptors` (or with `exhaustive` set) it compares everything: exactly MatchExhaustive.
+//
+// Descriptors are not copied: the index keeps a reference (cv::Mat header) to each view's 8-bit
+// descriptor matrix plus 12 bytes per feature (inverse norm and inverted-file entry).
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/common/status.h"
+#include "core/matching/matcher.h"
+
+namespace reacq {
+
+struct IndexOptions {
+  bool exhaustive = false;       // compare every view feature with every frame feature
+  int branching = 16;            // children per tree node
+  int depth = 3;                 // levels: branching^depth leaves
+  int leaves_checked = 3;        // leaves visited per frame feature (best-bin-first)
+  int min_descriptors = 20000;   // below this many indexed descriptors, search exhaustively
+  int training_sample = 50000;   // descriptors sampled to train the tree
+  int kmeans_iterations = 8;
+  uint64_t seed = 0;
+  Status Check() const;
+};
+
+struct ViewMatches {
+  int64_t object_id = 0;
+  int64_t view_id = 0;
+  std::vector<Correspondence> correspondences;  // view_index = row in the view's descriptors
+};
+
+class DescriptorIndex {
+ public:
+  explicit DescriptorIndex(const IndexOptions& options);
+  ~DescriptorIndex();
+
+  // `descriptors_u8`: N x 128 CV_8U, shared (not copied); it must not be modified afterwards.
+  void AddView(int64_t object_id, int64_t view_id, const cv::Mat& descriptors_u8);
+  void RemoveView(int64_t object_id, int64_t view_id);
+  void RemoveObject(int64_t object_id);
+
+  // Correspondences of every view with at least `min_matches` of them, ordered by (object, view).
+  // `frame_u8` are the frame's 8-bit descriptors. Safe to call from several threads at once (not
+  // concurrently with Add/Remove, which the engine serialises).
+  std::vector<ViewMatches> Match(const cv::Mat& frame_u8, const MatchOptions& options,
+                                 int min_matches) const;
+
+  size_t num_views() const { return slots_.size() - free_slots_; }
+  size_t num_descriptors() const { return num_descriptors_; }
+  bool trained() const { return !centres_.empty(); }
+  // Bytes held by the index itself (not the shared descriptors).
+  size_t MemoryBytes() const;
+
+ private:
+  struct Slot;
+  struct Scratch;
+  void MaybeRetrain();
+  void Train();
+  void AssignSlot(Slot* slot);
+  // The leaves nearest to a unit descriptor, best first (best-bin-first descent).
+  void NearestLeaves(const float* unit_descriptor, int count, std::vector<int>* leaves) const;
+  int NearestLeaf(const float* unit_descriptor) const;
+  std::vector<ViewMatches> MatchExhaustiveAll(const cv::Mat& frame_u8, const MatchOptions& options,
+                                              int min_matches) const;
+
+  IndexOptions options_;
+  std::vector<std::unique_ptr<Slot>> slots_;
+  size_t free_slots_ = 0;
+  size_t num_descriptors_ = 0;
+  size_t trained_at_ = 0;        // num_descriptors_ when last trained
+  uint32_t next_base_ = 0;       // global feature ids handed out so far
+  // Tree: node n has a unit centre (row n of centres_; the root's is unused) and children
+  // [first_child_[n], first_child_[n] + num_children_[n]); a leaf has no children and an id.
+  cv::Mat centres_;
+  std::vector<int> first_child_;
+  std::vector<int> num_children_;
+  std::vector<int> leaf_of_node_;  // -1 for inner nodes
+  // Inverted file: per leaf, (slot, feature) entries.
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> leaves_;
+  mutable std::mutex scratch_mutex_;
+  mutable std::vector<std::unique_ptr<Scratch>> scratch_pool_;
+};
+
+}  // namespace reacq
