@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The README's test command: installs what is needed (Debian 12 packages, and Chromium + Node for
+# the tablet's browser test), builds everything warning-free, and runs every test with ctest:
+# unit tests, server tests through a real stub, end-to-end tests with the real binaries, the
+# evaluation on a small real subset (label `eval`), the planner corpus and the browser test.
+#   scripts/test.sh [ctest args...]      e.g. scripts/test.sh -L unit
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+scripts/install-deps.sh --browser
+
+BUILD_DIR=${REACQ_BUILD_DIR:-build}
+JOBS=${REACQ_JOBS:-$(nproc)}
+cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DREACQ_WERROR=ON
+cmake --build "$BUILD_DIR" -j "$JOBS"
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 "$@"
