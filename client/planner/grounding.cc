@@ -1,0 +1,350 @@
+#include "client/planner/grounding.h"
+
+#include <algorithm>
+#include <cctype>
+#include <map>
+#include <set>
+#include <sstream>
+
+namespace reacq::planner {
+namespace {
+
+// Words that carry no identity ("the pallet of tires" = "tire pallet").
+const std::set<std::string>& FillerWords() {
+  static const std::set<std::string> words = {
+      "a",    "an",   "the",   "of",    "some",  "that",   "this",  "these", "those",
+      "my",   "your", "our",   "its",   "their", "please", "one",   "thing", "object",
+      "for",  "to",   "there", "here",  "over",  "again",  "now",   "me",    "and",
+      "just", "any",  "kind",  "sort",  "item",  "called", "named", "which", "is",
+      "are",  "was",  "were",  "you",   "u",     "we",     "us",    "him",   "her",
+      "them", "all",  "yonder", "last", "seen",  "located", "sitting", "standing", "lying",
+      "stuff"};
+  return words;
+}
+
+// Irregular plurals; everything else goes through the suffix rules of Singular().
+const std::map<std::string, std::string>& IrregularPlurals() {
+  static const std::map<std::string, std::string> words = {
+      {"shelves", "shelf"}, {"knives", "knife"}, {"people", "person"}, {"children", "child"},
+      {"men", "man"},       {"women", "woman"},  {"feet", "foot"},     {"mice", "mouse"},
+      {"teeth", "tooth"},   {"leaves", "leaf"},  {"halves", "half"},   {"wolves", "wolf"},
+      {"boxes", "box"},     {"series", "series"}, {"species", "species"}, {"glasses", "glass"}};
+  return words;
+}
+
+// A small synonym table, word sequence -> canonical words. Applied to names and expressions
+// alike, so either spelling in a name matches either in a command.
+const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>>& Synonyms() {
+  static const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>> table =
+      {
+          {{"tyre"}, {"tire"}},
+          {{"lorry"}, {"truck"}},
+          {{"carton"}, {"box"}},
+          {{"cardboard", "box"}, {"box"}},
+          {{"skid"}, {"pallet"}},
+          {{"washer"}, {"washing", "machine"}},
+          {{"washing", "mashine"}, {"washing", "machine"}},
+          {{"laundry", "machine"}, {"washing", "machine"}},
+          {{"fridge"}, {"refrigerator"}},
+          {{"genset"}, {"generator"}},
+          {{"gen", "set"}, {"generator"}},
+          {{"couch"}, {"sofa"}},
+          {{"settee"}, {"sofa"}},
+          {{"bicycle"}, {"bike"}},
+          {{"mug"}, {"cup"}},
+          {{"automobile"}, {"car"}},
+          {{"tv"}, {"television"}},
+          {{"telly"}, {"television"}},
+          {{"trashcan"}, {"trash", "can"}},
+          {{"garbage", "can"}, {"trash", "can"}},
+          {{"garbage", "bin"}, {"trash", "can"}},
+          {{"rubbish", "bin"}, {"trash", "can"}},
+          {{"waste", "bin"}, {"trash", "can"}},
+          {{"dustbin"}, {"trash", "can"}},
+          {{"trash", "bin"}, {"trash", "can"}},
+          {{"grey"}, {"gray"}},
+          {{"large"}, {"big"}},
+          {{"huge"}, {"big"}},
+          {{"little"}, {"small"}},
+          {{"tiny"}, {"small"}},
+          {{"wooden"}, {"wood"}},
+          {{"drum"}, {"barrel"}},
+          {{"poster"}, {"picture"}},
+          {{"painting"}, {"picture"}},
+          {{"image"}, {"picture"}},
+          {{"photo"}, {"picture"}},
+          {{"photograph"}, {"picture"}},
+          {{"mural"}, {"picture"}},
+      };
+  return table;
+}
+
+// Attribute classes: an expression word and a name word of the same class that differ
+// ("blue truck" vs "red truck") contradict each other.
+int AttributeClass(const std::string& word) {
+  static const std::map<std::string, int> classes = {
+      {"red", 1},   {"blue", 1},   {"green", 1},  {"yellow", 1}, {"black", 1},  {"white", 1},
+      {"orange", 1}, {"gray", 1},  {"brown", 1},  {"purple", 1}, {"pink", 1},   {"silver", 1},
+      {"big", 2},   {"small", 2},  {"left", 3},   {"right", 3},  {"top", 4},    {"bottom", 4},
+      {"upper", 4}, {"lower", 4},  {"front", 5},  {"back", 5},   {"rear", 5},   {"wood", 6},
+      {"metal", 6}, {"plastic", 6}, {"steel", 6}, {"empty", 7},  {"full", 7},   {"new", 8},
+      {"old", 8}};
+  auto it = classes.find(word);
+  return it == classes.end() ? 0 : it->second;
+}
+
+std::string Singular(const std::string& w) {
+  auto irregular = IrregularPlurals().find(w);
+  if (irregular != IrregularPlurals().end()) return irregular->second;
+  auto ends_with = [&w](const char* suffix) {
+    const std::string s(suffix);
+    return w.size() > s.size() && w.compare(w.size() - s.size(), s.size(), s) == 0;
+  };
+  if (w.size() <= 3 || std::any_of(w.begin(), w.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); })) {
+    return w;
+  }
+  if (ends_with("ies") && w.size() > 4) return w.substr(0, w.size() - 3) + "y";
+  if (ends_with("sses") || ends_with("xes") || ends_with("ches") || ends_with("shes") ||
+      ends_with("zzes")) {
+    return w.substr(0, w.size() - 2);
+  }
+  if (ends_with("ss") || ends_with("us") || ends_with("is")) return w;
+  if (ends_with("s")) return w.substr(0, w.size() - 1);
+  return w;
+}
+
+std::vector<std::string> Tokenize(std::string_view text) {
+  std::vector<std::string> words;
+  std::string current;
+  auto flush = [&] {
+    if (!current.empty()) words.push_back(current);
+    current.clear();
+  };
+  for (size_t i = 0; i < text.size(); ++i) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    if (std::isalnum(c)) {
+      current.push_back(static_cast<char>(std::tolower(c)));
+    } else if (c == '\'' && !current.empty()) {
+      // "robot's" -> "robot"; "where's" is handled by the parser before it gets here.
+      while (i + 1 < text.size() && std::isalpha(static_cast<unsigned char>(text[i + 1]))) ++i;
+      flush();
+    } else if (c >= 0x80) {
+      current.push_back(static_cast<char>(c));  // keep UTF-8 bytes: names may not be English
+    } else {
+      flush();
+    }
+  }
+  flush();
+  return words;
+}
+
+std::vector<std::string> ApplySynonyms(const std::vector<std::string>& words) {
+  std::vector<std::string> out;
+  size_t i = 0;
+  while (i < words.size()) {
+    size_t best_len = 0;
+    const std::vector<std::string>* replacement = nullptr;
+    for (const auto& [from, to] : Synonyms()) {
+      if (from.size() <= best_len || i + from.size() > words.size()) continue;
+      if (std::equal(from.begin(), from.end(), words.begin() + static_cast<std::ptrdiff_t>(i))) {
+        best_len = from.size();
+        replacement = &to;
+      }
+    }
+    if (replacement != nullptr) {
+      out.insert(out.end(), replacement->begin(), replacement->end());
+      i += best_len;
+    } else {
+      out.push_back(words[i]);
+      ++i;
+    }
+  }
+  return out;
+}
+
+bool HasDigit(const std::string& w) {
+  return std::any_of(w.begin(), w.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+}
+
+// Edits tolerated between two words, by the length of the shorter: none for 1-3 letters (too
+// many short words are one edit apart), one for 4-5, two from 6. Numbers must match exactly
+// ("box 1" is not "box 2").
+int AllowedEdits(const std::string& a, const std::string& b) {
+  if (HasDigit(a) || HasDigit(b)) return 0;
+  const size_t n = std::min(a.size(), b.size());
+  if (n <= 3) return 0;
+  if (n <= 5) return 1;
+  return 2;
+}
+
+// Similarity of two words: 1 when equal, 0.85 / 0.7 for one / two tolerated edits, else 0.
+double WordSimilarity(const std::string& a, const std::string& b) {
+  if (a == b) return 1.0;
+  const int allowed = AllowedEdits(a, b);
+  if (allowed == 0) return 0.0;
+  const int d = EditDistance(a, b);
+  return d <= allowed ? 1.0 - 0.15 * d : 0.0;
+}
+
+std::string Join(const std::vector<std::string>& words) {
+  std::string s;
+  for (const auto& w : words) s += w;
+  return s;
+}
+
+double ScoreWords(const std::vector<std::string>& query, const std::vector<std::string>& name) {
+  if (query.empty() || name.empty()) return 0.0;
+  // Greedy one-to-one assignment, most similar pairs first.
+  struct Pair {
+    double sim;
+    size_t q, n;
+  };
+  std::vector<Pair> pairs;
+  for (size_t q = 0; q < query.size(); ++q) {
+    for (size_t n = 0; n < name.size(); ++n) {
+      const double sim = WordSimilarity(query[q], name[n]);
+      if (sim > 0.0) pairs.push_back({sim, q, n});
+    }
+  }
+  std::stable_sort(pairs.begin(), pairs.end(),
+                   [](const Pair& a, const Pair& b) { return a.sim > b.sim; });
+  std::vector<double> query_sim(query.size(), 0.0);
+  std::vector<bool> name_used(name.size(), false);
+  for (const Pair& p : pairs) {
+    if (query_sim[p.q] > 0.0 || name_used[p.n]) continue;
+    query_sim[p.q] = p.sim;
+    name_used[p.n] = true;
+  }
+  double matched = 0.0, unmatched = 0.0;
+  for (double s : query_sim) {
+    matched += s;
+    unmatched += 1.0 - s;
+  }
+  // The same letters split differently ("fork lift" = "forklift", "trashcan").
+  double joined = 0.0;
+  if (query.size() != name.size()) joined = WordSimilarity(Join(query), Join(name));
+  if (matched == 0.0) return joined;
+  // An expression word the name lacks costs half as much as a name word the expression lacks:
+  // people add words ("the big yellow generator") more often than they drop them.
+  const double precision = matched / (matched + 0.5 * unmatched);
+  const double recall = matched / static_cast<double>(name.size());
+  double score = 2.0 * precision * recall / (precision + recall);
+  // Contradicting attributes: an unmatched expression word and an unmatched name word of the
+  // same class ("blue truck" for "red truck").
+  for (size_t q = 0; q < query.size(); ++q) {
+    const int cls = AttributeClass(query[q]);
+    if (query_sim[q] > 0.0 || cls == 0) continue;
+    for (size_t n = 0; n < name.size(); ++n) {
+      if (!name_used[n] && AttributeClass(name[n]) == cls) {
+        score *= 0.5;
+        break;
+      }
+    }
+  }
+  return std::min(1.0, std::max(score, joined));
+}
+
+}  // namespace
+
+std::string GroundingOptions::Check() const {
+  std::ostringstream err;
+  if (!(min_score > 0.0 && min_score <= 1.0)) {
+    err << "min_score must be in (0, 1], got " << min_score;
+  } else if (!(ambiguity_margin >= 0.0 && ambiguity_margin < 1.0)) {
+    err << "ambiguity_margin must be in [0, 1), got " << ambiguity_margin;
+  } else if (max_closest < 0) {
+    err << "max_closest must be >= 0, got " << max_closest;
+  }
+  return err.str();
+}
+
+const char* GroundingStatusName(GroundingStatus status) {
+  switch (status) {
+    case GroundingStatus::kOk:
+      return "ok";
+    case GroundingStatus::kAmbiguous:
+      return "ambiguous";
+    case GroundingStatus::kUnknown:
+      return "unknown";
+  }
+  return "unknown";
+}
+
+int EditDistance(std::string_view a, std::string_view b) {
+  const size_t n = a.size(), m = b.size();
+  std::vector<std::vector<int>> d(n + 1, std::vector<int>(m + 1, 0));
+  for (size_t i = 0; i <= n; ++i) d[i][0] = static_cast<int>(i);
+  for (size_t j = 0; j <= m; ++j) d[0][j] = static_cast<int>(j);
+  for (size_t i = 1; i <= n; ++i) {
+    for (size_t j = 1; j <= m; ++j) {
+      const int cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) {
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+      }
+    }
+  }
+  return d[n][m];
+}
+
+std::vector<std::string> NormalizeWords(std::string_view text) {
+  std::vector<std::string> words = Tokenize(text);
+  for (auto& w : words) w = Singular(w);
+  words = ApplySynonyms(words);
+  std::vector<std::string> out;
+  for (auto& w : words) {
+    if (FillerWords().count(w) == 0) out.push_back(w);
+  }
+  // A name made only of filler ("the thing") keeps its words, so it can still be referred to.
+  if (out.empty()) return words;
+  return out;
+}
+
+double GroundingScore(std::string_view expression, std::string_view name) {
+  return ScoreWords(NormalizeWords(expression), NormalizeWords(name));
+}
+
+GroundingResult Ground(std::string_view expression, const std::vector<NamedObject>& objects,
+                       const GroundingOptions& options) {
+  GroundingResult result;
+  result.expression_words = NormalizeWords(expression);
+  std::vector<Candidate> scored;
+  for (const NamedObject& object : objects) {
+    const double score = ScoreWords(result.expression_words, NormalizeWords(object.name));
+    scored.push_back({object.id, object.name, score});
+  }
+  std::stable_sort(scored.begin(), scored.end(), [](const Candidate& a, const Candidate& b) {
+    if (a.score != b.score) return a.score > b.score;
+    return a.name < b.name;
+  });
+  if (scored.empty() || scored[0].score < options.min_score) {
+    result.status = GroundingStatus::kUnknown;
+    for (const Candidate& c : scored) {
+      if (static_cast<int>(result.candidates.size()) >= options.max_closest) break;
+      if (c.score > 0.0) result.candidates.push_back(c);
+    }
+    return result;
+  }
+  const Candidate& best = scored[0];
+  std::vector<Candidate> close;
+  for (const Candidate& c : scored) {
+    if (c.score >= options.min_score && best.score - c.score <= options.ambiguity_margin) {
+      close.push_back(c);
+    }
+  }
+  // A unique exact match wins over near matches ("tire pallet" when "tire palette" also exists).
+  const bool unique_exact = best.score >= 1.0 && (scored.size() == 1 || scored[1].score < 1.0);
+  if (close.size() == 1 || unique_exact) {
+    result.status = GroundingStatus::kOk;
+    result.object = best;
+    for (const Candidate& c : scored) {
+      if (c.score >= options.min_score) result.candidates.push_back(c);
+    }
+    return result;
+  }
+  result.status = GroundingStatus::kAmbiguous;
+  result.candidates = close;
+  return result;
+}
+
+}  // namespace reacq::planner
