@@ -1,0 +1,589 @@
+// reacq-stream: streams camera frames to a reacq-server's Detect stream and prints the
+// detections as they arrive; optionally writes the frames with the reconstituted gestures
+// drawn and labelled (--annotate).
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <condition_variable>
+#include <csignal>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
+
+#include <grpcpp/grpcpp.h>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
+
+#include "client/stream/source.h"
+#include "core/camera/camera.h"
+#include "core/viz/annotate.h"
+#include "reacq/v1/reacq.grpc.pb.h"
+
+namespace reacq::stream {
+namespace {
+
+namespace pb = ::reacq::v1;
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::atomic<bool> g_stop{false};
+void OnSignal(int) { g_stop = true; }
+
+void PrintUsage(std::ostream& out) {
+  out << R"(Usage: reacq-stream [options] SOURCE
+Streams frames to a reacq-server (its Detect stream, JPEG-encoded) and prints the detections of
+the taught objects as they arrive.
+
+SOURCE is one of
+  a video file              recording.mp4
+  a folder of images        frames/            (image files, sorted by name)
+  a glob of images          'frames/*.jpg'     (quote it so the shell leaves it alone)
+  an image file             shot.png
+  a camera device           /dev/video0, or its index: 0
+  a network stream          rtsp://host/stream, http://host/video.mjpg
+
+Options:
+  --server ADDR        the server (default 127.0.0.1:50051)
+  --camera-id ID       this camera's id (default "default"); run one streamer per camera, each
+                       with its own id, against one server: the objects are shared
+  --fps F              send at most F frames per second (e.g. 2 for the paper's robot); default:
+                       as fast as the server processes them
+  --loop               start again at the end of a file source
+  --start N            first frame to send (1-based, default 1)
+  --step K             send every K-th frame from --start (default 1)
+  --max-frames N       stop after sending N frames (default: no limit)
+  --in-flight N        frames sent and not yet answered, at most (default 1 for files, so every
+                       frame is processed; 2 for live sources, whose stale frames the server drops)
+  --pose-csv FILE      robot pose per frame: rows "timestamp,x,y,z,roll,pitch,yaw" (s, m, rad),
+                       optional header; a header starting with "frame" keys rows by frame number.
+                       Timestamps < 1e9 are seconds from the source's start, else Unix seconds
+  --pose-max-gap S     a pose further than S seconds from the frame is not used (default 0.5)
+  --calibration FILE   camera calibration, OpenCV YAML/XML with camera_matrix and
+                       distortion_coefficients; registered for the camera before streaming
+  --jpeg-quality Q     1..100 (default 90)
+  --json               one JSON object per processed frame on standard output
+  --quiet              print only the summary
+  --annotate OUT       write the processed frames with the detections drawn and named: a video
+                       when OUT ends in .mp4/.avi/.mkv, else a folder of JPEG files
+  --timeout S          seconds to wait for the server to accept the connection (default 10)
+  -h, --help           this help
+
+Examples:
+  reacq-stream --camera-id front --fps 2 /dev/video0
+  reacq-stream --json --annotate out.mp4 recording.mp4
+  reacq-stream --step 10 --annotate annotated/ 'seq/frames/*.jpg'
+)";
+}
+
+struct Flags {
+  std::string source;
+  std::string server = "127.0.0.1:50051";
+  std::string camera_id = "default";
+  double fps = 0;
+  bool loop = false;
+  int start = 1;
+  int step = 1;
+  long max_frames = -1;
+  int in_flight = 0;  // 0 = by source kind
+  std::string pose_csv;
+  double pose_max_gap_s = 0.5;
+  std::string calibration;
+  int jpeg_quality = 90;
+  bool json = false;
+  bool quiet = false;
+  std::string annotate;
+  double timeout_s = 10;
+};
+
+bool ToNumber(const std::string& s, double* out) {
+  try {
+    size_t used = 0;
+    *out = std::stod(s, &used);
+    return used == s.size() && std::isfinite(*out);
+  } catch (...) {
+    return false;
+  }
+}
+
+std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg == "-h" || arg == "--help") {
+      *help = true;
+      return "";
+    }
+    if (arg == "--loop") {
+      f->loop = true;
+      continue;
+    }
+    if (arg == "--json") {
+      f->json = true;
+      continue;
+    }
+    if (arg == "--quiet") {
+      f->quiet = true;
+      continue;
+    }
+    if (arg.size() > 2 && arg.rfind("--", 0) == 0) {
+      if (i + 1 >= argc) return arg + " needs a value";
+      const std::string v = argv[++i];
+      double d = 0;
+      const bool numeric = ToNumber(v, &d);
+      auto need_int = [&](double lo, const char* what) -> std::string {
+        if (!numeric || d != std::floor(d) || d < lo) {
+          return arg + " needs " + what + ", got \"" + v + "\"";
+        }
+        return "";
+      };
+      std::string err;
+      if (arg == "--server") {
+        f->server = v;
+      } else if (arg == "--camera-id") {
+        if (v.empty()) return "--camera-id must not be empty";
+        f->camera_id = v;
+      } else if (arg == "--fps") {
+        if (!numeric || d < 0) return "--fps needs a number >= 0, got \"" + v + "\"";
+        f->fps = d;
+      } else if (arg == "--start") {
+        err = need_int(1, "an integer >= 1");
+        f->start = static_cast<int>(d);
+      } else if (arg == "--step") {
+        err = need_int(1, "an integer >= 1");
+        f->step = static_cast<int>(d);
+      } else if (arg == "--max-frames") {
+        err = need_int(1, "an integer >= 1");
+        f->max_frames = static_cast<long>(d);
+      } else if (arg == "--in-flight") {
+        err = need_int(1, "an integer >= 1");
+        f->in_flight = static_cast<int>(d);
+      } else if (arg == "--pose-csv") {
+        f->pose_csv = v;
+      } else if (arg == "--pose-max-gap") {
+        if (!numeric || d < 0) return "--pose-max-gap needs seconds >= 0, got \"" + v + "\"";
+        f->pose_max_gap_s = d;
+      } else if (arg == "--calibration") {
+        f->calibration = v;
+      } else if (arg == "--jpeg-quality") {
+        err = need_int(1, "an integer in 1..100");
+        if (err.empty() && d > 100) err = "--jpeg-quality needs an integer in 1..100, got " + v;
+        f->jpeg_quality = static_cast<int>(d);
+      } else if (arg == "--annotate") {
+        f->annotate = v;
+      } else if (arg == "--timeout") {
+        if (!numeric || d <= 0) return "--timeout needs seconds > 0, got \"" + v + "\"";
+        f->timeout_s = d;
+      } else {
+        return "unknown option " + arg + " (see --help)";
+      }
+      if (!err.empty()) return err;
+      continue;
+    }
+    if (!f->source.empty()) return "more than one SOURCE: \"" + f->source + "\" and \"" + arg + "\"";
+    f->source = arg;
+  }
+  if (f->source.empty()) return "no SOURCE given (see --help)";
+  return "";
+}
+
+int64_t NowNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// Writes annotated frames to a video (opened on the first frame, at its size) or a folder.
+class Annotator {
+ public:
+  Annotator(std::string out, double fps) : out_(std::move(out)), fps_(fps > 0 ? fps : 10.0) {
+    std::string ext = fs::path(out_).extension().string();
+    for (auto& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    video_ = ext == ".mp4" || ext == ".avi" || ext == ".mkv" || ext == ".mov";
+    fourcc_ = ext == ".avi" ? cv::VideoWriter::fourcc('M', 'J', 'P', 'G')
+                            : cv::VideoWriter::fourcc('m', 'p', '4', 'v');
+  }
+
+  std::string Prepare() {
+    std::error_code ec;
+    if (video_) {
+      const fs::path parent = fs::path(out_).parent_path();
+      if (!parent.empty() && !fs::is_directory(parent)) {
+        return "--annotate: no directory " + parent.string();
+      }
+    } else {
+      fs::create_directories(out_, ec);
+      if (ec || !fs::is_directory(out_)) return "--annotate: cannot create directory " + out_;
+    }
+    return "";
+  }
+
+  // Returns "" or an error.
+  std::string Write(const cv::Mat& bgr, int frame_number) {
+    if (!video_) {
+      std::ostringstream name;
+      name << std::setw(6) << std::setfill('0') << frame_number << ".jpg";
+      const std::string path = (fs::path(out_) / name.str()).string();
+      bool ok = false;
+      try {
+        ok = cv::imwrite(path, bgr);
+      } catch (const cv::Exception&) {
+      }
+      return ok ? "" : "cannot write " + path;
+    }
+    if (!writer_.isOpened()) {
+      size_ = bgr.size();
+      try {
+        writer_.open(out_, fourcc_, fps_, size_, true);
+      } catch (const cv::Exception& e) {
+        return "cannot open video " + out_ + ": " + e.what();
+      }
+      if (!writer_.isOpened()) return "cannot open video " + out_ + " for writing";
+    }
+    if (bgr.size() == size_) {
+      writer_.write(bgr);
+    } else {
+      cv::Mat resized;
+      cv::resize(bgr, resized, size_);
+      writer_.write(resized);
+    }
+    ++written_;
+    return "";
+  }
+
+  int written() const { return written_; }
+
+ private:
+  std::string out_;
+  double fps_;
+  bool video_ = false;
+  int fourcc_ = 0;
+  cv::VideoWriter writer_;
+  cv::Size size_;
+  int written_ = 0;
+};
+
+json PolygonJson(const pb::Polygon& polygon) {
+  json pts = json::array();
+  for (const auto& p : polygon.points()) pts.push_back({p.x(), p.y()});
+  return pts;
+}
+
+struct Pending {
+  cv::Mat image;
+  int number = 0;
+};
+
+struct Stats {
+  long sent = 0, processed = 0, dropped = 0, with_detections = 0;
+  std::map<std::string, long> detections_by_name;
+  long views_added = 0;
+};
+
+class Streamer {
+ public:
+  explicit Streamer(const Flags& flags) : flags_(flags) {}
+
+  int Run() {
+    auto source_or = OpenSource(flags_.source, flags_.fps);
+    if (!source_or.ok()) return Error(source_or.status().message());
+    source_ = std::move(*source_or);
+    if (!flags_.pose_csv.empty()) {
+      auto table = PoseTable::Load(flags_.pose_csv);
+      if (!table.ok()) return Error(table.status().message());
+      poses_ = std::move(*table);
+    }
+    max_in_flight_ = flags_.in_flight > 0 ? flags_.in_flight : source_->live() ? 2 : 1;
+    if (!flags_.annotate.empty()) {
+      annotator_.emplace(flags_.annotate, flags_.fps > 0 ? flags_.fps : source_->fps());
+      const std::string err = annotator_->Prepare();
+      if (!err.empty()) return Error(err);
+    }
+
+    auto channel = grpc::CreateChannel(flags_.server, grpc::InsecureChannelCredentials());
+    if (!channel->WaitForConnected(std::chrono::system_clock::now() +
+                                   std::chrono::milliseconds(static_cast<int64_t>(flags_.timeout_s * 1000)))) {
+      return Error("cannot connect to reacq-server at " + flags_.server + " within " +
+                   std::to_string(static_cast<int>(flags_.timeout_s)) + " s");
+    }
+    stub_ = pb::Reacquisition::NewStub(channel);
+
+    if (!flags_.calibration.empty()) {
+      auto calibration = LoadCalibrationFile(flags_.calibration);
+      if (!calibration.ok()) return Error(calibration.status().message());
+      pb::RegisterCameraRequest request;
+      request.set_camera_id(flags_.camera_id);
+      auto* c = request.mutable_calibration();
+      c->set_fx(calibration->fx);
+      c->set_fy(calibration->fy);
+      c->set_cx(calibration->cx);
+      c->set_cy(calibration->cy);
+      for (double k : calibration->distortion) c->add_distortion(k);
+      grpc::ClientContext ctx;
+      ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+      pb::RegisterCameraResponse response;
+      const grpc::Status s = stub_->RegisterCamera(&ctx, request, &response);
+      if (!s.ok()) return Error("RegisterCamera: " + s.error_message());
+    }
+
+    if (!flags_.quiet) {
+      std::cerr << "reacq-stream: " << source_->Describe() << " -> " << flags_.server
+                << " as camera \"" << flags_.camera_id << "\"\n";
+    }
+    std::signal(SIGINT, OnSignal);
+    std::signal(SIGTERM, OnSignal);
+
+    grpc::ClientContext ctx;
+    stream_ = stub_->Detect(&ctx);
+    std::thread reader([this] { ReadResponses(); });
+    const std::string send_error = SendFrames();
+    stream_->WritesDone();
+    reader.join();
+    const grpc::Status status = stream_->Finish();
+    PrintSummary();
+    if (!status.ok()) {
+      return Error("the server ended the stream: " + CodeName(status.error_code()) + ": " +
+                   status.error_message());
+    }
+    if (!send_error.empty()) return Error(send_error);
+    if (!annotate_error_.empty()) return Error(annotate_error_);
+    return 0;
+  }
+
+ private:
+  static std::string CodeName(grpc::StatusCode code) {
+    switch (code) {
+      case grpc::StatusCode::INVALID_ARGUMENT:
+        return "INVALID_ARGUMENT";
+      case grpc::StatusCode::NOT_FOUND:
+        return "NOT_FOUND";
+      case grpc::StatusCode::RESOURCE_EXHAUSTED:
+        return "RESOURCE_EXHAUSTED";
+      case grpc::StatusCode::UNAVAILABLE:
+        return "UNAVAILABLE";
+      case grpc::StatusCode::FAILED_PRECONDITION:
+        return "FAILED_PRECONDITION";
+      case grpc::StatusCode::INTERNAL:
+        return "INTERNAL";
+      default:
+        return "code " + std::to_string(static_cast<int>(code));
+    }
+  }
+
+  int Error(const std::string& message) {
+    std::cerr << "reacq-stream: " << message << "\n";
+    return 1;
+  }
+
+  std::string SendFrames() {
+    using Clock = std::chrono::steady_clock;
+    const auto period = flags_.fps > 0 ? std::chrono::duration<double>(1.0 / flags_.fps)
+                                       : std::chrono::duration<double>(0);
+    auto next_send = Clock::now();
+    uint64_t sequence = 0;
+    SourceFrame frame;
+    while (!g_stop) {
+      if (flags_.max_frames >= 0 && stats_.sent >= flags_.max_frames) break;
+      if (!source_->Read(&frame)) {
+        if (flags_.loop && source_->Rewind() && source_->Read(&frame)) {
+          // continue with the first frame
+        } else {
+          break;
+        }
+      }
+      if (frame.number < flags_.start || (frame.number - flags_.start) % flags_.step != 0) continue;
+      {
+        std::unique_lock<std::mutex> lock(mutex_);
+        cv_.wait(lock, [&] { return in_flight_ < max_in_flight_ || reader_done_ || g_stop; });
+        if (reader_done_) return "";
+        if (g_stop) break;
+      }
+      if (period.count() > 0) {
+        std::this_thread::sleep_until(next_send);
+        next_send = std::max(next_send + std::chrono::duration_cast<Clock::duration>(period),
+                             Clock::now() - std::chrono::duration_cast<Clock::duration>(period));
+      }
+      std::vector<uchar> jpeg;
+      try {
+        if (!cv::imencode(".jpg", frame.image, jpeg, {cv::IMWRITE_JPEG_QUALITY, flags_.jpeg_quality})) {
+          return "cannot JPEG-encode frame " + std::to_string(frame.number);
+        }
+      } catch (const cv::Exception& e) {
+        return "cannot JPEG-encode frame " + std::to_string(frame.number) + ": " + e.what();
+      }
+      const int64_t now_ns = NowNs();
+      pb::DetectRequest request;
+      pb::Frame* f = request.mutable_frame();
+      f->set_camera_id(flags_.camera_id);
+      f->set_timestamp_ns(now_ns);
+      f->set_sequence(++sequence);
+      f->mutable_image()->set_encoded(jpeg.data(), jpeg.size());
+      if (poses_) {
+        const auto pose = poses_->Lookup(frame, now_ns * 1e-9, flags_.pose_max_gap_s);
+        if (pose) {
+          pb::Pose* p = f->mutable_robot_pose();
+          p->set_x_m(pose->x_m);
+          p->set_y_m(pose->y_m);
+          p->set_z_m(pose->z_m);
+          p->set_roll_rad(pose->roll_rad);
+          p->set_pitch_rad(pose->pitch_rad);
+          p->set_yaw_rad(pose->yaw_rad);
+        }
+      }
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        pending_[sequence] = Pending{annotator_ ? frame.image.clone() : cv::Mat(), frame.number};
+        ++in_flight_;
+      }
+      if (!stream_->Write(request)) return "";  // the stream broke: Finish() says why
+      ++stats_.sent;
+    }
+    return "";
+  }
+
+  void ReadResponses() {
+    pb::DetectResponse response;
+    while (stream_->Read(&response)) {
+      Pending pending;
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        in_flight_ -= 1 + static_cast<long>(response.frames_dropped());
+        if (in_flight_ < 0) in_flight_ = 0;
+        auto it = pending_.find(response.sequence());
+        if (it != pending_.end()) pending = std::move(it->second);
+        pending_.erase(pending_.begin(), pending_.upper_bound(response.sequence()));
+      }
+      cv_.notify_all();
+      Report(response, pending);
+    }
+    std::lock_guard<std::mutex> lock(mutex_);
+    reader_done_ = true;
+    cv_.notify_all();
+  }
+
+  void Report(const pb::DetectResponse& r, const Pending& pending) {
+    ++stats_.processed;
+    stats_.dropped += static_cast<long>(r.frames_dropped());
+    if (r.detections_size() > 0) ++stats_.with_detections;
+    for (const auto& d : r.detections()) ++stats_.detections_by_name[d.name()];
+    stats_.views_added += r.views_added_size();
+    if (flags_.json) {
+      json out = {{"camera_id", r.camera_id()},     {"frame_id", r.frame_id()},
+                  {"sequence", r.sequence()},       {"source_frame", pending.number},
+                  {"timestamp_ns", r.timestamp_ns()}, {"image_width", r.image_width()},
+                  {"image_height", r.image_height()}, {"processing_ms", r.processing_ms()},
+                  {"frames_dropped", r.frames_dropped()}};
+      json dets = json::array();
+      for (const auto& d : r.detections()) {
+        dets.push_back({{"object_id", d.object_id()},   {"name", d.name()},
+                        {"confidence", d.confidence()}, {"polygon", PolygonJson(d.polygon())},
+                        {"view_id", d.view_id()},       {"num_inliers", d.num_inliers()},
+                        {"num_matches", d.num_matches()}});
+      }
+      out["detections"] = dets;
+      json views = json::array();
+      for (const auto& v : r.views_added()) {
+        views.push_back({{"object_id", v.object_id()}, {"name", v.name()}, {"view_id", v.view_id()},
+                         {"replaced_view_id", v.replaced_view_id()},
+                         {"scale_to_teach", v.scale_to_teach()}, {"reason", v.reason()}});
+      }
+      out["views_added"] = views;
+      std::cout << out.dump() << std::endl;
+    } else if (!flags_.quiet) {
+      std::ostringstream line;
+      line << "[" << r.camera_id() << "] frame " << pending.number << " (server #" << r.frame_id()
+           << ", " << std::fixed << std::setprecision(0) << r.processing_ms() << " ms):";
+      if (r.detections_size() == 0) line << " no object";
+      for (int i = 0; i < r.detections_size(); ++i) {
+        const auto& d = r.detections(i);
+        double cx = 0, cy = 0;
+        for (const auto& p : d.polygon().points()) {
+          cx += p.x();
+          cy += p.y();
+        }
+        const int n = std::max(1, d.polygon().points_size());
+        line << (i ? ";" : "") << " " << d.name() << " " << std::setprecision(2) << d.confidence()
+             << " at (" << std::setprecision(0) << cx / n << ", " << cy / n << ") px, "
+             << d.num_inliers() << " inliers";
+      }
+      if (r.frames_dropped() > 0) line << "  [server dropped " << r.frames_dropped() << " frames]";
+      std::cout << line.str() << "\n";
+      for (const auto& v : r.views_added()) {
+        std::cout << "  + view " << v.view_id() << " added to " << v.name() << " (scale "
+                  << std::setprecision(2) << v.scale_to_teach() << (v.reason().empty() ? "" : ", ")
+                  << v.reason() << ")\n";
+      }
+      std::cout << std::flush;
+    }
+    if (annotator_ && !pending.image.empty() && annotate_error_.empty()) {
+      cv::Mat bgr = ToBgr(pending.image);
+      for (const auto& d : r.detections()) {
+        Polygon polygon;
+        for (const auto& p : d.polygon().points()) polygon.emplace_back(p.x(), p.y());
+        std::ostringstream label;
+        label << d.name() << " " << std::fixed << std::setprecision(2) << d.confidence();
+        DrawLabelledPolygon(&bgr, polygon, label.str(), ColorForId(d.object_id()));
+      }
+      std::ostringstream banner;
+      banner << flags_.camera_id << "  frame " << pending.number;
+      const double scale = std::max(0.4, std::max(bgr.cols, bgr.rows) / 1600.0);
+      cv::putText(bgr, banner.str(), cv::Point(8, bgr.rows - 10), cv::FONT_HERSHEY_SIMPLEX, scale,
+                  cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
+      cv::putText(bgr, banner.str(), cv::Point(8, bgr.rows - 10), cv::FONT_HERSHEY_SIMPLEX, scale,
+                  cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+      annotate_error_ = annotator_->Write(bgr, pending.number);
+    }
+  }
+
+  void PrintSummary() const {
+    std::ostream& out = std::cerr;
+    out << "reacq-stream: sent " << stats_.sent << " frames, " << stats_.processed
+        << " processed, " << stats_.dropped << " dropped by the server, " << stats_.with_detections
+        << " with detections";
+    for (const auto& [name, n] : stats_.detections_by_name) out << "; " << name << " " << n;
+    if (stats_.views_added > 0) out << "; " << stats_.views_added << " views added";
+    if (annotator_) out << "; annotated frames in " << flags_.annotate;
+    out << "\n";
+  }
+
+  const Flags& flags_;
+  std::unique_ptr<FrameSource> source_;
+  std::optional<PoseTable> poses_;
+  std::optional<Annotator> annotator_;
+  std::string annotate_error_;
+  std::unique_ptr<pb::Reacquisition::Stub> stub_;
+  std::unique_ptr<grpc::ClientReaderWriter<pb::DetectRequest, pb::DetectResponse>> stream_;
+  std::mutex mutex_;
+  std::condition_variable cv_;
+  std::map<uint64_t, Pending> pending_;
+  long in_flight_ = 0;
+  long max_in_flight_ = 1;
+  bool reader_done_ = false;
+  Stats stats_;
+};
+
+}  // namespace
+}  // namespace reacq::stream
+
+int main(int argc, char** argv) {
+  reacq::stream::Flags flags;
+  bool help = false;
+  const std::string err = reacq::stream::ParseFlags(argc, argv, &flags, &help);
+  if (help) {
+    reacq::stream::PrintUsage(std::cout);
+    return 0;
+  }
+  if (!err.empty()) {
+    std::cerr << "reacq-stream: " << err << "\n";
+    return 1;
+  }
+  return reacq::stream::Streamer(flags).Run();
+}
