@@ -1,0 +1,428 @@
+#include "server/config.h"
+
+#include <cerrno>
+#include <cstdlib>
+#include <fstream>
+#include <functional>
+#include <limits>
+#include <map>
+#include <sstream>
+
+#include "server/store/sqlite_object_store.h"
+
+namespace reacq::server {
+namespace {
+
+std::string Trim(const std::string& s) {
+  const size_t a = s.find_first_not_of(" \t\r\n");
+  if (a == std::string::npos) return "";
+  const size_t b = s.find_last_not_of(" \t\r\n");
+  return s.substr(a, b - a + 1);
+}
+
+std::string Normalise(std::string key) {
+  for (char& c : key) {
+    if (c == '-') c = '_';
+  }
+  return key;
+}
+
+StatusOr<int64_t> ParseInt(const std::string& text, const std::string& what) {
+  errno = 0;
+  char* end = nullptr;
+  const long long v = std::strtoll(text.c_str(), &end, 10);
+  if (text.empty() || *end != '\0' || errno == ERANGE) {
+    return InvalidArgument(what + ": '" + text + "' is not an integer");
+  }
+  return static_cast<int64_t>(v);
+}
+
+StatusOr<double> ParseDouble(const std::string& text, const std::string& what) {
+  errno = 0;
+  char* end = nullptr;
+  const double v = std::strtod(text.c_str(), &end);
+  if (text.empty() || *end != '\0' || errno == ERANGE) {
+    return InvalidArgument(what + ": '" + text + "' is not a number");
+  }
+  return v;
+}
+
+Status SetInt(int* field, const std::string& value, const std::string& what) {
+  StatusOr<int64_t> v = ParseInt(value, what);
+  if (!v.ok()) return v.status();
+  if (*v < std::numeric_limits<int>::min() || *v > std::numeric_limits<int>::max()) {
+    return InvalidArgument(what + ": " + value + " is out of range");
+  }
+  *field = static_cast<int>(*v);
+  return Status::Ok();
+}
+
+Status SetInt64(int64_t* field, const std::string& value, const std::string& what) {
+  StatusOr<int64_t> v = ParseInt(value, what);
+  if (!v.ok()) return v.status();
+  *field = *v;
+  return Status::Ok();
+}
+
+Status CheckLogLevel(const std::string& level, const std::string& what) {
+  static const char* kLevels[] = {"trace", "debug", "info", "warn", "error", "critical", "off"};
+  for (const char* l : kLevels) {
+    if (level == l) return Status::Ok();
+  }
+  return InvalidArgument(what + ": unknown log level '" + level +
+                         "' (trace, debug, info, warn, error, critical, off)");
+}
+
+// One table for the [limits] section and the matching flags.
+using LimitSetter = std::function<Status(ServerLimits*, const std::string&, const std::string&)>;
+const std::map<std::string, LimitSetter>& LimitSetters() {
+  static const auto* table = new std::map<std::string, LimitSetter>{
+      {"max_detect_streams",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->max_detect_streams, v, w);
+       }},
+      {"max_watch_streams",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->max_watch_streams, v, w);
+       }},
+      {"queue_depth",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->queue_depth, v, w);
+       }},
+      {"max_image_width",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->max_image_width_px, v, w);
+       }},
+      {"max_image_height",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->max_image_height_px, v, w);
+       }},
+      {"max_message_bytes",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt64(&l->max_message_bytes, v, w);
+       }},
+      {"frame_cache_per_camera",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->frame_cache_per_camera, v, w);
+       }},
+      {"frame_cache_bytes",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt64(&l->frame_cache_bytes, v, w);
+       }},
+      {"workers",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->workers, v, w);
+       }},
+      {"watch_jpeg_quality",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->watch_jpeg_quality, v, w);
+       }},
+  };
+  return *table;
+}
+
+bool IsEngineOption(const std::string& key) {
+  for (const OptionInfo& info : DescribeOptions()) {
+    if (Normalise(info.name) == key) return true;
+  }
+  return false;
+}
+
+Status ApplyKey(const std::string& section, const std::string& key_raw, const std::string& value,
+                const std::string& where, ServerConfig* config) {
+  const std::string key = Normalise(key_raw);
+  if (section == "server") {
+    if (key == "listen") {
+      if (value.empty()) return InvalidArgument(where + ": listen is empty");
+      config->listen_address = value;
+    } else if (key == "db") {
+      config->db_path = value;
+    } else if (key == "log_level") {
+      REACQ_RETURN_IF_ERROR(CheckLogLevel(value, where));
+      config->log_level = value;
+    } else if (key == "shutdown_grace_s") {
+      StatusOr<double> v = ParseDouble(value, where);
+      if (!v.ok()) return v.status();
+      config->shutdown_grace_s = *v;
+    } else {
+      return InvalidArgument(where + ": unknown key '" + key_raw +
+                             "' in [server] (listen, db, log_level, shutdown_grace_s)");
+    }
+    return Status::Ok();
+  }
+  if (section == "limits") {
+    auto it = LimitSetters().find(key);
+    if (it == LimitSetters().end()) {
+      std::string known;
+      for (const auto& [name, setter] : LimitSetters()) known += (known.empty() ? "" : ", ") + name;
+      return InvalidArgument(where + ": unknown key '" + key_raw + "' in [limits] (" + known + ")");
+    }
+    return it->second(&config->limits, value, where + ": " + key);
+  }
+  if (section == "engine") {
+    if (key == "preset") {
+      StatusOr<EngineOptions> preset = PresetOptions(value);
+      if (!preset.ok()) return InvalidArgument(where + ": " + preset.status().message());
+      config->preset = value;
+      return Status::Ok();
+    }
+    if (!IsEngineOption(key)) {
+      return InvalidArgument(where + ": unknown engine option '" + key_raw +
+                             "' (reacq-server --list-options shows them)");
+    }
+    // Parse now, so that a bad value is reported with its line.
+    EngineOptions scratch = EngineOptions::Defaults();
+    Status s = SetOption(&scratch, key, value);
+    if (!s.ok()) return InvalidArgument(where + ": " + s.message());
+    config->engine_settings.emplace_back(key, value);
+    return Status::Ok();
+  }
+  return InvalidArgument(where + ": key '" + key_raw +
+                         "' outside a known section ([server], [limits], [engine])");
+}
+
+}  // namespace
+
+Status ApplyConfigText(const std::string& text, const std::string& source, ServerConfig* config) {
+  std::istringstream in(text);
+  std::string line;
+  std::string section;
+  int number = 0;
+  while (std::getline(in, line)) {
+    ++number;
+    const std::string where = source + ":" + std::to_string(number);
+    // Comments: a '#' or ';' at the start of a line, or after whitespace.
+    for (size_t i = 0; i < line.size(); ++i) {
+      if ((line[i] == '#' || line[i] == ';') && (i == 0 || line[i - 1] == ' ' || line[i - 1] == '\t')) {
+        line.resize(i);
+        break;
+      }
+    }
+    line = Trim(line);
+    if (line.empty()) continue;
+    if (line.front() == '[') {
+      if (line.back() != ']') return InvalidArgument(where + ": malformed section header '" + line + "'");
+      section = Trim(line.substr(1, line.size() - 2));
+      if (section != "server" && section != "limits" && section != "engine") {
+        return InvalidArgument(where + ": unknown section [" + section +
+                               "] (known: [server], [limits], [engine])");
+      }
+      continue;
+    }
+    const size_t eq = line.find('=');
+    if (eq == std::string::npos) {
+      return InvalidArgument(where + ": expected 'key = value', got '" + line + "'");
+    }
+    const std::string key = Trim(line.substr(0, eq));
+    std::string value = Trim(line.substr(eq + 1));
+    if (value.size() >= 2 && value.front() == '"' && value.back() == '"') {
+      value = value.substr(1, value.size() - 2);
+    }
+    if (key.empty()) return InvalidArgument(where + ": empty key");
+    REACQ_RETURN_IF_ERROR(ApplyKey(section, key, value, where, config));
+  }
+  return Status::Ok();
+}
+
+Status ApplyConfigFile(const std::string& path, ServerConfig* config) {
+  std::ifstream in(path);
+  if (!in) return NotFound("cannot read configuration file " + path);
+  std::ostringstream text;
+  text << in.rdbuf();
+  return ApplyConfigText(text.str(), path, config);
+}
+
+StatusOr<EngineOptions> EngineOptionsFromConfig(const ServerConfig& config) {
+  StatusOr<EngineOptions> options = PresetOptions(config.preset);
+  if (!options.ok()) return options.status();
+  for (const auto& [name, value] : config.engine_settings) {
+    REACQ_RETURN_IF_ERROR(SetOption(&*options, name, value));
+  }
+  Status s = options->Check();
+  if (!s.ok()) return InvalidArgument("engine options: " + s.message());
+  return options;
+}
+
+std::string ResolveDatabasePath(const ServerConfig& config) {
+  if (config.db_path.empty()) return DefaultDatabasePath();
+  if (config.db_path.rfind("~/", 0) == 0) {
+    const char* home = std::getenv("HOME");
+    if (home != nullptr && home[0] != '\0') return std::string(home) + config.db_path.substr(1);
+  }
+  return config.db_path;
+}
+
+std::string UsageText() {
+  return R"(Usage: reacq-server [--listen HOST:PORT] [--db PATH] [--config FILE] [options]
+
+The Reacq gRPC service (reacq.v1.Reacquisition, plus grpc.health.v1 and server reflection):
+teach objects from one example, detect them in streams of frames, query them by name. Every
+object lives in a SQLite database and is reloaded on start.
+
+Options (flags override the configuration file, which overrides the defaults):
+  --listen HOST:PORT        address to listen on (default 127.0.0.1:50051, loopback only;
+                            0.0.0.0:50051 to serve the network; port 0 = any free port)
+  --db PATH                 SQLite object database (default $XDG_DATA_HOME/reacq/objects.db or
+                            ~/.local/share/reacq/objects.db; created with its directory);
+                            ':memory:' = no persistence
+  --config FILE             configuration file (see deploy/reacq-server.conf)
+  --preset NAME             engine preset: default or paper
+  --set NAME=VALUE          set one engine option (repeatable), e.g. --set s_min=0.85
+  --list-options            list the engine options with their defaults, and exit
+  --max-detect-streams N    concurrent Detect streams (default 16)
+  --max-watch-streams N     concurrent Watch streams (default 16)
+  --queue-depth N           frames waiting per Detect stream before the oldest is dropped (4)
+  --max-image-size WxH      largest frame accepted (default 4096x4096)
+  --max-message-bytes N     largest request accepted (default 71303168)
+  --frame-cache N           processed frames kept per camera for Teach by reference (8)
+  --workers N               threads processing frames (default 0 = one per CPU core)
+  --log-level LEVEL         trace, debug (per-frame lines), info (default), warn, error, off
+  --shutdown-grace S        on SIGINT/SIGTERM, let running calls finish for S seconds (5)
+  --print-config            print the effective configuration as a file, and exit
+  --port-file FILE          once listening, write the port to FILE (for scripts; port 0)
+  --version                 print the version, and exit
+  -h, --help                this help
+
+Examples:
+  reacq-server
+  reacq-server --listen 0.0.0.0:50051 --db /var/lib/reacq/objects.db
+  reacq-server --config /etc/reacq/reacq-server.conf --log-level debug
+)";
+}
+
+StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
+  CommandLine result;
+  // Split "--flag=value" and collect (flag, value) pairs; find --config first.
+  struct Flag {
+    std::string name;
+    std::string value;
+    bool has_value = false;
+  };
+  static const char* kWithValue[] = {"--listen", "--db", "--config", "--preset", "--set",
+                                     "--max-detect-streams", "--max-watch-streams",
+                                     "--queue-depth", "--max-image-size", "--max-message-bytes",
+                                     "--frame-cache", "--workers", "--log-level",
+                                     "--shutdown-grace"};
+  static const char* kWithoutValue[] = {"--help", "-h", "--version", "--print-config",
+                                        "--list-options"};
+  std::vector<Flag> flags;
+  for (size_t i = 0; i < args.size(); ++i) {
+    Flag f;
+    f.name = args[i];
+    const size_t eq = f.name.find('=');
+    if (f.name.rfind("--", 0) == 0 && eq != std::string::npos) {
+      f.value = f.name.substr(eq + 1);
+      f.name = f.name.substr(0, eq);
+      f.has_value = true;
+    }
+    bool needs_value = false, known = false;
+    for (const char* n : kWithValue) {
+      if (f.name == n) needs_value = known = true;
+    }
+    for (const char* n : kWithoutValue) {
+      if (f.name == n) known = true;
+    }
+    if (!known) {
+      return InvalidArgument("unknown argument '" + args[i] + "' (reacq-server --help)");
+    }
+    if (needs_value && !f.has_value) {
+      if (i + 1 >= args.size()) return InvalidArgument(f.name + " needs a value");
+      f.value = args[++i];
+      f.has_value = true;
+    } else if (!needs_value && f.has_value) {
+      return InvalidArgument(f.name + " takes no value");
+    }
+    flags.push_back(f);
+  }
+  for (const Flag& f : flags) {
+    if (f.name == "--help" || f.name == "-h") {
+      result.action = ServerAction::kHelp;
+      return result;
+    }
+  }
+  for (const Flag& f : flags) {
+    if (f.name == "--config") REACQ_RETURN_IF_ERROR(ApplyConfigFile(f.value, &result.config));
+  }
+  ServerConfig& c = result.config;
+  for (const Flag& f : flags) {
+    const std::string& v = f.value;
+    const std::string what = f.name;
+    if (f.name == "--config") continue;
+    if (f.name == "--version") {
+      result.action = ServerAction::kVersion;
+    } else if (f.name == "--print-config") {
+      result.action = ServerAction::kPrintConfig;
+    } else if (f.name == "--list-options") {
+      result.action = ServerAction::kListOptions;
+    } else if (f.name == "--listen") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "listen", v, what, &c));
+    } else if (f.name == "--db") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "db", v, what, &c));
+    } else if (f.name == "--log-level") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "log_level", v, what, &c));
+    } else if (f.name == "--shutdown-grace") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "shutdown_grace_s", v, what, &c));
+    } else if (f.name == "--preset") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("engine", "preset", v, what, &c));
+    } else if (f.name == "--set") {
+      const size_t eq = v.find('=');
+      if (eq == std::string::npos || eq == 0) {
+        return InvalidArgument("--set expects NAME=VALUE, got '" + v + "'");
+      }
+      REACQ_RETURN_IF_ERROR(ApplyKey("engine", Trim(v.substr(0, eq)), Trim(v.substr(eq + 1)),
+                                     what, &c));
+    } else if (f.name == "--max-detect-streams") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("limits", "max_detect_streams", v, what, &c));
+    } else if (f.name == "--max-watch-streams") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("limits", "max_watch_streams", v, what, &c));
+    } else if (f.name == "--queue-depth") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("limits", "queue_depth", v, what, &c));
+    } else if (f.name == "--max-message-bytes") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("limits", "max_message_bytes", v, what, &c));
+    } else if (f.name == "--frame-cache") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("limits", "frame_cache_per_camera", v, what, &c));
+    } else if (f.name == "--workers") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("limits", "workers", v, what, &c));
+    } else if (f.name == "--max-image-size") {
+      const size_t x = v.find('x');
+      if (x == std::string::npos) {
+        return InvalidArgument("--max-image-size expects WIDTHxHEIGHT, got '" + v + "'");
+      }
+      REACQ_RETURN_IF_ERROR(ApplyKey("limits", "max_image_width", v.substr(0, x), what, &c));
+      REACQ_RETURN_IF_ERROR(ApplyKey("limits", "max_image_height", v.substr(x + 1), what, &c));
+    }
+  }
+  return result;
+}
+
+std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine) {
+  const ServerLimits& l = config.limits;
+  std::ostringstream out;
+  out << "# reacq-server configuration (effective values)\n"
+      << "[server]\n"
+      << "listen = " << config.listen_address << "\n"
+      << "db = " << ResolveDatabasePath(config) << "\n"
+      << "log_level = " << config.log_level << "\n"
+      << "shutdown_grace_s = " << config.shutdown_grace_s << "\n\n"
+      << "[limits]\n"
+      << "max_detect_streams = " << l.max_detect_streams << "\n"
+      << "max_watch_streams = " << l.max_watch_streams << "\n"
+      << "queue_depth = " << l.queue_depth << "\n"
+      << "max_image_width = " << l.max_image_width_px << "\n"
+      << "max_image_height = " << l.max_image_height_px << "\n"
+      << "max_message_bytes = " << l.max_message_bytes << "\n"
+      << "frame_cache_per_camera = " << l.frame_cache_per_camera << "\n"
+      << "frame_cache_bytes = " << l.frame_cache_bytes << "\n"
+      << "workers = " << l.workers << "\n"
+      << "watch_jpeg_quality = " << l.watch_jpeg_quality << "\n\n"
+      << "[engine]\n"
+      << "preset = " << config.preset << "\n";
+  for (const OptionInfo& info : DescribeOptions()) {
+    StatusOr<std::string> value = GetOption(engine, info.name);
+    out << "# " << info.description << "\n"
+        << info.name << " = " << (value.ok() ? *value : "?") << "\n";
+  }
+  return out.str();
+}
+
+}  // namespace reacq::server

@@ -1,0 +1,152 @@
+// reacq-server: see `reacq-server --help` and deploy/reacq-server.conf.
+#include <signal.h>
+
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include "core/store/object_store.h"
+#include "server/config.h"
+#include "server/server.h"
+#include "server/store/sqlite_object_store.h"
+
+namespace {
+
+using reacq::server::ServerAction;
+
+void SetUpLogging(const std::string& level) {
+  auto logger = spdlog::stderr_color_mt("reacq");
+  spdlog::set_default_logger(logger);
+  spdlog::set_pattern("%Y-%m-%dT%H:%M:%S.%e%z %^%l%$ %v");
+  spdlog::set_level(spdlog::level::from_str(level));
+  spdlog::flush_on(spdlog::level::info);
+}
+
+void PrintOptions() {
+  std::printf("%-24s %-12s %s\n", "NAME", "DEFAULT", "DESCRIPTION");
+  for (const reacq::OptionInfo& info : reacq::DescribeOptions()) {
+    std::printf("%-24s %-12s %s\n", info.name.c_str(), info.default_value.c_str(),
+                info.description.c_str());
+  }
+}
+
+int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
+        const std::string& port_file) {
+  const reacq::server::ServerConfig& config = command_line.config;
+  reacq::StatusOr<reacq::EngineOptions> engine = reacq::server::EngineOptionsFromConfig(config);
+  if (!engine.ok()) {
+    std::fprintf(stderr, "reacq-server: %s\n", engine.status().message().c_str());
+    return 2;
+  }
+  reacq::Status limits = config.limits.Check();
+  if (!limits.ok()) {
+    std::fprintf(stderr, "reacq-server: %s\n", limits.message().c_str());
+    return 2;
+  }
+  SetUpLogging(config.log_level);
+
+  std::unique_ptr<reacq::ObjectStore> store;
+  std::string store_description;
+  if (config.db_path == reacq::server::kInMemoryDatabase) {
+    store = std::make_unique<reacq::MemoryObjectStore>();
+    store_description = "memory (not persistent)";
+    spdlog::warn("store: in memory only; objects are lost when the server stops");
+  } else {
+    const std::string path = reacq::server::ResolveDatabasePath(config);
+    auto sqlite = reacq::SqliteObjectStore::Open(path);
+    if (!sqlite.ok()) {
+      spdlog::critical("cannot open the object database: {}", sqlite.status().ToString());
+      return 1;
+    }
+    store_description = "sqlite:" + path;
+    store = std::move(*sqlite);
+  }
+
+  reacq::server::ServerOptions options;
+  options.listen_address = config.listen_address;
+  options.engine = *engine;
+  options.limits = config.limits;
+  options.store_description = store_description;
+  options.shutdown_grace_s = config.shutdown_grace_s;
+  auto server = reacq::server::ReacqServer::Start(options, store.get());
+  if (!server.ok()) {
+    spdlog::critical("cannot start: {}", server.status().ToString());
+    return 1;
+  }
+  if (!port_file.empty()) {
+    std::ofstream out(port_file + ".tmp");
+    out << (*server)->port() << "\n";
+    out.close();
+    std::rename((port_file + ".tmp").c_str(), port_file.c_str());
+  }
+
+  // SIGINT/SIGTERM are blocked in every thread; this one waits for them.
+  std::thread signal_thread([&] {
+    int signal_number = 0;
+    sigwait(&signals, &signal_number);
+    spdlog::info("signal: {}", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+    (*server)->Shutdown();
+  });
+  (*server)->Wait();
+  signal_thread.join();
+  server->reset();  // before the store it writes through
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  // Before any thread exists, so that all inherit the mask.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  std::vector<std::string> args(argv + 1, argv + argc);
+  // --port-file is for scripts and tests only: where to write the port once listening.
+  std::string port_file;
+  for (size_t i = 0; i < args.size(); ++i) {
+    if (args[i] == "--port-file" && i + 1 < args.size()) {
+      port_file = args[i + 1];
+      args.erase(args.begin() + static_cast<long>(i), args.begin() + static_cast<long>(i) + 2);
+      break;
+    }
+  }
+  auto command_line = reacq::server::ParseCommandLine(args);
+  if (!command_line.ok()) {
+    std::fprintf(stderr, "reacq-server: %s\n", command_line.status().message().c_str());
+    return 2;
+  }
+  switch (command_line->action) {
+    case ServerAction::kHelp:
+      std::fputs(reacq::server::UsageText().c_str(), stdout);
+      return 0;
+    case ServerAction::kVersion:
+      std::printf("reacq-server %s (API reacq.v1, database schema %d)\n",
+                  reacq::server::ServerVersion(), reacq::SqliteObjectStore::kSchemaVersion);
+      return 0;
+    case ServerAction::kListOptions:
+      PrintOptions();
+      return 0;
+    case ServerAction::kPrintConfig: {
+      auto engine = reacq::server::EngineOptionsFromConfig(command_line->config);
+      if (!engine.ok()) {
+        std::fprintf(stderr, "reacq-server: %s\n", engine.status().message().c_str());
+        return 2;
+      }
+      std::fputs(reacq::server::ConfigToText(command_line->config, *engine).c_str(), stdout);
+      return 0;
+    }
+    case ServerAction::kRun:
+      break;
+  }
+  return Run(*command_line, signals, port_file);
+}

@@ -1,0 +1,89 @@
+// reacq-server as a library: the gRPC service (reacq.v1.Reacquisition, grpc.health.v1.Health,
+// server reflection) over one Reacquirer engine and its ObjectStore. The header shows no gRPC
+// types: Start(options, store) listens (port 0 picks a free port, for tests), port() says where.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "core/common/status.h"
+#include "core/engine/options.h"
+#include "core/store/object_store.h"
+
+namespace reacq::server {
+
+struct ServerLimits {
+  int max_detect_streams = 16;  // concurrent Detect streams; more get RESOURCE_EXHAUSTED
+  int max_watch_streams = 16;   // concurrent Watch streams; more get RESOURCE_EXHAUSTED
+  int queue_depth = 4;          // frames waiting per Detect stream; beyond, the oldest is dropped
+  int max_image_width_px = 4096;
+  int max_image_height_px = 4096;
+  // Largest request accepted (an encoded or raw frame); gRPC refuses larger ones with
+  // RESOURCE_EXHAUSTED. Default: a raw 4096x4096 BGRA frame plus headroom.
+  int64_t max_message_bytes = 68 * 1024 * 1024;
+  int frame_cache_per_camera = 8;  // processed frames kept per camera for Teach's frame_ref
+  int64_t frame_cache_bytes = 256 * 1024 * 1024;  // all cameras together, decoded pixels
+  int workers = 0;                 // threads processing frames; 0 = one per CPU core
+  int watch_jpeg_quality = 80;     // of the frames sent to Watch streams, 1..100
+  Status Check() const;
+};
+
+struct ServerOptions {
+  std::string listen_address = "127.0.0.1:50051";  // host:port; port 0 = any free port
+  EngineOptions engine = EngineOptions::Defaults();
+  ServerLimits limits;
+  std::string store_description = "memory";  // reported by GetServerInfo, e.g. "sqlite:PATH"
+  double shutdown_grace_s = 5.0;  // Shutdown() lets running calls finish for this long
+};
+
+// Counters and high-water marks, for GetServerInfo, logs and tests.
+struct ServerStats {
+  int active_detect_streams = 0;
+  int active_watch_streams = 0;
+  int64_t frames_received = 0;
+  int64_t frames_processed = 0;
+  int64_t frames_dropped = 0;
+  int64_t streams_refused = 0;
+  // The most frames ever waiting in one Detect stream's queue (<= queue_depth).
+  int max_queued_frames_per_stream = 0;
+  // The most responses ever held by one Detect stream (the one being written plus the one
+  // waiting for it; <= 2): what bounds the server's memory when a client reads slowly.
+  int max_buffered_responses_per_stream = 0;
+  // Times a processed response had to wait because the previous write had not completed.
+  int64_t write_waits = 0;
+};
+
+class ReacqServer {
+ public:
+  // Creates the engine on `store` (loading every stored object; the store must outlive the
+  // server; nullptr = no persistence) and starts listening. Errors: INVALID_ARGUMENT (bad
+  // options), UNAVAILABLE (cannot listen on the address), the store's load errors.
+  static StatusOr<std::unique_ptr<ReacqServer>> Start(const ServerOptions& options,
+                                                      ObjectStore* store);
+  ~ReacqServer();  // Shutdown() and Wait()
+  ReacqServer(const ReacqServer&) = delete;
+  ReacqServer& operator=(const ReacqServer&) = delete;
+
+  int port() const;
+  // "127.0.0.1:50051" with the actual port.
+  std::string address() const;
+  int num_objects() const;
+  ServerStats stats() const;
+
+  // Stops accepting calls, lets running ones finish for up to shutdown_grace_s, then cancels
+  // the rest. Idempotent and thread-safe (a signal-watching thread may call it).
+  void Shutdown();
+  // Blocks until Shutdown() has completed.
+  void Wait();
+
+ private:
+  struct Impl;
+  explicit ReacqServer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// The server's version ("0.1.0").
+const char* ServerVersion();
+
+}  // namespace reacq::server
