@@ -1,0 +1,91 @@
+// reacq-bench's inputs: real frames scaled to the paper's 1296x964, and databases of N objects x
+// M views cut from them. An object is one cell of a 4 x 3 grid over the frames of one segment of
+// a shared video sequence; its M views are that cell in M frames of the segment (the same scene
+// region seen at M times, as augmentation would collect it), so every view is real image content
+// and no two views share descriptors.
+#pragma once
+
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "core/common/status.h"
+#include "core/features/features.h"
+#include "core/model/model.h"
+#include "core/store/object_store.h"
+
+namespace reacq::bench {
+
+constexpr int kFrameWidth = 1296;  // px, the paper's frame size
+constexpr int kFrameHeight = 964;
+constexpr int kGridCols = 4;
+constexpr int kGridRows = 3;
+
+// Reads an image and scales it to kFrameWidth x kFrameHeight (BGR).
+StatusOr<cv::Mat> LoadFrame(const std::string& path);
+
+// One segment of a sequence: the frames start, start + step, ... (1-based file numbers).
+struct Segment {
+  std::string sequence;
+  int start = 1;
+  int step = 1;
+};
+
+struct SourceFrame {
+  std::string path;
+  cv::Mat image;        // 1296 x 964 BGR
+  FeatureSet features;  // SIFT of the whole frame (engine's default FeatureOptions)
+};
+
+// The gesture of grid cell `cell` (0 .. kGridCols * kGridRows - 1): the cell inset by 16 px.
+std::vector<cv::Point2d> CellPolygon(int cell);
+
+// Builds and caches the frames and their features, loading each at most once.
+class FramePool {
+ public:
+  FramePool(std::string data_dir, FeatureOptions features);
+  // Frame `index` (0-based view index) of `segment`: file (start + index * step).
+  StatusOr<const SourceFrame*> Get(const Segment& segment, int index);
+  StatusOr<const SourceFrame*> GetPath(const std::string& path);
+  size_t size() const { return frames_.size(); }
+  double extract_ms_total() const { return extract_ms_total_; }
+
+ private:
+  std::string data_dir_;
+  FeatureOptions features_;
+  std::map<std::string, std::unique_ptr<SourceFrame>> frames_;
+  double extract_ms_total_ = 0.0;
+};
+
+struct DatabaseSpec {
+  int objects = 1;
+  int views = 1;
+  std::string Key() const { return std::to_string(objects) + "x" + std::to_string(views); }
+};
+
+struct Database {
+  DatabaseSpec spec;
+  std::vector<Object> objects;  // ids 1..N, views 1..M
+  int64_t total_views = 0;
+  int64_t total_keypoints = 0;
+};
+
+// The segments objects are drawn from, in order (object k: segment k / 12, cell k % 12).
+std::vector<Segment> DefaultSegments();
+
+// Builds the database of spec.objects x spec.views from `pool`. Cells whose first view holds
+// fewer than `min_teach_keypoints` keypoints are skipped (a user would not circle them).
+StatusOr<Database> BuildDatabase(const DatabaseSpec& spec, FramePool* pool,
+                                 int min_teach_keypoints = 50);
+
+// A view as Teach would build it for `polygon` in `frame` with an ideal camera.
+View MakeView(const SourceFrame& frame, const std::vector<cv::Point2d>& polygon, int64_t id,
+              int64_t timestamp_ns);
+
+// Inserts every object of `db` into `store`.
+Status FillStore(const Database& db, ObjectStore* store);
+
+}  // namespace reacq::bench

@@ -1,0 +1,774 @@
+// reacq-bench (issue 6): what a frame costs beyond its own SIFT extraction as the database grows,
+// what a view costs in memory and in loading, and what the server costs over loopback. Every
+// figure is printed with its ratio to SIFT extraction of the same frames measured in the same
+// run; each timing is the median of --repeats runs. A measurement, not a test: timings on a
+// shared machine vary, so nothing here fails on a slow figure (the ctest checks only that it ran).
+#include <malloc.h>
+#include <spdlog/spdlog.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/core/utility.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/engine/reacquirer.h"
+#include "core/matching/index.h"
+#include "tests/bench/bench_data.h"
+#include "tests/bench/bench_server.h"
+
+#ifndef REACQ_DATA_DIR
+#define REACQ_DATA_DIR "../shared/data"
+#endif
+#ifndef REACQ_SOURCE_DIR
+#define REACQ_SOURCE_DIR "."
+#endif
+
+namespace reacq::bench {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using json = nlohmann::json;
+
+double MsSince(Clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
+}
+double NowMs() {
+  return std::chrono::duration<double, std::milli>(Clock::now().time_since_epoch()).count();
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+double Mean(const std::vector<double>& v) {
+  if (v.empty()) return std::nan("");
+  double s = 0;
+  for (double x : v) s += x;
+  return s / static_cast<double>(v.size());
+}
+
+// Resident set size, bytes (/proc/self/statm, second field).
+int64_t ResidentBytes() {
+  std::ifstream statm("/proc/self/statm");
+  int64_t size = 0, resident = 0;
+  statm >> size >> resident;
+  return resident * static_cast<int64_t>(sysconf(_SC_PAGESIZE));
+}
+// Bytes in use in the main malloc arena plus mmapped blocks (what the calling thread allocated).
+int64_t HeapInUseBytes() {
+  const struct mallinfo2 mi = mallinfo2();
+  return static_cast<int64_t>(mi.uordblks + mi.hblkhd);
+}
+void TrimHeap() { malloc_trim(0); }
+
+// The 1-minute load average: on a shared machine, what else was running.
+double LoadAverage() {
+  std::ifstream in("/proc/loadavg");
+  double one = std::nan("");
+  in >> one;
+  return one;
+}
+
+void Log(const std::string& message) { std::cerr << "reacq-bench: " << message << std::endl; }
+[[noreturn]] void Die(const std::string& message) {
+  Log("error: " + message);
+  std::exit(1);
+}
+template <typename T>
+T OrDie(StatusOr<T> v, const std::string& what) {
+  if (!v.ok()) Die(what + ": " + v.status().ToString());
+  return std::move(*v);
+}
+void OrDie(const Status& s, const std::string& what) {
+  if (!s.ok()) Die(what + ": " + s.ToString());
+}
+
+const char* kHelp =
+    R"(reacq-bench: per-frame cost of the Reacq engine against SIFT extraction of the same frame.
+
+Builds databases of N objects x M views from the shared real sequences (frames scaled to
+1296x964; an object is one grid cell of a sequence segment, its views that cell in M frames),
+then measures, in one run: SIFT extraction of the query frames; Detect per frame for each
+database and matcher; Teach and add-view; resident memory per view; loading a 1,000-view
+database through the memory store and the SQLite store; frames/s through an in-process
+reacq-server over loopback (JPEG frames, one and two Detect streams) against the engine called
+in-process on the same frames. Each timing is the median of --repeats runs. Augmentation is off
+so that the databases stay as built.
+
+Usage: reacq-bench [flags]
+  --quick                  short run for CI (< 60 s): 1x1 and 10x10, one repeat, few frames
+  --json                   print one JSON object on stdout (the table goes to stderr)
+  --matcher M              index | exhaustive | both (default both; exhaustive only up to
+                           --exhaustive-max-views views: it is linear in views)
+  --sizes LIST             databases, e.g. 1x1,10x10,100x10 (default: 1,10,100 x 1,4,10)
+  --repeats N              timed runs per figure (default 5; --quick 1)
+  --queries N              query frames, 1..3 (default 3; --quick 1)
+  --stream-frames N        frames per stream for the fps figures (default 16; --quick 4)
+  --window N               frames in flight per Detect stream (default 2)
+  --exhaustive-max-views N largest database measured with the exhaustive matcher (default 40)
+  --fps-db NxM             database of the fps figures (default: the largest; --quick 1x1)
+  --threads N              OpenCV threads (default: OpenCV's choice, all cores)
+  --detect-only            only SIFT and Detect (for profiling under perf or callgrind)
+  --no-server              skip the server and in-process fps figures
+  --no-sqlite              skip loading through the SQLite store
+  --data DIR               shared data directory (default )" REACQ_DATA_DIR R"()
+  --help                   this text
+)";
+
+struct Flags {
+  bool quick = false;
+  bool json = false;
+  std::string matcher = "both";
+  std::vector<DatabaseSpec> sizes;
+  int repeats = 5;
+  int queries = 3;
+  int stream_frames = 16;
+  int window = 2;
+  int exhaustive_max_views = 40;
+  int threads = -1;
+  std::string fps_db;  // "" = the largest
+  bool detect_only = false;
+  bool server = true;
+  bool sqlite = true;
+  std::string data_dir = REACQ_DATA_DIR;
+};
+
+std::vector<DatabaseSpec> ParseSizes(const std::string& s) {
+  std::vector<DatabaseSpec> out;
+  std::stringstream in(s);
+  std::string item;
+  while (std::getline(in, item, ',')) {
+    DatabaseSpec spec;
+    char x = 0;
+    std::stringstream is(item);
+    if (!(is >> spec.objects >> x >> spec.views) || x != 'x' || spec.objects < 1 ||
+        spec.views < 1 || spec.views > 10) {
+      Die("bad --sizes item '" + item + "' (want NxM, M in 1..10)");
+    }
+    out.push_back(spec);
+  }
+  return out;
+}
+
+Flags ParseFlags(int argc, char** argv) {
+  Flags f;
+  bool repeats_set = false, queries_set = false, frames_set = false, sizes_set = false;
+  bool exh_set = false;
+  auto value = [&](int& i) -> std::string {
+    if (i + 1 >= argc) Die(std::string("flag ") + argv[i] + " needs a value");
+    return argv[++i];
+  };
+  auto int_value = [&](int& i, int lo) {
+    const std::string flag = argv[i];
+    const std::string v = value(i);
+    char* end = nullptr;
+    const long n = std::strtol(v.c_str(), &end, 10);
+    if (end == v.c_str() || *end != '\0' || n < lo)
+      Die(flag + " " + v + ": want an integer >= " + std::to_string(lo));
+    return static_cast<int>(n);
+  };
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--help" || a == "-h") {
+      std::cout << kHelp;
+      std::exit(0);
+    } else if (a == "--quick") {
+      f.quick = true;
+    } else if (a == "--json") {
+      f.json = true;
+    } else if (a == "--matcher") {
+      f.matcher = value(i);
+      if (f.matcher != "index" && f.matcher != "exhaustive" && f.matcher != "both") {
+        Die("--matcher " + f.matcher + ": want index, exhaustive or both");
+      }
+    } else if (a == "--sizes") {
+      f.sizes = ParseSizes(value(i));
+      sizes_set = true;
+    } else if (a == "--repeats") {
+      f.repeats = int_value(i, 1);
+      repeats_set = true;
+    } else if (a == "--queries") {
+      f.queries = std::min(3, int_value(i, 1));
+      queries_set = true;
+    } else if (a == "--stream-frames") {
+      f.stream_frames = int_value(i, 2);
+      frames_set = true;
+    } else if (a == "--window") {
+      f.window = int_value(i, 1);
+    } else if (a == "--exhaustive-max-views") {
+      f.exhaustive_max_views = int_value(i, 1);
+      exh_set = true;
+    } else if (a == "--fps-db") {
+      f.fps_db = value(i);
+    } else if (a == "--threads") {
+      f.threads = int_value(i, 1);
+    } else if (a == "--detect-only") {
+      f.detect_only = true;
+    } else if (a == "--no-server") {
+      f.server = false;
+    } else if (a == "--no-sqlite") {
+      f.sqlite = false;
+    } else if (a == "--data") {
+      f.data_dir = value(i);
+    } else {
+      Die("unknown flag '" + a + "' (see --help)");
+    }
+  }
+  if (f.quick) {
+    if (!repeats_set) f.repeats = 1;
+    if (!queries_set) f.queries = 1;
+    if (!frames_set) f.stream_frames = 3;
+    if (f.fps_db.empty()) f.fps_db = "1x1";
+    if (!sizes_set) f.sizes = ParseSizes("1x1,10x10");
+    if (!exh_set) f.exhaustive_max_views = 1;
+  }
+  if (f.sizes.empty()) f.sizes = ParseSizes("1x1,1x4,1x10,10x1,10x4,10x10,100x1,100x4,100x10");
+  return f;
+}
+
+EngineOptions OptionsFor(const std::string& matcher) {
+  EngineOptions o = EngineOptions::Defaults();
+  o.matcher = matcher;
+  o.augmentation.enabled = false;  // keep the databases as built
+  return o;
+}
+
+// The query frames: one inside the first segment (its objects are in view: detections and
+// RANSAC), two textured Oxford scenes that hold none of the objects (rejection cost).
+std::vector<std::string> QueryPaths(const std::string& data) {
+  return {data + "/sequences/otb_liquor/frames/000016.jpg",
+          data + "/sequences/oxford_graf/frames/000003.jpg",
+          data + "/sequences/oxford_boat/frames/000002.jpg"};
+}
+
+struct DetectFigure {
+  std::string matcher;
+  DatabaseSpec spec;
+  int64_t views = 0;
+  int64_t descriptors = 0;
+  double keypoints_per_view = 0;
+  double detect_ms = 0;   // mean over query frames of the median wall time of Detect
+  double extract_ms = 0;  // DetectResult::extract_ms, same aggregation
+  double match_ms = 0;    // DetectResult::match_ms
+  double load_ms = 0;     // Reacquirer::Create over the memory store (one run)
+  int detections_q0 = 0;
+  int64_t rss_delta = 0;   // Create
+  int64_t heap_delta = 0;  // Create
+  int64_t heap_after_detect_delta = 0;
+};
+
+std::string Fmt(double v, int decimals = 1) {
+  if (!std::isfinite(v)) return "-";
+  char b[64];
+  std::snprintf(b, sizeof(b), "%.*f", decimals, v);
+  return b;
+}
+
+}  // namespace
+
+int Main(int argc, char** argv) {
+  const Flags flags = ParseFlags(argc, argv);
+  spdlog::set_level(spdlog::level::warn);  // the engine logs each teach at info
+  if (flags.threads > 0) cv::setNumThreads(flags.threads);
+  const auto run_start = Clock::now();
+  const double load_average_start = LoadAverage();
+  std::ostream& table = flags.json ? std::cerr : std::cout;
+
+  const EngineOptions base = OptionsFor("index");
+  FramePool pool(flags.data_dir, base.features);
+
+  // --- SIFT of the query frames -------------------------------------------------------------
+  std::vector<const SourceFrame*> queries;
+  const std::vector<std::string> query_paths = QueryPaths(flags.data_dir);
+  for (int q = 0; q < flags.queries; ++q) {
+    queries.push_back(OrDie(pool.GetPath(query_paths[static_cast<size_t>(q)]), "query frame"));
+  }
+  std::vector<double> sift_per_query;
+  std::vector<int> features_per_query;
+  for (const SourceFrame* q : queries) {
+    std::vector<double> t;
+    for (int r = 0; r < flags.repeats; ++r) {
+      const auto t0 = Clock::now();
+      OrDie(ExtractFeatures(q->image, base.features), "SIFT");
+      t.push_back(MsSince(t0));
+    }
+    sift_per_query.push_back(Median(t));
+    features_per_query.push_back(q->features.size());
+  }
+  const double sift_ms = Mean(sift_per_query);
+  double sift_ms_1thread = std::nan("");
+  if (!flags.detect_only) {
+    const int threads = cv::getNumThreads();
+    cv::setNumThreads(1);
+    std::vector<double> t;
+    for (int r = 0; r < flags.repeats; ++r) {
+      const auto t0 = Clock::now();
+      OrDie(ExtractFeatures(queries[0]->image, base.features), "SIFT");
+      t.push_back(MsSince(t0));
+    }
+    sift_ms_1thread = Median(t);
+    cv::setNumThreads(threads);
+  }
+  Log("SIFT " + Fmt(sift_ms) + " ms per frame (" + std::to_string(features_per_query[0]) +
+      " keypoints in query 0)");
+
+  // --- Detect per database and matcher ------------------------------------------------------
+  std::vector<std::string> matchers;
+  if (flags.matcher == "both" || flags.matcher == "index") matchers.push_back("index");
+  if (flags.matcher == "both" || flags.matcher == "exhaustive") matchers.push_back("exhaustive");
+  std::vector<DetectFigure> figures;
+  std::vector<std::string> skipped;
+  const Database* largest = nullptr;
+  std::vector<std::unique_ptr<Database>> databases;
+  for (const DatabaseSpec& spec : flags.sizes) {
+    databases.push_back(
+        std::make_unique<Database>(OrDie(BuildDatabase(spec, &pool), "database " + spec.Key())));
+    const Database& db = *databases.back();
+    if (largest == nullptr || db.total_views > largest->total_views) largest = &db;
+    for (const std::string& matcher : matchers) {
+      if (matcher == "exhaustive" && db.total_views > flags.exhaustive_max_views) {
+        skipped.push_back("exhaustive " + spec.Key());
+        continue;
+      }
+      DetectFigure fig;
+      fig.matcher = matcher;
+      fig.spec = spec;
+      fig.views = db.total_views;
+      fig.descriptors = db.total_keypoints;
+      fig.keypoints_per_view =
+          static_cast<double>(db.total_keypoints) / static_cast<double>(db.total_views);
+      MemoryObjectStore store;
+      OrDie(FillStore(db, &store), "store");
+      TrimHeap();
+      const int64_t rss0 = ResidentBytes(), heap0 = HeapInUseBytes();
+      const auto t0 = Clock::now();
+      std::unique_ptr<Reacquirer> engine =
+          OrDie(Reacquirer::Create(OptionsFor(matcher), &store), "engine");
+      fig.load_ms = MsSince(t0);
+      TrimHeap();
+      fig.rss_delta = ResidentBytes() - rss0;
+      fig.heap_delta = HeapInUseBytes() - heap0;
+      // Warm-up (first-call allocations), then the timed runs.
+      Frame warm;
+      warm.image = queries[0]->image;
+      const DetectResult first = OrDie(engine->Detect(warm), "Detect");
+      fig.detections_q0 = static_cast<int>(first.detections.size());
+      fig.heap_after_detect_delta = HeapInUseBytes() - heap0;
+      std::vector<double> wall_q, extract_q, match_q;
+      for (size_t q = 0; q < queries.size(); ++q) {
+        std::vector<double> wall, extract, match;
+        for (int r = 0; r < flags.repeats; ++r) {
+          Frame frame;
+          frame.image = queries[q]->image;
+          frame.timestamp_ns = 1000000LL * (r + 2);
+          const auto t1 = Clock::now();
+          const DetectResult res = OrDie(engine->Detect(frame), "Detect");
+          wall.push_back(MsSince(t1));
+          extract.push_back(res.extract_ms);
+          match.push_back(res.match_ms);
+        }
+        wall_q.push_back(Median(wall));
+        extract_q.push_back(Median(extract));
+        match_q.push_back(Median(match));
+      }
+      fig.detect_ms = Mean(wall_q);
+      fig.extract_ms = Mean(extract_q);
+      fig.match_ms = Mean(match_q);
+      Log("detect " + matcher + " " + spec.Key() + ": " + Fmt(fig.detect_ms) + " ms (" +
+          Fmt(fig.detect_ms / sift_ms, 2) + "x SIFT), " + std::to_string(fig.detections_q0) +
+          " detection(s) in query 0");
+      figures.push_back(fig);
+    }
+  }
+  auto find_figure = [&](const std::string& matcher,
+                         const std::string& key) -> const DetectFigure* {
+    for (const DetectFigure& f : figures) {
+      if (f.matcher == matcher && f.spec.Key() == key) return &f;
+    }
+    return nullptr;
+  };
+  const std::string primary = matchers.front();
+
+  // --- Teach, add view, memory, load -------------------------------------------------------
+  json teach_json = json::object();
+  double teach_ms = std::nan(""), add_view_ms = std::nan("");
+  double teach_ms_large = std::nan(""), add_view_ms_large = std::nan("");
+  int64_t bytes_counted = 0, index_bytes = 0;
+  double load_memory_ms = std::nan(""), load_sqlite_ms = std::nan("");
+  std::string sqlite_note;
+  if (!flags.detect_only) {
+    // Teach and add-view on query frame 0 (so the ratio is to that frame's SIFT), a different
+    // grid cell each run; into an empty engine and into the largest database.
+    auto measure_teach = [&](Reacquirer* engine, const std::string& tag, double* teach_out,
+                             double* add_out) {
+      std::vector<double> teach, add;
+      const std::string first_name = "teach " + tag + " 0";
+      for (int r = 0; r < flags.repeats; ++r) {
+        Frame frame;
+        frame.image = queries[0]->image;
+        const auto poly = CellPolygon((r + 5) % (kGridCols * kGridRows));
+        const auto t0 = Clock::now();
+        OrDie(engine->Teach(frame, poly, "teach " + tag + " " + std::to_string(r)), "Teach");
+        teach.push_back(MsSince(t0));
+        TeachOptions add_options;
+        add_options.add_view_to_existing = true;
+        const auto t1 = Clock::now();
+        OrDie(engine->Teach(frame, CellPolygon((r + 6) % (kGridCols * kGridRows)), first_name,
+                            add_options),
+              "Teach (add view)");
+        add.push_back(MsSince(t1));
+      }
+      *teach_out = Median(teach);
+      *add_out = Median(add);
+    };
+    {
+      MemoryObjectStore store;
+      auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), &store), "engine");
+      measure_teach(engine.get(), "empty", &teach_ms, &add_view_ms);
+    }
+    {
+      MemoryObjectStore store;
+      OrDie(FillStore(*largest, &store), "store");
+      auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), &store), "engine");
+      measure_teach(engine.get(), "large", &teach_ms_large, &add_view_ms_large);
+    }
+    // Counting: what a view holds (descriptors, observed and undistorted points, polygons), and
+    // the index's own bytes over the same views.
+    for (const Object& o : largest->objects) {
+      for (const View& v : o.views) {
+        bytes_counted +=
+            static_cast<int64_t>(sizeof(View) + v.descriptors.total() +
+                                 (v.points.size() + v.points_undistorted.size() + v.gesture.size() +
+                                  v.teach_gesture_undistorted.size()) *
+                                     sizeof(cv::Point2d) +
+                                 v.camera_id.size());
+      }
+    }
+    {
+      IndexOptions io = base.index;
+      DescriptorIndex index(io);
+      for (const Object& o : largest->objects) {
+        for (const View& v : o.views) index.AddView(o.id, v.id, v.descriptors);
+      }
+      index_bytes = static_cast<int64_t>(index.MemoryBytes());
+    }
+    // Loading the largest database (1,000 views in the full run).
+    {
+      MemoryObjectStore store;
+      OrDie(FillStore(*largest, &store), "store");
+      std::vector<double> t;
+      for (int r = 0; r < std::max(3, flags.repeats); ++r) {
+        const auto t0 = Clock::now();
+        auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), &store), "engine");
+        t.push_back(MsSince(t0));
+      }
+      load_memory_ms = Median(t);
+    }
+    if (flags.sqlite) {
+      const std::string dir =
+          (std::filesystem::temp_directory_path() / ("reacq-bench-" + std::to_string(getpid())))
+              .string();
+      std::filesystem::create_directories(dir);
+      const std::string path = dir + "/bench.db";
+      StatusOr<std::unique_ptr<ObjectStore>> store = OpenSqliteStore(path);
+      if (store.ok()) {
+        OrDie(FillStore(*largest, store->get()), "sqlite store");
+        store->reset();
+        std::vector<double> t;
+        for (int r = 0; r < std::max(3, flags.repeats / 2); ++r) {
+          const auto t0 = Clock::now();
+          std::unique_ptr<ObjectStore> s = OrDie(OpenSqliteStore(path), "sqlite open");
+          auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), s.get()), "engine");
+          t.push_back(MsSince(t0));
+        }
+        load_sqlite_ms = Median(t);
+      } else {
+        sqlite_note = store.status().ToString();
+      }
+      std::error_code ec;
+      std::filesystem::remove_all(dir, ec);
+    } else {
+      sqlite_note = "skipped (--no-sqlite)";
+    }
+  }
+
+  // --- Frames/s: in-process engine and reacq-server over loopback ---------------------------
+  double decode_ms = std::nan(""), inprocess_fps = std::nan(""), inprocess_fps_2 = std::nan("");
+  double server_fps_1 = std::nan(""), server_fps_2 = std::nan("");
+  const Database* fps_db = largest;
+  for (const auto& db : databases) {
+    if (db->spec.Key() == flags.fps_db) fps_db = db.get();
+  }
+  json server_json = json::object();
+  std::string server_note;
+  if (!flags.detect_only && flags.server) {
+    std::vector<std::string> jpegs;
+    std::vector<cv::Mat> decoded;
+    for (const SourceFrame* q : queries) {
+      std::vector<uchar> buf;
+      cv::imencode(".jpg", q->image, buf, {cv::IMWRITE_JPEG_QUALITY, 90});
+      jpegs.emplace_back(buf.begin(), buf.end());
+    }
+    std::vector<double> dt;
+    for (int r = 0; r < flags.repeats; ++r) {
+      for (const std::string& j : jpegs) {
+        const auto t0 = Clock::now();
+        decoded.push_back(OrDie(DecodeImage(j), "decode"));
+        dt.push_back(MsSince(t0));
+      }
+    }
+    decoded.resize(jpegs.size());
+    decode_ms = Median(dt);
+    MemoryObjectStore store;
+    OrDie(FillStore(*fps_db, &store), "store");
+    {
+      auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), &store), "engine");
+      auto run_threads = [&](int threads) {
+        std::vector<std::vector<double>> finish(static_cast<size_t>(threads));
+        std::vector<std::thread> workers;
+        for (int w = 0; w < threads; ++w) {
+          workers.emplace_back([&, w] {
+            for (int i = 0; i < flags.stream_frames; ++i) {
+              Frame frame;
+              frame.image = decoded[static_cast<size_t>(i + w) % decoded.size()];
+              frame.camera_id = "bench-" + std::to_string(w);
+              frame.timestamp_ns = 1000000000LL * (i + 1);
+              OrDie(engine->Detect(frame), "Detect");
+              finish[static_cast<size_t>(w)].push_back(NowMs());
+            }
+          });
+        }
+        for (auto& t : workers) t.join();
+        return FpsFromFinishTimes(finish, 1);
+      };
+      inprocess_fps = run_threads(1);
+      inprocess_fps_2 = run_threads(2);
+    }
+    StatusOr<ServerBenchResult> srv =
+        RunServerBench(OptionsFor(primary), &store, jpegs, flags.stream_frames, flags.window, 1);
+    if (srv.ok()) {
+      server_fps_1 = srv->one.fps;
+      server_fps_2 = srv->two.fps;
+      for (const StreamRun* run : {&srv->one, &srv->two}) {
+        server_json[std::to_string(run->streams) + "_streams"] = {
+            {"fps", run->fps},
+            {"responses", run->responses},
+            {"frames_dropped", run->frames_dropped},
+            {"server_processing_ms", run->processing_ms},
+            {"client_latency_ms", run->client_latency_ms}};
+      }
+    } else {
+      server_note = srv.status().ToString();
+      Log("server figures unavailable: " + server_note);
+    }
+  } else {
+    server_note = flags.detect_only ? "skipped (--detect-only)" : "skipped (--no-server)";
+  }
+
+  // --- Report -------------------------------------------------------------------------------
+  const double kb = 1000.0;
+  const DetectFigure* large_fig = nullptr;
+  for (const DetectFigure& f : figures) {
+    if (f.matcher == primary && f.views == largest->total_views &&
+        f.spec.Key() == largest->spec.Key()) {
+      large_fig = &f;
+    }
+  }
+  const double bytes_per_view =
+      large_fig ? static_cast<double>(large_fig->rss_delta) / static_cast<double>(large_fig->views)
+                : std::nan("");
+  const double heap_per_view =
+      large_fig ? static_cast<double>(large_fig->heap_delta) / static_cast<double>(large_fig->views)
+                : std::nan("");
+  const double heap_after_detect_per_view =
+      large_fig ? static_cast<double>(large_fig->heap_after_detect_delta) /
+                      static_cast<double>(large_fig->views)
+                : std::nan("");
+  const double counted_per_view =
+      static_cast<double>(bytes_counted + index_bytes) / static_cast<double>(largest->total_views);
+
+  table << "\nreacq-bench" << (flags.quick ? " --quick" : "") << ": frames " << kFrameWidth << "x"
+        << kFrameHeight << ", " << queries.size() << " query frame(s), median of " << flags.repeats
+        << ", OpenCV threads " << cv::getNumThreads() << ", " << std::thread::hardware_concurrency()
+        << " CPUs, load average " << Fmt(load_average_start, 1) << " at start, "
+        << Fmt(LoadAverage(), 1) << " at end; augmentation off\n";
+  table << "  query frames:";
+  for (size_t q = 0; q < queries.size(); ++q) {
+    table << " "
+          << std::filesystem::path(queries[q]->path).parent_path().parent_path().filename().string()
+          << "/" << std::filesystem::path(queries[q]->path).filename().string() << " ("
+          << features_per_query[q] << " kp, SIFT " << Fmt(sift_per_query[q]) << " ms)";
+  }
+  table << "\n\n";
+  char line[256];
+  std::snprintf(line, sizeof(line), "  %-30s %10s %9s %10s %10s %9s\n", "figure", "ms", "x SIFT",
+                "x 1x1", "match ms", "load ms");
+  table << line;
+  std::snprintf(line, sizeof(line), "  %-30s %10s %9s\n", "SIFT extraction", Fmt(sift_ms).c_str(),
+                "1.00");
+  table << line;
+  std::snprintf(line, sizeof(line), "  %-30s %10s %9s\n", "SIFT extraction, 1 thread",
+                Fmt(sift_ms_1thread).c_str(), Fmt(sift_ms_1thread / sift_ms, 2).c_str());
+  table << line;
+  for (const DetectFigure& f : figures) {
+    const DetectFigure* one = find_figure(f.matcher, "1x1");
+    const std::string name = "Detect " + f.matcher + " " + f.spec.Key() + " (" +
+                             std::to_string(f.descriptors / 1000) + "k desc)";
+    std::snprintf(line, sizeof(line), "  %-30s %10s %9s %10s %10s %9s\n", name.c_str(),
+                  Fmt(f.detect_ms).c_str(), Fmt(f.detect_ms / sift_ms, 2).c_str(),
+                  one ? Fmt(f.detect_ms / one->detect_ms, 2).c_str() : "-", Fmt(f.match_ms).c_str(),
+                  Fmt(f.load_ms).c_str());
+    table << line;
+  }
+  for (const std::string& s : skipped) {
+    std::snprintf(line, sizeof(line),
+                  "  %-30s %10s  (linear in views: see --exhaustive-max-views)\n",
+                  ("Detect " + s).c_str(), "skipped");
+    table << line;
+  }
+  if (!flags.detect_only) {
+    const std::string lk = largest->spec.Key();
+    auto row = [&](const std::string& name, double ms) {
+      std::snprintf(line, sizeof(line), "  %-30s %10s %9s\n", name.c_str(), Fmt(ms).c_str(),
+                    Fmt(ms / sift_per_query[0], 2).c_str());
+      table << line;
+    };
+    row("Teach, empty engine", teach_ms);
+    row("Add view, empty engine", add_view_ms);
+    row("Teach, into " + lk, teach_ms_large);
+    row("Add view, into " + lk, add_view_ms_large);
+    table << "\n  memory per view (" << largest->total_views << " views, "
+          << Fmt(static_cast<double>(largest->total_keypoints) /
+                     static_cast<double>(largest->total_views),
+                 0)
+          << " keypoints each): RSS delta " << Fmt(bytes_per_view / kb) << " KB, heap delta "
+          << Fmt(heap_per_view / kb) << " KB (" << Fmt(heap_after_detect_per_view / kb)
+          << " KB after the first Detect), counted " << Fmt(counted_per_view / kb) << " KB (view "
+          << Fmt(static_cast<double>(bytes_counted) / largest->total_views / kb) << " + index "
+          << Fmt(static_cast<double>(index_bytes) / largest->total_views / kb) << ")\n";
+    table << "  load " << largest->total_views << " views: memory store " << Fmt(load_memory_ms)
+          << " ms, SQLite store "
+          << (std::isfinite(load_sqlite_ms) ? Fmt(load_sqlite_ms) + " ms" : sqlite_note) << "\n";
+  }
+  if (!flags.detect_only && flags.server) {
+    table << "  frames/s on " << fps_db->spec.Key() << " (" << flags.stream_frames
+          << " frames per stream, JPEG decode " << Fmt(decode_ms) << " ms): in-process "
+          << Fmt(inprocess_fps, 2) << " (2 threads " << Fmt(inprocess_fps_2, 2) << "), server "
+          << (std::isfinite(server_fps_1)
+                  ? Fmt(server_fps_1, 2) + " on 1 stream, " + Fmt(server_fps_2, 2) + " on 2"
+                  : server_note)
+          << "\n";
+  }
+
+  // Targets of issue 6 (ratios from this run).
+  json targets = json::array();
+  auto target = [&](const std::string& name, double value, double limit, bool at_most) {
+    const bool known = std::isfinite(value);
+    const bool met = known && (at_most ? value <= limit : value >= limit);
+    targets.push_back({{"target", name},
+                       {"value", known ? json(value) : json(nullptr)},
+                       {"limit", limit},
+                       {"met", known ? json(met) : json(nullptr)}});
+    std::snprintf(line, sizeof(line), "  %-44s %9s %s %-7s %s\n", name.c_str(),
+                  Fmt(value, 2).c_str(), at_most ? "<=" : ">=", Fmt(limit, 2).c_str(),
+                  known ? (met ? "met" : "NOT MET") : "not measured");
+    table << line;
+  };
+  const DetectFigure* f100 = find_figure(primary, "100x10");
+  const DetectFigure* f1 = find_figure(primary, "1x1");
+  table << "\n  targets (issue 6)\n";
+  target("Detect 100x10 / SIFT", f100 ? f100->detect_ms / sift_ms : std::nan(""), 1.3, true);
+  target("Detect 100x10 / Detect 1x1", f100 && f1 ? f100->detect_ms / f1->detect_ms : std::nan(""),
+         1.25, true);
+  target("server fps 1 stream / in-process fps", server_fps_1 / inprocess_fps, 0.85, false);
+  target("server fps 2 streams / 1 stream", server_fps_2 / server_fps_1, 1.6, false);
+  target("KB per view (RSS delta, 1 KB = 1000 B)", bytes_per_view / kb, 80.0, true);
+  target("load 1,000 views (memory store), s",
+         largest->total_views >= 1000 ? load_memory_ms / 1000.0 : std::nan(""), 2.0, true);
+  target("load 1,000 views (SQLite store), s",
+         largest->total_views >= 1000 ? load_sqlite_ms / 1000.0 : std::nan(""), 2.0, true);
+  table << "  (run took " << Fmt(MsSince(run_start) / 1000.0) << " s)\n";
+
+  if (flags.json) {
+    auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
+    json j;
+    j["quick"] = flags.quick;
+    j["frame_size"] = {kFrameWidth, kFrameHeight};
+    j["repeats"] = flags.repeats;
+    j["opencv_threads"] = cv::getNumThreads();
+    j["cpus"] = std::thread::hardware_concurrency();
+    j["matcher"] = primary;
+    json qj = json::array();
+    for (size_t q = 0; q < queries.size(); ++q) {
+      qj.push_back({{"path", queries[q]->path},
+                    {"keypoints", features_per_query[q]},
+                    {"sift_ms", sift_per_query[q]}});
+    }
+    j["query_frames"] = qj;
+    j["sift_ms"] = sift_ms;
+    j["sift_ms_1thread"] = num(sift_ms_1thread);
+    json detect = json::object(), by_matcher = json::object();
+    for (const DetectFigure& f : figures) {
+      if (f.matcher == primary) detect[f.spec.Key()] = f.detect_ms;
+      by_matcher[f.matcher][f.spec.Key()] = {{"detect_ms", f.detect_ms},
+                                             {"ratio_to_sift", f.detect_ms / sift_ms},
+                                             {"extract_ms", f.extract_ms},
+                                             {"match_ms", f.match_ms},
+                                             {"views", f.views},
+                                             {"descriptors", f.descriptors},
+                                             {"keypoints_per_view", f.keypoints_per_view},
+                                             {"load_ms", f.load_ms},
+                                             {"detections_query0", f.detections_q0},
+                                             {"rss_delta_bytes", f.rss_delta},
+                                             {"heap_delta_bytes", f.heap_delta}};
+    }
+    j["detect_ms"] = detect;
+    j["detect"] = by_matcher;
+    j["skipped"] = skipped;
+    j["teach_ms"] = num(teach_ms);
+    j["add_view_ms"] = num(add_view_ms);
+    j["teach_ms_large_db"] = num(teach_ms_large);
+    j["add_view_ms_large_db"] = num(add_view_ms_large);
+    j["largest_db"] = largest->spec.Key();
+    j["bytes_per_view"] = num(bytes_per_view);
+    j["heap_bytes_per_view"] = num(heap_per_view);
+    j["heap_bytes_per_view_after_detect"] = num(heap_after_detect_per_view);
+    j["counted_bytes_per_view"] = flags.detect_only ? json(nullptr) : num(counted_per_view);
+    j["load_ms"] = {{"views", largest->total_views},
+                    {"memory_store", num(load_memory_ms)},
+                    {"sqlite_store", num(load_sqlite_ms)}};
+    j["fps_db"] = fps_db->spec.Key();
+    j["jpeg_decode_ms"] = num(decode_ms);
+    j["inprocess_fps"] = num(inprocess_fps);
+    j["inprocess_fps_2threads"] = num(inprocess_fps_2);
+    j["server_fps_1"] = num(server_fps_1);
+    j["server_fps_2"] = num(server_fps_2);
+    j["server"] = server_json;
+    if (!server_note.empty()) j["server_note"] = server_note;
+    if (!sqlite_note.empty()) j["sqlite_note"] = sqlite_note;
+    j["targets"] = targets;
+    j["run_s"] = MsSince(run_start) / 1000.0;
+    j["load_average"] = {num(load_average_start), num(LoadAverage())};
+    std::cout << j.dump(2) << std::endl;
+  }
+  return 0;
+}
+
+}  // namespace reacq::bench
+
+int main(int argc, char** argv) { return reacq::bench::Main(argc, argv); }

@@ -1,0 +1,17 @@
+// Built when the server library is not part of this build: the server figures are unavailable.
+#include "tests/bench/bench_server.h"
+
+namespace reacq::bench {
+
+bool ServerBenchAvailable() { return false; }
+
+StatusOr<ServerBenchResult> RunServerBench(const EngineOptions&, ObjectStore*,
+                                           const std::vector<std::string>&, int, int, int) {
+  return Unavailable("reacq-bench was built without the server library");
+}
+
+StatusOr<std::unique_ptr<ObjectStore>> OpenSqliteStore(const std::string&) {
+  return Unavailable("reacq-bench was built without the server's SQLite store");
+}
+
+}  // namespace reacq::bench
