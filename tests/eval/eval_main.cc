@@ -1,0 +1,340 @@
+// reacq-eval: runs methods on real sequences and scores them (issue 3). See HelpText() and
+// tests/eval/README.md.
+#include <sys/ioctl.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include <opencv2/core/utility.hpp>
+#include <spdlog/spdlog.h>
+
+#include "tests/eval/flags.h"
+#include "tests/eval/report.h"
+#include "tests/eval/run.h"
+#include "tests/eval/sequence.h"
+#include "tests/eval/summary.h"
+
+namespace reacq::eval {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+std::atomic<bool> g_cancel{false};
+
+void OnSignal(int) {
+  if (g_cancel.exchange(true)) std::_Exit(130);  // a second Ctrl-C: leave now
+}
+
+struct Task {
+  const Sequence* sequence = nullptr;
+  const MethodSpec* method = nullptr;
+  int stride = 1;
+  int frames = 0;
+  double cost = 0;  // for scheduling: the longest runs first
+};
+
+std::string Duration(double s) {
+  if (!std::isfinite(s) || s < 0) return "--:--";
+  const int total = static_cast<int>(s + 0.5);
+  char buf[32];
+  if (total >= 3600) {
+    std::snprintf(buf, sizeof(buf), "%d:%02d:%02d", total / 3600, total / 60 % 60, total % 60);
+  } else {
+    std::snprintf(buf, sizeof(buf), "%02d:%02d", total / 60, total % 60);
+  }
+  return buf;
+}
+
+// Frames done / total, frames/s and ETA on stderr: a redrawn bar on a terminal, else one line
+// per finished run.
+class Progress {
+ public:
+  Progress(int64_t total, int num_tasks, bool enabled)
+      : total_(total), num_tasks_(num_tasks), enabled_(enabled),
+        tty_(enabled && isatty(STDERR_FILENO)), start_(Clock::now()) {
+    if (tty_) thread_ = std::thread([this] { Loop(); });
+  }
+  ~Progress() { Stop(); }
+
+  void Frame() { done_.fetch_add(1, std::memory_order_relaxed); }
+  void Started(const std::string& what) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    running_.push_back(what);
+  }
+  void Finished(const std::string& what, const SequenceRun& run) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    running_.erase(std::remove(running_.begin(), running_.end(), what), running_.end());
+    ++finished_;
+    if (!enabled_) return;
+    const Rates r = ComputeRates(run.counts);
+    char line[512];
+    std::snprintf(line, sizeof(line),
+                  "[%d/%d] %s: %zu frames in %.1f s (%.1f ms/frame)  P %s  R %s  F1 %s%s%s",
+                  finished_, num_tasks_, what.c_str(), run.frames.size(), run.wall_s,
+                  run.ms_per_frame(), Fmt(r.precision).c_str(), Fmt(r.recall).c_str(),
+                  Fmt(r.f1).c_str(), run.teach_error.empty() ? "" : "  [teach failed]",
+                  run.errors.empty() ? "" : "  [errors]");
+    if (tty_) std::fprintf(stderr, "\r\033[K");
+    std::fprintf(stderr, "%s\n", line);
+    if (tty_) Draw();
+  }
+  void Stop() {
+    if (stopped_.exchange(true)) return;
+    if (thread_.joinable()) thread_.join();
+    if (tty_) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      std::fprintf(stderr, "\r\033[K");
+      std::fflush(stderr);
+    }
+  }
+
+ private:
+  static std::string Fmt(double v) {
+    if (!std::isfinite(v)) return "-";
+    char buf[16];
+    std::snprintf(buf, sizeof(buf), "%.3f", v);
+    return buf;
+  }
+
+  void Loop() {
+    while (!stopped_) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        Draw();
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(250));
+    }
+  }
+
+  // Caller holds mutex_.
+  void Draw() {
+    const int64_t done = done_.load();
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start_).count();
+    const double rate = elapsed > 0 ? done / elapsed : 0;
+    const double eta = rate > 0 ? (total_ - done) / rate : -1;
+    winsize ws{};
+    int cols = 100;
+    if (ioctl(STDERR_FILENO, TIOCGWINSZ, &ws) == 0 && ws.ws_col > 20) cols = ws.ws_col;
+    const int bar = 24;
+    const int filled = total_ > 0 ? static_cast<int>(bar * done / total_) : bar;
+    std::string s = "[" + std::string(filled, '#') + std::string(bar - filled, '.') + "] ";
+    char buf[160];
+    std::snprintf(buf, sizeof(buf), "%lld/%lld frames  %.1f f/s  ETA %s  ",
+                  static_cast<long long>(done), static_cast<long long>(total_), rate,
+                  Duration(eta).c_str());
+    s += buf;
+    for (size_t i = 0; i < running_.size(); ++i) s += (i ? ", " : "") + running_[i];
+    if (static_cast<int>(s.size()) > cols - 1) s = s.substr(0, cols - 2) + "~";
+    std::fprintf(stderr, "\r\033[K%s", s.c_str());
+    std::fflush(stderr);
+  }
+
+  const int64_t total_;
+  const int num_tasks_;
+  const bool enabled_, tty_;
+  const Clock::time_point start_;
+  std::atomic<int64_t> done_{0};
+  std::atomic<bool> stopped_{false};
+  std::mutex mutex_;
+  std::vector<std::string> running_;
+  int finished_ = 0;
+  std::thread thread_;
+};
+
+int Main(int argc, char** argv) {
+  std::vector<std::string> args(argv, argv + argc);
+  auto parsed = ParseFlags(args);
+  if (!parsed.ok()) {
+    std::cerr << "reacq-eval: " << parsed.status().message() << "\n";
+    return 1;
+  }
+  EvalConfig config = std::move(parsed).value();
+  if (config.help) {
+    std::cout << HelpText();
+    return 0;
+  }
+
+  spdlog::set_level(spdlog::level::from_str(config.log_level));
+
+  // Load and validate every sequence before running anything.
+  auto dirs = ExpandSequenceDirs(config.sequence_dirs);
+  if (!dirs.ok()) {
+    std::cerr << "reacq-eval: " << dirs.status().message() << "\n";
+    return 1;
+  }
+  std::vector<Sequence> sequences;
+  for (const std::string& dir : *dirs) {
+    auto seq = LoadSequence(dir);
+    if (!seq.ok()) {
+      std::cerr << "reacq-eval: " << seq.status().message() << "\n";
+      return 1;
+    }
+    for (const Sequence& other : sequences) {
+      if (other.name == seq->name) {
+        std::cerr << "reacq-eval: two sequences are named " << seq->name << " (" << other.dir
+                  << ", " << seq->dir << "): their outputs would collide\n";
+        return 1;
+      }
+    }
+    sequences.push_back(std::move(seq).value());
+  }
+  if (!config.check_file.empty() && !fs::exists(config.check_file)) {
+    std::cerr << "reacq-eval: --check: thresholds file " << config.check_file
+              << " does not exist\n";
+    return 1;
+  }
+
+  std::error_code ec;
+  for (const MethodSpec& m : config.methods) {
+    for (int stride : config.strides) {
+      const std::string dir = RunDir(config, m.label, stride);
+      fs::create_directories(dir, ec);
+      if (!fs::is_directory(dir)) {
+        std::cerr << "reacq-eval: cannot create the output folder " << dir << "\n";
+        return 1;
+      }
+    }
+  }
+
+  std::vector<Task> tasks;
+  int64_t total_frames = 0;
+  std::map<const Sequence*, double> pixels;
+  for (const Sequence& s : sequences) {
+    auto image = ReadFrame(s, s.teach_frame);
+    pixels[&s] = image.ok() ? static_cast<double>(image->total()) : 1e5;
+  }
+  for (const MethodSpec& m : config.methods) {
+    for (int stride : config.strides) {
+      for (const Sequence& s : sequences) {
+        Task t;
+        t.sequence = &s;
+        t.method = &m;
+        t.stride = stride;
+        t.frames = static_cast<int>(EvaluatedFrames(s, stride, config.max_frames).size());
+        t.cost = t.frames * pixels[&s] * (m.is_engine() || m.kind == "sv-sift" ? 4.0 : 1.0);
+        total_frames += t.frames;
+        tasks.push_back(t);
+      }
+    }
+  }
+  std::vector<size_t> order(tasks.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return tasks[a].cost > tasks[b].cost; });
+
+  // With parallel runs, OpenCV's own worker threads would only oversubscribe the cores.
+  if (config.jobs > 1) cv::setNumThreads(1);
+  std::signal(SIGINT, OnSignal);
+  std::signal(SIGTERM, OnSignal);
+
+  const auto start = Clock::now();
+  std::vector<SequenceRun> results(tasks.size());
+  {
+    Progress progress(total_frames, static_cast<int>(tasks.size()), config.progress);
+    std::atomic<size_t> next{0};
+    auto worker = [&] {
+      for (;;) {
+        const size_t k = next.fetch_add(1);
+        if (k >= order.size()) return;
+        const Task& t = tasks[order[k]];
+        const std::string what =
+            t.method->label + " s" + std::to_string(t.stride) + " " + t.sequence->name;
+        progress.Started(what);
+        results[order[k]] = RunSequence(*t.sequence, *t.method, t.stride, config.max_frames,
+                                        [&] { progress.Frame(); }, &g_cancel);
+        progress.Finished(what, results[order[k]]);
+      }
+    };
+    std::vector<std::thread> threads;
+    const int jobs = std::min<int>(config.jobs, static_cast<int>(tasks.size()));
+    for (int j = 1; j < jobs; ++j) threads.emplace_back(worker);
+    worker();
+    for (std::thread& t : threads) t.join();
+    progress.Stop();
+  }
+  const double wall_s = std::chrono::duration<double>(Clock::now() - start).count();
+
+  // Outputs.
+  int exit_code = 0;
+  for (const SequenceRun& run : results) {
+    const std::string path =
+        RunDir(config, run.method, run.stride) + "/" + run.sequence + ".detections.csv";
+    const Status s = WriteDetectionsCsv(run, path);
+    if (!s.ok()) {
+      std::cerr << "reacq-eval: " << s.message() << "\n";
+      exit_code = 2;
+    }
+  }
+  const std::vector<RunGroup> groups = GroupRuns(config, results);
+  const nlohmann::json summary = BuildSummary(config, groups, wall_s);
+  {
+    const std::string path = config.out_dir + "/summary.json";
+    std::ofstream out(path);
+    out << summary.dump(1) << "\n";
+    if (!out) {
+      std::cerr << "reacq-eval: cannot write " << path << "\n";
+      exit_code = 2;
+    }
+  }
+  PrintTable(groups, std::cout);
+  if (config.write_report) {
+    const std::string path = config.out_dir + "/report.html";
+    const Status s = WriteReport(path, config, groups, sequences, wall_s);
+    if (!s.ok()) {
+      std::cerr << "reacq-eval: " << s.message() << "\n";
+      exit_code = 2;
+    }
+  }
+  std::cout << "\nwall time " << Duration(wall_s) << " (" << wall_s << " s), " << total_frames
+            << " frames, " << config.jobs << " job(s); outputs in " << config.out_dir << "/ ("
+            << (config.write_report ? "report.html, " : "") << "summary.json, detections)\n";
+
+  // Problems, listed last so that they are seen.
+  for (const SequenceRun& run : results) {
+    const std::string what =
+        run.method + " stride " + std::to_string(run.stride) + " " + run.sequence;
+    if (!run.teach_error.empty()) {
+      std::cerr << "warning: " << what << ": teach failed (" << run.teach_error
+                << "); scored with no detections\n";
+    }
+    for (const std::string& e : run.errors) std::cerr << "error: " << what << ": " << e << "\n";
+    if (!run.errors.empty() || run.detect_errors > 0 || run.aborted) exit_code = 2;
+  }
+  if (g_cancel) {
+    std::cerr << "reacq-eval: interrupted; the outputs hold the frames done so far\n";
+    return 130;
+  }
+
+  if (!config.check_file.empty()) {
+    auto check = CheckThresholds(summary, config.check_file);
+    if (!check.ok()) {
+      std::cerr << "reacq-eval: " << check.status().message() << "\n";
+      return 1;
+    }
+    std::cout << "\nthresholds (" << config.check_file << "):\n";
+    for (const std::string& line : check->lines) std::cout << "  " << line << "\n";
+    if (!check->passed) {
+      std::cout << "FAILED: a precision or recall fell below its threshold\n";
+      if (exit_code == 0) exit_code = 3;
+    } else {
+      std::cout << "all thresholds met\n";
+    }
+  }
+  return exit_code;
+}
+
+}  // namespace
+}  // namespace reacq::eval
+
+int main(int argc, char** argv) { return reacq::eval::Main(argc, argv); }

@@ -1,0 +1,332 @@
+#include "tests/eval/flags.h"
+
+#include <algorithm>
+#include <cstdlib>
+#include <set>
+#include <sstream>
+
+namespace reacq::eval {
+namespace {
+
+std::string Normalize(std::string name) {
+  std::replace(name.begin(), name.end(), '-', '_');
+  return name;
+}
+
+std::vector<std::string> Split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::string cur;
+  std::istringstream in(s);
+  while (std::getline(in, cur, sep)) out.push_back(cur);
+  if (!s.empty() && s.back() == sep) out.push_back("");
+  return out;
+}
+
+bool ParseInt(const std::string& s, int* value) {
+  if (s.empty()) return false;
+  char* end = nullptr;
+  const long v = std::strtol(s.c_str(), &end, 10);
+  if (end != s.c_str() + s.size() || v < -1000000000L || v > 1000000000L) return false;
+  *value = static_cast<int>(v);
+  return true;
+}
+
+size_t EditDistance(const std::string& a, const std::string& b) {
+  std::vector<size_t> row(b.size() + 1);
+  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    size_t diag = row[0];
+    row[0] = i;
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t up = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      diag = up;
+    }
+  }
+  return row[b.size()];
+}
+
+const std::vector<std::string>& ToolFlags() {
+  static const std::vector<std::string> kFlags = {
+      "method", "stride", "max_frames", "out", "preset", "jobs", "strip", "no_report",
+      "no_progress", "check", "log_level", "help"};
+  return kFlags;
+}
+
+std::vector<std::string> EngineFlagNames() {
+  std::vector<std::string> names;
+  for (const OptionInfo& info : DescribeOptions()) names.push_back(Normalize(info.name));
+  return names;
+}
+
+std::string Suggest(const std::string& name) {
+  std::vector<std::pair<size_t, std::string>> scored;
+  std::vector<std::string> all = ToolFlags();
+  for (const std::string& n : EngineFlagNames()) all.push_back(n);
+  for (const std::string& n : all) {
+    size_t d = EditDistance(name, n);
+    if (n.find(name) != std::string::npos || name.find(n) != std::string::npos) d = std::min(d, size_t{2});
+    scored.push_back({d, n});
+  }
+  std::sort(scored.begin(), scored.end());
+  std::string out;
+  for (size_t i = 0; i < scored.size() && i < 3; ++i) {
+    if (scored[i].first > std::max<size_t>(3, name.size() / 2)) break;
+    out += (out.empty() ? "" : ", ") + std::string("--") + scored[i].second;
+  }
+  return out.empty() ? "" : " (did you mean " + out + "?)";
+}
+
+// "reacq+s_min=0.85+preset=paper" -> kind, overrides.
+Status ParseMethodItem(const std::string& item, std::string* kind,
+                       std::vector<std::pair<std::string, std::string>>* overrides) {
+  const std::vector<std::string> parts = Split(item, '+');
+  *kind = parts.empty() ? "" : parts[0];
+  const auto& known = KnownMethods();
+  if (std::find(known.begin(), known.end(), *kind) == known.end()) {
+    std::string list;
+    for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
+    return InvalidArgument("--method: unknown method '" + *kind + "' (known: " + list + ")");
+  }
+  for (size_t i = 1; i < parts.size(); ++i) {
+    const size_t eq = parts[i].find('=');
+    if (eq == std::string::npos || eq == 0) {
+      return InvalidArgument("--method " + item + ": '" + parts[i] +
+                             "' is not OPTION=VALUE (a per-method override)");
+    }
+    overrides->push_back({Normalize(parts[i].substr(0, eq)), parts[i].substr(eq + 1)});
+  }
+  return Status::Ok();
+}
+
+Status ApplyOverrides(EngineOptions* options,
+                      const std::vector<std::pair<std::string, std::string>>& overrides,
+                      const std::string& context) {
+  for (const auto& [name, value] : overrides) {
+    if (name == "preset") continue;
+    const Status s = SetOption(options, name, value);
+    if (!s.ok()) {
+      return InvalidArgument(context + "--" + name + " " + value + ": " + s.message() +
+                             Suggest(name));
+    }
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
+  EvalConfig config;
+  for (const std::string& a : args) config.command_line += (config.command_line.empty() ? "" : " ") + a;
+  std::string method_list = "reacq";
+  std::string stride_list = "1";
+  const std::vector<std::string> engine_names = EngineFlagNames();
+  bool positional_only = false;
+
+  for (size_t i = 1; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    if (positional_only || arg.size() < 2 || arg[0] != '-') {
+      config.sequence_dirs.push_back(arg);
+      continue;
+    }
+    if (arg == "--") {
+      positional_only = true;
+      continue;
+    }
+    if (arg == "-h") {
+      config.help = true;
+      continue;
+    }
+    if (arg.rfind("--", 0) != 0) {
+      return InvalidArgument("unknown flag " + arg + " (flags start with --; see --help)");
+    }
+    std::string name = arg.substr(2), value;
+    bool has_value = false;
+    const size_t eq = name.find('=');
+    if (eq != std::string::npos) {
+      value = name.substr(eq + 1);
+      name = name.substr(0, eq);
+      has_value = true;
+    }
+    name = Normalize(name);
+    const bool is_switch = name == "help" || name == "no_report" || name == "no_progress";
+    const bool is_tool = std::find(ToolFlags().begin(), ToolFlags().end(), name) != ToolFlags().end();
+    const bool is_engine = std::find(engine_names.begin(), engine_names.end(), name) != engine_names.end();
+    if (!is_tool && !is_engine) {
+      return InvalidArgument("unknown flag --" + name + Suggest(name) +
+                             "; --help lists the flags and every engine option");
+    }
+    if (is_switch) {
+      if (has_value) return InvalidArgument("--" + name + " takes no value");
+    } else if (!has_value) {
+      if (i + 1 >= args.size()) return InvalidArgument("--" + name + " needs a value");
+      value = args[++i];
+    }
+
+    int n = 0;
+    if (name == "help") {
+      config.help = true;
+    } else if (name == "no_report") {
+      config.write_report = false;
+    } else if (name == "no_progress") {
+      config.progress = false;
+    } else if (name == "method") {
+      method_list = value;
+    } else if (name == "stride") {
+      stride_list = value;
+    } else if (name == "max_frames") {
+      if (!ParseInt(value, &n) || n < 0) {
+        return InvalidArgument("--max-frames " + value + ": expected an integer >= 0 (0 = all)");
+      }
+      config.max_frames = n;
+    } else if (name == "out") {
+      if (value.empty()) return InvalidArgument("--out needs a folder");
+      config.out_dir = value;
+    } else if (name == "preset") {
+      config.preset = value;
+    } else if (name == "jobs") {
+      if (!ParseInt(value, &n) || n < 1 || n > 256) {
+        return InvalidArgument("--jobs " + value + ": expected an integer >= 1");
+      }
+      config.jobs = n;
+    } else if (name == "strip") {
+      if (!ParseInt(value, &n) || n < 0 || n > 200) {
+        return InvalidArgument("--strip " + value + ": expected an integer in [0, 200]");
+      }
+      config.strip_frames = n;
+    } else if (name == "log_level") {
+      static const std::vector<std::string> kLevels = {"trace", "debug", "info", "warn",
+                                                       "error", "off"};
+      if (std::find(kLevels.begin(), kLevels.end(), value) == kLevels.end()) {
+        return InvalidArgument("--log-level " + value +
+                               ": expected trace, debug, info, warn, error or off");
+      }
+      config.log_level = value;
+    } else if (name == "check") {
+      config.check_file = value;
+    } else {
+      config.overrides.push_back({name, value});
+    }
+  }
+  if (config.help) return config;
+
+  // Strides.
+  config.strides.clear();
+  for (const std::string& s : Split(stride_list, ',')) {
+    int k = 0;
+    if (!ParseInt(s, &k) || k < 1) {
+      return InvalidArgument("--stride " + stride_list + ": '" + s +
+                             "' is not an integer >= 1 (e.g. --stride 1,10)");
+    }
+    if (std::find(config.strides.begin(), config.strides.end(), k) == config.strides.end()) {
+      config.strides.push_back(k);
+    }
+  }
+
+  // Base options: the preset, then the flags.
+  auto base = PresetOptions(config.preset);
+  if (!base.ok()) return InvalidArgument("--preset " + config.preset + ": " + base.status().message());
+
+  // Methods, each with its own overrides.
+  std::set<std::string> labels;
+  for (const std::string& item : Split(method_list, ',')) {
+    if (item.empty()) return InvalidArgument("--method " + method_list + ": empty method name");
+    MethodSpec spec;
+    REACQ_RETURN_IF_ERROR(ParseMethodItem(item, &spec.kind, &spec.overrides));
+    const std::string why = MethodUnavailableReason(spec.kind);
+    if (!why.empty()) return FailedPrecondition("--method " + spec.kind + " is unavailable: " + why);
+    spec.label = item;
+    std::replace(spec.label.begin(), spec.label.end(), '/', '_');
+    if (!labels.insert(spec.label).second) {
+      return InvalidArgument("--method " + method_list + ": '" + item + "' is given twice");
+    }
+    std::string preset = config.preset;
+    for (const auto& [name, value] : spec.overrides) {
+      if (name == "preset") preset = value;
+    }
+    auto options = PresetOptions(preset);
+    if (!options.ok()) {
+      return InvalidArgument("--method " + item + ": " + options.status().message());
+    }
+    spec.engine = *options;
+    REACQ_RETURN_IF_ERROR(ApplyOverrides(&spec.engine, config.overrides, ""));
+    REACQ_RETURN_IF_ERROR(ApplyOverrides(&spec.engine, spec.overrides, "--method " + item + ": "));
+    if (!spec.is_engine() && !spec.overrides.empty()) {
+      return InvalidArgument("--method " + item + ": engine options apply to reacq and "
+                             "single-view only");
+    }
+    if (spec.kind == "single-view") spec.engine.augmentation.enabled = false;
+    if (spec.is_engine()) {
+      const Status check = spec.engine.Check();
+      if (!check.ok()) return InvalidArgument("--method " + item + ": " + check.message());
+    }
+    config.methods.push_back(std::move(spec));
+  }
+  if (config.sequence_dirs.empty()) {
+    return InvalidArgument("no sequence given: reacq-eval [flags] SEQ_DIR... (see --help)");
+  }
+  return config;
+}
+
+std::string HelpText() {
+  std::ostringstream out;
+  out << "reacq-eval: measure reacquisition on real image sequences (issue 3).\n\n"
+         "usage: reacq-eval [flags] [--<engine option> VALUE ...] SEQ_DIR...\n\n"
+         "  SEQ_DIR is a sequence folder (frames/, groundtruth.txt, teach.txt), or a folder of\n"
+         "  them (e.g. ../shared/data/sequences: every sub-folder with a teach.txt).\n\n"
+         "flags:\n"
+         "  --method LIST     comma-separated methods (default reacq):\n";
+  for (const std::string& kind : KnownMethods()) {
+    const std::string why = MethodUnavailableReason(kind);
+    std::string what;
+    if (kind == "reacq") what = "the engine: multi-view, with augmentation";
+    if (kind == "single-view") what = "the engine with augmentation off (paper's ablation)";
+    if (kind == "sv-sift") what = "find-object-like SIFT + ratio 0.8 + RANSAC 600 it, 10 px";
+    if (kind == "csrt") what = "OpenCV TrackerCSRT on the teach box";
+    if (kind == "kcf") what = "OpenCV TrackerKCF on the teach box";
+    if (kind == "tld") what = "OpenCV legacy TrackerTLD on the teach box";
+    if (kind == "medianflow") what = "OpenCV legacy TrackerMedianFlow on the teach box";
+    if (kind == "oracle") what = "reports the ground truth: a self-check, scores 1.0";
+    out << "                      " << kind << std::string(kind.size() < 12 ? 12 - kind.size() : 1, ' ')
+        << what << (why.empty() ? "" : " [UNAVAILABLE in this build]") << "\n";
+  }
+  out << "                    an engine method may carry its own options, joined by '+':\n"
+         "                    --method reacq,reacq+s_min=0.85+t_d=8,reacq+preset=paper\n"
+         "  --stride LIST     evaluate every K-th frame (teach, teach+K, ...); LIST e.g. 1,10\n"
+         "                    runs both protocols (default 1)\n"
+         "  --max-frames N    only frames 1..N of each sequence (default 0 = all)\n"
+         "  --out DIR         output folder (default results): DIR/summary.json, DIR/report.html\n"
+         "                    and the detections: DIR/<seq>.detections.csv for one method at one\n"
+         "                    stride, else DIR/<method>/stride<K>/<seq>.detections.csv\n"
+         "  --preset NAME     engine options to start from: default | paper (Table 2)\n"
+         "  --jobs N          run N (method, stride, sequence) runs in parallel threads (default 1;\n"
+         "                    with N > 1 OpenCV's own threads are set to 1)\n"
+         "  --strip N         annotated frames per sequence in the report (default 8; 0 = none)\n"
+         "  --no-report       do not write report.html\n"
+         "  --no-progress     no progress output on stderr\n"
+         "  --log-level L     the engine's log: trace|debug|info|warn|error|off (default warn)\n"
+         "  --check FILE      compare with thresholds (tests/eval/thresholds.json): exit 3 when\n"
+         "                    a precision or recall is below its minimum\n"
+         "  --help            this text\n\n"
+         "engine options (--name VALUE, --name=VALUE; dashes or underscores; applied after\n"
+         "--preset, to every engine method; default of the 'default' preset, [paper's value]):\n";
+  const EngineOptions paper = EngineOptions::Paper();
+  for (const OptionInfo& info : DescribeOptions()) {
+    auto paper_value = GetOption(paper, info.name);
+    std::string name = "  --" + info.name + " ";
+    if (name.size() < 34) name += std::string(34 - name.size(), ' ');
+    out << name << info.description << " (default " << info.default_value;
+    if (paper_value.ok() && *paper_value != info.default_value) out << " [paper " << *paper_value << "]";
+    out << ")\n";
+  }
+  out << "\nexit status: 0 ok; 1 bad input; 2 errors during the runs (unreadable frame, engine\n"
+         "error); 3 a --check threshold was missed.\n";
+  return out.str();
+}
+
+std::string RunDir(const EvalConfig& config, const std::string& method_label, int stride) {
+  if (config.methods.size() == 1 && config.strides.size() == 1) return config.out_dir;
+  return config.out_dir + "/" + method_label + "/stride" + std::to_string(stride);
+}
+
+}  // namespace reacq::eval

@@ -1,0 +1,42 @@
+// reacq-eval's command line: methods, strides, output, and every engine option as a flag
+// (DescribeOptions: `--s_min 0.85`, `--s-min=0.85`), after a preset (`--preset paper|default`).
+#pragma once
+
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "core/common/status.h"
+#include "tests/eval/methods.h"
+
+namespace reacq::eval {
+
+struct EvalConfig {
+  std::vector<MethodSpec> methods;  // in the order given
+  std::vector<int> strides = {1};
+  int max_frames = 0;  // 0 = every frame of the sequence
+  std::string out_dir = "results";
+  std::string preset = "default";
+  std::vector<std::pair<std::string, std::string>> overrides;  // engine options, all methods
+  std::vector<std::string> sequence_dirs;                      // as given (not yet expanded)
+  int jobs = 1;
+  int strip_frames = 8;  // annotated frames per sequence in the report (first method)
+  bool write_report = true;
+  bool progress = true;
+  std::string log_level = "warn";  // the engine's spdlog level
+  std::string check_file;  // thresholds.json to check the results against
+  std::string command_line;
+  bool help = false;
+};
+
+// Errors name the flag and the value (INVALID_ARGUMENT), and suggest the closest option names for
+// an unknown flag.
+StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args);
+
+std::string HelpText();
+
+// Output folder of a (method, stride): OUT itself when the run has one method and one stride
+// (OUT/<seq>.detections.csv, as the issue specifies), else OUT/<method>/stride<K>.
+std::string RunDir(const EvalConfig& config, const std::string& method_label, int stride);
+
+}  // namespace reacq::eval

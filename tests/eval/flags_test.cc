@@ -1,0 +1,102 @@
+#include "tests/eval/flags.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+namespace reacq::eval {
+namespace {
+
+using ::testing::HasSubstr;
+
+StatusOr<EvalConfig> Parse(std::vector<std::string> args) {
+  args.insert(args.begin(), "reacq-eval");
+  return ParseFlags(args);
+}
+
+TEST(FlagsTest, DefaultsAreReacqEveryFrame) {
+  auto c = Parse({"seq"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  ASSERT_EQ(c->methods.size(), 1u);
+  EXPECT_EQ(c->methods[0].kind, "reacq");
+  EXPECT_TRUE(c->methods[0].engine.augmentation.enabled);
+  EXPECT_EQ(c->strides, std::vector<int>{1});
+  EXPECT_EQ(c->sequence_dirs, std::vector<std::string>{"seq"});
+  EXPECT_EQ(RunDir(*c, "reacq", 1), "results");
+}
+
+TEST(FlagsTest, EngineOptionsWithUnderscoresDashesAndEquals) {
+  auto c = Parse({"--s_min", "0.85", "--t-d=7.5", "--N", "300", "a", "b"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  const EngineOptions& o = c->methods[0].engine;
+  EXPECT_DOUBLE_EQ(o.matching.min_similarity, 0.85);
+  EXPECT_DOUBLE_EQ(o.ransac.inlier_threshold_px, 7.5);
+  EXPECT_EQ(o.ransac.num_iterations, 300);
+  EXPECT_EQ(c->sequence_dirs.size(), 2u);
+}
+
+TEST(FlagsTest, PresetAppliesBeforeTheOptionsWhateverTheOrder) {
+  auto c = Parse({"--s_min", "0.8", "--preset", "paper", "seq"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_DOUBLE_EQ(c->methods[0].engine.matching.min_similarity, 0.8);
+  EXPECT_THAT(Parse({"--preset", "fast", "seq"}).status().message(), HasSubstr("--preset fast"));
+}
+
+TEST(FlagsTest, MethodListsStridesAndOutputLayout) {
+  auto c = Parse({"--method", "reacq,single-view,sv-sift,oracle", "--stride", "1,10,1", "--out",
+                  "o", "seq"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  ASSERT_EQ(c->methods.size(), 4u);
+  EXPECT_TRUE(c->methods[0].engine.augmentation.enabled);
+  EXPECT_FALSE(c->methods[1].engine.augmentation.enabled);  // single-view
+  EXPECT_EQ(c->strides, (std::vector<int>{1, 10}));
+  EXPECT_EQ(RunDir(*c, "single-view", 10), "o/single-view/stride10");
+}
+
+TEST(FlagsTest, SingleViewStaysSingleEvenWhenAugmentationIsAskedFor) {
+  auto c = Parse({"--augmentation", "true", "--method", "single-view", "seq"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_FALSE(c->methods[0].engine.augmentation.enabled);
+}
+
+TEST(FlagsTest, PerMethodOverridesMakeVariants) {
+  auto c = Parse({"--t_d", "9", "--method", "reacq,reacq+s_min=0.8+preset=paper", "seq"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  ASSERT_EQ(c->methods.size(), 2u);
+  EXPECT_EQ(c->methods[1].label, "reacq+s_min=0.8+preset=paper");
+  EXPECT_DOUBLE_EQ(c->methods[1].engine.matching.min_similarity, 0.8);
+  EXPECT_DOUBLE_EQ(c->methods[1].engine.ransac.inlier_threshold_px, 9);  // global flag too
+  EXPECT_DOUBLE_EQ(c->methods[0].engine.ransac.inlier_threshold_px, 9);
+}
+
+TEST(FlagsTest, BadInputsAreNamed) {
+  EXPECT_THAT(Parse({"--method", "siftx", "seq"}).status().message(),
+              HasSubstr("unknown method 'siftx'"));
+  EXPECT_THAT(Parse({"--method", "reacq,reacq", "seq"}).status().message(),
+              HasSubstr("given twice"));
+  EXPECT_THAT(Parse({"--stride", "1,0", "seq"}).status().message(), HasSubstr("'0' is not"));
+  EXPECT_THAT(Parse({"--s_mni", "0.8", "seq"}).status().message(),
+              HasSubstr("did you mean --s_min"));
+  EXPECT_THAT(Parse({"--s_min", "high", "seq"}).status().message(), HasSubstr("high"));
+  EXPECT_THAT(Parse({"--s_min", "1.5", "seq"}).status().message(), HasSubstr("1.5"));
+  EXPECT_THAT(Parse({"--s_min"}).status().message(), HasSubstr("--s_min needs a value"));
+  EXPECT_THAT(Parse({"--max-frames", "-3", "seq"}).status().message(), HasSubstr("--max-frames"));
+  EXPECT_THAT(Parse({"--method", "csrt+s_min=0.8", "seq"}).status().message(),
+              HasSubstr("engine options apply to reacq and single-view only"));
+  EXPECT_THAT(Parse({}).status().message(), HasSubstr("no sequence given"));
+}
+
+TEST(FlagsTest, HelpListsEveryEngineOptionWithItsDefault) {
+  auto c = Parse({"--help"});
+  ASSERT_TRUE(c.ok());
+  EXPECT_TRUE(c->help);
+  const std::string help = HelpText();
+  for (const OptionInfo& info : DescribeOptions()) {
+    EXPECT_THAT(help, HasSubstr("--" + info.name + " ")) << info.name;
+    EXPECT_THAT(help, HasSubstr("(default " + info.default_value)) << info.name;
+  }
+  for (const std::string& m : KnownMethods()) EXPECT_THAT(help, HasSubstr(m));
+  EXPECT_THAT(help, HasSubstr("--preset"));
+}
+
+}  // namespace
+}  // namespace reacq::eval

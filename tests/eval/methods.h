@@ -1,0 +1,77 @@
+// The methods reacq-eval compares, behind one interface: the engine (`reacq`: multi-view with
+// augmentation; `single-view`: augmentation off, the paper's ablation), a find-object-like
+// single-view SIFT + RANSAC matcher (`sv-sift`), OpenCV's trackers a user would otherwise pick
+// (`csrt`, `kcf`, `tld`, `medianflow`, initialised on the teach box) and `oracle` (reports the
+// ground truth: a check of the tool itself, which must score 1.0 everywhere).
+//
+// The engine methods go through the public Reacquirer API exactly as the server does.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/common/status.h"
+#include "core/engine/options.h"
+#include "tests/eval/metrics.h"
+
+namespace reacq::eval {
+
+// One method as run: its kind, the label that names it in outputs (the kind, or the kind with
+// per-method overrides, e.g. "reacq+s_min=0.85"), and for engine methods the options.
+struct MethodSpec {
+  std::string kind;   // one of KnownMethods()
+  std::string label;  // unique in a run; safe as a folder name
+  EngineOptions engine;
+  std::vector<std::pair<std::string, std::string>> overrides;  // of this method, for the record
+  bool is_engine() const { return kind == "reacq" || kind == "single-view"; }
+};
+
+// All method kinds, in the order of the tool's help.
+const std::vector<std::string>& KnownMethods();
+// Empty when `kind` can run in this build, else why not (e.g. built without opencv_tracking).
+std::string MethodUnavailableReason(const std::string& kind);
+
+struct MethodDetection {
+  double confidence = 1.0;
+  std::vector<Point> polygon;  // the reported region, frame px
+};
+
+struct MethodStep {
+  std::vector<MethodDetection> detections;
+  int num_views = -1;  // views in the model after this frame; -1 for methods without a model
+};
+
+struct TeachInput {
+  const cv::Mat* image = nullptr;  // BGR
+  std::vector<Point> polygon;
+  std::string name;
+  int64_t timestamp_ns = 0;
+};
+
+struct FrameInput {
+  const cv::Mat* image = nullptr;  // BGR
+  int frame = 0;                   // 1-based
+  int64_t timestamp_ns = 0;
+  std::optional<Box> truth;        // used by `oracle` only
+};
+
+class Method {
+ public:
+  virtual ~Method() = default;
+  // A failure (e.g. too few keypoints in the gesture) is reported, and the run goes on with no
+  // detections: that is the method's honest outcome on the sequence.
+  virtual Status Teach(const TeachInput& input) = 0;
+  virtual StatusOr<MethodStep> Detect(const FrameInput& input) = 0;
+  // Views of the model right after Teach (-1 for methods without a model).
+  virtual int num_views() const { return -1; }
+};
+
+StatusOr<std::unique_ptr<Method>> CreateMethod(const MethodSpec& spec);
+
+}  // namespace reacq::eval

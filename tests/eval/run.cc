@@ -1,0 +1,140 @@
+#include "tests/eval/run.h"
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+namespace reacq::eval {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+// Sequences carry no capture times: a nominal 30 fps clock, so that timestamps increase.
+int64_t TimestampNs(int frame) { return static_cast<int64_t>(frame - 1) * 1000000000LL / 30; }
+
+}  // namespace
+
+SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int stride,
+                        int max_frames, const std::function<void()>& on_frame,
+                        const std::atomic<bool>* cancel) {
+  const auto wall_start = Clock::now();
+  SequenceRun run;
+  run.sequence = sequence.name;
+  run.method = method.label;
+  run.kind = method.kind;
+  run.stride = stride;
+  const std::vector<int> frames = EvaluatedFrames(sequence, stride, max_frames);
+  run.planned_frames = static_cast<int>(frames.size());
+  const double teach_size = LinearSize(sequence.teach_box());
+
+  auto created = CreateMethod(method);
+  std::unique_ptr<Method> impl;
+  if (!created.ok()) {
+    run.teach_error = created.status().ToString();
+  } else {
+    impl = std::move(created).value();
+    auto teach_image = ReadFrame(sequence, sequence.teach_frame);
+    if (!teach_image.ok()) {
+      run.errors.push_back(teach_image.status().ToString());
+      run.aborted = true;
+      run.wall_s = MsSince(wall_start) / 1000.0;
+      return run;
+    }
+    TeachInput teach;
+    teach.image = &*teach_image;
+    teach.polygon = sequence.teach_polygon;
+    teach.name = sequence.name;
+    teach.timestamp_ns = TimestampNs(sequence.teach_frame);
+    const auto start = Clock::now();
+    const Status taught = impl->Teach(teach);
+    run.teach_ms = MsSince(start);
+    if (!taught.ok()) {
+      run.teach_error = taught.ToString();
+      impl.reset();
+    } else {
+      run.views_after_teach = impl->num_views();
+    }
+  }
+
+  for (int f : frames) {
+    if (cancel && cancel->load()) {
+      run.aborted = true;
+      run.errors.push_back("cancelled");
+      break;
+    }
+    auto image = ReadFrame(sequence, f);
+    if (!image.ok()) {
+      run.errors.push_back(image.status().ToString());
+      run.aborted = true;
+      break;
+    }
+    FrameRecord record;
+    record.frame = f;
+    if (impl) {
+      FrameInput input;
+      input.image = &*image;
+      input.frame = f;
+      input.timestamp_ns = TimestampNs(f);
+      input.truth = sequence.truth[f - 1];
+      const auto start = Clock::now();
+      auto step = impl->Detect(input);
+      record.ms = MsSince(start);
+      if (step.ok()) {
+        record.detections = std::move(step->detections);
+        record.num_views = step->num_views;
+      } else {
+        ++run.detect_errors;
+        if (run.errors.size() < 20) {
+          run.errors.push_back("frame " + std::to_string(f) + ": " + step.status().ToString());
+        }
+      }
+    }
+    for (const MethodDetection& d : record.detections) {
+      record.boxes.push_back({BoundingBoxOf(d.polygon), d.confidence});
+    }
+    const std::optional<Box>& truth = sequence.truth[f - 1];
+    record.outcome = AccumulateFrame(record.boxes, truth, teach_size, &run.counts);
+    if (truth) {
+      for (const ScoredBox& b : record.boxes) {
+        record.best_iou = std::max(record.best_iou, BoxIoU(b.box, *truth));
+      }
+    }
+    run.detect_ms_total += record.ms;
+    run.frames.push_back(std::move(record));
+    if (on_frame) on_frame();
+  }
+  run.wall_s = MsSince(wall_start) / 1000.0;
+  return run;
+}
+
+Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
+  std::ofstream out(path);
+  if (!out) return InvalidArgument("cannot write " + path);
+  out << "frame,object,confidence,x,y,w,h,polygon\n";
+  char buf[256];
+  for (const FrameRecord& record : run.frames) {
+    for (size_t i = 0; i < record.detections.size(); ++i) {
+      const MethodDetection& d = record.detections[i];
+      const Box& b = record.boxes[i].box;
+      std::snprintf(buf, sizeof(buf), "%d,%s,%.6g,%.2f,%.2f,%.2f,%.2f,", record.frame,
+                    run.sequence.c_str(), d.confidence, b.x, b.y, b.w, b.h);
+      out << buf;
+      for (size_t k = 0; k < d.polygon.size(); ++k) {
+        std::snprintf(buf, sizeof(buf), "%s%.2f %.2f", k ? " " : "", d.polygon[k].x,
+                      d.polygon[k].y);
+        out << buf;
+      }
+      out << "\n";
+    }
+  }
+  out.flush();
+  if (!out) return Internal("error while writing " + path);
+  return Status::Ok();
+}
+
+}  // namespace reacq::eval

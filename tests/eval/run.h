@@ -1,0 +1,59 @@
+// One evaluation run: a method on a sequence at a stride. Teaches from teach.txt on its frame,
+// then calls the method on every evaluated frame in order, timing each call, and scores it.
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "core/common/status.h"
+#include "tests/eval/methods.h"
+#include "tests/eval/metrics.h"
+#include "tests/eval/sequence.h"
+
+namespace reacq::eval {
+
+struct FrameRecord {
+  int frame = 0;  // 1-based
+  std::vector<MethodDetection> detections;
+  std::vector<ScoredBox> boxes;  // bounding boxes of the detections, same order
+  FrameOutcome outcome = FrameOutcome::kCorrectReject;
+  double best_iou = 0.0;  // of any detection with the truth (0 when none)
+  double ms = 0.0;        // time of the method's call on this frame
+  int num_views = -1;
+};
+
+struct SequenceRun {
+  std::string sequence;  // name
+  std::string method;    // label
+  std::string kind;
+  int stride = 1;
+  std::vector<FrameRecord> frames;
+  Counts counts;
+  int views_after_teach = -1;
+  std::string teach_error;          // when Teach failed (the run then has no detections)
+  std::vector<std::string> errors;  // detect errors, unreadable frames (the run stops there)
+  int detect_errors = 0;
+  double teach_ms = 0.0;
+  double detect_ms_total = 0.0;
+  double wall_s = 0.0;
+  bool aborted = false;  // stopped early (unreadable frame)
+  int planned_frames = 0;
+
+  double ms_per_frame() const {
+    return frames.empty() ? 0.0 : detect_ms_total / static_cast<double>(frames.size());
+  }
+};
+
+// `on_frame` is called after each evaluated frame (for the progress bar); `cancel` stops the
+// run early when set.
+SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int stride,
+                        int max_frames, const std::function<void()>& on_frame = {},
+                        const std::atomic<bool>* cancel = nullptr);
+
+// OUT/<seq>.detections.csv: header `frame,object,confidence,x,y,w,h,polygon`, one row per
+// reported detection.
+Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path);
+
+}  // namespace reacq::eval

@@ -1,0 +1,336 @@
+#include "tests/eval/summary.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <sstream>
+
+#ifndef REACQ_EVAL_GIT
+#define REACQ_EVAL_GIT "unknown"
+#endif
+
+namespace reacq::eval {
+namespace {
+
+using nlohmann::json;
+
+json Number(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+json MetricsJson(const Counts& c) {
+  const Rates r = ComputeRates(c);
+  json j;
+  j["frames"] = c.frames;
+  j["truth"] = c.truth;
+  j["tp"] = c.tp;
+  j["fp"] = c.fp;
+  j["precision"] = Number(r.precision);
+  j["recall"] = Number(r.recall);
+  j["f1"] = Number(r.f1);
+  j["centre_recall"] = Number(r.centre_recall);
+  j["mean_iou_tp"] = Number(r.mean_iou);
+  j["absent_frames"] = c.absent_frames;
+  j["fp_on_absent"] = c.fp_on_absent;
+  json bins = json::array();
+  for (int b = 0; b < kNumScaleBins; ++b) {
+    bins.push_back({{"bin", ScaleBinLabel(b)},
+                    {"truth", c.bin_truth[b]},
+                    {"tp", c.bin_tp[b]},
+                    {"recall", Number(r.bin_recall[b])}});
+  }
+  j["recall_by_scale"] = bins;
+  return j;
+}
+
+std::string Fixed(double v, int digits = 3) {
+  if (!std::isfinite(v)) return "-";
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.*f", digits, v);
+  return buf;
+}
+
+std::string Pad(const std::string& s, size_t width, bool left = false) {
+  if (s.size() >= width) return s;
+  return left ? s + std::string(width - s.size(), ' ') : std::string(width - s.size(), ' ') + s;
+}
+
+}  // namespace
+
+std::vector<RunGroup> GroupRuns(const EvalConfig& config, const std::vector<SequenceRun>& runs) {
+  std::vector<RunGroup> groups;
+  for (const MethodSpec& m : config.methods) {
+    for (int stride : config.strides) {
+      RunGroup g;
+      g.method = m.label;
+      g.kind = m.kind;
+      g.stride = stride;
+      for (const SequenceRun& r : runs) {
+        if (r.method != m.label || r.stride != stride) continue;
+        g.runs.push_back(&r);
+        g.overall.Add(r.counts);
+        g.detect_ms_total += r.detect_ms_total;
+        g.frames_timed += static_cast<int64_t>(r.frames.size());
+      }
+      groups.push_back(std::move(g));
+    }
+  }
+  return groups;
+}
+
+json ViewSeries(const SequenceRun& run) {
+  json series = json::array();
+  int last = -2;
+  for (size_t i = 0; i < run.frames.size(); ++i) {
+    const FrameRecord& f = run.frames[i];
+    if (f.num_views < 0) continue;
+    if (f.num_views != last || i + 1 == run.frames.size() || series.empty()) {
+      series.push_back({f.frame, f.num_views});
+      last = f.num_views;
+    }
+  }
+  return series;
+}
+
+json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups, double wall_s) {
+  json j;
+  j["tool"] = "reacq-eval";
+  j["source_version"] = REACQ_EVAL_GIT;
+  j["command_line"] = config.command_line;
+  j["preset"] = config.preset;
+  j["strides"] = config.strides;
+  j["max_frames"] = config.max_frames;
+  j["jobs"] = config.jobs;
+  j["wall_s"] = wall_s;
+  j["iou_threshold"] = kMinIoU;
+  json methods = json::array();
+  for (const MethodSpec& m : config.methods) {
+    json mj;
+    mj["label"] = m.label;
+    mj["kind"] = m.kind;
+    if (m.is_engine()) {
+      json options;
+      for (const OptionInfo& info : DescribeOptions()) {
+        auto value = GetOption(m.engine, info.name);
+        options[info.name] = value.ok() ? *value : std::string("?");
+      }
+      mj["options"] = options;
+    }
+    json overrides = json::object();
+    for (const auto& [k, v] : config.overrides) overrides[k] = v;
+    for (const auto& [k, v] : m.overrides) overrides[k] = v;
+    mj["overrides"] = overrides;
+    methods.push_back(mj);
+  }
+  j["methods"] = methods;
+  json runs = json::array();
+  for (const RunGroup& g : groups) {
+    json gj;
+    gj["method"] = g.method;
+    gj["kind"] = g.kind;
+    gj["stride"] = g.stride;
+    json seqs = json::array();
+    for (const SequenceRun* r : g.runs) {
+      json s = MetricsJson(r->counts);
+      s["sequence"] = r->sequence;
+      s["frames_planned"] = r->planned_frames;
+      s["ms_per_frame"] = r->ms_per_frame();
+      s["teach_ms"] = r->teach_ms;
+      s["wall_s"] = r->wall_s;
+      s["views_after_teach"] = r->views_after_teach;
+      const json series = ViewSeries(*r);
+      s["views_final"] = series.empty() ? json(r->views_after_teach >= 0 ? json(r->views_after_teach)
+                                                                          : json(nullptr))
+                                        : series.back()[1];
+      s["views_series"] = series;
+      s["teach_error"] = r->teach_error.empty() ? json(nullptr) : json(r->teach_error);
+      s["detect_errors"] = r->detect_errors;
+      s["errors"] = r->errors;
+      s["aborted"] = r->aborted;
+      seqs.push_back(s);
+    }
+    gj["sequences"] = seqs;
+    json overall = MetricsJson(g.overall);
+    overall["ms_per_frame"] =
+        g.frames_timed > 0 ? g.detect_ms_total / static_cast<double>(g.frames_timed) : 0.0;
+    gj["overall"] = overall;
+    runs.push_back(gj);
+  }
+  j["runs"] = runs;
+  return j;
+}
+
+void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out) {
+  size_t mw = 6, sw = 8;
+  for (const RunGroup& g : groups) {
+    mw = std::max(mw, g.method.size());
+    for (const SequenceRun* r : g.runs) sw = std::max(sw, r->sequence.size());
+  }
+  auto header = [&](std::ostream& o) {
+    o << Pad("method", mw, true) << " " << Pad("stride", 6) << "  " << Pad("sequence", sw, true);
+  };
+  out << "\nDetection at IoU >= 0.5 (precision TP/(TP+FP), recall TP/truth; ctr-R: centre of a "
+         "detection in the box; mIoU: of TPs;\nabsent: frames without the object, FP@abs: "
+         "detections there; views: in the model at the end)\n";
+  header(out);
+  out << Pad("frames", 7) << Pad("truth", 7) << Pad("TP", 6) << Pad("FP", 6) << Pad("prec", 7)
+      << Pad("recall", 7) << Pad("F1", 7) << Pad("ctr-R", 7) << Pad("mIoU", 7) << Pad("absent", 7)
+      << Pad("FP@abs", 7) << Pad("views", 6) << Pad("ms/f", 8) << "\n";
+  auto row = [&](const std::string& method, int stride, const std::string& seq, const Counts& c,
+                 const std::string& views, double ms, const std::string& note) {
+    const Rates r = ComputeRates(c);
+    out << Pad(method, mw, true) << " " << Pad(std::to_string(stride), 6) << "  "
+        << Pad(seq, sw, true) << Pad(std::to_string(c.frames), 7)
+        << Pad(std::to_string(c.truth), 7) << Pad(std::to_string(c.tp), 6)
+        << Pad(std::to_string(c.fp), 6) << Pad(Fixed(r.precision), 7) << Pad(Fixed(r.recall), 7)
+        << Pad(Fixed(r.f1), 7) << Pad(Fixed(r.centre_recall), 7) << Pad(Fixed(r.mean_iou), 7)
+        << Pad(std::to_string(c.absent_frames), 7) << Pad(std::to_string(c.fp_on_absent), 7)
+        << Pad(views, 6) << Pad(Fixed(ms, 1), 8) << note << "\n";
+  };
+  for (const RunGroup& g : groups) {
+    for (const SequenceRun* r : g.runs) {
+      const json series = ViewSeries(*r);
+      std::string views = "-";
+      if (!series.empty()) {
+        views = std::to_string(series.back()[1].get<int>());
+      } else if (r->views_after_teach >= 0) {
+        views = std::to_string(r->views_after_teach);
+      }
+      std::string note;
+      if (!r->teach_error.empty()) note += "  [teach failed: " + r->teach_error + "]";
+      if (r->detect_errors > 0) note += "  [" + std::to_string(r->detect_errors) + " errors]";
+      if (r->aborted) note += "  [aborted]";
+      row(g.method, g.stride, r->sequence, r->counts, views, r->ms_per_frame(), note);
+    }
+    if (g.runs.size() > 1) {
+      row(g.method, g.stride, "OVERALL", g.overall, "",
+          g.frames_timed > 0 ? g.detect_ms_total / static_cast<double>(g.frames_timed) : 0.0, "");
+    }
+  }
+
+  out << "\nRecall by scale change (ground-truth linear size / teach box's), recall (truth "
+         "frames)\n";
+  header(out);
+  for (int b = 0; b < kNumScaleBins; ++b) out << Pad(ScaleBinLabel(b), 15);
+  out << "\n";
+  auto scale_row = [&](const std::string& method, int stride, const std::string& seq,
+                       const Counts& c) {
+    const Rates r = ComputeRates(c);
+    out << Pad(method, mw, true) << " " << Pad(std::to_string(stride), 6) << "  "
+        << Pad(seq, sw, true);
+    for (int b = 0; b < kNumScaleBins; ++b) {
+      out << Pad(Fixed(r.bin_recall[b], 2) + " (" + std::to_string(c.bin_truth[b]) + ")", 15);
+    }
+    out << "\n";
+  };
+  for (const RunGroup& g : groups) {
+    for (const SequenceRun* r : g.runs) scale_row(g.method, g.stride, r->sequence, r->counts);
+    if (g.runs.size() > 1) scale_row(g.method, g.stride, "OVERALL", g.overall);
+  }
+
+  // Side by side: F1 (precision/recall) per sequence, one column per (method, stride).
+  if (groups.size() > 1) {
+    out << "\nF1 (precision / recall), side by side\n" << Pad("sequence", sw, true);
+    std::vector<std::string> columns;
+    for (const RunGroup& g : groups) columns.push_back(g.method + " s" + std::to_string(g.stride));
+    size_t cw = 18;
+    for (const std::string& c : columns) cw = std::max(cw, c.size() + 2);
+    for (const std::string& c : columns) out << Pad(c, cw);
+    out << "\n";
+    std::vector<std::string> sequences;
+    for (const RunGroup& g : groups) {
+      for (const SequenceRun* r : g.runs) {
+        if (std::find(sequences.begin(), sequences.end(), r->sequence) == sequences.end()) {
+          sequences.push_back(r->sequence);
+        }
+      }
+    }
+    sequences.push_back("OVERALL");
+    for (const std::string& seq : sequences) {
+      out << Pad(seq, sw, true);
+      for (const RunGroup& g : groups) {
+        const Counts* c = seq == "OVERALL" ? &g.overall : nullptr;
+        for (const SequenceRun* r : g.runs) {
+          if (r->sequence == seq) c = &r->counts;
+        }
+        std::string cell = "-";
+        if (c && c->frames > 0) {
+          const Rates r = ComputeRates(*c);
+          cell = Fixed(r.f1, 2) + " (" + Fixed(r.precision, 2) + "/" + Fixed(r.recall, 2) + ")";
+        }
+        out << Pad(cell, cw);
+      }
+      out << "\n";
+    }
+  }
+}
+
+StatusOr<CheckResult> CheckThresholds(const json& summary, const std::string& path) {
+  std::ifstream in(path);
+  if (!in) return NotFound("--check: cannot read thresholds file " + path);
+  json thresholds;
+  try {
+    thresholds = json::parse(in);
+  } catch (const json::parse_error& e) {
+    return InvalidArgument("--check: " + path + " is not valid JSON: " + e.what());
+  }
+  if (!thresholds.contains("checks") || !thresholds["checks"].is_array()) {
+    return InvalidArgument("--check: " + path + " has no \"checks\" array");
+  }
+  CheckResult result;
+  int index = 0;
+  for (const json& check : thresholds["checks"]) {
+    ++index;
+    const std::string where = path + ": checks[" + std::to_string(index - 1) + "]";
+    if (!check.is_object() || !check.contains("sequence") || !check["sequence"].is_string()) {
+      return InvalidArgument(where + " needs a \"sequence\" (a name or \"overall\")");
+    }
+    const std::string method = check.value("method", std::string("reacq"));
+    const int stride = check.value("stride", 1);
+    const std::string seq = check["sequence"].get<std::string>();
+    const std::string what = method + " stride " + std::to_string(stride) + " " + seq;
+    const json* metrics = nullptr;
+    for (const json& run : summary["runs"]) {
+      if (run["method"] != method || run["stride"] != stride) continue;
+      if (seq == "overall") {
+        metrics = &run["overall"];
+      } else {
+        for (const json& s : run["sequences"]) {
+          if (s["sequence"] == seq) metrics = &s;
+        }
+      }
+    }
+    if (!metrics) {
+      result.passed = false;
+      result.lines.push_back("FAIL " + what + ": not in this run (a threshold without a result)");
+      continue;
+    }
+    const std::map<std::string, std::string> keys = {
+        {"min_precision", "precision"}, {"min_recall", "recall"}, {"min_f1", "f1"}};
+    for (const auto& [key, field] : keys) {
+      if (!check.contains(key)) continue;
+      if (!check[key].is_number()) return InvalidArgument(where + ": " + key + " is not a number");
+      const double minimum = check[key].get<double>();
+      const json& v = (*metrics)[field];
+      const bool ok = v.is_number() && v.get<double>() >= minimum;
+      std::ostringstream line;
+      line << (ok ? "PASS " : "FAIL ") << what << ": " << field << " "
+           << (v.is_number() ? Fixed(v.get<double>()) : std::string("undefined")) << " (minimum "
+           << Fixed(minimum) << ")";
+      if (!ok) result.passed = false;
+      result.lines.push_back(line.str());
+    }
+    if (check.contains("max_fp_on_absent")) {
+      const int64_t maximum = check["max_fp_on_absent"].get<int64_t>();
+      const int64_t v = (*metrics)["fp_on_absent"].get<int64_t>();
+      const bool ok = v <= maximum;
+      if (!ok) result.passed = false;
+      result.lines.push_back(std::string(ok ? "PASS " : "FAIL ") + what + ": fp_on_absent " +
+                             std::to_string(v) + " (maximum " + std::to_string(maximum) + ")");
+    }
+  }
+  return result;
+}
+
+}  // namespace reacq::eval

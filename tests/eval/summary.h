@@ -1,0 +1,48 @@
+// summary.json, the printed table, and the --check of results against thresholds.json.
+#pragma once
+
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "core/common/status.h"
+#include "tests/eval/flags.h"
+#include "tests/eval/run.h"
+
+namespace reacq::eval {
+
+// The runs of one (method, stride), its sequences in order, and their aggregate.
+struct RunGroup {
+  std::string method;  // label
+  std::string kind;
+  int stride = 1;
+  std::vector<const SequenceRun*> runs;
+  Counts overall;
+  double detect_ms_total = 0.0;
+  int64_t frames_timed = 0;
+};
+
+std::vector<RunGroup> GroupRuns(const EvalConfig& config, const std::vector<SequenceRun>& runs);
+
+// Views over time as change points [[frame, views], ...] (the first and last evaluated frame
+// always included).
+nlohmann::json ViewSeries(const SequenceRun& run);
+
+nlohmann::json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups,
+                            double wall_s);
+
+// The table of every (method, stride, sequence) and overall, then recall by scale bin.
+void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out);
+
+struct CheckResult {
+  bool passed = true;
+  std::vector<std::string> lines;  // one per check: PASS/FAIL, what, measured vs minimum
+};
+// thresholds.json: {"checks": [{"method": "reacq", "stride": 1, "sequence": "tld_car" or
+// "overall", "min_precision": 0.9, "min_recall": 0.5}, ...]}. A check whose run is missing
+// fails. Errors: the file is missing or malformed (naming it).
+StatusOr<CheckResult> CheckThresholds(const nlohmann::json& summary, const std::string& path);
+
+}  // namespace reacq::eval
