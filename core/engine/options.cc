@@ -31,7 +31,10 @@ Status EngineOptions::Check() const {
 }
 
 EngineOptions EngineOptions::Paper() {
-  EngineOptions o;  // the struct defaults are the paper's Table 2 (ALGORITHM.md)
+  EngineOptions o;  // the struct defaults are the paper's Table 2 (ALGORITHM.md); set explicitly
+  o.features.contrast_threshold = 0.04;
+  o.ransac.simpler_model_fraction = 0.0;
+  o.confidence.max_view_size = 0;
   o.matching.min_similarity = 0.9;
   o.matching.max_distance_ratio = 1.0;
   o.ransac.num_iterations = 600;
@@ -46,7 +49,13 @@ EngineOptions EngineOptions::Paper() {
 }
 
 EngineOptions EngineOptions::Defaults() {
+  // Each departure from the paper is measured on the shared real sequences: docs/TUNING.md.
   EngineOptions o = Paper();
+  o.features.contrast_threshold = 0.02;  // more keypoints in small/low-contrast frames (tld_car)
+  o.matching.min_similarity = 0.8;       // with the ratio test below, a looser bar finds more
+  o.matching.max_distance_ratio = 0.85;  // distinctiveness (look-alikes, repeated texture)
+  o.ransac.simpler_model_fraction = 0.9;  // similarity/affine when they explain the data
+  o.confidence.max_view_size = 150;      // large views keep their confidence under zoom/blur
   return o;
 }
 
@@ -175,9 +184,15 @@ const std::vector<Entry>& Table() {
                &RansacOptions::refit_rounds),
       DoubleEntry("refit_threshold_px", "RANSAC refit: fit only inliers this close, px",
                   &EngineOptions::ransac, &RansacOptions::refit_threshold_px),
+      DoubleEntry("simpler_model",
+                  "report a similarity/affine when it explains this fraction of the homography's "
+                  "tight inliers (0 = always the homography)",
+                  &EngineOptions::ransac, &RansacOptions::simpler_model_fraction),
       IntEntry("seed", "RANSAC random seed", &EngineOptions::ransac, &RansacOptions::seed),
       DoubleEntry("alpha", "inlier-count discount of the confidence (full weight at 1/alpha)",
                   &EngineOptions::confidence, &ConfidenceOptions::alpha),
+      IntEntry("max_view_size", "cap on |v| in the confidence, keypoints (0 = no cap)",
+               &EngineOptions::confidence, &ConfidenceOptions::max_view_size),
       DoubleEntry("t_c", "minimum single-view confidence", &EngineOptions::confidence,
                   &ConfidenceOptions::t_c),
       DoubleEntry("t_c_match", "minimum model confidence to report", &EngineOptions::reasoning,

@@ -91,8 +91,14 @@ StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions&
     out.points.reserve(keypoints.size());
     out.scales.reserve(keypoints.size());
     for (const auto& k : keypoints) {
+      // OpenCV's SIFT doubles the image internally (first octave -1, bilinear resize) and halves
+      // the positions it finds there, which shifts every keypoint by +0.25 px: undo it
+      // (features_test KeypointsAreUnbiasedInPixelCentreCoordinates measures 2b = 0.50 px).
+      constexpr double kSiftUpscaleBiasPx = 0.25;
+      const double x_in = k.pt.x - kSiftUpscaleBiasPx;
+      const double y_in = k.pt.y - kSiftUpscaleBiasPx;
       // Pixel centres: x_in = (x_orig + 0.5) * factor - 0.5 for cv::resize.
-      out.points.emplace_back((k.pt.x + 0.5) / factor - 0.5, (k.pt.y + 0.5) / factor - 0.5);
+      out.points.emplace_back((x_in + 0.5) / factor - 0.5, (y_in + 0.5) / factor - 0.5);
       out.scales.push_back(static_cast<float>(k.size / factor));
     }
     if (descriptors.empty()) descriptors = cv::Mat(0, kDescriptorSize, CV_8U);

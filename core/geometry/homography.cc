@@ -24,6 +24,11 @@ Status RansacOptions::Check() const {
     m << "ransac.refit_threshold_px = " << refit_threshold_px << " must be > 0";
     return InvalidArgument(m.str());
   }
+  if (!(simpler_model_fraction >= 0.0 && simpler_model_fraction <= 1.0)) {
+    std::ostringstream m;
+    m << "ransac.simpler_model_fraction = " << simpler_model_fraction << " must be in [0, 1]";
+    return InvalidArgument(m.str());
+  }
   if (refit_rounds < 0) {
     return InvalidArgument("ransac.refit_rounds = " + std::to_string(refit_rounds) +
                            " must be >= 0");
@@ -121,6 +126,51 @@ bool FitHomography(const std::vector<cv::Point2d>& from, const std::vector<cv::P
   hn << h(0), h(1), h(2), h(3), h(4), h(5), h(6), h(7), h(8);
   const Eigen::Matrix3d m = tt.inverse() * hn * tf;
   return ToHomography(m, to_from);
+}
+
+bool FitAffine(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
+               Homography* to_from) {
+  const size_t n = from.size();
+  if (n < 3 || to.size() != n) return false;
+  Eigen::MatrixXd a(n, 3);
+  Eigen::MatrixXd b(n, 2);
+  for (size_t i = 0; i < n; ++i) {
+    a.row(static_cast<Eigen::Index>(i)) << from[i].x, from[i].y, 1.0;
+    b.row(static_cast<Eigen::Index>(i)) << to[i].x, to[i].y;
+  }
+  Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(a);
+  if (qr.rank() < 3) return false;
+  const Eigen::MatrixXd x = qr.solve(b);  // 3 x 2
+  *to_from = Homography(x(0, 0), x(1, 0), x(2, 0), x(0, 1), x(1, 1), x(2, 1), 0, 0, 1);
+  return x.allFinite();
+}
+
+bool FitSimilarity(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
+                   Homography* to_from) {
+  // Closed form (Umeyama without reflection) in complex form: to = s R from + t.
+  const size_t n = from.size();
+  if (n < 2 || to.size() != n) return false;
+  cv::Point2d mf(0, 0), mt(0, 0);
+  for (size_t i = 0; i < n; ++i) {
+    mf += from[i];
+    mt += to[i];
+  }
+  mf *= 1.0 / static_cast<double>(n);
+  mt *= 1.0 / static_cast<double>(n);
+  double sxx = 0, sxy = 0, var = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const cv::Point2d p = from[i] - mf;
+    const cv::Point2d q = to[i] - mt;
+    sxx += p.x * q.x + p.y * q.y;  // real part of conj(p) q
+    sxy += p.x * q.y - p.y * q.x;  // imaginary part
+    var += p.x * p.x + p.y * p.y;
+  }
+  if (var < 1e-12) return false;
+  const double a = sxx / var;  // s cos
+  const double b = sxy / var;  // s sin
+  *to_from = Homography(a, -b, mt.x - (a * mf.x - b * mf.y), b, a, mt.y - (b * mf.x + a * mf.y), 0,
+                        0, 1);
+  return std::isfinite(a) && std::isfinite(b);
 }
 
 namespace {
@@ -290,6 +340,38 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
     best_h = h;
     mask.swap(new_mask);
     if (same) break;
+  }
+  // Model selection: prefer a lower-order model that explains the tight inliers as well.
+  if (options.simpler_model_fraction > 0.0) {
+    from.clear();
+    to.clear();
+    for (size_t i = 0; i < n; ++i) {
+      if (mask[i]) {
+        from.push_back(view_points[i]);
+        to.push_back(frame_points_undistorted[i]);
+      }
+    }
+    const Score h_tight =
+        ScoreHomography(best_h, view_points, frame_points, frame_camera, tight, 0, nullptr);
+    const double need = options.simpler_model_fraction * h_tight.inliers;
+    Homography candidates[2];
+    const bool ok[2] = {FitSimilarity(from, to, &candidates[0]), FitAffine(from, to, &candidates[1])};
+    for (int m = 0; m < 2; ++m) {
+      if (!ok[m]) continue;
+      // Re-fit the simpler model on its own tight inliers once (the H inliers seed it).
+      const Score s_tight = ScoreHomography(candidates[m], view_points, frame_points, frame_camera,
+                                            tight, 0, nullptr);
+      if (s_tight.inliers >= need) {
+        std::vector<char> m_mask;
+        const Score s = ScoreHomography(candidates[m], view_points, frame_points, frame_camera,
+                                        options.inlier_threshold_px, 0, &m_mask);
+        best = s;
+        best_h = candidates[m];
+        mask.swap(m_mask);
+        report.model_dof = m == 0 ? 4 : 6;
+        break;
+      }
+    }
   }
   report.success = true;
   report.frame_from_view = best_h;

@@ -24,6 +24,12 @@ struct RansacOptions {
   // loose t_d (parallax tolerance) does not blur the final homography; inliers and confidence
   // are still counted at t_d.
   double refit_threshold_px = 3.0;
+  // Model selection after the refit: the simplest of similarity, affine and homography whose
+  // count of inliers within refit_threshold_px is at least this fraction of the homography's is
+  // reported. A homography fitted on a small or curved patch (a bottle label) extrapolates the
+  // gesture badly; a lower-order model does not, and costs nothing where the homography is
+  // really needed (a plane seen obliquely). 0 = always the homography (the paper's rule).
+  double simpler_model_fraction = 0.0;
   Status Check() const;
 };
 
@@ -34,6 +40,7 @@ struct RansacReport {
   std::vector<char> inlier_mask;  // one per correspondence
   int num_inliers = 0;
   double mean_error_px = 0.0;  // over inliers
+  int model_dof = 8;           // 4 similarity, 6 affine, 8 homography
 };
 
 // `view_points` are undistorted view points; `frame_points_undistorted` the matched frame points
@@ -48,6 +55,12 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
 
 // Least-squares homography (normalised DLT) from n >= 4 correspondences; false if degenerate.
 bool FitHomography(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
+                   Homography* to_from);
+
+// Least-squares affine (n >= 3) and similarity (n >= 2) fits, as homographies.
+bool FitAffine(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
+               Homography* to_from);
+bool FitSimilarity(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
                    Homography* to_from);
 
 cv::Point2d Apply(const Homography& h, const cv::Point2d& p);

@@ -195,6 +195,14 @@ Status ValidateGesture(const Polygon& polygon, int image_width, int image_height
       return InvalidArgument("gesture polygon point " + std::to_string(i) + " is not finite");
     }
   }
+  // All vertices on one line (or one point) is a zero-area gesture, not a self-intersecting one,
+  // although its edges overlap: say so (polygon_test ValidateGestureTest.ZeroArea).
+  const double hull_area = Area(ConvexHull(polygon));
+  if (hull_area < 1.0) {
+    std::ostringstream m;
+    m << "gesture polygon has zero area (" << hull_area << " px^2: its points are collinear)";
+    return InvalidArgument(m.str());
+  }
   if (!IsSimple(polygon)) {
     return InvalidArgument("gesture polygon is self-intersecting (its edges cross or touch)");
   }

@@ -17,6 +17,10 @@ Status ConfidenceOptions::Check() const {
     m << "confidence.t_c = " << t_c << " must be in [0, 1]";
     return InvalidArgument(m.str());
   }
+  if (max_view_size < 0) {
+    return InvalidArgument("confidence.max_view_size = " + std::to_string(max_view_size) +
+                           " must be >= 0 (0 = no cap)");
+  }
   return Status::Ok();
 }
 

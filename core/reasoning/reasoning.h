@@ -16,6 +16,11 @@ namespace reacq {
 struct ConfidenceOptions {
   double alpha = 1.0 / 12.0;  // inlier-count discount: full weight from 1/alpha inliers on
   double t_c = 0.10;          // minimum single-view confidence to output a hypothesis
+  // |v| in the confidence is capped at this many keypoints (0 = no cap, the paper's rule): a large
+  // view (a whole facade) loses most of its keypoints to zoom or blur while its inliers still
+  // prove the match; the proportion over a capped size keeps the meaning of "inlier share"
+  // for the small views the paper had in mind.
+  int max_view_size = 0;
   Status Check() const;
 };
 

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
+#include <spdlog/cfg/env.h>
 #include <spdlog/spdlog.h>
 
 #include "core/engine/reacquirer.h"
@@ -44,6 +45,7 @@ bool ParsePolygon(const std::string& text, reacq::Polygon* out) {
 
 int main(int argc, char** argv) {
   spdlog::set_level(spdlog::level::warn);
+  spdlog::cfg::load_env_levels();  // SPDLOG_LEVEL=info shows teach/augmentation decisions
   std::string teach, polygon_text, name = "object", out_dir = ".", preset = "default";
   std::vector<std::pair<std::string, std::string>> overrides;
   std::vector<std::string> images;
