@@ -192,8 +192,17 @@ std::string Join(const std::vector<std::string>& words) {
   return s;
 }
 
-double ScoreWords(const std::vector<std::string>& query, const std::vector<std::string>& name) {
-  if (query.empty() || name.empty()) return 0.0;
+struct WordScore {
+  double score = 0.0;
+  // Every expression word is in the name (within typo tolerance), with no contradiction.
+  bool covers = false;
+  // ... each one exactly, not through a typo.
+  bool covers_exactly = false;
+  double matched = 0.0;  // sum of the expression words' similarities
+};
+
+WordScore ScoreWords(const std::vector<std::string>& query, const std::vector<std::string>& name) {
+  if (query.empty() || name.empty()) return {};
   // Greedy one-to-one assignment, most similar pairs first.
   struct Pair {
     double sim;
@@ -223,12 +232,13 @@ double ScoreWords(const std::vector<std::string>& query, const std::vector<std::
   // The same letters split differently ("fork lift" = "forklift", "trashcan").
   double joined = 0.0;
   if (query.size() != name.size()) joined = WordSimilarity(Join(query), Join(name));
-  if (matched == 0.0) return joined;
+  if (matched == 0.0) return {joined, joined > 0.0, joined >= 1.0, joined};
   // An expression word the name lacks costs half as much as a name word the expression lacks:
   // people add words ("the big yellow generator") more often than they drop them.
   const double precision = matched / (matched + 0.5 * unmatched);
   const double recall = matched / static_cast<double>(name.size());
   double score = 2.0 * precision * recall / (precision + recall);
+  bool covers = std::all_of(query_sim.begin(), query_sim.end(), [](double s) { return s > 0.0; });
   // Contradicting attributes: an unmatched expression word and an unmatched name word of the
   // same class ("blue truck" for "red truck").
   for (size_t q = 0; q < query.size(); ++q) {
@@ -237,11 +247,15 @@ double ScoreWords(const std::vector<std::string>& query, const std::vector<std::
     for (size_t n = 0; n < name.size(); ++n) {
       if (!name_used[n] && AttributeClass(name[n]) == cls) {
         score *= 0.5;
+        covers = false;
         break;
       }
     }
   }
-  return std::min(1.0, std::max(score, joined));
+  if (joined > score) return {joined, true, joined >= 1.0, joined * query.size()};
+  const bool exactly =
+      covers && std::all_of(query_sim.begin(), query_sim.end(), [](double s) { return s >= 1.0; });
+  return {std::min(1.0, score), covers, exactly, matched};
 }
 
 }  // namespace
@@ -301,47 +315,77 @@ std::vector<std::string> NormalizeWords(std::string_view text) {
 }
 
 double GroundingScore(std::string_view expression, std::string_view name) {
-  return ScoreWords(NormalizeWords(expression), NormalizeWords(name));
+  return ScoreWords(NormalizeWords(expression), NormalizeWords(name)).score;
 }
 
 GroundingResult Ground(std::string_view expression, const std::vector<NamedObject>& objects,
                        const GroundingOptions& options) {
   GroundingResult result;
   result.expression_words = NormalizeWords(expression);
-  std::vector<Candidate> scored;
+  struct Scored {
+    Candidate candidate;
+    WordScore words;
+    // Plausible: a good enough score, or a name holding every word of the expression exactly
+    // ("the cylinder" for "yellow gas cylinder", however long the name).
+    bool plausible = false;
+  };
+  std::vector<Scored> scored;
   for (const NamedObject& object : objects) {
-    const double score = ScoreWords(result.expression_words, NormalizeWords(object.name));
-    scored.push_back({object.id, object.name, score});
+    const WordScore w = ScoreWords(result.expression_words, NormalizeWords(object.name));
+    scored.push_back({{object.id, object.name, w.score}, w,
+                      w.score > 0.0 && (w.score >= options.min_score || w.covers_exactly)});
   }
-  std::stable_sort(scored.begin(), scored.end(), [](const Candidate& a, const Candidate& b) {
-    if (a.score != b.score) return a.score > b.score;
-    return a.name < b.name;
+  std::stable_sort(scored.begin(), scored.end(), [](const Scored& a, const Scored& b) {
+    if (a.candidate.score != b.candidate.score) return a.candidate.score > b.candidate.score;
+    return a.candidate.name < b.candidate.name;
   });
-  if (scored.empty() || scored[0].score < options.min_score) {
+  const auto best_it = std::find_if(scored.begin(), scored.end(), [](const Scored& s) { return s.plausible; });
+  if (best_it == scored.end()) {
     result.status = GroundingStatus::kUnknown;
-    for (const Candidate& c : scored) {
+    for (const Scored& s : scored) {
       if (static_cast<int>(result.candidates.size()) >= options.max_closest) break;
-      if (c.score > 0.0) result.candidates.push_back(c);
+      if (s.candidate.score > 0.0) result.candidates.push_back(s.candidate);
     }
     return result;
   }
-  const Candidate& best = scored[0];
-  std::vector<Candidate> close;
-  for (const Candidate& c : scored) {
-    if (c.score >= options.min_score && best.score - c.score <= options.ambiguity_margin) {
-      close.push_back(c);
-    }
-  }
-  // A unique exact match wins over near matches ("tire pallet" when "tire palette" also exists).
-  const bool unique_exact = best.score >= 1.0 && (scored.size() == 1 || scored[1].score < 1.0);
-  if (close.size() == 1 || unique_exact) {
+  const Scored& best = *best_it;
+  auto ok = [&](const Candidate& object) {
     result.status = GroundingStatus::kOk;
-    result.object = best;
-    for (const Candidate& c : scored) {
-      if (c.score >= options.min_score) result.candidates.push_back(c);
+    result.object = object;
+    for (const Scored& s : scored) {
+      if (s.plausible) result.candidates.push_back(s.candidate);
     }
     return result;
+  };
+  // A unique exact match wins over near matches ("tire pallet" when "tire palette" also exists).
+  const int exact = static_cast<int>(std::count_if(scored.begin(), scored.end(), [](const Scored& s) {
+    return s.candidate.score >= 1.0;
+  }));
+  if (best.candidate.score >= 1.0 && exact == 1) return ok(best.candidate);
+
+  // Several names hold every word of the expression equally well ("the graffiti" for "chicken
+  // graffiti" and "old man graffiti"): nothing in the expression tells them apart.
+  std::vector<Candidate> close;
+  if (best.words.covers) {
+    double most = 0.0;
+    for (const Scored& s : scored) {
+      if (s.plausible && s.words.covers) most = std::max(most, s.words.matched);
+    }
+    for (const Scored& s : scored) {
+      if (s.plausible && s.words.covers && s.words.matched >= most - 0.01) {
+        close.push_back(s.candidate);
+      }
+    }
   }
+  if (close.size() < 2) {
+    close.clear();
+    for (const Scored& s : scored) {
+      if (s.plausible && best.candidate.score - s.candidate.score <= options.ambiguity_margin) {
+        close.push_back(s.candidate);
+      }
+    }
+  }
+  if (close.size() == 1) return ok(close[0]);
   result.status = GroundingStatus::kAmbiguous;
   result.candidates = close;
   return result;

@@ -23,7 +23,9 @@ struct NamedObject {
 };
 
 struct GroundingOptions {
-  // A candidate below this score is not a match (the expression is unknown), in [0, 1].
+  // A candidate below this score is not a match (the expression is unknown), in [0, 1] --
+  // unless its name holds every word of the expression exactly ("the cylinder" for "yellow gas
+  // cylinder").
   double min_score = 0.6;
   // A runner-up within this much of the best, in score units, makes the expression ambiguous.
   double ambiguity_margin = 0.1;
@@ -46,8 +48,10 @@ struct GroundingResult {
   GroundingStatus status = GroundingStatus::kUnknown;
   // kOk: the object. kAmbiguous/kUnknown: empty (id 0).
   Candidate object;
-  // kOk and kAmbiguous: every candidate at or above min_score, best first.
-  // kUnknown: the max_closest closest names (all below min_score), best first.
+  // kOk: every plausible candidate, best first. kAmbiguous: the confusable ones: every name
+  // that holds all the words of the expression when several do ("the graffiti": "chicken
+  // graffiti", "old man graffiti"), else those within ambiguity_margin of the best.
+  // kUnknown: the max_closest closest names (none plausible), best first.
   std::vector<Candidate> candidates;
   std::vector<std::string> expression_words;  // the normalised expression, for explanations
 };

@@ -48,6 +48,7 @@ class ImageListSource : public FrameSource {
       }
       frame->image = image;
       frame->number = static_cast<int>(next_);
+      frame->name = fs::path(path).filename().string();
       frame->media_time_s = (frame->number - 1) / (fps_ > 0 ? fps_ : 1.0);
       return true;
     }

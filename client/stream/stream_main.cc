@@ -74,7 +74,8 @@ Options:
   --json               one JSON object per processed frame on standard output
   --quiet              print only the summary
   --annotate OUT       write the processed frames with the detections drawn and named: a video
-                       when OUT ends in .mp4/.avi/.mkv, else a folder of JPEG files
+                       when OUT ends in .mp4/.avi/.mkv, else a folder of JPEG files (named
+                       after the source images, or by frame number)
   --timeout S          seconds to wait for the server to accept the connection (default 10)
   -h, --help           this help
 
@@ -227,10 +228,15 @@ class Annotator {
   }
 
   // Returns "" or an error.
-  std::string Write(const cv::Mat& bgr, int frame_number) {
+  // `source_name`: the image file the frame came from, or "" (then the frame number names it).
+  std::string Write(const cv::Mat& bgr, int frame_number, const std::string& source_name) {
     if (!video_) {
       std::ostringstream name;
-      name << std::setw(6) << std::setfill('0') << frame_number << ".jpg";
+      if (source_name.empty()) {
+        name << std::setw(6) << std::setfill('0') << frame_number << ".jpg";
+      } else {
+        name << fs::path(source_name).stem().string() << ".jpg";
+      }
       const std::string path = (fs::path(out_) / name.str()).string();
       bool ok = false;
       try {
@@ -280,6 +286,7 @@ json PolygonJson(const pb::Polygon& polygon) {
 struct Pending {
   cv::Mat image;
   int number = 0;
+  std::string name;
 };
 
 struct Stats {
@@ -440,7 +447,8 @@ class Streamer {
       }
       {
         std::lock_guard<std::mutex> lock(mutex_);
-        pending_[sequence] = Pending{annotator_ ? frame.image.clone() : cv::Mat(), frame.number};
+        pending_[sequence] =
+            Pending{annotator_ ? frame.image.clone() : cv::Mat(), frame.number, frame.name};
         ++in_flight_;
       }
       if (!stream_->Write(request)) return "";  // the stream broke: Finish() says why
@@ -478,6 +486,7 @@ class Streamer {
     if (flags_.json) {
       json out = {{"camera_id", r.camera_id()},     {"frame_id", r.frame_id()},
                   {"sequence", r.sequence()},       {"source_frame", pending.number},
+                  {"source_name", pending.name},
                   {"timestamp_ns", r.timestamp_ns()}, {"image_width", r.image_width()},
                   {"image_height", r.image_height()}, {"processing_ms", r.processing_ms()},
                   {"frames_dropped", r.frames_dropped()}};
@@ -499,7 +508,8 @@ class Streamer {
       std::cout << out.dump() << std::endl;
     } else if (!flags_.quiet) {
       std::ostringstream line;
-      line << "[" << r.camera_id() << "] frame " << pending.number << " (server #" << r.frame_id()
+      line << "[" << r.camera_id() << "] frame " << pending.number
+           << (pending.name.empty() ? "" : " " + pending.name) << " (server #" << r.frame_id()
            << ", " << std::fixed << std::setprecision(0) << r.processing_ms() << " ms):";
       if (r.detections_size() == 0) line << " no object";
       for (int i = 0; i < r.detections_size(); ++i) {
@@ -533,13 +543,13 @@ class Streamer {
         DrawLabelledPolygon(&bgr, polygon, label.str(), ColorForId(d.object_id()));
       }
       std::ostringstream banner;
-      banner << flags_.camera_id << "  frame " << pending.number;
+      banner << flags_.camera_id << "  frame " << pending.number << " " << pending.name;
       const double scale = std::max(0.4, std::max(bgr.cols, bgr.rows) / 1600.0);
       cv::putText(bgr, banner.str(), cv::Point(8, bgr.rows - 10), cv::FONT_HERSHEY_SIMPLEX, scale,
                   cv::Scalar(0, 0, 0), 3, cv::LINE_AA);
       cv::putText(bgr, banner.str(), cv::Point(8, bgr.rows - 10), cv::FONT_HERSHEY_SIMPLEX, scale,
                   cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
-      annotate_error_ = annotator_->Write(bgr, pending.number);
+      annotate_error_ = annotator_->Write(bgr, pending.number, pending.name);
     }
   }
 

@@ -7,3 +7,16 @@ endif()
 
 reacq_test(planner_test SOURCES planner_test.cc DEPS reacq_planner LABELS client)
 reacq_test(planner_corpus_test SOURCES planner_corpus_test.cc DEPS reacq_planner LABELS client)
+
+# The guided tour, end to end with the real binaries on real frames.
+find_package(nlohmann_json 3 REQUIRED)
+reacq_test(guided_tour_test SOURCES guided_tour_test.cc
+  DEPS reacq_geometry nlohmann_json::nlohmann_json opencv_imgproc LABELS e2e)
+target_compile_definitions(guided_tour_test PRIVATE REACQ_BINARY_DIR="${PROJECT_BINARY_DIR}")
+
+# The tablet page in a real browser (Debian's chromium + playwright-core); skipped (77) when
+# chromium or node is absent.
+add_test(NAME tablet_browser_test
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
+          ${REACQ_DATA_DIR})
+set_tests_properties(tablet_browser_test PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 600)

@@ -48,6 +48,25 @@ TEST(Ground, UnknownNamesTheClosestButReturnsNoObject) {
   EXPECT_EQ(r.candidates[0].name, "washing machine");
 }
 
+TEST(Ground, AWordOfTheNameGroundsButATypoOfOneDoesNot) {
+  const std::vector<NamedObject> objects = {{1, "yellow gas cylinder"}, {2, "tire pallet"}};
+  GroundingResult r = Ground("the cylinder", objects);
+  ASSERT_EQ(r.status, GroundingStatus::kOk);
+  EXPECT_EQ(r.object.id, 1);
+  r = Ground("fire", objects);  // one edit from "tire": not enough on its own
+  EXPECT_EQ(r.status, GroundingStatus::kUnknown);
+  EXPECT_EQ(r.object.id, 0);
+}
+
+TEST(Ground, NamesHoldingEveryWordAreAmbiguousWhateverTheirLength) {
+  const std::vector<NamedObject> objects = {{1, "old man graffiti"}, {2, "chicken graffiti"}};
+  const GroundingResult r = Ground("the graffiti", objects);
+  ASSERT_EQ(r.status, GroundingStatus::kAmbiguous);
+  EXPECT_EQ(r.candidates.size(), 2u);
+  EXPECT_EQ(Ground("the old man", objects).object.id, 1);
+  EXPECT_EQ(Ground("chicken grafitti", objects).object.id, 2);
+}
+
 TEST(Ground, NothingToGroundAgainstIsUnknown) {
   EXPECT_EQ(Ground("tire pallet", {}).status, GroundingStatus::kUnknown);
   EXPECT_EQ(Ground("the", {{1, "tire pallet"}}).status, GroundingStatus::kUnknown);
