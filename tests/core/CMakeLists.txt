@@ -1,0 +1,19 @@
+# Unit tests, one file per core unit, on seeded synthetic scenes (tests/testlib) with a known
+# ground truth; real_images_test runs on the shared Oxford sequences when they are present.
+reacq_test(camera_test SOURCES camera_test.cc
+  DEPS reacq_camera reacq_testlib opencv_calib3d LABELS unit)
+reacq_test(polygon_test SOURCES polygon_test.cc DEPS reacq_geometry reacq_testlib LABELS unit)
+reacq_test(homography_test SOURCES homography_test.cc DEPS reacq_geometry reacq_testlib LABELS unit)
+reacq_test(features_test SOURCES features_test.cc
+  DEPS reacq_features reacq_testlib opencv_imgcodecs opencv_imgproc LABELS unit)
+reacq_test(matcher_test SOURCES matcher_test.cc DEPS reacq_matching reacq_testlib LABELS unit)
+reacq_test(model_test SOURCES model_test.cc DEPS reacq_model reacq_testlib LABELS unit)
+reacq_test(reasoning_test SOURCES reasoning_test.cc DEPS reacq_reasoning reacq_testlib LABELS unit)
+reacq_test(augmentation_test SOURCES augmentation_test.cc
+  DEPS reacq_augmentation reacq_testlib LABELS unit)
+reacq_test(options_test SOURCES options_test.cc DEPS reacq_engine reacq_testlib LABELS unit)
+reacq_test(engine_test SOURCES engine_test.cc DEPS reacq_engine reacq_testlib LABELS unit)
+reacq_test(engine_augmentation_test SOURCES engine_augmentation_test.cc
+  DEPS reacq_engine reacq_testlib LABELS unit)
+reacq_test(real_images_test SOURCES real_images_test.cc
+  DEPS reacq_engine reacq_testlib opencv_imgcodecs LABELS real_data)

@@ -1,0 +1,338 @@
+// core/features: SIFT extraction (positions in frame px, descriptors), keypoints inside a
+// gesture, descriptor normalisation, image decoding.
+#include "core/features/features.h"
+
+#include <algorithm>
+#include <cmath>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "tests/testlib/status_matchers.h"
+#include "tests/testlib/synthetic_scene.h"
+
+namespace reacq {
+namespace {
+
+using ::reacq::testing::HasSubstrNoCase;
+using ::reacq::testing::StatusIs;
+using ::testing::AllOf;
+using ::testing::HasSubstr;
+
+cv::Mat Texture(int w = 400, int h = 300, uint64_t seed = 21) {
+  return testing::MakeTexture(w, h, seed);
+}
+
+// Mean residual (vector) and mean distance between the keypoints of `b` and the keypoints of `a`
+// mapped by `b_from_a`, over mutual nearest descriptor neighbours whose positions agree within
+// 2 px (a handful of border keypoints have no counterpart).
+struct Residual {
+  cv::Point2d mean;
+  double mean_distance = 0;
+  int n = 0;
+};
+
+Residual CompareKeypoints(const FeatureSet& a, const FeatureSet& b,
+                          const std::function<cv::Point2d(const cv::Point2d&)>& b_from_a) {
+  const cv::Mat na = NormalizeDescriptors(a.descriptors);
+  const cv::Mat nb = NormalizeDescriptors(b.descriptors);
+  const cv::Mat sim = na * nb.t();
+  Residual r;
+  for (int i = 0; i < sim.rows; ++i) {
+    cv::Point best;
+    double s;
+    cv::minMaxLoc(sim.row(i), nullptr, &s, nullptr, &best);
+    if (s < 0.95) continue;
+    const cv::Point2d d = b.points[best.x] - b_from_a(a.points[i]);
+    if (cv::norm(d) > 2.0) continue;
+    r.mean += d;
+    r.mean_distance += cv::norm(d);
+    ++r.n;
+  }
+  if (r.n > 0) {
+    r.mean *= 1.0 / r.n;
+    r.mean_distance /= r.n;
+  }
+  return r;
+}
+
+TEST(ExtractFeaturesTest, EmptyImageIsInvalidArgument) {
+  EXPECT_THAT(ExtractFeatures(cv::Mat(), {}),
+              StatusIs(StatusCode::kInvalidArgument, HasSubstrNoCase("empty")));
+}
+
+TEST(ExtractFeaturesTest, UnsupportedDepthIsInvalidArgument) {
+  cv::Mat f(100, 100, CV_32F, cv::Scalar(0.5));
+  EXPECT_THAT(ExtractFeatures(f, {}), StatusIs(StatusCode::kInvalidArgument, HasSubstr("depth")));
+}
+
+TEST(ExtractFeaturesTest, LayoutOfTheFeatureSet) {
+  const cv::Mat t = Texture();
+  StatusOr<FeatureSet> f = ExtractFeatures(t, {});
+  ASSERT_OK(f);
+  EXPECT_EQ(f->image_width, 400);
+  EXPECT_EQ(f->image_height, 300);
+  ASSERT_GT(f->size(), 200);
+  EXPECT_EQ(f->descriptors.rows, f->size());
+  EXPECT_EQ(f->descriptors.cols, kDescriptorSize);
+  EXPECT_EQ(f->descriptors.type(), CV_8U);
+  EXPECT_EQ(static_cast<int>(f->scales.size()), f->size());
+  for (int i = 0; i < f->size(); ++i) {
+    EXPECT_GE(f->points[i].x, -0.5);
+    EXPECT_GE(f->points[i].y, -0.5);
+    EXPECT_LE(f->points[i].x, 399.5);
+    EXPECT_LE(f->points[i].y, 299.5);
+    EXPECT_GT(f->scales[i], 0.f);
+  }
+}
+
+TEST(ExtractFeaturesTest, ColourGreyAndSixteenBitAgree) {
+  const cv::Mat colour = Texture();
+  cv::Mat grey, grey16;
+  cv::cvtColor(colour, grey, cv::COLOR_BGR2GRAY);
+  grey.convertTo(grey16, CV_16U, 257.0);
+  StatusOr<FeatureSet> a = ExtractFeatures(colour, {});
+  StatusOr<FeatureSet> b = ExtractFeatures(grey, {});
+  StatusOr<FeatureSet> c = ExtractFeatures(grey16, {});
+  ASSERT_OK(a);
+  ASSERT_OK(b);
+  ASSERT_OK(c);
+  ASSERT_EQ(a->size(), b->size());
+  ASSERT_EQ(a->size(), c->size());
+  EXPECT_EQ(a->points, b->points);
+  EXPECT_EQ(a->points, c->points);
+  EXPECT_EQ(cv::norm(a->descriptors, b->descriptors, cv::NORM_INF), 0.0);
+}
+
+TEST(ExtractFeaturesTest, DeterministicAcrossCalls) {
+  const cv::Mat t = Texture();
+  StatusOr<FeatureSet> a = ExtractFeatures(t, {});
+  StatusOr<FeatureSet> b = ExtractFeatures(t, {});
+  ASSERT_OK(a);
+  ASSERT_OK(b);
+  EXPECT_EQ(a->points, b->points);
+  EXPECT_EQ(cv::norm(a->descriptors, b->descriptors, cv::NORM_INF), 0.0);
+}
+
+TEST(ExtractFeaturesTest, FlatImageHasNoKeypoints) {
+  StatusOr<FeatureSet> f = ExtractFeatures(testing::MakeFlatImage(320, 240), {});
+  ASSERT_OK(f);
+  EXPECT_EQ(f->size(), 0);
+  EXPECT_EQ(f->descriptors.cols, kDescriptorSize);
+}
+
+TEST(ExtractFeaturesTest, MaxFeaturesKeepsTheStrongest) {
+  FeatureOptions o;
+  o.max_features = 50;
+  StatusOr<FeatureSet> f = ExtractFeatures(Texture(), o);
+  ASSERT_OK(f);
+  EXPECT_LE(f->size(), 55);  // OpenCV keeps ties at the cut
+  EXPECT_GE(f->size(), 45);
+}
+
+TEST(ExtractFeaturesTest, LowerContrastThresholdGivesMoreKeypoints) {
+  FeatureOptions low;
+  low.contrast_threshold = 0.02;
+  StatusOr<FeatureSet> a = ExtractFeatures(Texture(), {});
+  StatusOr<FeatureSet> b = ExtractFeatures(Texture(), low);
+  ASSERT_OK(a);
+  ASSERT_OK(b);
+  EXPECT_GT(b->size(), a->size());
+}
+
+TEST(KeypointGeometryTest, TranslatedImageGivesTranslatedKeypoints) {
+  // Crop the same texture at two integer offsets: keypoints move by exactly the offset.
+  const cv::Mat t = Texture(460, 340);
+  const cv::Mat a = t(cv::Rect(0, 0, 400, 300)).clone();
+  const cv::Mat b = t(cv::Rect(13, 7, 400, 300)).clone();
+  StatusOr<FeatureSet> fa = ExtractFeatures(a, {});
+  StatusOr<FeatureSet> fb = ExtractFeatures(b, {});
+  ASSERT_OK(fa);
+  ASSERT_OK(fb);
+  const Residual r = CompareKeypoints(*fa, *fb, [](const cv::Point2d& p) {
+    return p - cv::Point2d(13, 7);
+  });
+  ASSERT_GT(r.n, 150);
+  EXPECT_LT(cv::norm(r.mean), 0.05) << r.mean;
+  EXPECT_LT(r.mean_distance, 0.1);
+}
+
+TEST(KeypointGeometryTest, KeypointsAreUnbiasedInPixelCentreCoordinates) {
+  // A 180-degree rotation maps pixel (x, y) to (W-1-x, H-1-y) exactly; a position bias b in the
+  // detector shows up as a residual of 2b. Corner error budgets of a few px need b << 0.1 px.
+  const cv::Mat a = Texture();
+  cv::Mat b;
+  cv::rotate(a, b, cv::ROTATE_180);
+  StatusOr<FeatureSet> fa = ExtractFeatures(a, {});
+  StatusOr<FeatureSet> fb = ExtractFeatures(b, {});
+  ASSERT_OK(fa);
+  ASSERT_OK(fb);
+  const Residual r = CompareKeypoints(*fa, *fb, [](const cv::Point2d& p) {
+    return cv::Point2d(399 - p.x, 299 - p.y);
+  });
+  ASSERT_GT(r.n, 100);
+  EXPECT_LT(std::abs(r.mean.x), 0.1) << "mean residual " << r.mean << " over " << r.n;
+  EXPECT_LT(std::abs(r.mean.y), 0.1) << "mean residual " << r.mean << " over " << r.n;
+}
+
+TEST(KeypointGeometryTest, UpsampledSmallFramesReportOriginalPixelCoordinates) {
+  const cv::Mat a = Texture(240, 180, 5);
+  cv::Mat b;
+  cv::rotate(a, b, cv::ROTATE_180);
+  FeatureOptions o;
+  o.upsample_below_px = 320;
+  StatusOr<FeatureSet> plain = ExtractFeatures(a, {});
+  StatusOr<FeatureSet> fa = ExtractFeatures(a, o);
+  StatusOr<FeatureSet> fb = ExtractFeatures(b, o);
+  ASSERT_OK(plain);
+  ASSERT_OK(fa);
+  ASSERT_OK(fb);
+  EXPECT_GT(fa->size(), plain->size());  // upsampling finds more keypoints in a small frame
+  EXPECT_EQ(fa->image_width, 240);
+  EXPECT_EQ(fa->image_height, 180);
+  for (const auto& p : fa->points) {
+    EXPECT_LE(p.x, 239.5);
+    EXPECT_LE(p.y, 179.5);
+  }
+  const Residual r = CompareKeypoints(*fa, *fb, [](const cv::Point2d& p) {
+    return cv::Point2d(239 - p.x, 179 - p.y);
+  });
+  ASSERT_GT(r.n, 50);
+  EXPECT_LT(std::abs(r.mean.x), 0.1) << r.mean;
+  EXPECT_LT(std::abs(r.mean.y), 0.1) << r.mean;
+}
+
+TEST(KeypointsInPolygonTest, StrictlyInsideOnly) {
+  FeatureSet f;
+  f.points = {{5, 5}, {15, 5}, {5, 15}, {0.5, 0.5}, {9.99, 9.99}, {-1, 5}};
+  f.scales.assign(f.points.size(), 2.f);
+  f.descriptors = cv::Mat(static_cast<int>(f.points.size()), kDescriptorSize, CV_8U);
+  for (int r = 0; r < f.descriptors.rows; ++r) f.descriptors.row(r).setTo(r + 1);
+  const Polygon square = {{0, 0}, {10, 0}, {10, 10}, {0, 10}};
+  EXPECT_EQ(KeypointsInPolygon(f, square), (std::vector<int>{0, 3, 4}));
+  EXPECT_TRUE(KeypointsInPolygon(f, {{0, 0}, {1, 1}}).empty());
+  // A concave gesture excludes its notch.
+  const Polygon l = {{0, 0}, {20, 0}, {20, 10}, {10, 10}, {10, 20}, {0, 20}};
+  EXPECT_EQ(KeypointsInPolygon(f, l), (std::vector<int>{0, 1, 2, 3, 4}));
+}
+
+TEST(KeypointsInPolygonTest, SelectFeaturesKeepsOrderAndRows) {
+  FeatureSet f;
+  f.points = {{1, 1}, {2, 2}, {3, 3}};
+  f.scales = {1.f, 2.f, 3.f};
+  f.image_width = 10;
+  f.image_height = 20;
+  f.descriptors = cv::Mat(3, kDescriptorSize, CV_8U);
+  for (int r = 0; r < 3; ++r) f.descriptors.row(r).setTo(10 * (r + 1));
+  const FeatureSet s = SelectFeatures(f, {2, 0});
+  ASSERT_EQ(s.size(), 2);
+  EXPECT_EQ(s.points[0], cv::Point2d(3, 3));
+  EXPECT_EQ(s.points[1], cv::Point2d(1, 1));
+  EXPECT_EQ(s.scales, (std::vector<float>{3.f, 1.f}));
+  EXPECT_EQ(s.descriptors.at<uint8_t>(0, 5), 30);
+  EXPECT_EQ(s.descriptors.at<uint8_t>(1, 127), 10);
+  EXPECT_EQ(s.image_width, 10);
+  EXPECT_EQ(s.image_height, 20);
+  EXPECT_EQ(SelectFeatures(f, {}).size(), 0);
+}
+
+TEST(KeypointsInPolygonTest, TeachGestureCollectsTheTexturesKeypoints) {
+  // Geometry of the selection on a real frame: every selected keypoint lies inside the gesture,
+  // and keypoints far inside it are all selected.
+  const cv::Mat texture = testing::MakeTexture(600, 450, 1);
+  const testing::TeachFrame tf =
+      testing::MakeTeachFrame(texture, testing::DefaultGesture(600, 450), {});
+  StatusOr<FeatureSet> f = ExtractFeatures(tf.image, {});
+  ASSERT_OK(f);
+  const std::vector<int> inside = KeypointsInPolygon(*f, tf.gesture_teach);
+  EXPECT_GT(inside.size(), 150u);
+  std::vector<cv::Point> contour;
+  for (const auto& p : tf.gesture_teach) contour.emplace_back(cvRound(p.x * 16), cvRound(p.y * 16));
+  for (int i = 0; i < f->size(); ++i) {
+    const double d = cv::pointPolygonTest(contour, cv::Point2f(static_cast<float>(f->points[i].x * 16),
+                                                               static_cast<float>(f->points[i].y * 16)),
+                                          true) / 16.0;
+    const bool selected = std::find(inside.begin(), inside.end(), i) != inside.end();
+    if (d > 0.5) {
+      EXPECT_TRUE(selected) << f->points[i];
+    } else if (d < -0.5) {
+      EXPECT_FALSE(selected) << f->points[i];
+    }
+  }
+}
+
+TEST(NormalizeDescriptorsTest, UnitRowsAndZeroRows) {
+  cv::Mat d(3, kDescriptorSize, CV_8U, cv::Scalar(0));
+  d.row(0).setTo(3);
+  d.at<uint8_t>(1, 7) = 200;
+  const cv::Mat n = NormalizeDescriptors(d);
+  ASSERT_EQ(n.type(), CV_32F);
+  ASSERT_EQ(n.rows, 3);
+  EXPECT_NEAR(cv::norm(n.row(0)), 1.0, 1e-6);
+  EXPECT_NEAR(n.at<float>(0, 0), 1.0 / std::sqrt(128.0), 1e-6);
+  EXPECT_NEAR(n.at<float>(1, 7), 1.0, 1e-6);
+  EXPECT_EQ(cv::norm(n.row(2)), 0.0);
+  EXPECT_EQ(NormalizeDescriptors(cv::Mat(0, kDescriptorSize, CV_8U)).rows, 0);
+}
+
+TEST(DecodeImageTest, PngAndJpegRoundTrip) {
+  const cv::Mat t = Texture(120, 90);
+  std::vector<uint8_t> png, jpg;
+  ASSERT_TRUE(cv::imencode(".png", t, png));
+  ASSERT_TRUE(cv::imencode(".jpg", t, jpg));
+  StatusOr<cv::Mat> a = DecodeImage(std::string(png.begin(), png.end()));
+  ASSERT_OK(a);
+  EXPECT_EQ(cv::norm(*a, t, cv::NORM_INF), 0.0);
+  StatusOr<cv::Mat> b = DecodeImage(std::string(jpg.begin(), jpg.end()));
+  ASSERT_OK(b);
+  EXPECT_EQ(b->size(), t.size());
+}
+
+TEST(DecodeImageTest, UndecodableBytesAreInvalidArgument) {
+  EXPECT_THAT(DecodeImage("this is not an image, just some bytes"),
+              StatusIs(StatusCode::kInvalidArgument, HasSubstrNoCase("decode")));
+  std::string junk(4096, '\0');
+  for (size_t i = 0; i < junk.size(); ++i) junk[i] = static_cast<char>((i * 2654435761u) >> 13);
+  EXPECT_THAT(DecodeImage(junk), StatusIs(StatusCode::kInvalidArgument, HasSubstrNoCase("decode")));
+}
+
+TEST(DecodeImageTest, TruncatedPngIsInvalidArgument) {
+  std::vector<uint8_t> png;
+  ASSERT_TRUE(cv::imencode(".png", Texture(120, 90), png));
+  EXPECT_THAT(DecodeImage(std::string(png.begin(), png.begin() + 60)),
+              StatusIs(StatusCode::kInvalidArgument, HasSubstrNoCase("decode")));
+}
+
+TEST(DecodeImageTest, EmptyBytesAreInvalidArgument) {
+  EXPECT_THAT(DecodeImage(""), StatusIs(StatusCode::kInvalidArgument, HasSubstrNoCase("empty")));
+}
+
+TEST(FeatureOptionsTest, CheckNamesTheFieldAndTheValue) {
+  EXPECT_OK(FeatureOptions().Check());
+  FeatureOptions o;
+  o.max_features = -5;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("max_features"), HasSubstr("-5"))));
+  o = FeatureOptions();
+  o.contrast_threshold = 0;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("contrast_threshold"), HasSubstr("0"))));
+  o = FeatureOptions();
+  o.octave_layers = 0;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("octave_layers")));
+  o = FeatureOptions();
+  o.sigma = -1.5;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("sigma"), HasSubstr("-1.5"))));
+  o = FeatureOptions();
+  o.upsample_below_px = -1;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("upsample_below_px")));
+}
+
+}  // namespace
+}  // namespace reacq

@@ -1,0 +1,397 @@
+// core/geometry/homography: DLT fit, seeded RANSAC (Alg. 1) with the distortion-aware inlier test,
+// scale measures and the sanity checks. Geometry is asserted as corner error in px against the
+// known homography.
+#include "core/geometry/homography.h"
+
+#include <cmath>
+#include <cstring>
+#include <iostream>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "tests/testlib/status_matchers.h"
+#include "tests/testlib/synthetic_scene.h"
+
+namespace reacq {
+namespace {
+
+using ::reacq::testing::HomographyCornerError;
+using ::reacq::testing::StatusIs;
+using ::testing::AllOf;
+using ::testing::HasSubstr;
+
+const Polygon kViewBox = {{0, 0}, {240, 0}, {240, 180}, {0, 180}};
+
+// A realistic frame_from_view: scaled, rotated, foreshortened, placed in a 640x480 frame.
+Homography TrueHomography() {
+  return testing::TiltAbout(25, -10, 600, {320, 240}) *
+         testing::SimilarityAbout(1.3, 20, {120, 90}, {320, 240});
+}
+
+bool BitIdentical(const Homography& a, const Homography& b) {
+  return std::memcmp(a.val, b.val, sizeof(a.val)) == 0;
+}
+
+struct Correspondences {
+  std::vector<cv::Point2d> view;
+  std::vector<cv::Point2d> frame_undistorted;
+  std::vector<cv::Point2d> frame;  // observed
+  std::vector<char> is_inlier;
+};
+
+// `n` view points in the view box; a fraction `outliers` of them get a random frame point, the
+// others the true projection plus Gaussian noise (px), then distortion by `camera`.
+Correspondences MakeCorrespondences(int n, double outliers, double noise_px, uint64_t seed,
+                                    const Homography& truth, const CameraCalibration& camera) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> ux(0, 240), uy(0, 180), fx(0, 640), fy(0, 480),
+      u01(0, 1);
+  std::normal_distribution<double> noise(0, noise_px > 0 ? noise_px : 1);
+  Correspondences c;
+  for (int i = 0; i < n; ++i) {
+    const cv::Point2d v(ux(rng), uy(rng));
+    const bool inlier = u01(rng) >= outliers;
+    cv::Point2d observed;
+    if (inlier) {
+      const cv::Point2d ideal = Apply(truth, v);
+      observed = DistortPoint(camera, ideal);
+      if (noise_px > 0) observed += cv::Point2d(noise(rng), noise(rng));
+    } else {
+      observed = cv::Point2d(fx(rng), fy(rng));
+    }
+    c.view.push_back(v);
+    c.frame.push_back(observed);
+    c.frame_undistorted.push_back(UndistortPoint(camera, observed));
+    c.is_inlier.push_back(inlier ? 1 : 0);
+  }
+  return c;
+}
+
+RansacReport RunRansac(const Correspondences& c, const CameraCalibration& camera,
+                 const RansacOptions& options = {}) {
+  return EstimateHomographyRansac(c.view, c.frame_undistorted, c.frame, camera, options);
+}
+
+CameraCalibration WideAngle() {
+  CameraCalibration cam;
+  cam.fx = 420;
+  cam.fy = 420;
+  cam.cx = 318;
+  cam.cy = 243;
+  cam.distortion = {-0.33, 0.13, 0.0008, -0.0005, -0.025};
+  return cam;
+}
+
+TEST(FitHomographyTest, ExactFromFourPoints) {
+  const Homography truth = TrueHomography();
+  const std::vector<cv::Point2d> from = {{0, 0}, {240, 0}, {240, 180}, {0, 180}};
+  std::vector<cv::Point2d> to;
+  for (const auto& p : from) to.push_back(Apply(truth, p));
+  Homography h;
+  ASSERT_TRUE(FitHomography(from, to, &h));
+  EXPECT_LT(HomographyCornerError(h, truth, kViewBox), 1e-8);
+  EXPECT_NEAR(h(2, 2), 1.0, 1e-12);  // normalised
+}
+
+TEST(FitHomographyTest, LeastSquaresOnNoisyPoints) {
+  const Correspondences c = MakeCorrespondences(300, 0.0, 0.5, 3, TrueHomography(), {});
+  Homography h;
+  ASSERT_TRUE(FitHomography(c.view, c.frame, &h));
+  EXPECT_LT(HomographyCornerError(h, TrueHomography(), kViewBox), 0.3);
+}
+
+TEST(FitHomographyTest, RejectsDegenerateInput) {
+  Homography h;
+  EXPECT_FALSE(FitHomography({{0, 0}, {1, 1}, {2, 2}}, {{0, 0}, {1, 1}, {2, 2}}, &h));  // n < 4
+  EXPECT_FALSE(FitHomography({{0, 0}, {1, 1}, {2, 2}, {3, 3}},  // collinear
+                             {{0, 0}, {2, 1}, {4, 2}, {6, 3}}, &h));
+  EXPECT_FALSE(FitHomography({{0, 0}, {1, 0}, {1, 1}, {0, 1}}, {{0, 0}, {1, 0}, {1, 1}}, &h));
+}
+
+TEST(ApplyTest, PointAndPolygon) {
+  const Homography t = testing::Translation(3, -2);
+  EXPECT_EQ(Apply(t, cv::Point2d(1, 1)), cv::Point2d(4, -1));
+  const Homography projective(1, 0, 0, 0, 1, 0, 0.001, 0, 1);
+  const cv::Point2d q = Apply(projective, cv::Point2d(100, 50));
+  EXPECT_NEAR(q.x, 100 / 1.1, 1e-12);
+  EXPECT_NEAR(q.y, 50 / 1.1, 1e-12);
+  const Polygon p = Apply(t, kViewBox);
+  ASSERT_EQ(p.size(), 4u);
+  EXPECT_EQ(p[2], cv::Point2d(243, 178));
+}
+
+// ---- RANSAC: a sweep over outlier ratio and noise, corner error against the truth.
+
+struct RansacCase {
+  double outliers;
+  double noise_px;
+  double max_corner_error_px;
+  int iterations = 600;
+};
+
+class RansacSweepTest : public ::testing::TestWithParam<RansacCase> {};
+
+TEST_P(RansacSweepTest, RecoversTheHomography) {
+  const RansacCase& p = GetParam();
+  const Correspondences c = MakeCorrespondences(250, p.outliers, p.noise_px, 11, TrueHomography(), {});
+  RansacOptions options;
+  options.num_iterations = p.iterations;
+  const RansacReport r = RunRansac(c, {}, options);
+  ASSERT_TRUE(r.success);
+  EXPECT_EQ(r.num_trials, p.iterations);
+  ASSERT_EQ(r.inlier_mask.size(), c.view.size());
+  const double err = HomographyCornerError(r.frame_from_view, TrueHomography(), kViewBox);
+  // The reference: least squares on exactly the true inliers (what a perfect classifier gives).
+  std::vector<cv::Point2d> vi, fi;
+  for (size_t i = 0; i < c.view.size(); ++i) {
+    if (c.is_inlier[i]) {
+      vi.push_back(c.view[i]);
+      fi.push_back(c.frame[i]);
+    }
+  }
+  Homography oracle;
+  ASSERT_TRUE(FitHomography(vi, fi, &oracle));
+  const double oracle_err = HomographyCornerError(oracle, TrueHomography(), kViewBox);
+  std::cout << "[ransac] outliers " << p.outliers << " noise " << p.noise_px << " px: corner error "
+            << err << " px (least squares on the true inliers: " << oracle_err << " px)\n";
+  EXPECT_LT(err, p.max_corner_error_px) << "outliers " << p.outliers << " noise " << p.noise_px;
+  // Refitting on the inliers should come close to that reference.
+  EXPECT_LT(err, 2.0 * oracle_err + 1e-6) << "oracle " << oracle_err;
+  // Every true inlier is found; outliers that happen to fall within t_d of the truth may count.
+  int true_inliers = 0, found_true = 0, count = 0;
+  for (size_t i = 0; i < c.view.size(); ++i) {
+    true_inliers += c.is_inlier[i];
+    found_true += c.is_inlier[i] && r.inlier_mask[i];
+    count += r.inlier_mask[i];
+  }
+  EXPECT_EQ(count, r.num_inliers);
+  EXPECT_GE(found_true, true_inliers * 0.99);
+  EXPECT_LE(r.num_inliers, true_inliers + 0.05 * (c.view.size() - true_inliers) + 2);
+  EXPECT_GE(r.mean_error_px, 0.0);
+  EXPECT_LT(r.mean_error_px, 3.0 * p.noise_px + 0.5);
+}
+
+// With N = 600 draws of 4, an inlier ratio w leaves a chance (1 - w^4)^600 of never drawing an
+// all-inlier sample: 2e-7 at 60% outliers, but 0.7% at 70% and 38% at 80%. Beyond 60% outliers
+// the sweep raises N accordingly (8000 at 80%: 3e-6).
+INSTANTIATE_TEST_SUITE_P(OutliersAndNoise, RansacSweepTest,
+                         ::testing::Values(RansacCase{0.0, 0.0, 1e-6}, RansacCase{0.3, 0.0, 1e-6},
+                                           RansacCase{0.6, 0.0, 1e-6},
+                                           RansacCase{0.8, 0.0, 1e-6, 8000},
+                                           RansacCase{0.0, 1.0, 0.5}, RansacCase{0.5, 1.0, 0.6},
+                                           RansacCase{0.6, 2.0, 1.2},
+                                           RansacCase{0.75, 2.0, 1.2, 4000}));
+
+TEST(RansacTest, SameInputAndSeedGiveBitIdenticalOutput) {
+  const Correspondences c = MakeCorrespondences(200, 0.5, 1.0, 5, TrueHomography(), {});
+  RansacOptions o;
+  o.seed = 1234;
+  const RansacReport a = RunRansac(c, {}, o);
+  const RansacReport b = RunRansac(c, {}, o);
+  ASSERT_TRUE(a.success);
+  EXPECT_TRUE(BitIdentical(a.frame_from_view, b.frame_from_view));
+  EXPECT_EQ(a.inlier_mask, b.inlier_mask);
+  EXPECT_EQ(a.num_inliers, b.num_inliers);
+  EXPECT_EQ(std::memcmp(&a.mean_error_px, &b.mean_error_px, sizeof(double)), 0);
+}
+
+TEST(RansacTest, AnotherSeedStillFindsTheSameModel) {
+  const Correspondences c = MakeCorrespondences(200, 0.5, 0.5, 5, TrueHomography(), {});
+  for (uint64_t seed : {0ull, 1ull, 99ull, 0xFFFFFFFFFFFFull}) {
+    RansacOptions o;
+    o.seed = seed;
+    const RansacReport r = RunRansac(c, {}, o);
+    ASSERT_TRUE(r.success) << seed;
+    EXPECT_LT(HomographyCornerError(r.frame_from_view, TrueHomography(), kViewBox), 0.5) << seed;
+  }
+}
+
+TEST(RansacTest, FewerThanFourCorrespondencesFail) {
+  Correspondences c = MakeCorrespondences(3, 0.0, 0.0, 1, TrueHomography(), {});
+  EXPECT_FALSE(RunRansac(c, {}).success);
+  c = MakeCorrespondences(0, 0.0, 0.0, 1, TrueHomography(), {});
+  EXPECT_FALSE(RunRansac(c, {}).success);
+}
+
+TEST(RansacTest, MismatchedInputSizesFailWithoutCrashing) {
+  Correspondences c = MakeCorrespondences(20, 0.0, 0.0, 1, TrueHomography(), {});
+  c.frame.pop_back();
+  EXPECT_FALSE(RunRansac(c, {}).success);
+}
+
+TEST(RansacTest, PureNoiseGivesNoLargeConsensus) {
+  const Correspondences c = MakeCorrespondences(200, 1.0, 0.0, 8, TrueHomography(), {});
+  const RansacReport r = RunRansac(c, {});
+  EXPECT_LT(r.num_inliers, 20);
+}
+
+TEST(RansacTest, InlierThresholdIsInObservedPixels) {
+  // One correspondence sits 8 px from its true projection: an inlier at t_d = 10, not at 5.
+  Correspondences c = MakeCorrespondences(60, 0.0, 0.0, 2, TrueHomography(), {});
+  c.frame[0] += cv::Point2d(8, 0);
+  c.frame_undistorted[0] = c.frame[0];
+  RansacOptions o;
+  RansacReport r = RunRansac(c, {}, o);
+  ASSERT_TRUE(r.success);
+  EXPECT_TRUE(r.inlier_mask[0]);
+  EXPECT_EQ(r.num_inliers, 60);
+  o.inlier_threshold_px = 5;
+  r = RunRansac(c, {}, o);
+  ASSERT_TRUE(r.success);
+  EXPECT_FALSE(r.inlier_mask[0]);
+  EXPECT_EQ(r.num_inliers, 59);
+}
+
+TEST(RansacTest, DistortedFrameCameraStillRecoversTheHomography) {
+  // Frame points are observed through a wide-angle lens: the homography holds between the view
+  // and the *undistorted* frame, and the inlier test re-distorts each projection (Alg. 1 l. 11).
+  // The view spreads over the whole frame (2.5x), so the periphery is strongly distorted.
+  const CameraCalibration cam = WideAngle();
+  const Homography truth = testing::SimilarityAbout(2.5, 5, {120, 90}, {320, 240});
+  const Correspondences c = MakeCorrespondences(250, 0.4, 0.7, 21, truth, cam);
+  const RansacReport r = RunRansac(c, cam);
+  ASSERT_TRUE(r.success);
+  EXPECT_LT(HomographyCornerError(r.frame_from_view, truth, kViewBox), 0.5);
+  int true_inliers = 0, found = 0;
+  for (size_t i = 0; i < c.view.size(); ++i) {
+    true_inliers += c.is_inlier[i];
+    found += c.is_inlier[i] && r.inlier_mask[i];
+  }
+  EXPECT_GE(found, 0.99 * true_inliers);
+
+  // The same points without the camera: the projections are compared with observed (distorted)
+  // points without re-distortion, so the periphery falls out of t_d. This is what makes the
+  // distortion-aware test matter on a wide-angle lens.
+  const RansacReport ignorant = RunRansac(c, CameraCalibration{});
+  EXPECT_LT(ignorant.num_inliers, 0.8 * r.num_inliers);
+}
+
+TEST(RansacTest, DistortionAwareDeterminism) {
+  const CameraCalibration cam = WideAngle();
+  const Correspondences c = MakeCorrespondences(150, 0.5, 1.0, 4, TrueHomography(), cam);
+  const RansacReport a = RunRansac(c, cam);
+  const RansacReport b = RunRansac(c, cam);
+  EXPECT_TRUE(BitIdentical(a.frame_from_view, b.frame_from_view));
+  EXPECT_EQ(a.inlier_mask, b.inlier_mask);
+}
+
+TEST(RansacOptionsTest, DefaultsAreThePapers) {
+  const RansacOptions o;
+  EXPECT_EQ(o.num_iterations, 600);
+  EXPECT_EQ(o.inlier_threshold_px, 10.0);
+  EXPECT_EQ(o.seed, 0u);
+  EXPECT_OK(o.Check());
+}
+
+TEST(RansacOptionsTest, CheckNamesTheFieldAndTheValue) {
+  RansacOptions o;
+  o.num_iterations = 0;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("num_iterations"), HasSubstr("0"))));
+  o = RansacOptions();
+  o.inlier_threshold_px = -2.5;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("inlier_threshold_px"), HasSubstr("-2.5"))));
+  o = RansacOptions();
+  o.inlier_threshold_px = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("inlier_threshold_px"), HasSubstr("nan"))));
+  o = RansacOptions();
+  o.refit_rounds = -1;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("refit_rounds"), HasSubstr("-1"))));
+}
+
+// ---- Scale measures.
+
+TEST(ScaleTest, SimilarityScale) {
+  const Homography h2 = testing::SimilarityAbout(2.0, 37, {10, 10}, {300, 200});
+  EXPECT_NEAR(LinearScale(h2, {0, 0}), 2.0, 1e-12);
+  EXPECT_NEAR(SymmetricScale(h2, {0, 0}), 2.0, 1e-12);
+  const Homography half = testing::SimilarityAbout(0.5, -80, {10, 10}, {300, 200});
+  EXPECT_NEAR(LinearScale(half, {50, 70}), 0.5, 1e-12);
+  EXPECT_NEAR(SymmetricScale(half, {50, 70}), 2.0, 1e-12);
+  EXPECT_NEAR(SymmetricScale(Homography::eye(), {5, 5}), 1.0, 1e-12);
+}
+
+TEST(ScaleTest, ProjectiveScaleIsTheLocalJacobian) {
+  const Homography h = TrueHomography();
+  const cv::Point2d at(100, 60);
+  const double e = 1e-4;
+  const cv::Point2d dx = (Apply(h, at + cv::Point2d(e, 0)) - Apply(h, at - cv::Point2d(e, 0))) / (2 * e);
+  const cv::Point2d dy = (Apply(h, at + cv::Point2d(0, e)) - Apply(h, at - cv::Point2d(0, e))) / (2 * e);
+  const double numeric = std::sqrt(std::abs(dx.x * dy.y - dx.y * dy.x));
+  EXPECT_NEAR(LinearScale(h, at), numeric, 1e-6);
+  // Independent of the overall scale of the matrix.
+  EXPECT_NEAR(LinearScale(h * 3.0, at), numeric, 1e-6);
+}
+
+// ---- Sanity checks of hypotheses.
+
+TEST(DegeneracyTest, SaneHomographyPasses) {
+  EXPECT_EQ(HomographyDegeneracy(TrueHomography(), kViewBox, 640, 480, {}), "");
+  EXPECT_EQ(HomographyDegeneracy(testing::Translation(100, 100), kViewBox, 640, 480, {}), "");
+}
+
+TEST(DegeneracyTest, MirrorIsRejected) {
+  const Homography mirror(-1, 0, 400, 0, 1, 100, 0, 0, 1);
+  EXPECT_NE(HomographyDegeneracy(mirror, kViewBox, 640, 480, {}), "");
+}
+
+TEST(DegeneracyTest, AreaRatioOutsideLimitsIsRejected) {
+  // Linear scale 0.2 -> area ratio 1/25 < 1/16.
+  const Homography tiny = testing::SimilarityAbout(0.2, 0, {120, 90}, {320, 240});
+  EXPECT_NE(HomographyDegeneracy(tiny, kViewBox, 640, 480, {}), "");
+  // Linear scale 0.3 -> area ratio 0.09 > 1/16: sane.
+  const Homography small = testing::SimilarityAbout(0.3, 0, {120, 90}, {320, 240});
+  EXPECT_EQ(HomographyDegeneracy(small, kViewBox, 640, 480, {}), "");
+  // A tiny view gesture blown up 4.5x linearly (area x20) inside the frame.
+  const Polygon small_box = {{0, 0}, {40, 0}, {40, 30}, {0, 30}};
+  const Homography big = testing::SimilarityAbout(4.5, 0, {20, 15}, {320, 240});
+  EXPECT_NE(HomographyDegeneracy(big, small_box, 640, 480, {}), "");
+}
+
+TEST(DegeneracyTest, MostlyOutsideTheFrameIsRejected) {
+  const Homography off = testing::Translation(560, 50);  // 80 of 240 px wide inside
+  EXPECT_NE(HomographyDegeneracy(off, kViewBox, 640, 480, {}), "");
+  const Homography partly = testing::Translation(450, 50);  // 190 of 240 inside
+  EXPECT_EQ(HomographyDegeneracy(partly, kViewBox, 640, 480, {}), "");
+}
+
+TEST(DegeneracyTest, FoldedOrBehindTheCameraIsRejected) {
+  // The line w = 0 crosses the gesture: part of it maps behind the camera.
+  const Homography through(1, 0, 0, 0, 1, 0, -0.01, 0, 1);
+  EXPECT_NE(HomographyDegeneracy(through, kViewBox, 640, 480, {}), "");
+  // A quadrilateral gesture whose image is a bow-tie (non-convex) under a fitted homography.
+  const std::vector<cv::Point2d> from = {{0, 0}, {240, 0}, {240, 180}, {0, 180}};
+  const std::vector<cv::Point2d> to = {{100, 100}, {300, 100}, {120, 300}, {280, 300}};
+  Homography bow;
+  if (FitHomography(from, to, &bow)) {
+    EXPECT_NE(HomographyDegeneracy(bow, kViewBox, 640, 480, {}), "");
+  }
+}
+
+TEST(DegeneracyTest, NonFiniteHomographyIsRejected) {
+  Homography h = Homography::eye();
+  h(0, 2) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_NE(HomographyDegeneracy(h, kViewBox, 640, 480, {}), "");
+}
+
+TEST(SanityOptionsTest, CheckRejectsBadRanges) {
+  HomographySanityOptions o;
+  EXPECT_OK(o.Check());
+  o.min_area_ratio = 20;  // above max
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("20")));
+  o = HomographySanityOptions();
+  o.min_inside_fraction = 1.5;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("min_inside_fraction"), HasSubstr("1.5"))));
+}
+
+}  // namespace
+}  // namespace reacq

@@ -1,0 +1,164 @@
+// core/matching: view-to-frame correspondences by normalised dot product >= s_min, one per view
+// feature, with the optional distinctiveness (ratio) test; and their geometry on real SIFT.
+#include "core/matching/matcher.h"
+
+#include <cmath>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/features/features.h"
+#include "core/geometry/homography.h"
+#include "tests/testlib/status_matchers.h"
+#include "tests/testlib/synthetic_scene.h"
+
+namespace reacq {
+namespace {
+
+using ::reacq::testing::StatusIs;
+using ::testing::AllOf;
+using ::testing::HasSubstr;
+
+// Unit row = cos(a) e_i + sin(a) e_j.
+void SetRow(cv::Mat* m, int row, int i, int j, double a) {
+  m->row(row).setTo(0);
+  m->at<float>(row, i) = static_cast<float>(std::cos(a));
+  m->at<float>(row, j) += static_cast<float>(std::sin(a));
+}
+
+cv::Mat RandomUnitRows(int n, uint64_t seed) {
+  cv::Mat m(n, kDescriptorSize, CV_32F);
+  cv::RNG rng(seed);
+  rng.fill(m, cv::RNG::UNIFORM, 0.0, 1.0);
+  for (int r = 0; r < n; ++r) m.row(r) /= cv::norm(m.row(r));
+  return m;
+}
+
+TEST(MatchExhaustiveTest, IdenticalDescriptorsMatchThemselves) {
+  // Random positive rows are all fairly similar (like SIFT): the best match must still be exact.
+  const cv::Mat d = RandomUnitRows(50, 3);
+  const std::vector<Correspondence> m = MatchExhaustive(d, d, {});
+  ASSERT_EQ(m.size(), 50u);
+  for (int i = 0; i < 50; ++i) {
+    EXPECT_EQ(m[i].view_index, i);  // view order
+    EXPECT_EQ(m[i].frame_index, i);
+    EXPECT_NEAR(m[i].similarity, 1.0, 1e-5);
+  }
+}
+
+TEST(MatchExhaustiveTest, SimilarityThresholdSMin) {
+  cv::Mat view(2, kDescriptorSize, CV_32F), frame(2, kDescriptorSize, CV_32F);
+  SetRow(&view, 0, 0, 1, 0.0);
+  SetRow(&view, 1, 10, 11, 0.0);
+  SetRow(&frame, 0, 0, 1, std::acos(0.91));   // similarity 0.91 to view 0
+  SetRow(&frame, 1, 10, 11, std::acos(0.89));  // similarity 0.89 to view 1
+  const std::vector<Correspondence> m = MatchExhaustive(view, frame, {});
+  ASSERT_EQ(m.size(), 1u);
+  EXPECT_EQ(m[0].view_index, 0);
+  EXPECT_EQ(m[0].frame_index, 0);
+  EXPECT_NEAR(m[0].similarity, 0.91, 1e-5);
+  MatchOptions loose;
+  loose.min_similarity = 0.85;
+  EXPECT_EQ(MatchExhaustive(view, frame, loose).size(), 2u);
+}
+
+TEST(MatchExhaustiveTest, KeepsOnlyTheBestFrameFeaturePerViewFeature) {
+  cv::Mat view(1, kDescriptorSize, CV_32F), frame(4, kDescriptorSize, CV_32F);
+  SetRow(&view, 0, 0, 1, 0.0);
+  SetRow(&frame, 0, 0, 1, std::acos(0.93));
+  SetRow(&frame, 1, 0, 1, std::acos(0.99));
+  SetRow(&frame, 2, 0, 2, std::acos(0.95));
+  SetRow(&frame, 3, 5, 6, 0.0);
+  const std::vector<Correspondence> m = MatchExhaustive(view, frame, {});
+  ASSERT_EQ(m.size(), 1u);
+  EXPECT_EQ(m[0].frame_index, 1);
+  EXPECT_NEAR(m[0].similarity, 0.99, 1e-5);
+}
+
+TEST(MatchExhaustiveTest, RatioTestDropsAmbiguousMatches) {
+  cv::Mat view(2, kDescriptorSize, CV_32F), frame(3, kDescriptorSize, CV_32F);
+  SetRow(&view, 0, 0, 1, 0.0);
+  SetRow(&view, 1, 20, 21, 0.0);
+  // View 0: two nearly equal candidates (ambiguous). View 1: one clear candidate.
+  SetRow(&frame, 0, 0, 1, std::acos(0.97));
+  SetRow(&frame, 1, 0, 2, std::acos(0.965));
+  SetRow(&frame, 2, 20, 21, std::acos(0.99));
+  EXPECT_EQ(MatchExhaustive(view, frame, {}).size(), 2u);  // ratio test off by default
+  MatchOptions ratio;
+  ratio.max_distance_ratio = 0.8;
+  const std::vector<Correspondence> m = MatchExhaustive(view, frame, ratio);
+  ASSERT_EQ(m.size(), 1u);
+  EXPECT_EQ(m[0].view_index, 1);
+  EXPECT_EQ(m[0].frame_index, 2);
+}
+
+TEST(MatchExhaustiveTest, EmptyInputsGiveNoMatches) {
+  const cv::Mat some = RandomUnitRows(5, 1);
+  const cv::Mat none(0, kDescriptorSize, CV_32F);
+  EXPECT_TRUE(MatchExhaustive(none, some, {}).empty());
+  EXPECT_TRUE(MatchExhaustive(some, none, {}).empty());
+}
+
+TEST(MatchExhaustiveTest, ManyViewFeaturesAcrossBlocks) {
+  // More view rows than one internal block: indices must stay right.
+  const cv::Mat frame = RandomUnitRows(400, 7);
+  cv::Mat view(300, kDescriptorSize, CV_32F);
+  for (int r = 0; r < 300; ++r) frame.row((r * 7) % 400).copyTo(view.row(r));
+  const std::vector<Correspondence> m = MatchExhaustive(view, frame, {});
+  ASSERT_EQ(m.size(), 300u);
+  for (int r = 0; r < 300; ++r) {
+    EXPECT_EQ(m[r].view_index, r);
+    EXPECT_EQ(m[r].frame_index, (r * 7) % 400);
+  }
+}
+
+TEST(MatchExhaustiveTest, SiftMatchesAreGeometricallyRight) {
+  // Teach view vs. a rotated, scaled frame with clutter and noise: most correspondences agree
+  // with the known homography to within a couple of px.
+  const cv::Mat texture = testing::MakeTexture(600, 450, 1);
+  const Polygon gesture = testing::DefaultGesture(600, 450);
+  const testing::TeachFrame tf = testing::MakeTeachFrame(texture, gesture, {});
+  testing::SceneOptions so;
+  so.frame_from_texture = testing::SimilarityAbout(0.55, 35, {300, 225}, {330, 250});
+  so.photometric.noise_sigma = 2.0;
+  const testing::Scene scene = testing::MakeScene(texture, gesture, so);
+  StatusOr<FeatureSet> teach = ExtractFeatures(tf.image, {});
+  StatusOr<FeatureSet> frame = ExtractFeatures(scene.image, {});
+  ASSERT_OK(teach);
+  ASSERT_OK(frame);
+  const FeatureSet view = SelectFeatures(*teach, KeypointsInPolygon(*teach, tf.gesture_teach));
+  const std::vector<Correspondence> m = MatchExhaustive(NormalizeDescriptors(view.descriptors),
+                                                        NormalizeDescriptors(frame->descriptors), {});
+  const Homography frame_from_teach = scene.frame_from_texture * tf.teach_from_texture.inv();
+  int good = 0;
+  for (const Correspondence& c : m) {
+    ASSERT_GE(c.view_index, 0);
+    ASSERT_LT(c.view_index, view.size());
+    ASSERT_GE(c.frame_index, 0);
+    ASSERT_LT(c.frame_index, frame->size());
+    EXPECT_GE(c.similarity, 0.9f);
+    const cv::Point2d expected = Apply(frame_from_teach, view.points[c.view_index]);
+    if (cv::norm(frame->points[c.frame_index] - expected) < 2.0) ++good;
+  }
+  EXPECT_GT(m.size(), 100u);
+  EXPECT_GT(good, 0.9 * static_cast<double>(m.size())) << good << " of " << m.size();
+}
+
+TEST(MatchOptionsTest, CheckNamesTheFieldAndTheValue) {
+  EXPECT_OK(MatchOptions().Check());
+  MatchOptions o;
+  o.min_similarity = 1.5;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("min_similarity"), HasSubstr("1.5"))));
+  o = MatchOptions();
+  o.min_similarity = -0.2;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("-0.2")));
+  o = MatchOptions();
+  o.max_distance_ratio = 0;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("max_distance_ratio"), HasSubstr("0"))));
+}
+
+}  // namespace
+}  // namespace reacq
