@@ -223,17 +223,18 @@ class Client {
     return context;
   }
 
-  // Prints the server's message; returns kExitFailed.
-  int Fail(const grpc::Status& status) const {
+  // Prints the server's message (after `what`, e.g. the file it concerns); returns kExitFailed.
+  int Fail(const grpc::Status& status, const std::string& what = "") const {
     const std::string code = CodeName(status.error_code());
+    err_ << "reacqctl: " << (what.empty() ? "" : what + ": ");
     if (status.error_code() == grpc::StatusCode::UNAVAILABLE) {
-      err_ << "reacqctl: cannot reach reacq-server at " << globals_.server << " (" << code << ": "
+      err_ << "cannot reach reacq-server at " << globals_.server << " (" << code << ": "
            << status.error_message() << ")\n";
     } else if (status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
-      err_ << "reacqctl: " << code << ": no answer from " << globals_.server << " within "
-           << globals_.timeout_s << " s (--timeout)\n";
+      err_ << code << ": no answer from " << globals_.server << " within " << globals_.timeout_s
+           << " s (--timeout)\n";
     } else {
-      err_ << "reacqctl: " << code << ": " << status.error_message() << "\n";
+      err_ << code << ": " << status.error_message() << "\n";
     }
     return kExitFailed;
   }
@@ -362,10 +363,9 @@ class Client {
       v1::DetectResponse response;
       if (!stream->Write(request) || !stream->Read(&response)) {
         const grpc::Status status = stream->Finish();
-        err_ << "reacqctl: " << file << ": ";
-        Fail(status.ok() ? grpc::Status(grpc::StatusCode::INTERNAL, "the stream ended early")
-                         : status);
-        return kExitFailed;
+        return Fail(status.ok() ? grpc::Status(grpc::StatusCode::INTERNAL, "the stream ended early")
+                                : status,
+                    file);
       }
       std::string annotated;
       if (annotate) annotated = Annotate(file, bytes, response, *annotate);

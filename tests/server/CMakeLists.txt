@@ -1,0 +1,21 @@
+# tests/server: the server's units (status mapping, conversion + validation, configuration,
+# frame cache, SQLite store), the service through a real stub on an in-process server, and
+# reacqctl's commands run in-process against it. Label: server.
+find_package(gRPC CONFIG REQUIRED)
+find_package(SQLite3 REQUIRED)
+
+add_library(reacq_server_testutil STATIC test_util.cc)
+target_include_directories(reacq_server_testutil PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+target_compile_options(reacq_server_testutil PRIVATE ${REACQ_WARNINGS})
+target_compile_definitions(reacq_server_testutil PRIVATE REACQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(reacq_server_testutil PUBLIC reacq_server opencv_imgcodecs opencv_imgproc)
+
+reacq_test(reacq_server_unit_test
+  SOURCES status_mapping_test.cc convert_test.cc config_test.cc frame_cache_test.cc
+  DEPS reacq_server_testutil LABELS server)
+reacq_test(reacq_sqlite_store_test SOURCES sqlite_object_store_test.cc
+  DEPS reacq_server_testutil SQLite::SQLite3 LABELS server)
+reacq_test(reacq_server_test SOURCES server_test.cc
+  DEPS reacq_server_testutil LABELS server)
+reacq_test(reacqctl_test SOURCES reacqctl_test.cc
+  DEPS reacq_server_testutil reacq_cli LABELS server)

@@ -1,0 +1,936 @@
+// The service end to end in one process: a ReacqServer on 127.0.0.1:0, called through a real
+// gRPC stub. Geometry is checked against synthetic frames with a known ground truth (the box of
+// samples/box.png under a known similarity transform).
+#include "server/server.h"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <grpcpp/generic/generic_stub.h>
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "server/store/sqlite_object_store.h"
+#include "tests/server/test_util.h"
+
+namespace reacq {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::ContextWithDeadline;
+using testing::DetectRequestFor;
+using testing::FromProto;
+using testing::MaxCornerError;
+using testing::TeachRequestFor;
+using testing::WarpedBox;
+
+using DetectStream = grpc::ClientReaderWriter<v1::DetectRequest, v1::DetectResponse>;
+
+const std::string& BoxPng() {
+  static const std::string* bytes =
+      new std::string(testing::ReadFileBytes(testing::SamplePath("box.png")));
+  return *bytes;
+}
+
+// A frame of the box at 0.8 scale, rotated 10 degrees: the workhorse of these tests.
+const testing::SyntheticFrame& SceneFrame() {
+  static const testing::SyntheticFrame* frame =
+      new testing::SyntheticFrame(WarpedBox(0.8, 10, 240, 180));
+  return *frame;
+}
+const std::string& ScenePng() {
+  static const std::string* bytes = new std::string(testing::EncodePng(SceneFrame().image));
+  return *bytes;
+}
+
+class ServerTest : public ::testing::Test {
+ protected:
+  void StartServer(const server::ServerOptions& options = testing::TestServerOptions(),
+                   ObjectStore* store = nullptr) {
+    server_ = testing::TestServer::Start(options, store ? store : &store_);
+  }
+  v1::Reacquisition::Stub& stub() { return *server_->stub; }
+  server::ServerStats stats() { return server_->server->stats(); }
+
+  v1::TeachResponse TeachBox(const std::string& name = "box") {
+    v1::TeachResponse response;
+    auto context = ContextWithDeadline();
+    const grpc::Status status =
+        stub().Teach(context.get(), TeachRequestFor(BoxPng(), testing::BoxGesture(), name),
+                     &response);
+    EXPECT_TRUE(status.ok()) << status.error_message();
+    return response;
+  }
+
+  grpc::Status Teach(const v1::TeachRequest& request, v1::TeachResponse* response = nullptr) {
+    v1::TeachResponse ignored;
+    auto context = ContextWithDeadline();
+    return stub().Teach(context.get(), request, response ? response : &ignored);
+  }
+
+  // One lockstep round trip on an open stream.
+  static bool RoundTrip(DetectStream* stream, const v1::DetectRequest& request,
+                        v1::DetectResponse* response) {
+    return stream->Write(request) && stream->Read(response);
+  }
+
+  testing::RecordingStore store_;
+  std::unique_ptr<testing::TestServer> server_;
+};
+
+void ExpectStatus(const grpc::Status& status, grpc::StatusCode code, const std::string& fragment) {
+  EXPECT_EQ(status.error_code(), code) << status.error_message();
+  EXPECT_THAT(status.error_message(), HasSubstr(fragment));
+}
+
+// ---- Teach, Detect, QueryByName ----------------------------------------------------------------
+
+TEST_F(ServerTest, TeachReturnsTheObjectStoredBeforeTheAcknowledgement) {
+  StartServer();
+  const v1::TeachResponse r = TeachBox();
+  EXPECT_EQ(r.object().id(), 1);
+  EXPECT_EQ(r.object().name(), "box");
+  EXPECT_EQ(r.object().num_views(), 1);
+  EXPECT_GT(r.num_keypoints(), 100);
+  EXPECT_EQ(r.object().num_keypoints(), r.num_keypoints());
+  EXPECT_EQ(r.view_id(), 1);
+  ASSERT_EQ(r.object().views_size(), 1);
+  EXPECT_TRUE(r.object().views(0).from_user());
+  EXPECT_EQ(r.object().views(0).camera_id(), "default");
+  EXPECT_EQ(r.object().views(0).image_width(), 324);
+  EXPECT_EQ(store_.num_objects_inserted(), 1);
+  EXPECT_TRUE(store_.HasView(1, 1));
+}
+
+TEST_F(ServerTest, DetectStreamFindsTheBoxWithAccurateCorners) {
+  StartServer();
+  TeachBox();
+  auto context = ContextWithDeadline();
+  std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
+  const std::vector<testing::SyntheticFrame> frames = {WarpedBox(0.8, 10, 240, 180),
+                                                       WarpedBox(0.9, -20, 220, 170, 480, 360, 2)};
+  uint64_t last_frame_id = 0;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    v1::DetectResponse response;
+    ASSERT_TRUE(RoundTrip(stream.get(),
+                          DetectRequestFor(testing::EncodePng(frames[i].image), 10 + i, "front"),
+                          &response));
+    EXPECT_EQ(response.sequence(), 10 + i);
+    EXPECT_EQ(response.camera_id(), "front");
+    EXPECT_GT(response.frame_id(), last_frame_id);
+    last_frame_id = response.frame_id();
+    EXPECT_GT(response.timestamp_ns(), 0);  // the receive time stands in for the missing one
+    EXPECT_EQ(response.image_width(), 480);
+    EXPECT_EQ(response.image_height(), 360);
+    EXPECT_EQ(response.frames_dropped(), 0u);
+    EXPECT_GT(response.num_frame_features(), 0);
+    ASSERT_EQ(response.detections_size(), 1) << "frame " << i;
+    const v1::Detection& d = response.detections(0);
+    EXPECT_EQ(d.object_id(), 1);
+    EXPECT_EQ(d.name(), "box");
+    EXPECT_GT(d.confidence(), 0.2);
+    EXPECT_LT(MaxCornerError(FromProto(d.polygon()), frames[i].box_polygon), 4.0)
+        << "frame " << i;
+    EXPECT_EQ(d.frame_from_view().m_size(), 9);
+    EXPECT_EQ(d.view_id(), 1);
+  }
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+}
+
+TEST_F(ServerTest, QueryByNameExactCaseInsensitiveAndClosestNames) {
+  StartServer();
+  TeachBox("Tire Pallet");
+  {
+    auto context = ContextWithDeadline();
+    auto stream = stub().Detect(context.get());
+    v1::DetectRequest request = DetectRequestFor(ScenePng(), 1, "dock-camera");
+    request.mutable_frame()->set_timestamp_ns(1234567890);
+    request.mutable_frame()->mutable_robot_pose()->set_x_m(3.5);
+    request.mutable_frame()->mutable_robot_pose()->set_yaw_rad(0.25);
+    v1::DetectResponse response;
+    ASSERT_TRUE(RoundTrip(stream.get(), request, &response));
+    ASSERT_EQ(response.detections_size(), 1);
+    stream->WritesDone();
+    ASSERT_TRUE(stream->Finish().ok());
+  }
+  for (const char* name : {"Tire Pallet", "tire pallet", "  TIRE PALLET "}) {
+    v1::QueryByNameRequest request;
+    request.set_name(name);
+    v1::ObjectInfo info;
+    auto context = ContextWithDeadline();
+    ASSERT_TRUE(stub().QueryByName(context.get(), request, &info).ok()) << name;
+    EXPECT_EQ(info.id(), 1);
+    EXPECT_EQ(info.name(), "Tire Pallet");
+    EXPECT_EQ(info.num_views(), 1);
+    EXPECT_EQ(info.views_size(), 1);
+    ASSERT_TRUE(info.has_last_seen());
+    EXPECT_EQ(info.last_seen().camera_id(), "dock-camera");
+    EXPECT_EQ(info.last_seen().timestamp_ns(), 1234567890);
+    EXPECT_LT(MaxCornerError(FromProto(info.last_seen().polygon()), SceneFrame().box_polygon), 4);
+    ASSERT_TRUE(info.has_world());
+    EXPECT_EQ(info.world().x_m(), 3.5);
+    EXPECT_NEAR(info.world().heading_rad(), 0.25, 1e-9);  // uncalibrated: the robot's yaw
+  }
+  v1::QueryByNameRequest request;
+  request.set_name("tire palet");
+  v1::ObjectInfo info;
+  auto context = ContextWithDeadline();
+  ExpectStatus(stub().QueryByName(context.get(), request, &info), grpc::StatusCode::NOT_FOUND,
+               "closest: 'Tire Pallet'");
+}
+
+// ---- bad input: every case with its code, and the server keeps serving ------------------------
+
+struct BadTeach {
+  std::string label;
+  std::function<void(v1::TeachRequest*)> spoil;
+  grpc::StatusCode code;
+  std::string fragment;
+};
+
+TEST_F(ServerTest, BadTeachRequestsGetTheirCodeAndTheServerKeepsServing) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_image_width_px = 400;
+  options.limits.max_image_height_px = 300;
+  StartServer(options);
+  ASSERT_EQ(TeachBox("box").object().id(), 1);
+  const std::string scene = testing::ReadFileBytes(testing::SamplePath("box_in_scene.png"));
+  const std::string flat = testing::EncodePng(cv::Mat(200, 200, CV_8UC3, cv::Scalar::all(128)));
+  const double nan = std::nan("");
+  const std::vector<BadTeach> cases = {
+      {"missing name", [](v1::TeachRequest* r) { r->set_name(""); },
+       grpc::StatusCode::INVALID_ARGUMENT, "name is missing"},
+      {"blank name", [](v1::TeachRequest* r) { r->set_name("   "); },
+       grpc::StatusCode::INVALID_ARGUMENT, "name is missing"},
+      {"no frame", [](v1::TeachRequest* r) { r->clear_frame(); },
+       grpc::StatusCode::INVALID_ARGUMENT, "no frame"},
+      {"empty image",
+       [](v1::TeachRequest* r) { r->mutable_frame()->mutable_image()->set_encoded(""); },
+       grpc::StatusCode::INVALID_ARGUMENT, "frame.image.encoded is empty"},
+      {"no image", [](v1::TeachRequest* r) { r->mutable_frame()->clear_image(); },
+       grpc::StatusCode::INVALID_ARGUMENT, "frame.image is missing"},
+      {"undecodable image",
+       [](v1::TeachRequest* r) {
+         r->mutable_frame()->mutable_image()->set_encoded(std::string(5000, '\x42'));
+       },
+       grpc::StatusCode::INVALID_ARGUMENT, "could not be decoded"},
+      {"image over the size limit",
+       [&](v1::TeachRequest* r) { r->mutable_frame()->mutable_image()->set_encoded(scene); },
+       grpc::StatusCode::INVALID_ARGUMENT, "512x384 px; this server accepts at most 400x300"},
+      {"raw image over the size limit",
+       [](v1::TeachRequest* r) {
+         v1::RawImage* raw = r->mutable_frame()->mutable_image()->mutable_raw();
+         raw->set_width(401);
+         raw->set_height(10);
+         raw->set_format(v1::PIXEL_FORMAT_GRAY8);
+         raw->set_data(std::string(4010, '\0'));
+       },
+       grpc::StatusCode::INVALID_ARGUMENT, "401x10 px"},
+      {"raw buffer of the wrong size",
+       [](v1::TeachRequest* r) {
+         v1::RawImage* raw = r->mutable_frame()->mutable_image()->mutable_raw();
+         raw->set_width(100);
+         raw->set_height(100);
+         raw->set_format(v1::PIXEL_FORMAT_BGR8);
+         raw->set_data(std::string(100, '\0'));
+       },
+       grpc::StatusCode::INVALID_ARGUMENT, "frame.image.raw.data has 100 bytes"},
+      {"polygon of two points",
+       [](v1::TeachRequest* r) { r->mutable_gesture()->mutable_points()->DeleteSubrange(2, 2); },
+       grpc::StatusCode::INVALID_ARGUMENT, "gesture has 2 point(s)"},
+      {"polygon with NaN",
+       [&](v1::TeachRequest* r) { r->mutable_gesture()->mutable_points(1)->set_y(nan); },
+       grpc::StatusCode::INVALID_ARGUMENT, "gesture.points[1].y is NaN"},
+      {"self-intersecting polygon",
+       [](v1::TeachRequest* r) {
+         testing::SetGesture({{10, 10}, {300, 200}, {300, 10}, {10, 200}}, r->mutable_gesture());
+       },
+       grpc::StatusCode::INVALID_ARGUMENT, "gesture: "},
+      {"polygon outside the image",
+       [](v1::TeachRequest* r) {
+         testing::SetGesture({{10, 10}, {900, 10}, {900, 200}, {10, 200}}, r->mutable_gesture());
+       },
+       grpc::StatusCode::INVALID_ARGUMENT, "gesture: "},
+      {"NaN pose",
+       [&](v1::TeachRequest* r) { r->mutable_frame()->mutable_robot_pose()->set_x_m(nan); },
+       grpc::StatusCode::INVALID_ARGUMENT, "frame.robot_pose.x_m is NaN"},
+      {"bad calibration",
+       [](v1::TeachRequest* r) { r->mutable_frame()->mutable_calibration()->set_fx(-3); },
+       grpc::StatusCode::INVALID_ARGUMENT, "frame.calibration"},
+      {"duplicate name", [](v1::TeachRequest*) {}, grpc::StatusCode::ALREADY_EXISTS,
+       "an object named 'box' already exists (id 1)"},
+      {"duplicate name in another case", [](v1::TeachRequest* r) { r->set_name("BOX"); },
+       grpc::StatusCode::ALREADY_EXISTS, "already exists"},
+      {"add a view to an unknown object",
+       [](v1::TeachRequest* r) {
+         r->set_name("crate");
+         r->set_add_view_to_existing(true);
+       },
+       grpc::StatusCode::NOT_FOUND, "no object named 'crate'"},
+      {"unknown frame reference",
+       [](v1::TeachRequest* r) {
+         r->mutable_frame_ref()->set_camera_id("tablet");
+         r->mutable_frame_ref()->set_frame_id(77);
+       },
+       grpc::StatusCode::NOT_FOUND, "frame_ref: no recent frame of camera 'tablet'"},
+      {"textureless region",
+       [&](v1::TeachRequest* r) {
+         r->set_name("wall");
+         r->mutable_frame()->mutable_image()->set_encoded(flat);
+         testing::SetGesture({{20, 20}, {180, 20}, {180, 180}, {20, 180}}, r->mutable_gesture());
+       },
+       grpc::StatusCode::FAILED_PRECONDITION, "keypoint"},
+  };
+  for (const BadTeach& c : cases) {
+    SCOPED_TRACE(c.label);
+    v1::TeachRequest request = TeachRequestFor(BoxPng(), testing::BoxGesture(), "box");
+    c.spoil(&request);
+    ExpectStatus(Teach(request), c.code, c.fragment);
+  }
+  // Still serving: a good teach works, and nothing of the refused ones was stored.
+  v1::TeachResponse good;
+  ASSERT_TRUE(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "second box"), &good).ok());
+  EXPECT_EQ(good.object().id(), 2);
+  EXPECT_EQ(store_.num_objects_inserted(), 2);
+}
+
+TEST_F(ServerTest, OversizedMessagesAreResourceExhausted) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_message_bytes = 20 * 1024;  // box.png is ~50 kB
+  StartServer(options);
+  ExpectStatus(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "box")),
+               grpc::StatusCode::RESOURCE_EXHAUSTED, "");
+  v1::ListObjectsResponse list;
+  auto context = ContextWithDeadline();
+  EXPECT_TRUE(stub().ListObjects(context.get(), {}, &list).ok());
+}
+
+TEST_F(ServerTest, ObjectManagementAndItsErrors) {
+  StartServer();
+  TeachBox("box");
+  TeachBox("crate");
+  auto call = [&](auto method, const auto& request, auto* response) {
+    auto context = ContextWithDeadline();
+    return (stub().*method)(context.get(), request, response);
+  };
+  v1::ObjectInfo info;
+  v1::GetObjectRequest get;
+  get.set_id(2);
+  ASSERT_TRUE(call(&v1::Reacquisition::Stub::GetObject, get, &info).ok());
+  EXPECT_EQ(info.name(), "crate");
+  EXPECT_EQ(info.views_size(), 1);
+  get.set_id(42);
+  ExpectStatus(call(&v1::Reacquisition::Stub::GetObject, get, &info), grpc::StatusCode::NOT_FOUND,
+               "no object with id 42");
+  get.set_id(0);
+  ExpectStatus(call(&v1::Reacquisition::Stub::GetObject, get, &info),
+               grpc::StatusCode::INVALID_ARGUMENT, "id is 0 (missing)");
+
+  v1::RenameObjectRequest rename;
+  rename.set_id(2);
+  rename.set_new_name("Box");
+  ExpectStatus(call(&v1::Reacquisition::Stub::RenameObject, rename, &info),
+               grpc::StatusCode::ALREADY_EXISTS, "'box' already exists");
+  rename.set_new_name("");
+  ExpectStatus(call(&v1::Reacquisition::Stub::RenameObject, rename, &info),
+               grpc::StatusCode::INVALID_ARGUMENT, "new_name is missing");
+  rename.set_id(42);
+  rename.set_new_name("x");
+  ExpectStatus(call(&v1::Reacquisition::Stub::RenameObject, rename, &info),
+               grpc::StatusCode::NOT_FOUND, "42");
+  rename.set_id(2);
+  rename.set_new_name("pallet");
+  ASSERT_TRUE(call(&v1::Reacquisition::Stub::RenameObject, rename, &info).ok());
+  EXPECT_EQ(info.name(), "pallet");
+
+  v1::QueryByNameRequest query;
+  query.set_name("");
+  ExpectStatus(call(&v1::Reacquisition::Stub::QueryByName, query, &info),
+               grpc::StatusCode::INVALID_ARGUMENT, "name is missing");
+
+  v1::DeleteObjectRequest del;
+  del.set_id(42);
+  v1::DeleteObjectResponse deleted;
+  ExpectStatus(call(&v1::Reacquisition::Stub::DeleteObject, del, &deleted),
+               grpc::StatusCode::NOT_FOUND, "42");
+  del.set_id(1);
+  ASSERT_TRUE(call(&v1::Reacquisition::Stub::DeleteObject, del, &deleted).ok());
+  EXPECT_EQ(deleted.object().name(), "box");
+  v1::ListObjectsResponse list;
+  ASSERT_TRUE(call(&v1::Reacquisition::Stub::ListObjects, v1::ListObjectsRequest(), &list).ok());
+  ASSERT_EQ(list.objects_size(), 1);
+  EXPECT_EQ(list.objects(0).name(), "pallet");
+  EXPECT_EQ(list.objects(0).views_size(), 0);  // lists carry counts, not views
+  EXPECT_EQ(list.objects(0).num_views(), 1);
+
+  v1::RegisterCameraRequest camera;
+  camera.set_camera_id("front");
+  v1::RegisterCameraResponse registered;
+  ExpectStatus(call(&v1::Reacquisition::Stub::RegisterCamera, camera, &registered),
+               grpc::StatusCode::INVALID_ARGUMENT, "calibration is missing");
+  camera.mutable_calibration()->set_fx(-1);
+  camera.mutable_calibration()->set_fy(500);
+  ExpectStatus(call(&v1::Reacquisition::Stub::RegisterCamera, camera, &registered),
+               grpc::StatusCode::INVALID_ARGUMENT, "fx");
+  camera.mutable_calibration()->set_fx(500);
+  camera.mutable_calibration()->set_cx(240);
+  camera.mutable_calibration()->set_cy(180);
+  EXPECT_TRUE(call(&v1::Reacquisition::Stub::RegisterCamera, camera, &registered).ok());
+}
+
+struct BadFrame {
+  std::string label;
+  std::function<void(v1::Frame*)> spoil;
+  std::string fragment;
+};
+
+TEST_F(ServerTest, BadFramesEndTheirStreamWithInvalidArgumentOthersContinue) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_image_width_px = 500;
+  options.limits.max_image_height_px = 500;
+  StartServer(options);
+  TeachBox();
+  const std::string scene = testing::ReadFileBytes(testing::SamplePath("box_in_scene.png"));
+  const std::vector<BadFrame> cases = {
+      {"undecodable", [](v1::Frame* f) { f->mutable_image()->set_encoded("GIF89a garbage"); },
+       "could not be decoded"},
+      {"empty", [](v1::Frame* f) { f->mutable_image()->set_encoded(""); }, "is empty"},
+      {"over the size limit", [&](v1::Frame* f) { f->mutable_image()->set_encoded(scene); },
+       "512x384 px; this server accepts at most 500x500"},
+      {"NaN pose",
+       [](v1::Frame* f) { f->mutable_robot_pose()->set_yaw_rad(std::nan("")); },
+       "frame.robot_pose.yaw_rad is NaN"},
+  };
+  // A healthy stream stays open across the bad ones.
+  auto healthy_context = ContextWithDeadline();
+  auto healthy = stub().Detect(healthy_context.get());
+  uint64_t healthy_sequence = 0;
+  for (const BadFrame& c : cases) {
+    SCOPED_TRACE(c.label);
+    auto context = ContextWithDeadline();
+    auto stream = stub().Detect(context.get());
+    v1::DetectResponse response;
+    ASSERT_TRUE(RoundTrip(stream.get(), DetectRequestFor(ScenePng(), 1), &response));
+    EXPECT_EQ(response.detections_size(), 1);
+    v1::DetectRequest bad = DetectRequestFor(ScenePng(), 2);
+    c.spoil(bad.mutable_frame());
+    stream->Write(bad);
+    EXPECT_FALSE(stream->Read(&response));
+    const grpc::Status status = stream->Finish();
+    ExpectStatus(status, grpc::StatusCode::INVALID_ARGUMENT, "frame sequence 2: ");
+    EXPECT_THAT(status.error_message(), HasSubstr(c.fragment));
+
+    ASSERT_TRUE(RoundTrip(healthy.get(), DetectRequestFor(ScenePng(), ++healthy_sequence),
+                          &response));
+    EXPECT_EQ(response.detections_size(), 1);
+  }
+  healthy->WritesDone();
+  EXPECT_TRUE(healthy->Finish().ok());
+}
+
+// ---- streams: concurrency, limits, slow readers, deadlines --------------------------------------
+
+TEST_F(ServerTest, TwoConcurrentStreamsEachGetTheirOwnResultsInOrder) {
+  StartServer();
+  TeachBox();
+  const std::vector<testing::SyntheticFrame> frames = {
+      WarpedBox(0.8, 10, 240, 180, 480, 360, 11), WarpedBox(0.7, -15, 200, 170, 480, 360, 12),
+      WarpedBox(0.9, 5, 250, 190, 480, 360, 13)};
+  std::vector<std::string> pngs;
+  for (const auto& f : frames) pngs.push_back(testing::EncodePng(f.image));
+  std::atomic<int> failures{0};
+  auto run = [&](const std::string& camera, bool reverse) {
+    auto context = ContextWithDeadline();
+    auto stream = stub().Detect(context.get());
+    for (size_t k = 0; k < frames.size(); ++k) {
+      const size_t i = reverse ? frames.size() - 1 - k : k;
+      v1::DetectResponse response;
+      if (!RoundTrip(stream.get(), DetectRequestFor(pngs[i], k + 1, camera), &response) ||
+          response.camera_id() != camera || response.sequence() != k + 1 ||
+          response.detections_size() != 1 ||
+          MaxCornerError(FromProto(response.detections(0).polygon()), frames[i].box_polygon) >
+              4.0) {
+        ++failures;
+      }
+    }
+    stream->WritesDone();
+    if (!stream->Finish().ok()) ++failures;
+  };
+  std::thread left(run, "left", false);
+  std::thread right(run, "right", true);
+  left.join();
+  right.join();
+  EXPECT_EQ(failures.load(), 0);
+  EXPECT_EQ(stats().frames_processed, 6);
+  EXPECT_EQ(stats().frames_dropped, 0);
+}
+
+TEST_F(ServerTest, StreamsOverTheLimitAreResourceExhaustedAndSlotsAreFreed) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_detect_streams = 2;
+  StartServer(options);
+  TeachBox();
+  std::vector<std::unique_ptr<grpc::ClientContext>> contexts;
+  std::vector<std::unique_ptr<DetectStream>> streams;
+  for (int i = 0; i < 2; ++i) {
+    contexts.push_back(ContextWithDeadline());
+    streams.push_back(stub().Detect(contexts.back().get()));
+    v1::DetectResponse response;
+    ASSERT_TRUE(RoundTrip(streams.back().get(), DetectRequestFor(ScenePng(), 1), &response));
+  }
+  {
+    auto context = ContextWithDeadline();
+    auto third = stub().Detect(context.get());
+    third->Write(DetectRequestFor(ScenePng(), 1));
+    v1::DetectResponse response;
+    EXPECT_FALSE(third->Read(&response));
+    ExpectStatus(third->Finish(), grpc::StatusCode::RESOURCE_EXHAUSTED,
+                 "too many concurrent Detect streams: 2 open, the limit is 2");
+  }
+  EXPECT_EQ(stats().streams_refused, 1);
+  streams[0]->WritesDone();
+  EXPECT_TRUE(streams[0]->Finish().ok());
+  ASSERT_TRUE(testing::WaitFor([&] { return stats().active_detect_streams == 1; }));
+  auto context = ContextWithDeadline();
+  auto again = stub().Detect(context.get());
+  v1::DetectResponse response;
+  EXPECT_TRUE(RoundTrip(again.get(), DetectRequestFor(ScenePng(), 1), &response));
+  again->WritesDone();
+  EXPECT_TRUE(again->Finish().ok());
+  streams[1]->WritesDone();
+  EXPECT_TRUE(streams[1]->Finish().ok());
+}
+
+// Small frames of seeded noise: quick to process, so that responses pile up faster than a
+// client that does not read takes them.
+std::string NoisePng(int width, int height, uint64_t seed) {
+  cv::Mat image(height, width, CV_8UC3);
+  cv::RNG rng(seed);
+  rng.fill(image, cv::RNG::UNIFORM, 0, 256);
+  return testing::EncodePng(image);
+}
+
+TEST_F(ServerTest, SlowReaderGetsDropsReportedWhileServerMemoryStaysBounded) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.queue_depth = 2;
+  StartServer(options);
+  TeachBox();
+  // A client that buffers little ahead of its reads (no BDP window growth), so that once its
+  // window is full the server's writes wait for it.
+  grpc::ChannelArguments arguments;
+  arguments.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 1024);
+  arguments.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  auto channel =
+      grpc::CreateCustomChannel(server_->address, grpc::InsecureChannelCredentials(), arguments);
+  auto slow_stub = v1::Reacquisition::NewStub(channel);
+  auto context = ContextWithDeadline();
+  auto stream = slow_stub->Detect(context.get());
+
+  // A camera at ~16 fps, frames with the box: each response carries a detection (~300 bytes),
+  // so that a few unread ones fill the reader's window while frames keep coming.
+  constexpr int kFrames = 40;
+  const std::string jpeg = testing::EncodeJpeg(WarpedBox(0.5, 10, 160, 120, 320, 240).image);
+  for (int i = 1; i <= kFrames; ++i) {
+    ASSERT_TRUE(stream->Write(DetectRequestFor(jpeg, static_cast<uint64_t>(i))));
+    std::this_thread::sleep_for(std::chrono::milliseconds(60));
+  }
+  stream->WritesDone();
+  // Only now does the slow reader read.
+  std::vector<v1::DetectResponse> responses;
+  v1::DetectResponse response;
+  while (stream->Read(&response)) responses.push_back(response);
+  ASSERT_TRUE(stream->Finish().ok());
+
+  uint64_t dropped = 0;
+  uint64_t last_sequence = 0;
+  for (const v1::DetectResponse& r : responses) {
+    EXPECT_GT(r.sequence(), last_sequence);  // in order, none twice
+    last_sequence = r.sequence();
+    dropped += r.frames_dropped();
+    EXPECT_EQ(r.frames_dropped_total(), dropped);
+  }
+  // Every frame was either answered or reported dropped; the newest was answered.
+  EXPECT_EQ(responses.size() + dropped, static_cast<size_t>(kFrames));
+  EXPECT_GT(dropped, 0u);
+  ASSERT_FALSE(responses.empty());
+  EXPECT_EQ(last_sequence, static_cast<uint64_t>(kFrames));
+  EXPECT_EQ(responses.back().detections_size(), 1);
+  const server::ServerStats s = stats();
+  EXPECT_EQ(s.frames_dropped, static_cast<int64_t>(dropped));
+  EXPECT_EQ(s.frames_received, kFrames);
+  // Bounded: at most queue_depth frames waited, at most two responses were held (one being
+  // written, one ready); and the server did wait for the reader rather than buffer.
+  EXPECT_LE(s.max_queued_frames_per_stream, 2);
+  EXPECT_LE(s.max_buffered_responses_per_stream, 2);
+  EXPECT_GT(s.write_waits, 0) << "the server's writes never waited for the slow reader";
+}
+
+TEST_F(ServerTest, SlowWatcherSkipsToTheLatestResult) {
+  StartServer();
+  grpc::ChannelArguments arguments;
+  arguments.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 1024);
+  arguments.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+  auto channel =
+      grpc::CreateCustomChannel(server_->address, grpc::InsecureChannelCredentials(), arguments);
+  auto slow_stub = v1::Reacquisition::NewStub(channel);
+  grpc::ClientContext watch_context;
+  watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  v1::WatchRequest watch_request;
+  watch_request.set_camera_id("w");
+  auto watch = slow_stub->Watch(&watch_context, watch_request);
+  ASSERT_TRUE(testing::WaitFor([&] { return stats().active_watch_streams == 1; }));
+
+  // Frames whose JPEGs (noise) are larger than the watcher's flow-control window.
+  constexpr int kFrames = 12;
+  auto context = ContextWithDeadline();
+  auto stream = stub().Detect(context.get());
+  uint64_t last_frame_id = 0;
+  for (int i = 1; i <= kFrames; ++i) {
+    v1::DetectResponse response;
+    ASSERT_TRUE(RoundTrip(stream.get(),
+                          DetectRequestFor(NoisePng(320, 240, static_cast<uint64_t>(i)),
+                                           static_cast<uint64_t>(i), "w"),
+                          &response));
+    last_frame_id = response.frame_id();
+  }
+  stream->WritesDone();
+  ASSERT_TRUE(stream->Finish().ok());
+
+  uint64_t received = 0, skipped = 0;
+  v1::WatchResponse seen;
+  while (received + skipped < static_cast<uint64_t>(kFrames) && watch->Read(&seen)) {
+    ++received;
+    skipped += seen.results_skipped();
+    EXPECT_FALSE(seen.jpeg().empty());
+  }
+  EXPECT_EQ(received + skipped, static_cast<uint64_t>(kFrames));
+  EXPECT_GT(skipped, 0u);
+  EXPECT_EQ(seen.result().frame_id(), last_frame_id);  // the latest always arrives
+  watch_context.TryCancel();
+  watch->Finish();
+}
+
+TEST_F(ServerTest, DeadlineEndsTheStreamAndFreesItsSlot) {
+  StartServer();
+  TeachBox();
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(1500));
+  auto stream = stub().Detect(&context);
+  v1::DetectResponse response;
+  ASSERT_TRUE(RoundTrip(stream.get(), DetectRequestFor(ScenePng(), 1), &response));
+  EXPECT_EQ(stats().active_detect_streams, 1);
+  EXPECT_FALSE(stream->Read(&response));  // nothing more is sent; the deadline passes
+  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_TRUE(testing::WaitFor([&] { return stats().active_detect_streams == 0; }));
+}
+
+TEST_F(ServerTest, CancelledStreamIsCleanedUpMidFrame) {
+  StartServer();
+  TeachBox();
+  grpc::ClientContext context;
+  auto stream = stub().Detect(&context);
+  for (int i = 1; i <= 3; ++i) stream->Write(DetectRequestFor(ScenePng(), static_cast<uint64_t>(i)));
+  ASSERT_TRUE(testing::WaitFor([&] { return stats().frames_received >= 1; }));
+  context.TryCancel();
+  EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  EXPECT_TRUE(testing::WaitFor([&] { return stats().active_detect_streams == 0; }));
+  // And the server still answers.
+  v1::ListObjectsResponse list;
+  auto c = ContextWithDeadline();
+  EXPECT_TRUE(stub().ListObjects(c.get(), {}, &list).ok());
+}
+
+// ---- frame references, augmentation, Watch ------------------------------------------------------
+
+TEST_F(ServerTest, TeachOnAFrameTheServerProcessedByReference) {
+  StartServer();
+  auto context = ContextWithDeadline();
+  auto stream = stub().Detect(context.get());
+  v1::DetectRequest request = DetectRequestFor(ScenePng(), 7, "tablet");
+  request.mutable_frame()->set_timestamp_ns(555);
+  v1::DetectResponse response;
+  ASSERT_TRUE(RoundTrip(stream.get(), request, &response));
+  EXPECT_EQ(response.detections_size(), 0);  // nothing taught yet
+  const uint64_t frame_id = response.frame_id();
+  stream->WritesDone();
+  ASSERT_TRUE(stream->Finish().ok());
+
+  auto teach_ref = [&](const std::string& name, const std::function<void(v1::FrameRef*)>& select) {
+    v1::TeachRequest teach;
+    teach.set_name(name);
+    teach.mutable_frame_ref()->set_camera_id("tablet");
+    select(teach.mutable_frame_ref());
+    testing::SetGesture(SceneFrame().box_polygon, teach.mutable_gesture());
+    v1::TeachResponse taught;
+    const grpc::Status status = Teach(teach, &taught);
+    EXPECT_TRUE(status.ok()) << name << ": " << status.error_message();
+    if (status.ok()) {
+      EXPECT_EQ(taught.object().views(0).camera_id(), "tablet");
+      EXPECT_EQ(taught.object().views(0).timestamp_ns(), 555);
+      EXPECT_EQ(taught.object().views(0).image_width(), 480);
+    }
+  };
+  teach_ref("by id", [&](v1::FrameRef* r) { r->set_frame_id(frame_id); });
+  teach_ref("by sequence", [](v1::FrameRef* r) { r->set_sequence(7); });
+  teach_ref("by timestamp", [](v1::FrameRef* r) { r->set_timestamp_ns(555); });
+  teach_ref("latest", [](v1::FrameRef*) {});
+
+  v1::TeachRequest unknown;
+  unknown.set_name("nope");
+  unknown.mutable_frame_ref()->set_camera_id("tablet");
+  unknown.mutable_frame_ref()->set_frame_id(frame_id + 100);
+  testing::SetGesture(SceneFrame().box_polygon, unknown.mutable_gesture());
+  ExpectStatus(Teach(unknown), grpc::StatusCode::NOT_FOUND,
+               "camera 'tablet' has no recent frame with frame_id " +
+                   std::to_string(frame_id + 100));
+}
+
+TEST_F(ServerTest, AugmentedViewIsStoredBeforeTheResponseThatReportsIt) {
+  server::ServerOptions options = testing::TestServerOptions();
+  ASSERT_TRUE(SetOption(&options.engine, "min_frame_gap", "1").ok());
+  StartServer(options);
+  TeachBox();
+  auto context = ContextWithDeadline();
+  auto stream = stub().Detect(context.get());
+  int views_added = 0;
+  // At 0.6 scale the change to the teach view is 1.67 >= h_min.
+  for (int i = 1; i <= 3 && views_added == 0; ++i) {
+    const testing::SyntheticFrame frame = WarpedBox(0.6, 5.0 * i, 240, 180, 480, 360, 20 + i);
+    v1::DetectResponse response;
+    ASSERT_TRUE(RoundTrip(stream.get(),
+                          DetectRequestFor(testing::EncodePng(frame.image),
+                                           static_cast<uint64_t>(i)),
+                          &response));
+    ASSERT_EQ(response.detections_size(), 1);
+    for (const v1::ViewAdded& added : response.views_added()) {
+      ++views_added;
+      EXPECT_EQ(added.object_id(), 1);
+      EXPECT_EQ(added.name(), "box");
+      EXPECT_TRUE(store_.HasView(added.object_id(), added.view_id()))
+          << "view " << added.view_id() << " reported before it was stored";
+      EXPECT_NEAR(added.scale_to_teach(), 0.6, 0.05);
+    }
+  }
+  stream->WritesDone();
+  ASSERT_TRUE(stream->Finish().ok());
+  ASSERT_GE(views_added, 1);
+  v1::GetObjectRequest get;
+  get.set_id(1);
+  v1::ObjectInfo info;
+  auto c = ContextWithDeadline();
+  ASSERT_TRUE(stub().GetObject(c.get(), get, &info).ok());
+  ASSERT_EQ(info.num_views(), 1 + views_added);
+  EXPECT_FALSE(info.views(1).from_user());
+}
+
+TEST_F(ServerTest, WatchGetsTheLatestProcessedFrameOfItsCamera) {
+  StartServer();
+  TeachBox();
+  grpc::ClientContext watch_context;
+  watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  v1::WatchRequest watch_request;
+  watch_request.set_camera_id("arm");
+  auto watch = stub().Watch(&watch_context, watch_request);
+  grpc::ClientContext results_only_context;
+  results_only_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  watch_request.set_omit_image(true);
+  auto results_only = stub().Watch(&results_only_context, watch_request);
+  ASSERT_TRUE(testing::WaitFor([&] { return stats().active_watch_streams == 2; }));
+
+  auto context = ContextWithDeadline();
+  auto stream = stub().Detect(context.get());
+  v1::DetectResponse detected;
+  ASSERT_TRUE(RoundTrip(stream.get(), DetectRequestFor(ScenePng(), 3, "other-camera"), &detected));
+  ASSERT_TRUE(RoundTrip(stream.get(), DetectRequestFor(ScenePng(), 4, "arm"), &detected));
+  stream->WritesDone();
+  ASSERT_TRUE(stream->Finish().ok());
+
+  v1::WatchResponse seen;
+  ASSERT_TRUE(watch->Read(&seen));
+  EXPECT_EQ(seen.result().frame_id(), detected.frame_id());  // not the other camera's frame
+  EXPECT_EQ(seen.result().camera_id(), "arm");
+  ASSERT_EQ(seen.result().detections_size(), 1);
+  EXPECT_EQ(seen.result().detections(0).name(), "box");
+  const cv::Mat jpeg = cv::imdecode(
+      cv::Mat(1, static_cast<int>(seen.jpeg().size()), CV_8U, const_cast<char*>(seen.jpeg().data())),
+      cv::IMREAD_COLOR);
+  EXPECT_EQ(jpeg.cols, 480);
+  EXPECT_EQ(jpeg.rows, 360);
+  v1::WatchResponse slim;
+  ASSERT_TRUE(results_only->Read(&slim));
+  EXPECT_EQ(slim.result().frame_id(), detected.frame_id());
+  EXPECT_TRUE(slim.jpeg().empty());
+
+  // The frame a watcher was shown can be taught by its id.
+  v1::TeachRequest teach;
+  teach.set_name("box again");
+  teach.mutable_frame_ref()->set_camera_id("arm");
+  teach.mutable_frame_ref()->set_frame_id(seen.result().frame_id());
+  testing::SetGesture(SceneFrame().box_polygon, teach.mutable_gesture());
+  EXPECT_TRUE(Teach(teach).ok());
+
+  watch_context.TryCancel();
+  results_only_context.TryCancel();
+  EXPECT_EQ(watch->Finish().error_code(), grpc::StatusCode::CANCELLED);
+  results_only->Finish();
+  EXPECT_TRUE(testing::WaitFor([&] { return stats().active_watch_streams == 0; }));
+}
+
+TEST_F(ServerTest, WatchStreamsOverTheLimitAndAtShutdown) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_watch_streams = 1;
+  StartServer(options);
+  grpc::ClientContext first_context;
+  auto first = stub().Watch(&first_context, v1::WatchRequest());
+  ASSERT_TRUE(testing::WaitFor([&] { return stats().active_watch_streams == 1; }));
+  grpc::ClientContext second_context;
+  auto second = stub().Watch(&second_context, v1::WatchRequest());
+  v1::WatchResponse r;
+  EXPECT_FALSE(second->Read(&r));
+  ExpectStatus(second->Finish(), grpc::StatusCode::RESOURCE_EXHAUSTED,
+               "too many concurrent Watch streams");
+  // Shutdown ends the open watcher promptly with UNAVAILABLE.
+  std::thread stopper([&] { server_->server->Shutdown(); });
+  EXPECT_FALSE(first->Read(&r));
+  EXPECT_EQ(first->Finish().error_code(), grpc::StatusCode::UNAVAILABLE);
+  stopper.join();
+}
+
+// ---- health, reflection, info, persistence -------------------------------------------------------
+
+// Calls grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo with one serialised
+// request and returns the serialised response (the reflection messages are not linked here).
+std::string ReflectionCall(const std::shared_ptr<grpc::Channel>& channel,
+                           const std::string& request) {
+  grpc::GenericStub stub(channel);
+  grpc::CompletionQueue cq;
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  auto call = stub.PrepareCall(
+      &context, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", &cq);
+  void* tag = nullptr;
+  bool ok = false;
+  auto step = [&](intptr_t expected) {
+    EXPECT_TRUE(cq.Next(&tag, &ok));
+    EXPECT_EQ(reinterpret_cast<intptr_t>(tag), expected);
+    return ok;
+  };
+  call->StartCall(reinterpret_cast<void*>(1));
+  if (!step(1)) return "";
+  grpc::Slice slice(request);
+  grpc::ByteBuffer out(&slice, 1);
+  call->Write(out, reinterpret_cast<void*>(2));
+  step(2);
+  call->WritesDone(reinterpret_cast<void*>(3));
+  step(3);
+  grpc::ByteBuffer in;
+  call->Read(&in, reinterpret_cast<void*>(4));
+  const bool got = step(4);
+  grpc::Status status;
+  call->Finish(&status, reinterpret_cast<void*>(5));
+  step(5);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  if (!got) return "";
+  std::vector<grpc::Slice> slices;
+  EXPECT_TRUE(in.Dump(&slices).ok());
+  std::string bytes;
+  for (const grpc::Slice& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  return bytes;
+}
+
+TEST_F(ServerTest, HealthAndReflectionWorkWithoutAProtoFile) {
+  StartServer();
+  auto health = grpc::health::v1::Health::NewStub(server_->channel);
+  for (const char* service : {"", "reacq.v1.Reacquisition"}) {
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service(service);
+    grpc::health::v1::HealthCheckResponse response;
+    auto context = ContextWithDeadline();
+    ASSERT_TRUE(health->Check(context.get(), request, &response).ok()) << service;
+    EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+  }
+  // ServerReflectionRequest { list_services = "*" } (field 7).
+  const std::string services = ReflectionCall(server_->channel, std::string("\x3a\x01*", 3));
+  EXPECT_THAT(services, HasSubstr("reacq.v1.Reacquisition"));
+  EXPECT_THAT(services, HasSubstr("grpc.health.v1.Health"));
+  // ServerReflectionRequest { file_containing_symbol = "reacq.v1.Reacquisition" } (field 4).
+  const std::string symbol = "reacq.v1.Reacquisition";
+  const std::string file = ReflectionCall(
+      server_->channel, std::string("\x22") + static_cast<char>(symbol.size()) + symbol);
+  EXPECT_THAT(file, HasSubstr("reacq/v1/reacq.proto"));
+  EXPECT_THAT(file, HasSubstr("QueryByName"));
+}
+
+TEST_F(ServerTest, ServerInfoReportsVersionParametersLimitsAndCounts) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.queue_depth = 3;
+  options.store_description = "sqlite:/somewhere/objects.db";
+  ASSERT_TRUE(SetOption(&options.engine, "s_min", "0.85").ok());
+  StartServer(options);
+  TeachBox();
+  v1::ServerInfo info;
+  auto context = ContextWithDeadline();
+  ASSERT_TRUE(stub().GetServerInfo(context.get(), {}, &info).ok());
+  EXPECT_EQ(info.version(), server::ServerVersion());
+  EXPECT_EQ(info.api(), "reacq.v1");
+  EXPECT_EQ(info.num_objects(), 1);
+  EXPECT_EQ(info.num_views(), 1);
+  EXPECT_EQ(info.store(), "sqlite:/somewhere/objects.db");
+  EXPECT_EQ(info.limits().queue_depth(), 3);
+  EXPECT_EQ(info.limits().max_image_width(), 4096);
+  EXPECT_EQ(info.limits().workers(), 2);
+  bool found = false;
+  for (const v1::EngineParameter& p : info.engine_parameters()) {
+    if (p.name() == "s_min") {
+      found = true;
+      EXPECT_EQ(p.value(), "0.85");
+      for (const OptionInfo& o : DescribeOptions()) {
+        if (o.name == "s_min") {
+          EXPECT_EQ(p.default_value(), o.default_value);
+        }
+      }
+      EXPECT_FALSE(p.description().empty());
+    }
+  }
+  EXPECT_TRUE(found);
+  EXPECT_EQ(info.engine_parameters_size(), static_cast<int>(DescribeOptions().size()));
+}
+
+TEST_F(ServerTest, RestartOnTheSameDatabaseReacquiresWithTheSameId) {
+  testing::TempDir dir;
+  const std::string path = dir.File("objects.db");
+  int64_t id = 0;
+  {
+    auto store = SqliteObjectStore::Open(path);
+    ASSERT_TRUE(store.ok()) << store.status().ToString();
+    StartServer(testing::TestServerOptions(), store->get());
+    id = TeachBox("box").object().id();
+    server_.reset();  // the server before the store it writes through
+  }
+  auto store = SqliteObjectStore::Open(path);
+  ASSERT_TRUE(store.ok()) << store.status().ToString();
+  StartServer(testing::TestServerOptions(), store->get());
+  EXPECT_EQ(server_->server->num_objects(), 1);
+  auto context = ContextWithDeadline();
+  auto stream = stub().Detect(context.get());
+  v1::DetectResponse response;
+  ASSERT_TRUE(RoundTrip(stream.get(), DetectRequestFor(ScenePng(), 1), &response));
+  ASSERT_EQ(response.detections_size(), 1);
+  EXPECT_EQ(response.detections(0).object_id(), id);
+  EXPECT_EQ(response.detections(0).name(), "box");
+  EXPECT_LT(MaxCornerError(FromProto(response.detections(0).polygon()), SceneFrame().box_polygon),
+            4.0);
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+  // A new object continues the id sequence.
+  EXPECT_EQ(TeachBox("crate").object().id(), id + 1);
+  server_.reset();
+}
+
+}  // namespace
+}  // namespace reacq

@@ -1,0 +1,376 @@
+#include "server/store/sqlite_object_store.h"
+
+#include <sqlite3.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "tests/server/test_util.h"
+
+namespace reacq {
+namespace {
+
+using ::testing::HasSubstr;
+using testing::TempDir;
+
+View MakeView(int64_t id, int num_keypoints, uint64_t seed, bool with_pose) {
+  cv::RNG rng(seed);
+  View v;
+  v.id = id;
+  v.timestamp_ns = 1700000000000000000LL + id;
+  v.camera_id = "cam-" + std::to_string(seed);
+  v.from_user = id == 1;
+  v.gesture = {{1.5, 2.25}, {300.125, 2}, {300, 200.5}, {1, 200}};
+  v.teach_gesture_undistorted = {{1.4, 2.2}, {300.1, 2.1}, {299.9, 200.4}, {1.1, 199.9}};
+  v.teach_from_view = Homography(1.1, 0.01, -3.5, 0.002, 0.95, 7.25, 1e-5, -2e-5, 1.0);
+  if (with_pose) {
+    Pose6D p;
+    p.x_m = 1.5;
+    p.y_m = -2.25;
+    p.z_m = 0.125;
+    p.roll_rad = 0.01;
+    p.pitch_rad = -0.02;
+    p.yaw_rad = 3.0;
+    v.robot_pose = p;
+  }
+  v.image_width = 640;
+  v.image_height = 480;
+  for (int i = 0; i < num_keypoints; ++i) {
+    v.points.emplace_back(rng.uniform(0.0, 640.0), rng.uniform(0.0, 480.0));
+    v.points_undistorted.emplace_back(v.points.back().x + 0.5, v.points.back().y - 0.25);
+  }
+  v.descriptors.create(num_keypoints, 128, CV_8U);
+  rng.fill(v.descriptors, cv::RNG::UNIFORM, 0, 256);
+  v.scale_to_teach = 1.0 / (1.0 + static_cast<double>(id));
+  return v;
+}
+
+Object MakeObject(int64_t id, const std::string& name, int num_views) {
+  Object o;
+  o.id = id;
+  o.name = name;
+  o.created_ns = 1600000000000000000LL + id;
+  for (int i = 1; i <= num_views; ++i) {
+    o.views.push_back(MakeView(i, 30 + 7 * i, static_cast<uint64_t>(id * 100 + i), i % 2 == 0));
+  }
+  o.next_view_id = num_views + 1;
+  return o;
+}
+
+void ExpectSameView(const View& a, const View& b) {
+  EXPECT_EQ(a.id, b.id);
+  EXPECT_EQ(a.timestamp_ns, b.timestamp_ns);
+  EXPECT_EQ(a.camera_id, b.camera_id);
+  EXPECT_EQ(a.from_user, b.from_user);
+  EXPECT_EQ(a.gesture, b.gesture);
+  EXPECT_EQ(a.teach_gesture_undistorted, b.teach_gesture_undistorted);
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(a.teach_from_view.val[i], b.teach_from_view.val[i]);
+  ASSERT_EQ(a.robot_pose.has_value(), b.robot_pose.has_value());
+  if (a.robot_pose) {
+    EXPECT_EQ(a.robot_pose->x_m, b.robot_pose->x_m);
+    EXPECT_EQ(a.robot_pose->yaw_rad, b.robot_pose->yaw_rad);
+    EXPECT_EQ(a.robot_pose->pitch_rad, b.robot_pose->pitch_rad);
+  }
+  EXPECT_EQ(a.image_width, b.image_width);
+  EXPECT_EQ(a.image_height, b.image_height);
+  EXPECT_EQ(a.points, b.points);
+  EXPECT_EQ(a.points_undistorted, b.points_undistorted);
+  ASSERT_EQ(a.descriptors.size(), b.descriptors.size());
+  ASSERT_EQ(a.descriptors.type(), b.descriptors.type());
+  EXPECT_EQ(cv::norm(a.descriptors, b.descriptors, cv::NORM_INF), 0.0);
+  EXPECT_EQ(a.scale_to_teach, b.scale_to_teach);
+}
+
+std::unique_ptr<SqliteObjectStore> OpenOrDie(const std::string& path,
+                                             const SqliteStoreOptions& options = {}) {
+  auto store = SqliteObjectStore::Open(path, options);
+  EXPECT_TRUE(store.ok()) << store.status().ToString();
+  return store.ok() ? std::move(*store) : nullptr;
+}
+
+// Runs SQL on the file with a separate connection (as a sqlite3 shell would).
+void ExecRaw(const std::string& path, const std::string& sql) {
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  char* error = nullptr;
+  EXPECT_EQ(sqlite3_exec(db, sql.c_str(), nullptr, nullptr, &error), SQLITE_OK)
+      << (error ? error : "");
+  sqlite3_free(error);
+  sqlite3_close(db);
+}
+
+TEST(SqliteObjectStore, CreatesFileDirectoriesSchemaAndWalMode) {
+  TempDir dir;
+  const std::string path = dir.File("a/b/objects.db");
+  auto store = OpenOrDie(path);
+  ASSERT_NE(store, nullptr);
+  EXPECT_TRUE(std::filesystem::exists(path));
+  auto mode = store->JournalMode();
+  ASSERT_TRUE(mode.ok());
+  EXPECT_EQ(*mode, "wal");
+  auto objects = store->LoadAll();
+  ASSERT_TRUE(objects.ok()) << objects.status().ToString();
+  EXPECT_TRUE(objects->empty());
+}
+
+TEST(SqliteObjectStore, RoundTripsEveryFieldAcrossReopen) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  Object a = MakeObject(3, "tire pallet", 3);
+  Object b = MakeObject(7, "crate", 1);
+  LastSeen seen;
+  seen.timestamp_ns = 42;
+  seen.camera_id = "front";
+  seen.polygon = {{1, 2}, {3, 4}, {5, 6.5}};
+  seen.confidence = 0.625;
+  seen.view_id = 2;
+  seen.robot_pose = a.views[1].robot_pose;
+  const WorldEstimate world{10.5, -3.25, 0.5, 1.25};
+  {
+    auto store = OpenOrDie(path);
+    ASSERT_TRUE(store->InsertObject(a).ok());
+    ASSERT_TRUE(store->InsertObject(b).ok());
+    ASSERT_TRUE(store->UpdateLastSeen(3, seen, world).ok());
+  }
+  auto store = OpenOrDie(path);
+  auto loaded = store->LoadAll();
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  ASSERT_EQ(loaded->size(), 2u);
+  const Object& la = (*loaded)[0];
+  EXPECT_EQ(la.id, 3);
+  EXPECT_EQ(la.name, "tire pallet");
+  EXPECT_EQ(la.created_ns, a.created_ns);
+  EXPECT_EQ(la.next_view_id, 4);
+  ASSERT_EQ(la.views.size(), 3u);
+  for (size_t i = 0; i < 3; ++i) ExpectSameView(la.views[i], a.views[i]);
+  ASSERT_TRUE(la.last_seen.has_value());
+  EXPECT_EQ(la.last_seen->camera_id, "front");
+  EXPECT_EQ(la.last_seen->polygon, seen.polygon);
+  EXPECT_EQ(la.last_seen->confidence, 0.625);
+  EXPECT_EQ(la.last_seen->view_id, 2);
+  ASSERT_TRUE(la.last_seen->robot_pose.has_value());
+  EXPECT_EQ(la.last_seen->robot_pose->y_m, -2.25);
+  ASSERT_TRUE(la.world.has_value());
+  EXPECT_EQ(la.world->x_m, 10.5);
+  EXPECT_EQ(la.world->heading_rad, 1.25);
+  const Object& lb = (*loaded)[1];
+  EXPECT_EQ(lb.id, 7);
+  EXPECT_FALSE(lb.last_seen.has_value());
+  EXPECT_FALSE(lb.world.has_value());
+  ASSERT_EQ(lb.views.size(), 1u);
+  EXPECT_FALSE(lb.views[0].robot_pose.has_value());
+}
+
+TEST(SqliteObjectStore, LastSeenWithoutWorldKeepsThePreviousEstimate) {
+  TempDir dir;
+  auto store = OpenOrDie(dir.File("objects.db"));
+  ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
+  LastSeen seen;
+  seen.polygon = {{0, 0}, {1, 0}, {1, 1}};
+  ASSERT_TRUE(store->UpdateLastSeen(1, seen, WorldEstimate{1, 2, 3, 4}).ok());
+  seen.timestamp_ns = 99;
+  ASSERT_TRUE(store->UpdateLastSeen(1, seen, std::nullopt).ok());
+  auto loaded = store->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  EXPECT_EQ((*loaded)[0].last_seen->timestamp_ns, 99);
+  ASSERT_TRUE((*loaded)[0].world.has_value());
+  EXPECT_EQ((*loaded)[0].world->y_m, 2);
+  EXPECT_EQ(store->UpdateLastSeen(5, seen, std::nullopt).code(), StatusCode::kNotFound);
+}
+
+TEST(SqliteObjectStore, DuplicateIdOrNameIsAlreadyExistsCaseInsensitively) {
+  TempDir dir;
+  auto store = OpenOrDie(dir.File("objects.db"));
+  ASSERT_TRUE(store->InsertObject(MakeObject(1, "Box", 1)).ok());
+  Status same_id = store->InsertObject(MakeObject(1, "other", 1));
+  EXPECT_EQ(same_id.code(), StatusCode::kAlreadyExists);
+  EXPECT_THAT(same_id.message(), HasSubstr("object 1"));
+  Status same_name = store->InsertObject(MakeObject(2, "bOX", 1));
+  EXPECT_EQ(same_name.code(), StatusCode::kAlreadyExists);
+  EXPECT_THAT(same_name.message(), HasSubstr("'Box'"));
+  // Nothing of the refused objects was written (the transaction rolled back).
+  auto loaded = store->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  EXPECT_EQ(loaded->size(), 1u);
+}
+
+TEST(SqliteObjectStore, InsertAndDeleteViewsKeepIdsIncreasing) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  {
+    auto store = OpenOrDie(path);
+    ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
+    ASSERT_TRUE(store->InsertView(1, MakeView(2, 25, 9, true)).ok());
+    ASSERT_TRUE(store->InsertView(1, MakeView(3, 25, 10, false)).ok());
+    EXPECT_EQ(store->InsertView(1, MakeView(3, 25, 11, false)).code(), StatusCode::kAlreadyExists);
+    EXPECT_EQ(store->InsertView(8, MakeView(1, 25, 11, false)).code(), StatusCode::kNotFound);
+    ASSERT_TRUE(store->DeleteView(1, 3).ok());
+    EXPECT_EQ(store->DeleteView(1, 3).code(), StatusCode::kNotFound);
+  }
+  auto store = OpenOrDie(path);
+  auto loaded = store->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_EQ((*loaded)[0].views.size(), 2u);
+  EXPECT_EQ((*loaded)[0].views[0].id, 1);
+  EXPECT_EQ((*loaded)[0].views[1].id, 2);
+  // View 3 was deleted but its id is not handed out again.
+  EXPECT_EQ((*loaded)[0].next_view_id, 4);
+}
+
+TEST(SqliteObjectStore, RenameAndDelete) {
+  TempDir dir;
+  auto store = OpenOrDie(dir.File("objects.db"));
+  ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 2)).ok());
+  ASSERT_TRUE(store->InsertObject(MakeObject(2, "crate", 1)).ok());
+  EXPECT_EQ(store->RenameObject(2, "BOX").code(), StatusCode::kAlreadyExists);
+  EXPECT_TRUE(store->RenameObject(1, "Box").ok());  // a change of case of its own name
+  EXPECT_EQ(store->RenameObject(9, "x").code(), StatusCode::kNotFound);
+  LastSeen seen;
+  seen.polygon = {{0, 0}, {1, 0}, {1, 1}};
+  ASSERT_TRUE(store->UpdateLastSeen(1, seen, std::nullopt).ok());
+  ASSERT_TRUE(store->DeleteObject(1).ok());
+  EXPECT_EQ(store->DeleteObject(1).code(), StatusCode::kNotFound);
+  auto loaded = store->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_EQ(loaded->size(), 1u);
+  EXPECT_EQ((*loaded)[0].name, "crate");
+  // The deleted object's views and last-seen row went with it.
+  store.reset();
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open(dir.File("objects.db").c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* stmt = nullptr;
+  ASSERT_EQ(sqlite3_prepare_v2(db,
+                               "SELECT (SELECT COUNT(*) FROM views WHERE object_id = 1) + "
+                               "(SELECT COUNT(*) FROM last_seen WHERE object_id = 1)",
+                               -1, &stmt, nullptr),
+            SQLITE_OK);
+  ASSERT_EQ(sqlite3_step(stmt), SQLITE_ROW);
+  EXPECT_EQ(sqlite3_column_int(stmt, 0), 0);
+  sqlite3_finalize(stmt);
+  sqlite3_close(db);
+}
+
+TEST(SqliteObjectStore, OtherSchemaVersionFailsClearlyAndLeavesTheFileAlone) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  { ASSERT_NE(OpenOrDie(path), nullptr); }
+  ExecRaw(path, "UPDATE schema_version SET version = 2");
+  const auto before = std::filesystem::file_size(path);
+  auto store = SqliteObjectStore::Open(path);
+  ASSERT_FALSE(store.ok());
+  EXPECT_EQ(store.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(store.status().message(), HasSubstr("schema version 2"));
+  EXPECT_THAT(store.status().message(), HasSubstr("reads schema version 1"));
+  EXPECT_THAT(store.status().message(), HasSubstr("newer reacq-server"));
+  EXPECT_EQ(std::filesystem::file_size(path), before);
+}
+
+TEST(SqliteObjectStore, ForeignDatabasesAndNonDatabasesAreRefused) {
+  TempDir dir;
+  const std::string other = dir.File("other.db");
+  ExecRaw(other, "CREATE TABLE t (x INTEGER)");
+  auto a = SqliteObjectStore::Open(other);
+  ASSERT_FALSE(a.ok());
+  EXPECT_EQ(a.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(a.status().message(), HasSubstr("not a Reacq object database"));
+
+  const std::string text = dir.File("notes.txt");
+  std::ofstream(text) << "this is not a database, just some text that is long enough to have "
+                         "a header of its own................................................";
+  auto b = SqliteObjectStore::Open(text);
+  ASSERT_FALSE(b.ok());
+  EXPECT_EQ(b.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(b.status().message(), HasSubstr("not a SQLite database"));
+
+  SqliteStoreOptions no_create;
+  no_create.create_if_missing = false;
+  auto c = SqliteObjectStore::Open(dir.File("missing.db"), no_create);
+  EXPECT_EQ(c.status().code(), StatusCode::kNotFound);
+  EXPECT_FALSE(std::filesystem::exists(dir.File("missing.db")));
+}
+
+TEST(SqliteObjectStore, CorruptBlobIsDataLossNamingTheView) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  {
+    auto store = OpenOrDie(path);
+    ASSERT_TRUE(store->InsertObject(MakeObject(4, "box", 2)).ok());
+  }
+  ExecRaw(path, "UPDATE views SET descriptors = x'0102' WHERE view_id = 2");
+  auto store = OpenOrDie(path);
+  auto loaded = store->LoadAll();
+  ASSERT_FALSE(loaded.ok());
+  EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(loaded.status().message(), HasSubstr("object 4 view 2"));
+}
+
+TEST(SqliteObjectStore, SecondOpenOfTheSameFileIsUnavailable) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  auto first = OpenOrDie(path);
+  auto second = SqliteObjectStore::Open(path);
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().code(), StatusCode::kUnavailable);
+  EXPECT_THAT(second.status().message(), HasSubstr("in use by another process"));
+  EXPECT_THAT(second.status().message(), HasSubstr("pid " + std::to_string(getpid())));
+  first.reset();
+  EXPECT_NE(OpenOrDie(path), nullptr);  // released on close
+}
+
+TEST(SqliteObjectStore, AcknowledgedWritesSurviveAKilledProcess) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  const pid_t child = fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    auto store = SqliteObjectStore::Open(path);
+    if (!store.ok()) _exit(1);
+    for (int i = 1; i <= 5; ++i) {
+      if (!(*store)->InsertObject(MakeObject(i, "object " + std::to_string(i), 2)).ok()) _exit(2);
+    }
+    if (!(*store)->InsertView(1, MakeView(3, 40, 77, true)).ok()) _exit(3);
+    // Die without closing: no checkpoint, no destructor; the WAL holds everything.
+    kill(getpid(), SIGKILL);
+    _exit(4);
+  }
+  int status = 0;
+  ASSERT_EQ(waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "child exited with " << WEXITSTATUS(status);
+  EXPECT_EQ(WTERMSIG(status), SIGKILL);
+  auto store = OpenOrDie(path);
+  auto loaded = store->LoadAll();
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  ASSERT_EQ(loaded->size(), 5u);
+  EXPECT_EQ((*loaded)[0].views.size(), 3u);
+  EXPECT_EQ((*loaded)[4].name, "object 5");
+}
+
+TEST(DefaultDatabasePath, FollowsXdgThenHome) {
+  const char* old_xdg = std::getenv("XDG_DATA_HOME");
+  const char* old_home = std::getenv("HOME");
+  const std::string saved_xdg = old_xdg ? old_xdg : "";
+  const std::string saved_home = old_home ? old_home : "";
+  setenv("XDG_DATA_HOME", "/data/xdg", 1);
+  setenv("HOME", "/home/robot", 1);
+  EXPECT_EQ(DefaultDatabasePath(), "/data/xdg/reacq/objects.db");
+  unsetenv("XDG_DATA_HOME");
+  EXPECT_EQ(DefaultDatabasePath(), "/home/robot/.local/share/reacq/objects.db");
+  setenv("XDG_DATA_HOME", "relative/is/ignored", 1);
+  EXPECT_EQ(DefaultDatabasePath(), "/home/robot/.local/share/reacq/objects.db");
+  if (old_xdg) {
+    setenv("XDG_DATA_HOME", saved_xdg.c_str(), 1);
+  } else {
+    unsetenv("XDG_DATA_HOME");
+  }
+  if (old_home) setenv("HOME", saved_home.c_str(), 1);
+}
+
+}  // namespace
+}  // namespace reacq

@@ -1,0 +1,108 @@
+// Helpers of the server tests: sample images, synthetic frames with a known ground truth (the
+// box of samples/box.png warped by a known homography over seeded clutter), temporary
+// directories, an in-process server on port 0 with a real stub, and a recording store.
+#pragma once
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <string>
+#include <vector>
+
+#include <grpcpp/grpcpp.h>
+#include <opencv2/core.hpp>
+
+#include "core/geometry/polygon.h"
+#include "core/store/object_store.h"
+#include "reacq/v1/reacq.grpc.pb.h"
+#include "server/server.h"
+
+namespace reacq::testing {
+
+std::string SamplePath(const std::string& name);  // samples/<name>
+std::string ReadFileBytes(const std::string& path);
+cv::Mat LoadSample(const std::string& name);       // BGR
+std::string EncodePng(const cv::Mat& image);
+std::string EncodeJpeg(const cv::Mat& image, int quality = 90);
+
+// The teach gesture used on box.png: a few px inside the border.
+Polygon BoxGesture();
+
+struct SyntheticFrame {
+  cv::Mat image;
+  Polygon box_polygon;  // BoxGesture() mapped into the frame (ground truth)
+};
+// box.png scaled by `scale`, rotated by `angle_deg` about its centre and placed with its centre
+// at (cx, cy) on a `width` x `height` frame of seeded clutter.
+SyntheticFrame WarpedBox(double scale, double angle_deg, double cx, double cy, int width = 480,
+                         int height = 360, uint64_t seed = 1);
+// Largest distance between corresponding vertices, px (infinity when sizes differ).
+double MaxCornerError(const Polygon& a, const Polygon& b);
+
+class TempDir {
+ public:
+  TempDir();
+  ~TempDir();
+  const std::string& path() const { return path_; }
+  std::string File(const std::string& name) const { return path_ + "/" + name; }
+
+ private:
+  std::string path_;
+};
+
+// An ObjectStore that forwards to a MemoryObjectStore and records which views were inserted,
+// so that tests can check a view was stored before the response that reports it.
+class RecordingStore : public ObjectStore {
+ public:
+  StatusOr<std::vector<Object>> LoadAll() override { return inner_.LoadAll(); }
+  Status InsertObject(const Object& object) override;
+  Status InsertView(int64_t object_id, const View& view) override;
+  Status DeleteView(int64_t object_id, int64_t view_id) override {
+    return inner_.DeleteView(object_id, view_id);
+  }
+  Status DeleteObject(int64_t object_id) override { return inner_.DeleteObject(object_id); }
+  Status RenameObject(int64_t object_id, const std::string& new_name) override {
+    return inner_.RenameObject(object_id, new_name);
+  }
+  Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
+                        const std::optional<WorldEstimate>& world) override {
+    return inner_.UpdateLastSeen(object_id, last_seen, world);
+  }
+  bool HasView(int64_t object_id, int64_t view_id) const;
+  int num_objects_inserted() const;
+
+ private:
+  MemoryObjectStore inner_;
+  mutable std::mutex mutex_;
+  std::vector<std::pair<int64_t, int64_t>> views_;
+  int objects_ = 0;
+};
+
+// Options for tests: loopback port 0, two workers.
+server::ServerOptions TestServerOptions();
+
+// A started server and a stub connected to it.
+struct TestServer {
+  static std::unique_ptr<TestServer> Start(const server::ServerOptions& options,
+                                           ObjectStore* store);
+  std::unique_ptr<server::ReacqServer> server;
+  std::shared_ptr<grpc::Channel> channel;
+  std::unique_ptr<v1::Reacquisition::Stub> stub;
+  std::string address;
+};
+
+std::unique_ptr<grpc::ClientContext> ContextWithDeadline(double seconds = 60.0);
+
+// Request builders.
+void SetGesture(const Polygon& polygon, v1::Polygon* out);
+v1::TeachRequest TeachRequestFor(const std::string& image_bytes, const Polygon& gesture,
+                                 const std::string& name, const std::string& camera = "");
+v1::DetectRequest DetectRequestFor(const std::string& image_bytes, uint64_t sequence,
+                                   const std::string& camera = "");
+Polygon FromProto(const v1::Polygon& polygon);
+
+// Waits (up to `timeout_s`) until `predicate` holds; returns whether it did.
+bool WaitFor(const std::function<bool()>& predicate, double timeout_s = 10.0);
+
+}  // namespace reacq::testing
