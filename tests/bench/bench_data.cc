@@ -56,14 +56,22 @@ StatusOr<const SourceFrame*> FramePool::Get(const Segment& segment, int index) {
 }
 
 std::vector<Segment> DefaultSegments() {
-  // Frame-disjoint segments, 10 views each at most; otb_liquor and vot_book are 640x480,
-  // tld_* 320x240 (so their frames, scaled up, hold fewer keypoints: a mix of content).
-  return {
-      {"otb_liquor", 1, 30},   {"vot_book", 1, 8},       {"tld_car", 1, 40},
-      {"otb_liquor", 360, 30}, {"tld_david", 1, 35},     {"vot_book", 90, 8},
-      {"otb_liquor", 720, 30}, {"tld_car", 480, 40},     {"otb_liquor", 1080, 30},
-      {"tld_david", 380, 35},  {"otb_liquor", 1440, 30},
+  // Frame-disjoint segments of 10 frames, taken round-robin over the sequences so that small
+  // databases mix content too. otb_liquor and vot_book are 640x480, tld_david 320x240 (scaled
+  // up, few of its cells hold enough keypoints; tld_car's none).
+  struct Sequence {
+    const char* name;
+    int step;      // frames between views
+    int segments;  // of 10 * step frames each
   };
+  const Sequence sequences[] = {{"otb_liquor", 15, 11}, {"vot_book", 4, 4}, {"tld_david", 18, 4}};
+  std::vector<Segment> out;
+  for (int k = 0; k < 11; ++k) {
+    for (const Sequence& s : sequences) {
+      if (k < s.segments) out.push_back({s.name, 1 + k * 10 * s.step, s.step});
+    }
+  }
+  return out;
 }
 
 View MakeView(const SourceFrame& frame, const std::vector<cv::Point2d>& polygon, int64_t id,
@@ -94,19 +102,28 @@ StatusOr<Database> BuildDatabase(const DatabaseSpec& spec, FramePool* pool,
   const int cells = kGridCols * kGridRows;
   for (size_t s = 0; s < segments.size() && static_cast<int>(db.objects.size()) < spec.objects;
        ++s) {
-    // Frames of this segment, loaded once for all its cells.
-    std::vector<const SourceFrame*> frames;
-    for (int m = 0; m < spec.views; ++m) {
+    // The cells of this segment's first frame that hold enough keypoints; then its other
+    // frames, loaded once for all its cells.
+    StatusOr<const SourceFrame*> first = pool->Get(segments[s], 0);
+    if (!first.ok()) return first.status();
+    std::vector<int> usable;
+    for (int c = 0; c < cells; ++c) {
+      if (static_cast<int>(KeypointsInPolygon((*first)->features, CellPolygon(c)).size()) >=
+          min_teach_keypoints) {
+        usable.push_back(c);
+      }
+    }
+    if (usable.empty()) continue;
+    std::vector<const SourceFrame*> frames = {*first};
+    for (int m = 1; m < spec.views; ++m) {
       StatusOr<const SourceFrame*> f = pool->Get(segments[s], m);
       if (!f.ok()) return f.status();
       frames.push_back(*f);
     }
-    for (int c = 0; c < cells && static_cast<int>(db.objects.size()) < spec.objects; ++c) {
+    const size_t objects_before = db.objects.size();
+    for (int c : usable) {
+      if (static_cast<int>(db.objects.size()) >= spec.objects) break;
       const std::vector<cv::Point2d> polygon = CellPolygon(c);
-      if (static_cast<int>(KeypointsInPolygon(frames[0]->features, polygon).size()) <
-          min_teach_keypoints) {
-        continue;
-      }
       Object o;
       o.id = static_cast<int64_t>(db.objects.size()) + 1;
       o.name = "bench " + segments[s].sequence + "@" + std::to_string(segments[s].start) +
@@ -120,6 +137,9 @@ StatusOr<Database> BuildDatabase(const DatabaseSpec& spec, FramePool* pool,
       db.total_views += spec.views;
       db.objects.push_back(std::move(o));
     }
+    db.sources.push_back(segments[s].sequence + "@" + std::to_string(segments[s].start) + " step " +
+                         std::to_string(segments[s].step) + ": " +
+                         std::to_string(db.objects.size() - objects_before) + " objects");
   }
   if (static_cast<int>(db.objects.size()) < spec.objects) {
     return FailedPrecondition("only " + std::to_string(db.objects.size()) +

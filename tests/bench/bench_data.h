@@ -71,6 +71,7 @@ struct Database {
   std::vector<Object> objects;  // ids 1..N, views 1..M
   int64_t total_views = 0;
   int64_t total_keypoints = 0;
+  std::vector<std::string> sources;  // "sequence@start step S: K objects", per segment used
 };
 
 // The segments objects are drawn from, in order (object k: segment k / 12, cell k % 12).

@@ -45,6 +45,13 @@ using json = nlohmann::json;
 double MsSince(Clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(Clock::now() - t0).count();
 }
+// CPU time of every thread of the process, ms: unlike wall time, it does not grow when other
+// programs share the cores (the bench runs nothing else while it times a figure).
+double ProcessCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) / 1e6;
+}
 double NowMs() {
   return std::chrono::duration<double, std::milli>(Clock::now().time_since_epoch()).count();
 }
@@ -251,9 +258,9 @@ EngineOptions OptionsFor(const std::string& matcher) {
 // The query frames: one inside the first segment (its objects are in view: detections and
 // RANSAC), two textured Oxford scenes that hold none of the objects (rejection cost).
 std::vector<std::string> QueryPaths(const std::string& data) {
-  return {data + "/sequences/otb_liquor/frames/000016.jpg",
+  return {data + "/sequences/otb_liquor/frames/000008.jpg",
           data + "/sequences/oxford_graf/frames/000003.jpg",
-          data + "/sequences/oxford_boat/frames/000002.jpg"};
+          data + "/sequences/oxford_leuven/frames/000002.jpg"};
 }
 
 struct DetectFigure {
@@ -262,10 +269,12 @@ struct DetectFigure {
   int64_t views = 0;
   int64_t descriptors = 0;
   double keypoints_per_view = 0;
-  double detect_ms = 0;   // mean over query frames of the median wall time of Detect
-  double extract_ms = 0;  // DetectResult::extract_ms, same aggregation
-  double match_ms = 0;    // DetectResult::match_ms
-  double load_ms = 0;     // Reacquirer::Create over the memory store (one run)
+  double detect_ms = 0;              // mean over query frames of the median wall time of Detect
+  double detect_cpu_ms = 0;          // the same for the process CPU time of Detect
+  std::vector<double> per_query_ms;  // median wall time per query frame
+  double extract_ms = 0;             // DetectResult::extract_ms, same aggregation
+  double match_ms = 0;               // DetectResult::match_ms
+  double load_ms = 0;                // Reacquirer::Create over the memory store (one run)
   int detections_q0 = 0;
   int64_t rss_delta = 0;   // Create
   int64_t heap_delta = 0;  // Create
@@ -298,19 +307,23 @@ int Main(int argc, char** argv) {
   for (int q = 0; q < flags.queries; ++q) {
     queries.push_back(OrDie(pool.GetPath(query_paths[static_cast<size_t>(q)]), "query frame"));
   }
-  std::vector<double> sift_per_query;
+  std::vector<double> sift_per_query, sift_cpu_per_query;
   std::vector<int> features_per_query;
   for (const SourceFrame* q : queries) {
-    std::vector<double> t;
+    std::vector<double> t, cpu;
     for (int r = 0; r < flags.repeats; ++r) {
       const auto t0 = Clock::now();
+      const double c0 = ProcessCpuMs();
       OrDie(ExtractFeatures(q->image, base.features), "SIFT");
       t.push_back(MsSince(t0));
+      cpu.push_back(ProcessCpuMs() - c0);
     }
     sift_per_query.push_back(Median(t));
+    sift_cpu_per_query.push_back(Median(cpu));
     features_per_query.push_back(q->features.size());
   }
   const double sift_ms = Mean(sift_per_query);
+  const double sift_cpu_ms = Mean(sift_cpu_per_query);
   double sift_ms_1thread = std::nan("");
   if (!flags.detect_only) {
     const int threads = cv::getNumThreads();
@@ -369,24 +382,29 @@ int Main(int argc, char** argv) {
       const DetectResult first = OrDie(engine->Detect(warm), "Detect");
       fig.detections_q0 = static_cast<int>(first.detections.size());
       fig.heap_after_detect_delta = HeapInUseBytes() - heap0;
-      std::vector<double> wall_q, extract_q, match_q;
+      std::vector<double> wall_q, cpu_q, extract_q, match_q;
       for (size_t q = 0; q < queries.size(); ++q) {
-        std::vector<double> wall, extract, match;
+        std::vector<double> wall, cpu, extract, match;
         for (int r = 0; r < flags.repeats; ++r) {
           Frame frame;
           frame.image = queries[q]->image;
           frame.timestamp_ns = 1000000LL * (r + 2);
           const auto t1 = Clock::now();
+          const double c1 = ProcessCpuMs();
           const DetectResult res = OrDie(engine->Detect(frame), "Detect");
           wall.push_back(MsSince(t1));
+          cpu.push_back(ProcessCpuMs() - c1);
           extract.push_back(res.extract_ms);
           match.push_back(res.match_ms);
         }
         wall_q.push_back(Median(wall));
+        cpu_q.push_back(Median(cpu));
         extract_q.push_back(Median(extract));
         match_q.push_back(Median(match));
       }
       fig.detect_ms = Mean(wall_q);
+      fig.detect_cpu_ms = Mean(cpu_q);
+      fig.per_query_ms = wall_q;
       fig.extract_ms = Mean(extract_q);
       fig.match_ms = Mean(match_q);
       Log("detect " + matcher + " " + spec.Key() + ": " + Fmt(fig.detect_ms) + " ms (" +
@@ -616,35 +634,45 @@ int Main(int argc, char** argv) {
   }
   table << "\n\n";
   char line[256];
-  std::snprintf(line, sizeof(line), "  %-30s %10s %9s %10s %10s %9s\n", "figure", "ms", "x SIFT",
-                "x 1x1", "match ms", "load ms");
+  std::snprintf(line, sizeof(line), "  %-34s %9s %7s %7s %9s %8s %8s %8s\n", "figure", "ms",
+                "x SIFT", "x 1x1", "match ms", "load ms", "cpu ms", "cpu x");
   table << line;
-  std::snprintf(line, sizeof(line), "  %-30s %10s %9s\n", "SIFT extraction", Fmt(sift_ms).c_str(),
-                "1.00");
+  std::snprintf(line, sizeof(line), "  %-34s %9s %7s %7s %9s %8s %8s %8s\n", "SIFT extraction",
+                Fmt(sift_ms).c_str(), "1.00", "", "", "", Fmt(sift_cpu_ms).c_str(), "1.00");
   table << line;
-  std::snprintf(line, sizeof(line), "  %-30s %10s %9s\n", "SIFT extraction, 1 thread",
+  std::snprintf(line, sizeof(line), "  %-34s %9s %7s\n", "SIFT extraction, 1 thread",
                 Fmt(sift_ms_1thread).c_str(), Fmt(sift_ms_1thread / sift_ms, 2).c_str());
   table << line;
   for (const DetectFigure& f : figures) {
     const DetectFigure* one = find_figure(f.matcher, "1x1");
     const std::string name = "Detect " + f.matcher + " " + f.spec.Key() + " (" +
                              std::to_string(f.descriptors / 1000) + "k desc)";
-    std::snprintf(line, sizeof(line), "  %-30s %10s %9s %10s %10s %9s\n", name.c_str(),
+    std::snprintf(line, sizeof(line), "  %-34s %9s %7s %7s %9s %8s %8s %8s\n", name.c_str(),
                   Fmt(f.detect_ms).c_str(), Fmt(f.detect_ms / sift_ms, 2).c_str(),
                   one ? Fmt(f.detect_ms / one->detect_ms, 2).c_str() : "-", Fmt(f.match_ms).c_str(),
-                  Fmt(f.load_ms).c_str());
+                  Fmt(f.load_ms).c_str(), Fmt(f.detect_cpu_ms).c_str(),
+                  Fmt(f.detect_cpu_ms / sift_cpu_ms, 2).c_str());
     table << line;
+  }
+  for (const DetectFigure& f : figures) {
+    if (f.matcher != primary || f.spec.Key() != largest->spec.Key()) continue;
+    table << "  Detect " << f.matcher << " " << f.spec.Key() << " per query frame:";
+    for (size_t q = 0; q < f.per_query_ms.size(); ++q) {
+      table << " q" << q << " " << Fmt(f.per_query_ms[q]) << " ms ("
+            << Fmt(f.per_query_ms[q] / sift_per_query[q], 2) << "x its SIFT)";
+    }
+    table << "; " << f.detections_q0 << " objects detected in q0\n";
   }
   for (const std::string& s : skipped) {
     std::snprintf(line, sizeof(line),
-                  "  %-30s %10s  (linear in views: see --exhaustive-max-views)\n",
+                  "  %-34s %9s  (linear in views: see --exhaustive-max-views)\n",
                   ("Detect " + s).c_str(), "skipped");
     table << line;
   }
   if (!flags.detect_only) {
     const std::string lk = largest->spec.Key();
     auto row = [&](const std::string& name, double ms) {
-      std::snprintf(line, sizeof(line), "  %-30s %10s %9s\n", name.c_str(), Fmt(ms).c_str(),
+      std::snprintf(line, sizeof(line), "  %-34s %9s %7s\n", name.c_str(), Fmt(ms).c_str(),
                     Fmt(ms / sift_per_query[0], 2).c_str());
       table << line;
     };
@@ -722,11 +750,15 @@ int Main(int argc, char** argv) {
     j["query_frames"] = qj;
     j["sift_ms"] = sift_ms;
     j["sift_ms_1thread"] = num(sift_ms_1thread);
+    j["sift_cpu_ms"] = sift_cpu_ms;
     json detect = json::object(), by_matcher = json::object();
     for (const DetectFigure& f : figures) {
       if (f.matcher == primary) detect[f.spec.Key()] = f.detect_ms;
       by_matcher[f.matcher][f.spec.Key()] = {{"detect_ms", f.detect_ms},
                                              {"ratio_to_sift", f.detect_ms / sift_ms},
+                                             {"detect_cpu_ms", f.detect_cpu_ms},
+                                             {"per_query_ms", f.per_query_ms},
+                                             {"cpu_ratio_to_sift", f.detect_cpu_ms / sift_cpu_ms},
                                              {"extract_ms", f.extract_ms},
                                              {"match_ms", f.match_ms},
                                              {"views", f.views},
@@ -745,6 +777,7 @@ int Main(int argc, char** argv) {
     j["teach_ms_large_db"] = num(teach_ms_large);
     j["add_view_ms_large_db"] = num(add_view_ms_large);
     j["largest_db"] = largest->spec.Key();
+    j["largest_db_sources"] = largest->sources;
     j["bytes_per_view"] = num(bytes_per_view);
     j["heap_bytes_per_view"] = num(heap_per_view);
     j["heap_bytes_per_view_after_detect"] = num(heap_after_detect_per_view);
