@@ -242,6 +242,13 @@ const std::vector<Entry>& Table() {
       DoubleEntry("sigma", "SIFT base blur", &EngineOptions::features, &FeatureOptions::sigma),
       IntEntry("upsample_below_px", "upsample frames whose longer side is below this, px (0 = off)",
                &EngineOptions::features, &FeatureOptions::upsample_below_px),
+      {"normalize_contrast", "stretch grey levels (0.5..99.5 percentiles to 0..255) before SIFT",
+       [](const EngineOptions& o) {
+         return std::string(o.features.normalize_contrast ? "true" : "false");
+       },
+       [](EngineOptions* o, const std::string& v) {
+         return ParseBool(v, &o->features.normalize_contrast);
+       }},
       TopIntEntry("min_model_keypoints", "keypoints a gesture needs to become a model",
                   &EngineOptions::min_model_keypoints),
       TopIntEntry("min_correspondences", "correspondences a view needs before RANSAC",

@@ -76,10 +76,25 @@ StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions&
   out.image_height = gray.rows;
   try {
     cv::Mat input = gray;
+    if (options.normalize_contrast) {
+      int hist[256] = {0};
+      for (int r = 0; r < gray.rows; ++r) {
+        const uint8_t* p = gray.ptr<uint8_t>(r);
+        for (int c = 0; c < gray.cols; ++c) ++hist[p[c]];
+      }
+      const double total = static_cast<double>(gray.total());
+      int lo = 0, hi = 255;
+      for (double acc = 0; lo < 255 && (acc += hist[lo]) < 0.005 * total;) ++lo;
+      for (double acc = 0; hi > 0 && (acc += hist[hi]) < 0.005 * total;) --hi;
+      if (hi - lo >= 8) {
+        const double gain = 255.0 / (hi - lo);
+        gray.convertTo(input, CV_8U, gain, -gain * lo);
+      }
+    }
     double factor = 1.0;
     if (options.upsample_below_px > 0 &&
         std::max(gray.cols, gray.rows) < options.upsample_below_px) {
-      cv::resize(gray, input, cv::Size(), 2.0, 2.0, cv::INTER_LINEAR);
+      cv::resize(cv::Mat(input), input, cv::Size(), 2.0, 2.0, cv::INTER_LINEAR);
       factor = 2.0;
     }
     cv::Ptr<cv::SIFT> sift =

@@ -23,6 +23,10 @@ struct FeatureOptions {
   // Frames whose longer side is below this many px are upsampled 2x before SIFT (small frames
   // hold few stable keypoints); keypoint positions are reported in the original frame. 0 = off.
   int upsample_below_px = 0;
+  // Stretch the grey levels linearly so that the 0.5th..99.5th percentiles span 0..255 before
+  // SIFT. SIFT's contrast threshold is absolute, so a dark or hazy frame yields few keypoints;
+  // descriptors are normalised, so the stretch changes little else.
+  bool normalize_contrast = false;
   Status Check() const;
 };
 
