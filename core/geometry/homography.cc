@@ -316,11 +316,17 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
   ScoreHomography(best_h, view_points, frame_points, frame_camera, options.inlier_threshold_px, 0,
                   &mask);
   const double tight = std::min(options.refit_threshold_px, options.inlier_threshold_px);
+  // Converged when the set to fit is the one just fitted. (Comparing the t_d masks instead stopped
+  // after one round whenever the loose inlier set was stable, so the tight set never followed the
+  // refit: homography_test RansacSweepTest, 60% outliers and 2 px noise.)
+  std::vector<char> fitted;
   for (int round = 0; round < options.refit_rounds; ++round) {
     std::vector<char> tight_mask;
     const Score tight_score = ScoreHomography(best_h, view_points, frame_points, frame_camera,
                                               tight, 0, &tight_mask);
     const std::vector<char>& use = tight_score.inliers >= 8 ? tight_mask : mask;
+    if (use == fitted) break;
+    fitted = use;
     from.clear();
     to.clear();
     for (size_t i = 0; i < n; ++i) {
@@ -335,11 +341,9 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
     const Score s = ScoreHomography(h, view_points, frame_points, frame_camera,
                                     options.inlier_threshold_px, 0, &new_mask);
     if (20 * s.inliers < 19 * best.inliers) break;
-    const bool same = new_mask == mask;
     best = s;
     best_h = h;
     mask.swap(new_mask);
-    if (same) break;
   }
   // Model selection: prefer a lower-order model that explains the tight inliers as well.
   if (options.simpler_model_fraction > 0.0) {
