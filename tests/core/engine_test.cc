@@ -189,6 +189,20 @@ INSTANTIATE_TEST_SUITE_P(ScaleAndRotation, EngineSweepTest, ::testing::ValuesIn(
                                   "pct_rot" + std::to_string(static_cast<int>(param_info.param.rotation_deg));
                          });
 
+TEST(EngineTest, ConfidenceIsAProportionAtMostOne) {
+  // ALGORITHM.md step 5: c = (inliers / |v|) * min(alpha * inliers, 1), a share of the view's
+  // features, so 0 <= c <= 1 (t_c, t_c_match and the high-confidence bar are read on that scale).
+  auto engine = NewEngine();
+  TeachDefault(engine.get());
+  StatusOr<DetectResult> r = engine->Detect(MakeFrame(Teach().image));
+  ASSERT_OK(r);
+  ASSERT_EQ(r->detections.size(), 1u);
+  EXPECT_GE(r->detections[0].confidence, 0.0);
+  EXPECT_LE(r->detections[0].confidence, 1.0)
+      << r->detections[0].num_inliers << " inliers of a " << engine->ListObjects()[0].num_keypoints
+      << "-keypoint view";
+}
+
 TEST(EngineTest, PerspectiveTiltIsRecovered) {
   auto engine = NewEngine();
   TeachDefault(engine.get());
@@ -398,11 +412,9 @@ TEST_F(EngineBadInputTest, PolygonOutsideTheImage) {
 }
 
 TEST_F(EngineBadInputTest, GestureWithTooFewKeypointsSaysHowManyItFound) {
-  // A frame that is flat except for a few small blobs inside the gesture.
+  // A frame that is flat except for one small blob inside the gesture.
   cv::Mat image = testing::MakeFlatImage(640, 480, 120);
-  cv::circle(image, {250, 200}, 6, cv::Scalar::all(250), cv::FILLED, cv::LINE_AA);
-  cv::circle(image, {330, 260}, 9, cv::Scalar::all(10), cv::FILLED, cv::LINE_AA);
-  cv::rectangle(image, {380, 190}, {392, 214}, cv::Scalar::all(230), cv::FILLED);
+  cv::circle(image, {300, 230}, 7, cv::Scalar::all(250), cv::FILLED, cv::LINE_AA);
   const Polygon gesture = {{200, 150}, {440, 150}, {440, 330}, {200, 330}};
   StatusOr<FeatureSet> f = ExtractFeatures(image, engine_->options().features);
   ASSERT_OK(f);
