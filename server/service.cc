@@ -491,6 +491,16 @@ std::string EncodeJpeg(const cv::Mat& image, int quality) {
   return std::string(buffer.begin(), buffer.end());
 }
 
+// A client's string as it may appear in a log line: control characters (a refused name may
+// hold some) become '?', and it is cut at 80 bytes.
+std::string ForLog(const std::string& text) {
+  std::string out = text.substr(0, 80);
+  for (char& c : out) {
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f || c == '"') c = '?';
+  }
+  return text.size() > 80 ? out + "..." : out;
+}
+
 Status FrameContext(const Status& status, const v1::Frame& frame) {
   if (frame.sequence() == 0) return status;
   return Status(status.code(),
@@ -712,8 +722,8 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
   };
   const Status status = teach();
   if (!status.ok()) {
-    spdlog::warn("teach refused: name=\"{}\" peer={} error=\"{}\"", request->name(),
-                 context->peer(), status.ToString());
+    spdlog::warn("teach refused: name=\"{}\" peer={} error=\"{}\"", ForLog(request->name()),
+                 context->peer(), ForLog(status.ToString()));
   }
   return ToGrpcStatus(status);
 }
@@ -775,8 +785,8 @@ grpc::Status ReacquisitionService::RenameObject(grpc::ServerContext* context,
   if (!status.ok()) return ToGrpcStatus(status);
   StatusOr<Object> object = state_->engine->GetObject(request->id());
   if (object.ok()) ObjectToProto(*object, response);
-  spdlog::info("rename: object={} new_name=\"{}\" peer={}", request->id(), request->new_name(),
-               context->peer());
+  spdlog::info("rename: object={} new_name=\"{}\" peer={}", request->id(),
+               ForLog(request->new_name()), context->peer());
   return grpc::Status::OK;
 }
 

@@ -676,7 +676,8 @@ Options (anywhere on the line):
   --json                    JSON output: objects have id, name, views (count), ...; detect
                             prints one JSON object per image with detections [{name,
                             confidence, polygon, ...}]; list prints an array
-  --timeout S               deadline of each call, seconds (default 60)
+  --timeout S               deadline of each call, seconds (default 60; detect and watch
+                            streams have none: they last as long as their input)
   -h, --help                this help
 
 Exit status: 0 on success, 1 when the server refused (its message is printed) or a file could

@@ -1,0 +1,18 @@
+# tests/e2e: end to end with the real binaries (reacq-server, reacqctl): a temporary database on
+# a free port, teach/stream through reacqctl, kill -9, restart, reacquire. Label: e2e. The cases
+# on the shared data skip with a message when REACQ_DATA_DIR holds none.
+find_package(SQLite3 REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+
+# Warped copies of an image (scripts/demo.sh, and the samples case below). Not installed.
+add_executable(reacq-make-warps make_warps_main.cc)
+target_compile_options(reacq-make-warps PRIVATE ${REACQ_WARNINGS})
+target_link_libraries(reacq-make-warps PRIVATE opencv_imgcodecs opencv_imgproc)
+
+reacq_test(reacq_e2e_test SOURCES restart_e2e_test.cc
+  DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json LABELS e2e)
+target_compile_definitions(reacq_e2e_test PRIVATE
+  REACQ_SERVER_BIN="$<TARGET_FILE:reacq-server>"
+  REACQCTL_BIN="$<TARGET_FILE:reacqctl>"
+  REACQ_MAKE_WARPS_BIN="$<TARGET_FILE:reacq-make-warps>")
+add_dependencies(reacq_e2e_test reacq-server reacqctl reacq-make-warps)
