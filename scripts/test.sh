@@ -9,6 +9,8 @@ cd "$(dirname "$0")/.."
 
 scripts/install-deps.sh --browser
 
+# ccache keyed on paths relative to the checkout, so a fresh clone elsewhere reuses the cache.
+export CCACHE_BASEDIR="$PWD"
 BUILD_DIR=${REACQ_BUILD_DIR:-build}
 JOBS=${REACQ_JOBS:-$(nproc)}
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DREACQ_WERROR=ON
