@@ -572,7 +572,7 @@ class Planner {
   void PrintHuman(const json& out) const {
     const std::string status = out.value("status", "error");
     if (status == "error") {
-      std::cout << "error: " << out.value("message", "") << std::endl;
+      std::cerr << "reacq-plan: " << out.value("message", "") << std::endl;
       return;
     }
     if (status != "ok") {
@@ -587,7 +587,8 @@ class Planner {
     }
     const json& o = out["object"];
     std::cout << out["action"].get<std::string>() << " \"" << o["name"].get<std::string>()
-              << "\" (object " << o["id"] << ", " << o["num_views"] << " views";
+              << "\" (object " << o["id"] << ", " << o["num_views"]
+              << (o["num_views"].get<int>() == 1 ? " view" : " views");
     if (!out["candidates"].empty()) {
       std::cout << ", grounding score " << std::fixed << std::setprecision(2)
                 << out["candidates"][0]["score"].get<double>();

@@ -224,19 +224,22 @@ StatusOr<PoseTable> PoseTable::Load(const std::string& path) {
   std::vector<std::pair<double, RobotPose>> rows;
   std::string line;
   int n = 0;
+  bool first = true;
   while (std::getline(in, line)) {
     ++n;
     const auto fields = SplitRow(line);
     if (fields.empty() || fields[0][0] == '#') continue;
+    const bool is_first = first;
+    first = false;
     double values[7];
     bool numeric = fields.size() >= 7;
     for (size_t i = 0; numeric && i < 7; ++i) numeric = ToDouble(fields[i], &values[i]);
     if (!numeric) {
-      if (rows.empty() && !ToDouble(fields[0], &values[0])) {  // a header line
-        std::string first = fields[0];
-        std::transform(first.begin(), first.end(), first.begin(),
+      if (is_first && !ToDouble(fields[0], &values[0])) {  // a header line
+        std::string column = fields[0];
+        std::transform(column.begin(), column.end(), column.begin(),
                        [](unsigned char c) { return std::tolower(c); });
-        table.by_frame_ = first == "frame" || first == "frame_number" || first == "index";
+        table.by_frame_ = column == "frame" || column == "frame_number" || column == "index";
         continue;
       }
       return InvalidArgument(path + ":" + std::to_string(n) +

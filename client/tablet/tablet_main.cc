@@ -372,6 +372,12 @@ class Gateway {
 
   int Run() {
     Routes();
+    // SO_REUSEADDR only: httplib's default also sets SO_REUSEPORT, which would let the gateway
+    // "bind" a port another server (even reacq-server) is listening on.
+    server_.set_socket_options([](socket_t sock) {
+      int yes = 1;
+      setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, reinterpret_cast<const void*>(&yes), sizeof(yes));
+    });
     int port = flags_.port;
     if (port == 0) {
       port = server_.bind_to_any_port(flags_.host);

@@ -7,6 +7,8 @@ endif()
 
 reacq_test(planner_test SOURCES planner_test.cc DEPS reacq_planner LABELS client)
 reacq_test(planner_corpus_test SOURCES planner_corpus_test.cc DEPS reacq_planner LABELS client)
+reacq_test(stream_source_test SOURCES stream_source_test.cc
+  DEPS reacq_stream_source opencv_imgcodecs LABELS client)
 
 # The guided tour, end to end with the real binaries on real frames.
 find_package(nlohmann_json 3 REQUIRED)
