@@ -91,6 +91,22 @@ double LoadAverage() {
   return one;
 }
 
+// perf's control FIFO (perf record -D -1 --control fifo:CTL,ACK): profile only one phase.
+class PerfControl {
+ public:
+  explicit PerfControl(const std::string& path) {
+    if (!path.empty()) ctl_.open(path);
+  }
+  void Enable() { Send("enable"); }
+  void Disable() { Send("disable"); }
+
+ private:
+  void Send(const char* command) {
+    if (ctl_.is_open()) ctl_ << command << std::endl;
+  }
+  std::ofstream ctl_;
+};
+
 void Log(const std::string& message) { std::cerr << "reacq-bench: " << message << std::endl; }
 [[noreturn]] void Die(const std::string& message) {
   Log("error: " + message);
@@ -133,6 +149,8 @@ Usage: reacq-bench [flags]
   --detect-only            only SIFT and Detect (for profiling under perf or callgrind)
   --no-server              skip the server and in-process fps figures
   --no-sqlite              skip loading through the SQLite store
+  --perf-ctl FIFO          write enable/disable to perf's control FIFO around one phase
+  --perf-phase P           detect (the timed Detect runs, default) or load (Reacquirer::Create)
   --data DIR               shared data directory (default )" REACQ_DATA_DIR R"()
   --help                   this text
 )";
@@ -153,6 +171,8 @@ struct Flags {
   bool server = true;
   bool sqlite = true;
   std::string data_dir = REACQ_DATA_DIR;
+  std::string perf_ctl;
+  std::string perf_phase = "detect";
 };
 
 std::vector<DatabaseSpec> ParseSizes(const std::string& s) {
@@ -230,6 +250,11 @@ Flags ParseFlags(int argc, char** argv) {
       f.server = false;
     } else if (a == "--no-sqlite") {
       f.sqlite = false;
+    } else if (a == "--perf-ctl") {
+      f.perf_ctl = value(i);
+    } else if (a == "--perf-phase") {
+      f.perf_phase = value(i);
+      if (f.perf_phase != "detect" && f.perf_phase != "load") Die("--perf-phase: detect or load");
     } else if (a == "--data") {
       f.data_dir = value(i);
     } else {
@@ -272,9 +297,14 @@ struct DetectFigure {
   double detect_ms = 0;              // mean over query frames of the median wall time of Detect
   double detect_cpu_ms = 0;          // the same for the process CPU time of Detect
   std::vector<double> per_query_ms;  // median wall time per query frame
-  double extract_ms = 0;             // DetectResult::extract_ms, same aggregation
-  double match_ms = 0;               // DetectResult::match_ms
-  double load_ms = 0;                // Reacquirer::Create over the memory store (one run)
+  double sift_ms = 0;                // SIFT of the same frames, paired with each Detect run
+  double sift_cpu_ms = 0;
+  std::vector<double> per_query_sift_ms;
+  double ratio() const { return detect_ms / sift_ms; }
+  double cpu_ratio() const { return detect_cpu_ms / sift_cpu_ms; }
+  double extract_ms = 0;  // DetectResult::extract_ms, same aggregation
+  double match_ms = 0;    // DetectResult::match_ms
+  double load_ms = 0;     // Reacquirer::Create over the memory store (one run)
   int detections_q0 = 0;
   int64_t rss_delta = 0;   // Create
   int64_t heap_delta = 0;  // Create
@@ -299,6 +329,7 @@ int Main(int argc, char** argv) {
   std::ostream& table = flags.json ? std::cerr : std::cout;
 
   const EngineOptions base = OptionsFor("index");
+  PerfControl perf(flags.perf_ctl);
   FramePool pool(flags.data_dir, base.features);
 
   // --- SIFT of the query frames -------------------------------------------------------------
@@ -369,10 +400,12 @@ int Main(int argc, char** argv) {
       OrDie(FillStore(db, &store), "store");
       TrimHeap();
       const int64_t rss0 = ResidentBytes(), heap0 = HeapInUseBytes();
+      if (flags.perf_phase == "load") perf.Enable();
       const auto t0 = Clock::now();
       std::unique_ptr<Reacquirer> engine =
           OrDie(Reacquirer::Create(OptionsFor(matcher), &store), "engine");
       fig.load_ms = MsSince(t0);
+      if (flags.perf_phase == "load") perf.Disable();
       TrimHeap();
       fig.rss_delta = ResidentBytes() - rss0;
       fig.heap_delta = HeapInUseBytes() - heap0;
@@ -382,10 +415,18 @@ int Main(int argc, char** argv) {
       const DetectResult first = OrDie(engine->Detect(warm), "Detect");
       fig.detections_q0 = static_cast<int>(first.detections.size());
       fig.heap_after_detect_delta = HeapInUseBytes() - heap0;
-      std::vector<double> wall_q, cpu_q, extract_q, match_q;
+      // Each Detect is paired with a SIFT extraction of the same frame just before it, so that the
+      // ratio holds even when the load of a shared machine drifts during the run.
+      std::vector<double> wall_q, cpu_q, extract_q, match_q, sift_q, sift_cpu_q;
       for (size_t q = 0; q < queries.size(); ++q) {
-        std::vector<double> wall, cpu, extract, match;
+        std::vector<double> wall, cpu, extract, match, sift, sift_cpu;
         for (int r = 0; r < flags.repeats; ++r) {
+          const auto t2 = Clock::now();
+          const double c2 = ProcessCpuMs();
+          OrDie(ExtractFeatures(queries[q]->image, base.features), "SIFT");
+          sift.push_back(MsSince(t2));
+          sift_cpu.push_back(ProcessCpuMs() - c2);
+          if (flags.perf_phase == "detect") perf.Enable();
           Frame frame;
           frame.image = queries[q]->image;
           frame.timestamp_ns = 1000000LL * (r + 2);
@@ -394,21 +435,27 @@ int Main(int argc, char** argv) {
           const DetectResult res = OrDie(engine->Detect(frame), "Detect");
           wall.push_back(MsSince(t1));
           cpu.push_back(ProcessCpuMs() - c1);
+          if (flags.perf_phase == "detect") perf.Disable();
           extract.push_back(res.extract_ms);
           match.push_back(res.match_ms);
         }
+        sift_q.push_back(Median(sift));
+        sift_cpu_q.push_back(Median(sift_cpu));
         wall_q.push_back(Median(wall));
         cpu_q.push_back(Median(cpu));
         extract_q.push_back(Median(extract));
         match_q.push_back(Median(match));
       }
       fig.detect_ms = Mean(wall_q);
+      fig.sift_ms = Mean(sift_q);
+      fig.sift_cpu_ms = Mean(sift_cpu_q);
+      fig.per_query_sift_ms = sift_q;
       fig.detect_cpu_ms = Mean(cpu_q);
       fig.per_query_ms = wall_q;
       fig.extract_ms = Mean(extract_q);
       fig.match_ms = Mean(match_q);
       Log("detect " + matcher + " " + spec.Key() + ": " + Fmt(fig.detect_ms) + " ms (" +
-          Fmt(fig.detect_ms / sift_ms, 2) + "x SIFT), " + std::to_string(fig.detections_q0) +
+          Fmt(fig.ratio(), 2) + "x SIFT), " + std::to_string(fig.detections_q0) +
           " detection(s) in query 0");
       figures.push_back(fig);
     }
@@ -426,44 +473,58 @@ int Main(int argc, char** argv) {
   json teach_json = json::object();
   double teach_ms = std::nan(""), add_view_ms = std::nan("");
   double teach_ms_large = std::nan(""), add_view_ms_large = std::nan("");
+  double teach_sift_ms = std::nan(""), teach_sift_ms_large = std::nan("");  // paired SIFT
   int64_t bytes_counted = 0, index_bytes = 0;
   double load_memory_ms = std::nan(""), load_sqlite_ms = std::nan("");
   std::string sqlite_note;
   if (!flags.detect_only) {
     // Teach and add-view on query frame 0 (so the ratio is to that frame's SIFT), a different
     // grid cell each run; into an empty engine and into the largest database.
+    std::vector<int> teach_cells;  // cells of query frame 0 that hold enough keypoints
+    for (int c = 0; c < kGridCols * kGridRows; ++c) {
+      if (KeypointsInPolygon(queries[0]->features, CellPolygon(c)).size() >= 50) {
+        teach_cells.push_back(c);
+      }
+    }
+    if (teach_cells.empty()) Die("query frame 0 has no cell with 50 keypoints to teach");
     auto measure_teach = [&](Reacquirer* engine, const std::string& tag, double* teach_out,
-                             double* add_out) {
-      std::vector<double> teach, add;
+                             double* add_out, double* sift_out) {
+      std::vector<double> teach, add, sift;
       const std::string first_name = "teach " + tag + " 0";
       for (int r = 0; r < flags.repeats; ++r) {
+        const auto t2 = Clock::now();
+        OrDie(ExtractFeatures(queries[0]->image, base.features), "SIFT");
+        sift.push_back(MsSince(t2));
         Frame frame;
         frame.image = queries[0]->image;
-        const auto poly = CellPolygon((r + 5) % (kGridCols * kGridRows));
+        const auto poly = CellPolygon(teach_cells[static_cast<size_t>(r) % teach_cells.size()]);
         const auto t0 = Clock::now();
         OrDie(engine->Teach(frame, poly, "teach " + tag + " " + std::to_string(r)), "Teach");
         teach.push_back(MsSince(t0));
         TeachOptions add_options;
         add_options.add_view_to_existing = true;
         const auto t1 = Clock::now();
-        OrDie(engine->Teach(frame, CellPolygon((r + 6) % (kGridCols * kGridRows)), first_name,
-                            add_options),
+        OrDie(engine->Teach(
+                  frame, CellPolygon(teach_cells[static_cast<size_t>(r + 1) % teach_cells.size()]),
+                  first_name, add_options),
               "Teach (add view)");
         add.push_back(MsSince(t1));
       }
       *teach_out = Median(teach);
       *add_out = Median(add);
+      *sift_out = Median(sift);
     };
     {
       MemoryObjectStore store;
       auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), &store), "engine");
-      measure_teach(engine.get(), "empty", &teach_ms, &add_view_ms);
+      measure_teach(engine.get(), "empty", &teach_ms, &add_view_ms, &teach_sift_ms);
     }
     {
       MemoryObjectStore store;
       OrDie(FillStore(*largest, &store), "store");
       auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), &store), "engine");
-      measure_teach(engine.get(), "large", &teach_ms_large, &add_view_ms_large);
+      measure_teach(engine.get(), "large", &teach_ms_large, &add_view_ms_large,
+                    &teach_sift_ms_large);
     }
     // Counting: what a view holds (descriptors, observed and undistorted points, polygons), and
     // the index's own bytes over the same views.
@@ -648,10 +709,10 @@ int Main(int argc, char** argv) {
     const std::string name = "Detect " + f.matcher + " " + f.spec.Key() + " (" +
                              std::to_string(f.descriptors / 1000) + "k desc)";
     std::snprintf(line, sizeof(line), "  %-34s %9s %7s %7s %9s %8s %8s %8s\n", name.c_str(),
-                  Fmt(f.detect_ms).c_str(), Fmt(f.detect_ms / sift_ms, 2).c_str(),
-                  one ? Fmt(f.detect_ms / one->detect_ms, 2).c_str() : "-", Fmt(f.match_ms).c_str(),
+                  Fmt(f.detect_ms).c_str(), Fmt(f.ratio(), 2).c_str(),
+                  one ? Fmt(f.ratio() / one->ratio(), 2).c_str() : "-", Fmt(f.match_ms).c_str(),
                   Fmt(f.load_ms).c_str(), Fmt(f.detect_cpu_ms).c_str(),
-                  Fmt(f.detect_cpu_ms / sift_cpu_ms, 2).c_str());
+                  Fmt(f.cpu_ratio(), 2).c_str());
     table << line;
   }
   for (const DetectFigure& f : figures) {
@@ -659,7 +720,7 @@ int Main(int argc, char** argv) {
     table << "  Detect " << f.matcher << " " << f.spec.Key() << " per query frame:";
     for (size_t q = 0; q < f.per_query_ms.size(); ++q) {
       table << " q" << q << " " << Fmt(f.per_query_ms[q]) << " ms ("
-            << Fmt(f.per_query_ms[q] / sift_per_query[q], 2) << "x its SIFT)";
+            << Fmt(f.per_query_ms[q] / f.per_query_sift_ms[q], 2) << "x its SIFT)";
     }
     table << "; " << f.detections_q0 << " objects detected in q0\n";
   }
@@ -671,15 +732,15 @@ int Main(int argc, char** argv) {
   }
   if (!flags.detect_only) {
     const std::string lk = largest->spec.Key();
-    auto row = [&](const std::string& name, double ms) {
+    auto row = [&](const std::string& name, double ms, double sift) {
       std::snprintf(line, sizeof(line), "  %-34s %9s %7s\n", name.c_str(), Fmt(ms).c_str(),
-                    Fmt(ms / sift_per_query[0], 2).c_str());
+                    Fmt(ms / sift, 2).c_str());
       table << line;
     };
-    row("Teach, empty engine", teach_ms);
-    row("Add view, empty engine", add_view_ms);
-    row("Teach, into " + lk, teach_ms_large);
-    row("Add view, into " + lk, add_view_ms_large);
+    row("Teach, empty engine", teach_ms, teach_sift_ms);
+    row("Add view, empty engine", add_view_ms, teach_sift_ms);
+    row("Teach, into " + lk, teach_ms_large, teach_sift_ms_large);
+    row("Add view, into " + lk, add_view_ms_large, teach_sift_ms_large);
     table << "\n  memory per view (" << largest->total_views << " views, "
           << Fmt(static_cast<double>(largest->total_keypoints) /
                      static_cast<double>(largest->total_views),
@@ -720,9 +781,9 @@ int Main(int argc, char** argv) {
   const DetectFigure* f100 = find_figure(primary, "100x10");
   const DetectFigure* f1 = find_figure(primary, "1x1");
   table << "\n  targets (issue 6)\n";
-  target("Detect 100x10 / SIFT", f100 ? f100->detect_ms / sift_ms : std::nan(""), 1.3, true);
-  target("Detect 100x10 / Detect 1x1", f100 && f1 ? f100->detect_ms / f1->detect_ms : std::nan(""),
-         1.25, true);
+  target("Detect 100x10 / SIFT", f100 ? f100->ratio() : std::nan(""), 1.3, true);
+  target("Detect 100x10 / Detect 1x1 (each / its SIFT)",
+         f100 && f1 ? f100->ratio() / f1->ratio() : std::nan(""), 1.25, true);
   target("server fps 1 stream / in-process fps", server_fps_1 / inprocess_fps, 0.85, false);
   target("server fps 2 streams / 1 stream", server_fps_2 / server_fps_1, 1.6, false);
   target("KB per view (RSS delta, 1 KB = 1000 B)", bytes_per_view / kb, 80.0, true);
@@ -755,10 +816,12 @@ int Main(int argc, char** argv) {
     for (const DetectFigure& f : figures) {
       if (f.matcher == primary) detect[f.spec.Key()] = f.detect_ms;
       by_matcher[f.matcher][f.spec.Key()] = {{"detect_ms", f.detect_ms},
-                                             {"ratio_to_sift", f.detect_ms / sift_ms},
+                                             {"ratio_to_sift", f.ratio()},
+                                             {"sift_ms_paired", f.sift_ms},
+                                             {"per_query_sift_ms", f.per_query_sift_ms},
                                              {"detect_cpu_ms", f.detect_cpu_ms},
                                              {"per_query_ms", f.per_query_ms},
-                                             {"cpu_ratio_to_sift", f.detect_cpu_ms / sift_cpu_ms},
+                                             {"cpu_ratio_to_sift", f.cpu_ratio()},
                                              {"extract_ms", f.extract_ms},
                                              {"match_ms", f.match_ms},
                                              {"views", f.views},
@@ -776,6 +839,7 @@ int Main(int argc, char** argv) {
     j["add_view_ms"] = num(add_view_ms);
     j["teach_ms_large_db"] = num(teach_ms_large);
     j["add_view_ms_large_db"] = num(add_view_ms_large);
+    j["teach_sift_ms_paired"] = {num(teach_sift_ms), num(teach_sift_ms_large)};
     j["largest_db"] = largest->spec.Key();
     j["largest_db_sources"] = largest->sources;
     j["bytes_per_view"] = num(bytes_per_view);
