@@ -1,5 +1,6 @@
 // reacq-eval: runs methods on real sequences and scores them (issue 3). See HelpText() and
 // tests/eval/README.md.
+#include <spdlog/spdlog.h>
 #include <sys/ioctl.h>
 #include <unistd.h>
 
@@ -13,10 +14,8 @@
 #include <iostream>
 #include <map>
 #include <mutex>
-#include <thread>
-
 #include <opencv2/core/utility.hpp>
-#include <spdlog/spdlog.h>
+#include <thread>
 
 #include "tests/eval/flags.h"
 #include "tests/eval/report.h"
@@ -61,8 +60,11 @@ std::string Duration(double s) {
 class Progress {
  public:
   Progress(int64_t total, int num_tasks, bool enabled)
-      : total_(total), num_tasks_(num_tasks), enabled_(enabled),
-        tty_(enabled && isatty(STDERR_FILENO)), start_(Clock::now()) {
+      : total_(total),
+        num_tasks_(num_tasks),
+        enabled_(enabled),
+        tty_(enabled && isatty(STDERR_FILENO)),
+        start_(Clock::now()) {
     if (tty_) thread_ = std::thread([this] { Loop(); });
   }
   ~Progress() { Stop(); }
@@ -79,12 +81,12 @@ class Progress {
     if (!enabled_) return;
     const Rates r = ComputeRates(run.counts);
     char line[512];
-    std::snprintf(line, sizeof(line),
-                  "[%d/%d] %s: %zu frames in %.1f s (%.1f ms/frame)  P %s  R %s  F1 %s%s%s",
-                  finished_, num_tasks_, what.c_str(), run.frames.size(), run.wall_s,
-                  run.ms_per_frame(), Fmt(r.precision).c_str(), Fmt(r.recall).c_str(),
-                  Fmt(r.f1).c_str(), run.teach_error.empty() ? "" : "  [teach failed]",
-                  run.errors.empty() ? "" : "  [errors]");
+    std::snprintf(
+        line, sizeof(line),
+        "[%d/%d] %s: %zu frames in %.1f s (%.1f ms/frame, cpu %.1f)  P %s  R %s  F1 %s%s%s",
+        finished_, num_tasks_, what.c_str(), run.frames.size(), run.wall_s, run.ms_per_frame(),
+        run.cpu_ms_per_frame(), Fmt(r.precision).c_str(), Fmt(r.recall).c_str(), Fmt(r.f1).c_str(),
+        run.teach_error.empty() ? "" : "  [teach failed]", run.errors.empty() ? "" : "  [errors]");
     if (tty_) std::fprintf(stderr, "\r\033[K");
     std::fprintf(stderr, "%s\n", line);
     if (tty_) Draw();
@@ -251,8 +253,9 @@ int Main(int argc, char** argv) {
         const std::string what =
             t.method->label + " s" + std::to_string(t.stride) + " " + t.sequence->name;
         progress.Started(what);
-        results[order[k]] = RunSequence(*t.sequence, *t.method, t.stride, config.max_frames,
-                                        [&] { progress.Frame(); }, &g_cancel);
+        results[order[k]] = RunSequence(
+            *t.sequence, *t.method, t.stride, config.max_frames, [&] { progress.Frame(); },
+            &g_cancel);
         progress.Finished(what, results[order[k]]);
       }
     };
@@ -270,7 +273,15 @@ int Main(int argc, char** argv) {
   for (const SequenceRun& run : results) {
     const std::string path =
         RunDir(config, run.method, run.stride) + "/" + run.sequence + ".detections.csv";
-    const Status s = WriteDetectionsCsv(run, path);
+    Status s = WriteDetectionsCsv(run, path);
+    const Sequence* seq = nullptr;
+    for (const Sequence& candidate : sequences) {
+      if (candidate.name == run.sequence) seq = &candidate;
+    }
+    if (s.ok() && seq) {
+      s = WriteFramesCsv(
+          run, *seq, RunDir(config, run.method, run.stride) + "/" + run.sequence + ".frames.csv");
+    }
     if (!s.ok()) {
       std::cerr << "reacq-eval: " << s.message() << "\n";
       exit_code = 2;

@@ -5,12 +5,11 @@
 
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
 #include <vector>
-
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 namespace reacq::eval::testing {
 
@@ -62,8 +61,8 @@ inline void WriteSequence(const std::string& dir, const std::vector<cv::Rect>& b
       cv::Mat scaled;
       cv::resize(patch, scaled, b.size());
       scaled.copyTo(frame(b));
-      gt += std::to_string(b.x) + "," + std::to_string(b.y) + "," + std::to_string(b.width) +
-            "," + std::to_string(b.height) + "\n";
+      gt += std::to_string(b.x) + "," + std::to_string(b.y) + "," + std::to_string(b.width) + "," +
+            std::to_string(b.height) + "\n";
     } else {
       gt += "nan,nan,nan,nan\n";
     }

@@ -48,8 +48,8 @@ size_t EditDistance(const std::string& a, const std::string& b) {
 
 const std::vector<std::string>& ToolFlags() {
   static const std::vector<std::string> kFlags = {
-      "method", "stride", "max_frames", "out", "preset", "jobs", "strip", "no_report",
-      "no_progress", "check", "log_level", "help"};
+      "method", "stride",    "max_frames",  "out",   "preset",    "jobs",
+      "strip",  "no_report", "no_progress", "check", "log_level", "help"};
   return kFlags;
 }
 
@@ -65,7 +65,8 @@ std::string Suggest(const std::string& name) {
   for (const std::string& n : EngineFlagNames()) all.push_back(n);
   for (const std::string& n : all) {
     size_t d = EditDistance(name, n);
-    if (n.find(name) != std::string::npos || name.find(n) != std::string::npos) d = std::min(d, size_t{2});
+    if (n.find(name) != std::string::npos || name.find(n) != std::string::npos)
+      d = std::min(d, size_t{2});
     scored.push_back({d, n});
   }
   std::sort(scored.begin(), scored.end());
@@ -117,7 +118,8 @@ Status ApplyOverrides(EngineOptions* options,
 
 StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
   EvalConfig config;
-  for (const std::string& a : args) config.command_line += (config.command_line.empty() ? "" : " ") + a;
+  for (const std::string& a : args)
+    config.command_line += (config.command_line.empty() ? "" : " ") + a;
   std::string method_list = "reacq";
   std::string stride_list = "1";
   const std::vector<std::string> engine_names = EngineFlagNames();
@@ -150,8 +152,10 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
     }
     name = Normalize(name);
     const bool is_switch = name == "help" || name == "no_report" || name == "no_progress";
-    const bool is_tool = std::find(ToolFlags().begin(), ToolFlags().end(), name) != ToolFlags().end();
-    const bool is_engine = std::find(engine_names.begin(), engine_names.end(), name) != engine_names.end();
+    const bool is_tool =
+        std::find(ToolFlags().begin(), ToolFlags().end(), name) != ToolFlags().end();
+    const bool is_engine =
+        std::find(engine_names.begin(), engine_names.end(), name) != engine_names.end();
     if (!is_tool && !is_engine) {
       return InvalidArgument("unknown flag --" + name + Suggest(name) +
                              "; --help lists the flags and every engine option");
@@ -195,8 +199,8 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
       }
       config.strip_frames = n;
     } else if (name == "log_level") {
-      static const std::vector<std::string> kLevels = {"trace", "debug", "info", "warn",
-                                                       "error", "off"};
+      static const std::vector<std::string> kLevels = {"trace", "debug", "info",
+                                                       "warn",  "error", "off"};
       if (std::find(kLevels.begin(), kLevels.end(), value) == kLevels.end()) {
         return InvalidArgument("--log-level " + value +
                                ": expected trace, debug, info, warn, error or off");
@@ -225,7 +229,8 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
 
   // Base options: the preset, then the flags.
   auto base = PresetOptions(config.preset);
-  if (!base.ok()) return InvalidArgument("--preset " + config.preset + ": " + base.status().message());
+  if (!base.ok())
+    return InvalidArgument("--preset " + config.preset + ": " + base.status().message());
 
   // Methods, each with its own overrides.
   std::set<std::string> labels;
@@ -234,7 +239,8 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
     MethodSpec spec;
     REACQ_RETURN_IF_ERROR(ParseMethodItem(item, &spec.kind, &spec.overrides));
     const std::string why = MethodUnavailableReason(spec.kind);
-    if (!why.empty()) return FailedPrecondition("--method " + spec.kind + " is unavailable: " + why);
+    if (!why.empty())
+      return FailedPrecondition("--method " + spec.kind + " is unavailable: " + why);
     spec.label = item;
     std::replace(spec.label.begin(), spec.label.end(), '/', '_');
     if (!labels.insert(spec.label).second) {
@@ -252,7 +258,8 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
     REACQ_RETURN_IF_ERROR(ApplyOverrides(&spec.engine, config.overrides, ""));
     REACQ_RETURN_IF_ERROR(ApplyOverrides(&spec.engine, spec.overrides, "--method " + item + ": "));
     if (!spec.is_engine() && !spec.overrides.empty()) {
-      return InvalidArgument("--method " + item + ": engine options apply to reacq and "
+      return InvalidArgument("--method " + item +
+                             ": engine options apply to reacq and "
                              "single-view only");
     }
     if (spec.kind == "single-view") spec.engine.augmentation.enabled = false;
@@ -287,8 +294,9 @@ std::string HelpText() {
     if (kind == "tld") what = "OpenCV legacy TrackerTLD on the teach box";
     if (kind == "medianflow") what = "OpenCV legacy TrackerMedianFlow on the teach box";
     if (kind == "oracle") what = "reports the ground truth: a self-check, scores 1.0";
-    out << "                      " << kind << std::string(kind.size() < 12 ? 12 - kind.size() : 1, ' ')
-        << what << (why.empty() ? "" : " [UNAVAILABLE in this build]") << "\n";
+    out << "                      " << kind
+        << std::string(kind.size() < 12 ? 12 - kind.size() : 1, ' ') << what
+        << (why.empty() ? "" : " [UNAVAILABLE in this build]") << "\n";
   }
   out << "                    an engine method may carry its own options, joined by '+':\n"
          "                    --method reacq,reacq+s_min=0.85+t_d=8,reacq+preset=paper\n"
@@ -299,7 +307,8 @@ std::string HelpText() {
          "                    and the detections: DIR/<seq>.detections.csv for one method at one\n"
          "                    stride, else DIR/<method>/stride<K>/<seq>.detections.csv\n"
          "  --preset NAME     engine options to start from: default | paper (Table 2)\n"
-         "  --jobs N          run N (method, stride, sequence) runs in parallel threads (default 1;\n"
+         "  --jobs N          run N (method, stride, sequence) runs in parallel threads (default "
+         "1;\n"
          "                    with N > 1 OpenCV's own threads are set to 1)\n"
          "  --strip N         annotated frames per sequence in the report (default 8; 0 = none)\n"
          "  --no-report       do not write report.html\n"
@@ -316,7 +325,8 @@ std::string HelpText() {
     std::string name = "  --" + info.name + " ";
     if (name.size() < 34) name += std::string(34 - name.size(), ' ');
     out << name << info.description << " (default " << info.default_value;
-    if (paper_value.ok() && *paper_value != info.default_value) out << " [paper " << *paper_value << "]";
+    if (paper_value.ok() && *paper_value != info.default_value)
+      out << " [paper " << *paper_value << "]";
     out << ")\n";
   }
   out << "\nexit status: 0 ok; 1 bad input; 2 errors during the runs (unreadable frame, engine\n"

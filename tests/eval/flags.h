@@ -24,7 +24,7 @@ struct EvalConfig {
   bool write_report = true;
   bool progress = true;
   std::string log_level = "warn";  // the engine's spdlog level
-  std::string check_file;  // thresholds.json to check the results against
+  std::string check_file;          // thresholds.json to check the results against
   std::string command_line;
   bool help = false;
 };

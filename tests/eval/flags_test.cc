@@ -42,8 +42,8 @@ TEST(FlagsTest, PresetAppliesBeforeTheOptionsWhateverTheOrder) {
 }
 
 TEST(FlagsTest, MethodListsStridesAndOutputLayout) {
-  auto c = Parse({"--method", "reacq,single-view,sv-sift,oracle", "--stride", "1,10,1", "--out",
-                  "o", "seq"});
+  auto c = Parse(
+      {"--method", "reacq,single-view,sv-sift,oracle", "--stride", "1,10,1", "--out", "o", "seq"});
   ASSERT_TRUE(c.ok()) << c.status().ToString();
   ASSERT_EQ(c->methods.size(), 4u);
   EXPECT_TRUE(c->methods[0].engine.augmentation.enabled);

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -83,7 +82,10 @@ class EngineMethod : public Method {
 // ---------------------------------------------------------------------------------------------
 // find-object's single-view detector: SIFT on the teach patch and the frame, nearest-neighbour
 // ratio test 0.8, cv::findHomography RANSAC (600 iterations, 10 px), at least 10 inliers, and
-// obviously degenerate homographies rejected.
+// obviously degenerate homographies rejected. The teach keypoints are those SIFT finds in the
+// teach frame inside the gesture (a mask), not in a crop of it: a crop loses the keypoints near
+// its border (tld_car's 90x39 box: 21 in the crop, 37 with the mask), which would make the
+// baseline weaker than it needs to be.
 class SvSiftMethod : public Method {
  public:
   static constexpr double kRatio = 0.8;
@@ -95,15 +97,18 @@ class SvSiftMethod : public Method {
     cv::Mat grey;
     cv::cvtColor(*input.image, grey, cv::COLOR_BGR2GRAY);
     const std::vector<cv::Point2f> polygon = ToCv(input.polygon);
-    const cv::Rect patch = cv::boundingRect(polygon) & cv::Rect(0, 0, grey.cols, grey.rows);
-    if (patch.area() <= 0) return InvalidArgument("the teach polygon is outside the image");
+    std::vector<cv::Point> polygon_px;
+    for (const cv::Point2f& p : polygon) polygon_px.emplace_back(cvRound(p.x), cvRound(p.y));
+    cv::Mat mask = cv::Mat::zeros(grey.size(), CV_8U);
+    cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{polygon_px}, cv::Scalar(255));
+    if (cv::countNonZero(mask) == 0)
+      return InvalidArgument("the teach polygon is outside the image");
     std::vector<cv::KeyPoint> keypoints;
     cv::Mat descriptors;
-    sift_->detectAndCompute(grey(patch), cv::noArray(), keypoints, descriptors);
+    sift_->detectAndCompute(grey, mask, keypoints, descriptors);
     for (size_t i = 0; i < keypoints.size(); ++i) {
-      const cv::Point2f p = keypoints[i].pt + cv::Point2f(patch.tl());
-      if (cv::pointPolygonTest(polygon, p, false) < 0) continue;
-      teach_points_.push_back(p);
+      if (cv::pointPolygonTest(polygon, keypoints[i].pt, false) < 0) continue;
+      teach_points_.push_back(keypoints[i].pt);
       teach_descriptors_.push_back(descriptors.row(static_cast<int>(i)));
     }
     if (static_cast<int>(teach_points_.size()) < kMinInliers) {
@@ -165,9 +170,10 @@ class SvSiftMethod : public Method {
     if ((signed_area > 0 ? 1 : -1) != teach_orientation_) return false;
     const double area = std::abs(signed_area);
     if (area < teach_area_ / 16.0 || area > teach_area_ * 16.0) return false;
-    const std::vector<cv::Point2f> frame = {
-        {0.f, 0.f}, {static_cast<float>(width), 0.f},
-        {static_cast<float>(width), static_cast<float>(height)}, {0.f, static_cast<float>(height)}};
+    const std::vector<cv::Point2f> frame = {{0.f, 0.f},
+                                            {static_cast<float>(width), 0.f},
+                                            {static_cast<float>(width), static_cast<float>(height)},
+                                            {0.f, static_cast<float>(height)}};
     std::vector<cv::Point2f> inside;
     const float inside_area = cv::intersectConvexConvex(hull, frame, inside, true);
     return inside_area >= 0.5 * cv::contourArea(hull);
@@ -205,8 +211,8 @@ class TrackerMethod : public Method {
         return InvalidArgument("unknown tracker " + kind_);
       }
       if (modern_) {
-        modern_->init(*input.image, cv::Rect(cvRound(box.x), cvRound(box.y), cvRound(box.w),
-                                             cvRound(box.h)));
+        modern_->init(*input.image,
+                      cv::Rect(cvRound(box.x), cvRound(box.y), cvRound(box.w), cvRound(box.h)));
       } else if (!legacy_->init(*input.image, cv::Rect2d(box.x, box.y, box.w, box.h))) {
         return Internal(kind_ + ": the tracker refused to initialise on the teach box");
       }
@@ -269,8 +275,8 @@ bool IsTracker(const std::string& kind) {
 }  // namespace
 
 const std::vector<std::string>& KnownMethods() {
-  static const std::vector<std::string> kMethods = {
-      "reacq", "single-view", "sv-sift", "csrt", "kcf", "tld", "medianflow", "oracle"};
+  static const std::vector<std::string> kMethods = {"reacq", "single-view", "sv-sift",    "csrt",
+                                                    "kcf",   "tld",         "medianflow", "oracle"};
   return kMethods;
 }
 

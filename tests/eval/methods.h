@@ -9,12 +9,11 @@
 
 #include <cstdint>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <utility>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "core/common/status.h"
 #include "core/engine/options.h"
@@ -58,7 +57,7 @@ struct FrameInput {
   const cv::Mat* image = nullptr;  // BGR
   int frame = 0;                   // 1-based
   int64_t timestamp_ns = 0;
-  std::optional<Box> truth;        // used by `oracle` only
+  std::optional<Box> truth;  // used by `oracle` only
 };
 
 class Method {

@@ -38,8 +38,7 @@ int ScaleBin(double relative_scale) {
 }
 
 const char* ScaleBinLabel(int bin) {
-  static const char* const kLabels[kNumScaleBins] = {"<0.5", "0.5-0.8", "0.8-1.25", "1.25-2",
-                                                     ">2"};
+  static const char* const kLabels[kNumScaleBins] = {"<0.5", "0.5-0.8", "0.8-1.25", "1.25-2", ">2"};
   return bin >= 0 && bin < kNumScaleBins ? kLabels[bin] : "?";
 }
 
@@ -91,12 +90,18 @@ FrameMatch MatchFrame(const std::vector<ScoredBox>& detections, const std::vecto
 
 const char* FrameOutcomeName(FrameOutcome outcome) {
   switch (outcome) {
-    case FrameOutcome::kHit: return "TP";
-    case FrameOutcome::kMiss: return "miss";
-    case FrameOutcome::kWrongPlace: return "FP";
-    case FrameOutcome::kHitAndFalse: return "TP+FP";
-    case FrameOutcome::kFalseOnAbsent: return "FP (absent)";
-    case FrameOutcome::kCorrectReject: return "absent";
+    case FrameOutcome::kHit:
+      return "TP";
+    case FrameOutcome::kMiss:
+      return "miss";
+    case FrameOutcome::kWrongPlace:
+      return "FP";
+    case FrameOutcome::kHitAndFalse:
+      return "TP+FP";
+    case FrameOutcome::kFalseOnAbsent:
+      return "FP (absent)";
+    case FrameOutcome::kCorrectReject:
+      return "absent";
   }
   return "?";
 }
@@ -135,9 +140,8 @@ FrameOutcome AccumulateFrame(const std::vector<ScoredBox>& detections,
   }
   ++counts->truth;
   if (match.truth_centre_hit[0]) ++counts->centre_hits;
-  const int bin =
-      ScaleBin(teach_size_px > 0 ? LinearSize(*truth) / teach_size_px
-                                 : std::numeric_limits<double>::quiet_NaN());
+  const int bin = ScaleBin(teach_size_px > 0 ? LinearSize(*truth) / teach_size_px
+                                             : std::numeric_limits<double>::quiet_NaN());
   ++counts->bin_truth[bin];
   if (match.truth_matched[0]) ++counts->bin_tp[bin];
   if (detections.empty()) return FrameOutcome::kMiss;

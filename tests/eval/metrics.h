@@ -70,22 +70,23 @@ FrameMatch MatchFrame(const std::vector<ScoredBox>& detections, const std::vecto
 
 // What happened on one evaluated frame, for the report's strip of annotated frames.
 enum class FrameOutcome {
-  kHit,             // the object is visible and was found (and nothing else was reported)
-  kMiss,            // visible, no detection at all
-  kWrongPlace,      // visible, detections but none overlapping it enough (FP + miss)
-  kHitAndFalse,     // visible, found, plus another (false) detection
-  kFalseOnAbsent,   // absent, something was reported
-  kCorrectReject,   // absent, nothing reported
+  kHit,            // the object is visible and was found (and nothing else was reported)
+  kMiss,           // visible, no detection at all
+  kWrongPlace,     // visible, detections but none overlapping it enough (FP + miss)
+  kHitAndFalse,    // visible, found, plus another (false) detection
+  kFalseOnAbsent,  // absent, something was reported
+  kCorrectReject,  // absent, nothing reported
 };
-const char* FrameOutcomeName(FrameOutcome outcome);  // "TP", "miss", "FP", "TP+FP", "FP (absent)", "absent"
+const char* FrameOutcomeName(
+    FrameOutcome outcome);  // "TP", "miss", "FP", "TP+FP", "FP (absent)", "absent"
 
 // Counts of a sequence or an aggregate; Add() sums.
 struct Counts {
-  int64_t frames = 0;         // evaluated frames
-  int64_t truth = 0;          // frames (instances) where the object is visible
+  int64_t frames = 0;  // evaluated frames
+  int64_t truth = 0;   // frames (instances) where the object is visible
   int64_t tp = 0;
   int64_t fp = 0;
-  int64_t centre_hits = 0;    // truths with a detection centre inside the box
+  int64_t centre_hits = 0;  // truths with a detection centre inside the box
   double tp_iou_sum = 0.0;
   int64_t absent_frames = 0;  // evaluated frames where the object is absent
   int64_t fp_on_absent = 0;   // detections reported on those frames
@@ -98,8 +99,7 @@ struct Counts {
 // Matches one frame (truth: the ground-truth box, or none when absent), adds it to `counts` and
 // returns the frame's outcome. `teach_size_px` is LinearSize of the teach box.
 FrameOutcome AccumulateFrame(const std::vector<ScoredBox>& detections,
-                             const std::optional<Box>& truth, double teach_size_px,
-                             Counts* counts);
+                             const std::optional<Box>& truth, double teach_size_px, Counts* counts);
 
 // Rates of counts; NaN where undefined (precision with no detection, recall with no truth,
 // mean IoU with no TP, F1 when there is neither truth nor detection).

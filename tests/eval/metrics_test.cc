@@ -1,8 +1,8 @@
 #include "tests/eval/metrics.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 namespace reacq::eval {
 namespace {
@@ -142,8 +142,8 @@ TEST(AccumulateTest, ASmallHandMadeSequence) {
   EXPECT_EQ(AccumulateFrame({{Box{0, 0, 10, 10}, 0.2}}, std::nullopt, teach_size, &c),
             FrameOutcome::kFalseOnAbsent);
   // 6: hit at scale 3 (exact), plus a false one.
-  EXPECT_EQ(AccumulateFrame({{Box{0, 0, 30, 30}, 0.9}, {Box{90, 90, 5, 5}, 0.1}},
-                            Box{0, 0, 30, 30}, teach_size, &c),
+  EXPECT_EQ(AccumulateFrame({{Box{0, 0, 30, 30}, 0.9}, {Box{90, 90, 5, 5}, 0.1}}, Box{0, 0, 30, 30},
+                            teach_size, &c),
             FrameOutcome::kHitAndFalse);
 
   EXPECT_EQ(c.frames, 6);
@@ -188,10 +188,22 @@ TEST(RatesTest, UndefinedRatesAreNanAndF1IsZeroWhenNothingIsFound) {
 
 TEST(CountsTest, AddSumsEverything) {
   Counts a, b;
-  a.frames = 3; a.truth = 2; a.tp = 1; a.fp = 1; a.tp_iou_sum = 0.7; a.bin_truth[2] = 2;
+  a.frames = 3;
+  a.truth = 2;
+  a.tp = 1;
+  a.fp = 1;
+  a.tp_iou_sum = 0.7;
+  a.bin_truth[2] = 2;
   a.bin_tp[2] = 1;
-  b.frames = 4; b.truth = 4; b.tp = 3; b.fp = 0; b.tp_iou_sum = 2.4; b.bin_truth[2] = 4;
-  b.bin_tp[2] = 3; b.absent_frames = 1; b.fp_on_absent = 0;
+  b.frames = 4;
+  b.truth = 4;
+  b.tp = 3;
+  b.fp = 0;
+  b.tp_iou_sum = 2.4;
+  b.bin_truth[2] = 4;
+  b.bin_tp[2] = 3;
+  b.absent_frames = 1;
+  b.fp_on_absent = 0;
   a.Add(b);
   EXPECT_EQ(a.frames, 7);
   EXPECT_EQ(a.truth, 6);

@@ -6,10 +6,9 @@
 #include <ctime>
 #include <fstream>
 #include <map>
-#include <sstream>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #ifndef REACQ_EVAL_GIT
 #define REACQ_EVAL_GIT "unknown"
@@ -24,11 +23,20 @@ std::string Escape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '&':
+        out += "&amp;";
+        break;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -66,7 +74,7 @@ std::string HeatColour(double v) {
 struct Series {
   std::string colour;
   bool dashed = false;
-  bool step = false;  // a step function (views over time)
+  bool step = false;                              // a step function (views over time)
   std::vector<std::pair<double, double>> points;  // NaN y: a gap
   std::string title;
 };
@@ -201,7 +209,8 @@ std::string SummaryTables(const EvalConfig& config, const std::vector<RunGroup>&
     for (const RunGroup& g : groups) {
       if (g.stride == stride) cols.push_back(&g);
     }
-    s << "<div><h3>" << (stride == 1 ? "Every frame" : "Every " + std::to_string(stride) + "th frame")
+    s << "<div><h3>"
+      << (stride == 1 ? "Every frame" : "Every " + std::to_string(stride) + "th frame")
       << " <span class=\"dim\">(--stride " << stride << ")</span></h3>";
     s << "<table class=\"summary\"><thead><tr><th>sequence</th>";
     for (const RunGroup* g : cols) {
@@ -262,23 +271,23 @@ std::string DetailTable(const std::vector<RunGroup>& groups) {
        "<th>F1</th><th>centre-in-box recall</th><th>mean IoU of TP</th><th>absent</th>"
        "<th>FP on absent</th>";
   for (int b = 0; b < kNumScaleBins; ++b) s << "<th>R scale " << ScaleBinLabel(b) << "</th>";
-  s << "<th>views</th><th>ms / frame</th><th>notes</th></tr></thead><tbody>";
-  auto row = [&](const RunGroup& g, const std::string& seq, const Counts& c, const std::string& views,
-                 double ms, const std::string& notes, bool overall) {
+  s << "<th>views</th><th>ms / frame</th><th>CPU ms / frame</th><th>notes</th></tr></thead><tbody>";
+  auto row = [&](const RunGroup& g, const std::string& seq, const Counts& c,
+                 const std::string& views, double ms, double cpu_ms, const std::string& notes,
+                 bool overall) {
     const Rates r = ComputeRates(c);
     s << "<tr" << (overall ? " class=\"overall\"" : "") << "><td>" << Escape(g.method)
       << "</td><td>" << g.stride << "</td><td>" << Escape(seq) << "</td><td>" << c.frames
       << "</td><td>" << c.truth << "</td><td>" << c.tp << "</td><td>" << c.fp << "</td><td>"
-      << Fixed(r.precision, 3) << "</td><td>" << Fixed(r.recall, 3) << "</td><td>"
-      << Fixed(r.f1, 3) << "</td><td>" << Fixed(r.centre_recall, 3) << "</td><td>"
-      << Fixed(r.mean_iou, 3) << "</td><td>" << c.absent_frames << "</td><td>" << c.fp_on_absent
-      << "</td>";
+      << Fixed(r.precision, 3) << "</td><td>" << Fixed(r.recall, 3) << "</td><td>" << Fixed(r.f1, 3)
+      << "</td><td>" << Fixed(r.centre_recall, 3) << "</td><td>" << Fixed(r.mean_iou, 3)
+      << "</td><td>" << c.absent_frames << "</td><td>" << c.fp_on_absent << "</td>";
     for (int b = 0; b < kNumScaleBins; ++b) {
       s << "<td>" << Fixed(r.bin_recall[b]) << " <span class=\"dim\">(" << c.bin_truth[b]
         << ")</span></td>";
     }
-    s << "<td>" << views << "</td><td>" << Fixed(ms, 1) << "</td><td class=\"notes\">"
-      << Escape(notes) << "</td></tr>";
+    s << "<td>" << views << "</td><td>" << Fixed(ms, 1) << "</td><td>" << Fixed(cpu_ms, 1)
+      << "</td><td class=\"notes\">" << Escape(notes) << "</td></tr>";
   };
   for (const RunGroup& g : groups) {
     for (const SequenceRun* r : g.runs) {
@@ -289,17 +298,18 @@ std::string DetailTable(const std::vector<RunGroup>& groups) {
       if (!r->teach_error.empty()) notes += "teach failed: " + r->teach_error + ". ";
       if (r->detect_errors) notes += std::to_string(r->detect_errors) + " detect errors. ";
       for (const std::string& e : r->errors) notes += e + ". ";
-      row(g, r->sequence, r->counts, views, r->ms_per_frame(), notes, false);
+      row(g, r->sequence, r->counts, views, r->ms_per_frame(), r->cpu_ms_per_frame(), notes, false);
     }
     if (g.runs.size() > 1) {
-      row(g, "overall", g.overall, "",
-          g.frames_timed ? g.detect_ms_total / static_cast<double>(g.frames_timed) : 0.0, "",
-          true);
+      const double n = static_cast<double>(std::max<int64_t>(g.frames_timed, 1));
+      row(g, "overall", g.overall, "", g.detect_ms_total / n, g.detect_cpu_ms_total / n, "", true);
     }
   }
   s << "</tbody></table><p class=\"note\">R scale: recall on the frames whose ground-truth "
        "linear size sqrt(w&middot;h) relative to the teach box's falls in the bin (number of such "
-       "frames in brackets). ms / frame: the method's call alone (no decoding).</p></details>";
+       "frames in brackets). ms / frame: wall time of the method's call alone (no decoding); CPU "
+       "ms / frame: the CPU time of the calling thread in it (robust to a busy machine; exact with "
+       "--jobs &gt; 1, where OpenCV runs single-threaded).</p></details>";
   return s.str();
 }
 
@@ -322,8 +332,8 @@ std::string ScalePlots(const EvalConfig& config, const std::vector<RunGroup>& gr
       if (g.stride != stride) continue;
       if (p.x_ticks.empty()) {
         for (int b = 0; b < kNumScaleBins; ++b) {
-          p.x_ticks.push_back(
-              {b, std::string(ScaleBinLabel(b)) + " (" + std::to_string(g.overall.bin_truth[b]) + ")"});
+          p.x_ticks.push_back({b, std::string(ScaleBinLabel(b)) + " (" +
+                                      std::to_string(g.overall.bin_truth[b]) + ")"});
         }
       }
       Series series;
@@ -368,8 +378,8 @@ std::string ViewPlots(const EvalConfig& config, const std::vector<RunGroup>& gro
     Plot p;
     p.width = 420;
     p.height = 220;
-    const int last = config.max_frames > 0 ? std::min(config.max_frames, seq->num_frames())
-                                           : seq->num_frames();
+    const int last =
+        config.max_frames > 0 ? std::min(config.max_frames, seq->num_frames()) : seq->num_frames();
     p.x_min = seq->teach_frame;
     p.x_max = std::max(last, seq->teach_frame + 1);
     p.x_label = "frame";
@@ -417,8 +427,7 @@ std::string ViewPlots(const EvalConfig& config, const std::vector<RunGroup>& gro
     for (int x = 0; x <= last; x += x_step) {
       if (x >= seq->teach_frame) p.x_ticks.push_back({x, std::to_string(x)});
     }
-    s << "<figure><figcaption>" << Escape(name) << "</figcaption>" << RenderPlot(p)
-      << "</figure>";
+    s << "<figure><figcaption>" << Escape(name) << "</figcaption>" << RenderPlot(p) << "</figure>";
   }
   s << "</div>";
   return s.str();
@@ -457,12 +466,16 @@ std::string Thumbnail(const Sequence& seq, int frame, const std::vector<std::vec
 
 std::string OutcomeClass(FrameOutcome o) {
   switch (o) {
-    case FrameOutcome::kHit: return "tp";
-    case FrameOutcome::kMiss: return "miss";
+    case FrameOutcome::kHit:
+      return "tp";
+    case FrameOutcome::kMiss:
+      return "miss";
     case FrameOutcome::kWrongPlace:
     case FrameOutcome::kFalseOnAbsent:
-    case FrameOutcome::kHitAndFalse: return "fp";
-    case FrameOutcome::kCorrectReject: return "tn";
+    case FrameOutcome::kHitAndFalse:
+      return "fp";
+    case FrameOutcome::kCorrectReject:
+      return "tn";
   }
   return "";
 }
@@ -509,9 +522,8 @@ std::string Strips(const EvalConfig& config, const std::vector<RunGroup>& groups
     const Sequence* seq = FindSequence(sequences, name);
     if (!seq) continue;
     s << "<section class=\"seq\"><h3>" << Escape(name) << " <span class=\"dim\">"
-      << seq->num_frames() << " frames, teach box "
-      << Fixed(seq->teach_box().w, 0) << "&times;" << Fixed(seq->teach_box().h, 0)
-      << " px</span></h3>";
+      << seq->num_frames() << " frames, teach box " << Fixed(seq->teach_box().w, 0) << "&times;"
+      << Fixed(seq->teach_box().h, 0) << " px</span></h3>";
     bool first = true;
     std::ostringstream others;
     for (const RunGroup& g : groups) {
@@ -524,7 +536,8 @@ std::string Strips(const EvalConfig& config, const std::vector<RunGroup>& groups
             << MethodColour(MethodIndex(config, g.method)) << "\"></span>" << Escape(g.method)
             << ", stride " << g.stride << " <span class=\"dim\">F1 " << Fixed(rates.f1) << ", P "
             << Fixed(rates.precision) << ", R " << Fixed(rates.recall) << "</span></h4>"
-            << Strip(*seq, *r, is_primary ? config.strip_frames : std::max(1, config.strip_frames / 2),
+            << Strip(*seq, *r,
+                     is_primary ? config.strip_frames : std::max(1, config.strip_frames / 2),
                      is_primary && first);
       if (is_primary) {
         s << block.str();
@@ -628,12 +641,20 @@ std::vector<size_t> SelectStripFrames(const SequenceRun& run, int count) {
   std::vector<size_t> hits, misses, falses, rejects;
   for (size_t i = 0; i < run.frames.size(); ++i) {
     switch (run.frames[i].outcome) {
-      case FrameOutcome::kHit: hits.push_back(i); break;
-      case FrameOutcome::kMiss: misses.push_back(i); break;
+      case FrameOutcome::kHit:
+        hits.push_back(i);
+        break;
+      case FrameOutcome::kMiss:
+        misses.push_back(i);
+        break;
       case FrameOutcome::kWrongPlace:
       case FrameOutcome::kFalseOnAbsent:
-      case FrameOutcome::kHitAndFalse: falses.push_back(i); break;
-      case FrameOutcome::kCorrectReject: rejects.push_back(i); break;
+      case FrameOutcome::kHitAndFalse:
+        falses.push_back(i);
+        break;
+      case FrameOutcome::kCorrectReject:
+        rejects.push_back(i);
+        break;
     }
   }
   if (count <= 0) return {};
@@ -648,9 +669,18 @@ std::vector<size_t> SelectStripFrames(const SequenceRun& run, int count) {
   int left = count - n_miss - n_false - n_reject - n_hit;
   while (left > 0) {
     const int before = left;
-    if (left > 0 && n_false < static_cast<int>(falses.size())) { ++n_false; --left; }
-    if (left > 0 && n_miss < static_cast<int>(misses.size())) { ++n_miss; --left; }
-    if (left > 0 && n_reject < static_cast<int>(rejects.size())) { ++n_reject; --left; }
+    if (left > 0 && n_false < static_cast<int>(falses.size())) {
+      ++n_false;
+      --left;
+    }
+    if (left > 0 && n_miss < static_cast<int>(misses.size())) {
+      ++n_miss;
+      --left;
+    }
+    if (left > 0 && n_reject < static_cast<int>(rejects.size())) {
+      ++n_reject;
+      --left;
+    }
     if (left == before) break;
   }
   std::vector<size_t> chosen;
@@ -677,10 +707,11 @@ std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& 
   html << "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\">"
        << "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">"
        << "<title>reacq-eval report</title><style>" << kCss << "</style></head><body><main>";
-  html << "<header><h1>Reacquisition evaluation</h1><div class=\"meta\">" << date
-       << " &middot; " << sequences.size() << " sequence(s) &middot; " << config.methods.size()
+  html << "<header><h1>Reacquisition evaluation</h1><div class=\"meta\">" << date << " &middot; "
+       << sequences.size() << " sequence(s) &middot; " << config.methods.size()
        << " method(s) &middot; preset <b>" << Escape(config.preset) << "</b> &middot; wall time "
-       << Fixed(wall_s, 1) << " s &middot; " << config.jobs << " job(s) &middot; source " << REACQ_EVAL_GIT;
+       << Fixed(wall_s, 1) << " s &middot; " << config.jobs << " job(s) &middot; source "
+       << REACQ_EVAL_GIT;
   if (config.max_frames > 0) html << " &middot; first " << config.max_frames << " frames";
   html << "</div><p><code>" << Escape(config.command_line) << "</code></p>";
   // Options differing from the product's defaults, per engine method.
@@ -702,9 +733,9 @@ std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& 
   }
   html << "</header>";
 
-  html << "<nav><a href=\"#summary\">Summary</a><a href=\"#scale\">Recall vs scale</a><a href=\"#views\">Views over time</a>"
-       << (config.strip_frames > 0 ? "<a href=\"#frames\">Annotated frames</a>" : "")
-       << "</nav>";
+  html << "<nav><a href=\"#summary\">Summary</a><a href=\"#scale\">Recall vs scale</a><a "
+          "href=\"#views\">Views over time</a>"
+       << (config.strip_frames > 0 ? "<a href=\"#frames\">Annotated frames</a>" : "") << "</nav>";
   html << "<h2 id=\"summary\">Summary</h2>" << SummaryTables(config, groups) << DetailTable(groups);
   html << "<h2 id=\"scale\">Recall against scale change</h2>"
           "<p class=\"note\">Scale change: linear size of the ground-truth box relative to the "
@@ -715,7 +746,8 @@ std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& 
           "(paper Fig. 8); single-view stays at 1 by construction.</p>"
        << ViewPlots(config, groups, sequences);
   if (config.strip_frames > 0) {
-    html << "<h2 id=\"frames\">Annotated frames</h2><p class=\"key\"><span><i style=\"border-color:#e61e1e\">"
+    html << "<h2 id=\"frames\">Annotated frames</h2><p class=\"key\"><span><i "
+            "style=\"border-color:#e61e1e\">"
             "</i>reported region (reconstituted gesture)</span><span><i style=\"border-color:"
             "#28c828\"></i>ground truth</span><span>captions: TP, miss, FP (wrong place or on "
             "a frame where the object is absent), IoU, confidence c, views v</span></p>"

@@ -12,7 +12,9 @@ using ::testing::HasSubstr;
 using ::testing::Not;
 
 TEST(Base64Test, KnownVectors) {
-  auto b = [](const std::string& s) { return Base64(std::vector<unsigned char>(s.begin(), s.end())); };
+  auto b = [](const std::string& s) {
+    return Base64(std::vector<unsigned char>(s.begin(), s.end()));
+  };
   EXPECT_EQ(b(""), "");
   EXPECT_EQ(b("f"), "Zg==");
   EXPECT_EQ(b("fo"), "Zm8=");
@@ -43,7 +45,8 @@ TEST(SelectStripFramesTest, MixesMissesAndFalsePositivesAmongHits) {
   int misses = 0, falses = 0, rejects = 0;
   for (size_t i : chosen) {
     misses += outcomes[i] == FrameOutcome::kMiss;
-    falses += outcomes[i] == FrameOutcome::kWrongPlace || outcomes[i] == FrameOutcome::kFalseOnAbsent;
+    falses +=
+        outcomes[i] == FrameOutcome::kWrongPlace || outcomes[i] == FrameOutcome::kFalseOnAbsent;
     rejects += outcomes[i] == FrameOutcome::kCorrectReject;
   }
   EXPECT_EQ(misses, 2);
@@ -53,7 +56,8 @@ TEST(SelectStripFramesTest, MixesMissesAndFalsePositivesAmongHits) {
 }
 
 TEST(SelectStripFramesTest, ShortCategoriesGiveTheirSlotsAway) {
-  const SequenceRun all_misses = RunWithOutcomes(std::vector<FrameOutcome>(20, FrameOutcome::kMiss));
+  const SequenceRun all_misses =
+      RunWithOutcomes(std::vector<FrameOutcome>(20, FrameOutcome::kMiss));
   EXPECT_EQ(SelectStripFrames(all_misses, 6).size(), 6u);
   const SequenceRun few = RunWithOutcomes({FrameOutcome::kHit, FrameOutcome::kMiss});
   EXPECT_EQ(SelectStripFrames(few, 6).size(), 2u);
@@ -63,7 +67,8 @@ TEST(SelectStripFramesTest, ShortCategoriesGiveTheirSlotsAway) {
 TEST(ReportTest, IsOneSelfContainedPage) {
   testing::TempDir tmp;
   const std::string dir = tmp.path() + "/toy";
-  testing::WriteSequence(dir, {{40, 30, 100, 80}, {44, 30, 100, 80}, {0, 0, 0, 0}, {30, 20, 160, 120}});
+  testing::WriteSequence(dir,
+                         {{40, 30, 100, 80}, {44, 30, 100, 80}, {0, 0, 0, 0}, {30, 20, 160, 120}});
   auto seq = LoadSequence(dir);
   ASSERT_TRUE(seq.ok());
   auto config = ParseFlags({"reacq-eval", "--method", "oracle,sv-sift", "--stride", "1,2", dir});
@@ -86,13 +91,15 @@ TEST(ReportTest, IsOneSelfContainedPage) {
   EXPECT_THAT(html, Not(HasSubstr("<link")));
   EXPECT_THAT(html, Not(HasSubstr("<script")));
   EXPECT_TRUE(WriteReport(tmp.path() + "/report.html", *config, groups, {*seq}, 1.0).ok());
-  EXPECT_FALSE(WriteReport(tmp.path() + "/no/such/dir/report.html", *config, groups, {*seq}, 1.0).ok());
+  EXPECT_FALSE(
+      WriteReport(tmp.path() + "/no/such/dir/report.html", *config, groups, {*seq}, 1.0).ok());
 }
 
 TEST(SummaryTest, JsonHoldsEveryRunAndTheOverall) {
   testing::TempDir tmp;
   const std::string dir = tmp.path() + "/toy";
-  testing::WriteSequence(dir, {{40, 30, 100, 80}, {44, 30, 100, 80}, {0, 0, 0, 0}, {30, 20, 160, 120}});
+  testing::WriteSequence(dir,
+                         {{40, 30, 100, 80}, {44, 30, 100, 80}, {0, 0, 0, 0}, {30, 20, 160, 120}});
   auto seq = LoadSequence(dir);
   ASSERT_TRUE(seq.ok());
   auto config = ParseFlags({"reacq-eval", "--method", "oracle", dir});

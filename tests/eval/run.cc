@@ -1,5 +1,8 @@
 #include "tests/eval/run.h"
 
+#include <time.h>
+
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -9,6 +12,12 @@ namespace reacq::eval {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+
+double ThreadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec / 1e6;
+}
 
 double MsSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
@@ -81,9 +90,11 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
       input.frame = f;
       input.timestamp_ns = TimestampNs(f);
       input.truth = sequence.truth[f - 1];
+      const double cpu_start = ThreadCpuMs();
       const auto start = Clock::now();
       auto step = impl->Detect(input);
       record.ms = MsSince(start);
+      run.detect_cpu_ms_total += ThreadCpuMs() - cpu_start;
       if (step.ok()) {
         record.detections = std::move(step->detections);
         record.num_views = step->num_views;
@@ -131,6 +142,39 @@ Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
       }
       out << "\n";
     }
+  }
+  out.flush();
+  if (!out) return Internal("error while writing " + path);
+  return Status::Ok();
+}
+
+Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const std::string& path) {
+  std::ofstream out(path);
+  if (!out) return InvalidArgument("cannot write " + path);
+  out << "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms\n";
+  char buf[256];
+  for (const FrameRecord& record : run.frames) {
+    const std::optional<Box>& truth = sequence.truth[record.frame - 1];
+    out << record.frame << ",";
+    if (truth) {
+      std::snprintf(buf, sizeof(buf), "%.2f,%.2f,%.2f,%.2f,", truth->x, truth->y, truth->w,
+                    truth->h);
+      out << buf;
+    } else {
+      out << ",,,,";
+    }
+    double confidence = -1;
+    for (const MethodDetection& d : record.detections)
+      confidence = std::max(confidence, d.confidence);
+    std::snprintf(buf, sizeof(buf), "%s,%zu,%.4f,", FrameOutcomeName(record.outcome),
+                  record.detections.size(), record.best_iou);
+    out << buf;
+    if (confidence >= 0) {
+      std::snprintf(buf, sizeof(buf), "%.4g", confidence);
+      out << buf;
+    }
+    std::snprintf(buf, sizeof(buf), ",%d,%.2f\n", record.num_views, record.ms);
+    out << buf;
   }
   out.flush();
   if (!out) return Internal("error while writing " + path);

@@ -37,12 +37,18 @@ struct SequenceRun {
   int detect_errors = 0;
   double teach_ms = 0.0;
   double detect_ms_total = 0.0;
+  // CPU time of the calling thread in the method's calls: robust to a busy machine, exact when
+  // OpenCV runs single-threaded (--jobs > 1), an undercount when it hands work to other threads.
+  double detect_cpu_ms_total = 0.0;
   double wall_s = 0.0;
   bool aborted = false;  // stopped early (unreadable frame)
   int planned_frames = 0;
 
   double ms_per_frame() const {
     return frames.empty() ? 0.0 : detect_ms_total / static_cast<double>(frames.size());
+  }
+  double cpu_ms_per_frame() const {
+    return frames.empty() ? 0.0 : detect_cpu_ms_total / static_cast<double>(frames.size());
   }
 };
 
@@ -55,5 +61,10 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
 // OUT/<seq>.detections.csv: header `frame,object,confidence,x,y,w,h,polygon`, one row per
 // reported detection.
 Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path);
+
+// OUT/<seq>.frames.csv, one row per evaluated frame, for finding the frames a change affects:
+// `frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms`
+// (truth empty where absent; confidence of the most confident detection, empty when none).
+Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const std::string& path);
 
 }  // namespace reacq::eval

@@ -1,10 +1,10 @@
 #include "tests/eval/run.h"
 
-#include <fstream>
-#include <sstream>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <fstream>
+#include <sstream>
 
 #include "tests/eval/eval_test_util.h"
 
@@ -121,12 +121,28 @@ TEST_F(RunTest, DetectionsCsvHasTheSpecifiedHeaderAndRows) {
   std::getline(in, header);
   std::getline(in, first);
   EXPECT_EQ(header, "frame,object,confidence,x,y,w,h,polygon");
-  EXPECT_EQ(first, "2,slide,1,66.00,52.00,160.00,120.00,66.00 52.00 226.00 52.00 226.00 172.00 "
-                   "66.00 172.00");
+  EXPECT_EQ(first,
+            "2,slide,1,66.00,52.00,160.00,120.00,66.00 52.00 226.00 52.00 226.00 172.00 "
+            "66.00 172.00");
   int rows = 1;
   std::string line;
   while (std::getline(in, line)) ++rows;
   EXPECT_EQ(rows, 6);  // frame 6 is absent: no row
+}
+
+TEST_F(RunTest, FramesCsvHasOneRowPerEvaluatedFrame) {
+  const SequenceRun run = RunSequence(seq_, Spec("oracle"), 1, 0);
+  const std::string path = tmp_.path() + "/frames.csv";
+  ASSERT_TRUE(WriteFramesCsv(run, seq_, path).ok());
+  std::ifstream in(path);
+  std::vector<std::string> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  ASSERT_EQ(lines.size(), 8u);
+  EXPECT_EQ(
+      lines[0],
+      "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms");
+  EXPECT_THAT(lines[1], ::testing::StartsWith("2,66.00,52.00,160.00,120.00,TP,1,1.0000,1,-1,"));
+  EXPECT_THAT(lines[5], ::testing::StartsWith("6,,,,,absent,0,0.0000,,-1,"));
 }
 
 }  // namespace

@@ -7,9 +7,8 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <sstream>
-
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 namespace reacq::eval {
 namespace {
@@ -76,9 +75,8 @@ std::string FrameName(int frame, const std::string& ext) {
 Status CheckLineCount(const std::string& path, size_t num_lines, const std::string& frames_dir,
                       int num_frames, const std::string& ext) {
   if (static_cast<int>(num_lines) == num_frames) return Status::Ok();
-  const std::string range = num_frames > 0 ? " (" + FrameName(1, ext) + " .. " +
-                                                 FrameName(num_frames, ext) + ")"
-                                           : "";
+  const std::string range =
+      num_frames > 0 ? " (" + FrameName(1, ext) + " .. " + FrameName(num_frames, ext) + ")" : "";
   std::ostringstream msg;
   msg << path << ": " << num_lines << " lines for " << num_frames << " frames in " << frames_dir
       << range << "; ";
@@ -114,8 +112,7 @@ StatusOr<std::optional<Box>> ParseBoxLine(const std::string& path, int line_numb
 }
 
 StatusOr<std::vector<Point>> ParsePoints(const std::string& path, int line_number,
-                                         const std::vector<std::string>& tokens,
-                                         size_t first) {
+                                         const std::vector<std::string>& tokens, size_t first) {
   std::vector<Point> points;
   if ((tokens.size() - first) % 2 != 0) {
     return InvalidArgument(Where(path, line_number) + "odd number of coordinates (" +
@@ -161,9 +158,8 @@ StatusOr<Sequence> LoadSequence(const std::string& dir_arg) {
     if (e != ".jpg" && e != ".jpeg" && e != ".png") continue;
     const int index = std::atoi(stem.c_str());
     if (frames.count(index)) {
-      return InvalidArgument("two files for frame " + std::to_string(index) + " in " +
-                             frames_dir + ": " + fs::path(frames[index]).filename().string() +
-                             " and " + file);
+      return InvalidArgument("two files for frame " + std::to_string(index) + " in " + frames_dir +
+                             ": " + fs::path(frames[index]).filename().string() + " and " + file);
     }
     frames[index] = entry.path().string();
     ext = entry.path().extension().string();
@@ -248,8 +244,8 @@ StatusOr<Sequence> LoadSequence(const std::string& dir_arg) {
 
 StatusOr<cv::Mat> ReadFrame(const Sequence& sequence, int frame) {
   if (frame < 1 || frame > sequence.num_frames()) {
-    return NotFound("frame " + std::to_string(frame) + " is outside " + sequence.dir +
-                    " (1.." + std::to_string(sequence.num_frames()) + ")");
+    return NotFound("frame " + std::to_string(frame) + " is outside " + sequence.dir + " (1.." +
+                    std::to_string(sequence.num_frames()) + ")");
   }
   const std::string& path = sequence.frame_paths[frame - 1];
   cv::Mat image;
@@ -259,17 +255,16 @@ StatusOr<cv::Mat> ReadFrame(const Sequence& sequence, int frame) {
     return InvalidArgument("cannot decode frame " + path + ": " + e.what());
   }
   if (image.empty()) {
-    return InvalidArgument("cannot decode frame " + path +
-                           " (unreadable or not an image; frame " + std::to_string(frame) +
-                           " of " + sequence.name + ")");
+    return InvalidArgument("cannot decode frame " + path + " (unreadable or not an image; frame " +
+                           std::to_string(frame) + " of " + sequence.name + ")");
   }
   return image;
 }
 
 std::vector<int> EvaluatedFrames(const Sequence& sequence, int stride, int max_frames) {
   std::vector<int> frames;
-  const int last = max_frames > 0 ? std::min(max_frames, sequence.num_frames())
-                                  : sequence.num_frames();
+  const int last =
+      max_frames > 0 ? std::min(max_frames, sequence.num_frames()) : sequence.num_frames();
   for (int f = sequence.teach_frame + std::max(stride, 1); f <= last; f += std::max(stride, 1)) {
     frames.push_back(f);
   }
@@ -282,8 +277,7 @@ StatusOr<std::vector<std::string>> ExpandSequenceDirs(const std::vector<std::str
   for (const std::string& arg : args) {
     if (!fs::exists(arg, ec)) return NotFound("sequence folder " + arg + " does not exist");
     if (!fs::is_directory(arg, ec)) return InvalidArgument(arg + " is not a folder");
-    if (fs::exists(fs::path(arg) / "teach.txt", ec) ||
-        fs::exists(fs::path(arg) / "frames", ec)) {
+    if (fs::exists(fs::path(arg) / "teach.txt", ec) || fs::exists(fs::path(arg) / "frames", ec)) {
       out.push_back(arg);
       continue;
     }

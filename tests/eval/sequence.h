@@ -4,11 +4,10 @@
 // error names the file (and the line) at fault.
 #pragma once
 
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "core/common/status.h"
 #include "tests/eval/metrics.h"
@@ -18,11 +17,11 @@ namespace reacq::eval {
 struct Sequence {
   std::string name;  // the folder's name, e.g. "tld_car"
   std::string dir;
-  std::vector<std::string> frame_paths;         // [i] is frame i + 1
-  std::vector<std::optional<Box>> truth;        // per frame; nullopt where absent
+  std::vector<std::string> frame_paths;            // [i] is frame i + 1
+  std::vector<std::optional<Box>> truth;           // per frame; nullopt where absent
   std::vector<std::vector<Point>> truth_polygons;  // per frame when the polygon file exists
                                                    // (empty where absent), else empty
-  int teach_frame = 1;                          // 1-based
+  int teach_frame = 1;                             // 1-based
   std::vector<Point> teach_polygon;
 
   int num_frames() const { return static_cast<int>(frame_paths.size()); }

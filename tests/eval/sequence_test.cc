@@ -112,7 +112,8 @@ TEST(LoadSequenceTest, AnUnreadableFrameIsNamedWhenRead) {
   ASSERT_TRUE(seq.ok()) << seq.status().ToString();
   auto image = ReadFrame(*seq, 3);
   EXPECT_EQ(image.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_THAT(image.status().message(), HasSubstr("cannot decode frame " + dir + "/frames/000003.jpg"));
+  EXPECT_THAT(image.status().message(),
+              HasSubstr("cannot decode frame " + dir + "/frames/000003.jpg"));
 }
 
 TEST(LoadSequenceTest, BadTeachLinesAreNamed) {

@@ -71,6 +71,7 @@ std::vector<RunGroup> GroupRuns(const EvalConfig& config, const std::vector<Sequ
         g.runs.push_back(&r);
         g.overall.Add(r.counts);
         g.detect_ms_total += r.detect_ms_total;
+        g.detect_cpu_ms_total += r.detect_cpu_ms_total;
         g.frames_timed += static_cast<int64_t>(r.frames.size());
       }
       groups.push_back(std::move(g));
@@ -136,13 +137,15 @@ json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups,
       s["sequence"] = r->sequence;
       s["frames_planned"] = r->planned_frames;
       s["ms_per_frame"] = r->ms_per_frame();
+      s["cpu_ms_per_frame"] = r->cpu_ms_per_frame();
       s["teach_ms"] = r->teach_ms;
       s["wall_s"] = r->wall_s;
       s["views_after_teach"] = r->views_after_teach;
       const json series = ViewSeries(*r);
-      s["views_final"] = series.empty() ? json(r->views_after_teach >= 0 ? json(r->views_after_teach)
-                                                                          : json(nullptr))
-                                        : series.back()[1];
+      s["views_final"] =
+          series.empty()
+              ? json(r->views_after_teach >= 0 ? json(r->views_after_teach) : json(nullptr))
+              : series.back()[1];
       s["views_series"] = series;
       s["teach_error"] = r->teach_error.empty() ? json(nullptr) : json(r->teach_error);
       s["detect_errors"] = r->detect_errors;
@@ -154,6 +157,8 @@ json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups,
     json overall = MetricsJson(g.overall);
     overall["ms_per_frame"] =
         g.frames_timed > 0 ? g.detect_ms_total / static_cast<double>(g.frames_timed) : 0.0;
+    overall["cpu_ms_per_frame"] =
+        g.frames_timed > 0 ? g.detect_cpu_ms_total / static_cast<double>(g.frames_timed) : 0.0;
     gj["overall"] = overall;
     runs.push_back(gj);
   }
@@ -172,21 +177,22 @@ void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out) {
   };
   out << "\nDetection at IoU >= 0.5 (precision TP/(TP+FP), recall TP/truth; ctr-R: centre of a "
          "detection in the box; mIoU: of TPs;\nabsent: frames without the object, FP@abs: "
-         "detections there; views: in the model at the end)\n";
+         "detections there; views: in the model at the end;\nms/f: wall time of the method's call "
+         "per frame, cpu/f: its thread's CPU time)\n";
   header(out);
   out << Pad("frames", 7) << Pad("truth", 7) << Pad("TP", 6) << Pad("FP", 6) << Pad("prec", 7)
       << Pad("recall", 7) << Pad("F1", 7) << Pad("ctr-R", 7) << Pad("mIoU", 7) << Pad("absent", 7)
-      << Pad("FP@abs", 7) << Pad("views", 6) << Pad("ms/f", 8) << "\n";
+      << Pad("FP@abs", 7) << Pad("views", 6) << Pad("ms/f", 8) << Pad("cpu/f", 8) << "\n";
   auto row = [&](const std::string& method, int stride, const std::string& seq, const Counts& c,
-                 const std::string& views, double ms, const std::string& note) {
+                 const std::string& views, double ms, double cpu_ms, const std::string& note) {
     const Rates r = ComputeRates(c);
     out << Pad(method, mw, true) << " " << Pad(std::to_string(stride), 6) << "  "
-        << Pad(seq, sw, true) << Pad(std::to_string(c.frames), 7)
-        << Pad(std::to_string(c.truth), 7) << Pad(std::to_string(c.tp), 6)
-        << Pad(std::to_string(c.fp), 6) << Pad(Fixed(r.precision), 7) << Pad(Fixed(r.recall), 7)
-        << Pad(Fixed(r.f1), 7) << Pad(Fixed(r.centre_recall), 7) << Pad(Fixed(r.mean_iou), 7)
+        << Pad(seq, sw, true) << Pad(std::to_string(c.frames), 7) << Pad(std::to_string(c.truth), 7)
+        << Pad(std::to_string(c.tp), 6) << Pad(std::to_string(c.fp), 6)
+        << Pad(Fixed(r.precision), 7) << Pad(Fixed(r.recall), 7) << Pad(Fixed(r.f1), 7)
+        << Pad(Fixed(r.centre_recall), 7) << Pad(Fixed(r.mean_iou), 7)
         << Pad(std::to_string(c.absent_frames), 7) << Pad(std::to_string(c.fp_on_absent), 7)
-        << Pad(views, 6) << Pad(Fixed(ms, 1), 8) << note << "\n";
+        << Pad(views, 6) << Pad(Fixed(ms, 1), 8) << Pad(Fixed(cpu_ms, 1), 8) << note << "\n";
   };
   for (const RunGroup& g : groups) {
     for (const SequenceRun* r : g.runs) {
@@ -201,11 +207,13 @@ void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out) {
       if (!r->teach_error.empty()) note += "  [teach failed: " + r->teach_error + "]";
       if (r->detect_errors > 0) note += "  [" + std::to_string(r->detect_errors) + " errors]";
       if (r->aborted) note += "  [aborted]";
-      row(g.method, g.stride, r->sequence, r->counts, views, r->ms_per_frame(), note);
+      row(g.method, g.stride, r->sequence, r->counts, views, r->ms_per_frame(),
+          r->cpu_ms_per_frame(), note);
     }
     if (g.runs.size() > 1) {
-      row(g.method, g.stride, "OVERALL", g.overall, "",
-          g.frames_timed > 0 ? g.detect_ms_total / static_cast<double>(g.frames_timed) : 0.0, "");
+      const double n = static_cast<double>(std::max<int64_t>(g.frames_timed, 1));
+      row(g.method, g.stride, "OVERALL", g.overall, "", g.detect_ms_total / n,
+          g.detect_cpu_ms_total / n, "");
     }
   }
 

@@ -1,11 +1,10 @@
 // summary.json, the printed table, and the --check of results against thresholds.json.
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <ostream>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "core/common/status.h"
 #include "tests/eval/flags.h"
@@ -21,6 +20,7 @@ struct RunGroup {
   std::vector<const SequenceRun*> runs;
   Counts overall;
   double detect_ms_total = 0.0;
+  double detect_cpu_ms_total = 0.0;
   int64_t frames_timed = 0;
 };
 
