@@ -185,7 +185,13 @@ INSTANTIATE_TEST_SUITE_P(OutliersAndNoise, RansacSweepTest,
                                            RansacCase{0.8, 0.0, 1e-6, 8000},
                                            RansacCase{0.0, 1.0, 0.5}, RansacCase{0.5, 1.0, 0.6},
                                            RansacCase{0.6, 2.0, 1.2},
-                                           RansacCase{0.75, 2.0, 1.2, 4000}));
+                                           RansacCase{0.75, 2.0, 1.2, 4000}),
+                         [](const ::testing::TestParamInfo<RansacCase>& param_info) {
+                           const RansacCase& c = param_info.param;
+                           return "outliers" + std::to_string(static_cast<int>(c.outliers * 100)) +
+                                  "pct_noise" + std::to_string(static_cast<int>(c.noise_px * 10)) +
+                                  "tenths_N" + std::to_string(c.iterations);
+                         });
 
 TEST(RansacTest, SameInputAndSeedGiveBitIdenticalOutput) {
   const Correspondences c = MakeCorrespondences(200, 0.5, 1.0, 5, TrueHomography(), {});
