@@ -12,22 +12,22 @@ namespace {
 // Words that carry no identity ("the pallet of tires" = "tire pallet").
 const std::set<std::string>& FillerWords() {
   static const std::set<std::string> words = {
-      "a",    "an",   "the",   "of",    "some",  "that",   "this",  "these", "those",
-      "my",   "your", "our",   "its",   "their", "please", "one",   "thing", "object",
-      "for",  "to",   "there", "here",  "over",  "again",  "now",   "me",    "and",
-      "just", "any",  "kind",  "sort",  "item",  "called", "named", "which", "is",
-      "are",  "was",  "were",  "you",   "u",     "we",     "us",    "him",   "her",
-      "them", "all",  "yonder", "last", "seen",  "located", "sitting", "standing", "lying",
-      "stuff"};
+      "a",      "an",     "the",     "of",      "some",     "that",  "this",   "these",
+      "those",  "my",     "your",    "our",     "its",      "their", "please", "one",
+      "thing",  "object", "for",     "to",      "there",    "here",  "over",   "again",
+      "now",    "me",     "and",     "just",    "any",      "kind",  "sort",   "item",
+      "called", "named",  "which",   "is",      "are",      "was",   "were",   "you",
+      "u",      "we",     "us",      "him",     "her",      "them",  "all",    "yonder",
+      "last",   "seen",   "located", "sitting", "standing", "lying", "stuff"};
   return words;
 }
 
 // Irregular plurals; everything else goes through the suffix rules of Singular().
 const std::map<std::string, std::string>& IrregularPlurals() {
   static const std::map<std::string, std::string> words = {
-      {"shelves", "shelf"}, {"knives", "knife"}, {"people", "person"}, {"children", "child"},
-      {"men", "man"},       {"women", "woman"},  {"feet", "foot"},     {"mice", "mouse"},
-      {"teeth", "tooth"},   {"leaves", "leaf"},  {"halves", "half"},   {"wolves", "wolf"},
+      {"shelves", "shelf"}, {"knives", "knife"},  {"people", "person"},   {"children", "child"},
+      {"men", "man"},       {"women", "woman"},   {"feet", "foot"},       {"mice", "mouse"},
+      {"teeth", "tooth"},   {"leaves", "leaf"},   {"halves", "half"},     {"wolves", "wolf"},
       {"boxes", "box"},     {"series", "series"}, {"species", "species"}, {"glasses", "glass"}};
   return words;
 }
@@ -35,47 +35,46 @@ const std::map<std::string, std::string>& IrregularPlurals() {
 // A small synonym table, word sequence -> canonical words. Applied to names and expressions
 // alike, so either spelling in a name matches either in a command.
 const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>>& Synonyms() {
-  static const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>> table =
-      {
-          {{"tyre"}, {"tire"}},
-          {{"lorry"}, {"truck"}},
-          {{"carton"}, {"box"}},
-          {{"cardboard", "box"}, {"box"}},
-          {{"skid"}, {"pallet"}},
-          {{"washer"}, {"washing", "machine"}},
-          {{"washing", "mashine"}, {"washing", "machine"}},
-          {{"laundry", "machine"}, {"washing", "machine"}},
-          {{"fridge"}, {"refrigerator"}},
-          {{"genset"}, {"generator"}},
-          {{"gen", "set"}, {"generator"}},
-          {{"couch"}, {"sofa"}},
-          {{"settee"}, {"sofa"}},
-          {{"bicycle"}, {"bike"}},
-          {{"mug"}, {"cup"}},
-          {{"automobile"}, {"car"}},
-          {{"tv"}, {"television"}},
-          {{"telly"}, {"television"}},
-          {{"trashcan"}, {"trash", "can"}},
-          {{"garbage", "can"}, {"trash", "can"}},
-          {{"garbage", "bin"}, {"trash", "can"}},
-          {{"rubbish", "bin"}, {"trash", "can"}},
-          {{"waste", "bin"}, {"trash", "can"}},
-          {{"dustbin"}, {"trash", "can"}},
-          {{"trash", "bin"}, {"trash", "can"}},
-          {{"grey"}, {"gray"}},
-          {{"large"}, {"big"}},
-          {{"huge"}, {"big"}},
-          {{"little"}, {"small"}},
-          {{"tiny"}, {"small"}},
-          {{"wooden"}, {"wood"}},
-          {{"drum"}, {"barrel"}},
-          {{"poster"}, {"picture"}},
-          {{"painting"}, {"picture"}},
-          {{"image"}, {"picture"}},
-          {{"photo"}, {"picture"}},
-          {{"photograph"}, {"picture"}},
-          {{"mural"}, {"picture"}},
-      };
+  static const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>> table = {
+      {{"tyre"}, {"tire"}},
+      {{"lorry"}, {"truck"}},
+      {{"carton"}, {"box"}},
+      {{"cardboard", "box"}, {"box"}},
+      {{"skid"}, {"pallet"}},
+      {{"washer"}, {"washing", "machine"}},
+      {{"washing", "mashine"}, {"washing", "machine"}},
+      {{"laundry", "machine"}, {"washing", "machine"}},
+      {{"fridge"}, {"refrigerator"}},
+      {{"genset"}, {"generator"}},
+      {{"gen", "set"}, {"generator"}},
+      {{"couch"}, {"sofa"}},
+      {{"settee"}, {"sofa"}},
+      {{"bicycle"}, {"bike"}},
+      {{"mug"}, {"cup"}},
+      {{"automobile"}, {"car"}},
+      {{"tv"}, {"television"}},
+      {{"telly"}, {"television"}},
+      {{"trashcan"}, {"trash", "can"}},
+      {{"garbage", "can"}, {"trash", "can"}},
+      {{"garbage", "bin"}, {"trash", "can"}},
+      {{"rubbish", "bin"}, {"trash", "can"}},
+      {{"waste", "bin"}, {"trash", "can"}},
+      {{"dustbin"}, {"trash", "can"}},
+      {{"trash", "bin"}, {"trash", "can"}},
+      {{"grey"}, {"gray"}},
+      {{"large"}, {"big"}},
+      {{"huge"}, {"big"}},
+      {{"little"}, {"small"}},
+      {{"tiny"}, {"small"}},
+      {{"wooden"}, {"wood"}},
+      {{"drum"}, {"barrel"}},
+      {{"poster"}, {"picture"}},
+      {{"painting"}, {"picture"}},
+      {{"image"}, {"picture"}},
+      {{"photo"}, {"picture"}},
+      {{"photograph"}, {"picture"}},
+      {{"mural"}, {"picture"}},
+  };
   return table;
 }
 
@@ -83,11 +82,11 @@ const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>>
 // ("blue truck" vs "red truck") contradict each other.
 int AttributeClass(const std::string& word) {
   static const std::map<std::string, int> classes = {
-      {"red", 1},   {"blue", 1},   {"green", 1},  {"yellow", 1}, {"black", 1},  {"white", 1},
-      {"orange", 1}, {"gray", 1},  {"brown", 1},  {"purple", 1}, {"pink", 1},   {"silver", 1},
-      {"big", 2},   {"small", 2},  {"left", 3},   {"right", 3},  {"top", 4},    {"bottom", 4},
-      {"upper", 4}, {"lower", 4},  {"front", 5},  {"back", 5},   {"rear", 5},   {"wood", 6},
-      {"metal", 6}, {"plastic", 6}, {"steel", 6}, {"empty", 7},  {"full", 7},   {"new", 8},
+      {"red", 1},    {"blue", 1},    {"green", 1}, {"yellow", 1}, {"black", 1}, {"white", 1},
+      {"orange", 1}, {"gray", 1},    {"brown", 1}, {"purple", 1}, {"pink", 1},  {"silver", 1},
+      {"big", 2},    {"small", 2},   {"left", 3},  {"right", 3},  {"top", 4},   {"bottom", 4},
+      {"upper", 4},  {"lower", 4},   {"front", 5}, {"back", 5},   {"rear", 5},  {"wood", 6},
+      {"metal", 6},  {"plastic", 6}, {"steel", 6}, {"empty", 7},  {"full", 7},  {"new", 8},
       {"old", 8}};
   auto it = classes.find(word);
   return it == classes.end() ? 0 : it->second;
@@ -100,7 +99,9 @@ std::string Singular(const std::string& w) {
     const std::string s(suffix);
     return w.size() > s.size() && w.compare(w.size() - s.size(), s.size(), s) == 0;
   };
-  if (w.size() <= 3 || std::any_of(w.begin(), w.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); })) {
+  if (w.size() <= 3 || std::any_of(w.begin(), w.end(), [](char c) {
+        return std::isdigit(static_cast<unsigned char>(c));
+      })) {
     return w;
   }
   if (ends_with("ies") && w.size() > 4) return w.substr(0, w.size() - 3) + "y";
@@ -163,7 +164,8 @@ std::vector<std::string> ApplySynonyms(const std::vector<std::string>& words) {
 }
 
 bool HasDigit(const std::string& w) {
-  return std::any_of(w.begin(), w.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+  return std::any_of(w.begin(), w.end(),
+                     [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
 }
 
 // Edits tolerated between two words, by the length of the shorter: none for 1-3 letters (too
@@ -332,14 +334,16 @@ GroundingResult Ground(std::string_view expression, const std::vector<NamedObjec
   std::vector<Scored> scored;
   for (const NamedObject& object : objects) {
     const WordScore w = ScoreWords(result.expression_words, NormalizeWords(object.name));
-    scored.push_back({{object.id, object.name, w.score}, w,
+    scored.push_back({{object.id, object.name, w.score},
+                      w,
                       w.score > 0.0 && (w.score >= options.min_score || w.covers_exactly)});
   }
   std::stable_sort(scored.begin(), scored.end(), [](const Scored& a, const Scored& b) {
     if (a.candidate.score != b.candidate.score) return a.candidate.score > b.candidate.score;
     return a.candidate.name < b.candidate.name;
   });
-  const auto best_it = std::find_if(scored.begin(), scored.end(), [](const Scored& s) { return s.plausible; });
+  const auto best_it =
+      std::find_if(scored.begin(), scored.end(), [](const Scored& s) { return s.plausible; });
   if (best_it == scored.end()) {
     result.status = GroundingStatus::kUnknown;
     for (const Scored& s : scored) {
@@ -358,9 +362,8 @@ GroundingResult Ground(std::string_view expression, const std::vector<NamedObjec
     return result;
   };
   // A unique exact match wins over near matches ("tire pallet" when "tire palette" also exists).
-  const int exact = static_cast<int>(std::count_if(scored.begin(), scored.end(), [](const Scored& s) {
-    return s.candidate.score >= 1.0;
-  }));
+  const int exact = static_cast<int>(std::count_if(
+      scored.begin(), scored.end(), [](const Scored& s) { return s.candidate.score >= 1.0; }));
   if (best.candidate.score >= 1.0 && exact == 1) return ok(best.candidate);
 
   // Several names hold every word of the expression equally well ("the graffiti" for "chicken

@@ -40,7 +40,8 @@ Words Tokenize(std::string_view text) {
   Words out;
   for (std::string w : Split(cleaned)) {
     auto ends_with = [&w](const std::string& suffix) {
-      return w.size() > suffix.size() && w.compare(w.size() - suffix.size(), suffix.size(), suffix) == 0;
+      return w.size() > suffix.size() &&
+             w.compare(w.size() - suffix.size(), suffix.size(), suffix) == 0;
     };
     if (ends_with("n't")) {
       out.push_back(w == "can't" ? "can" : w == "won't" ? "will" : w.substr(0, w.size() - 3));
@@ -48,9 +49,10 @@ Words Tokenize(std::string_view text) {
     } else if (ends_with("'s")) {
       const std::string base = w.substr(0, w.size() - 2);
       out.push_back(base);
-      static const Words kIsContractions = {"where", "what", "who", "how", "that", "it", "there",
-                                            "here"};
-      if (std::find(kIsContractions.begin(), kIsContractions.end(), base) != kIsContractions.end()) {
+      static const Words kIsContractions = {"where", "what", "who",   "how",
+                                            "that",  "it",   "there", "here"};
+      if (std::find(kIsContractions.begin(), kIsContractions.end(), base) !=
+          kIsContractions.end()) {
         out.push_back("is");
       }
     } else if (ends_with("'re")) {
@@ -77,16 +79,37 @@ bool StartsWith(const Words& words, size_t at, const Words& phrase) {
 
 // Politeness and sequencing around the command proper.
 void StripPoliteness(Words* words) {
-  static const std::vector<Words> kPrefixes = {
-      {"i", "would", "like", "you", "to"}, {"i", "want", "you", "to"}, {"i", "need", "you", "to"},
-      {"can", "you", "please"}, {"could", "you", "please"}, {"would", "you", "please"},
-      {"can", "you"}, {"could", "you"}, {"would", "you"}, {"will", "you"}, {"can", "u"},
-      {"go", "and"}, {"and", "then"}, {"try", "to"}, {"please"}, {"kindly"}, {"hey"}, {"hi"},
-      {"ok"}, {"okay"}, {"robot"}, {"reacq"}, {"now"}, {"then"}, {"and"}, {"first"}, {"next"},
-      {"so"}};
-  static const std::vector<Words> kSuffixes = {
-      {"thank", "you"}, {"right", "now"}, {"for", "me"}, {"please"}, {"now"}, {"quickly"},
-      {"thanks"}, {"asap"}, {"robot"}};
+  static const std::vector<Words> kPrefixes = {{"i", "would", "like", "you", "to"},
+                                               {"i", "want", "you", "to"},
+                                               {"i", "need", "you", "to"},
+                                               {"can", "you", "please"},
+                                               {"could", "you", "please"},
+                                               {"would", "you", "please"},
+                                               {"can", "you"},
+                                               {"could", "you"},
+                                               {"would", "you"},
+                                               {"will", "you"},
+                                               {"can", "u"},
+                                               {"go", "and"},
+                                               {"and", "then"},
+                                               {"try", "to"},
+                                               {"please"},
+                                               {"kindly"},
+                                               {"hey"},
+                                               {"hi"},
+                                               {"ok"},
+                                               {"okay"},
+                                               {"robot"},
+                                               {"reacq"},
+                                               {"now"},
+                                               {"then"},
+                                               {"and"},
+                                               {"first"},
+                                               {"next"},
+                                               {"so"}};
+  static const std::vector<Words> kSuffixes = {{"thank", "you"}, {"right", "now"}, {"for", "me"},
+                                               {"please"},       {"now"},          {"quickly"},
+                                               {"thanks"},       {"asap"},         {"robot"}};
   bool changed = true;
   while (changed && !words->empty()) {
     changed = false;
@@ -109,10 +132,22 @@ void StripPoliteness(Words* words) {
 
 // Where a put/place sends its object, longest first so that "on top of" wins over "on".
 const std::vector<Words>& Prepositions() {
-  static const std::vector<Words> kPreps = {
-      {"on", "top", "of"}, {"in", "front", "of"}, {"next", "to"}, {"close", "to"}, {"onto"},
-      {"into"}, {"inside"}, {"on"}, {"in"}, {"at"}, {"beside"}, {"by"}, {"under"}, {"behind"},
-      {"near"}, {"to"}};
+  static const std::vector<Words> kPreps = {{"on", "top", "of"},
+                                            {"in", "front", "of"},
+                                            {"next", "to"},
+                                            {"close", "to"},
+                                            {"onto"},
+                                            {"into"},
+                                            {"inside"},
+                                            {"on"},
+                                            {"in"},
+                                            {"at"},
+                                            {"beside"},
+                                            {"by"},
+                                            {"under"},
+                                            {"behind"},
+                                            {"near"},
+                                            {"to"}};
   return kPreps;
 }
 
@@ -259,8 +294,9 @@ bool Match(const Words& pattern, size_t pi, const Words& words, size_t wi, Captu
 
 bool IsPronoun(const Words& words, size_t begin, size_t end) {
   static const std::vector<Words> kPronouns = {
-      {"it"},   {"that"}, {"this"}, {"them"},       {"those"},       {"these"},
-      {"this", "one"}, {"that", "one"}, {"the", "same"}, {"the", "same", "one"}, {"it", "again"}};
+      {"it"},         {"that"},        {"this"},        {"them"},        {"those"},
+      {"these"},      {"this", "one"}, {"that", "one"}, {"the", "same"}, {"the", "same", "one"},
+      {"it", "again"}};
   const Words phrase(words.begin() + static_cast<std::ptrdiff_t>(begin),
                      words.begin() + static_cast<std::ptrdiff_t>(end));
   return std::find(kPronouns.begin(), kPronouns.end(), phrase) != kPronouns.end();
@@ -326,8 +362,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     if (!cmd.object_is_pronoun && !NamesSomething(cmd.object)) {
       return InvalidArgument("\"" + std::string(text) + "\" names no object to " + cmd.verb);
     }
-    if (cap.has_y && (!NamesSomething(cmd.destination) ||
-                      IsPronoun(words, cap.y_begin, cap.y_end))) {
+    if (cap.has_y &&
+        (!NamesSomething(cmd.destination) || IsPronoun(words, cap.y_begin, cap.y_end))) {
       return InvalidArgument("\"" + std::string(text) + "\" names no destination");
     }
     return cmd;

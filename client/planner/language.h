@@ -2,8 +2,9 @@
 //   "pick up the tire pallet"          -> pick_up,  object "the tire pallet"
 //   "could you go to the generator?"   -> go_to,    object "the generator"
 //   "where's the washing machine"      -> where_is, object "the washing machine"
-//   "put it on the truck"              -> put,      object "it" (a pronoun), destination "the truck"
-//   "bring the box to the forklift"    -> bring,    object "the box", destination "the forklift"
+//   "put it on the truck"              -> put,      object "it" (a pronoun), destination "the
+//   truck" "bring the box to the forklift"    -> bring,    object "the box", destination "the
+//   forklift"
 // A small phrase grammar, not a general parser: a list of templates tried in order, after
 // politeness ("please", "can you", "robot,") is stripped. No gRPC here.
 #pragma once

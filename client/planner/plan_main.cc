@@ -2,6 +2,7 @@
 // pallet"), grounds its referring expression against the objects the server knows, asks the
 // server where the object was last seen, and prints a structured plan (or one JSON object per
 // command with --json). With --wait, waits until the object is seen again.
+#include <grpcpp/grpcpp.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -14,15 +15,12 @@
 #include <iostream>
 #include <memory>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <grpcpp/grpcpp.h>
-
-#include <nlohmann/json.hpp>
 
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
@@ -35,11 +33,11 @@ using nlohmann::json;
 namespace pb = ::reacq::v1;
 
 constexpr int kExitOk = 0;
-constexpr int kExitError = 1;       // usage, server unreachable, server error
-constexpr int kExitNotParsed = 2;   // no action or no object in the command
+constexpr int kExitError = 1;      // usage, server unreachable, server error
+constexpr int kExitNotParsed = 2;  // no action or no object in the command
 constexpr int kExitAmbiguous = 3;
 constexpr int kExitUnknown = 4;
-constexpr int kExitNotSeen = 5;     // --wait elapsed without a sighting
+constexpr int kExitNotSeen = 5;  // --wait elapsed without a sighting
 
 void PrintUsage(std::ostream& out) {
   out << R"(Usage: reacq-plan [options] [COMMAND...]
@@ -178,8 +176,12 @@ std::pair<double, double> Centroid(const pb::Polygon& polygon) {
 }
 
 json PoseJson(const pb::Pose& p) {
-  return {{"x_m", p.x_m()},           {"y_m", p.y_m()},         {"z_m", p.z_m()},
-          {"roll_rad", p.roll_rad()}, {"pitch_rad", p.pitch_rad()}, {"yaw_rad", p.yaw_rad()}};
+  return {{"x_m", p.x_m()},
+          {"y_m", p.y_m()},
+          {"z_m", p.z_m()},
+          {"roll_rad", p.roll_rad()},
+          {"pitch_rad", p.pitch_rad()},
+          {"yaw_rad", p.yaw_rad()}};
 }
 
 json ObjectJson(const pb::ObjectInfo& info) {
@@ -204,8 +206,8 @@ json ObjectJson(const pb::ObjectInfo& info) {
   }
   if (info.has_world()) {
     const pb::WorldEstimate& w = info.world();
-    o["world"] = {{"x_m", w.x_m()}, {"y_m", w.y_m()}, {"z_m", w.z_m()},
-                  {"heading_rad", w.heading_rad()}};
+    o["world"] = {
+        {"x_m", w.x_m()}, {"y_m", w.y_m()}, {"z_m", w.z_m()}, {"heading_rad", w.heading_rad()}};
   } else {
     o["world"] = nullptr;
   }
@@ -320,15 +322,16 @@ class Planner {
     *candidates_out = r.candidates;
     *status_out = GroundingStatusName(r.status);
     if (r.status == GroundingStatus::kAmbiguous) {
-      *message_out = "\"" + expression + "\" is ambiguous: do you mean " + OrList(r.candidates) + "?";
+      *message_out =
+          "\"" + expression + "\" is ambiguous: do you mean " + OrList(r.candidates) + "?";
     } else if (r.status == GroundingStatus::kUnknown) {
       if (objects.empty()) {
         *message_out = "no object is known to the server yet: teach \"" + expression + "\" first";
       } else if (r.candidates.empty()) {
         *message_out = "no known object matches \"" + expression + "\"";
       } else {
-        *message_out = "no known object matches \"" + expression + "\"; closest: " +
-                       OrList(r.candidates);
+        *message_out =
+            "no known object matches \"" + expression + "\"; closest: " + OrList(r.candidates);
       }
     }
     return r.status == GroundingStatus::kOk ? r.object.id : 0;
@@ -375,8 +378,8 @@ class Planner {
     std::string status, message;
     std::vector<Candidate> candidates;
     const bool target_pronoun = cmd.action != Action::kPut && cmd.object_is_pronoun;
-    const int64_t id = GroundExpression(cmd.target(), target_pronoun, objects, &status, &message,
-                                        &candidates);
+    const int64_t id =
+        GroundExpression(cmd.target(), target_pronoun, objects, &status, &message, &candidates);
     (*out)["candidates"] = CandidatesJson(candidates);
     if (id == 0) {
       return Fail(out, status, message, status == "ambiguous" ? kExitAmbiguous : kExitUnknown);
@@ -398,7 +401,8 @@ class Planner {
       std::vector<Candidate> dcandidates;
       const int64_t did =
           GroundExpression(cmd.destination, false, objects, &dstatus, &dmessage, &dcandidates);
-      json dest = {{"expression", cmd.destination}, {"status", dstatus},
+      json dest = {{"expression", cmd.destination},
+                   {"status", dstatus},
                    {"candidates", CandidatesJson(dcandidates)}};
       if (did != 0) {
         pb::GetObjectRequest request;
@@ -596,9 +600,10 @@ class Planner {
     std::cout << ")\n";
     if (out.contains("carried")) {
       const json& c = out["carried"];
-      std::cout << "  carrying: " << (c.contains("name") ? c["name"].get<std::string>()
-                                                        : c["expression"].get<std::string>() +
-                                                              " (" + c.value("message", "?") + ")")
+      std::cout << "  carrying: "
+                << (c.contains("name")
+                        ? c["name"].get<std::string>()
+                        : c["expression"].get<std::string>() + " (" + c.value("message", "?") + ")")
                 << "\n";
     }
     if (o["last_seen"].is_null()) {
@@ -625,8 +630,9 @@ class Planner {
     }
     if (out.contains("destination")) {
       const json& d = out["destination"];
-      std::cout << "  to: " << (d.contains("object") ? d["object"]["name"].get<std::string>()
-                                                    : d.value("message", ""))
+      std::cout << "  to: "
+                << (d.contains("object") ? d["object"]["name"].get<std::string>()
+                                         : d.value("message", ""))
                 << "\n";
     }
     if (out.contains("wait")) {
@@ -672,7 +678,8 @@ int Main(int argc, char** argv) {
     for (const std::string& w : flags.command_words) command += (command.empty() ? "" : " ") + w;
     return planner.Run(command);
   }
-  if (isatty(STDIN_FILENO)) std::cerr << "reacq-plan: reading commands, one per line (Ctrl-D ends)\n";
+  if (isatty(STDIN_FILENO))
+    std::cerr << "reacq-plan: reading commands, one per line (Ctrl-D ends)\n";
   int code = kExitOk;
   std::string line;
   while (std::getline(std::cin, line)) {

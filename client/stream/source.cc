@@ -10,10 +10,9 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <sstream>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
+#include <sstream>
 
 namespace reacq::stream {
 namespace {
@@ -22,9 +21,10 @@ namespace fs = std::filesystem;
 
 bool IsImageFile(const std::string& path) {
   std::string ext = fs::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
-  static const std::vector<std::string> kExts = {".jpg", ".jpeg", ".png", ".bmp", ".pgm", ".ppm",
-                                                 ".pnm", ".tif", ".tiff", ".webp"};
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
+  static const std::vector<std::string> kExts = {".jpg", ".jpeg", ".png", ".bmp",  ".pgm",
+                                                 ".ppm", ".pnm",  ".tif", ".tiff", ".webp"};
   return std::find(kExts.begin(), kExts.end(), ext) != kExts.end();
 }
 
@@ -125,7 +125,8 @@ class VideoSource : public FrameSource {
 };
 
 bool AllDigits(const std::string& s) {
-  return !s.empty() && std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c); });
+  return !s.empty() &&
+         std::all_of(s.begin(), s.end(), [](unsigned char c) { return std::isdigit(c); });
 }
 
 StatusOr<std::unique_ptr<FrameSource>> OpenCapture(const std::string& spec, bool live) {
@@ -211,8 +212,8 @@ StatusOr<std::unique_ptr<FrameSource>> OpenSource(const std::string& spec, doubl
   }
   if (!fs::exists(spec, ec)) return NotFound("no such file or directory: " + spec);
   if (IsImageFile(spec)) {
-    return std::unique_ptr<FrameSource>(
-        std::make_unique<ImageListSource>(std::vector<std::string>{spec}, images_fps, "image " + spec));
+    return std::unique_ptr<FrameSource>(std::make_unique<ImageListSource>(
+        std::vector<std::string>{spec}, images_fps, "image " + spec));
   }
   return OpenCapture(spec, /*live=*/false);
 }
@@ -246,8 +247,8 @@ StatusOr<PoseTable> PoseTable::Load(const std::string& path) {
                              ": expected 7 numbers (timestamp x y z roll pitch yaw), got \"" +
                              line + "\"");
     }
-    rows.push_back({values[0], RobotPose{values[1], values[2], values[3], values[4], values[5],
-                                         values[6]}});
+    rows.push_back(
+        {values[0], RobotPose{values[1], values[2], values[3], values[4], values[5], values[6]}});
   }
   if (rows.empty()) return InvalidArgument(path + ": no pose rows");
   std::stable_sort(rows.begin(), rows.end(),

@@ -3,21 +3,21 @@
 #pragma once
 
 #include <memory>
+#include <opencv2/core.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 #include "core/common/status.h"
 
 namespace reacq::stream {
 
 struct SourceFrame {
-  cv::Mat image;          // BGR or grey, 8-bit
-  int number = 0;         // 1-based, in source order (restarts at 1 when looping)
-  std::string name;       // image lists: the file's name ("000042.jpg"); else empty
-  double media_time_s = 0.0;  // video: its timestamp; images: (number - 1) / images_fps; live: since open
+  cv::Mat image;     // BGR or grey, 8-bit
+  int number = 0;    // 1-based, in source order (restarts at 1 when looping)
+  std::string name;  // image lists: the file's name ("000042.jpg"); else empty
+  double media_time_s =
+      0.0;  // video: its timestamp; images: (number - 1) / images_fps; live: since open
 };
 
 class FrameSource {

@@ -1,6 +1,8 @@
 // reacq-stream: streams camera frames to a reacq-server's Detect stream and prints the
 // detections as they arrive; optionally writes the frames with the reconstituted gestures
 // drawn and labelled (--annotate).
+#include <grpcpp/grpcpp.h>
+
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -12,17 +14,14 @@
 #include <map>
 #include <memory>
 #include <mutex>
-#include <optional>
-#include <sstream>
-#include <string>
-#include <thread>
-
-#include <grpcpp/grpcpp.h>
-
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
+#include <optional>
+#include <sstream>
+#include <string>
+#include <thread>
 
 #include "client/stream/source.h"
 #include "core/camera/camera.h"
@@ -189,7 +188,8 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
       if (!err.empty()) return err;
       continue;
     }
-    if (!f->source.empty()) return "more than one SOURCE: \"" + f->source + "\" and \"" + arg + "\"";
+    if (!f->source.empty())
+      return "more than one SOURCE: \"" + f->source + "\" and \"" + arg + "\"";
     f->source = arg;
   }
   if (f->source.empty()) return "no SOURCE given (see --help)";
@@ -316,8 +316,9 @@ class Streamer {
     }
 
     auto channel = grpc::CreateChannel(flags_.server, grpc::InsecureChannelCredentials());
-    if (!channel->WaitForConnected(std::chrono::system_clock::now() +
-                                   std::chrono::milliseconds(static_cast<int64_t>(flags_.timeout_s * 1000)))) {
+    if (!channel->WaitForConnected(
+            std::chrono::system_clock::now() +
+            std::chrono::milliseconds(static_cast<int64_t>(flags_.timeout_s * 1000)))) {
       return Error("cannot connect to reacq-server at " + flags_.server + " within " +
                    std::to_string(static_cast<int>(flags_.timeout_s)) + " s");
     }
@@ -420,7 +421,8 @@ class Streamer {
       }
       std::vector<uchar> jpeg;
       try {
-        if (!cv::imencode(".jpg", frame.image, jpeg, {cv::IMWRITE_JPEG_QUALITY, flags_.jpeg_quality})) {
+        if (!cv::imencode(".jpg", frame.image, jpeg,
+                          {cv::IMWRITE_JPEG_QUALITY, flags_.jpeg_quality})) {
           return "cannot JPEG-encode frame " + std::to_string(frame.number);
         }
       } catch (const cv::Exception& e) {
@@ -484,25 +486,30 @@ class Streamer {
     for (const auto& d : r.detections()) ++stats_.detections_by_name[d.name()];
     stats_.views_added += r.views_added_size();
     if (flags_.json) {
-      json out = {{"camera_id", r.camera_id()},     {"frame_id", r.frame_id()},
-                  {"sequence", r.sequence()},       {"source_frame", pending.number},
-                  {"source_name", pending.name},
-                  {"timestamp_ns", r.timestamp_ns()}, {"image_width", r.image_width()},
-                  {"image_height", r.image_height()}, {"processing_ms", r.processing_ms()},
-                  {"frames_dropped", r.frames_dropped()}};
+      json out = {{"camera_id", r.camera_id()},         {"frame_id", r.frame_id()},
+                  {"sequence", r.sequence()},           {"source_frame", pending.number},
+                  {"source_name", pending.name},        {"timestamp_ns", r.timestamp_ns()},
+                  {"image_width", r.image_width()},     {"image_height", r.image_height()},
+                  {"processing_ms", r.processing_ms()}, {"frames_dropped", r.frames_dropped()}};
       json dets = json::array();
       for (const auto& d : r.detections()) {
-        dets.push_back({{"object_id", d.object_id()},   {"name", d.name()},
-                        {"confidence", d.confidence()}, {"polygon", PolygonJson(d.polygon())},
-                        {"view_id", d.view_id()},       {"num_inliers", d.num_inliers()},
+        dets.push_back({{"object_id", d.object_id()},
+                        {"name", d.name()},
+                        {"confidence", d.confidence()},
+                        {"polygon", PolygonJson(d.polygon())},
+                        {"view_id", d.view_id()},
+                        {"num_inliers", d.num_inliers()},
                         {"num_matches", d.num_matches()}});
       }
       out["detections"] = dets;
       json views = json::array();
       for (const auto& v : r.views_added()) {
-        views.push_back({{"object_id", v.object_id()}, {"name", v.name()}, {"view_id", v.view_id()},
+        views.push_back({{"object_id", v.object_id()},
+                         {"name", v.name()},
+                         {"view_id", v.view_id()},
                          {"replaced_view_id", v.replaced_view_id()},
-                         {"scale_to_teach", v.scale_to_teach()}, {"reason", v.reason()}});
+                         {"scale_to_teach", v.scale_to_teach()},
+                         {"reason", v.reason()}});
       }
       out["views_added"] = views;
       std::cout << out.dump() << std::endl;
@@ -555,8 +562,8 @@ class Streamer {
 
   void PrintSummary() const {
     std::ostream& out = std::cerr;
-    out << "reacq-stream: sent " << stats_.sent << " frames, " << stats_.processed
-        << " processed, " << stats_.dropped << " dropped by the server, " << stats_.with_detections
+    out << "reacq-stream: sent " << stats_.sent << " frames, " << stats_.processed << " processed, "
+        << stats_.dropped << " dropped by the server, " << stats_.with_detections
         << " with detections";
     for (const auto& [name, n] : stats_.detections_by_name) out << "; " << name << " " << n;
     if (stats_.views_added > 0) out << "; " << stats_.views_added << " views added";

@@ -15,6 +15,9 @@
 //   GET    /api/objects                 the objects
 //   POST   /api/objects/ID/rename       {"name"}
 //   DELETE /api/objects/ID
+#include <grpcpp/grpcpp.h>
+#include <httplib.h>
+
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
@@ -23,15 +26,11 @@
 #include <iostream>
 #include <memory>
 #include <mutex>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
-
-#include <grpcpp/grpcpp.h>
-#include <httplib.h>
-
-#include <nlohmann/json.hpp>
 
 #include "client/tablet/page.h"
 #include "reacq/v1/reacq.grpc.pb.h"
@@ -76,8 +75,7 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
       *help = true;
       return "";
     }
-    if (arg != "--server" && arg != "--listen" && arg != "--camera-id" &&
-        arg != "--timeout") {
+    if (arg != "--server" && arg != "--listen" && arg != "--camera-id" && arg != "--timeout") {
       return "unknown argument " + arg + " (see --help)";
     }
     if (i + 1 >= argc) return arg + " needs a value";
@@ -112,35 +110,59 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
 
 std::string CodeName(grpc::StatusCode code) {
   switch (code) {
-    case grpc::StatusCode::OK: return "OK";
-    case grpc::StatusCode::CANCELLED: return "CANCELLED";
-    case grpc::StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
-    case grpc::StatusCode::DEADLINE_EXCEEDED: return "DEADLINE_EXCEEDED";
-    case grpc::StatusCode::NOT_FOUND: return "NOT_FOUND";
-    case grpc::StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
-    case grpc::StatusCode::PERMISSION_DENIED: return "PERMISSION_DENIED";
-    case grpc::StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
-    case grpc::StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
-    case grpc::StatusCode::ABORTED: return "ABORTED";
-    case grpc::StatusCode::OUT_OF_RANGE: return "OUT_OF_RANGE";
-    case grpc::StatusCode::UNIMPLEMENTED: return "UNIMPLEMENTED";
-    case grpc::StatusCode::INTERNAL: return "INTERNAL";
-    case grpc::StatusCode::UNAVAILABLE: return "UNAVAILABLE";
-    case grpc::StatusCode::DATA_LOSS: return "DATA_LOSS";
-    default: return "UNKNOWN";
+    case grpc::StatusCode::OK:
+      return "OK";
+    case grpc::StatusCode::CANCELLED:
+      return "CANCELLED";
+    case grpc::StatusCode::INVALID_ARGUMENT:
+      return "INVALID_ARGUMENT";
+    case grpc::StatusCode::DEADLINE_EXCEEDED:
+      return "DEADLINE_EXCEEDED";
+    case grpc::StatusCode::NOT_FOUND:
+      return "NOT_FOUND";
+    case grpc::StatusCode::ALREADY_EXISTS:
+      return "ALREADY_EXISTS";
+    case grpc::StatusCode::PERMISSION_DENIED:
+      return "PERMISSION_DENIED";
+    case grpc::StatusCode::RESOURCE_EXHAUSTED:
+      return "RESOURCE_EXHAUSTED";
+    case grpc::StatusCode::FAILED_PRECONDITION:
+      return "FAILED_PRECONDITION";
+    case grpc::StatusCode::ABORTED:
+      return "ABORTED";
+    case grpc::StatusCode::OUT_OF_RANGE:
+      return "OUT_OF_RANGE";
+    case grpc::StatusCode::UNIMPLEMENTED:
+      return "UNIMPLEMENTED";
+    case grpc::StatusCode::INTERNAL:
+      return "INTERNAL";
+    case grpc::StatusCode::UNAVAILABLE:
+      return "UNAVAILABLE";
+    case grpc::StatusCode::DATA_LOSS:
+      return "DATA_LOSS";
+    default:
+      return "UNKNOWN";
   }
 }
 
 int HttpStatus(grpc::StatusCode code) {
   switch (code) {
-    case grpc::StatusCode::INVALID_ARGUMENT: return 400;
-    case grpc::StatusCode::NOT_FOUND: return 404;
-    case grpc::StatusCode::ALREADY_EXISTS: return 409;
-    case grpc::StatusCode::FAILED_PRECONDITION: return 422;
-    case grpc::StatusCode::RESOURCE_EXHAUSTED: return 429;
-    case grpc::StatusCode::UNAVAILABLE: return 503;
-    case grpc::StatusCode::DEADLINE_EXCEEDED: return 504;
-    default: return 500;
+    case grpc::StatusCode::INVALID_ARGUMENT:
+      return 400;
+    case grpc::StatusCode::NOT_FOUND:
+      return 404;
+    case grpc::StatusCode::ALREADY_EXISTS:
+      return 409;
+    case grpc::StatusCode::FAILED_PRECONDITION:
+      return 422;
+    case grpc::StatusCode::RESOURCE_EXHAUSTED:
+      return 429;
+    case grpc::StatusCode::UNAVAILABLE:
+      return 503;
+    case grpc::StatusCode::DEADLINE_EXCEEDED:
+      return 504;
+    default:
+      return 500;
   }
 }
 
@@ -157,7 +179,8 @@ std::string Hint(grpc::StatusCode code, const std::string& message) {
       return "That name is taken: choose another, or tick \"add as a new view\" to add this view "
              "to the existing object.";
     case grpc::StatusCode::NOT_FOUND:
-      if (has("frame")) return "That frame is no longer on the server: draw again on a newer frame.";
+      if (has("frame"))
+        return "That frame is no longer on the server: draw again on a newer frame.";
       return "It no longer exists (deleted elsewhere?): the list is refreshed.";
     case grpc::StatusCode::INVALID_ARGUMENT:
       if (has("polygon") || has("gesture")) {
@@ -252,7 +275,9 @@ class FrameFeed {
   FrameFeed(pb::Reacquisition::Stub* stub, std::string camera_id)
       : stub_(stub), camera_id_(std::move(camera_id)) {}
 
-  void Start() { thread_ = std::thread([this] { Run(); }); }
+  void Start() {
+    thread_ = std::thread([this] { Run(); });
+  }
   void Stop() {
     {
       std::lock_guard<std::mutex> lock(mutex_);
@@ -429,14 +454,17 @@ class Gateway {
     });
 
     server_.Get("/api/status", [this](const httplib::Request&, httplib::Response& res) {
-      json out = {{"server", flags_.server}, {"camera_id", flags_.camera_id}, {"feed", feed_.State()}};
+      json out = {
+          {"server", flags_.server}, {"camera_id", flags_.camera_id}, {"feed", feed_.State()}};
       pb::ServerInfo info;
       auto ctx = Context();
       ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(3));
       const grpc::Status s = stub_->GetServerInfo(ctx.get(), pb::GetServerInfoRequest(), &info);
       if (s.ok()) {
-        out["server_info"] = {{"version", info.version()}, {"api", info.api()},
-                              {"num_objects", info.num_objects()}, {"store", info.store()}};
+        out["server_info"] = {{"version", info.version()},
+                              {"api", info.api()},
+                              {"num_objects", info.num_objects()},
+                              {"store", info.store()}};
         out["server_reachable"] = true;
       } else {
         out["server_reachable"] = false;
@@ -464,16 +492,17 @@ class Gateway {
       SendJson(res, json{{"frame", snap->meta}, {"feed", feed_.State()}});
     });
 
-    server_.Get(R"(/api/frame/(\d+)\.jpg)", [this](const httplib::Request& req, httplib::Response& res) {
-      const auto jpeg = feed_.Jpeg(std::stoull(req.matches[1].str()));
-      if (!jpeg) {
-        SendError(res, 404, "NOT_FOUND", "frame " + req.matches[1].str() + " is no longer kept",
-                  "");
-        return;
-      }
-      res.set_header("Cache-Control", "max-age=60");
-      res.set_content(*jpeg, "image/jpeg");
-    });
+    server_.Get(R"(/api/frame/(\d+)\.jpg)",
+                [this](const httplib::Request& req, httplib::Response& res) {
+                  const auto jpeg = feed_.Jpeg(std::stoull(req.matches[1].str()));
+                  if (!jpeg) {
+                    SendError(res, 404, "NOT_FOUND",
+                              "frame " + req.matches[1].str() + " is no longer kept", "");
+                    return;
+                  }
+                  res.set_header("Cache-Control", "max-age=60");
+                  res.set_content(*jpeg, "image/jpeg");
+                });
 
     server_.Post("/api/teach", [this](const httplib::Request& req, httplib::Response& res) {
       const auto body = ParseBody(req, res);
@@ -491,42 +520,42 @@ class Gateway {
       SendJson(res, json{{"objects", objects}});
     });
 
-    server_.Post(R"(/api/objects/(\d+)/rename)", [this](const httplib::Request& req,
-                                                        httplib::Response& res) {
-      const auto body = ParseBody(req, res);
-      if (!body) return;
-      pb::RenameObjectRequest request;
-      request.set_id(std::stoll(req.matches[1].str()));
-      request.set_new_name(body->value("name", ""));
-      pb::ObjectInfo info;
-      auto ctx = Context();
-      const grpc::Status s = stub_->RenameObject(ctx.get(), request, &info);
-      if (!s.ok()) return SendGrpcError(res, s);
-      SendJson(res, json{{"object", ObjectJson(info)}});
-    });
+    server_.Post(R"(/api/objects/(\d+)/rename)",
+                 [this](const httplib::Request& req, httplib::Response& res) {
+                   const auto body = ParseBody(req, res);
+                   if (!body) return;
+                   pb::RenameObjectRequest request;
+                   request.set_id(std::stoll(req.matches[1].str()));
+                   request.set_new_name(body->value("name", ""));
+                   pb::ObjectInfo info;
+                   auto ctx = Context();
+                   const grpc::Status s = stub_->RenameObject(ctx.get(), request, &info);
+                   if (!s.ok()) return SendGrpcError(res, s);
+                   SendJson(res, json{{"object", ObjectJson(info)}});
+                 });
 
-    server_.Delete(R"(/api/objects/(\d+))", [this](const httplib::Request& req,
-                                                   httplib::Response& res) {
-      pb::DeleteObjectRequest request;
-      request.set_id(std::stoll(req.matches[1].str()));
-      pb::DeleteObjectResponse response;
-      auto ctx = Context();
-      const grpc::Status s = stub_->DeleteObject(ctx.get(), request, &response);
-      if (!s.ok()) return SendGrpcError(res, s);
-      SendJson(res, json{{"deleted", ObjectJson(response.object())}});
-    });
+    server_.Delete(R"(/api/objects/(\d+))",
+                   [this](const httplib::Request& req, httplib::Response& res) {
+                     pb::DeleteObjectRequest request;
+                     request.set_id(std::stoll(req.matches[1].str()));
+                     pb::DeleteObjectResponse response;
+                     auto ctx = Context();
+                     const grpc::Status s = stub_->DeleteObject(ctx.get(), request, &response);
+                     if (!s.ok()) return SendGrpcError(res, s);
+                     SendJson(res, json{{"deleted", ObjectJson(response.object())}});
+                   });
 
-    server_.set_exception_handler([](const httplib::Request&, httplib::Response& res,
-                                     std::exception_ptr ep) {
-      std::string what = "unexpected error";
-      try {
-        std::rethrow_exception(ep);
-      } catch (const std::exception& e) {
-        what = e.what();
-      } catch (...) {
-      }
-      SendError(res, 500, "INTERNAL", "reacq-tablet: " + what, "");
-    });
+    server_.set_exception_handler(
+        [](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
+          std::string what = "unexpected error";
+          try {
+            std::rethrow_exception(ep);
+          } catch (const std::exception& e) {
+            what = e.what();
+          } catch (...) {
+          }
+          SendError(res, 500, "INTERNAL", "reacq-tablet: " + what, "");
+        });
   }
 
   void Teach(const json& body, httplib::Response& res) {

@@ -12,6 +12,7 @@
 //     unknown expressions; "it" across commands on stdin; --wait on a live stream.
 // Skips with a message when the shared data is absent.
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -22,15 +23,12 @@
 #include <fstream>
 #include <iostream>
 #include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <gtest/gtest.h>
-
-#include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
 
 #include "core/geometry/polygon.h"
 
@@ -52,8 +50,7 @@ std::string ReadFile(const std::string& path) {
 
 // Starts argv[0] with stdout and stderr to files; stdin from `stdin_path` ("" = /dev/null).
 pid_t Spawn(const std::vector<std::string>& argv, const std::string& out_path,
-            const std::string& err_path, const std::string& stdin_path = "",
-            int timeout_s = 600) {
+            const std::string& err_path, const std::string& stdin_path = "", int timeout_s = 600) {
   const pid_t pid = fork();
   if (pid == 0) {
     const int in = open(stdin_path.empty() ? "/dev/null" : stdin_path.c_str(), O_RDONLY);
@@ -147,7 +144,8 @@ class GuidedTour : public ::testing::Test {
   }
 
   json Plan(const std::vector<std::string>& extra, const std::string& command, int want_exit) {
-    std::vector<std::string> argv = {kBin + "/client/planner/reacq-plan", "--server", server_, "--json"};
+    std::vector<std::string> argv = {kBin + "/client/planner/reacq-plan", "--server", server_,
+                                     "--json"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     argv.push_back(command);
     const Result r = Run("plan", argv);
@@ -254,21 +252,21 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
 
   // ---- 2. the reacquisition: two cameras streaming at once ----------------------------------
   const std::string stream = kBin + "/client/stream/reacq-stream";
-  const pid_t hall = Spawn({stream, "--server", server_, "--camera-id", "hall", "--json",
-                            "--start", "2", "--max-frames", "2", "--annotate",
-                            tmp_ + "/annotated-hall", graf_ + "/frames"},
-                           tmp_ + "/hall.jsonl", tmp_ + "/hall.err");
-  const pid_t shelf = Spawn({stream, "--server", server_, "--camera-id", "shelf", "--json",
-                             "--start", "11", "--step", "10", "--max-frames", "20", "--annotate",
-                             tmp_ + "/shelf.mp4", liquor_ + "/frames"},
-                            tmp_ + "/shelf.jsonl", tmp_ + "/shelf.err");
+  const pid_t hall =
+      Spawn({stream, "--server", server_, "--camera-id", "hall", "--json", "--start", "2",
+             "--max-frames", "2", "--annotate", tmp_ + "/annotated-hall", graf_ + "/frames"},
+            tmp_ + "/hall.jsonl", tmp_ + "/hall.err");
+  const pid_t shelf = Spawn(
+      {stream, "--server", server_, "--camera-id", "shelf", "--json", "--start", "11", "--step",
+       "10", "--max-frames", "20", "--annotate", tmp_ + "/shelf.mp4", liquor_ + "/frames"},
+      tmp_ + "/shelf.jsonl", tmp_ + "/shelf.err");
   ASSERT_EQ(Wait(hall), 0) << ReadFile(tmp_ + "/hall.err");
   ASSERT_EQ(Wait(shelf), 0) << ReadFile(tmp_ + "/shelf.err");
 
   std::map<std::string, std::vector<Sighting>> seen;  // by object name, in stream order
   int hall_frames = 0, shelf_frames = 0;
-  for (const auto& [camera, file] : {std::pair<std::string, std::string>{"hall", "/hall.jsonl"},
-                                     {"shelf", "/shelf.jsonl"}}) {
+  for (const auto& [camera, file] :
+       {std::pair<std::string, std::string>{"hall", "/hall.jsonl"}, {"shelf", "/shelf.jsonl"}}) {
     std::istringstream lines(ReadFile(tmp_ + file));
     std::string line;
     while (std::getline(lines, line)) {
@@ -303,8 +301,8 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
     ASSERT_TRUE(ids.count(name)) << "a detection of an object never taught: " << name;
     int good = 0;
     for (const Sighting& s : sightings) good += correct(name, s);
-    std::cout << "reacquisition: " << name << " detected on " << sightings.size()
-              << " frames, " << good << " correct (IoU >= 0.5 with the ground truth)\n";
+    std::cout << "reacquisition: " << name << " detected on " << sightings.size() << " frames, "
+              << good << " correct (IoU >= 0.5 with the ground truth)\n";
     EXPECT_EQ(good, static_cast<int>(sightings.size())) << name << ": false detections";
   }
   EXPECT_EQ(seen["old man graffiti"].size(), 2u);
@@ -352,8 +350,9 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
   EXPECT_TRUE(unknown.at("object").is_null());
 
   // "it" across commands read from stdin.
-  const Result session = Run("session", {kBin + "/client/planner/reacq-plan", "--server", server_, "--json"},
-                             "pick up the liquor bottle\nput it on the old man graffiti\n");
+  const Result session =
+      Run("session", {kBin + "/client/planner/reacq-plan", "--server", server_, "--json"},
+          "pick up the liquor bottle\nput it on the old man graffiti\n");
   EXPECT_EQ(session.exit_code, 0) << session.out << session.err;
   std::istringstream lines(session.out);
   std::string first, second;
@@ -364,10 +363,10 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
   EXPECT_EQ(put.at("carried").at("name"), "liquor bottle");
 
   // --wait: the shelf camera streams again; the planner waits until it sees the bottle.
-  const pid_t live = Spawn({stream, "--server", server_, "--camera-id", "shelf", "--fps", "2",
-                            "--loop", "--start", "11", "--step", "10", "--max-frames", "120",
-                            "--quiet", liquor_ + "/frames"},
-                           tmp_ + "/live.out", tmp_ + "/live.err");
+  const pid_t live =
+      Spawn({stream, "--server", server_, "--camera-id", "shelf", "--fps", "2", "--loop", "--start",
+             "11", "--step", "10", "--max-frames", "120", "--quiet", liquor_ + "/frames"},
+            tmp_ + "/live.out", tmp_ + "/live.err");
   const json waited = Plan({"--wait", "60"}, "find the liquor bottle", 0);
   Stop(live);
   ASSERT_TRUE(waited.contains("wait")) << waited.dump();

@@ -1,6 +1,8 @@
 // The planner corpus (tests/client/planner_corpus.txt): every command parsed and grounded
 // against the corpus's fixed object list, compared with the expected action and grounding.
 // Prints the corpus score; fails on any miss.
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <fstream>
 #include <iomanip>
@@ -9,8 +11,6 @@
 #include <sstream>
 #include <string>
 #include <vector>
-
-#include <gtest/gtest.h>
 
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
@@ -82,7 +82,8 @@ std::string CheckGrounding(const std::string& expression, const std::string& exp
   got << GroundingStatusName(r.status);
   if (r.status == GroundingStatus::kOk) got << " " << r.object.name;
   got << " [";
-  for (const Candidate& c : r.candidates) got << c.name << " " << std::setprecision(2) << c.score << ", ";
+  for (const Candidate& c : r.candidates)
+    got << c.name << " " << std::setprecision(2) << c.score << ", ";
   got << "]";
   // Whatever the status, the planner never reports an object outside the list.
   for (const Candidate& c : r.candidates) {
@@ -108,7 +109,8 @@ std::string CheckGrounding(const std::string& expression, const std::string& exp
 }
 
 TEST(PlannerCorpus, GroundsEveryCommandAsExpected) {
-  const Corpus corpus = LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus.txt");
+  const Corpus corpus =
+      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus.txt");
   ASSERT_GE(corpus.objects.size(), 10u);
   ASSERT_GE(corpus.cases.size(), 40u) << "the corpus must hold at least 40 commands";
   int passed = 0;

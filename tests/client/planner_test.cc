@@ -28,7 +28,7 @@ TEST(GroundingScore, IsOneForTheSameWordsInAnyOrder) {
   EXPECT_DOUBLE_EQ(GroundingScore("fork lift", "forklift"), 1.0);
   EXPECT_GT(GroundingScore("tire palet", "tire pallet"), 0.85);
   EXPECT_LT(GroundingScore("blue truck", "red truck"), 0.5);  // contradicting colour
-  EXPECT_LT(GroundingScore("box 1", "box 2"), 0.6);  // numbers must match exactly
+  EXPECT_LT(GroundingScore("box 1", "box 2"), 0.6);           // numbers must match exactly
   EXPECT_EQ(GroundingScore("ladder", "generator"), 0.0);
 }
 

@@ -1,12 +1,10 @@
 // Unit tests of reacq-stream's frame sources and pose table (client/stream/source.h), on small
 // files made in a temporary directory.
+#include <gtest/gtest.h>
 #include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
-
-#include <gtest/gtest.h>
-
 #include <opencv2/imgcodecs.hpp>
 
 #include "client/stream/source.h"
@@ -100,7 +98,8 @@ TEST_F(StreamSourceTest, PosesByTimeAreTheNearestWithinTheGap) {
 }
 
 TEST_F(StreamSourceTest, PosesByFrameNumberMatchExactly) {
-  const std::string path = WriteText("poses.csv", "frame,x,y,z,roll,pitch,yaw\n11,1,2,3,0,0,0\n21,4,5,6,0,0,0\n");
+  const std::string path =
+      WriteText("poses.csv", "frame,x,y,z,roll,pitch,yaw\n11,1,2,3,0,0,0\n21,4,5,6,0,0,0\n");
   auto table = PoseTable::Load(path);
   ASSERT_TRUE(table.ok());
   EXPECT_TRUE(table->by_frame());
@@ -117,7 +116,8 @@ TEST_F(StreamSourceTest, MalformedPoseFilesSayWhereAndWhat) {
   auto table = PoseTable::Load(WriteText("bad.csv", "t,x,y,z,roll,pitch,yaw\n0,1,2,3\n"));
   ASSERT_FALSE(table.ok());
   EXPECT_EQ(table.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_NE(table.status().message().find("bad.csv:2"), std::string::npos) << table.status().message();
+  EXPECT_NE(table.status().message().find("bad.csv:2"), std::string::npos)
+      << table.status().message();
   EXPECT_EQ(PoseTable::Load(dir_ + "/none.csv").status().code(), StatusCode::kNotFound);
   table = PoseTable::Load(WriteText("text.csv", "root:x:0:0:root:/root:/bin/bash\nbin:x:1:1\n"));
   ASSERT_FALSE(table.ok());
