@@ -136,7 +136,6 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
 
   void OnReadDone(bool ok) override {
     Actions actions;
-    bool read_again = false;
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (!ok) {
@@ -156,11 +155,13 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
           ++s.frames_received;
           s.max_queued_frames_per_stream = std::max(s.max_queued_frames_per_stream, queued);
         });
-        read_again = true;
+        // Keep reading: frames that arrive while one is processed wait in the bounded queue.
+        // Started under the lock so that it always precedes a Finish decided meanwhile (gRPC
+        // never runs a reaction inline from StartRead, so this cannot re-enter).
+        StartRead(&request_);
       }
       actions = DecideLocked();
     }
-    if (read_again) StartRead(&request_);
     Run(actions);
   }
 

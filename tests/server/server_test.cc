@@ -560,6 +560,9 @@ TEST_F(ServerTest, SlowReaderGetsDropsReportedWhileServerMemoryStaysBounded) {
   ASSERT_FALSE(responses.empty());
   EXPECT_EQ(last_sequence, static_cast<uint64_t>(kFrames));
   EXPECT_EQ(responses.back().detections_size(), 1);
+  // Drop-oldest: what waited when the reader came back were the two newest frames.
+  ASSERT_GE(responses.size(), 2u);
+  EXPECT_EQ(responses[responses.size() - 2].sequence(), static_cast<uint64_t>(kFrames - 1));
   const server::ServerStats s = stats();
   EXPECT_EQ(s.frames_dropped, static_cast<int64_t>(dropped));
   EXPECT_EQ(s.frames_received, kFrames);
