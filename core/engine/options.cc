@@ -54,7 +54,6 @@ EngineOptions EngineOptions::Defaults() {
   o.features.contrast_threshold = 0.02;  // more keypoints in small/low-contrast frames (tld_car)
   o.matching.min_similarity = 0.8;       // with the ratio test below, a looser bar finds more
   o.matching.max_distance_ratio = 0.85;  // distinctiveness (look-alikes, repeated texture)
-  o.ransac.simpler_model_fraction = 0.9;  // similarity/affine when they explain the data
   o.confidence.max_view_size = 150;      // large views keep their confidence under zoom/blur
   return o;
 }

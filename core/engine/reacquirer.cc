@@ -275,10 +275,8 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         }
         RansacReport rep = EstimateHomographyRansac(vp, fu, fd, camera, options_.ransac);
         if (!rep.success) continue;
-        const int view_size = options_.confidence.max_view_size > 0
-                                  ? std::min(view.num_keypoints(), options_.confidence.max_view_size)
-                                  : view.num_keypoints();
-        const double c = Confidence(rep.num_inliers, view_size, options_.confidence.alpha);
+        const double c = Confidence(rep.num_inliers, view.num_keypoints(),
+                                    options_.confidence.alpha, options_.confidence.max_view_size);
         if (c < options_.confidence.t_c) continue;
         const std::string why =
             HomographyDegeneracy(rep.frame_from_view, view.teach_gesture_undistorted,

@@ -315,12 +315,31 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
   std::vector<char> mask;
   ScoreHomography(best_h, view_points, frame_points, frame_camera, options.inlier_threshold_px, 0,
                   &mask);
-  const double tight = std::min(options.refit_threshold_px, options.inlier_threshold_px);
   // Converged when the set to fit is the one just fitted. (Comparing the t_d masks instead stopped
   // after one round whenever the loose inlier set was stable, so the tight set never followed the
   // refit: homography_test RansacSweepTest, 60% outliers and 2 px noise.)
   std::vector<char> fitted;
+  // The tight threshold adapts to the noise: three robust sigmas of the current inliers' residuals
+  // (median 2-D residual = 1.177 sigma for Gaussian noise), at least refit_threshold_px and at
+  // most t_d, so noisy matches are not truncated into a biased fit (RansacSweepTest, 2 px noise).
+  auto tight_threshold = [&](const Homography& h, const std::vector<char>& inliers) {
+    std::vector<double> r;
+    for (size_t i = 0; i < n; ++i) {
+      if (!inliers[i]) continue;
+      cv::Point2d q = Apply(h, view_points[i]);
+      if (!frame_camera.IsIdeal()) q = DistortPoint(frame_camera, q);
+      r.push_back(std::hypot(q.x - frame_points[i].x, q.y - frame_points[i].y));
+    }
+    double t = options.refit_threshold_px;
+    if (!r.empty()) {
+      std::nth_element(r.begin(), r.begin() + static_cast<std::ptrdiff_t>(r.size() / 2), r.end());
+      t = std::max(t, 3.0 * r[r.size() / 2] / 1.177);
+    }
+    return std::min(t, options.inlier_threshold_px);
+  };
+  double tight = tight_threshold(best_h, mask);
   for (int round = 0; round < options.refit_rounds; ++round) {
+    tight = tight_threshold(best_h, mask);
     std::vector<char> tight_mask;
     const Score tight_score = ScoreHomography(best_h, view_points, frame_points, frame_camera,
                                               tight, 0, &tight_mask);

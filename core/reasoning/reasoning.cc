@@ -43,9 +43,11 @@ Status ReasoningOptions::Check() const {
   return sanity.Check();
 }
 
-double Confidence(int num_inliers, int view_size, double alpha) {
+double Confidence(int num_inliers, int view_size, double alpha, int max_view_size) {
   if (view_size <= 0 || num_inliers <= 0) return 0.0;
-  const double proportion = static_cast<double>(num_inliers) / view_size;
+  const int size = max_view_size > 0 ? std::min(view_size, max_view_size) : view_size;
+  const int share = std::min(num_inliers, size);
+  const double proportion = static_cast<double>(share) / size;
   return proportion * std::min(alpha * num_inliers, 1.0);
 }
 

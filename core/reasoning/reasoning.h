@@ -24,8 +24,9 @@ struct ConfidenceOptions {
   Status Check() const;
 };
 
-// c = (inliers / view_size) * min(alpha * inliers, 1)  (ALGORITHM.md step 5).
-double Confidence(int num_inliers, int view_size, double alpha);
+// c = (inliers / view_size) * min(alpha * inliers, 1)  (ALGORITHM.md step 5). With
+// max_view_size > 0 both counts are capped at it first, so c stays a share in [0, 1].
+double Confidence(int num_inliers, int view_size, double alpha, int max_view_size = 0);
 
 // One view's hypothesis in one frame (output of single-view matching, Alg. 1).
 struct ViewHypothesis {
