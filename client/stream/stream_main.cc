@@ -362,6 +362,10 @@ class Streamer {
                    status.error_message());
     }
     if (!send_error.empty()) return Error(send_error);
+    if (stats_.sent == 0 && !g_stop) {
+      return Error("no frame could be read from " + source_->Describe() +
+                   (flags_.start > 1 ? " (is --start past its end?)" : ""));
+    }
     if (!annotate_error_.empty()) return Error(annotate_error_);
     return 0;
   }
