@@ -120,10 +120,13 @@ std::string RenderPlot(const Plot& p) {
     << "\" text-anchor=\"middle\" class=\"axis\">" << Escape(p.x_label) << "</text>";
   s << "<text transform=\"translate(12," << top + h / 2
     << ") rotate(-90)\" text-anchor=\"middle\" class=\"axis\">" << Escape(p.y_label) << "</text>";
-  for (const Series& series : p.series) {
+  for (size_t index = 0; index < p.series.size(); ++index) {
+    const Series& series = p.series[index];
+    // Earlier series are drawn wider, so that a later identical one (single-view on reacq) leaves
+    // it visible as an outline.
+    const double width = 2.0 + 1.2 * static_cast<double>(p.series.size() - 1 - index);
     std::ostringstream d;
     bool pen = false;
-    double last_y = 0;
     for (const auto& [x, y] : series.points) {
       if (!std::isfinite(y)) {
         pen = false;
@@ -133,23 +136,23 @@ std::string RenderPlot(const Plot& p) {
         d << "M" << Num(X(x)) << " " << Num(Y(y));
       } else if (series.step) {
         d << " H" << Num(X(x)) << " V" << Num(Y(y));
-        (void)last_y;
       } else {
         d << " L" << Num(X(x)) << " " << Num(Y(y));
       }
       pen = true;
-      last_y = y;
     }
     s << "<path d=\"" << d.str() << "\" fill=\"none\" stroke=\"" << series.colour
-      << "\" stroke-width=\"2.2\"" << (series.dashed ? " stroke-dasharray=\"7 4\"" : "")
-      << " stroke-linejoin=\"round\"><title>" << Escape(series.title) << "</title></path>";
+      << "\" stroke-width=\"" << Num(std::min(width, 6.0)) << "\""
+      << (series.dashed ? " stroke-dasharray=\"7 4\"" : "") << " stroke-linejoin=\"round\"><title>"
+      << Escape(series.title) << "</title></path>";
     if (p.markers) {
       for (const auto& [x, y] : series.points) {
         if (!std::isfinite(y)) continue;
-        s << "<circle cx=\"" << Num(X(x)) << "\" cy=\"" << Num(Y(y)) << "\" r=\"3.5\" fill=\""
-          << (series.dashed ? "#fff" : series.colour) << "\" stroke=\"" << series.colour
-          << "\" stroke-width=\"1.6\"><title>" << Escape(series.title) << ": " << Fixed(y)
-          << "</title></circle>";
+        s << "<circle cx=\"" << Num(X(x)) << "\" cy=\"" << Num(Y(y)) << "\" r=\""
+          << Num(std::min(2.5 + 0.9 * static_cast<double>(p.series.size() - 1 - index), 7.0))
+          << "\" fill=\"" << (series.dashed ? "#fff" : series.colour) << "\" stroke=\""
+          << series.colour << "\" stroke-width=\"1.6\"><title>" << Escape(series.title) << ": "
+          << Fixed(y) << "</title></circle>";
       }
     }
   }
@@ -246,6 +249,13 @@ std::string SummaryTables(const EvalConfig& config, const std::vector<RunGroup>&
         s << "<td style=\"background:" << HeatColour(r.f1) << "\"><div class=\"f1"
           << (is_best ? " best" : "") << "\">" << Fixed(r.f1) << "</div><div class=\"pr\">P "
           << Fixed(r.precision) << " &middot; R " << Fixed(r.recall) << "</div>";
+        if (!overall) {
+          const SequenceRun* run = FindRun(*cols[i], seq);
+          if (run && !run->teach_error.empty()) {
+            s << "<div class=\"pr warn\" title=\"" << Escape(run->teach_error)
+              << "\">teach failed</div>";
+          }
+        }
         if (c->absent_frames > 0) {
           s << "<div class=\"pr" << (c->fp_on_absent > 0 ? " warn" : "") << "\">FP on absent "
             << c->fp_on_absent << "/" << c->absent_frames << "</div>";
@@ -323,6 +333,7 @@ std::string ScalePlots(const EvalConfig& config, const std::vector<RunGroup>& gr
     p.x_min = -0.4;
     p.x_max = kNumScaleBins - 0.6;
     p.markers = true;
+    p.y_max = 1.04;
     p.x_label = "scale change (ground-truth size / teach size), truth frames in brackets";
     p.y_label = "recall";
     for (int i = 0; i <= 5; ++i) p.y_ticks.push_back({i / 5.0, Fixed(i / 5.0, 1)});
@@ -385,10 +396,14 @@ std::string ViewPlots(const EvalConfig& config, const std::vector<RunGroup>& gro
     p.x_label = "frame";
     p.y_label = "views in the model";
     int max_views = 1;
+    std::string failed;
     for (const RunGroup& g : groups) {
       if (g.kind != "reacq" && g.kind != "single-view") continue;
       const SequenceRun* r = FindRun(g, name);
       if (!r) continue;
+      if (!r->teach_error.empty()) {
+        failed += (failed.empty() ? "" : ", ") + g.method + " s" + std::to_string(g.stride);
+      }
       Series series;
       series.colour = MethodColour(MethodIndex(config, g.method));
       series.dashed = g.stride != 1;
@@ -427,7 +442,11 @@ std::string ViewPlots(const EvalConfig& config, const std::vector<RunGroup>& gro
     for (int x = 0; x <= last; x += x_step) {
       if (x >= seq->teach_frame) p.x_ticks.push_back({x, std::to_string(x)});
     }
-    s << "<figure><figcaption>" << Escape(name) << "</figcaption>" << RenderPlot(p) << "</figure>";
+    s << "<figure><figcaption>" << Escape(name);
+    if (!failed.empty()) {
+      s << " <span class=\"warn-text\">teach failed (" << Escape(failed) << "): no model</span>";
+    }
+    s << "</figcaption>" << RenderPlot(p) << "</figure>";
   }
   s << "</div>";
   return s.str();
@@ -578,6 +597,7 @@ table.summary td { min-width: 118px; }
 .f1.best { font-weight: 800; text-decoration: underline; text-underline-offset: 3px; }
 .pr { font-size: 11px; color: #3b434d; white-space: nowrap; }
 .pr.warn { color: #b00020; font-weight: 600; }
+.warn-text { color: #b00020; font-weight: 500; font-size: 12px; }
 tr.overall th, tr.overall td { border-top: 2px solid #9aa3ad; }
 td.na { color: #aaa; }
 table.detail { font-size: 12px; margin-top: 8px; }
