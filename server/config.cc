@@ -85,10 +85,8 @@ const std::map<std::string, LimitSetter>& LimitSetters() {
        [](ServerLimits* l, const std::string& v, const std::string& w) {
          return SetInt(&l->max_watch_streams, v, w);
        }},
-      {"queue_depth",
-       [](ServerLimits* l, const std::string& v, const std::string& w) {
-         return SetInt(&l->queue_depth, v, w);
-       }},
+      {"queue_depth", [](ServerLimits* l, const std::string& v,
+                         const std::string& w) { return SetInt(&l->queue_depth, v, w); }},
       {"max_image_width",
        [](ServerLimits* l, const std::string& v, const std::string& w) {
          return SetInt(&l->max_image_width_px, v, w);
@@ -109,10 +107,8 @@ const std::map<std::string, LimitSetter>& LimitSetters() {
        [](ServerLimits* l, const std::string& v, const std::string& w) {
          return SetInt64(&l->frame_cache_bytes, v, w);
        }},
-      {"workers",
-       [](ServerLimits* l, const std::string& v, const std::string& w) {
-         return SetInt(&l->workers, v, w);
-       }},
+      {"workers", [](ServerLimits* l, const std::string& v,
+                     const std::string& w) { return SetInt(&l->workers, v, w); }},
       {"watch_jpeg_quality",
        [](ServerLimits* l, const std::string& v, const std::string& w) {
          return SetInt(&l->watch_jpeg_quality, v, w);
@@ -193,7 +189,8 @@ Status ApplyConfigText(const std::string& text, const std::string& source, Serve
     const std::string where = source + ":" + std::to_string(number);
     // Comments: a '#' or ';' at the start of a line, or after whitespace.
     for (size_t i = 0; i < line.size(); ++i) {
-      if ((line[i] == '#' || line[i] == ';') && (i == 0 || line[i - 1] == ' ' || line[i - 1] == '\t')) {
+      if ((line[i] == '#' || line[i] == ';') &&
+          (i == 0 || line[i - 1] == ' ' || line[i - 1] == '\t')) {
         line.resize(i);
         break;
       }
@@ -201,7 +198,8 @@ Status ApplyConfigText(const std::string& text, const std::string& source, Serve
     line = Trim(line);
     if (line.empty()) continue;
     if (line.front() == '[') {
-      if (line.back() != ']') return InvalidArgument(where + ": malformed section header '" + line + "'");
+      if (line.back() != ']')
+        return InvalidArgument(where + ": malformed section header '" + line + "'");
       section = Trim(line.substr(1, line.size() - 2));
       if (section != "server" && section != "limits" && section != "engine") {
         return InvalidArgument(where + ": unknown section [" + section +
@@ -298,10 +296,19 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
     std::string value;
     bool has_value = false;
   };
-  static const char* kWithValue[] = {"--listen", "--db", "--config", "--preset", "--set",
-                                     "--max-detect-streams", "--max-watch-streams",
-                                     "--queue-depth", "--max-image-size", "--max-message-bytes",
-                                     "--frame-cache", "--workers", "--log-level",
+  static const char* kWithValue[] = {"--listen",
+                                     "--db",
+                                     "--config",
+                                     "--preset",
+                                     "--set",
+                                     "--max-detect-streams",
+                                     "--max-watch-streams",
+                                     "--queue-depth",
+                                     "--max-image-size",
+                                     "--max-message-bytes",
+                                     "--frame-cache",
+                                     "--workers",
+                                     "--log-level",
                                      "--shutdown-grace"};
   static const char* kWithoutValue[] = {"--help", "-h", "--version", "--print-config",
                                         "--list-options"};
@@ -369,8 +376,8 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
       if (eq == std::string::npos || eq == 0) {
         return InvalidArgument("--set expects NAME=VALUE, got '" + v + "'");
       }
-      REACQ_RETURN_IF_ERROR(ApplyKey("engine", Trim(v.substr(0, eq)), Trim(v.substr(eq + 1)),
-                                     what, &c));
+      REACQ_RETURN_IF_ERROR(
+          ApplyKey("engine", Trim(v.substr(0, eq)), Trim(v.substr(eq + 1)), what, &c));
     } else if (f.name == "--max-detect-streams") {
       REACQ_RETURN_IF_ERROR(ApplyKey("limits", "max_detect_streams", v, what, &c));
     } else if (f.name == "--max-watch-streams") {

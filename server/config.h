@@ -25,7 +25,7 @@ inline constexpr const char* kInMemoryDatabase = ":memory:";
 
 struct ServerConfig {
   std::string listen_address = "127.0.0.1:50051";
-  std::string db_path;  // "" = DefaultDatabasePath(); kInMemoryDatabase = no persistence
+  std::string db_path;             // "" = DefaultDatabasePath(); kInMemoryDatabase = no persistence
   std::string log_level = "info";  // trace, debug, info, warn, error, off
   double shutdown_grace_s = 5.0;
   std::string preset = "default";

@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <cstring>
-
 #include <opencv2/imgproc.hpp>
 
 #include "core/features/features.h"
@@ -42,7 +41,8 @@ std::string SizeText(int64_t w, int64_t h) { return std::to_string(w) + "x" + st
 Status CheckSizeLimit(int64_t width, int64_t height, const FrameLimits& limits,
                       const std::string& field) {
   if (width > limits.max_width_px || height > limits.max_height_px) {
-    return InvalidArgument(field + " is " + SizeText(width, height) + " px; this server accepts at most " +
+    return InvalidArgument(field + " is " + SizeText(width, height) +
+                           " px; this server accepts at most " +
                            SizeText(limits.max_width_px, limits.max_height_px));
   }
   return Status::Ok();
@@ -54,12 +54,16 @@ uint32_t BigEndian32(const unsigned char* p) {
 
 int ChannelsOf(v1::PixelFormat format) {
   switch (format) {
-    case v1::PIXEL_FORMAT_GRAY8: return 1;
+    case v1::PIXEL_FORMAT_GRAY8:
+      return 1;
     case v1::PIXEL_FORMAT_BGR8:
-    case v1::PIXEL_FORMAT_RGB8: return 3;
+    case v1::PIXEL_FORMAT_RGB8:
+      return 3;
     case v1::PIXEL_FORMAT_BGRA8:
-    case v1::PIXEL_FORMAT_RGBA8: return 4;
-    default: return 0;
+    case v1::PIXEL_FORMAT_RGBA8:
+      return 4;
+    default:
+      return 0;
   }
 }
 
@@ -96,11 +100,20 @@ StatusOr<cv::Mat> RawImageFromProto(const v1::RawImage& raw, const FrameLimits& 
   cv::Mat out;
   switch (raw.format()) {
     case v1::PIXEL_FORMAT_GRAY8:
-    case v1::PIXEL_FORMAT_BGR8: out = view.clone(); break;
-    case v1::PIXEL_FORMAT_RGB8: cv::cvtColor(view, out, cv::COLOR_RGB2BGR); break;
-    case v1::PIXEL_FORMAT_BGRA8: cv::cvtColor(view, out, cv::COLOR_BGRA2BGR); break;
-    case v1::PIXEL_FORMAT_RGBA8: cv::cvtColor(view, out, cv::COLOR_RGBA2BGR); break;
-    default: break;  // rejected above
+    case v1::PIXEL_FORMAT_BGR8:
+      out = view.clone();
+      break;
+    case v1::PIXEL_FORMAT_RGB8:
+      cv::cvtColor(view, out, cv::COLOR_RGB2BGR);
+      break;
+    case v1::PIXEL_FORMAT_BGRA8:
+      cv::cvtColor(view, out, cv::COLOR_BGRA2BGR);
+      break;
+    case v1::PIXEL_FORMAT_RGBA8:
+      cv::cvtColor(view, out, cv::COLOR_RGBA2BGR);
+      break;
+    default:
+      break;  // rejected above
   }
   return out;
 }
@@ -110,8 +123,8 @@ StatusOr<cv::Mat> RawImageFromProto(const v1::RawImage& raw, const FrameLimits& 
 Status ValidateName(const std::string& name, const std::string& field) {
   if (Trim(name).empty()) return InvalidArgument(field + " is missing (empty)");
   if (name.size() > kMaxNameBytes) {
-    return InvalidArgument(field + " is " + std::to_string(name.size()) +
-                           " bytes long; at most " + std::to_string(kMaxNameBytes) + " allowed");
+    return InvalidArgument(field + " is " + std::to_string(name.size()) + " bytes long; at most " +
+                           std::to_string(kMaxNameBytes) + " allowed");
   }
   if (HasControlCharacter(name)) {
     return InvalidArgument(field + " contains a control character");
@@ -217,8 +230,8 @@ std::optional<ImageSize> ProbeEncodedImageSize(const std::string& bytes) {
       if (marker == 0xd9 || marker == 0xda) return std::nullopt;  // EOI / scan before a frame
       const size_t length = (size_t{b[i + 2]} << 8) | b[i + 3];
       if (length < 2) return std::nullopt;
-      const bool is_sof = marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 &&
-                          marker != 0xcc;
+      const bool is_sof =
+          marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
       if (is_sof) {
         if (i + 9 > n) return std::nullopt;
         const int h = (b[i + 5] << 8) | b[i + 6];

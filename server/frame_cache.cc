@@ -55,7 +55,8 @@ StatusOr<std::shared_ptr<const Frame>> FrameCache::Find(const std::string& camer
   if (it == cameras_.end() || it->second.empty()) {
     return NotFound("no recent frame of camera '" + camera_id +
                     "' is held (frames are kept after a Detect stream processed them; this "
-                    "server keeps " + std::to_string(per_camera_) + " per camera)");
+                    "server keeps " +
+                    std::to_string(per_camera_) + " per camera)");
   }
   const std::deque<Entry>& frames = it->second;
   if (selector.kind == FrameSelector::Kind::kLatest) return frames.back().frame;
@@ -79,9 +80,12 @@ StatusOr<std::shared_ptr<const Frame>> FrameCache::Find(const std::string& camer
                                                                        : "timestamp_ns";
   auto value_of = [&](const Entry& e) -> std::string {
     switch (selector.kind) {
-      case FrameSelector::Kind::kFrameId: return std::to_string(e.frame_id);
-      case FrameSelector::Kind::kSequence: return std::to_string(e.sequence);
-      default: return std::to_string(e.frame->timestamp_ns);
+      case FrameSelector::Kind::kFrameId:
+        return std::to_string(e.frame_id);
+      case FrameSelector::Kind::kSequence:
+        return std::to_string(e.sequence);
+      default:
+        return std::to_string(e.frame->timestamp_ns);
     }
   };
   return NotFound("camera '" + camera_id + "' has no recent frame with " + what + " " +

@@ -1,14 +1,14 @@
 #include "server/server.h"
 
-#include <chrono>
-#include <condition_variable>
-#include <mutex>
-#include <utility>
-
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <condition_variable>
+#include <mutex>
+#include <utility>
 
 #include "core/engine/reacquirer.h"
 #include "server/service.h"
@@ -85,8 +85,7 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
 
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(options.listen_address, grpc::InsecureServerCredentials(),
-                           &impl->port);
+  builder.AddListeningPort(options.listen_address, grpc::InsecureServerCredentials(), &impl->port);
   builder.RegisterService(impl->service.get());
   builder.SetMaxReceiveMessageSize(static_cast<int>(options.limits.max_message_bytes));
   // Find dead peers (a robot that drove out of Wi-Fi) so that their streams end and free their
@@ -110,8 +109,7 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   }
   spdlog::info("listening: address={} objects={} views={} store={} workers={} queue_depth={}",
                impl->address, impl->engine->num_objects(), impl->engine->num_views(),
-               options.store_description, impl->service->num_workers(),
-               options.limits.queue_depth);
+               options.store_description, impl->service->num_workers(), options.limits.queue_depth);
   return std::unique_ptr<ReacqServer>(new ReacqServer(std::move(impl)));
 }
 

@@ -24,8 +24,8 @@ struct ServerLimits {
   int64_t max_message_bytes = 68 * 1024 * 1024;
   int frame_cache_per_camera = 8;  // processed frames kept per camera for Teach's frame_ref
   int64_t frame_cache_bytes = 256 * 1024 * 1024;  // all cameras together, decoded pixels
-  int workers = 0;                 // threads processing frames; 0 = one per CPU core
-  int watch_jpeg_quality = 80;     // of the frames sent to Watch streams, 1..100
+  int workers = 0;                                // threads processing frames; 0 = one per CPU core
+  int watch_jpeg_quality = 80;                    // of the frames sent to Watch streams, 1..100
   Status Check() const;
 };
 
@@ -34,7 +34,7 @@ struct ServerOptions {
   EngineOptions engine = EngineOptions::Defaults();
   ServerLimits limits;
   std::string store_description = "memory";  // reported by GetServerInfo, e.g. "sqlite:PATH"
-  double shutdown_grace_s = 5.0;  // Shutdown() lets running calls finish for this long
+  double shutdown_grace_s = 5.0;             // Shutdown() lets running calls finish for this long
 };
 
 // Counters and high-water marks, for GetServerInfo, logs and tests.

@@ -1,5 +1,7 @@
 #include "server/service.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -7,12 +9,10 @@
 #include <deque>
 #include <map>
 #include <mutex>
+#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <utility>
 #include <vector>
-
-#include <opencv2/imgcodecs.hpp>
-#include <spdlog/spdlog.h>
 
 #include "server/convert.h"
 #include "server/frame_cache.h"
@@ -128,7 +128,7 @@ class RefusedReactor final : public Reactor {
 class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1::DetectResponse> {
  public:
   DetectReactor(ServiceState* state, grpc::CallbackServerContext* context)
-      : state_(state), id_(state->next_stream_id++), peer_(context->peer()) {
+      : state_(state), context_(context), id_(state->next_stream_id++), peer_(context->peer()) {
     spdlog::info("detect stream opened: stream={} peer={} queue_depth={}", id_, peer_,
                  state_->options.limits.queue_depth);
     StartRead(&request_);
@@ -139,7 +139,9 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (!ok) {
-        reads_done_ = true;  // the client half-closed (or the call ended)
+        reads_done_ = true;  // the client half-closed, or the call ended
+        // A deadline or a cancellation also ends the reads, maybe before OnCancel runs.
+        if (context_->IsCancelled()) CancelLocked();
       } else if (!finish_decided_ && !cancelled_ && error_.ok()) {
         if (static_cast<int>(queue_.size()) >= state_->options.limits.queue_depth) {
           queue_.pop_front();  // drop the oldest waiting frame, never the stream
@@ -297,6 +299,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
   }
 
   ServiceState* const state_;
+  grpc::CallbackServerContext* const context_;  // valid until OnDone
   const uint64_t id_;
   const std::string peer_;
   v1::DetectRequest request_;   // owned by gRPC between StartRead and OnReadDone
@@ -559,7 +562,8 @@ Status ServiceState::ProcessFrame(const v1::Frame& proto, int64_t receive_ns, ui
   if (interest.any) {
     auto published = std::make_shared<Published>();
     published->result = *out;
-    if (interest.image) published->jpeg = EncodeJpeg(shared->image, options.limits.watch_jpeg_quality);
+    if (interest.image)
+      published->jpeg = EncodeJpeg(shared->image, options.limits.watch_jpeg_quality);
     hub.Publish(shared->camera_id, published);
   }
   return Status::Ok();
@@ -575,11 +579,11 @@ bool ServiceState::AdmitStream(bool detect, grpc::Status* refusal) {
   const int limit = detect ? options.limits.max_detect_streams : options.limits.max_watch_streams;
   if (active >= limit) {
     ++stats.streams_refused;
-    *refusal = grpc::Status(
-        grpc::StatusCode::RESOURCE_EXHAUSTED,
-        std::string("too many concurrent ") + (detect ? "Detect" : "Watch") + " streams: " +
-            std::to_string(active) + " open, the limit is " + std::to_string(limit) +
-            (detect ? " (--max-detect-streams)" : " (--max-watch-streams)"));
+    *refusal = grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                            std::string("too many concurrent ") + (detect ? "Detect" : "Watch") +
+                                " streams: " + std::to_string(active) + " open, the limit is " +
+                                std::to_string(limit) +
+                                (detect ? " (--max-detect-streams)" : " (--max-watch-streams)"));
     return false;
   }
   ++active;
@@ -714,8 +718,8 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
     spdlog::info(
         "teach: object={} name=\"{}\" view={} keypoints={} views={} camera={} source={} "
         "size={}x{} add_view={} peer={} ms={:.1f}",
-        result->object_id, result->name, result->view_id, result->num_keypoints,
-        result->num_views, frame->camera_id,
+        result->object_id, result->name, result->view_id, result->num_keypoints, result->num_views,
+        frame->camera_id,
         request->source_case() == v1::TeachRequest::kFrame ? "frame" : "frame_ref",
         frame->image.cols, frame->image.rows, request->add_view_to_existing(), context->peer(),
         MsSince(t0));
@@ -758,8 +762,8 @@ namespace {
 
 Status CheckId(int64_t id, const std::string& field) {
   if (id <= 0) {
-    return InvalidArgument(field + " is " + std::to_string(id) +
-                           (id == 0 ? " (missing)" : "") + "; object ids are positive");
+    return InvalidArgument(field + " is " + std::to_string(id) + (id == 0 ? " (missing)" : "") +
+                           "; object ids are positive");
   }
   return Status::Ok();
 }

@@ -4,9 +4,9 @@
 // one write in flight; frames are processed on a WorkerPool, never on gRPC's threads.
 #pragma once
 
-#include <memory>
-
 #include <grpcpp/grpcpp.h>
+
+#include <memory>
 
 #include "core/engine/reacquirer.h"
 #include "reacq/v1/reacq.grpc.pb.h"
@@ -40,8 +40,7 @@ class ReacquisitionService final : public ServiceBase {
   grpc::Status RegisterCamera(grpc::ServerContext* context,
                               const v1::RegisterCameraRequest* request,
                               v1::RegisterCameraResponse* response) override;
-  grpc::Status GetServerInfo(grpc::ServerContext* context,
-                             const v1::GetServerInfoRequest* request,
+  grpc::Status GetServerInfo(grpc::ServerContext* context, const v1::GetServerInfoRequest* request,
                              v1::ServerInfo* response) override;
 
   grpc::ServerBidiReactor<v1::DetectRequest, v1::DetectResponse>* Detect(

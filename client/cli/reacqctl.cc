@@ -1,22 +1,22 @@
 #include "client/cli/reacqctl.h"
 
+#include <grpcpp/grpcpp.h>
+
 #include <algorithm>
 #include <cerrno>
 #include <chrono>
-#include <cstring>
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <memory>
+#include <opencv2/imgcodecs.hpp>
 #include <optional>
 #include <sstream>
-
-#include <grpcpp/grpcpp.h>
-#include <opencv2/imgcodecs.hpp>
 
 #include "core/camera/camera.h"
 #include "core/viz/annotate.h"
@@ -70,10 +70,10 @@ struct Args {
 void ParseArgs(const std::vector<std::string>& args, Globals* globals, std::string* command,
                Args* rest, bool* help) {
   static const std::vector<std::string> kValued = {
-      "--server", "--timeout", "--image", "--polygon", "--name", "--camera", "--annotate",
-      "--frame-id", "--sequence", "--calibration", "--count"};
-  static const std::vector<std::string> kSwitches = {"--json", "--add-view", "--latest",
-                                                     "--no-image", "--help", "-h"};
+      "--server",   "--timeout",  "--image",    "--polygon",     "--name", "--camera",
+      "--annotate", "--frame-id", "--sequence", "--calibration", "--count"};
+  static const std::vector<std::string> kSwitches = {"--json",     "--add-view", "--latest",
+                                                     "--no-image", "--help",     "-h"};
   for (size_t i = 0; i < args.size(); ++i) {
     std::string a = args[i];
     std::optional<std::string> inline_value;
@@ -195,8 +195,12 @@ json PolygonJson(const v1::Polygon& polygon) {
 }
 
 json PoseJson(const v1::Pose& p) {
-  return {{"x_m", p.x_m()},         {"y_m", p.y_m()},         {"z_m", p.z_m()},
-          {"roll_rad", p.roll_rad()}, {"pitch_rad", p.pitch_rad()}, {"yaw_rad", p.yaw_rad()}};
+  return {{"x_m", p.x_m()},
+          {"y_m", p.y_m()},
+          {"z_m", p.z_m()},
+          {"roll_rad", p.roll_rad()},
+          {"pitch_rad", p.pitch_rad()},
+          {"yaw_rad", p.yaw_rad()}};
 }
 
 // ---- talking to the server -------------------------------------------------------------------
@@ -208,17 +212,17 @@ class Client {
     grpc::ChannelArguments arguments;
     arguments.SetMaxReceiveMessageSize(256 * 1024 * 1024);
     arguments.SetMaxSendMessageSize(256 * 1024 * 1024);
-    channel_ = grpc::CreateCustomChannel(globals.server, grpc::InsecureChannelCredentials(),
-                                         arguments);
+    channel_ =
+        grpc::CreateCustomChannel(globals.server, grpc::InsecureChannelCredentials(), arguments);
     stub_ = v1::Reacquisition::NewStub(channel_);
   }
 
   std::unique_ptr<grpc::ClientContext> Context(bool deadline = true) const {
     auto context = std::make_unique<grpc::ClientContext>();
     if (deadline) {
-      context->set_deadline(std::chrono::system_clock::now() +
-                            std::chrono::milliseconds(
-                                static_cast<int64_t>(globals_.timeout_s * 1000.0)));
+      context->set_deadline(
+          std::chrono::system_clock::now() +
+          std::chrono::milliseconds(static_cast<int64_t>(globals_.timeout_s * 1000.0)));
     }
     return context;
   }
@@ -241,24 +245,42 @@ class Client {
 
   static std::string CodeName(grpc::StatusCode code) {
     switch (code) {
-      case grpc::StatusCode::OK: return "OK";
-      case grpc::StatusCode::CANCELLED: return "CANCELLED";
-      case grpc::StatusCode::UNKNOWN: return "UNKNOWN";
-      case grpc::StatusCode::INVALID_ARGUMENT: return "INVALID_ARGUMENT";
-      case grpc::StatusCode::DEADLINE_EXCEEDED: return "DEADLINE_EXCEEDED";
-      case grpc::StatusCode::NOT_FOUND: return "NOT_FOUND";
-      case grpc::StatusCode::ALREADY_EXISTS: return "ALREADY_EXISTS";
-      case grpc::StatusCode::PERMISSION_DENIED: return "PERMISSION_DENIED";
-      case grpc::StatusCode::RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
-      case grpc::StatusCode::FAILED_PRECONDITION: return "FAILED_PRECONDITION";
-      case grpc::StatusCode::ABORTED: return "ABORTED";
-      case grpc::StatusCode::OUT_OF_RANGE: return "OUT_OF_RANGE";
-      case grpc::StatusCode::UNIMPLEMENTED: return "UNIMPLEMENTED";
-      case grpc::StatusCode::INTERNAL: return "INTERNAL";
-      case grpc::StatusCode::UNAVAILABLE: return "UNAVAILABLE";
-      case grpc::StatusCode::DATA_LOSS: return "DATA_LOSS";
-      case grpc::StatusCode::UNAUTHENTICATED: return "UNAUTHENTICATED";
-      default: return "CODE_" + std::to_string(static_cast<int>(code));
+      case grpc::StatusCode::OK:
+        return "OK";
+      case grpc::StatusCode::CANCELLED:
+        return "CANCELLED";
+      case grpc::StatusCode::UNKNOWN:
+        return "UNKNOWN";
+      case grpc::StatusCode::INVALID_ARGUMENT:
+        return "INVALID_ARGUMENT";
+      case grpc::StatusCode::DEADLINE_EXCEEDED:
+        return "DEADLINE_EXCEEDED";
+      case grpc::StatusCode::NOT_FOUND:
+        return "NOT_FOUND";
+      case grpc::StatusCode::ALREADY_EXISTS:
+        return "ALREADY_EXISTS";
+      case grpc::StatusCode::PERMISSION_DENIED:
+        return "PERMISSION_DENIED";
+      case grpc::StatusCode::RESOURCE_EXHAUSTED:
+        return "RESOURCE_EXHAUSTED";
+      case grpc::StatusCode::FAILED_PRECONDITION:
+        return "FAILED_PRECONDITION";
+      case grpc::StatusCode::ABORTED:
+        return "ABORTED";
+      case grpc::StatusCode::OUT_OF_RANGE:
+        return "OUT_OF_RANGE";
+      case grpc::StatusCode::UNIMPLEMENTED:
+        return "UNIMPLEMENTED";
+      case grpc::StatusCode::INTERNAL:
+        return "INTERNAL";
+      case grpc::StatusCode::UNAVAILABLE:
+        return "UNAVAILABLE";
+      case grpc::StatusCode::DATA_LOSS:
+        return "DATA_LOSS";
+      case grpc::StatusCode::UNAUTHENTICATED:
+        return "UNAUTHENTICATED";
+      default:
+        return "CODE_" + std::to_string(static_cast<int>(code));
     }
   }
 
@@ -273,12 +295,14 @@ class Client {
     const bool latest = args.Has("--latest");
     if (!name) throw UsageError("teach needs --name NAME");
     if (!polygon) throw UsageError("teach needs --polygon \"x1,y1 x2,y2 x3,y3 ...\"");
-    const int sources = (image ? 1 : 0) + (frame_id ? 1 : 0) + (sequence ? 1 : 0) + (latest ? 1 : 0);
+    const int sources =
+        (image ? 1 : 0) + (frame_id ? 1 : 0) + (sequence ? 1 : 0) + (latest ? 1 : 0);
     if (sources != 1) {
       throw UsageError(
           "teach needs exactly one of --image FILE, --frame-id N, --sequence N or --latest");
     }
-    if (!args.positional.empty()) throw UsageError("teach: unexpected '" + args.positional[0] + "'");
+    if (!args.positional.empty())
+      throw UsageError("teach: unexpected '" + args.positional[0] + "'");
     std::vector<std::pair<double, double>> points;
     std::string error;
     if (!ParsePolygonArg(*polygon, &points, &error)) throw UsageError("--polygon: " + error);
@@ -318,9 +342,9 @@ class Client {
       j["view_keypoints"] = response.num_keypoints();
       Print(j);
     } else {
-      out_ << (request.add_view_to_existing() ? "added view " + std::to_string(response.view_id()) +
-                                                    " to"
-                                              : std::string("taught"))
+      out_ << (request.add_view_to_existing()
+                   ? "added view " + std::to_string(response.view_id()) + " to"
+                   : std::string("taught"))
            << " '" << response.object().name() << "' (object " << response.object().id()
            << "): " << response.num_keypoints() << " keypoints in view " << response.view_id()
            << ", " << response.object().num_views() << " view(s)\n";
@@ -391,9 +415,9 @@ class Client {
                        const v1::DetectResponse& response, const std::string& dir) {
     cv::Mat image;
     try {
-      image = cv::imdecode(cv::Mat(1, static_cast<int>(bytes.size()), CV_8U,
-                                   const_cast<char*>(bytes.data())),
-                           cv::IMREAD_COLOR);
+      image = cv::imdecode(
+          cv::Mat(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data())),
+          cv::IMREAD_COLOR);
     } catch (const cv::Exception&) {
     }
     if (image.empty()) {
@@ -434,8 +458,9 @@ class Client {
       out_ << "no objects\n";
       return kExitOk;
     }
-    out_ << std::left << std::setw(6) << "ID" << std::setw(24) << "NAME" << std::setw(7)
-         << "VIEWS" << std::setw(10) << "KEYPOINTS" << "LAST SEEN\n";
+    out_ << std::left << std::setw(6) << "ID" << std::setw(24) << "NAME" << std::setw(7) << "VIEWS"
+         << std::setw(10) << "KEYPOINTS"
+         << "LAST SEEN\n";
     for (const v1::ObjectInfo& o : response.objects()) {
       out_ << std::left << std::setw(6) << o.id() << std::setw(24) << o.name() << std::setw(7)
            << o.num_views() << std::setw(10) << o.num_keypoints()
@@ -537,11 +562,10 @@ class Client {
          << info.active_watch_streams() << " watch; " << info.frames_processed()
          << " frames processed, " << info.frames_dropped() << " dropped\n"
          << "  started: " << TimeText(info.started_ns()) << "\n"
-         << "  limits:  " << l.max_detect_streams() << " detect streams, "
-         << l.max_watch_streams() << " watch streams, queue " << l.queue_depth()
-         << " frames, images up to " << l.max_image_width() << "x" << l.max_image_height()
-         << ", messages up to " << l.max_message_bytes() << " bytes, " << l.workers()
-         << " workers\n"
+         << "  limits:  " << l.max_detect_streams() << " detect streams, " << l.max_watch_streams()
+         << " watch streams, queue " << l.queue_depth() << " frames, images up to "
+         << l.max_image_width() << "x" << l.max_image_height() << ", messages up to "
+         << l.max_message_bytes() << " bytes, " << l.workers() << " workers\n"
          << "  engine parameters:\n";
     for (const v1::EngineParameter& p : info.engine_parameters()) {
       out_ << "    " << std::left << std::setw(26) << p.name() << std::setw(12) << p.value()
@@ -622,15 +646,15 @@ class Client {
     auto context = Context();
     const grpc::Status status = stub->Check(context.get(), request, &response);
     if (!status.ok()) return Fail(status);
-    const std::string state = grpc::health::v1::HealthCheckResponse::ServingStatus_Name(
-        response.status());
+    const std::string state =
+        grpc::health::v1::HealthCheckResponse::ServingStatus_Name(response.status());
     if (globals_.json) {
       Print({{"status", state}});
     } else {
       out_ << state << "\n";
     }
     return response.status() == grpc::health::v1::HealthCheckResponse::SERVING ? kExitOk
-                                                                                : kExitFailed;
+                                                                               : kExitFailed;
   }
 
  private:
@@ -730,8 +754,10 @@ json ObjectJson(const v1::ObjectInfo& object) {
             {"created_ns", object.created_ns()}};
   if (object.has_last_seen()) {
     const v1::LastSeen& s = object.last_seen();
-    j["last_seen"] = {{"timestamp_ns", s.timestamp_ns()}, {"camera_id", s.camera_id()},
-                      {"polygon", PolygonJson(s.polygon())}, {"confidence", s.confidence()},
+    j["last_seen"] = {{"timestamp_ns", s.timestamp_ns()},
+                      {"camera_id", s.camera_id()},
+                      {"polygon", PolygonJson(s.polygon())},
+                      {"confidence", s.confidence()},
                       {"view_id", s.view_id()}};
     if (s.has_robot_pose()) j["last_seen"]["robot_pose"] = PoseJson(s.robot_pose());
   } else {
@@ -739,8 +765,8 @@ json ObjectJson(const v1::ObjectInfo& object) {
   }
   if (object.has_world()) {
     const v1::WorldEstimate& w = object.world();
-    j["world"] = {{"x_m", w.x_m()}, {"y_m", w.y_m()}, {"z_m", w.z_m()},
-                  {"heading_rad", w.heading_rad()}};
+    j["world"] = {
+        {"x_m", w.x_m()}, {"y_m", w.y_m()}, {"z_m", w.z_m()}, {"heading_rad", w.heading_rad()}};
   } else {
     j["world"] = nullptr;
   }
@@ -769,11 +795,16 @@ json DetectionJson(const v1::Detection& d) {
   for (double m : d.frame_from_teach().m()) h.push_back(m);
   json hv = json::array();
   for (double m : d.frame_from_view().m()) hv.push_back(m);
-  return {{"id", d.object_id()},          {"object_id", d.object_id()},
-          {"name", d.name()},             {"confidence", d.confidence()},
-          {"polygon", PolygonJson(d.polygon())}, {"homography", h},
-          {"frame_from_view", hv},        {"view_id", d.view_id()},
-          {"num_inliers", d.num_inliers()}, {"num_matches", d.num_matches()}};
+  return {{"id", d.object_id()},
+          {"object_id", d.object_id()},
+          {"name", d.name()},
+          {"confidence", d.confidence()},
+          {"polygon", PolygonJson(d.polygon())},
+          {"homography", h},
+          {"frame_from_view", hv},
+          {"view_id", d.view_id()},
+          {"num_inliers", d.num_inliers()},
+          {"num_matches", d.num_matches()}};
 }
 
 json DetectResponseJson(const v1::DetectResponse& r) {
@@ -804,9 +835,8 @@ json DetectResponseJson(const v1::DetectResponse& r) {
 json ServerInfoJson(const v1::ServerInfo& info) {
   json parameters = json::object();
   for (const v1::EngineParameter& p : info.engine_parameters()) {
-    parameters[p.name()] = {{"value", p.value()},
-                            {"default", p.default_value()},
-                            {"description", p.description()}};
+    parameters[p.name()] = {
+        {"value", p.value()}, {"default", p.default_value()}, {"description", p.description()}};
   }
   const v1::ServerLimits& l = info.limits();
   return {{"version", info.version()},
@@ -840,8 +870,8 @@ std::string ObjectText(const v1::ObjectInfo& o) {
   if (o.has_last_seen()) {
     const v1::LastSeen& s = o.last_seen();
     out << "  last seen: " << TimeText(s.timestamp_ns()) << " on camera '" << s.camera_id()
-        << "', confidence " << Fixed(s.confidence(), 3) << ", view " << s.view_id()
-        << ", polygon " << PolygonText(s.polygon()) << "\n";
+        << "', confidence " << Fixed(s.confidence(), 3) << ", view " << s.view_id() << ", polygon "
+        << PolygonText(s.polygon()) << "\n";
   } else {
     out << "  last seen: never\n";
   }
@@ -853,8 +883,8 @@ std::string ObjectText(const v1::ObjectInfo& o) {
     out << "  world:     unknown (no robot pose given)\n";
   }
   for (const v1::ViewInfo& v : o.views()) {
-    out << "  view " << v.id() << ": " << (v.from_user() ? "user gesture" : "augmentation")
-        << ", " << v.num_keypoints() << " keypoints, scale " << Fixed(v.scale_to_teach(), 2)
+    out << "  view " << v.id() << ": " << (v.from_user() ? "user gesture" : "augmentation") << ", "
+        << v.num_keypoints() << " keypoints, scale " << Fixed(v.scale_to_teach(), 2)
         << " to teach, camera '" << v.camera_id() << "', " << TimeText(v.timestamp_ns()) << ", "
         << v.image_width() << "x" << v.image_height() << "\n";
   }

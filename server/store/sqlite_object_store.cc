@@ -203,7 +203,8 @@ void PutF64(std::string* out, double v) {
 
 double GetF64(const char* p) {
   uint64_t bits = 0;
-  for (int i = 0; i < 8; ++i) bits |= static_cast<uint64_t>(static_cast<unsigned char>(p[i])) << (8 * i);
+  for (int i = 0; i < 8; ++i)
+    bits |= static_cast<uint64_t>(static_cast<unsigned char>(p[i])) << (8 * i);
   double v;
   std::memcpy(&v, &bits, sizeof v);
   return v;
@@ -317,7 +318,8 @@ std::string DefaultDatabasePath() {
   const char* xdg = std::getenv("XDG_DATA_HOME");
   if (xdg != nullptr && xdg[0] == '/') return std::string(xdg) + "/reacq/objects.db";
   const char* home = std::getenv("HOME");
-  if (home != nullptr && home[0] != '\0') return std::string(home) + "/.local/share/reacq/objects.db";
+  if (home != nullptr && home[0] != '\0')
+    return std::string(home) + "/.local/share/reacq/objects.db";
   return "reacq-objects.db";
 }
 
@@ -370,9 +372,9 @@ StatusOr<std::unique_ptr<SqliteObjectStore>> SqliteObjectStore::Open(
   sqlite3_busy_timeout(db, options.busy_timeout_ms);
   sqlite3_extended_result_codes(db, 1);
   REACQ_RETURN_IF_ERROR(store->InitSchema(options.create_if_missing));
-  REACQ_RETURN_IF_ERROR(Exec(db, options.synchronous_full ? "PRAGMA synchronous=FULL"
-                                                          : "PRAGMA synchronous=NORMAL",
-                             "database " + path + ": set synchronous"));
+  REACQ_RETURN_IF_ERROR(
+      Exec(db, options.synchronous_full ? "PRAGMA synchronous=FULL" : "PRAGMA synchronous=NORMAL",
+           "database " + path + ": set synchronous"));
   return store;
 }
 
@@ -441,8 +443,8 @@ Status SqliteObjectStore::InitSchema(bool create_if_missing) {
     REACQ_RETURN_IF_ERROR(tx.Begin());
     REACQ_RETURN_IF_ERROR(Exec(db_, kCreateSchema, where + ": create schema"));
     const std::string stamp = "INSERT INTO schema_version (version) VALUES (" +
-                              std::to_string(kSchemaVersion) + "); PRAGMA application_id=" +
-                              std::to_string(kApplicationId) + ";";
+                              std::to_string(kSchemaVersion) +
+                              "); PRAGMA application_id=" + std::to_string(kApplicationId) + ";";
     REACQ_RETURN_IF_ERROR(Exec(db_, stamp.c_str(), where + ": stamp schema version"));
     REACQ_RETURN_IF_ERROR(tx.Commit());
   }
@@ -706,11 +708,10 @@ Status SqliteObjectStore::DeleteView(int64_t object_id, int64_t view_id) {
   REACQ_RETURN_IF_ERROR(stmt.Prepared("delete view"));
   stmt.Bind(1, object_id);
   stmt.Bind(2, view_id);
-  REACQ_RETURN_IF_ERROR(stmt.Run("delete " + ObjectLabel(object_id) + " view " +
-                                 std::to_string(view_id)));
+  REACQ_RETURN_IF_ERROR(
+      stmt.Run("delete " + ObjectLabel(object_id) + " view " + std::to_string(view_id)));
   if (sqlite3_changes(db_) == 0) {
-    return NotFound(ObjectLabel(object_id) + " view " + std::to_string(view_id) +
-                    " is not stored");
+    return NotFound(ObjectLabel(object_id) + " view " + std::to_string(view_id) + " is not stored");
   }
   return Status::Ok();
 }

@@ -48,7 +48,7 @@ class SqliteObjectStore : public ObjectStore {
   // FAILED_PRECONDITION (another schema version, or a file that is not a Reacq database),
   // UNAVAILABLE (locked by another process, or cannot be opened), DATA_LOSS (corrupt file).
   static StatusOr<std::unique_ptr<SqliteObjectStore>> Open(const std::string& path,
-                                                          const SqliteStoreOptions& options = {});
+                                                           const SqliteStoreOptions& options = {});
   ~SqliteObjectStore() override;
   SqliteObjectStore(const SqliteObjectStore&) = delete;
   SqliteObjectStore& operator=(const SqliteObjectStore&) = delete;

@@ -5,20 +5,20 @@
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
-#include <string>
-#include <vector>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
 
 namespace {
 
 void Usage() {
-  std::fprintf(stderr,
-               "Usage: reacq-make-warps IMAGE OUT_DIR [COUNT]\n\n"
-               "Writes OUT_DIR/warp_01.png ... warp_COUNT.png (default 4): IMAGE zoomed in step by\n"
-               "step (up to 1.6x) about its centre, rotated a few degrees and seen at an angle,\n"
-               "each the size of IMAGE. Deterministic.\n");
+  std::fprintf(
+      stderr,
+      "Usage: reacq-make-warps IMAGE OUT_DIR [COUNT]\n\n"
+      "Writes OUT_DIR/warp_01.png ... warp_COUNT.png (default 4): IMAGE zoomed in step by\n"
+      "step (up to 1.6x) about its centre, rotated a few degrees and seen at an angle,\n"
+      "each the size of IMAGE. Deterministic.\n");
 }
 
 }  // namespace
@@ -50,12 +50,13 @@ int main(int argc, char** argv) {
   const cv::Point2f centre(static_cast<float>(w / 2), static_cast<float>(h / 2));
   for (int i = 1; i <= count; ++i) {
     const double t = count == 1 ? 1.0 : static_cast<double>(i - 1) / (count - 1);
-    const double scale = 1.1 + 0.5 * t;          // closer and closer
+    const double scale = 1.1 + 0.5 * t;  // closer and closer
     const double angle_deg = (i % 2 == 0 ? 1 : -1) * (3.0 + 4.0 * t);
-    const double tilt = 0.06 * t * w;             // one side nearer than the other
+    const double tilt = 0.06 * t * w;  // one side nearer than the other
     // Similarity about the centre, then a mild keystone.
     cv::Mat a = cv::getRotationMatrix2D(centre, angle_deg, scale);
-    std::vector<cv::Point2f> src = {{0, 0}, {static_cast<float>(w), 0},
+    std::vector<cv::Point2f> src = {{0, 0},
+                                    {static_cast<float>(w), 0},
                                     {static_cast<float>(w), static_cast<float>(h)},
                                     {0, static_cast<float>(h)}};
     std::vector<cv::Point2f> dst;

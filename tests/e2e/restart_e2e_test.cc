@@ -6,6 +6,8 @@
 // and after are printed. Cases on the shared data skip with a message when it is absent; the
 // others use samples/.
 #include <fcntl.h>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
 #include <signal.h>
 #include <sqlite3.h>
 #include <sys/wait.h>
@@ -16,14 +18,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
-
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
-#include <nlohmann/json.hpp>
 
 namespace {
 
@@ -89,8 +88,8 @@ class EndToEnd : public ::testing::Test {
       waitpid(server_pid_, nullptr, 0);
     }
     if (HasFailure()) {
-      std::cout << "---- server log ----\n" << ReadFile(dir_ + "/server.log") << "(kept " << dir_
-                << ")\n";
+      std::cout << "---- server log ----\n"
+                << ReadFile(dir_ + "/server.log") << "(kept " << dir_ << ")\n";
     } else {
       fs::remove_all(dir_);
     }
@@ -100,15 +99,15 @@ class EndToEnd : public ::testing::Test {
   void StartServer(const std::vector<std::string>& extra = {}) {
     const std::string port_file = dir_ + "/port";
     fs::remove(port_file);
-    std::vector<std::string> argv = {kServer, "--listen", "127.0.0.1:0", "--db", db_,
-                                     "--port-file", port_file};
+    std::vector<std::string> argv = {kServer, "--listen",    "127.0.0.1:0", "--db",
+                                     db_,     "--port-file", port_file};
     argv.insert(argv.end(), extra.begin(), extra.end());
     std::ofstream(dir_ + "/server.log", std::ios::app) << "==== start ====\n";
     server_pid_ = Spawn(argv, dir_ + "/server.out", dir_ + "/server.log");
     for (int i = 0; i < 600 && ReadFile(port_file).empty(); ++i) {
       int status = 0;
-      ASSERT_EQ(waitpid(server_pid_, &status, WNOHANG), 0)
-          << "reacq-server exited:\n" << ReadFile(dir_ + "/server.log");
+      ASSERT_EQ(waitpid(server_pid_, &status, WNOHANG), 0) << "reacq-server exited:\n"
+                                                           << ReadFile(dir_ + "/server.log");
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
     const std::string port = ReadFile(port_file);
@@ -173,8 +172,8 @@ class EndToEnd : public ::testing::Test {
     std::ostringstream out;
     out << "objects=" << list.size();
     for (const json& o : objects) {
-      out << "\n    #" << o["id"] << " '" << o["name"].get<std::string>() << "' views=" << o["views"]
-          << ":";
+      out << "\n    #" << o["id"] << " '" << o["name"].get<std::string>()
+          << "' views=" << o["views"] << ":";
       for (const json& v : o["view_list"]) {
         out << " [view " << v["id"] << (v["from_user"].get<bool>() ? " user " : " augmented ")
             << v["num_keypoints"] << " kp, scale " << v["scale_to_teach"].get<double>() << "]";
@@ -383,9 +382,9 @@ TEST_F(EndToEnd, EveryProgramHasHelpAndRefusesBadFlags) {
   const Result config = Run({kServer, "--print-config", "--queue-depth", "3"});
   EXPECT_EQ(config.code, 0);
   EXPECT_THAT(config.out, HasSubstr("queue_depth = 3"));
-  const Result example = Run({kServer, "--config",
-                              std::string(REACQ_SOURCE_DIR) + "/deploy/reacq-server.conf",
-                              "--print-config"});
+  const Result example =
+      Run({kServer, "--config", std::string(REACQ_SOURCE_DIR) + "/deploy/reacq-server.conf",
+           "--print-config"});
   EXPECT_EQ(example.code, 0) << "deploy/reacq-server.conf must parse: " << example.err;
 }
 

@@ -1,10 +1,10 @@
 #include "server/config.h"
 
-#include <cstdlib>
-#include <fstream>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
 
 #include "tests/server/test_util.h"
 
@@ -123,8 +123,8 @@ TEST(CommandLine, DefaultsActionsAndErrors) {
 }
 
 TEST(CommandLine, PrintedConfigReadsBackTheSame) {
-  auto parsed = ParseCommandLine({"--preset", "paper", "--set", "t_d=7", "--queue-depth", "5",
-                                  "--db", "/tmp/x.db"});
+  auto parsed = ParseCommandLine(
+      {"--preset", "paper", "--set", "t_d=7", "--queue-depth", "5", "--db", "/tmp/x.db"});
   ASSERT_TRUE(parsed.ok());
   auto engine = EngineOptionsFromConfig(parsed->config);
   ASSERT_TRUE(engine.ok());

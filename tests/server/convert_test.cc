@@ -1,10 +1,10 @@
 #include "server/convert.h"
 
-#include <cmath>
-#include <limits>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/server/test_util.h"
@@ -71,9 +71,12 @@ TEST(PoseFromProto, EveryComponentMustBeFinite) {
   EXPECT_EQ(ok->x_m, 1);
   EXPECT_EQ(ok->yaw_rad, 0.5);
   const std::vector<std::pair<std::string, void (v1::Pose::*)(double)>> fields = {
-      {"x_m", &v1::Pose::set_x_m},           {"y_m", &v1::Pose::set_y_m},
-      {"z_m", &v1::Pose::set_z_m},           {"roll_rad", &v1::Pose::set_roll_rad},
-      {"pitch_rad", &v1::Pose::set_pitch_rad}, {"yaw_rad", &v1::Pose::set_yaw_rad}};
+      {"x_m", &v1::Pose::set_x_m},
+      {"y_m", &v1::Pose::set_y_m},
+      {"z_m", &v1::Pose::set_z_m},
+      {"roll_rad", &v1::Pose::set_roll_rad},
+      {"pitch_rad", &v1::Pose::set_pitch_rad},
+      {"yaw_rad", &v1::Pose::set_yaw_rad}};
   for (const auto& [name, setter] : fields) {
     v1::Pose bad;
     (bad.*setter)(kNaN);
@@ -132,7 +135,8 @@ std::string HugePngHeader() {
   bytes += std::string("\x00\x00\x00\x0dIHDR", 8);
   const uint32_t w = 60000, h = 50000;
   for (uint32_t v : {w, h}) {
-    for (int shift = 24; shift >= 0; shift -= 8) bytes.push_back(static_cast<char>((v >> shift) & 0xff));
+    for (int shift = 24; shift >= 0; shift -= 8)
+      bytes.push_back(static_cast<char>((v >> shift) & 0xff));
   }
   bytes += std::string("\x08\x02\x00\x00\x00", 5);
   return bytes;
@@ -192,7 +196,7 @@ TEST(ImageFromProto, ConvertsRawFormatsToBgr) {
   raw->set_height(2);
   raw->set_row_stride_bytes(12);
   std::string data(24, '\0');
-  data[0] = '\x10';  // pixel (0,0) R
+  data[0] = '\x10';           // pixel (0,0) R
   data[12 + 4 + 2] = '\x20';  // pixel (1,1) B
   raw->set_data(data);
   auto rgba = ImageFromProto(image, limits, "frame.image");
@@ -220,8 +224,7 @@ TEST(ImageFromProto, RefusesInconsistentRawBuffers) {
                 "frame.image.raw.data has 35 bytes");
   raw->set_data(std::string(36, '\0'));
   raw->set_format(v1::PIXEL_FORMAT_UNSPECIFIED);
-  ExpectInvalid(ImageFromProto(image, limits, "frame.image").status(),
-                "PIXEL_FORMAT_UNSPECIFIED");
+  ExpectInvalid(ImageFromProto(image, limits, "frame.image").status(), "PIXEL_FORMAT_UNSPECIFIED");
   raw->set_format(v1::PIXEL_FORMAT_BGR8);
   raw->set_row_stride_bytes(5);
   ExpectInvalid(ImageFromProto(image, limits, "frame.image").status(), "row_stride_bytes is 5");
@@ -297,7 +300,7 @@ TEST(ToProto, DetectionAndObjectCarryEveryField) {
   ASSERT_EQ(pd.polygon().points_size(), 3);
   EXPECT_EQ(pd.polygon().points(2).y(), 6);
   ASSERT_EQ(pd.frame_from_view().m_size(), 9);
-  EXPECT_EQ(pd.frame_from_view().m(5), 6);  // row-major
+  EXPECT_EQ(pd.frame_from_view().m(5), 6);   // row-major
   EXPECT_EQ(pd.frame_from_teach().m(0), 1);  // identity by default
   EXPECT_EQ(pd.view_id(), 2);
   EXPECT_EQ(pd.num_inliers(), 30);

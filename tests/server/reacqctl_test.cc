@@ -2,13 +2,13 @@
 // command shapes scripts depend on, their JSON, and their exit codes.
 #include "client/cli/reacqctl.h"
 
-#include <filesystem>
-#include <fstream>
-#include <sstream>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 #include "tests/server/test_util.h"
 
@@ -165,8 +165,8 @@ TEST_F(ReacqctlTest, FailedCallsExitNonZeroWithTheServersMessage) {
                         "4,4 900,4 900,218", "--name", "big"});
   EXPECT_EQ(outside.code, kExitFailed);
   EXPECT_THAT(outside.err, HasSubstr("INVALID_ARGUMENT: gesture: "));
-  Result unreadable = Ctl({"teach", "--image", dir_.File("nope.png"), "--polygon",
-                           "4,4 30,4 30,30", "--name", "x"});
+  Result unreadable = Ctl(
+      {"teach", "--image", dir_.File("nope.png"), "--polygon", "4,4 30,4 30,30", "--name", "x"});
   EXPECT_EQ(unreadable.code, kExitFailed);
   EXPECT_THAT(unreadable.err, HasSubstr("cannot read"));
   // A bad file ends the stream with the server's message, after the good ones were answered.
@@ -210,8 +210,8 @@ TEST_F(ReacqctlTest, TeachOnTheLatestStreamedFrame) {
   for (const cv::Point2d& p : frame.box_polygon) {
     polygon += std::to_string(p.x) + "," + std::to_string(p.y) + " ";
   }
-  Result r = Ctl({"--json", "teach", "--latest", "--camera", "tablet", "--polygon", polygon,
-                  "--name", "box"});
+  Result r = Ctl(
+      {"--json", "teach", "--latest", "--camera", "tablet", "--polygon", polygon, "--name", "box"});
   ASSERT_EQ(r.code, kExitOk) << r.err;
   const json taught = json::parse(r.out);
   EXPECT_EQ(taught["name"], "box");

@@ -3,15 +3,15 @@
 // samples/box.png under a known similarity transform).
 #include "server/server.h"
 
-#include <atomic>
-#include <chrono>
-#include <cmath>
-#include <thread>
-
 #include <gmock/gmock.h>
 #include <grpcpp/generic/generic_stub.h>
 #include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
 #include <opencv2/imgcodecs.hpp>
+#include <thread>
 
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/store/sqlite_object_store.h"
@@ -20,10 +20,10 @@
 namespace reacq {
 namespace {
 
-using ::testing::HasSubstr;
 using testing::ContextWithDeadline;
 using testing::DetectRequestFor;
 using testing::FromProto;
+using ::testing::HasSubstr;
 using testing::MaxCornerError;
 using testing::TeachRequestFor;
 using testing::WarpedBox;
@@ -59,9 +59,8 @@ class ServerTest : public ::testing::Test {
   v1::TeachResponse TeachBox(const std::string& name = "box") {
     v1::TeachResponse response;
     auto context = ContextWithDeadline();
-    const grpc::Status status =
-        stub().Teach(context.get(), TeachRequestFor(BoxPng(), testing::BoxGesture(), name),
-                     &response);
+    const grpc::Status status = stub().Teach(
+        context.get(), TeachRequestFor(BoxPng(), testing::BoxGesture(), name), &response);
     EXPECT_TRUE(status.ok()) << status.error_message();
     return response;
   }
@@ -133,8 +132,7 @@ TEST_F(ServerTest, DetectStreamFindsTheBoxWithAccurateCorners) {
     EXPECT_EQ(d.object_id(), 1);
     EXPECT_EQ(d.name(), "box");
     EXPECT_GT(d.confidence(), 0.2);
-    EXPECT_LT(MaxCornerError(FromProto(d.polygon()), frames[i].box_polygon), 4.0)
-        << "frame " << i;
+    EXPECT_LT(MaxCornerError(FromProto(d.polygon()), frames[i].box_polygon), 4.0) << "frame " << i;
     EXPECT_EQ(d.frame_from_view().m_size(), 9);
     EXPECT_EQ(d.view_id(), 1);
   }
@@ -402,8 +400,7 @@ TEST_F(ServerTest, BadFramesEndTheirStreamWithInvalidArgumentOthersContinue) {
       {"empty", [](v1::Frame* f) { f->mutable_image()->set_encoded(""); }, "is empty"},
       {"over the size limit", [&](v1::Frame* f) { f->mutable_image()->set_encoded(scene); },
        "512x384 px; this server accepts at most 500x500"},
-      {"NaN pose",
-       [](v1::Frame* f) { f->mutable_robot_pose()->set_yaw_rad(std::nan("")); },
+      {"NaN pose", [](v1::Frame* f) { f->mutable_robot_pose()->set_yaw_rad(std::nan("")); },
        "frame.robot_pose.yaw_rad is NaN"},
   };
   // A healthy stream stays open across the bad ones.
@@ -425,8 +422,8 @@ TEST_F(ServerTest, BadFramesEndTheirStreamWithInvalidArgumentOthersContinue) {
     ExpectStatus(status, grpc::StatusCode::INVALID_ARGUMENT, "frame sequence 2: ");
     EXPECT_THAT(status.error_message(), HasSubstr(c.fragment));
 
-    ASSERT_TRUE(RoundTrip(healthy.get(), DetectRequestFor(ScenePng(), ++healthy_sequence),
-                          &response));
+    ASSERT_TRUE(
+        RoundTrip(healthy.get(), DetectRequestFor(ScenePng(), ++healthy_sequence), &response));
     EXPECT_EQ(response.detections_size(), 1);
   }
   healthy->WritesDone();
@@ -438,9 +435,9 @@ TEST_F(ServerTest, BadFramesEndTheirStreamWithInvalidArgumentOthersContinue) {
 TEST_F(ServerTest, TwoConcurrentStreamsEachGetTheirOwnResultsInOrder) {
   StartServer();
   TeachBox();
-  const std::vector<testing::SyntheticFrame> frames = {
-      WarpedBox(0.8, 10, 240, 180, 480, 360, 11), WarpedBox(0.7, -15, 200, 170, 480, 360, 12),
-      WarpedBox(0.9, 5, 250, 190, 480, 360, 13)};
+  const std::vector<testing::SyntheticFrame> frames = {WarpedBox(0.8, 10, 240, 180, 480, 360, 11),
+                                                       WarpedBox(0.7, -15, 200, 170, 480, 360, 12),
+                                                       WarpedBox(0.9, 5, 250, 190, 480, 360, 13)};
   std::vector<std::string> pngs;
   for (const auto& f : frames) pngs.push_back(testing::EncodePng(f.image));
   std::atomic<int> failures{0};
@@ -532,12 +529,15 @@ TEST_F(ServerTest, SlowReaderGetsDropsReportedWhileServerMemoryStaysBounded) {
   auto stream = slow_stub->Detect(context.get());
 
   // A camera at ~16 fps, frames with the box: each response carries a detection (~300 bytes),
-  // so that a few unread ones fill the reader's window while frames keep coming.
-  constexpr int kFrames = 40;
+  // so that a few unread ones fill the reader's window while frames keep coming. It sends until
+  // the server's writes have had to wait (however loaded the machine), then a few more.
   const std::string jpeg = testing::EncodeJpeg(WarpedBox(0.5, 10, 160, 120, 320, 240).image);
-  for (int i = 1; i <= kFrames; ++i) {
-    ASSERT_TRUE(stream->Write(DetectRequestFor(jpeg, static_cast<uint64_t>(i))));
+  int frames = 0;
+  int after_wait = 0;
+  while (after_wait < 10 && frames < 1000) {
+    ASSERT_TRUE(stream->Write(DetectRequestFor(jpeg, static_cast<uint64_t>(++frames))));
     std::this_thread::sleep_for(std::chrono::milliseconds(60));
+    if (stats().write_waits > 0) ++after_wait;
   }
   stream->WritesDone();
   // Only now does the slow reader read.
@@ -545,6 +545,7 @@ TEST_F(ServerTest, SlowReaderGetsDropsReportedWhileServerMemoryStaysBounded) {
   v1::DetectResponse response;
   while (stream->Read(&response)) responses.push_back(response);
   ASSERT_TRUE(stream->Finish().ok());
+  const int kFrames = frames;
 
   uint64_t dropped = 0;
   uint64_t last_sequence = 0;
@@ -622,14 +623,20 @@ TEST_F(ServerTest, DeadlineEndsTheStreamAndFreesItsSlot) {
   StartServer();
   TeachBox();
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(1500));
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(1000));
   auto stream = stub().Detect(&context);
+  // Frames keep the server busy when the deadline passes; the client never half-closes.
+  for (int i = 1; i <= 3; ++i)
+    stream->Write(DetectRequestFor(ScenePng(), static_cast<uint64_t>(i)));
   v1::DetectResponse response;
-  ASSERT_TRUE(RoundTrip(stream.get(), DetectRequestFor(ScenePng(), 1), &response));
-  EXPECT_EQ(stats().active_detect_streams, 1);
-  EXPECT_FALSE(stream->Read(&response));  // nothing more is sent; the deadline passes
+  while (stream->Read(&response)) {
+  }
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::DEADLINE_EXCEEDED);
   EXPECT_TRUE(testing::WaitFor([&] { return stats().active_detect_streams == 0; }));
+  // And the server still answers.
+  v1::ListObjectsResponse list;
+  auto c = ContextWithDeadline();
+  EXPECT_TRUE(stub().ListObjects(c.get(), {}, &list).ok());
 }
 
 TEST_F(ServerTest, CancelledStreamIsCleanedUpMidFrame) {
@@ -637,7 +644,8 @@ TEST_F(ServerTest, CancelledStreamIsCleanedUpMidFrame) {
   TeachBox();
   grpc::ClientContext context;
   auto stream = stub().Detect(&context);
-  for (int i = 1; i <= 3; ++i) stream->Write(DetectRequestFor(ScenePng(), static_cast<uint64_t>(i)));
+  for (int i = 1; i <= 3; ++i)
+    stream->Write(DetectRequestFor(ScenePng(), static_cast<uint64_t>(i)));
   ASSERT_TRUE(testing::WaitFor([&] { return stats().frames_received >= 1; }));
   context.TryCancel();
   EXPECT_EQ(stream->Finish().error_code(), grpc::StatusCode::CANCELLED);
@@ -688,9 +696,9 @@ TEST_F(ServerTest, TeachOnAFrameTheServerProcessedByReference) {
   unknown.mutable_frame_ref()->set_camera_id("tablet");
   unknown.mutable_frame_ref()->set_frame_id(frame_id + 100);
   testing::SetGesture(SceneFrame().box_polygon, unknown.mutable_gesture());
-  ExpectStatus(Teach(unknown), grpc::StatusCode::NOT_FOUND,
-               "camera 'tablet' has no recent frame with frame_id " +
-                   std::to_string(frame_id + 100));
+  ExpectStatus(
+      Teach(unknown), grpc::StatusCode::NOT_FOUND,
+      "camera 'tablet' has no recent frame with frame_id " + std::to_string(frame_id + 100));
 }
 
 TEST_F(ServerTest, AugmentedViewIsStoredBeforeTheResponseThatReportsIt) {
@@ -705,10 +713,9 @@ TEST_F(ServerTest, AugmentedViewIsStoredBeforeTheResponseThatReportsIt) {
   for (int i = 1; i <= 3 && views_added == 0; ++i) {
     const testing::SyntheticFrame frame = WarpedBox(0.6, 5.0 * i, 240, 180, 480, 360, 20 + i);
     v1::DetectResponse response;
-    ASSERT_TRUE(RoundTrip(stream.get(),
-                          DetectRequestFor(testing::EncodePng(frame.image),
-                                           static_cast<uint64_t>(i)),
-                          &response));
+    ASSERT_TRUE(RoundTrip(
+        stream.get(), DetectRequestFor(testing::EncodePng(frame.image), static_cast<uint64_t>(i)),
+        &response));
     ASSERT_EQ(response.detections_size(), 1);
     for (const v1::ViewAdded& added : response.views_added()) {
       ++views_added;
@@ -759,9 +766,9 @@ TEST_F(ServerTest, WatchGetsTheLatestProcessedFrameOfItsCamera) {
   EXPECT_EQ(seen.result().camera_id(), "arm");
   ASSERT_EQ(seen.result().detections_size(), 1);
   EXPECT_EQ(seen.result().detections(0).name(), "box");
-  const cv::Mat jpeg = cv::imdecode(
-      cv::Mat(1, static_cast<int>(seen.jpeg().size()), CV_8U, const_cast<char*>(seen.jpeg().data())),
-      cv::IMREAD_COLOR);
+  const cv::Mat jpeg = cv::imdecode(cv::Mat(1, static_cast<int>(seen.jpeg().size()), CV_8U,
+                                            const_cast<char*>(seen.jpeg().data())),
+                                    cv::IMREAD_COLOR);
   EXPECT_EQ(jpeg.cols, 480);
   EXPECT_EQ(jpeg.rows, 360);
   v1::WatchResponse slim;
@@ -804,7 +811,8 @@ TEST_F(ServerTest, WatchStreamsOverTheLimitAndAtShutdown) {
   stopper.join();
 }
 
-// ---- health, reflection, info, persistence -------------------------------------------------------
+// ---- health, reflection, info, persistence
+// -------------------------------------------------------
 
 // Calls grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo with one serialised
 // request and returns the serialised response (the reflection messages are not linked here).
@@ -842,7 +850,8 @@ std::string ReflectionCall(const std::shared_ptr<grpc::Channel>& channel,
   std::vector<grpc::Slice> slices;
   EXPECT_TRUE(in.Dump(&slices).ok());
   std::string bytes;
-  for (const grpc::Slice& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  for (const grpc::Slice& s : slices)
+    bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
   return bytes;
 }
 

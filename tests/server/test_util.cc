@@ -8,12 +8,11 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
-
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
 namespace reacq::testing {
 
@@ -73,8 +72,9 @@ SyntheticFrame WarpedBox(double scale, double angle_deg, double cx, double cy, i
   SyntheticFrame out;
   out.image = frame;
   for (const cv::Point2d& p : BoxGesture()) {
-    out.box_polygon.emplace_back(a.at<double>(0, 0) * p.x + a.at<double>(0, 1) * p.y + a.at<double>(0, 2),
-                                 a.at<double>(1, 0) * p.x + a.at<double>(1, 1) * p.y + a.at<double>(1, 2));
+    out.box_polygon.emplace_back(
+        a.at<double>(0, 0) * p.x + a.at<double>(0, 1) * p.y + a.at<double>(0, 2),
+        a.at<double>(1, 0) * p.x + a.at<double>(1, 1) * p.y + a.at<double>(1, 2));
   }
   return out;
 }

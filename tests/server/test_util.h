@@ -3,15 +3,15 @@
 // directories, an in-process server on port 0 with a real stub, and a recording store.
 #pragma once
 
+#include <grpcpp/grpcpp.h>
+
 #include <atomic>
 #include <functional>
 #include <memory>
 #include <mutex>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <grpcpp/grpcpp.h>
-#include <opencv2/core.hpp>
 
 #include "core/geometry/polygon.h"
 #include "core/store/object_store.h"
@@ -22,7 +22,7 @@ namespace reacq::testing {
 
 std::string SamplePath(const std::string& name);  // samples/<name>
 std::string ReadFileBytes(const std::string& path);
-cv::Mat LoadSample(const std::string& name);       // BGR
+cv::Mat LoadSample(const std::string& name);  // BGR
 std::string EncodePng(const cv::Mat& image);
 std::string EncodeJpeg(const cv::Mat& image, int quality = 90);
 
