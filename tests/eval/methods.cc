@@ -59,6 +59,9 @@ class EngineMethod : public Method {
       if (d.object_id != object_id_) continue;
       MethodDetection out;
       out.confidence = d.confidence;
+      out.num_inliers = d.num_inliers;
+      out.num_matches = d.num_matches;
+      out.view_index = d.view_index;
       for (const cv::Point2d& p : d.polygon) out.polygon.push_back({p.x, p.y});
       step.detections.push_back(std::move(out));
     }
@@ -67,6 +70,9 @@ class EngineMethod : public Method {
     auto summary = engine_->GetSummary(object_id_);
     if (summary.ok()) views_ = summary->num_views;
     step.num_views = views_;
+    step.num_frame_features = result->num_frame_features;
+    step.extract_ms = result->extract_ms;
+    step.match_ms = result->match_ms;
     return step;
   }
 
@@ -151,6 +157,9 @@ class SvSiftMethod : public Method {
     if (!Sane(projected, grey.cols, grey.rows)) return step;
     MethodDetection d;
     d.confidence = static_cast<double>(inliers) / static_cast<double>(teach_points_.size());
+    d.num_inliers = inliers;
+    d.num_matches = static_cast<int>(from.size());
+    step.num_frame_features = static_cast<int>(keypoints.size());
     for (const cv::Point2f& p : projected) d.polygon.push_back({p.x, p.y});
     step.detections.push_back(std::move(d));
     return step;

@@ -39,11 +39,19 @@ std::string MethodUnavailableReason(const std::string& kind);
 struct MethodDetection {
   double confidence = 1.0;
   std::vector<Point> polygon;  // the reported region, frame px
+  // What the matcher saw, where the method says (engine, sv-sift); -1 otherwise.
+  int num_inliers = -1;
+  int num_matches = -1;
+  int view_index = -1;  // the engine's matched view (0 = the teach view)
 };
 
 struct MethodStep {
   std::vector<MethodDetection> detections;
   int num_views = -1;  // views in the model after this frame; -1 for methods without a model
+  // The engine's own figures for the frame (DetectResult); -1 for other methods.
+  int num_frame_features = -1;
+  double extract_ms = -1;
+  double match_ms = -1;
 };
 
 struct TeachInput {

@@ -98,6 +98,9 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
       if (step.ok()) {
         record.detections = std::move(step->detections);
         record.num_views = step->num_views;
+        record.num_frame_features = step->num_frame_features;
+        record.extract_ms = step->extract_ms;
+        record.match_ms = step->match_ms;
       } else {
         ++run.detect_errors;
         if (run.errors.size() < 20) {
@@ -151,7 +154,8 @@ Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
 Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const std::string& path) {
   std::ofstream out(path);
   if (!out) return InvalidArgument("cannot write " + path);
-  out << "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms\n";
+  out << "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms,"
+         "inliers,matches,view,features,extract_ms,match_ms\n";
   char buf[256];
   for (const FrameRecord& record : run.frames) {
     const std::optional<Box>& truth = sequence.truth[record.frame - 1];
@@ -163,18 +167,31 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
     } else {
       out << ",,,,";
     }
-    double confidence = -1;
-    for (const MethodDetection& d : record.detections)
-      confidence = std::max(confidence, d.confidence);
+    const MethodDetection* best = nullptr;
+    for (const MethodDetection& d : record.detections) {
+      if (!best || d.confidence > best->confidence) best = &d;
+    }
     std::snprintf(buf, sizeof(buf), "%s,%zu,%.4f,", FrameOutcomeName(record.outcome),
                   record.detections.size(), record.best_iou);
     out << buf;
-    if (confidence >= 0) {
-      std::snprintf(buf, sizeof(buf), "%.4g", confidence);
+    if (best) {
+      std::snprintf(buf, sizeof(buf), "%.4g", best->confidence);
       out << buf;
     }
-    std::snprintf(buf, sizeof(buf), ",%d,%.2f\n", record.num_views, record.ms);
+    std::snprintf(buf, sizeof(buf), ",%d,%.2f,", record.num_views, record.ms);
     out << buf;
+    // Empty where unknown (no detection, or a method that does not say).
+    auto optional_int = [&](int v) { return v >= 0 ? std::to_string(v) : std::string(); };
+    auto optional_ms = [&](double v) {
+      if (v < 0) return std::string();
+      std::snprintf(buf, sizeof(buf), "%.2f", v);
+      return std::string(buf);
+    };
+    out << optional_int(best ? best->num_inliers : -1) << ","
+        << optional_int(best ? best->num_matches : -1) << ","
+        << optional_int(best ? best->view_index : -1) << ","
+        << optional_int(record.num_frame_features) << "," << optional_ms(record.extract_ms) << ","
+        << optional_ms(record.match_ms) << "\n";
   }
   out.flush();
   if (!out) return Internal("error while writing " + path);

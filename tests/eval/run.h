@@ -22,6 +22,8 @@ struct FrameRecord {
   double best_iou = 0.0;  // of any detection with the truth (0 when none)
   double ms = 0.0;        // time of the method's call on this frame
   int num_views = -1;
+  int num_frame_features = -1;
+  double extract_ms = -1, match_ms = -1;
 };
 
 struct SequenceRun {
