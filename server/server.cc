@@ -11,6 +11,7 @@
 #include <utility>
 
 #include "core/engine/reacquirer.h"
+#include "grpc/health/v1/health.pb.h"
 #include "server/service.h"
 
 #ifndef REACQ_VERSION
@@ -83,6 +84,11 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   // Process-wide switches; they apply to servers built after them.
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  // gRPC's health service has no protobuf descriptors of its own: referencing ours links them
+  // in, so that reflection can describe grpc.health.v1.Health too.
+  static const google::protobuf::FileDescriptor* const health_file =
+      grpc::health::v1::HealthCheckRequest::descriptor()->file();
+  (void)health_file;
 
   grpc::ServerBuilder builder;
   builder.AddListeningPort(options.listen_address, grpc::InsecureServerCredentials(), &impl->port);

@@ -10,7 +10,7 @@ target_compile_options(reacq-make-warps PRIVATE ${REACQ_WARNINGS})
 target_link_libraries(reacq-make-warps PRIVATE opencv_imgcodecs opencv_imgproc)
 
 reacq_test(reacq_e2e_test SOURCES restart_e2e_test.cc
-  DEPS SQLite::SQLite3 nlohmann_json::nlohmann_json LABELS e2e)
+  DEPS reacq_server_testutil SQLite::SQLite3 nlohmann_json::nlohmann_json LABELS e2e)
 target_compile_definitions(reacq_e2e_test PRIVATE
   REACQ_SERVER_BIN="$<TARGET_FILE:reacq-server>"
   REACQCTL_BIN="$<TARGET_FILE:reacqctl>"

@@ -24,6 +24,8 @@
 #include <thread>
 #include <vector>
 
+#include "tests/server/test_util.h"
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -365,6 +367,24 @@ TEST_F(EndToEnd, RefusesADatabaseInUseOrOfAnotherSchemaVersion) {
   EXPECT_EQ(newer.code, 1);
   EXPECT_THAT(newer.err, HasSubstr("has schema version 99; this reacq-server reads schema "
                                    "version 1"));
+}
+
+// What grpcurl needs, from the real binary: the services listed, and each one's file.
+TEST_F(EndToEnd, ReflectionListsAndDescribesEveryService) {
+  ASSERT_NO_FATAL_FAILURE(StartServer());
+  auto channel = grpc::CreateChannel(address_, grpc::InsecureChannelCredentials());
+  // ServerReflectionRequest { list_services = "*" } (field 7).
+  const std::string services = reacq::testing::ReflectionCall(channel, std::string("\x3a\x01*", 3));
+  EXPECT_THAT(services, HasSubstr("reacq.v1.Reacquisition"));
+  EXPECT_THAT(services, HasSubstr("grpc.health.v1.Health"));
+  EXPECT_THAT(services, HasSubstr("grpc.reflection.v1alpha.ServerReflection"));
+  // ServerReflectionRequest { file_containing_symbol = S } (field 4).
+  auto file_of = [&](const std::string& symbol) {
+    return reacq::testing::ReflectionCall(
+        channel, std::string("\x22") + static_cast<char>(symbol.size()) + symbol);
+  };
+  EXPECT_THAT(file_of("reacq.v1.Reacquisition"), HasSubstr("reacq/v1/reacq.proto"));
+  EXPECT_THAT(file_of("grpc.health.v1.Health"), HasSubstr("grpc/health/v1/health.proto"));
 }
 
 TEST_F(EndToEnd, EveryProgramHasHelpAndRefusesBadFlags) {

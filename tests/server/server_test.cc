@@ -4,7 +4,6 @@
 #include "server/server.h"
 
 #include <gmock/gmock.h>
-#include <grpcpp/generic/generic_stub.h>
 #include <gtest/gtest.h>
 
 #include <atomic>
@@ -814,47 +813,6 @@ TEST_F(ServerTest, WatchStreamsOverTheLimitAndAtShutdown) {
 // ---- health, reflection, info, persistence
 // -------------------------------------------------------
 
-// Calls grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo with one serialised
-// request and returns the serialised response (the reflection messages are not linked here).
-std::string ReflectionCall(const std::shared_ptr<grpc::Channel>& channel,
-                           const std::string& request) {
-  grpc::GenericStub stub(channel);
-  grpc::CompletionQueue cq;
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
-  auto call = stub.PrepareCall(
-      &context, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", &cq);
-  void* tag = nullptr;
-  bool ok = false;
-  auto step = [&](intptr_t expected) {
-    EXPECT_TRUE(cq.Next(&tag, &ok));
-    EXPECT_EQ(reinterpret_cast<intptr_t>(tag), expected);
-    return ok;
-  };
-  call->StartCall(reinterpret_cast<void*>(1));
-  if (!step(1)) return "";
-  grpc::Slice slice(request);
-  grpc::ByteBuffer out(&slice, 1);
-  call->Write(out, reinterpret_cast<void*>(2));
-  step(2);
-  call->WritesDone(reinterpret_cast<void*>(3));
-  step(3);
-  grpc::ByteBuffer in;
-  call->Read(&in, reinterpret_cast<void*>(4));
-  const bool got = step(4);
-  grpc::Status status;
-  call->Finish(&status, reinterpret_cast<void*>(5));
-  step(5);
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  if (!got) return "";
-  std::vector<grpc::Slice> slices;
-  EXPECT_TRUE(in.Dump(&slices).ok());
-  std::string bytes;
-  for (const grpc::Slice& s : slices)
-    bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
-  return bytes;
-}
-
 TEST_F(ServerTest, HealthAndReflectionWorkWithoutAProtoFile) {
   StartServer();
   auto health = grpc::health::v1::Health::NewStub(server_->channel);
@@ -867,12 +825,13 @@ TEST_F(ServerTest, HealthAndReflectionWorkWithoutAProtoFile) {
     EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING);
   }
   // ServerReflectionRequest { list_services = "*" } (field 7).
-  const std::string services = ReflectionCall(server_->channel, std::string("\x3a\x01*", 3));
+  const std::string services =
+      testing::ReflectionCall(server_->channel, std::string("\x3a\x01*", 3));
   EXPECT_THAT(services, HasSubstr("reacq.v1.Reacquisition"));
   EXPECT_THAT(services, HasSubstr("grpc.health.v1.Health"));
   // ServerReflectionRequest { file_containing_symbol = "reacq.v1.Reacquisition" } (field 4).
   const std::string symbol = "reacq.v1.Reacquisition";
-  const std::string file = ReflectionCall(
+  const std::string file = testing::ReflectionCall(
       server_->channel, std::string("\x22") + static_cast<char>(symbol.size()) + symbol);
   EXPECT_THAT(file, HasSubstr("reacq/v1/reacq.proto"));
   EXPECT_THAT(file, HasSubstr("QueryByName"));

@@ -102,6 +102,12 @@ v1::DetectRequest DetectRequestFor(const std::string& image_bytes, uint64_t sequ
                                    const std::string& camera = "");
 Polygon FromProto(const v1::Polygon& polygon);
 
+// Calls grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo with one serialised
+// ServerReflectionRequest and returns the serialised response ("" on failure); the reflection
+// messages are not linked into the tests, so requests are written as bytes.
+std::string ReflectionCall(const std::shared_ptr<grpc::Channel>& channel,
+                           const std::string& request);
+
 // Waits (up to `timeout_s`) until `predicate` holds; returns whether it did.
 bool WaitFor(const std::function<bool()>& predicate, double timeout_s = 10.0);
 
