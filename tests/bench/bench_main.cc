@@ -25,7 +25,9 @@
 #include <vector>
 
 #include "core/engine/reacquirer.h"
+#include "core/geometry/homography.h"
 #include "core/matching/index.h"
+#include "core/reasoning/reasoning.h"
 #include "tests/bench/bench_data.h"
 #include "tests/bench/bench_server.h"
 
@@ -147,6 +149,8 @@ Usage: reacq-bench [flags]
   --fps-db NxM             database of the fps figures (default: the largest; --quick 1x1)
   --threads N              OpenCV threads (default: OpenCV's choice, all cores)
   --detect-only            only SIFT and Detect (for profiling under perf or callgrind)
+  --index-stats            also time the index query and RANSAC of the largest database apart,
+                           single-threaded, through the public DescriptorIndex and RANSAC APIs
   --no-server              skip the server and in-process fps figures
   --no-sqlite              skip loading through the SQLite store
   --perf-ctl FIFO          write enable/disable to perf's control FIFO around one phase
@@ -168,6 +172,7 @@ struct Flags {
   int threads = -1;
   std::string fps_db;  // "" = the largest
   bool detect_only = false;
+  bool index_stats = false;
   bool server = true;
   bool sqlite = true;
   std::string data_dir = REACQ_DATA_DIR;
@@ -246,6 +251,8 @@ Flags ParseFlags(int argc, char** argv) {
       f.threads = int_value(i, 1);
     } else if (a == "--detect-only") {
       f.detect_only = true;
+    } else if (a == "--index-stats") {
+      f.index_stats = true;
     } else if (a == "--no-server") {
       f.server = false;
     } else if (a == "--no-sqlite") {
@@ -468,6 +475,73 @@ int Main(int argc, char** argv) {
     return nullptr;
   };
   const std::string primary = matchers.front();
+
+  // --- The index query and RANSAC apart (--index-stats) ------------------------------------
+  json index_stats = json::array();
+  if (flags.index_stats) {
+    IndexOptions io = base.index;
+    io.seed = base.ransac.seed;
+    DescriptorIndex index(io);
+    std::map<std::pair<int64_t, int64_t>, const View*> views;
+    for (const Object& o : largest->objects) {
+      for (const View& v : o.views) {
+        index.AddView(o.id, v.id, v.descriptors);
+        views[{o.id, v.id}] = &v;
+      }
+    }
+    for (size_t q = 0; q < queries.size(); ++q) {
+      const FeatureSet& f = queries[q]->features;
+      std::vector<double> match_t;
+      std::vector<ViewMatches> candidates;
+      for (int r = 0; r < flags.repeats; ++r) {
+        const auto t0 = Clock::now();
+        candidates = index.Match(f.descriptors, base.matching, base.min_correspondences);
+        match_t.push_back(MsSince(t0));
+      }
+      int64_t correspondences = 0, hopeless = 0, hypotheses = 0;
+      double ransac_ms = 0, ransac_hopeless_ms = 0;
+      for (const ViewMatches& vm : candidates) {
+        const View& v = *views.at({vm.object_id, vm.view_id});
+        correspondences += static_cast<int64_t>(vm.correspondences.size());
+        // Even with every correspondence an inlier, can this view reach t_c?
+        const bool can_reach =
+            Confidence(static_cast<int>(vm.correspondences.size()), v.num_keypoints(),
+                       base.confidence.alpha, base.confidence.max_view_size) >= base.confidence.t_c;
+        std::vector<cv::Point2d> vp, fp;
+        for (const Correspondence& c : vm.correspondences) {
+          vp.push_back(v.points_undistorted[static_cast<size_t>(c.view_index)]);
+          fp.push_back(f.points[static_cast<size_t>(c.frame_index)]);
+        }
+        const auto t0 = Clock::now();
+        const RansacReport rep =
+            EstimateHomographyRansac(vp, fp, fp, CameraCalibration(), base.ransac);
+        const double ms = MsSince(t0);
+        ransac_ms += ms;
+        if (!can_reach) {
+          ++hopeless;
+          ransac_hopeless_ms += ms;
+        }
+        if (rep.success && Confidence(rep.num_inliers, v.num_keypoints(), base.confidence.alpha,
+                                      base.confidence.max_view_size) >= base.confidence.t_c) {
+          ++hypotheses;
+        }
+      }
+      index_stats.push_back({{"query", q},
+                             {"frame_keypoints", f.size()},
+                             {"index_match_ms", Median(match_t)},
+                             {"candidate_views", candidates.size()},
+                             {"correspondences", correspondences},
+                             {"hopeless_candidates", hopeless},
+                             {"hypotheses", hypotheses},
+                             {"ransac_ms_single_thread", ransac_ms},
+                             {"ransac_ms_on_hopeless", ransac_hopeless_ms}});
+      Log("index stats " + largest->spec.Key() + " q" + std::to_string(q) + ": Match " +
+          Fmt(Median(match_t)) + " ms, " + std::to_string(candidates.size()) +
+          " candidate views (" + std::to_string(hopeless) + " cannot reach t_c), " +
+          std::to_string(hypotheses) + " hypotheses, RANSAC " + Fmt(ransac_ms) +
+          " ms single-threaded (" + Fmt(ransac_hopeless_ms) + " ms on hopeless views)");
+    }
+  }
 
   // --- Teach, add view, memory, load -------------------------------------------------------
   json teach_json = json::object();
@@ -859,6 +933,7 @@ int Main(int argc, char** argv) {
     if (!server_note.empty()) j["server_note"] = server_note;
     if (!sqlite_note.empty()) j["sqlite_note"] = sqlite_note;
     j["targets"] = targets;
+    if (flags.index_stats) j["index_stats"] = index_stats;
     j["run_s"] = MsSince(run_start) / 1000.0;
     j["load_average"] = {num(load_average_start), num(LoadAverage())};
     std::cout << j.dump(2) << std::endl;
