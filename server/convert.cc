@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "core/features/features.h"
 
