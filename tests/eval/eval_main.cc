@@ -242,6 +242,7 @@ int Main(int argc, char** argv) {
 
   const auto start = Clock::now();
   std::vector<SequenceRun> results(tasks.size());
+  std::vector<std::string> write_errors(tasks.size());
   {
     Progress progress(total_frames, static_cast<int>(tasks.size()), config.progress);
     std::atomic<size_t> next{0};
@@ -256,7 +257,14 @@ int Main(int argc, char** argv) {
         results[order[k]] = RunSequence(
             *t.sequence, *t.method, t.stride, config.max_frames, [&] { progress.Frame(); },
             &g_cancel);
-        progress.Finished(what, results[order[k]]);
+        // The run's CSVs are written as soon as it ends: inspectable during a long run, and
+        // kept if a later run crashes.
+        const SequenceRun& run = results[order[k]];
+        const std::string base = RunDir(config, run.method, run.stride) + "/" + run.sequence;
+        Status s = WriteDetectionsCsv(run, base + ".detections.csv");
+        if (s.ok()) s = WriteFramesCsv(run, *t.sequence, base + ".frames.csv");
+        if (!s.ok()) write_errors[order[k]] = s.message();
+        progress.Finished(what, run);
       }
     };
     std::vector<std::thread> threads;
@@ -270,22 +278,10 @@ int Main(int argc, char** argv) {
 
   // Outputs.
   int exit_code = 0;
-  for (const SequenceRun& run : results) {
-    const std::string path =
-        RunDir(config, run.method, run.stride) + "/" + run.sequence + ".detections.csv";
-    Status s = WriteDetectionsCsv(run, path);
-    const Sequence* seq = nullptr;
-    for (const Sequence& candidate : sequences) {
-      if (candidate.name == run.sequence) seq = &candidate;
-    }
-    if (s.ok() && seq) {
-      s = WriteFramesCsv(
-          run, *seq, RunDir(config, run.method, run.stride) + "/" + run.sequence + ".frames.csv");
-    }
-    if (!s.ok()) {
-      std::cerr << "reacq-eval: " << s.message() << "\n";
-      exit_code = 2;
-    }
+  for (const std::string& e : write_errors) {
+    if (e.empty()) continue;
+    std::cerr << "reacq-eval: " << e << "\n";
+    exit_code = 2;
   }
   const std::vector<RunGroup> groups = GroupRuns(config, results);
   const nlohmann::json summary = BuildSummary(config, groups, wall_s);
