@@ -131,6 +131,7 @@ TEST_F(ServerTest, DetectStreamFindsTheBoxWithAccurateCorners) {
     EXPECT_EQ(d.object_id(), 1);
     EXPECT_EQ(d.name(), "box");
     EXPECT_GT(d.confidence(), 0.2);
+    EXPECT_LE(d.confidence(), 1.0);  // the wire contract: a share in [0, 1]
     EXPECT_LT(MaxCornerError(FromProto(d.polygon()), frames[i].box_polygon), 4.0) << "frame " << i;
     EXPECT_EQ(d.frame_from_view().m_size(), 9);
     EXPECT_EQ(d.view_id(), 1);
