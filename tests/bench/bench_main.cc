@@ -154,7 +154,8 @@ Usage: reacq-bench [flags]
   --no-server              skip the server and in-process fps figures
   --no-sqlite              skip loading through the SQLite store
   --perf-ctl FIFO          write enable/disable to perf's control FIFO around one phase
-  --perf-phase P           detect (the timed Detect runs, default) or load (Reacquirer::Create)
+  --perf-phase P           detect (the timed Detect runs, default), load (Reacquirer::Create),
+                           inprocess or server (the frames/s runs)
   --data DIR               shared data directory (default )" REACQ_DATA_DIR R"()
   --help                   this text
 )";
@@ -261,7 +262,10 @@ Flags ParseFlags(int argc, char** argv) {
       f.perf_ctl = value(i);
     } else if (a == "--perf-phase") {
       f.perf_phase = value(i);
-      if (f.perf_phase != "detect" && f.perf_phase != "load") Die("--perf-phase: detect or load");
+      if (f.perf_phase != "detect" && f.perf_phase != "load" && f.perf_phase != "server" &&
+          f.perf_phase != "inprocess") {
+        Die("--perf-phase: detect, load, inprocess or server");
+      }
     } else if (a == "--data") {
       f.data_dir = value(i);
     } else {
@@ -709,11 +713,15 @@ int Main(int argc, char** argv) {
         for (auto& t : workers) t.join();
         return FpsFromFinishTimes(finish, 1);
       };
+      if (flags.perf_phase == "inprocess") perf.Enable();
       inprocess_fps = run_threads(1);
       inprocess_fps_2 = run_threads(2);
+      if (flags.perf_phase == "inprocess") perf.Disable();
     }
+    if (flags.perf_phase == "server") perf.Enable();
     StatusOr<ServerBenchResult> srv =
         RunServerBench(OptionsFor(primary), &store, jpegs, flags.stream_frames, flags.window, 1);
+    if (flags.perf_phase == "server") perf.Disable();
     if (srv.ok()) {
       server_fps_1 = srv->one.fps;
       server_fps_2 = srv->two.fps;
