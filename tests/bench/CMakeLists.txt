@@ -39,7 +39,8 @@ endfunction()
 cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL reacq_bench_attach_server)
 
 add_test(NAME reacq_bench_quick
-  COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:reacq-bench>
+  COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:reacq-bench> -DDATA=${REACQ_DATA_DIR}
           -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench-quick.json
           -P ${CMAKE_CURRENT_SOURCE_DIR}/check_quick.cmake)
-set_tests_properties(reacq_bench_quick PROPERTIES LABELS bench TIMEOUT 300 PROCESSORS 2)
+set_tests_properties(reacq_bench_quick PROPERTIES LABELS bench TIMEOUT 300 PROCESSORS 2
+  SKIP_REGULAR_EXPRESSION "reacq-bench: skipped")

@@ -1,5 +1,11 @@
 # Runs `reacq-bench --quick --json` and checks that it exited 0 and printed one well-formed JSON
 # object with the keys of issue 6. Timings are not checked (shared machines vary).
+# Without the shared real frames there is nothing to measure: the test is skipped (ctest matches
+# the line below with SKIP_REGULAR_EXPRESSION), not failed.
+if(DATA AND NOT EXISTS "${DATA}/sequences")
+  message("reacq-bench: skipped: the shared data (${DATA}/sequences) is absent")
+  return()
+endif()
 execute_process(COMMAND ${BENCH} --quick --json
   OUTPUT_VARIABLE out ERROR_VARIABLE err RESULT_VARIABLE rc)
 message("${err}")
