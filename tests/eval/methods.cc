@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <mutex>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
@@ -207,6 +209,13 @@ class TrackerMethod : public Method {
 
   Status Teach(const TeachInput& input) override {
     const Box box = BoundingBoxOf(input.polygon);
+    // TrackerTLD draws its fern classifiers with the C library's global rand() when initialised,
+    // so its result depended on the TLD runs done before in the process (tld on the first 300
+    // frames of tld_car: F1 0.89 after vot_book, 0.82 alone). Initialisations are serialised and
+    // start from rand()'s initial state, as in a fresh process.
+    static std::mutex init_mutex;
+    std::lock_guard<std::mutex> lock(init_mutex);
+    std::srand(1);
     try {
       if (kind_ == "csrt") {
         modern_ = cv::TrackerCSRT::create();

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cstdio>
 #include <fstream>
+#include <opencv2/core.hpp>
 #include <sstream>
 
 namespace reacq::eval {
@@ -41,6 +42,9 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
   run.planned_frames = static_cast<int>(frames.size());
   const double teach_size = LinearSize(sequence.teach_box());
 
+  // OpenCV's thread-local default generator starts every run where a fresh thread starts it, so
+  // that no run depends on the runs its worker thread did before (see also TrackerMethod::Teach).
+  cv::theRNG() = cv::RNG();
   auto created = CreateMethod(method);
   std::unique_ptr<Method> impl;
   if (!created.ok()) {

@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 
@@ -87,6 +88,32 @@ TEST_F(RunTest, TheEngineFindsTheTexturedPatchThroughThePublicApi) {
   EXPECT_EQ(run.counts.fp_on_absent, 0);
   EXPECT_GE(run.views_after_teach, 1);
   for (const FrameRecord& f : run.frames) EXPECT_GE(f.num_views, 1);
+}
+
+// Regression: TrackerTLD draws its classifiers with the global rand(), so a run depended on the
+// runs done before in the process (shown on tld_car from its second frame; on the synthetic
+// sequence TLD happens not to depend on it).
+TEST_F(RunTest, ARunDoesNotDependOnWhatRanBeforeInItsThread) {
+  Sequence seq = seq_;
+  auto real = LoadSequence(std::string(REACQ_DATA_DIR) + "/sequences/tld_car");
+  if (real.ok()) seq = *real;
+  for (const std::string kind : {"tld", "sv-sift", "reacq"}) {
+    if (!MethodUnavailableReason(kind).empty()) continue;
+    const SequenceRun first = RunSequence(seq, Spec(kind), 1, 20);
+    for (int i = 0; i < 1000; ++i) {
+      cv::theRNG().next();
+      (void)std::rand();
+    }
+    const SequenceRun second = RunSequence(seq, Spec(kind), 1, 20);
+    ASSERT_EQ(first.frames.size(), second.frames.size());
+    for (size_t f = 0; f < first.frames.size(); ++f) {
+      ASSERT_EQ(first.frames[f].boxes.size(), second.frames[f].boxes.size()) << kind << " " << f;
+      for (size_t d = 0; d < first.frames[f].boxes.size(); ++d) {
+        EXPECT_EQ(first.frames[f].boxes[d].box.x, second.frames[f].boxes[d].box.x) << kind;
+        EXPECT_EQ(first.frames[f].boxes[d].box.w, second.frames[f].boxes[d].box.w) << kind;
+      }
+    }
+  }
 }
 
 TEST_F(RunTest, ATeachFailureIsReportedAndScoredAsNoDetections) {
