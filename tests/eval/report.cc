@@ -459,14 +459,14 @@ std::string Thumbnail(const Sequence& seq, int frame, const std::vector<std::vec
   const double scale = static_cast<double>(kThumbWidthPx) / image->cols;
   cv::Mat thumb;
   cv::resize(*image, thumb, cv::Size(), scale, scale, cv::INTER_AREA);
-  auto draw = [&](const std::vector<Point>& polygon, const cv::Scalar& colour) {
+  auto draw = [&](const std::vector<Point>& polygon, const cv::Scalar& colour, int thickness) {
     if (polygon.size() < 2) return;
     std::vector<cv::Point> pts;
     // Sub-pixel drawing (shift 4) so that small boxes keep their shape.
     for (const Point& p : polygon) {
       pts.emplace_back(cvRound(p.x * scale * 16), cvRound(p.y * scale * 16));
     }
-    cv::polylines(thumb, pts, true, colour, 2, cv::LINE_AA, 4);
+    cv::polylines(thumb, pts, true, colour, thickness, cv::LINE_AA, 4);
   };
   std::vector<Point> truth;
   if (static_cast<int>(seq.truth_polygons.size()) >= frame &&
@@ -476,8 +476,9 @@ std::string Thumbnail(const Sequence& seq, int frame, const std::vector<std::vec
     const Box& b = *seq.truth[frame - 1];
     truth = {{b.x, b.y}, {b.x + b.w, b.y}, {b.x + b.w, b.y + b.h}, {b.x, b.y + b.h}};
   }
-  draw(truth, cv::Scalar(40, 200, 40));
-  for (const auto& polygon : red) draw(polygon, cv::Scalar(30, 30, 230));
+  // The reported region first and wider, the ground truth over it, so that both show on a hit.
+  for (const auto& polygon : red) draw(polygon, cv::Scalar(30, 30, 230), 3);
+  draw(truth, cv::Scalar(40, 210, 40), 1);
   std::vector<unsigned char> jpeg;
   cv::imencode(".jpg", thumb, jpeg, {cv::IMWRITE_JPEG_QUALITY, 78});
   return "data:image/jpeg;base64," + Base64(jpeg);
