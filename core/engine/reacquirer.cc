@@ -112,6 +112,7 @@ Status Reacquirer::Load() {
   StatusOr<std::vector<Object>> objects = store_->LoadAll();
   if (!objects.ok()) return objects.status();
   std::unique_lock lock(mutex_);
+  index_->BeginBulkLoad();  // the tree is trained once, for the whole database
   for (Object& o : *objects) {
     auto entry = std::make_unique<Entry>();
     for (const View& v : o.views) index_->AddView(o.id, v.id, v.descriptors);
@@ -120,6 +121,7 @@ Status Reacquirer::Load() {
     entry->object = std::move(o);
     objects_[id] = std::move(entry);
   }
+  index_->EndBulkLoad();
   return Status::Ok();
 }
 
@@ -265,6 +267,13 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         }
         if (vi < 0) continue;
         const View& view = o.views[vi];
+        // Inliers are a subset of the correspondences and the confidence grows with them, so a
+        // view whose correspondences could not reach t_c even if all were inliers is skipped.
+        if (Confidence(static_cast<int>(vm.correspondences.size()), view.num_keypoints(),
+                       options_.confidence.alpha,
+                       options_.confidence.max_view_size) < options_.confidence.t_c) {
+          continue;
+        }
         vp.clear();
         fu.clear();
         fd.clear();

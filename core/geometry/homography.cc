@@ -128,6 +128,73 @@ bool FitHomography(const std::vector<cv::Point2d>& from, const std::vector<cv::P
   return ToHomography(m, to_from);
 }
 
+namespace {
+
+// The 3x3 adjugate (transposed cofactors): inverse times determinant.
+Eigen::Matrix3d Adjugate(const Eigen::Matrix3d& m) {
+  Eigen::Matrix3d a;
+  a(0, 0) = m(1, 1) * m(2, 2) - m(1, 2) * m(2, 1);
+  a(0, 1) = m(0, 2) * m(2, 1) - m(0, 1) * m(2, 2);
+  a(0, 2) = m(0, 1) * m(1, 2) - m(0, 2) * m(1, 1);
+  a(1, 0) = m(1, 2) * m(2, 0) - m(1, 0) * m(2, 2);
+  a(1, 1) = m(0, 0) * m(2, 2) - m(0, 2) * m(2, 0);
+  a(1, 2) = m(0, 2) * m(1, 0) - m(0, 0) * m(1, 2);
+  a(2, 0) = m(1, 0) * m(2, 1) - m(1, 1) * m(2, 0);
+  a(2, 1) = m(0, 1) * m(2, 0) - m(0, 0) * m(2, 1);
+  a(2, 2) = m(0, 0) * m(1, 1) - m(0, 1) * m(1, 0);
+  return a;
+}
+
+// The matrix taking the projective basis e0, e1, e2, (1,1,1) to the four points, up to scale;
+// false when three of them are (nearly) collinear. Coordinates are centred and scaled first so
+// that the tolerance does not depend on where the points are in the image.
+bool BasisToPoints(const cv::Point2d p[4], double cx, double cy, double s, Eigen::Matrix3d* out) {
+  Eigen::Matrix3d m;
+  for (int k = 0; k < 3; ++k) {
+    m(0, k) = (p[k].x - cx) * s;
+    m(1, k) = (p[k].y - cy) * s;
+    m(2, k) = 1.0;
+  }
+  const Eigen::Vector3d q((p[3].x - cx) * s, (p[3].y - cy) * s, 1.0);
+  const Eigen::Matrix3d adj = Adjugate(m);
+  const double det = m.row(0).dot(adj.col(0));
+  // lambda = m^-1 q; each lambda_k * det is the (doubled) signed area of a triangle of three of
+  // the points, so a small one means three collinear points.
+  const Eigen::Vector3d lambda_det = adj * q;
+  const double tol = 1e-9;
+  if (std::abs(det) < tol || std::abs(lambda_det(0)) < tol || std::abs(lambda_det(1)) < tol ||
+      std::abs(lambda_det(2)) < tol) {
+    return false;
+  }
+  *out = m * lambda_det.asDiagonal();  // the common factor 1/det does not matter
+  return true;
+}
+
+void CentreAndScale(const cv::Point2d p[4], double* cx, double* cy, double* s) {
+  *cx = 0.25 * (p[0].x + p[1].x + p[2].x + p[3].x);
+  *cy = 0.25 * (p[0].y + p[1].y + p[2].y + p[3].y);
+  double d = 0.0;
+  for (int k = 0; k < 4; ++k) d += std::abs(p[k].x - *cx) + std::abs(p[k].y - *cy);
+  *s = d > 1e-12 ? 8.0 / d : 1.0;  // mean |dx| + |dy| becomes 2
+}
+
+}  // namespace
+
+bool HomographyFromFourPoints(const cv::Point2d from[4], const cv::Point2d to[4],
+                              Homography* to_from) {
+  double fx, fy, fs, tx, ty, ts;
+  CentreAndScale(from, &fx, &fy, &fs);
+  CentreAndScale(to, &tx, &ty, &ts);
+  Eigen::Matrix3d a, b;
+  if (!BasisToPoints(from, fx, fy, fs, &a) || !BasisToPoints(to, tx, ty, ts, &b)) return false;
+  // In normalised coordinates H_n = b a^-1; undo the normalisations: H = T_to^-1 H_n T_from.
+  const Eigen::Matrix3d hn = b * Adjugate(a);
+  Eigen::Matrix3d t_from, t_to_inv;
+  t_from << fs, 0, -fs * fx, 0, fs, -fs * fy, 0, 0, 1;
+  t_to_inv << 1.0 / ts, 0, tx, 0, 1.0 / ts, ty, 0, 0, 1;
+  return ToHomography(t_to_inv * hn * t_from, to_from);
+}
+
 bool FitAffine(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
                Homography* to_from) {
   const size_t n = from.size();
@@ -273,17 +340,33 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
   Score best;
   Homography best_h = Homography::eye();
   bool have = false;
-  std::vector<cv::Point2d> from(4), to(4);
-  for (int trial = 0; trial < options.num_iterations; ++trial) {
+  std::vector<cv::Point2d> from, to;
+  // When there are no more distinct 4-point samples than iterations (n <= 12 at N = 600), every
+  // sample is tried once, in a fixed order: the best hypothesis is found for certain, with fewer
+  // trials than drawing N at random (a view with a dozen chance correspondences is the common
+  // case in a large database).
+  const double subsets = static_cast<double>(n) * (n - 1) * (n - 2) * (n - 3) / 24.0;
+  const bool enumerate = subsets <= options.num_iterations;
+  const int trials = enumerate ? static_cast<int>(subsets) : options.num_iterations;
+  size_t idx[4] = {0, 1, 2, 3};
+  for (int trial = 0; trial < trials; ++trial) {
     ++report.num_trials;
-    size_t idx[4];
-    for (int k = 0; k < 4; ++k) {
-      bool fresh;
-      do {
-        idx[k] = rng.Below(n);
-        fresh = true;
-        for (int j = 0; j < k; ++j) fresh = fresh && idx[j] != idx[k];
-      } while (!fresh);
+    if (enumerate) {
+      if (trial > 0) {  // next combination in lexicographic order
+        int k = 3;
+        while (idx[k] == n - 4 + static_cast<size_t>(k)) --k;
+        ++idx[k];
+        for (int j = k + 1; j < 4; ++j) idx[j] = idx[j - 1] + 1;
+      }
+    } else {
+      for (int k = 0; k < 4; ++k) {
+        bool fresh;
+        do {
+          idx[k] = rng.Below(n);
+          fresh = true;
+          for (int j = 0; j < k; ++j) fresh = fresh && idx[j] != idx[k];
+        } while (!fresh);
+      }
     }
     const cv::Point2d* a[4];
     const cv::Point2d* b[4];
@@ -292,12 +375,10 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
       b[k] = &frame_points_undistorted[idx[k]];
     }
     if (DegenerateSample(a) || DegenerateSample(b) || !SameOrientation(a, b)) continue;
-    for (int k = 0; k < 4; ++k) {
-      from[k] = *a[k];
-      to[k] = *b[k];
-    }
+    const cv::Point2d sample_from[4] = {*a[0], *a[1], *a[2], *a[3]};
+    const cv::Point2d sample_to[4] = {*b[0], *b[1], *b[2], *b[3]};
     Homography h;
-    if (!FitHomography(from, to, &h)) continue;
+    if (!HomographyFromFourPoints(sample_from, sample_to, &h)) continue;
     const Score s = ScoreHomography(h, view_points, frame_points, frame_camera,
                                     options.inlier_threshold_px, have ? best.inliers : 0, nullptr);
     if (!have || s.Better(best)) {

@@ -57,6 +57,12 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
 bool FitHomography(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
                    Homography* to_from);
 
+// The homography through exactly four correspondences, closed form (each quadrilateral mapped to
+// the projective basis): the RANSAC hypothesis solver, about fifty times cheaper than the DLT's
+// eigen decomposition. False when three of either four points are (nearly) collinear.
+bool HomographyFromFourPoints(const cv::Point2d from[4], const cv::Point2d to[4],
+                              Homography* to_from);
+
 // Least-squares affine (n >= 3) and similarity (n >= 2) fits, as homographies.
 bool FitAffine(const std::vector<cv::Point2d>& from, const std::vector<cv::Point2d>& to,
                Homography* to_from);

@@ -3,12 +3,14 @@
 #include <algorithm>
 #include <cmath>
 #include <numeric>
-#include <queue>
 #include <sstream>
 
 #include <Eigen/Core>
 
+#include <opencv2/core/utility.hpp>
+
 #include "core/features/features.h"
+#include "core/matching/simd.h"
 
 namespace reacq {
 
@@ -35,27 +37,14 @@ struct DescriptorIndex::Slot {
   int64_t view_id = 0;
   bool alive = false;
   cv::Mat descriptors;           // shared with the view
-  std::vector<float> inv_norm;   // 1 / L2 norm per row (0 for a zero row)
-  std::vector<int> leaf;         // per row, when trained
   uint32_t base = 0;             // global id of row 0
 };
 
-// Per-call bookkeeping of the best and second-best frame feature of each touched view feature.
-struct DescriptorIndex::Scratch {
-  std::vector<uint32_t> stamp;
-  std::vector<float> best;
-  std::vector<float> second;
-  std::vector<int> best_frame;
-  std::vector<uint32_t> touched;
-  uint32_t current = 0;
-  void Reserve(size_t n) {
-    if (stamp.size() < n) {
-      stamp.resize(n, 0);
-      best.resize(n);
-      second.resize(n);
-      best_frame.resize(n);
-    }
-  }
+struct DescriptorIndex::Leaf {
+  std::vector<uint8_t> descriptors;  // rows x 128, contiguous
+  std::vector<float> inv_norm;       // 1 / L2 norm per row (0 for a zero row)
+  std::vector<uint32_t> id;          // global id (slot base + row in the view)
+  size_t size() const { return id.size(); }
 };
 
 namespace {
@@ -77,19 +66,22 @@ class SplitMix64 {
 };
 
 inline int DotU8(const uint8_t* a, const uint8_t* b) {
-  int s = 0;
-  for (int k = 0; k < kDescriptorSize; ++k) s += static_cast<int>(a[k]) * static_cast<int>(b[k]);
-  return s;
+  return simd::DotU8(a, b, kDescriptorSize);
+}
+
+float InverseNorm(const uint8_t* p) {
+  const int n2 = DotU8(p, p);
+  return n2 > 0 ? static_cast<float>(1.0 / std::sqrt(static_cast<double>(n2))) : 0.f;
 }
 
 std::vector<float> InverseNorms(const cv::Mat& d) {
   std::vector<float> out(d.rows);
-  for (int r = 0; r < d.rows; ++r) {
-    const uint8_t* p = d.ptr<uint8_t>(r);
-    const int n2 = DotU8(p, p);
-    out[r] = n2 > 0 ? static_cast<float>(1.0 / std::sqrt(static_cast<double>(n2))) : 0.f;
-  }
+  for (int r = 0; r < d.rows; ++r) out[r] = InverseNorm(d.ptr<uint8_t>(r));
   return out;
+}
+
+void UnitRow(const uint8_t* p, float inv_norm, float* q) {
+  for (int k = 0; k < kDescriptorSize; ++k) q[k] = p[k] * inv_norm;
 }
 
 }  // namespace
@@ -99,10 +91,11 @@ DescriptorIndex::~DescriptorIndex() = default;
 
 size_t DescriptorIndex::MemoryBytes() const {
   size_t bytes = centres_.total() * centres_.elemSize();
-  for (const auto& s : slots_) {
-    bytes += sizeof(Slot) + s->inv_norm.capacity() * sizeof(float) + s->leaf.capacity() * sizeof(int);
+  bytes += slots_.capacity() * sizeof(slots_[0]) + slots_.size() * sizeof(Slot);
+  for (const Leaf& l : leaves_) {
+    bytes += sizeof(Leaf) + l.descriptors.capacity() + l.inv_norm.capacity() * sizeof(float) +
+             l.id.capacity() * sizeof(uint32_t);
   }
-  for (const auto& l : leaves_) bytes += l.capacity() * sizeof(l[0]) + sizeof(l);
   return bytes;
 }
 
@@ -114,33 +107,55 @@ void DescriptorIndex::AddView(int64_t object_id, int64_t view_id, const cv::Mat&
   slot->view_id = view_id;
   slot->alive = true;
   slot->descriptors = descriptors_u8;
-  slot->inv_norm = InverseNorms(descriptors_u8);
   slot->base = next_base_;
   next_base_ += static_cast<uint32_t>(descriptors_u8.rows);
   num_descriptors_ += descriptors_u8.rows;
-  Slot* raw = slot.get();
   slots_.push_back(std::move(slot));
-  if (trained()) AssignSlot(raw);
+  if (trained()) {
+    AssignSlot(static_cast<uint32_t>(slots_.size() - 1), LeavesOfRows(descriptors_u8));
+  }
+  MaybeRetrain();
+}
+
+void DescriptorIndex::BeginBulkLoad() { bulk_loading_ = true; }
+
+void DescriptorIndex::EndBulkLoad() {
+  bulk_loading_ = false;
   MaybeRetrain();
 }
 
 void DescriptorIndex::RemoveView(int64_t object_id, int64_t view_id) {
   for (auto& s : slots_) {
-    if (s->alive && s->object_id == object_id && s->view_id == view_id) {
-      s->alive = false;
-      num_descriptors_ -= s->descriptors.rows;
-      const uint32_t slot_index = static_cast<uint32_t>(&s - &slots_[0]);
-      for (int leaf : std::vector<int>(s->leaf.begin(), s->leaf.end())) {
-        auto& list = leaves_[leaf];
-        list.erase(std::remove_if(list.begin(), list.end(),
-                                  [&](const auto& e) { return e.first == slot_index; }),
-                   list.end());
+    if (!s->alive || s->object_id != object_id || s->view_id != view_id) continue;
+    s->alive = false;
+    num_descriptors_ -= s->descriptors.rows;
+    if (trained()) {
+      // The rows' leaves are found again by the same descent that placed them.
+      std::vector<int> leaves = LeavesOfRows(s->descriptors);
+      std::sort(leaves.begin(), leaves.end());
+      leaves.erase(std::unique(leaves.begin(), leaves.end()), leaves.end());
+      const uint32_t lo = s->base;
+      const uint32_t hi = s->base + static_cast<uint32_t>(s->descriptors.rows);
+      for (int l : leaves) {
+        Leaf& leaf = leaves_[l];
+        size_t out = 0;
+        for (size_t i = 0; i < leaf.size(); ++i) {
+          if (leaf.id[i] >= lo && leaf.id[i] < hi) continue;
+          if (out != i) {
+            std::copy_n(&leaf.descriptors[i * kDescriptorSize], kDescriptorSize,
+                        &leaf.descriptors[out * kDescriptorSize]);
+            leaf.inv_norm[out] = leaf.inv_norm[i];
+            leaf.id[out] = leaf.id[i];
+          }
+          ++out;
+        }
+        leaf.descriptors.resize(out * kDescriptorSize);
+        leaf.inv_norm.resize(out);
+        leaf.id.resize(out);
       }
-      s->descriptors = cv::Mat();
-      s->inv_norm.clear();
-      s->leaf.clear();
-      ++free_slots_;
     }
+    s->descriptors = cv::Mat();
+    ++free_slots_;
   }
 }
 
@@ -153,10 +168,10 @@ void DescriptorIndex::RemoveObject(int64_t object_id) {
 }
 
 void DescriptorIndex::MaybeRetrain() {
-  if (options_.exhaustive) return;
+  if (options_.exhaustive || bulk_loading_) return;
   if (num_descriptors_ < static_cast<size_t>(options_.min_descriptors)) return;
   // Retrain when the database has doubled since the last training, so that the tree keeps
-  // fitting it; the cost (about a second at a million descriptors) is amortised.
+  // fitting it (and gets deeper while it is small); the cost is amortised.
   if (trained() && num_descriptors_ < 2 * trained_at_) return;
   Train();
 }
@@ -186,14 +201,20 @@ void DescriptorIndex::Train() {
       for (int r = 0; r < s->descriptors.rows && row < sample_n; ++r, ++g) {
         if (static_cast<double>(g) + 1e-9 < next) continue;
         const uint8_t* p = s->descriptors.ptr<uint8_t>(r);
-        for (int k = 0; k < kDescriptorSize; ++k) {
-          sample(static_cast<Eigen::Index>(row), k) = p[k] * s->inv_norm[r];
-        }
+        UnitRow(p, InverseNorm(p), sample.row(static_cast<Eigen::Index>(row)).data());
         ++row;
         next += step;
       }
     }
     sample.conservativeResize(static_cast<Eigen::Index>(row), kDescriptorSize);
+  }
+
+  // As deep as needed for about 64 descriptors per leaf, at most options_.depth levels.
+  int depth = 1;
+  double leaves_at_depth = options_.branching;
+  while (depth < options_.depth && leaves_at_depth * 64.0 < static_cast<double>(total)) {
+    ++depth;
+    leaves_at_depth *= options_.branching;
   }
 
   // Hierarchical spherical k-means, breadth first.
@@ -219,7 +240,7 @@ void DescriptorIndex::Train() {
   const int k = options_.branching;
   for (size_t t = 0; t < queue.size(); ++t) {
     Task task = std::move(queue[t]);
-    if (task.level >= options_.depth || static_cast<int>(task.rows.size()) < 2 * k) continue;
+    if (task.level >= depth || static_cast<int>(task.rows.size()) < 2 * k) continue;
     const int m = static_cast<int>(task.rows.size());
     RowMatrix pts(m, kDescriptorSize);
     for (int i = 0; i < m; ++i) pts.row(i) = sample.row(task.rows[i]);
@@ -271,8 +292,18 @@ void DescriptorIndex::Train() {
   for (size_t n = 0; n < centres.size(); ++n) {
     if (first_child_[n] < 0) leaf_of_node_[n] = leaves++;
   }
-  leaves_.assign(static_cast<size_t>(leaves), {});
-  for (auto& s : slots_) AssignSlot(s.get());
+  leaves_.assign(static_cast<size_t>(leaves), Leaf());
+  // The descent of every row in parallel, then the blocks filled in slot order (deterministic).
+  std::vector<std::vector<int>> leaf_of_row(slots_.size());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(slots_.size())), [&](const cv::Range& r) {
+    for (int i = r.start; i < r.end; ++i) leaf_of_row[i] = LeavesOfRows(slots_[i]->descriptors);
+  });
+  for (size_t i = 0; i < slots_.size(); ++i) AssignSlot(static_cast<uint32_t>(i), leaf_of_row[i]);
+  for (Leaf& l : leaves_) {
+    l.descriptors.shrink_to_fit();
+    l.inv_norm.shrink_to_fit();
+    l.id.shrink_to_fit();
+  }
   trained_at_ = num_descriptors_;
 }
 
@@ -282,9 +313,7 @@ int DescriptorIndex::NearestLeaf(const float* q) const {
     int best = first_child_[node];
     float best_dot = -2.f;
     for (int c = first_child_[node]; c < first_child_[node] + num_children_[node]; ++c) {
-      const float* p = centres_.ptr<float>(c);
-      float d = 0.f;
-      for (int k = 0; k < kDescriptorSize; ++k) d += p[k] * q[k];
+      const float d = simd::DotF32(centres_.ptr<float>(c), q, kDescriptorSize);
       if (d > best_dot) {
         best_dot = d;
         best = c;
@@ -297,25 +326,29 @@ int DescriptorIndex::NearestLeaf(const float* q) const {
 
 void DescriptorIndex::NearestLeaves(const float* q, int count, std::vector<int>* leaves) const {
   leaves->clear();
-  // Best-bin-first: branches not taken wait in a queue ordered by their centre's similarity.
-  std::priority_queue<std::pair<float, int>> pending;
-  pending.push({2.f, 0});
+  // Best-bin-first: branches not taken wait in a heap ordered by their centre's similarity.
+  thread_local std::vector<std::pair<float, int>> pending;
+  pending.clear();
+  pending.push_back({2.f, 0});
   while (!pending.empty() && static_cast<int>(leaves->size()) < count) {
-    int node = pending.top().second;
-    pending.pop();
+    std::pop_heap(pending.begin(), pending.end());
+    int node = pending.back().second;
+    pending.pop_back();
     while (first_child_[node] >= 0) {
       int best = -1;
       float best_dot = -2.f;
       for (int c = first_child_[node]; c < first_child_[node] + num_children_[node]; ++c) {
-        const float* p = centres_.ptr<float>(c);
-        float d = 0.f;
-        for (int k = 0; k < kDescriptorSize; ++k) d += p[k] * q[k];
+        const float d = simd::DotF32(centres_.ptr<float>(c), q, kDescriptorSize);
         if (d > best_dot) {
-          if (best >= 0) pending.push({best_dot, best});
+          if (best >= 0) {
+            pending.push_back({best_dot, best});
+            std::push_heap(pending.begin(), pending.end());
+          }
           best_dot = d;
           best = c;
         } else {
-          pending.push({d, c});
+          pending.push_back({d, c});
+          std::push_heap(pending.begin(), pending.end());
         }
       }
       node = best;
@@ -324,18 +357,25 @@ void DescriptorIndex::NearestLeaves(const float* q, int count, std::vector<int>*
   }
 }
 
-void DescriptorIndex::AssignSlot(Slot* slot) {
-  const uint32_t slot_index = static_cast<uint32_t>(
-      std::find_if(slots_.begin(), slots_.end(), [&](const auto& s) { return s.get() == slot; }) -
-      slots_.begin());
-  slot->leaf.resize(slot->descriptors.rows);
-  std::vector<float> q(kDescriptorSize);
-  for (int r = 0; r < slot->descriptors.rows; ++r) {
-    const uint8_t* p = slot->descriptors.ptr<uint8_t>(r);
-    for (int k = 0; k < kDescriptorSize; ++k) q[k] = p[k] * slot->inv_norm[r];
-    const int leaf = NearestLeaf(q.data());
-    slot->leaf[r] = leaf;
-    leaves_[leaf].emplace_back(slot_index, static_cast<uint32_t>(r));
+std::vector<int> DescriptorIndex::LeavesOfRows(const cv::Mat& descriptors_u8) const {
+  std::vector<int> out(static_cast<size_t>(descriptors_u8.rows));
+  float q[kDescriptorSize];
+  for (int r = 0; r < descriptors_u8.rows; ++r) {
+    const uint8_t* p = descriptors_u8.ptr<uint8_t>(r);
+    UnitRow(p, InverseNorm(p), q);
+    out[r] = NearestLeaf(q);
+  }
+  return out;
+}
+
+void DescriptorIndex::AssignSlot(uint32_t slot_index, const std::vector<int>& leaf_of_row) {
+  const Slot& slot = *slots_[slot_index];
+  for (int r = 0; r < slot.descriptors.rows; ++r) {
+    Leaf& leaf = leaves_[leaf_of_row[r]];
+    const uint8_t* p = slot.descriptors.ptr<uint8_t>(r);
+    leaf.descriptors.insert(leaf.descriptors.end(), p, p + kDescriptorSize);
+    leaf.inv_norm.push_back(InverseNorm(p));
+    leaf.id.push_back(slot.base + static_cast<uint32_t>(r));
   }
 }
 
@@ -353,6 +393,16 @@ std::vector<ViewMatches> DescriptorIndex::MatchExhaustiveAll(const cv::Mat& fram
   return out;
 }
 
+namespace {
+
+struct Found {
+  uint32_t id;  // global id of the view feature
+  int frame;
+  float similarity;
+};
+
+}  // namespace
+
 std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
                                                 const MatchOptions& options,
                                                 int min_matches) const {
@@ -361,82 +411,115 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
   if (options_.exhaustive || !trained()) {
     out = MatchExhaustiveAll(frame_u8, options, min_matches);
   } else {
-    std::unique_ptr<Scratch> scratch;
+    CV_Assert(frame_u8.type() == CV_8U && frame_u8.cols == kDescriptorSize);
+    const int nf = frame_u8.rows;
+    const int per = options_.leaves_checked;
+    const std::vector<float> frame_inv = InverseNorms(frame_u8);
+
+    // 1. Each frame feature's nearest leaves (-1 where it has fewer or is a zero descriptor).
+    std::vector<int> probe(static_cast<size_t>(nf) * per, -1);
+    cv::parallel_for_(cv::Range(0, nf), [&](const cv::Range& r) {
+      float q[kDescriptorSize];
+      std::vector<int> leaves;
+      for (int f = r.start; f < r.end; ++f) {
+        if (frame_inv[f] == 0.f) continue;
+        UnitRow(frame_u8.ptr<uint8_t>(f), frame_inv[f], q);
+        NearestLeaves(q, per, &leaves);
+        std::copy(leaves.begin(), leaves.end(), probe.begin() + static_cast<ptrdiff_t>(f) * per);
+      }
+    });
+
+    // 2. Bucket the frame features by leaf (counting sort; ascending frame index in a bucket).
+    const size_t num_leaves = leaves_.size();
+    std::vector<int> start(num_leaves + 1, 0);
+    for (int l : probe) {
+      if (l >= 0) ++start[l + 1];
+    }
+    for (size_t l = 0; l < num_leaves; ++l) start[l + 1] += start[l];
+    std::vector<int> bucket(static_cast<size_t>(start[num_leaves]));
     {
-      std::lock_guard<std::mutex> lock(scratch_mutex_);
-      if (!scratch_pool_.empty()) {
-        scratch = std::move(scratch_pool_.back());
-        scratch_pool_.pop_back();
+      std::vector<int> fill(start.begin(), start.end() - 1);
+      for (size_t i = 0; i < probe.size(); ++i) {
+        if (probe[i] >= 0) bucket[fill[probe[i]]++] = static_cast<int>(i / per);
       }
     }
-    if (!scratch) scratch = std::make_unique<Scratch>();
-    Scratch& sc = *scratch;
-    sc.Reserve(next_base_);
-    if (++sc.current == 0) {  // stamp wrapped: clear
-      std::fill(sc.stamp.begin(), sc.stamp.end(), 0);
-      sc.current = 1;
-    }
-    sc.touched.clear();
-    const std::vector<float> frame_inv = InverseNorms(frame_u8);
-    std::vector<float> q(kDescriptorSize);
-    std::vector<int> probe;
-    for (int f = 0; f < frame_u8.rows; ++f) {
-      const uint8_t* fp = frame_u8.ptr<uint8_t>(f);
-      if (frame_inv[f] == 0.f) continue;
-      for (int k = 0; k < kDescriptorSize; ++k) q[k] = fp[k] * frame_inv[f];
-      NearestLeaves(q.data(), options_.leaves_checked, &probe);
-      for (int leaf : probe) {
-        for (const auto& [slot_index, row] : leaves_[leaf]) {
-          const Slot& s = *slots_[slot_index];
-          const float sim =
-              static_cast<float>(DotU8(fp, s.descriptors.ptr<uint8_t>(static_cast<int>(row)))) *
-              frame_inv[f] * s.inv_norm[row];
-          const uint32_t g = s.base + row;
-          if (sc.stamp[g] != sc.current) {
-            sc.stamp[g] = sc.current;
-            sc.best[g] = sim;
-            sc.second[g] = -2.f;
-            sc.best_frame[g] = f;
-            sc.touched.push_back(g);
-          } else if (sim > sc.best[g]) {
-            sc.second[g] = sc.best[g];
-            sc.best[g] = sim;
-            sc.best_frame[g] = f;
-          } else if (sim > sc.second[g]) {
-            sc.second[g] = sim;
+
+    // 3. Scan each leaf once against its bucket: the view features' best and second best frame
+    // features, with the exhaustive rule's thresholds. Fixed chunks of leaves, merged in order.
+    const bool ratio_test = options.max_distance_ratio < 1.0;
+    const double r2 = options.max_distance_ratio * options.max_distance_ratio;
+    const float s_min = static_cast<float>(options.min_similarity);
+    constexpr int kChunks = 64;
+    std::vector<std::vector<Found>> found(kChunks);
+    cv::parallel_for_(cv::Range(0, kChunks), [&](const cv::Range& r) {
+      for (int c = r.start; c < r.end; ++c) {
+        const size_t l0 = num_leaves * c / kChunks;
+        const size_t l1 = num_leaves * (c + 1) / kChunks;
+        for (size_t l = l0; l < l1; ++l) {
+          const int b0 = start[l], b1 = start[l + 1];
+          const Leaf& leaf = leaves_[l];
+          if (b0 == b1 || leaf.size() == 0) continue;
+          for (size_t i = 0; i < leaf.size(); ++i) {
+            const uint8_t* v = &leaf.descriptors[i * kDescriptorSize];
+            const float vin = leaf.inv_norm[i];
+            float s1 = -2.f, s2 = -2.f;
+            int best = -1;
+            for (int b = b0; b < b1; ++b) {
+              const int f = bucket[b];
+              const float sim =
+                  static_cast<float>(DotU8(frame_u8.ptr<uint8_t>(f), v)) * frame_inv[f] * vin;
+              if (sim > s1) {
+                s2 = s1;
+                s1 = sim;
+                best = f;
+              } else if (sim > s2) {
+                s2 = sim;
+              }
+            }
+            if (best < 0 || s1 < s_min) continue;
+            if (ratio_test && s2 > -2.f) {
+              const double d1 = std::max(0.0, 2.0 - 2.0 * s1);
+              const double d2 = std::max(0.0, 2.0 - 2.0 * s2);
+              if (d1 > r2 * d2) continue;
+            }
+            found[c].push_back({leaf.id[i], best, s1});
           }
         }
       }
-    }
-    // Collect per slot, applying the exhaustive rule's thresholds.
-    const bool ratio_test = options.max_distance_ratio < 1.0;
-    const double r2 = options.max_distance_ratio * options.max_distance_ratio;
-    std::sort(sc.touched.begin(), sc.touched.end());
-    std::map<uint32_t, std::vector<Correspondence>> per_slot;
+    });
+
+    // 4. Group by view, in view-feature order.
+    std::vector<Found> all;
+    for (auto& f : found) all.insert(all.end(), f.begin(), f.end());
+    std::sort(all.begin(), all.end(), [](const Found& a, const Found& b) { return a.id < b.id; });
     size_t slot_cursor = 0;
-    for (uint32_t g : sc.touched) {
-      const float s1 = sc.best[g];
-      if (s1 < options.min_similarity) continue;
-      if (ratio_test && sc.second[g] > -2.f) {
-        const double d1 = std::max(0.0, 2.0 - 2.0 * s1);
-        const double d2 = std::max(0.0, 2.0 - 2.0 * sc.second[g]);
-        if (d1 > r2 * d2) continue;
-      }
+    size_t i = 0;
+    while (i < all.size()) {
       while (slot_cursor + 1 < slots_.size() &&
-             slots_[slot_cursor]->base + static_cast<uint32_t>(slots_[slot_cursor]->descriptors.rows) <= g) {
+             slots_[slot_cursor]->base +
+                     static_cast<uint32_t>(slots_[slot_cursor]->descriptors.rows) <=
+                 all[i].id) {
         ++slot_cursor;
       }
       const Slot& s = *slots_[slot_cursor];
-      per_slot[static_cast<uint32_t>(slot_cursor)].push_back(
-          {static_cast<int>(g - s.base), sc.best_frame[g], s1});
+      const uint32_t end = s.base + static_cast<uint32_t>(s.descriptors.rows);
+      size_t j = i;
+      while (j < all.size() && all[j].id < end) ++j;
+      if (j == i) {  // not a live slot's row (cannot happen: removed rows leave the leaves)
+        ++i;
+        continue;
+      }
+      if (s.alive && static_cast<int>(j - i) >= min_matches) {
+        ViewMatches vm{s.object_id, s.view_id, {}};
+        vm.correspondences.reserve(j - i);
+        for (size_t k = i; k < j; ++k) {
+          vm.correspondences.push_back(
+              {static_cast<int>(all[k].id - s.base), all[k].frame, all[k].similarity});
+        }
+        out.push_back(std::move(vm));
+      }
+      i = j;
     }
-    for (auto& [slot_index, corr] : per_slot) {
-      if (static_cast<int>(corr.size()) < min_matches) continue;
-      const Slot& s = *slots_[slot_index];
-      out.push_back({s.object_id, s.view_id, std::move(corr)});
-    }
-    std::lock_guard<std::mutex> lock(scratch_mutex_);
-    scratch_pool_.push_back(std::move(scratch));
   }
   std::sort(out.begin(), out.end(), [](const ViewMatches& a, const ViewMatches& b) {
     return a.object_id != b.object_id ? a.object_id < b.object_id : a.view_id < b.view_id;

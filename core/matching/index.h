@@ -8,14 +8,20 @@
 // the same or a nearby leaf of a hierarchical k-means tree over unit descriptors. Below
 // `min_descriptors` (or with `exhaustive` set) it compares everything: exactly MatchExhaustive.
 //
-// Descriptors are not copied: the index keeps a reference (cv::Mat header) to each view's 8-bit
-// descriptor matrix plus 12 bytes per feature (inverse norm and inverted-file entry).
+// The index keeps a reference (cv::Mat header) to each view's 8-bit descriptor matrix (for the
+// exhaustive search and retraining) and, once trained, a copy of every descriptor in its leaf's
+// block plus 8 bytes (inverse norm and id): 136 bytes per feature.
+//
+// Matching a frame: each frame feature descends the tree to its `leaves_checked` nearest leaves;
+// the frame features are bucketed by leaf; then each leaf's block is scanned once against its
+// bucket, giving every view feature of the leaf its best and second-best frame feature among
+// those that reached the leaf. Leaves are scanned in parallel; the result does not depend on the
+// number of threads.
 #pragma once
 
 #include <cstdint>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -28,9 +34,10 @@ namespace reacq {
 struct IndexOptions {
   bool exhaustive = false;       // compare every view feature with every frame feature
   int branching = 16;            // children per tree node
-  int depth = 3;                 // levels: branching^depth leaves
+  int depth = 3;                 // at most this many levels (branching^depth leaves); fewer when
+                                 // the database is small (about 64 descriptors per leaf or fewer)
   int leaves_checked = 3;        // leaves visited per frame feature (best-bin-first)
-  int min_descriptors = 20000;   // below this many indexed descriptors, search exhaustively
+  int min_descriptors = 2000;    // below this many indexed descriptors, search exhaustively
   int training_sample = 50000;   // descriptors sampled to train the tree
   int kmeans_iterations = 8;
   uint64_t seed = 0;
@@ -50,6 +57,10 @@ class DescriptorIndex {
 
   // `descriptors_u8`: N x 128 CV_8U, shared (not copied); it must not be modified afterwards.
   void AddView(int64_t object_id, int64_t view_id, const cv::Mat& descriptors_u8);
+  // Between BeginBulkLoad and EndBulkLoad, AddView does not retrain the tree as the database
+  // grows; EndBulkLoad trains it once for everything added (loading a stored database).
+  void BeginBulkLoad();
+  void EndBulkLoad();
   void RemoveView(int64_t object_id, int64_t view_id);
   void RemoveObject(int64_t object_id);
 
@@ -67,10 +78,12 @@ class DescriptorIndex {
 
  private:
   struct Slot;
-  struct Scratch;
+  struct Leaf;
   void MaybeRetrain();
   void Train();
-  void AssignSlot(Slot* slot);
+  // Appends the slot's rows to the leaves' blocks (the tree must be trained).
+  void AssignSlot(uint32_t slot_index, const std::vector<int>& leaf_of_row);
+  std::vector<int> LeavesOfRows(const cv::Mat& descriptors_u8) const;
   // The leaves nearest to a unit descriptor, best first (best-bin-first descent).
   void NearestLeaves(const float* unit_descriptor, int count, std::vector<int>* leaves) const;
   int NearestLeaf(const float* unit_descriptor) const;
@@ -82,6 +95,7 @@ class DescriptorIndex {
   size_t free_slots_ = 0;
   size_t num_descriptors_ = 0;
   size_t trained_at_ = 0;        // num_descriptors_ when last trained
+  bool bulk_loading_ = false;
   uint32_t next_base_ = 0;       // global feature ids handed out so far
   // Tree: node n has a unit centre (row n of centres_; the root's is unused) and children
   // [first_child_[n], first_child_[n] + num_children_[n]); a leaf has no children and an id.
@@ -89,10 +103,9 @@ class DescriptorIndex {
   std::vector<int> first_child_;
   std::vector<int> num_children_;
   std::vector<int> leaf_of_node_;  // -1 for inner nodes
-  // Inverted file: per leaf, (slot, feature) entries.
-  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> leaves_;
-  mutable std::mutex scratch_mutex_;
-  mutable std::vector<std::unique_ptr<Scratch>> scratch_pool_;
+  // Inverted file: per leaf, a contiguous copy of its descriptors (so that a frame reads each
+  // leaf once, sequentially) with their inverse norms and global ids (slot base + row).
+  std::vector<Leaf> leaves_;
 };
 
 }  // namespace reacq

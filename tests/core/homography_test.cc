@@ -113,6 +113,67 @@ TEST(FitHomographyTest, RejectsDegenerateInput) {
   EXPECT_FALSE(FitHomography({{0, 0}, {1, 0}, {1, 1}, {0, 1}}, {{0, 0}, {1, 0}, {1, 1}}, &h));
 }
 
+TEST(HomographyFromFourPointsTest, AgreesWithTheDltOnExactPoints) {
+  // Several quadrilaterals, near the origin and far from it (pixel coordinates of a large frame).
+  const Homography truths[] = {TrueHomography(),
+                               testing::Translation(900, 700) * TrueHomography(),
+                               testing::SimilarityAbout(0.3, 170, {120, 90}, {50, 60})};
+  const cv::Point2d quads[][4] = {{{0, 0}, {240, 0}, {240, 180}, {0, 180}},
+                                  {{13, 7}, {201, 33}, {188, 170}, {40, 150}},
+                                  {{1000, 800}, {1290, 805}, {1250, 960}, {1010, 930}}};
+  for (const Homography& truth : truths) {
+    for (const auto& quad : quads) {
+      cv::Point2d to[4];
+      for (int k = 0; k < 4; ++k) to[k] = Apply(truth, quad[k]);
+      Homography closed, dlt;
+      ASSERT_TRUE(HomographyFromFourPoints(quad, to, &closed));
+      ASSERT_TRUE(FitHomography(std::vector<cv::Point2d>(quad, quad + 4),
+                                std::vector<cv::Point2d>(to, to + 4), &dlt));
+      const Polygon box(quad, quad + 4);
+      EXPECT_LT(HomographyCornerError(closed, truth, box), 1e-7);
+      EXPECT_LT(HomographyCornerError(closed, dlt, kViewBox), 1e-6);
+      EXPECT_NEAR(closed(2, 2), 1.0, 1e-12);
+    }
+  }
+}
+
+TEST(HomographyFromFourPointsTest, RejectsThreeCollinearPoints) {
+  Homography h;
+  const cv::Point2d square[4] = {{0, 0}, {100, 0}, {100, 100}, {0, 100}};
+  const cv::Point2d collinear[4] = {{0, 0}, {50, 50}, {100, 100}, {0, 100}};
+  const cv::Point2d coincident[4] = {{0, 0}, {0, 0}, {100, 100}, {0, 100}};
+  EXPECT_FALSE(HomographyFromFourPoints(square, collinear, &h));
+  EXPECT_FALSE(HomographyFromFourPoints(collinear, square, &h));
+  EXPECT_FALSE(HomographyFromFourPoints(coincident, square, &h));
+  EXPECT_TRUE(HomographyFromFourPoints(square, square, &h));
+  EXPECT_LT(HomographyCornerError(h, Homography::eye(), kViewBox), 1e-9);
+}
+
+TEST(RansacTest, FewCorrespondencesAreEnumeratedExhaustively) {
+  // 11 correspondences, 6 of them inliers: C(11, 4) = 330 <= N, so every sample is tried once and
+  // the all-inlier samples (C(6, 4) = 15 of 330) are certain to be among them.
+  Correspondences c = MakeCorrespondences(11, 0.0, 0.0, 5, TrueHomography(), {});
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> fx(0, 640), fy(0, 480);
+  for (int i = 6; i < 11; ++i) {
+    c.frame[i] = c.frame_undistorted[i] = cv::Point2d(fx(rng), fy(rng));
+  }
+  for (uint64_t seed : {0u, 1u, 2u}) {
+    RansacOptions options;
+    options.seed = seed;
+    const RansacReport r = RunRansac(c, {}, options);
+    ASSERT_TRUE(r.success);
+    EXPECT_EQ(r.num_trials, 330);
+    EXPECT_GE(r.num_inliers, 6);
+    for (int i = 0; i < 6; ++i) EXPECT_TRUE(r.inlier_mask[i]) << i;
+    EXPECT_LT(HomographyCornerError(r.frame_from_view, TrueHomography(), kViewBox), 1e-6);
+  }
+  // Above N distinct samples, N are drawn at random.
+  RansacOptions few;
+  few.num_iterations = 100;
+  EXPECT_EQ(RunRansac(c, {}, few).num_trials, 100);
+}
+
 TEST(ApplyTest, PointAndPolygon) {
   const Homography t = testing::Translation(3, -2);
   EXPECT_EQ(Apply(t, cv::Point2d(1, 1)), cv::Point2d(4, -1));
