@@ -337,6 +337,8 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   ++detect_counter_;
   CameraCalibration camera;
   if (auto it = cameras_.find(frame.camera_id); it != cameras_.end()) camera = it->second;
+  // The frame's last-seen records are written together (one commit) after the loop.
+  std::vector<LastSeenUpdate> last_seen_updates;
   for (const Detection& d : detections) {
     auto it = objects_.find(d.object_id);
     if (it == objects_.end()) continue;
@@ -362,10 +364,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       world = WorldEstimate{frame.robot_pose->x_m, frame.robot_pose->y_m, frame.robot_pose->z_m,
                             frame.robot_pose->yaw_rad + bearing};
     }
-    if (store_) {
-      Status s = store_->UpdateLastSeen(o.id, seen, world);
-      if (!s.ok()) spdlog::warn("store: last-seen of object {} not saved: {}", o.id, s.ToString());
-    }
+    if (store_) last_seen_updates.push_back({o.id, seen, world});
     o.last_seen = seen;
     if (world) o.world = world;
 
@@ -437,6 +436,13 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     o.views.push_back(std::move(view));
     entry.last_view_counter = detect_counter_;
     result.views_added.push_back(added);
+  }
+  if (store_ && !last_seen_updates.empty()) {
+    Status s = store_->UpdateLastSeenBatch(last_seen_updates);
+    if (!s.ok()) {
+      spdlog::warn("store: last-seen of {} object(s) not saved: {}", last_seen_updates.size(),
+                   s.ToString());
+    }
   }
   result.detections = detections;
   return result;

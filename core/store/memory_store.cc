@@ -84,6 +84,19 @@ Status MemoryObjectStore::RenameObject(int64_t object_id, const std::string& new
   });
 }
 
+Status ObjectStore::UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
+                                        std::vector<int64_t>* not_found) {
+  for (const LastSeenUpdate& u : updates) {
+    Status s = UpdateLastSeen(u.object_id, u.last_seen, u.world);
+    if (s.code() == StatusCode::kNotFound) {
+      if (not_found) not_found->push_back(u.object_id);
+      continue;
+    }
+    REACQ_RETURN_IF_ERROR(s);
+  }
+  return Status::Ok();
+}
+
 Status MemoryObjectStore::UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
                                          const std::optional<WorldEstimate>& world) {
   std::lock_guard<std::mutex> lock(mutex_);

@@ -14,6 +14,12 @@
 
 namespace reacq {
 
+struct LastSeenUpdate {
+  int64_t object_id = 0;
+  LastSeen last_seen;
+  std::optional<WorldEstimate> world;  // unset: the previous estimate stands
+};
+
 class ObjectStore {
  public:
   virtual ~ObjectStore() = default;
@@ -28,6 +34,11 @@ class ObjectStore {
   virtual Status RenameObject(int64_t object_id, const std::string& new_name) = 0;
   virtual Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
                                 const std::optional<WorldEstimate>& world) = 0;
+  // The last-seen records of one frame's detections, made durable together (one commit, one
+  // sync, where the store allows it). Objects that are not stored are skipped; their ids are
+  // appended to `not_found` when given. The default applies UpdateLastSeen to each.
+  virtual Status UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
+                                     std::vector<int64_t>* not_found = nullptr);
 };
 
 // A store in memory (serialised bytes, so that round trips are exercised): for tests and for

@@ -758,19 +758,40 @@ Status SqliteObjectStore::UpdateLastSeen(int64_t object_id, const LastSeen& last
   REACQ_RETURN_IF_ERROR(tx.Begin());
   REACQ_RETURN_IF_ERROR(CheckObjectExistsLocked(object_id));
   REACQ_RETURN_IF_ERROR(UpsertLastSeenLocked(object_id, last_seen));
-  if (world) {  // no estimate this time: the previous one stands
-    Stmt stmt(db_,
-              "UPDATE objects SET world_x_m = ?2, world_y_m = ?3, world_z_m = ?4, "
-              "world_heading_rad = ?5 WHERE id = ?1");
-    REACQ_RETURN_IF_ERROR(stmt.Prepared("update world estimate"));
-    stmt.Bind(1, object_id);
-    stmt.Bind(2, world->x_m);
-    stmt.Bind(3, world->y_m);
-    stmt.Bind(4, world->z_m);
-    stmt.Bind(5, world->heading_rad);
-    REACQ_RETURN_IF_ERROR(stmt.Run("update world estimate of " + ObjectLabel(object_id)));
+  if (world) REACQ_RETURN_IF_ERROR(UpdateWorldLocked(object_id, *world));
+  return tx.Commit();
+}
+
+Status SqliteObjectStore::UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
+                                              std::vector<int64_t>* not_found) {
+  if (updates.empty()) return Status::Ok();
+  std::lock_guard<std::mutex> lock(mutex_);
+  Transaction tx(db_);
+  REACQ_RETURN_IF_ERROR(tx.Begin());
+  for (const LastSeenUpdate& u : updates) {
+    Status exists = CheckObjectExistsLocked(u.object_id);
+    if (exists.code() == StatusCode::kNotFound) {
+      if (not_found) not_found->push_back(u.object_id);
+      continue;
+    }
+    REACQ_RETURN_IF_ERROR(exists);
+    REACQ_RETURN_IF_ERROR(UpsertLastSeenLocked(u.object_id, u.last_seen));
+    if (u.world) REACQ_RETURN_IF_ERROR(UpdateWorldLocked(u.object_id, *u.world));
   }
   return tx.Commit();
+}
+
+Status SqliteObjectStore::UpdateWorldLocked(int64_t object_id, const WorldEstimate& world) {
+  Stmt stmt(db_,
+            "UPDATE objects SET world_x_m = ?2, world_y_m = ?3, world_z_m = ?4, "
+            "world_heading_rad = ?5 WHERE id = ?1");
+  REACQ_RETURN_IF_ERROR(stmt.Prepared("update world estimate"));
+  stmt.Bind(1, object_id);
+  stmt.Bind(2, world.x_m);
+  stmt.Bind(3, world.y_m);
+  stmt.Bind(4, world.z_m);
+  stmt.Bind(5, world.heading_rad);
+  return stmt.Run("update world estimate of " + ObjectLabel(object_id));
 }
 
 Status SqliteObjectStore::CheckObjectExistsLocked(int64_t object_id) {

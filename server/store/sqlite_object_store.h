@@ -61,6 +61,8 @@ class SqliteObjectStore : public ObjectStore {
   Status RenameObject(int64_t object_id, const std::string& new_name) override;
   Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
                         const std::optional<WorldEstimate>& world) override;
+  Status UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
+                             std::vector<int64_t>* not_found = nullptr) override;
 
   const std::string& path() const { return path_; }
   // The journal mode SQLite reports ("wal").
@@ -73,6 +75,7 @@ class SqliteObjectStore : public ObjectStore {
   Status InsertViewLocked(int64_t object_id, const View& view);
   Status CheckObjectExistsLocked(int64_t object_id);
   Status UpsertLastSeenLocked(int64_t object_id, const LastSeen& seen);
+  Status UpdateWorldLocked(int64_t object_id, const WorldEstimate& world);
 
   const std::string path_;
   sqlite3* db_;

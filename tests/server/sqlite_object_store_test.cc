@@ -184,6 +184,44 @@ TEST(SqliteObjectStore, LastSeenWithoutWorldKeepsThePreviousEstimate) {
   EXPECT_EQ(store->UpdateLastSeen(5, seen, std::nullopt).code(), StatusCode::kNotFound);
 }
 
+TEST(SqliteObjectStore, LastSeenBatchIsOneCommitAndSkipsUnknownObjects) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  {
+    auto store = OpenOrDie(path);
+    ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
+    ASSERT_TRUE(store->InsertObject(MakeObject(2, "cup", 1)).ok());
+    LastSeen a, b;
+    a.polygon = {{0, 0}, {1, 0}, {1, 1}};
+    a.timestamp_ns = 10;
+    b.polygon = {{5, 5}, {9, 5}, {9, 9}};
+    b.timestamp_ns = 11;
+    b.confidence = 0.5;
+    std::vector<int64_t> not_found;
+    ASSERT_TRUE(store
+                    ->UpdateLastSeenBatch({{1, a, WorldEstimate{1, 2, 3, 4}},
+                                           {42, a, std::nullopt},
+                                           {2, b, std::nullopt}},
+                                          &not_found)
+                    .ok());
+    EXPECT_EQ(not_found, std::vector<int64_t>{42});
+    EXPECT_TRUE(store->UpdateLastSeenBatch({}).ok());
+  }
+  auto reopened = OpenOrDie(path);  // durable: read back from the file
+  auto loaded = reopened->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_EQ(loaded->size(), 2u);
+  ASSERT_TRUE((*loaded)[0].last_seen.has_value());
+  EXPECT_EQ((*loaded)[0].last_seen->timestamp_ns, 10);
+  ASSERT_TRUE((*loaded)[0].world.has_value());
+  EXPECT_EQ((*loaded)[0].world->z_m, 3);
+  ASSERT_TRUE((*loaded)[1].last_seen.has_value());
+  EXPECT_EQ((*loaded)[1].last_seen->timestamp_ns, 11);
+  EXPECT_EQ((*loaded)[1].last_seen->confidence, 0.5);
+  EXPECT_EQ((*loaded)[1].last_seen->polygon.size(), 3u);
+  EXPECT_FALSE((*loaded)[1].world.has_value());
+}
+
 TEST(SqliteObjectStore, DuplicateIdOrNameIsAlreadyExistsCaseInsensitively) {
   TempDir dir;
   auto store = OpenOrDie(dir.File("objects.db"));
