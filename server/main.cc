@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/common/allocator.h"
 #include "core/store/object_store.h"
 #include "server/config.h"
 #include "server/server.h"
@@ -102,6 +103,7 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
 }  // namespace
 
 int main(int argc, char** argv) {
+  reacq::ConfigureAllocatorForFrames();
   // Before any thread exists, so that all inherit the mask.
   sigset_t signals;
   sigemptyset(&signals);

@@ -24,6 +24,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/common/allocator.h"
 #include "core/engine/reacquirer.h"
 #include "core/geometry/homography.h"
 #include "core/matching/index.h"
@@ -153,6 +154,8 @@ Usage: reacq-bench [flags]
                            single-threaded, through the public DescriptorIndex and RANSAC APIs
   --no-server              skip the server and in-process fps figures
   --no-sqlite              skip loading through the SQLite store
+  --default-malloc         keep glibc's default mmap/trim thresholds (the programs raise them,
+                           see core/common/allocator.h): for measuring what that saves
   --perf-ctl FIFO          write enable/disable to perf's control FIFO around one phase
   --perf-phase P           detect (the timed Detect runs, default), load (Reacquirer::Create),
                            inprocess or server (the frames/s runs)
@@ -162,6 +165,7 @@ Usage: reacq-bench [flags]
 
 struct Flags {
   bool quick = false;
+  bool default_malloc = false;
   bool json = false;
   std::string matcher = "both";
   std::vector<DatabaseSpec> sizes;
@@ -258,6 +262,8 @@ Flags ParseFlags(int argc, char** argv) {
       f.server = false;
     } else if (a == "--no-sqlite") {
       f.sqlite = false;
+    } else if (a == "--default-malloc") {
+      f.default_malloc = true;
     } else if (a == "--perf-ctl") {
       f.perf_ctl = value(i);
     } else if (a == "--perf-phase") {
@@ -333,6 +339,7 @@ std::string Fmt(double v, int decimals = 1) {
 
 int Main(int argc, char** argv) {
   const Flags flags = ParseFlags(argc, argv);
+  if (!flags.default_malloc) ConfigureAllocatorForFrames();  // as reacq-server does
   spdlog::set_level(spdlog::level::warn);  // the engine logs each teach at info
   if (flags.threads > 0) cv::setNumThreads(flags.threads);
   const auto run_start = Clock::now();

@@ -17,6 +17,7 @@
 #include <opencv2/core/utility.hpp>
 #include <thread>
 
+#include "core/common/allocator.h"
 #include "tests/eval/flags.h"
 #include "tests/eval/report.h"
 #include "tests/eval/run.h"
@@ -344,4 +345,7 @@ int Main(int argc, char** argv) {
 }  // namespace
 }  // namespace reacq::eval
 
-int main(int argc, char** argv) { return reacq::eval::Main(argc, argv); }
+int main(int argc, char** argv) {
+  reacq::ConfigureAllocatorForFrames();  // as reacq-server does: the same per-frame cost
+  return reacq::eval::Main(argc, argv);
+}
