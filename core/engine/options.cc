@@ -55,6 +55,7 @@ EngineOptions EngineOptions::Defaults() {
   o.matching.min_similarity = 0.8;       // with the ratio test below, a looser bar finds more
   o.matching.max_distance_ratio = 0.85;  // distinctiveness (look-alikes, repeated texture)
   o.confidence.max_view_size = 150;      // large views keep their confidence under zoom/blur
+  o.reasoning.sanity.max_depth_ratio = 2.5;  // no slivers from a few inliers (tld_car)
   return o;
 }
 
@@ -214,6 +215,12 @@ const std::vector<Entry>& Table() {
        [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.min_inside_fraction); },
        [](EngineOptions* o, const std::string& v) {
          return ParseDouble(v, &o->reasoning.sanity.min_inside_fraction);
+       }},
+      {"max_depth_ratio",
+       "maximum far/near depth ratio across the gesture of a sane homography (0 = no limit)",
+       [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.max_depth_ratio); },
+       [](EngineOptions* o, const std::string& v) {
+         return ParseDouble(v, &o->reasoning.sanity.max_depth_ratio);
        }},
       {"augmentation", "grow models with new views (false = single view, the paper's ablation)",
        [](const EngineOptions& o) { return std::string(o.augmentation.enabled ? "true" : "false"); },

@@ -48,6 +48,11 @@ Status HomographySanityOptions::Check() const {
     m << "sanity.min_inside_fraction = " << min_inside_fraction << " must be in [0, 1]";
     return InvalidArgument(m.str());
   }
+  if (!(max_depth_ratio == 0.0 || max_depth_ratio >= 1.0)) {
+    std::ostringstream m;
+    m << "sanity.max_depth_ratio = " << max_depth_ratio << " must be 0 (no limit) or >= 1";
+    return InvalidArgument(m.str());
+  }
   return Status::Ok();
 }
 
@@ -513,10 +518,21 @@ std::string HomographyDegeneracy(const Homography& frame_from_view, const Polygo
       if (!std::isfinite(frame_from_view(r, c))) return "non-finite homography";
     }
   }
+  double w_min = std::numeric_limits<double>::infinity();
+  double w_max = 0.0;
   for (const auto& p : hull) {
     const double w =
         frame_from_view(2, 0) * p.x + frame_from_view(2, 1) * p.y + frame_from_view(2, 2);
     if (w <= 1e-12) return "gesture maps behind the camera";
+    w_min = std::min(w_min, w);
+    w_max = std::max(w_max, w);
+  }
+  // w is affine in the view point: its extremes over the convex hull are at vertices.
+  if (options.max_depth_ratio > 0.0 && w_max > options.max_depth_ratio * w_min) {
+    std::ostringstream m;
+    m << "depth ratio " << w_max / w_min << " across the gesture above "
+      << options.max_depth_ratio;
+    return m.str();
   }
   const Polygon projected = Apply(frame_from_view, hull);
   if (!IsConvex(projected)) return "projected gesture is not convex (folded)";

@@ -81,12 +81,21 @@ struct HomographySanityOptions {
   double min_area_ratio = 1.0 / 16.0;    // projected area / view area
   double max_area_ratio = 16.0;
   double min_inside_fraction = 0.5;      // of the projected polygon's area inside the frame
+  // Perspective limit: max / min over the gesture hull of the homography's denominator w =
+  // h20 x + h21 y + h22, the ratio of depths across a plane between the two cameras (the local
+  // linear scale varies as w^-1.5). A genuine plane seen at 60 degrees (Oxford graf 1 -> 6) has
+  // 1.22 across the central half of the image; a homography fitted on a few inliers of a small
+  // patch can blow the gesture up into a sliver (2.5 = the far side of the gesture 2.5 times as
+  // far as its near side: a gesture as large as its distance seen at 60 degrees). 0 = no limit
+  // (ALGORITHM.md's checks; the default preset sets 2.5, docs/TUNING.md).
+  double max_depth_ratio = 0.0;
   Status Check() const;
 };
 
 // Rejects degenerate hypotheses: the projection of the view gesture's convex hull must stay
 // convex with the same orientation (no fold, no reflection, nothing behind the camera), its area
-// ratio to the view's must be within limits, and most of it must be inside the frame.
+// ratio to the view's must be within limits, its depth ratio (perspective) below the limit, and
+// most of it must be inside the frame.
 // Returns an empty string when sane, else the reason.
 std::string HomographyDegeneracy(const Homography& frame_from_view, const Polygon& view_gesture,
                                  int frame_width, int frame_height,

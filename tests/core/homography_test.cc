@@ -443,6 +443,59 @@ TEST(DegeneracyTest, FoldedOrBehindTheCameraIsRejected) {
   }
 }
 
+// The homography that maps the four corners of `from` onto `to` (exact).
+Homography FromCorners(const Polygon& from, const Polygon& to) {
+  Homography h;
+  EXPECT_TRUE(FitHomography(from, to, &h));
+  return h;
+}
+
+TEST(DegeneracyTest, DepthRatioLimitRejectsASliverAndKeepsRealPerspective) {
+  HomographySanityOptions o;
+  o.max_depth_ratio = 2.5;
+  // tld_car, frame 142 (the car is elsewhere): the 90x39 teach box blown into a 780x66 sliver
+  // from x = -471, from 14 inliers; convex, and its area ratio and the share inside the 320x240
+  // frame pass the other checks.
+  const Polygon car_box = {{142, 125}, {232, 125}, {232, 164}, {142, 164}};
+  const Homography sliver = FromCorners(
+      car_box, {{180.63, 153.11}, {293.07, 182.14}, {308.75, 218.98}, {-470.98, 200.07}});
+  HomographySanityOptions no_limit = o;
+  no_limit.max_depth_ratio = 0.0;
+  EXPECT_EQ(HomographyDegeneracy(sliver, car_box, 320, 240, no_limit), "");
+  EXPECT_THAT(HomographyDegeneracy(sliver, car_box, 320, 240, o), HasSubstr("depth ratio"));
+
+  // Oxford graf 1 -> 6 (a 60-degree viewpoint change of a planar wall): the central half of
+  // image 1 mapped by the published homography. Real perspective, kept.
+  const Polygon graf_gesture = {{200, 160}, {600, 160}, {600, 480}, {200, 480}};
+  const Homography graf6 = FromCorners(
+      graf_gesture, {{395.50, 186.78}, {463.85, 292.78}, {304.23, 553.21}, {203.18, 495.41}});
+  EXPECT_EQ(HomographyDegeneracy(graf6, graf_gesture, 800, 640, o), "");
+
+  // A plane turned 60 degrees about the vertical axis through the gesture's centre, at
+  // `distance` gesture widths from a camera that sees it fronto-parallel in the view: the far
+  // side is (d + 0.43) / (d - 0.43) times as far as the near side. At 2 widths (1.55) it is kept;
+  // at 0.7 widths (4.2) it is rejected.
+  const auto turned = [&](double distance) {
+    const double f = 240.0 * distance;  // the gesture is 240 px wide in the view
+    const double c = std::cos(60.0 * M_PI / 180.0), s = std::sin(60.0 * M_PI / 180.0);
+    Polygon to;
+    for (const auto& p : kViewBox) {
+      const double x = (p.x - 120.0) / 240.0, y = (p.y - 90.0) / 240.0;  // gesture widths
+      const double xr = c * x, zr = distance - s * x;
+      to.push_back({320.0 + f * xr / zr, 240.0 + f * y / zr});
+    }
+    return FromCorners(kViewBox, to);
+  };
+  EXPECT_EQ(HomographyDegeneracy(turned(2.0), kViewBox, 640, 480, o), "");
+  EXPECT_EQ(HomographyDegeneracy(turned(0.7), kViewBox, 640, 480, no_limit), "");
+  EXPECT_THAT(HomographyDegeneracy(turned(0.7), kViewBox, 640, 480, o), HasSubstr("depth ratio"));
+  // The 25-degree tilt of the other tests, and any affine map (ratio 1), pass.
+  EXPECT_EQ(HomographyDegeneracy(TrueHomography(), kViewBox, 640, 480, o), "");
+  EXPECT_EQ(HomographyDegeneracy(testing::SimilarityAbout(1.5, 30, {120, 90}, {320, 240}),
+                                 kViewBox, 640, 480, o),
+            "");
+}
+
 TEST(DegeneracyTest, NonFiniteHomographyIsRejected) {
   Homography h = Homography::eye();
   h(0, 2) = std::numeric_limits<double>::quiet_NaN();
@@ -458,6 +511,13 @@ TEST(SanityOptionsTest, CheckRejectsBadRanges) {
   o.min_inside_fraction = 1.5;
   EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
                                   AllOf(HasSubstr("min_inside_fraction"), HasSubstr("1.5"))));
+  o = HomographySanityOptions();
+  EXPECT_DOUBLE_EQ(o.max_depth_ratio, 0.0);  // ALGORITHM.md's checks only
+  o.max_depth_ratio = 0.5;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("max_depth_ratio"), HasSubstr("0.5"))));
+  o.max_depth_ratio = 1.0;
+  EXPECT_OK(o.Check());
 }
 
 }  // namespace

@@ -40,6 +40,14 @@ TEST(PresetsTest, PaperIsTableTwo) {
 
 TEST(PresetsTest, DefaultsAreValid) { EXPECT_OK(EngineOptions::Defaults().Check()); }
 
+TEST(PresetsTest, DepthRatioLimitIsTheDefaultPresetsOnly) {
+  EXPECT_DOUBLE_EQ(EngineOptions::Paper().reasoning.sanity.max_depth_ratio, 0.0);
+  EXPECT_DOUBLE_EQ(EngineOptions::Defaults().reasoning.sanity.max_depth_ratio, 2.5);
+  EngineOptions o = EngineOptions::Defaults();
+  ASSERT_OK(SetOption(&o, "max_depth_ratio", "3"));
+  EXPECT_DOUBLE_EQ(o.reasoning.sanity.max_depth_ratio, 3.0);
+}
+
 TEST(PresetsTest, PresetByName) {
   StatusOr<EngineOptions> paper = PresetOptions("paper");
   ASSERT_OK(paper);
