@@ -154,6 +154,8 @@ Usage: reacq-bench [flags]
                            single-threaded, through the public DescriptorIndex and RANSAC APIs
   --no-server              skip the server and in-process fps figures
   --no-sqlite              skip loading through the SQLite store
+  --option NAME=VALUE      set an engine option (as reacq-eval's flags, e.g.
+                           index_leaves_checked=6); repeatable
   --default-malloc         keep glibc's default mmap/trim thresholds (the programs raise them,
                            see core/common/allocator.h): for measuring what that saves
   --perf-ctl FIFO          write enable/disable to perf's control FIFO around one phase
@@ -165,6 +167,7 @@ Usage: reacq-bench [flags]
 
 struct Flags {
   bool quick = false;
+  std::vector<std::pair<std::string, std::string>> options;  // --option NAME=VALUE
   bool default_malloc = false;
   bool json = false;
   std::string matcher = "both";
@@ -262,6 +265,11 @@ Flags ParseFlags(int argc, char** argv) {
       f.server = false;
     } else if (a == "--no-sqlite") {
       f.sqlite = false;
+    } else if (a == "--option") {
+      const std::string kv = value(i);
+      const size_t eq = kv.find('=');
+      if (eq == std::string::npos) Die("--option " + kv + ": want NAME=VALUE");
+      f.options.emplace_back(kv.substr(0, eq), kv.substr(eq + 1));
     } else if (a == "--default-malloc") {
       f.default_malloc = true;
     } else if (a == "--perf-ctl") {
@@ -290,8 +298,14 @@ Flags ParseFlags(int argc, char** argv) {
   return f;
 }
 
+std::vector<std::pair<std::string, std::string>> g_engine_options;  // from --option
+
 EngineOptions OptionsFor(const std::string& matcher) {
   EngineOptions o = EngineOptions::Defaults();
+  for (const auto& [name, value] : g_engine_options) {
+    const Status s = SetOption(&o, name, value);
+    if (!s.ok()) Die("--option " + name + "=" + value + ": " + s.message());
+  }
   o.matcher = matcher;
   o.augmentation.enabled = false;  // keep the databases as built
   return o;
@@ -339,7 +353,8 @@ std::string Fmt(double v, int decimals = 1) {
 
 int Main(int argc, char** argv) {
   const Flags flags = ParseFlags(argc, argv);
-  if (!flags.default_malloc) ConfigureAllocatorForFrames();  // as reacq-server does
+  if (!flags.default_malloc) ConfigureAllocatorForFrames();
+  g_engine_options = flags.options;  // as reacq-server does
   spdlog::set_level(spdlog::level::warn);  // the engine logs each teach at info
   if (flags.threads > 0) cv::setNumThreads(flags.threads);
   const auto run_start = Clock::now();
