@@ -18,3 +18,4 @@ reacq_test(engine_augmentation_test SOURCES engine_augmentation_test.cc
 reacq_test(real_images_test SOURCES real_images_test.cc
   DEPS reacq_engine reacq_testlib opencv_imgcodecs LABELS real_data)
 reacq_test(index_test SOURCES index_test.cc DEPS reacq_matching reacq_testlib LABELS unit)
+reacq_test(allocator_test SOURCES allocator_test.cc DEPS reacq_common LABELS unit)
