@@ -156,8 +156,9 @@ Usage: reacq-bench [flags]
   --no-sqlite              skip loading through the SQLite store
   --option NAME=VALUE      set an engine option (as reacq-eval's flags, e.g.
                            index_leaves_checked=6); repeatable
-  --default-malloc         keep glibc's default mmap/trim thresholds (the programs raise them,
-                           see core/common/allocator.h): for measuring what that saves
+  --default-malloc         keep glibc's default malloc settings (the programs set one arena
+                           and raise the mmap/trim thresholds, see core/common/allocator.h):
+                           for measuring what that saves
   --perf-ctl FIFO          write enable/disable to perf's control FIFO around one phase
   --perf-phase P           detect (the timed Detect runs, default), load (Reacquirer::Create),
                            inprocess or server (the frames/s runs)
