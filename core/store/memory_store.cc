@@ -84,6 +84,11 @@ Status MemoryObjectStore::RenameObject(int64_t object_id, const std::string& new
   });
 }
 
+Status ObjectStore::ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id) {
+  REACQ_RETURN_IF_ERROR(InsertView(object_id, view));
+  return DeleteView(object_id, replaced_view_id);
+}
+
 Status ObjectStore::UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
                                         std::vector<int64_t>* not_found) {
   for (const LastSeenUpdate& u : updates) {

@@ -30,6 +30,10 @@ class ObjectStore {
   virtual Status InsertObject(const Object& object) = 0;
   virtual Status InsertView(int64_t object_id, const View& view) = 0;
   virtual Status DeleteView(int64_t object_id, int64_t view_id) = 0;
+  // Adds `view` and removes `replaced_view_id` (augmentation with the model full). Stores must
+  // make it one transaction: after a crash either both happened or neither did. The default is
+  // InsertView then DeleteView, which is NOT atomic; every real store overrides it.
+  virtual Status ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id);
   virtual Status DeleteObject(int64_t object_id) = 0;
   virtual Status RenameObject(int64_t object_id, const std::string& new_name) = 0;
   virtual Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
