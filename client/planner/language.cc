@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <map>
+#include <set>
 #include <sstream>
 
 namespace reacq::planner {
@@ -19,42 +21,75 @@ Words Split(const std::string& s) {
 
 std::string JoinWords(const Words& words, size_t begin, size_t end) {
   std::string s;
-  for (size_t i = begin; i < end; ++i) {
+  for (size_t i = begin; i < end && i < words.size(); ++i) {
     if (!s.empty()) s += ' ';
     s += words[i];
   }
   return s;
 }
 
-// Lower case, punctuation to spaces, contractions expanded ("where's" -> "where is").
+std::string JoinWords(const Words& words) { return JoinWords(words, 0, words.size()); }
+
+Words Slice(const Words& words, size_t begin, size_t end) {
+  end = std::min(end, words.size());
+  if (begin >= end) return {};
+  return Words(words.begin() + static_cast<std::ptrdiff_t>(begin),
+               words.begin() + static_cast<std::ptrdiff_t>(end));
+}
+
+bool StartsWith(const Words& words, size_t at, const Words& phrase) {
+  if (phrase.empty() || at + phrase.size() > words.size()) return false;
+  return std::equal(phrase.begin(), phrase.end(), words.begin() + static_cast<std::ptrdiff_t>(at));
+}
+
+bool Contains(const std::set<std::string>& set, const std::string& w) { return set.count(w) > 0; }
+
+// Lower case; "," and "." kept as words (clause and phrase boundaries: ",", ":" -> ","; ".",
+// "?", "!", ";" -> "."); other punctuation to spaces; contractions expanded ("don't" -> "do
+// not", "where's" -> "where is").
 Words Tokenize(std::string_view text) {
   std::string cleaned;
   for (char ch : text) {
     const unsigned char c = static_cast<unsigned char>(ch);
     if (std::isalnum(c) || c == '\'' || c >= 0x80) {
       cleaned.push_back(static_cast<char>(std::tolower(c)));
+    } else if (c == ',' || c == ':') {
+      cleaned += " , ";
+    } else if (c == '.' || c == '?' || c == '!' || c == ';') {
+      cleaned += " . ";
     } else {
       cleaned.push_back(' ');
     }
   }
+  static const std::map<std::string, Words> kWhole = {
+      {"dont", {"do", "not"}},       {"don't", {"do", "not"}},     {"doesnt", {"does", "not"}},
+      {"isnt", {"is", "not"}},       {"arent", {"are", "not"}},    {"cant", {"can", "not"}},
+      {"can't", {"can", "not"}},     {"cannot", {"can", "not"}},   {"won't", {"will", "not"}},
+      {"wont", {"will", "not"}},     {"shouldnt", {"should", "not"}},
+      {"wheres", {"where", "is"}},   {"whats", {"what", "is"}},    {"thats", {"that", "is"}},
+      {"im", {"i", "am"}},           {"id", {"i", "would"}},       {"lets", {"let", "us"}},
+      {"let's", {"let", "us"}},      {"nevermind", {"never", "mind"}},
+      {"pickup", {"pick", "up"}},    {"infront", {"in", "front"}}};
   Words out;
   for (std::string w : Split(cleaned)) {
+    auto whole = kWhole.find(w);
+    if (whole != kWhole.end()) {
+      out.insert(out.end(), whole->second.begin(), whole->second.end());
+      continue;
+    }
     auto ends_with = [&w](const std::string& suffix) {
       return w.size() > suffix.size() &&
              w.compare(w.size() - suffix.size(), suffix.size(), suffix) == 0;
     };
     if (ends_with("n't")) {
-      out.push_back(w == "can't" ? "can" : w == "won't" ? "will" : w.substr(0, w.size() - 3));
+      out.push_back(w.substr(0, w.size() - 3));
       out.push_back("not");
     } else if (ends_with("'s")) {
       const std::string base = w.substr(0, w.size() - 2);
       out.push_back(base);
-      static const Words kIsContractions = {"where", "what", "who",   "how",
-                                            "that",  "it",   "there", "here"};
-      if (std::find(kIsContractions.begin(), kIsContractions.end(), base) !=
-          kIsContractions.end()) {
-        out.push_back("is");
-      }
+      static const std::set<std::string> kIsContractions = {"where", "what", "who", "how",
+                                                            "that",  "it",   "there", "here"};
+      if (Contains(kIsContractions, base)) out.push_back("is");
     } else if (ends_with("'re")) {
       out.push_back(w.substr(0, w.size() - 3));
       out.push_back("are");
@@ -64,6 +99,9 @@ Words Tokenize(std::string_view text) {
     } else if (ends_with("'ll")) {
       out.push_back(w.substr(0, w.size() - 3));
       out.push_back("will");
+    } else if (ends_with("'m")) {
+      out.push_back(w.substr(0, w.size() - 2));
+      out.push_back("am");
     } else {
       w.erase(std::remove(w.begin(), w.end(), '\''), w.end());
       if (!w.empty()) out.push_back(w);
@@ -72,84 +110,8 @@ Words Tokenize(std::string_view text) {
   return out;
 }
 
-bool StartsWith(const Words& words, size_t at, const Words& phrase) {
-  if (at + phrase.size() > words.size()) return false;
-  return std::equal(phrase.begin(), phrase.end(), words.begin() + static_cast<std::ptrdiff_t>(at));
-}
-
-// Politeness and sequencing around the command proper.
-void StripPoliteness(Words* words) {
-  static const std::vector<Words> kPrefixes = {{"i", "would", "like", "you", "to"},
-                                               {"i", "want", "you", "to"},
-                                               {"i", "need", "you", "to"},
-                                               {"can", "you", "please"},
-                                               {"could", "you", "please"},
-                                               {"would", "you", "please"},
-                                               {"can", "you"},
-                                               {"could", "you"},
-                                               {"would", "you"},
-                                               {"will", "you"},
-                                               {"can", "u"},
-                                               {"go", "and"},
-                                               {"and", "then"},
-                                               {"try", "to"},
-                                               {"please"},
-                                               {"kindly"},
-                                               {"hey"},
-                                               {"hi"},
-                                               {"ok"},
-                                               {"okay"},
-                                               {"robot"},
-                                               {"reacq"},
-                                               {"now"},
-                                               {"then"},
-                                               {"and"},
-                                               {"first"},
-                                               {"next"},
-                                               {"so"}};
-  static const std::vector<Words> kSuffixes = {{"thank", "you"}, {"right", "now"}, {"for", "me"},
-                                               {"please"},       {"now"},          {"quickly"},
-                                               {"thanks"},       {"asap"},         {"robot"}};
-  bool changed = true;
-  while (changed && !words->empty()) {
-    changed = false;
-    for (const Words& p : kPrefixes) {
-      if (words->size() > p.size() && StartsWith(*words, 0, p)) {
-        words->erase(words->begin(), words->begin() + static_cast<std::ptrdiff_t>(p.size()));
-        changed = true;
-        break;
-      }
-    }
-    for (const Words& s : kSuffixes) {
-      if (words->size() > s.size() && StartsWith(*words, words->size() - s.size(), s)) {
-        words->resize(words->size() - s.size());
-        changed = true;
-        break;
-      }
-    }
-  }
-}
-
-// Where a put/place sends its object, longest first so that "on top of" wins over "on".
-const std::vector<Words>& Prepositions() {
-  static const std::vector<Words> kPreps = {{"on", "top", "of"},
-                                            {"in", "front", "of"},
-                                            {"next", "to"},
-                                            {"close", "to"},
-                                            {"onto"},
-                                            {"into"},
-                                            {"inside"},
-                                            {"on"},
-                                            {"in"},
-                                            {"at"},
-                                            {"beside"},
-                                            {"by"},
-                                            {"under"},
-                                            {"behind"},
-                                            {"near"},
-                                            {"to"}};
-  return kPreps;
-}
+// ---------------------------------------------------------------------------------------------
+// Verb templates.
 
 struct Template {
   const char* pattern;  // literal words, X (object), Y (destination), PREP (a preposition)
@@ -166,35 +128,54 @@ const std::vector<Template>& Templates() {
       {"where were X", Action::kWhereIs},
       {"where did you last see X", Action::kWhereIs},
       {"where did you see X", Action::kWhereIs},
+      {"where did you put X", Action::kWhereIs},
       {"where have you seen X", Action::kWhereIs},
       {"where can i find X", Action::kWhereIs},
       {"where do i find X", Action::kWhereIs},
+      {"where would i find X", Action::kWhereIs},
       {"do you know where X is", Action::kWhereIs},
       {"do you know where X are", Action::kWhereIs},
+      {"do you know where X was", Action::kWhereIs},
       {"tell me where X is", Action::kWhereIs},
       {"tell me where X are", Action::kWhereIs},
       {"show me where X is", Action::kWhereIs},
       {"have you seen X", Action::kWhereIs},
+      {"have you spotted X", Action::kWhereIs},
+      {"have you found X", Action::kWhereIs},
       {"did you see X", Action::kWhereIs},
+      {"do you see X", Action::kWhereIs},
+      {"can you see X", Action::kWhereIs},
+      {"any sign of X", Action::kWhereIs},
       {"locate X", Action::kWhereIs},
       // go to
       {"take me to X", Action::kGoTo},
       {"go over to X", Action::kGoTo},
       {"go up to X", Action::kGoTo},
+      {"go back to X", Action::kGoTo},
       {"go to X", Action::kGoTo},
       {"go near X", Action::kGoTo},
       {"go towards X", Action::kGoTo},
       {"go toward X", Action::kGoTo},
+      {"go see X", Action::kGoTo},
+      {"get to X", Action::kGoTo},
       {"drive up to X", Action::kGoTo},
       {"drive over to X", Action::kGoTo},
       {"drive to X", Action::kGoTo},
+      {"drive towards X", Action::kGoTo},
       {"move to X", Action::kGoTo},
       {"move towards X", Action::kGoTo},
+      {"move over to X", Action::kGoTo},
       {"navigate to X", Action::kGoTo},
       {"head over to X", Action::kGoTo},
+      {"head back to X", Action::kGoTo},
       {"head to X", Action::kGoTo},
       {"head for X", Action::kGoTo},
+      {"head towards X", Action::kGoTo},
+      {"come back to X", Action::kGoTo},
       {"come to X", Action::kGoTo},
+      {"return to X", Action::kGoTo},
+      {"proceed to X", Action::kGoTo},
+      {"roll over to X", Action::kGoTo},
       {"approach X", Action::kGoTo},
       {"visit X", Action::kGoTo},
       // find
@@ -210,6 +191,7 @@ const std::vector<Template>& Templates() {
       {"bring X to me", Action::kBring},
       {"bring X here", Action::kBring},
       {"bring X over here", Action::kBring},
+      {"bring X back to Y", Action::kBring},
       {"bring X back", Action::kBring},
       {"bring X over to Y", Action::kBring},
       {"bring X to Y", Action::kBring},
@@ -218,11 +200,32 @@ const std::vector<Template>& Templates() {
       {"fetch X", Action::kBring},
       {"get me X", Action::kBring},
       {"go get me X", Action::kBring},
+      {"give me X", Action::kBring},
+      {"hand me X", Action::kBring},
+      {"i need X", Action::kBring},
+      {"we need X", Action::kBring},
+      {"i want X", Action::kBring},
+      {"we want X", Action::kBring},
+      {"i would like X", Action::kBring},
       {"deliver X to Y", Action::kBring},
       {"carry X to Y", Action::kBring},
       {"take X over to Y", Action::kBring},
       {"take X to Y", Action::kBring},
-      {"move X to Y", Action::kBring},
+      {"get X to Y", Action::kBring},
+      // move
+      {"move X over to Y", Action::kMove},
+      {"move X to Y", Action::kMove},
+      {"move X PREP Y", Action::kMove},
+      {"move X", Action::kMove},
+      {"push X to Y", Action::kMove},
+      {"push X PREP Y", Action::kMove},
+      {"push X", Action::kMove},
+      {"shift X to Y", Action::kMove},
+      {"shift X PREP Y", Action::kMove},
+      {"shift X", Action::kMove},
+      {"relocate X to Y", Action::kMove},
+      {"relocate X PREP Y", Action::kMove},
+      {"relocate X", Action::kMove},
       // put
       {"put down X PREP Y", Action::kPut},
       {"put X down PREP Y", Action::kPut},
@@ -242,7 +245,6 @@ const std::vector<Template>& Templates() {
       // pick up
       {"pick up X", Action::kPickUp},
       {"pick X up", Action::kPickUp},
-      {"pickup X", Action::kPickUp},
       {"go get X", Action::kPickUp},
       {"go grab X", Action::kPickUp},
       {"grab X", Action::kPickUp},
@@ -257,58 +259,590 @@ const std::vector<Template>& Templates() {
   return kTemplates;
 }
 
+// Words that start a clause: the first word of every template, and of negations and stops.
+const std::set<std::string>& ClauseStarters() {
+  static const std::set<std::string> starters = [] {
+    std::set<std::string> s;
+    for (const Template& t : Templates()) s.insert(Split(t.pattern).front());
+    for (const char* w : {"stop", "halt", "freeze", "abort", "cancel", "never", "do", "not"}) {
+      s.insert(w);
+    }
+    return s;
+  }();
+  return starters;
+}
+
+// Where a put/move sends its object, longest first so that "on top of" wins over "on".
+const std::vector<Words>& Prepositions() {
+  static const std::vector<Words> kPreps = {
+      {"on", "top", "of"}, {"in", "front", "of"}, {"to", "the", "left", "of"},
+      {"to", "the", "right", "of"}, {"next", "to"}, {"close", "to"}, {"onto"}, {"into"},
+      {"inside"}, {"on"}, {"in"}, {"at"}, {"beside"}, {"by"}, {"under"}, {"behind"}, {"near"},
+      {"to"}};
+  return kPreps;
+}
+
 struct Captures {
-  size_t x_begin = 0, x_end = 0, y_begin = 0, y_end = 0;
+  size_t x_begin = 0, x_end = 0, y_begin = 0, y_end = 0, p_begin = 0, p_end = 0;
   bool has_y = false;
 };
 
-// Matches words[wi..] against pattern[pi..]; variables take the fewest words that let the
-// rest match (so "put X on Y" splits at the first preposition that works).
-bool Match(const Words& pattern, size_t pi, const Words& words, size_t wi, Captures* cap) {
-  if (pi == pattern.size()) return wi == words.size();
+// Every way words[wi..] matches pattern[pi..] (variables take one word or more).
+void MatchAll(const Words& pattern, size_t pi, const Words& words, size_t wi, Captures cap,
+              std::vector<Captures>* out) {
+  if (out->size() > 16) return;  // bounded: a handful of readings is all a clause can have
+  if (pi == pattern.size()) {
+    if (wi == words.size()) out->push_back(cap);
+    return;
+  }
   const std::string& tok = pattern[pi];
   if (tok == "X" || tok == "Y") {
     for (size_t end = wi + 1; end <= words.size(); ++end) {
       if (tok == "X") {
-        cap->x_begin = wi;
-        cap->x_end = end;
+        cap.x_begin = wi;
+        cap.x_end = end;
       } else {
-        cap->y_begin = wi;
-        cap->y_end = end;
-        cap->has_y = true;
+        cap.y_begin = wi;
+        cap.y_end = end;
+        cap.has_y = true;
       }
-      if (Match(pattern, pi + 1, words, end, cap)) return true;
+      MatchAll(pattern, pi + 1, words, end, cap, out);
     }
-    return false;
+    return;
   }
   if (tok == "PREP") {
     for (const Words& prep : Prepositions()) {
-      if (StartsWith(words, wi, prep) && Match(pattern, pi + 1, words, wi + prep.size(), cap)) {
-        return true;
+      if (StartsWith(words, wi, prep)) {
+        cap.p_begin = wi;
+        cap.p_end = wi + prep.size();
+        MatchAll(pattern, pi + 1, words, wi + prep.size(), cap, out);
       }
     }
-    return false;
+    return;
   }
-  return wi < words.size() && words[wi] == tok && Match(pattern, pi + 1, words, wi + 1, cap);
+  if (wi < words.size() && words[wi] == tok) MatchAll(pattern, pi + 1, words, wi + 1, cap, out);
 }
 
-bool IsPronoun(const Words& words, size_t begin, size_t end) {
+// ---------------------------------------------------------------------------------------------
+// Noun phrases.
+
+const std::set<std::string>& EmptyHeadWords() {
+  static const std::set<std::string> words = {
+      "the",   "a",      "an",       "some",      "my",   "your",     "our",   "this",
+      "that",  "these",  "those",    "one",       "ones", "thing",    "things", "object",
+      "objects", "item", "items",    "stuff",     "something", "anything", "everything",
+      "whatever", "what", "any",     "other",     "of",   "another",  "there", "here",
+      "which", "is",     "are",      "please",    ",",    "and",      "again", "just"};
+  return words;
+}
+
+bool IsPronounPhrase(const Words& words) {
   static const std::vector<Words> kPronouns = {
-      {"it"},         {"that"},        {"this"},        {"them"},        {"those"},
-      {"these"},      {"this", "one"}, {"that", "one"}, {"the", "same"}, {"the", "same", "one"},
-      {"it", "again"}};
-  const Words phrase(words.begin() + static_cast<std::ptrdiff_t>(begin),
-                     words.begin() + static_cast<std::ptrdiff_t>(end));
-  return std::find(kPronouns.begin(), kPronouns.end(), phrase) != kPronouns.end();
+      {"it"},           {"that"},         {"this"},          {"them"},
+      {"those"},        {"these"},        {"this", "one"},   {"that", "one"},
+      {"the", "same"},  {"the", "same", "one"}, {"same", "one"}, {"it", "again"},
+      {"that", "thing"}, {"this", "thing"}, {"that", "one", "again"}, {"the", "same", "thing"},
+      {"that", "again"}, {"the", "one", "you", "just", "picked", "up"}};
+  return std::find(kPronouns.begin(), kPronouns.end(), words) != kPronouns.end();
 }
 
-// True when the expression has a word that is not an article ("pick up the" names nothing).
-bool NamesSomething(const std::string& expression) {
-  static const Words kArticles = {"the", "a", "an", "some", "my", "your", "that", "this"};
-  for (const std::string& w : Split(expression)) {
-    if (std::find(kArticles.begin(), kArticles.end(), w) == kArticles.end()) return true;
+struct RelationPhrase {
+  Words words;
+  Relation relation;
+};
+
+// Longest first.
+const std::vector<RelationPhrase>& RelationPhrases() {
+  static const std::vector<RelationPhrase> phrases = [] {
+    std::vector<RelationPhrase> p = {
+        {{"on", "the", "left", "hand", "side", "of"}, Relation::kLeftOf},
+        {{"on", "the", "right", "hand", "side", "of"}, Relation::kRightOf},
+        {{"on", "the", "left", "side", "of"}, Relation::kLeftOf},
+        {{"on", "the", "right", "side", "of"}, Relation::kRightOf},
+        {{"to", "the", "left", "side", "of"}, Relation::kLeftOf},
+        {{"to", "the", "right", "side", "of"}, Relation::kRightOf},
+        {{"to", "the", "left", "of"}, Relation::kLeftOf},
+        {{"to", "the", "right", "of"}, Relation::kRightOf},
+        {{"on", "the", "left", "of"}, Relation::kLeftOf},
+        {{"on", "the", "right", "of"}, Relation::kRightOf},
+        {{"at", "the", "left", "of"}, Relation::kLeftOf},
+        {{"at", "the", "right", "of"}, Relation::kRightOf},
+        {{"left", "of"}, Relation::kLeftOf},
+        {{"right", "of"}, Relation::kRightOf},
+        {{"in", "the", "front", "of"}, Relation::kInFrontOf},
+        {{"in", "front", "of"}, Relation::kInFrontOf},
+        {{"at", "the", "back", "of"}, Relation::kBehind},
+        {{"in", "back", "of"}, Relation::kBehind},
+        {{"behind"}, Relation::kBehind},
+        {{"right", "next", "to"}, Relation::kNear},
+        {{"right", "beside"}, Relation::kNear},
+        {{"right", "by"}, Relation::kNear},
+        {{"next", "to"}, Relation::kNear},
+        {{"nxt", "to"}, Relation::kNear},
+        {{"close", "to"}, Relation::kNear},
+        {{"closest", "to"}, Relation::kNear},
+        {{"nearest", "to"}, Relation::kNear},
+        {{"near", "to"}, Relation::kNear},
+        {{"adjacent", "to"}, Relation::kNear},
+        {{"nearest"}, Relation::kNear},
+        {{"closest"}, Relation::kNear},
+        {{"near"}, Relation::kNear},
+        {{"beside"}, Relation::kNear},
+        {{"besides"}, Relation::kNear},
+        {{"alongside"}, Relation::kNear},
+        {{"by"}, Relation::kNear},
+        {{"on", "top", "of"}, Relation::kOn},
+        {{"on", "to", "of"}, Relation::kOn},
+        {{"onto"}, Relation::kOn},
+        {{"atop"}, Relation::kOn},
+        {{"on"}, Relation::kOn},
+        {{"underneath"}, Relation::kUnder},
+        {{"beneath"}, Relation::kUnder},
+        {{"under"}, Relation::kUnder},
+        {{"below"}, Relation::kUnder},
+    };
+    return p;
+  }();
+  return phrases;
+}
+
+// "the barrel on the left": a relation among the alternatives, said at the end.
+const std::vector<RelationPhrase>& AbsolutePhrases() {
+  static const std::vector<RelationPhrase> phrases = {
+      {{"on", "the", "far", "left"}, Relation::kLeftmost},
+      {{"on", "the", "far", "right"}, Relation::kRightmost},
+      {{"on", "the", "left"}, Relation::kLeftmost},
+      {{"on", "the", "right"}, Relation::kRightmost},
+      {{"to", "the", "left"}, Relation::kLeftmost},
+      {{"to", "the", "right"}, Relation::kRightmost},
+      {{"at", "the", "left"}, Relation::kLeftmost},
+      {{"at", "the", "right"}, Relation::kRightmost},
+      {{"on", "your", "left"}, Relation::kLeftmost},
+      {{"on", "your", "right"}, Relation::kRightmost},
+      {{"on", "the", "left", "side"}, Relation::kLeftmost},
+      {{"on", "the", "right", "side"}, Relation::kRightmost},
+  };
+  return phrases;
+}
+
+// Words between the head and its relation that only introduce it ("the crate *that is* next to").
+const std::set<std::string>& RelativeMarkers() {
+  static const std::set<std::string> words = {
+      "that",   "which",  "who",     "is",      "are",   "was",    "were",     "sitting",
+      "located", "standing", "lying", "placed", "parked", "kept",  "stored",   "just",
+      "currently", "now",  "right",  "one",     "there", "somewhere", "thats",  ",",
+      "the",    "stands", "sits",    "lies",    "you",   "saw",    "seen",     "left"};
+  return words;
+}
+
+void TrimEdges(Words* words) {
+  static const std::set<std::string> edge = {",", "and", "but", "."};
+  while (!words->empty() && Contains(edge, words->front())) words->erase(words->begin());
+  while (!words->empty() && Contains(edge, words->back())) words->pop_back();
+}
+
+bool HasNamingWord(const Words& words) {
+  return std::any_of(words.begin(), words.end(),
+                     [](const std::string& w) { return !Contains(EmptyHeadWords(), w); });
+}
+
+NounPhrase ParseNp(Words words, int depth);
+
+// Splits "the pallet, not the wood pallet" into the positive part and the excluded ones.
+void SplitExclusions(Words* words, std::vector<Words>* excluded) {
+  // Leading "not X but Y" / "not X, Y" / "not X".
+  if (!words->empty() && words->front() == "not") {
+    for (size_t i = 1; i < words->size(); ++i) {
+      if ((*words)[i] == "but" || (*words)[i] == ",") {
+        excluded->push_back(Slice(*words, 1, i));
+        *words = Slice(*words, i + 1, words->size());
+        return;
+      }
+    }
+    excluded->push_back(Slice(*words, 1, words->size()));
+    words->clear();
+    return;
   }
-  return false;
+  static const std::vector<Words> kMarkers = {
+      {",", "but", "not"}, {"but", "not"}, {",", "not"}, {"and", "not"},   {"not"},
+      {"except", "for"},   {"except"},     {"other", "than"}, {"apart", "from"},
+      {"excluding"},       {"rather", "than"}, {"instead", "of"}, {"but"}};
+  for (size_t i = 1; i < words->size(); ++i) {
+    for (const Words& m : kMarkers) {
+      if (!StartsWith(*words, i, m)) continue;
+      Words rest = Slice(*words, i + m.size(), words->size());
+      // "the crate that is not next to the generator": a negated relation, not an exclusion.
+      bool relation_follows = false;
+      for (const RelationPhrase& r : RelationPhrases()) {
+        if (StartsWith(rest, 0, r.words)) relation_follows = true;
+      }
+      if (m.back() == "not" && relation_follows) continue;
+      if (m == Words{"but"} && (rest.empty() || rest.front() != "not")) continue;
+      Words positive = Slice(*words, 0, i);
+      // "that is not the red one" -> drop the relative pronoun left on the positive side.
+      static const std::set<std::string> kTail = {"that", "which", "is", "are", ",", "one"};
+      while (positive.size() > 1 && Contains(kTail, positive.back())) positive.pop_back();
+      // Several excluded: "not the red one or the blue one".
+      Words current;
+      for (const std::string& w : rest) {
+        if (w == "or" || w == "nor" || w == "and" || w == ",") {
+          if (HasNamingWord(current)) excluded->push_back(current);
+          current.clear();
+        } else {
+          current.push_back(w);
+        }
+      }
+      if (HasNamingWord(current)) excluded->push_back(current);
+      *words = positive;
+      return;
+    }
+  }
+}
+
+NounPhrase ParseNp(Words words, int depth) {
+  NounPhrase np;
+  TrimEdges(&words);
+  std::vector<Words> excluded;
+  SplitExclusions(&words, &excluded);
+  TrimEdges(&words);
+
+  // A relation with a landmark: the first relation phrase after the head.
+  Words head = words;
+  if (depth < 4) {
+    for (size_t i = 0; i < words.size() && np.relation == Relation::kNone; ++i) {
+      for (const RelationPhrase& r : RelationPhrases()) {
+        if (!StartsWith(words, i, r.words)) continue;
+        Words landmark = Slice(words, i + r.words.size(), words.size());
+        TrimEdges(&landmark);
+        if (landmark.empty()) break;  // "on the left" and such: below
+        bool absolute = false;
+        for (const RelationPhrase& a : AbsolutePhrases()) {
+          if (StartsWith(words, i, a.words) && i + a.words.size() == words.size()) absolute = true;
+        }
+        if (absolute) break;
+        head = Slice(words, 0, i);
+        while (!head.empty() && (Contains(RelativeMarkers(), head.back()) ||
+                                 head.back() == "not")) {
+          if (head.back() == "not") np.relation_negated = true;
+          head.pop_back();
+        }
+        np.relation = r.relation;
+        np.relation_words = JoinWords(r.words);
+        np.landmark.push_back(ParseNp(landmark, depth + 1));
+        break;
+      }
+    }
+  }
+  if (np.relation == Relation::kNone) {
+    for (const RelationPhrase& a : AbsolutePhrases()) {
+      if (head.size() >= a.words.size() &&
+          StartsWith(head, head.size() - a.words.size(), a.words)) {
+        np.relation = a.relation;
+        np.relation_words = JoinWords(a.words);
+        head.resize(head.size() - a.words.size());
+        while (!head.empty() && Contains(RelativeMarkers(), head.back()) && head.back() != "left")
+          head.pop_back();
+        break;
+      }
+    }
+  }
+  if (np.relation == Relation::kNone) {
+    // "the left barrel", "the rightmost crate".
+    for (size_t i = 0; i < head.size(); ++i) {
+      const std::string& w = head[i];
+      if (w == "left" || w == "leftmost") np.relation = Relation::kLeftmost;
+      if (w == "right" || w == "rightmost") np.relation = Relation::kRightmost;
+      if (np.relation != Relation::kNone) {
+        np.relation_words = w;
+        head.erase(head.begin() + static_cast<std::ptrdiff_t>(i));
+        break;
+      }
+    }
+  }
+  TrimEdges(&head);
+  np.pronoun = IsPronounPhrase(head) && np.relation == Relation::kNone;
+  np.text = JoinWords(head);
+  np.empty_head = !np.pronoun && !HasNamingWord(head);
+
+  // Elided heads in exclusions: "the crate but not the red one" excludes the red crate.
+  std::string head_noun;
+  for (auto it = head.rbegin(); it != head.rend(); ++it) {
+    if (!Contains(EmptyHeadWords(), *it)) {
+      head_noun = *it;
+      break;
+    }
+  }
+  for (Words ex : excluded) {
+    bool elided = false;
+    for (std::string& w : ex) {
+      if ((w == "one" || w == "ones") && !head_noun.empty()) {
+        w = head_noun;
+        elided = true;
+      }
+    }
+    if (!elided && !head_noun.empty() && ex.size() <= 2 && !HasNamingWord(ex)) continue;
+    np.excluded.push_back(ParseNp(ex, depth + 1));
+  }
+  return np;
+}
+
+// A noun phrase names something when it has a naming word, is a pronoun, or picks one out by
+// a relation or an exclusion ("the one next to the generator").
+bool NamesSomething(const NounPhrase& np) {
+  return np.pronoun || !np.empty_head || np.relation != Relation::kNone || !np.excluded.empty();
+}
+
+// "the tire pallet and the spare tire" -> two noun phrases.
+std::vector<NounPhrase> ParseNpList(const Words& words) {
+  std::vector<Words> parts;
+  Words current;
+  for (size_t i = 0; i < words.size(); ++i) {
+    const bool and_here = words[i] == "and" || (words[i] == "," && i + 1 < words.size() &&
+                                                words[i + 1] == "and");
+    if (and_here && HasNamingWord(current)) {
+      // Not when the rest is an exclusion or a relation ends the phrase ("and not the red").
+      if (i + 1 < words.size() && words[i + 1] == "not") {
+        current.push_back(words[i]);
+        continue;
+      }
+      parts.push_back(current);
+      current.clear();
+      if (words[i] == ",") ++i;
+      continue;
+    }
+    current.push_back(words[i]);
+  }
+  parts.push_back(current);
+  std::vector<NounPhrase> out;
+  for (const Words& p : parts) out.push_back(ParseNp(p, 0));
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Clauses.
+
+// Politeness, vocatives and sequencing around the clause proper.
+void StripPoliteness(Words* words) {
+  static const std::vector<Words> kPrefixes = {
+      {"i", "would", "like", "you", "to"}, {"i", "would", "like", "to"}, {"i", "want", "you", "to"},
+      {"i", "need", "you", "to"}, {"we", "need", "you", "to"}, {"i", "want", "to"},
+      {"you", "need", "to"}, {"you", "should"}, {"you", "must"}, {"would", "you", "mind"},
+      {"do", "you", "mind"}, {"could", "you", "kindly"}, {"can", "you", "please"},
+      {"could", "you", "please"}, {"would", "you", "please"}, {"will", "you", "please"},
+      {"would", "you", "be", "able", "to"}, {"are", "you", "able", "to"},
+      {"can", "you"}, {"could", "you"}, {"would", "you"}, {"will", "you"}, {"can", "u"},
+      {"could", "u"}, {"go", "ahead", "and"}, {"go", "and"}, {"try", "to"}, {"let", "us"},
+      {"please"}, {"pls"}, {"plz"}, {"kindly"}, {"hey", "there"}, {"hi", "there"},
+      {"hello", "there"}, {"hey"}, {"hi"}, {"hello"}, {"yo"}, {"ok"}, {"okay"}, {"alright"},
+      {"well"}, {"um"}, {"uh"}, {"erm"}, {"so"}, {"now"}, {"then"}, {"and"}, {"but"}, {"also"},
+      {"first"}, {"firstly"}, {"finally"}, {"lastly"}, {"after", "that"}, {"afterwards"},
+      {"just"}, {"quickly"}, {"right", ","}, {"bot"}, {"robot"}, {"reacq"}, {"buddy"},
+      {"mate"}, {"computer"}, {","}};
+  static const std::vector<Words> kSuffixes = {
+      {"thank", "you", "very", "much"}, {"thank", "you"}, {"right", "now"}, {"for", "me"},
+      {"if", "you", "can"}, {"when", "you", "can"}, {"if", "possible"}, {"over", "here"},
+      {"will", "you"}, {"would", "you"}, {"please"}, {"pls"}, {"plz"}, {"now"}, {"quickly"},
+      {"thanks"}, {"cheers"}, {"ta"}, {"mate"}, {"asap"}, {"immediately"}, {"robot"}, {"bot"},
+      {"anywhere"}, {"again"}, {"here"}, {"yet"}, {"lately"}, {"recently"}, {"today"},
+      {"ok"}, {"okay"}, {","}, {"."}};
+  bool changed = true;
+  while (changed && !words->empty()) {
+    changed = false;
+    for (const Words& p : kPrefixes) {
+      if (words->size() > p.size() && StartsWith(*words, 0, p)) {
+        words->erase(words->begin(), words->begin() + static_cast<std::ptrdiff_t>(p.size()));
+        changed = true;
+        break;
+      }
+    }
+    for (const Words& s : kSuffixes) {
+      if (words->size() > s.size() && StartsWith(*words, words->size() - s.size(), s)) {
+        words->resize(words->size() - s.size());
+        changed = true;
+        break;
+      }
+    }
+  }
+  if (!words->empty() && (words->back() == "," || words->back() == ".")) words->pop_back();
+}
+
+// "picking up" -> "pick up", "pik" -> "pick": the first word of a clause.
+void NormalizeVerb(Words* words) {
+  if (words->empty()) return;
+  static const std::map<std::string, std::string> kForms = {
+      {"picking", "pick"},   {"going", "go"},         {"bringing", "bring"},
+      {"fetching", "fetch"}, {"moving", "move"},      {"grabbing", "grab"},
+      {"getting", "get"},    {"putting", "put"},      {"taking", "take"},
+      {"finding", "find"},   {"heading", "head"},     {"driving", "drive"},
+      {"looking", "look"},   {"placing", "place"},    {"dropping", "drop"},
+      {"stopping", "stop"},  {"lifting", "lift"},     {"carrying", "carry"},
+      {"locating", "locate"}, {"navigating", "navigate"}, {"searching", "search"},
+      {"collecting", "collect"}, {"delivering", "deliver"}, {"pushing", "push"},
+      {"shifting", "shift"}, {"pik", "pick"},         {"pikc", "pick"},
+      {"pcik", "pick"},      {"pic", "pick"},         {"grap", "grab"},
+      {"brign", "bring"},    {"brng", "bring"},       {"fecth", "fetch"},
+      {"dirve", "drive"},    {"mvoe", "move"},        {"mov", "move"},
+      {"stpo", "stop"},      {"sotp", "stop"},        {"goto", "go"},
+      {"bringme", "bring"},  {"nagivate", "navigate"}, {"navigte", "navigate"},
+      {"wher", "where"},     {"were", "where"},       {"whre", "where"},
+      {"fnd", "find"},       {"locat", "locate"},     {"pick-up", "pick"}};
+  auto it = kForms.find(words->front());
+  if (it != kForms.end()) {
+    // "were" is a verb too ("were you ..."): only as "where" when "is/are" does not follow.
+    words->front() = it->second;
+  }
+  if (words->front() == "go" && words->size() > 1 && (*words)[1] == "too") (*words)[1] = "to";
+}
+
+bool IsStop(const Words& words) {
+  static const std::vector<Words> kStops = {
+      {"stop"}, {"halt"}, {"freeze"}, {"abort"}, {"cancel"}, {"cancel", "that"},
+      {"never", "mind"}, {"forget", "it"}, {"stop", "moving"}, {"stop", "everything"},
+      {"stop", "it"}, {"stop", "stop"}, {"stop", "stop", "stop"}, {"emergency", "stop"},
+      {"hold", "on"}, {"wait"}, {"stop", "what", "you", "are", "doing"}, {"stop", "that"},
+      {"cancel", "everything"}, {"abort", "mission"}, {"stop", "there"}, {"stay", "put"},
+      {"don", "t", "move"}, {"do", "not", "move"}, {"stand", "still"}, {"halt", "immediately"},
+      {"whoa"}, {"woah"}};
+  return std::find(kStops.begin(), kStops.end(), words) != kStops.end();
+}
+
+struct Segment {
+  Words words;
+};
+
+// Cuts the command into clauses: at ".", "then", "and then", "after that", and at "and", ",",
+// "but" when a verb follows.
+std::vector<Words> SplitClauses(const Words& words) {
+  std::vector<Words> strong;
+  Words current;
+  auto flush = [&](std::vector<Words>* out) {
+    TrimEdges(&current);
+    if (!current.empty()) out->push_back(current);
+    current.clear();
+  };
+  for (size_t i = 0; i < words.size(); ++i) {
+    const std::string& w = words[i];
+    if (w == "." || w == "then" || w == "afterwards" || w == "afterward" ||
+        StartsWith(words, i, {"after", "that"}) || StartsWith(words, i, {"and", "after"}) ||
+        StartsWith(words, i, {"once", "done"})) {
+      flush(&strong);
+      if (StartsWith(words, i, {"after", "that"}) || StartsWith(words, i, {"once", "done"})) ++i;
+      continue;
+    }
+    current.push_back(w);
+  }
+  flush(&strong);
+
+  std::vector<Words> clauses;
+  for (const Words& seg : strong) {
+    for (size_t i = 0; i < seg.size(); ++i) {
+      const std::string& w = seg[i];
+      const bool joint = (w == "and" || w == "," || w == "but" || w == "also") && i > 0;
+      if (joint) {
+        Words rest = Slice(seg, i + 1, seg.size());
+        TrimEdges(&rest);
+        Words stripped = rest;
+        StripPoliteness(&stripped);
+        NormalizeVerb(&stripped);
+        const bool verb = !stripped.empty() && Contains(ClauseStarters(), stripped.front()) &&
+                          // "and not the red one" is an exclusion, "do not" a negated clause
+                          !(stripped.front() == "not" && rest.front() == "not") &&
+                          // "and then" is handled above; "and the" is a list of objects
+                          !(stripped.front() == "do" && stripped.size() > 1 &&
+                            stripped[1] != "not" && stripped[1] != "you");
+        if (verb && HasNamingWord(current)) {
+          flush(&clauses);
+          continue;
+        }
+      }
+      current.push_back(w);
+    }
+    flush(&clauses);
+  }
+  return clauses;
+}
+
+std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* error) {
+  std::vector<Clause> readings;
+  if (IsStop(words)) {
+    Clause c;
+    c.action = Action::kStop;
+    c.verb = JoinWords(words);
+    c.negated = negated;
+    readings.push_back(c);
+    return readings;
+  }
+  const auto& templates = Templates();
+  for (size_t t = 0; t < templates.size(); ++t) {
+    const Words pattern = Split(templates[t].pattern);
+    std::vector<Captures> matches;
+    MatchAll(pattern, 0, words, 0, Captures(), &matches);
+    if (matches.empty()) continue;
+    Words verb;
+    for (const std::string& tok : pattern) {
+      if (tok != "X" && tok != "Y" && tok != "PREP") verb.push_back(tok);
+    }
+    for (const Captures& cap : matches) {
+      Clause c;
+      c.action = templates[t].action;
+      c.verb = JoinWords(verb);
+      c.negated = negated;
+      c.objects = ParseNpList(Slice(words, cap.x_begin, cap.x_end));
+      bool ok = !c.objects.empty();
+      for (const NounPhrase& np : c.objects) ok = ok && NamesSomething(np);
+      if (cap.has_y) {
+        c.destination.push_back(ParseNp(Slice(words, cap.y_begin, cap.y_end), 0));
+        c.destination_words =
+            cap.p_end > cap.p_begin ? JoinWords(words, cap.p_begin, cap.p_end) : "to";
+        ok = ok && NamesSomething(c.destination[0]) && !c.destination[0].pronoun;
+        // "put it on the truck next to ..." is fine, but the thing put cannot hold a relation
+        // that swallowed the preposition ("put it on" + "the truck").
+      }
+      if (ok) readings.push_back(c);
+    }
+    if (readings.empty()) {
+      *error = "\"" + JoinWords(words) + "\" names no object to " + JoinWords(verb);
+      return readings;
+    }
+    // A template with a preposition ("move X next to Y") may also be read as the same verb
+    // without one, the relation then describing the object ("move [the crate next to Y]").
+    if (std::find(pattern.begin(), pattern.end(), "PREP") != pattern.end()) {
+      for (size_t u = t + 1; u < templates.size(); ++u) {
+        const Words other = Split(templates[u].pattern);
+        if (other.front() != pattern.front() ||
+            std::find(other.begin(), other.end(), "Y") != other.end()) {
+          continue;
+        }
+        std::vector<Captures> more;
+        MatchAll(other, 0, words, 0, Captures(), &more);
+        for (const Captures& cap : more) {
+          Clause c;
+          c.action = templates[u].action;
+          c.verb = JoinWords(verb);
+          c.negated = negated;
+          c.objects = ParseNpList(Slice(words, cap.x_begin, cap.x_end));
+          if (c.objects.size() == 1 && c.objects[0].relation != Relation::kNone &&
+              c.objects[0].relation != Relation::kLeftmost &&
+              c.objects[0].relation != Relation::kRightmost) {
+            readings.push_back(c);
+          }
+        }
+        break;
+      }
+    }
+    return readings;
+  }
+  return readings;
+}
+
+std::string DescribeNp(const NounPhrase& np) {
+  std::string s = "[" + (np.pronoun ? "PRONOUN " + np.text : np.empty_head ? "*" : np.text);
+  if (np.relation != Relation::kNone) {
+    s += std::string(" |") + (np.relation_negated ? " not " : " ") + RelationName(np.relation);
+    if (!np.landmark.empty()) s += ": " + DescribeNp(np.landmark[0]);
+  }
+  for (const NounPhrase& ex : np.excluded) s += " | except: " + DescribeNp(ex);
+  return s + "]";
 }
 
 }  // namespace
@@ -327,53 +861,135 @@ const char* ActionName(Action action) {
       return "bring";
     case Action::kPut:
       return "put";
+    case Action::kMove:
+      return "move";
+    case Action::kStop:
+      return "stop";
+    case Action::kTopic:
+      return "topic";
   }
   return "find";
 }
+
+const char* RelationName(Relation relation) {
+  switch (relation) {
+    case Relation::kNone:
+      return "";
+    case Relation::kNear:
+      return "near";
+    case Relation::kLeftOf:
+      return "left_of";
+    case Relation::kRightOf:
+      return "right_of";
+    case Relation::kInFrontOf:
+      return "in_front_of";
+    case Relation::kBehind:
+      return "behind";
+    case Relation::kOn:
+      return "on";
+    case Relation::kUnder:
+      return "under";
+    case Relation::kLeftmost:
+      return "leftmost";
+    case Relation::kRightmost:
+      return "rightmost";
+  }
+  return "";
+}
+
+std::string NounPhrase::Describe() const { return DescribeNp(*this); }
+
+std::string Clause::Describe() const {
+  std::string s = negated ? "NOT " : "";
+  s += ActionName(action);
+  for (const NounPhrase& np : objects) s += " " + np.Describe();
+  if (!destination.empty()) s += " -> " + destination_words + " " + destination[0].Describe();
+  return s;
+}
+
+NounPhrase ParseNounPhrase(std::string_view text) { return ParseNp(Tokenize(text), 0); }
 
 std::vector<std::string> SupportedPhrasings() {
   return {"pick up X / grab X / take X / get X",
           "go to X / drive to X / navigate to X / approach X / take me to X",
           "where is X / where did you see X / have you seen X / locate X",
           "find X / look for X / search for X / show me X",
-          "bring X [to Y] / bring me X / fetch X / take X to Y",
+          "bring X [to Y] / bring me X / fetch X / I need X / take X to Y",
+          "move X [to|next to|... Y] / push X",
           "put X on|in|onto|into|next to|... Y / place X on Y / drop X at Y / load X onto Y",
-          "(X may be \"it\"; \"please\", \"can you\", \"robot,\" are ignored)"};
+          "stop / halt / cancel / never mind",
+          "X and Y may carry a relation with its own landmark: next to, near, by, beside, left of,"
+          " right of, in front of, behind, on, under (\"the crate next to the generator\"), or"
+          " \"on the left\" / \"on the right\"; and exclusions (\"the crate, not the red one\")",
+          "clauses chain with \"and then\", \"then\", \", and\" (\"go to X and then pick up Y\");"
+          " \"it\" / \"that one\" is the previous clause's object",
+          "\"don't ...\" / \"not X\" is refused, never acted on; \"bot,\", \"please\", \"could "
+          "you\" are ignored"};
 }
 
 StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
-  Words words = Tokenize(text);
-  StripPoliteness(&words);
-  if (words.empty()) return InvalidArgument("empty command");
-  for (const Template& t : Templates()) {
-    const Words pattern = Split(t.pattern);
-    Captures cap;
-    if (!Match(pattern, 0, words, 0, &cap)) continue;
-    ParsedCommand cmd;
-    cmd.action = t.action;
-    Words verb;
-    for (const std::string& tok : pattern) {
-      if (tok != "X" && tok != "Y" && tok != "PREP") verb.push_back(tok);
+  const Words all = Tokenize(text);
+  std::vector<Words> clauses = SplitClauses(all);
+  if (clauses.empty()) return InvalidArgument("empty command");
+  ParsedCommand command;
+  std::string first_error;
+  for (size_t k = 0; k < clauses.size(); ++k) {
+    Words words = clauses[k];
+    StripPoliteness(&words);
+    bool negated = false;
+    if (!IsStop(words)) {
+      while (!words.empty()) {
+        if (StartsWith(words, 0, {"do", "not"})) {
+          words.erase(words.begin(), words.begin() + 2);
+        } else if (words.front() == "not" || words.front() == "never" ||
+                   (words.front() == "no" && words.size() > 1)) {
+          words.erase(words.begin());
+        } else {
+          break;
+        }
+        negated = true;
+        StripPoliteness(&words);
+      }
     }
-    cmd.verb = JoinWords(verb, 0, verb.size());
-    cmd.object = JoinWords(words, cap.x_begin, cap.x_end);
-    cmd.object_is_pronoun = IsPronoun(words, cap.x_begin, cap.x_end);
-    if (cap.has_y) cmd.destination = JoinWords(words, cap.y_begin, cap.y_end);
-    if (!cmd.object_is_pronoun && !NamesSomething(cmd.object)) {
-      return InvalidArgument("\"" + std::string(text) + "\" names no object to " + cmd.verb);
+    NormalizeVerb(&words);
+    if (words.empty()) continue;
+    std::string error;
+    ParsedClause parsed;
+    parsed.text = JoinWords(words);
+    parsed.readings = ReadClause(words, negated, &error);
+    if (parsed.readings.empty()) {
+      // A noun phrase on its own: what a later "it" refers to ("the crate by the generator,
+      // pick it up"), or what a negation refuses ("not the generator").
+      NounPhrase np = ParseNp(words, 0);
+      const bool later = k + 1 < clauses.size();
+      if (error.empty() && NamesSomething(np) && !np.pronoun && (later || negated) &&
+          words.size() <= 12) {
+        Clause topic;
+        topic.action = Action::kTopic;
+        topic.negated = negated;
+        topic.objects.push_back(np);
+        parsed.readings.push_back(topic);
+      } else {
+        if (first_error.empty()) {
+          first_error = !error.empty() ? error
+                                       : "no action recognised in \"" + JoinWords(words) + "\"";
+        }
+        continue;
+      }
     }
-    if (cap.has_y &&
-        (!NamesSomething(cmd.destination) || IsPronoun(words, cap.y_begin, cap.y_end))) {
-      return InvalidArgument("\"" + std::string(text) + "\" names no destination");
-    }
-    return cmd;
+    command.clauses.push_back(parsed);
   }
-  std::string help = "no action recognised in \"" + std::string(text) + "\"; understood: ";
-  const auto phrasings = SupportedPhrasings();
-  for (size_t i = 0; i + 1 < phrasings.size(); ++i) {
-    help += (i ? "; " : "") + phrasings[i];
+  if (!first_error.empty() || command.clauses.empty()) {
+    std::string help = first_error.empty() ? "nothing to do in \"" + std::string(text) + "\""
+                                           : first_error;
+    if (first_error.rfind("no action", 0) == 0) {
+      help += "; understood: ";
+      const auto phrasings = SupportedPhrasings();
+      for (size_t i = 0; i < 6 && i < phrasings.size(); ++i) help += (i ? "; " : "") + phrasings[i];
+    }
+    return InvalidArgument(help);
   }
-  return InvalidArgument(help);
+  return command;
 }
 
 }  // namespace reacq::planner

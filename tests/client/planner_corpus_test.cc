@@ -1,19 +1,21 @@
-// The planner corpus (tests/client/planner_corpus.txt): every command parsed and grounded
-// against the corpus's fixed object list, compared with the expected action and grounding.
-// Prints the corpus score; fails on any miss.
+// The planner corpus (tests/client/planner_corpus.txt): every command planned against the
+// corpus's fixed world (names, world estimates, image positions) and compared with the plan
+// expected. Prints, for each part (tuning, held-out): correct, ambiguous when it should not be,
+// refused when it should have acted, confident-wrong (status ok with a wrong plan), and other
+// misses. Fails below 95% correct on either part or on any confident-wrong plan.
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <set>
 #include <sstream>
 #include <string>
 #include <vector>
 
-#include "client/planner/grounding.h"
-#include "client/planner/language.h"
+#include "client/planner/plan.h"
 
 namespace reacq::planner {
 namespace {
@@ -35,11 +37,12 @@ std::vector<std::string> SplitOn(const std::string& s, char sep) {
 
 struct Case {
   int line = 0;
-  std::string command, action, target, destination;
+  std::string part, command, expected;
+  int64_t context_id = 0;
 };
 
 struct Corpus {
-  std::vector<NamedObject> objects;
+  std::vector<WorldObject> objects;
   std::vector<Case> cases;
 };
 
@@ -47,107 +50,198 @@ Corpus LoadCorpus(const std::string& path) {
   Corpus corpus;
   std::ifstream in(path);
   EXPECT_TRUE(in.good()) << "cannot open " << path;
-  std::string line;
+  std::string line, part;
+  int64_t context = 0;
   int n = 0;
+  const double view = PlanOptions().view_distance_m;
   while (std::getline(in, line)) {
     ++n;
     line = Trim(line);
     if (line.empty() || line[0] == '#') continue;
     if (line.rfind("object ", 0) == 0) {
-      std::istringstream obj(line.substr(7));
-      NamedObject o;
-      obj >> o.id;
-      std::getline(obj, o.name);
+      const auto fields = SplitOn(line.substr(7), '|');
+      std::istringstream head(fields[0]);
+      WorldObject o;
+      head >> o.id;
+      std::getline(head, o.name);
       o.name = Trim(o.name);
+      for (size_t i = 1; i < fields.size(); ++i) {
+        std::istringstream f(fields[i]);
+        std::string kind;
+        f >> kind;
+        if (kind == "at") {
+          double x = 0, y = 0;
+          f >> x >> y;
+          // The server's estimate: the robot `view` metres before it, looking along +x.
+          o.world = WorldPosition{x - view, y, 0.0, 0.0};
+        } else if (kind == "image") {
+          ImagePosition p;
+          f >> p.camera_id >> p.cx >> p.cy >> p.width >> p.height;
+          o.image = p;
+        }
+        EXPECT_FALSE(f.fail()) << "line " << n << ": bad field \"" << fields[i] << "\"";
+      }
       corpus.objects.push_back(o);
       continue;
     }
-    const auto parts = SplitOn(line, '|');
+    if (line.rfind("part ", 0) == 0) {
+      part = Trim(line.substr(5));
+      continue;
+    }
+    if (line.rfind("context ", 0) == 0) {
+      const std::string name = Trim(line.substr(8));
+      context = 0;
+      for (const WorldObject& o : corpus.objects) {
+        if (o.name == name) context = o.id;
+      }
+      EXPECT_TRUE(name == "none" || context != 0) << "line " << n << ": no object " << name;
+      continue;
+    }
+    const auto bar = line.rfind('|');
+    EXPECT_NE(bar, std::string::npos) << "line " << n << ": no expectation";
+    if (bar == std::string::npos) continue;
     Case c;
     c.line = n;
-    c.command = parts.at(0);
-    c.action = parts.size() > 1 ? parts[1] : "";
-    c.target = parts.size() > 2 ? parts[2] : "";
-    c.destination = parts.size() > 3 ? parts[3] : "";
+    c.part = part;
+    c.command = Trim(line.substr(0, bar));
+    c.expected = Trim(line.substr(bar + 1));
+    c.context_id = context;
     corpus.cases.push_back(c);
   }
   return corpus;
 }
 
-// "" when `result` is what `expected` says, else what differs.
-std::string CheckGrounding(const std::string& expression, const std::string& expected,
-                           const std::vector<NamedObject>& objects) {
-  const GroundingResult r = Ground(expression, objects);
-  std::ostringstream got;
-  got << GroundingStatusName(r.status);
-  if (r.status == GroundingStatus::kOk) got << " " << r.object.name;
-  got << " [";
-  for (const Candidate& c : r.candidates)
-    got << c.name << " " << std::setprecision(2) << c.score << ", ";
-  got << "]";
-  // Whatever the status, the planner never reports an object outside the list.
-  for (const Candidate& c : r.candidates) {
-    const bool known = std::any_of(objects.begin(), objects.end(), [&](const NamedObject& o) {
-      return o.id == c.id && o.name == c.name;
-    });
-    if (!known) return "invented candidate " + c.name;
-  }
-  if (expected.rfind("ok ", 0) == 0) {
-    if (r.status == GroundingStatus::kOk && r.object.name == expected.substr(3)) return "";
-  } else if (expected.rfind("ambiguous ", 0) == 0) {
-    std::set<std::string> want;
-    for (const auto& name : SplitOn(expected.substr(10), ';')) want.insert(name);
-    std::set<std::string> have;
-    for (const Candidate& c : r.candidates) have.insert(c.name);
-    if (r.status == GroundingStatus::kAmbiguous && have == want) return "";
-  } else if (expected == "unknown") {
-    if (r.status == GroundingStatus::kUnknown && r.object.id == 0) return "";
-  } else {
-    return "bad expectation \"" + expected + "\"";
-  }
-  return "\"" + expression + "\": expected " + expected + ", got " + got.str();
+std::string StepString(const PlanStep& s) {
+  std::string out = ActionName(s.action);
+  if (s.object.id != 0) out += " " + s.object.name;
+  if (s.has_destination && s.destination.id != 0) out += " -> " + s.destination.name;
+  return out;
 }
 
-TEST(PlannerCorpus, GroundsEveryCommandAsExpected) {
+std::string Describe(const Plan& plan) {
+  std::ostringstream out;
+  out << plan.status << ":";
+  for (size_t i = 0; i < plan.steps.size(); ++i) {
+    const PlanStep& s = plan.steps[i];
+    out << (i ? ";" : "") << " " << StepString(s) << " [" << GroundingStatusName(s.status);
+    for (const Candidate& c : s.candidates) {
+      out << " " << c.name << "=" << std::setprecision(2) << c.score;
+    }
+    out << "]";
+  }
+  if (!plan.message.empty()) out << " (" << plan.message << ")";
+  return out.str();
+}
+
+std::string Normalize(const std::string& steps) {
+  std::string out;
+  for (const std::string& s : SplitOn(steps, ';')) out += (out.empty() ? "" : "; ") + s;
+  return out;
+}
+
+enum class Outcome { kCorrect, kAmbiguousInstead, kRefusedInstead, kConfidentWrong, kOtherMiss };
+
+Outcome Judge(const Case& c, const Plan& plan) {
+  const std::string& e = c.expected;
+  const bool want_ok = e.rfind("ok:", 0) == 0;
+  if (plan.status == "ok") {
+    if (!want_ok) return Outcome::kConfidentWrong;
+    std::string got;
+    for (const PlanStep& s : plan.steps) got += (got.empty() ? "" : "; ") + StepString(s);
+    return got == Normalize(e.substr(3)) ? Outcome::kCorrect : Outcome::kConfidentWrong;
+  }
+  if (want_ok) {
+    return plan.status == "ambiguous" ? Outcome::kAmbiguousInstead : Outcome::kRefusedInstead;
+  }
+  if (e.rfind("ambiguous", 0) == 0) {
+    if (plan.status != "ambiguous") return Outcome::kOtherMiss;
+    if (e.size() <= 9) return Outcome::kCorrect;
+    std::set<std::string> want;
+    for (const std::string& n : SplitOn(e.substr(e.find(':') + 1), ',')) want.insert(n);
+    for (const PlanStep& s : plan.steps) {
+      if (s.status != GroundingStatus::kAmbiguous) continue;
+      std::set<std::string> have;
+      for (const Candidate& cand : s.candidates) have.insert(cand.name);
+      return have == want ? Outcome::kCorrect : Outcome::kOtherMiss;
+    }
+    return Outcome::kOtherMiss;
+  }
+  if (e == "unknown") return plan.status == "unknown" ? Outcome::kCorrect : Outcome::kOtherMiss;
+  if (e == "refused") return plan.status == "refused" ? Outcome::kCorrect : Outcome::kOtherMiss;
+  if (e == "error") {
+    return plan.status == "not_understood" ? Outcome::kCorrect : Outcome::kOtherMiss;
+  }
+  ADD_FAILURE() << "line " << c.line << ": bad expectation \"" << e << "\"";
+  return Outcome::kOtherMiss;
+}
+
+struct Tally {
+  int total = 0, correct = 0, ambiguous = 0, refused = 0, wrong = 0, other = 0;
+};
+
+TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
   const Corpus corpus =
       LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus.txt");
   ASSERT_GE(corpus.objects.size(), 10u);
-  ASSERT_GE(corpus.cases.size(), 40u) << "the corpus must hold at least 40 commands";
-  int passed = 0;
-  int ambiguous = 0, unknown = 0;
+  EXPECT_GE(corpus.cases.size(), 300u) << "the corpus must hold at least 300 commands";
+  std::map<std::string, Tally> tallies;
+  std::map<int64_t, std::string> names;
+  for (const WorldObject& o : corpus.objects) names[o.id] = o.name;
   for (const Case& c : corpus.cases) {
-    ambiguous += c.target.rfind("ambiguous", 0) == 0;
-    unknown += c.target == "unknown";
-    std::string failure;
-    const auto parsed = ParseCommand(c.command);
-    if (c.action == "error") {
-      if (parsed.ok()) failure = std::string("parsed as ") + ActionName(parsed->action);
-    } else if (!parsed.ok()) {
-      failure = "not parsed: " + parsed.status().message();
-    } else if (c.action != ActionName(parsed->action)) {
-      failure = std::string("action ") + ActionName(parsed->action) + ", expected " + c.action;
-    } else if (c.target == "it") {
-      if (!parsed->object_is_pronoun) failure = "\"" + parsed->object + "\" is not a pronoun";
-    } else {
-      failure = CheckGrounding(parsed->target(), c.target, corpus.objects);
-      if (failure.empty() && !c.destination.empty()) {
-        failure = CheckGrounding(parsed->destination, c.destination, corpus.objects);
+    const Plan plan = MakePlan(c.command, corpus.objects, c.context_id);
+    // Invariants, whatever the outcome: only known objects; the landmark is never the target.
+    for (const PlanStep& s : plan.steps) {
+      EXPECT_TRUE(s.object.id == 0 || names.count(s.object.id)) << c.command;
+      for (const Candidate& cand : s.candidates) {
+        EXPECT_TRUE(names.count(cand.id) && names[cand.id] == cand.name)
+            << c.command << ": invented candidate " << cand.name;
+      }
+      if (s.landmark.id != 0) {
+        EXPECT_NE(s.landmark.id, s.object.id) << c.command;
       }
     }
-    if (failure.empty()) {
-      ++passed;
-    } else {
-      ADD_FAILURE() << "planner_corpus.txt:" << c.line << " \"" << c.command << "\": " << failure;
+    const Outcome outcome = Judge(c, plan);
+    Tally& t = tallies[c.part];
+    ++t.total;
+    switch (outcome) {
+      case Outcome::kCorrect:
+        ++t.correct;
+        break;
+      case Outcome::kAmbiguousInstead:
+        ++t.ambiguous;
+        break;
+      case Outcome::kRefusedInstead:
+        ++t.refused;
+        break;
+      case Outcome::kConfidentWrong:
+        ++t.wrong;
+        break;
+      case Outcome::kOtherMiss:
+        ++t.other;
+        break;
+    }
+    if (outcome != Outcome::kCorrect) {
+      static const char* kNames[] = {"correct", "ambiguous instead", "refused instead",
+                                     "CONFIDENT-WRONG", "other miss"};
+      std::cout << "  miss (" << c.part << ", " << kNames[static_cast<int>(outcome)]
+                << ") planner_corpus.txt:" << c.line << " \"" << c.command << "\": expected "
+                << c.expected << "; got " << Describe(plan) << "\n";
     }
   }
-  const double score = 100.0 * passed / static_cast<double>(corpus.cases.size());
-  std::cout << "planner corpus score: " << passed << "/" << corpus.cases.size() << " commands ("
-            << std::fixed << std::setprecision(1) << score << "%), of which " << ambiguous
-            << " ambiguous and " << unknown << " unknown, against " << corpus.objects.size()
-            << " objects\n";
-  EXPECT_GE(ambiguous, 3);
-  EXPECT_GE(unknown, 3);
-  EXPECT_EQ(passed, static_cast<int>(corpus.cases.size()));
+  int wrong = 0;
+  for (const auto& [part, t] : tallies) {
+    std::cout << "planner corpus, " << part << " part: " << t.total << " commands, " << t.correct
+              << " correct (" << std::fixed << std::setprecision(1)
+              << 100.0 * t.correct / std::max(1, t.total) << "%), " << t.ambiguous
+              << " ambiguous when they should not be, " << t.refused
+              << " refused when they should have acted, " << t.wrong << " confident-wrong, "
+              << t.other << " other misses\n";
+    wrong += t.wrong;
+    EXPECT_GE(100.0 * t.correct / std::max(1, t.total), 95.0) << part;
+  }
+  ASSERT_TRUE(tallies.count("heldout") && tallies.count("tuning"));
+  EXPECT_GE(tallies["heldout"].total, 100);
+  EXPECT_EQ(wrong, 0) << "confident-wrong plans: a wrong object sent with status ok";
 }
 
 }  // namespace
