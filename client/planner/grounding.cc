@@ -18,7 +18,7 @@ const std::set<std::string>& FillerWords() {
       "now",    "me",     "and",     "just",    "any",      "kind",  "sort",   "item",
       "called", "named",  "which",   "is",      "are",      "was",   "were",   "you",
       "u",      "we",     "us",      "him",     "her",      "them",  "all",    "yonder",
-      "last",   "seen",   "located", "sitting", "standing", "lying", "stuff"};
+      "last",   "seen",   "located", "sitting", "standing", "lying", "stuff",  "other"};
   return words;
 }
 

@@ -145,6 +145,7 @@ const std::vector<Template>& Templates() {
       {"did you see X", Action::kWhereIs},
       {"do you see X", Action::kWhereIs},
       {"can you see X", Action::kWhereIs},
+      {"see X", Action::kWhereIs},
       {"any sign of X", Action::kWhereIs},
       {"locate X", Action::kWhereIs},
       // go to
@@ -441,6 +442,18 @@ void TrimEdges(Words* words) {
   while (!words->empty() && Contains(edge, words->back())) words->pop_back();
 }
 
+// Words that only address the robot or soften the command ("bot", "please", "thanks").
+bool IsOnlyPoliteness(const Words& words) {
+  static const std::set<std::string> kWords = {
+      "bot",  "robot", "reacq", "hey",  "hi",    "hello",  "ok",     "okay",  "please", "pls",
+      "so",   "well",  "um",    "uh",   "erm",   "buddy",  "mate",   "computer", "there",
+      "alright", "yo", "no",    "yes",  "yeah",  "right",  "and",    "then",  "first",  "now",
+      ",",    ".",     "thanks", "thank", "you", "cheers", "ta",     "great", "sorry", "oh",
+      "good", "very",  "much"};
+  return std::all_of(words.begin(), words.end(),
+                     [](const std::string& w) { return kWords.count(w) > 0; });
+}
+
 bool HasNamingWord(const Words& words) {
   return std::any_of(words.begin(), words.end(),
                      [](const std::string& w) { return !Contains(EmptyHeadWords(), w); });
@@ -528,6 +541,7 @@ NounPhrase ParseNp(Words words, int depth) {
         }
         np.relation = r.relation;
         np.relation_words = JoinWords(r.words);
+        np.superlative = r.words.front() == "closest" || r.words.front() == "nearest";
         np.landmark.push_back(ParseNp(landmark, depth + 1));
         break;
       }
@@ -581,6 +595,18 @@ NounPhrase ParseNp(Words words, int depth) {
       }
     }
     if (!elided && !head_noun.empty() && ex.size() <= 2 && !HasNamingWord(ex)) continue;
+    // "the crate that isn't red": an attribute alone excludes the red crate.
+    static const std::set<std::string> kAttributes = {
+        "red",  "blue",  "green", "yellow", "black", "white", "orange", "gray", "grey",
+        "brown", "purple", "pink", "silver", "big", "small", "large", "little", "wooden",
+        "wood", "metal", "plastic", "empty", "full", "new", "old"};
+    Words content;
+    for (const std::string& w : ex) {
+      if (!Contains(EmptyHeadWords(), w)) content.push_back(w);
+    }
+    if (!elided && !head_noun.empty() && content.size() == 1 && Contains(kAttributes, content[0])) {
+      ex.push_back(head_noun);
+    }
     np.excluded.push_back(ParseNp(ex, depth + 1));
   }
   return np;
@@ -629,7 +655,7 @@ void StripPoliteness(Words* words) {
       {"you", "need", "to"}, {"you", "should"}, {"you", "must"}, {"would", "you", "mind"},
       {"do", "you", "mind"}, {"could", "you", "kindly"}, {"can", "you", "please"},
       {"could", "you", "please"}, {"would", "you", "please"}, {"will", "you", "please"},
-      {"would", "you", "be", "able", "to"}, {"are", "you", "able", "to"},
+      {"would", "you", "be", "able", "to"}, {"if", "you", "could"}, {"if", "you", "can"}, {"are", "you", "able", "to"},
       {"can", "you"}, {"could", "you"}, {"would", "you"}, {"will", "you"}, {"can", "u"},
       {"could", "u"}, {"go", "ahead", "and"}, {"go", "and"}, {"try", "to"}, {"let", "us"},
       {"please"}, {"pls"}, {"plz"}, {"kindly"}, {"hey", "there"}, {"hi", "there"},
@@ -639,7 +665,8 @@ void StripPoliteness(Words* words) {
       {"just"}, {"quickly"}, {"right", ","}, {"bot"}, {"robot"}, {"reacq"}, {"buddy"},
       {"mate"}, {"computer"}, {","}};
   static const std::vector<Words> kSuffixes = {
-      {"thank", "you", "very", "much"}, {"thank", "you"}, {"right", "now"}, {"for", "me"},
+      {"thank", "you", "very", "much"}, {"that", "would", "be", "great"},
+      {"that", "would", "be", "good"}, {"if", "you", "would"}, {"thank", "you"}, {"right", "now"}, {"for", "me"},
       {"if", "you", "can"}, {"when", "you", "can"}, {"if", "possible"}, {"over", "here"},
       {"will", "you"}, {"would", "you"}, {"please"}, {"pls"}, {"plz"}, {"now"}, {"quickly"},
       {"thanks"}, {"cheers"}, {"ta"}, {"mate"}, {"asap"}, {"immediately"}, {"robot"}, {"bot"},
@@ -750,7 +777,7 @@ std::vector<Words> SplitClauses(const Words& words) {
                           // "and then" is handled above; "and the" is a list of objects
                           !(stripped.front() == "do" && stripped.size() > 1 &&
                             stripped[1] != "not" && stripped[1] != "you");
-        if (verb && HasNamingWord(current)) {
+        if (verb && HasNamingWord(current) && !IsOnlyPoliteness(current)) {
           flush(&clauses);
           continue;
         }
@@ -760,6 +787,15 @@ std::vector<Words> SplitClauses(const Words& words) {
     flush(&clauses);
   }
   return clauses;
+}
+
+// "the pallet next" (from "bring the pallet next to the generator to ...") is a cut in the
+// middle of a relation, not a noun phrase.
+bool EndsDangling(const Words& words) {
+  static const std::set<std::string> kWords = {"next", "close", "adjacent", "front", "top",
+                                               "closest", "nearest", "in", "of", "on", "by",
+                                               "the", "to", "near", "at", "from"};
+  return !words.empty() && Contains(kWords, words.back());
 }
 
 std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* error) {
@@ -787,23 +823,30 @@ std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* er
       c.action = templates[t].action;
       c.verb = JoinWords(verb);
       c.negated = negated;
-      c.objects = ParseNpList(Slice(words, cap.x_begin, cap.x_end));
-      bool ok = !c.objects.empty();
+      const Words x = Slice(words, cap.x_begin, cap.x_end);
+      c.objects = ParseNpList(x);
+      bool ok = !c.objects.empty() && !EndsDangling(x);
       for (const NounPhrase& np : c.objects) ok = ok && NamesSomething(np);
       if (cap.has_y) {
-        c.destination.push_back(ParseNp(Slice(words, cap.y_begin, cap.y_end), 0));
+        const Words y = Slice(words, cap.y_begin, cap.y_end);
+        c.destination.push_back(ParseNp(y, 0));
+        ok = ok && !EndsDangling(y);
         c.destination_words =
             cap.p_end > cap.p_begin ? JoinWords(words, cap.p_begin, cap.p_end) : "to";
-        ok = ok && NamesSomething(c.destination[0]) && !c.destination[0].pronoun;
+        ok = ok && NamesSomething(c.destination[0]);
         // "put it on the truck next to ..." is fine, but the thing put cannot hold a relation
         // that swallowed the preposition ("put it on" + "the truck").
       }
       if (ok) readings.push_back(c);
     }
     if (readings.empty()) {
-      *error = "\"" + JoinWords(words) + "\" names no object to " + JoinWords(verb);
-      return readings;
+      // "move X to Y" cut inside "next to": a later template may read it ("move X PREP Y").
+      if (error->empty()) {
+        *error = "\"" + JoinWords(words) + "\" names no object to " + JoinWords(verb);
+      }
+      continue;
     }
+    error->clear();
     // A template with a preposition ("move X next to Y") may also be read as the same verb
     // without one, the relation then describing the object ("move [the crate next to Y]").
     if (std::find(pattern.begin(), pattern.end(), "PREP") != pattern.end()) {
@@ -952,7 +995,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       }
     }
     NormalizeVerb(&words);
-    if (words.empty()) continue;
+    if (words.empty() || IsOnlyPoliteness(words)) continue;
     std::string error;
     ParsedClause parsed;
     parsed.text = JoinWords(words);
@@ -962,6 +1005,10 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       // pick it up"), or what a negation refuses ("not the generator").
       NounPhrase np = ParseNp(words, 0);
       const bool later = k + 1 < clauses.size();
+      // "don't touch the bottle": an unknown verb, negated; what it names is still ruled out.
+      if (negated && error.empty() && words.size() > 1 && !Contains(EmptyHeadWords(), words[0])) {
+        np = ParseNp(Slice(words, 1, words.size()), 0);
+      }
       if (error.empty() && NamesSomething(np) && !np.pronoun && (later || negated) &&
           words.size() <= 12) {
         Clause topic;

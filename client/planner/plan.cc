@@ -155,7 +155,9 @@ class Grounder {
     }
     NpGrounding g = np.relation == Relation::kLeftmost || np.relation == Relation::kRightmost
                         ? Extreme(np, lexical)
-                        : Related(np, lexical, landmark);
+                        : np.superlative && np.relation == Relation::kNear
+                            ? Nearest(np, lexical, landmark)
+                            : Related(np, lexical, landmark);
     g.relation = np.relation;
     if (has_landmark) g.landmark = landmark.object;
     (void)said;
@@ -170,6 +172,7 @@ class Grounder {
     const bool left = np.relation == Relation::kLeftmost;
     std::vector<std::pair<double, Candidate>> keyed;  // larger key = more to that side
     double scale = 0;
+    std::vector<double> along;
     bool image = true, world = true;
     std::string camera;
     for (const Candidate& c : lexical) {
@@ -192,8 +195,11 @@ class Grounder {
         const Point p = WorldPoint(*by_id_.at(c.id)->world, options_);
         const double lateral = -std::sin(heading) * p.x + std::cos(heading) * p.y;  // + = left
         keyed.push_back({left ? lateral : -lateral, c});
+        along.push_back(std::cos(heading) * p.x + std::sin(heading) * p.y);
       }
-      scale = 1.0;
+      // Side by side only when the depths differ less than the sides do.
+      const auto [lo, hi] = std::minmax_element(along.begin(), along.end());
+      scale = std::max(1.0, 0.5 * (*hi - *lo));
     } else {
       return Ambiguous(lexical, np.text,
                        "no common camera or world positions tell which is on the " +
@@ -209,6 +215,48 @@ class Grounder {
       return Ambiguous(close, np.text, "side by side");
     }
     return Ok(keyed[0].second, lexical);
+  }
+
+  // "the crate closest to the red truck": the nearest candidate, clearly nearer than the next.
+  NpGrounding Nearest(const NounPhrase& np, const std::vector<Candidate>& lexical,
+                      const NpGrounding& landmark) const {
+    const WorldObject& l = *by_id_.at(landmark.object.id);
+    std::vector<std::pair<double, Candidate>> by_distance;
+    bool unknown = false, in_image = false;
+    for (const Candidate& c : lexical) {
+      const WorldObject& t = *by_id_.at(c.id);
+      double d = kNaN;
+      if (t.world && l.world) {
+        const Point a = WorldPoint(*t.world, options_), b = WorldPoint(*l.world, options_);
+        d = std::hypot(a.x - b.x, a.y - b.y);
+      } else if (t.image && l.image && t.image->camera_id == l.image->camera_id) {
+        const double size = std::max(
+            1.0, 0.25 * (t.image->width + t.image->height + l.image->width + l.image->height));
+        d = std::hypot(t.image->cx - l.image->cx, t.image->cy - l.image->cy) / size;
+        in_image = true;
+      }
+      unknown = unknown || std::isnan(d);
+      by_distance.push_back({d, c});
+    }
+    if (lexical.size() == 1) return Ok(lexical[0], lexical);
+    if (unknown) {
+      return Ambiguous(lexical, np.text,
+                       "their distances to the " + landmark.object.name + " are not known");
+    }
+    std::stable_sort(by_distance.begin(), by_distance.end(),
+                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    const double d1 = by_distance[0].first, d2 = by_distance[1].first;
+    const double gap = in_image ? 0.5 : 1.0;  // object sizes or metres
+    if (d2 < 1.5 * d1 || d2 - d1 < gap) {
+      std::vector<Candidate> close;
+      for (const auto& [d, c] : by_distance) {
+        if (d < 1.5 * d1 || d - d1 < gap) close.push_back(c);
+      }
+      return Ambiguous(close, np.text, "about as far from the " + landmark.object.name);
+    }
+    std::vector<Candidate> ranked;
+    for (const auto& [d, c] : by_distance) ranked.push_back(c);
+    return Ok(ranked[0], ranked);
   }
 
   // Scores each candidate by its relation to the landmark.
@@ -346,6 +394,11 @@ ClauseResult PlanClause(const Clause& clause, const Grounder& grounder,
         step.message = "destination: " + destination->message;
       }
       step.status = Worst(step.status, destination->status);
+      if (step.status == GroundingStatus::kOk && step.destination.id == step.object.id) {
+        step.status = GroundingStatus::kUnknown;
+        step.message = "cannot " + std::string(ActionName(clause.action)) + " the " +
+                       step.object.name + " " + clause.destination_words + " itself";
+      }
     }
     out.failed |= step.status == GroundingStatus::kUnknown;
     out.steps.push_back(step);
@@ -387,6 +440,9 @@ ClauseResult ChooseReading(const std::vector<ClauseResult>& readings, const std:
     return *grounded.front();
   }
   ClauseResult out = *grounded.front();
+  for (const PlanStep& s : out.steps) {
+    if (s.status != GroundingStatus::kOk) return out;  // already a question to ask
+  }
   std::vector<Candidate> options;
   std::set<int64_t> seen;
   for (const ClauseResult* r : grounded) {
