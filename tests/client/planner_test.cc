@@ -1,8 +1,12 @@
-// Unit tests of the planner's language library: parsing, normalisation, scoring, grounding.
+// Unit tests of the planner's language library: parsing, normalisation, scoring, grounding,
+// relations and plans; the issue-15 table as explicit tests.
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
+#include "client/planner/plan.h"
 
 namespace reacq::planner {
 namespace {
@@ -90,28 +94,74 @@ TEST(GroundingOptions, CheckNamesTheBadField) {
   EXPECT_NE(options.Check().find("ambiguity_margin"), std::string::npos);
 }
 
-TEST(ParseCommand, SplitsPutIntoObjectAndDestination) {
-  const auto cmd = ParseCommand("Please put the spare tire on top of the red truck.");
-  ASSERT_TRUE(cmd.ok()) << cmd.status().ToString();
-  EXPECT_EQ(cmd->action, Action::kPut);
-  EXPECT_EQ(cmd->object, "the spare tire");
-  EXPECT_EQ(cmd->destination, "the red truck");
-  EXPECT_EQ(cmd->target(), "the red truck");
-  EXPECT_FALSE(cmd->object_is_pronoun);
+// ---------------------------------------------------------------------------------------------
+// Parsing.
+
+std::string Describe(std::string_view command) {
+  const auto parsed = ParseCommand(command);
+  if (!parsed.ok()) return "error: " + parsed.status().message();
+  std::string out;
+  for (const ParsedClause& c : parsed->clauses) {
+    out += (out.empty() ? "" : "; ") + c.readings.front().Describe();
+  }
+  return out;
 }
 
-TEST(ParseCommand, RecognisesPronounsAndContractions) {
-  auto cmd = ParseCommand("put it on the truck");
-  ASSERT_TRUE(cmd.ok());
-  EXPECT_TRUE(cmd->object_is_pronoun);
-  cmd = ParseCommand("where's the generator?");
-  ASSERT_TRUE(cmd.ok());
-  EXPECT_EQ(cmd->action, Action::kWhereIs);
-  EXPECT_EQ(cmd->object, "the generator");
-  cmd = ParseCommand("pick that up");
-  ASSERT_TRUE(cmd.ok());
-  EXPECT_EQ(cmd->action, Action::kPickUp);
-  EXPECT_TRUE(cmd->object_is_pronoun);
+TEST(ParseCommand, SplitsSequencesIntoClauses) {
+  EXPECT_EQ(Describe("go to the generator and then pick up the tire pallet"),
+            "go_to [the generator]; pick_up [the tire pallet]");
+  EXPECT_EQ(Describe("go to the forklift, then pick up the spare tire"),
+            "go_to [the forklift]; pick_up [the spare tire]");
+  EXPECT_EQ(Describe("go to the generator and pick it up"),
+            "go_to [the generator]; pick_up [PRONOUN it]");
+  // "and" before a noun phrase is a list of objects, not a new clause.
+  EXPECT_EQ(Describe("pick up the tire pallet and the spare tire"),
+            "pick_up [the tire pallet] [the spare tire]");
+}
+
+TEST(ParseCommand, VocativesAndPolitenessAreNotVerbs) {
+  EXPECT_EQ(Describe("bot, grab the pallet of tires"), "pick_up [the pallet of tires]");
+  EXPECT_EQ(Describe("Hey robot! Could you please fetch me the spare tire, thanks"),
+            "bring [the spare tire]");
+  EXPECT_EQ(Describe("would you mind picking up the red crate?"), "pick_up [the red crate]");
+}
+
+TEST(ParseCommand, RelationsCarryTheirOwnLandmark) {
+  EXPECT_EQ(Describe("pick up the crate next to the generator"),
+            "pick_up [the crate | near: [the generator]]");
+  EXPECT_EQ(Describe("pick up the pallet that is next to the washing machine"),
+            "pick_up [the pallet | near: [the washing machine]]");
+  EXPECT_EQ(Describe("grab the cylinder to the left of the washing machine"),
+            "pick_up [the cylinder | left_of: [the washing machine]]");
+  EXPECT_EQ(Describe("go to the crate next to the pallet near the generator"),
+            "go_to [the crate | near: [the pallet | near: [the generator]]]");
+  EXPECT_EQ(Describe("grab the barrel on the left"), "pick_up [the barrel | leftmost]");
+  EXPECT_EQ(Describe("pick up the crate that is not next to the generator"),
+            "pick_up [the crate | not near: [the generator]]");
+}
+
+TEST(ParseCommand, NegationAndExclusions) {
+  EXPECT_EQ(Describe("don't pick up the generator"), "NOT pick_up [the generator]");
+  EXPECT_EQ(Describe("pick up the crate, not the engine crate"),
+            "pick_up [the crate | except: [the engine crate]]");
+  // The elided head of "the red one" is the crate.
+  EXPECT_EQ(Describe("pick up the crate but not the red one"),
+            "pick_up [the crate | except: [the red crate]]");
+}
+
+TEST(ParseCommand, PutHasADestinationAndMayHaveSeveralReadings) {
+  auto parsed = ParseCommand("Please put the spare tire on top of the red truck.");
+  ASSERT_TRUE(parsed.ok()) << parsed.status().ToString();
+  ASSERT_EQ(parsed->clauses.size(), 1u);
+  const Clause& c = parsed->clauses[0].readings.front();
+  EXPECT_EQ(c.action, Action::kPut);
+  ASSERT_EQ(c.objects.size(), 1u);
+  EXPECT_EQ(c.objects[0].text, "the spare tire");
+  ASSERT_EQ(c.destination.size(), 1u);
+  EXPECT_EQ(c.destination[0].text, "the red truck");
+  parsed = ParseCommand("put the crate next to the generator on the truck");
+  ASSERT_TRUE(parsed.ok());
+  EXPECT_GE(parsed->clauses[0].readings.size(), 2u);
 }
 
 TEST(ParseCommand, RejectsCommandsWithoutActionOrObject) {
@@ -123,6 +173,170 @@ TEST(ParseCommand, RejectsCommandsWithoutActionOrObject) {
   ASSERT_FALSE(cmd.ok());
   EXPECT_NE(cmd.status().message().find("names no object"), std::string::npos);
   EXPECT_FALSE(ParseCommand("   ").ok());
+  EXPECT_FALSE(ParseCommand("go to the generator and then dance").ok());
+}
+
+// ---------------------------------------------------------------------------------------------
+// Relations and plans.
+
+WorldObject At(int64_t id, const std::string& name, double x, double y) {
+  WorldObject o;
+  o.id = id;
+  o.name = name;
+  // The robot stood view_distance_m before the object, looking along +x.
+  o.world = WorldPosition{x - PlanOptions().view_distance_m, y, 0, 0};
+  return o;
+}
+
+WorldObject InImage(int64_t id, const std::string& name, const std::string& camera, double cx) {
+  WorldObject o;
+  o.id = id;
+  o.name = name;
+  o.image = ImagePosition{camera, cx, 300, 80, 120};
+  return o;
+}
+
+TEST(RelationScore, FromWorldEstimatesThenImagePositionsElseUnknown) {
+  const WorldObject landmark = At(1, "generator", 0, 0);
+  EXPECT_GT(RelationScore(Relation::kNear, At(2, "a", 1, 0), landmark), 0.9);
+  EXPECT_LT(RelationScore(Relation::kNear, At(2, "a", 15, 0), landmark), 0.01);
+  EXPECT_GT(RelationScore(Relation::kLeftOf, At(2, "a", 0, 2), landmark), 0.9);  // +y is left
+  EXPECT_LT(RelationScore(Relation::kLeftOf, At(2, "a", 0, -2), landmark), 0.1);
+  EXPECT_GT(RelationScore(Relation::kInFrontOf, At(2, "a", -2, 0), landmark), 0.9);
+  EXPECT_GT(RelationScore(Relation::kBehind, At(2, "a", 2, 0), landmark), 0.9);
+  const WorldObject a = InImage(3, "a", "shelf", 100), b = InImage(4, "b", "shelf", 400);
+  EXPECT_GT(RelationScore(Relation::kLeftOf, a, b), 0.5);
+  EXPECT_LT(RelationScore(Relation::kRightOf, a, b), 0.1);
+  EXPECT_TRUE(std::isnan(RelationScore(Relation::kInFrontOf, a, b)));  // an image cannot tell
+  EXPECT_TRUE(std::isnan(RelationScore(Relation::kNear, a, InImage(5, "c", "hall", 100))));
+  EXPECT_TRUE(std::isnan(RelationScore(Relation::kNear, a, landmark)));
+}
+
+// The five objects of the issue, with world estimates: the engine crate by the generator, the
+// tire pallet by the washing machine, the red crate away from both.
+std::vector<WorldObject> IssueWorld(bool with_positions) {
+  std::vector<WorldObject> objects = {At(1, "tire pallet", 11, 2), At(2, "generator", 0, 0),
+                                      At(3, "washing machine", 10, 0),
+                                      At(4, "engine crate", 1.5, 0.5), At(5, "red crate", 20, 5)};
+  if (!with_positions) {
+    for (WorldObject& o : objects) o.world.reset();
+  }
+  return objects;
+}
+
+std::string Steps(const Plan& plan) {
+  std::string out;
+  for (const PlanStep& s : plan.steps) {
+    out += (out.empty() ? "" : "; ") + std::string(ActionName(s.action));
+    if (s.object.id != 0) out += " " + s.object.name;
+    if (s.has_destination && s.destination.id != 0) out += " -> " + s.destination.name;
+  }
+  return out;
+}
+
+TEST(IssueTable, SequenceIsTwoSteps) {
+  const Plan plan =
+      MakePlan("go to the generator and then pick up the tire pallet", IssueWorld(true));
+  EXPECT_EQ(plan.status, "ok");
+  EXPECT_EQ(Steps(plan), "go_to generator; pick_up tire pallet");
+}
+
+TEST(IssueTable, TheCrateNextToTheGeneratorIsTheNearestCrateNeverTheGenerator) {
+  Plan plan = MakePlan("pick up the crate next to the generator", IssueWorld(true));
+  EXPECT_EQ(plan.status, "ok") << plan.message;
+  ASSERT_EQ(plan.steps.size(), 1u);
+  EXPECT_EQ(plan.steps[0].object.name, "engine crate");
+  EXPECT_EQ(plan.steps[0].landmark.name, "generator");
+  EXPECT_EQ(plan.steps[0].relation, Relation::kNear);
+  EXPECT_GT(plan.steps[0].score, 0.5);
+  // Without world estimates: ambiguous, both crates listed, a question to ask.
+  plan = MakePlan("pick up the crate next to the generator", IssueWorld(false));
+  EXPECT_EQ(plan.status, "ambiguous");
+  ASSERT_EQ(plan.steps.size(), 1u);
+  EXPECT_EQ(plan.steps[0].object.id, 0);
+  ASSERT_EQ(plan.steps[0].candidates.size(), 2u);
+  EXPECT_EQ(plan.question, "which crate: the engine crate or the red crate?");
+}
+
+TEST(IssueTable, ThePalletNextToTheWashingMachineIsTheTirePallet) {
+  for (bool positions : {true, false}) {
+    const Plan plan =
+        MakePlan("pick up the pallet that is next to the washing machine", IssueWorld(positions));
+    EXPECT_EQ(plan.status, "ok") << plan.message;
+    ASSERT_EQ(plan.steps.size(), 1u);
+    EXPECT_EQ(plan.steps[0].object.name, "tire pallet");
+    EXPECT_EQ(plan.steps[0].landmark.name, "washing machine");
+  }
+  // The only pallet, but far from the generator: not what was described.
+  const Plan far = MakePlan("pick up the pallet next to the generator", IssueWorld(true));
+  EXPECT_EQ(far.status, "unknown");
+  EXPECT_EQ(far.steps.at(0).object.id, 0);
+}
+
+TEST(IssueTable, AVocativeIsNotAVerb) {
+  const Plan plan = MakePlan("bot, grab the pallet of tires", IssueWorld(true));
+  EXPECT_EQ(plan.status, "ok");
+  EXPECT_EQ(Steps(plan), "pick_up tire pallet");
+}
+
+TEST(IssueTable, BringMoveStop) {
+  EXPECT_EQ(Steps(MakePlan("I need the tire pallet", IssueWorld(true))), "bring tire pallet");
+  EXPECT_EQ(Steps(MakePlan("move the engine crate", IssueWorld(true))), "move engine crate");
+  const Plan stop = MakePlan("stop", IssueWorld(true));
+  EXPECT_EQ(stop.status, "ok");
+  EXPECT_EQ(Steps(stop), "stop");
+}
+
+TEST(MakePlan, TheLandmarkIsNeverTheTarget) {
+  // The only other crate is the answer, whatever the distances.
+  const Plan plan = MakePlan("pick up the crate next to the red crate", IssueWorld(true));
+  ASSERT_EQ(plan.steps.size(), 1u);
+  EXPECT_NE(plan.steps[0].object.name, "red crate");
+}
+
+TEST(MakePlan, ItIsThePreviousClausesObjectOrTheContext) {
+  const auto world = IssueWorld(true);
+  Plan plan = MakePlan("pick up the engine crate and put it next to the washing machine", world);
+  EXPECT_EQ(plan.status, "ok");
+  EXPECT_EQ(Steps(plan), "pick_up engine crate; put engine crate -> washing machine");
+  EXPECT_EQ(plan.last_object_id, 4);
+  plan = MakePlan("pick it up", world, /*context_object_id=*/2);
+  EXPECT_EQ(Steps(plan), "pick_up generator");
+  plan = MakePlan("pick it up", world, 0);
+  EXPECT_EQ(plan.status, "unknown");
+  EXPECT_EQ(plan.last_object_id, 0);
+}
+
+TEST(MakePlan, NegationRefusesOrExcludesButNeverActs) {
+  const auto world = IssueWorld(true);
+  Plan plan = MakePlan("don't pick up the generator", world);
+  EXPECT_EQ(plan.status, "refused");
+  EXPECT_TRUE(plan.steps.empty());
+  plan = MakePlan("pick up the crate, not the engine crate", world);
+  EXPECT_EQ(Steps(plan), "pick_up red crate");
+  plan = MakePlan("don't pick up the engine crate, pick up the crate", world);
+  EXPECT_EQ(plan.status, "ok");
+  EXPECT_EQ(Steps(plan), "pick_up red crate");
+  ASSERT_EQ(plan.excluded.size(), 1u);
+  EXPECT_EQ(plan.excluded[0].name, "engine crate");
+}
+
+TEST(MakePlan, OkOnlyWhenEveryStepIsGrounded) {
+  const Plan plan = MakePlan("go to the generator and then pick up the crate", IssueWorld(true));
+  EXPECT_EQ(plan.status, "ambiguous");
+  ASSERT_EQ(plan.steps.size(), 2u);
+  EXPECT_EQ(plan.steps[0].status, GroundingStatus::kOk);
+  EXPECT_EQ(plan.steps[1].status, GroundingStatus::kAmbiguous);
+  EXPECT_EQ(plan.question, "which crate: the engine crate or the red crate?");
+  EXPECT_EQ(MakePlan("go to the ladder and then stop", IssueWorld(true)).status, "unknown");
+  EXPECT_EQ(MakePlan("dance", IssueWorld(true)).status, "not_understood");
+}
+
+TEST(PlanOptions, CheckNamesTheBadField) {
+  PlanOptions options;
+  EXPECT_EQ(options.Check(), "");
+  options.near_scale_m = 0;
+  EXPECT_NE(options.Check().find("near_scale_m"), std::string::npos);
 }
 
 }  // namespace
