@@ -61,15 +61,27 @@ Words Tokenize(std::string_view text) {
       cleaned.push_back(' ');
     }
   }
-  static const std::map<std::string, Words> kWhole = {
-      {"dont", {"do", "not"}},       {"don't", {"do", "not"}},     {"doesnt", {"does", "not"}},
-      {"isnt", {"is", "not"}},       {"arent", {"are", "not"}},    {"cant", {"can", "not"}},
-      {"can't", {"can", "not"}},     {"cannot", {"can", "not"}},   {"won't", {"will", "not"}},
-      {"wont", {"will", "not"}},     {"shouldnt", {"should", "not"}},
-      {"wheres", {"where", "is"}},   {"whats", {"what", "is"}},    {"thats", {"that", "is"}},
-      {"im", {"i", "am"}},           {"id", {"i", "would"}},       {"lets", {"let", "us"}},
-      {"let's", {"let", "us"}},      {"nevermind", {"never", "mind"}},
-      {"pickup", {"pick", "up"}},    {"infront", {"in", "front"}}};
+  static const std::map<std::string, Words> kWhole = {{"dont", {"do", "not"}},
+                                                      {"don't", {"do", "not"}},
+                                                      {"doesnt", {"does", "not"}},
+                                                      {"isnt", {"is", "not"}},
+                                                      {"arent", {"are", "not"}},
+                                                      {"cant", {"can", "not"}},
+                                                      {"can't", {"can", "not"}},
+                                                      {"cannot", {"can", "not"}},
+                                                      {"won't", {"will", "not"}},
+                                                      {"wont", {"will", "not"}},
+                                                      {"shouldnt", {"should", "not"}},
+                                                      {"wheres", {"where", "is"}},
+                                                      {"whats", {"what", "is"}},
+                                                      {"thats", {"that", "is"}},
+                                                      {"im", {"i", "am"}},
+                                                      {"id", {"i", "would"}},
+                                                      {"lets", {"let", "us"}},
+                                                      {"let's", {"let", "us"}},
+                                                      {"nevermind", {"never", "mind"}},
+                                                      {"pickup", {"pick", "up"}},
+                                                      {"infront", {"in", "front"}}};
   Words out;
   for (std::string w : Split(cleaned)) {
     auto whole = kWhole.find(w);
@@ -87,7 +99,7 @@ Words Tokenize(std::string_view text) {
     } else if (ends_with("'s")) {
       const std::string base = w.substr(0, w.size() - 2);
       out.push_back(base);
-      static const std::set<std::string> kIsContractions = {"where", "what", "who", "how",
+      static const std::set<std::string> kIsContractions = {"where", "what", "who",   "how",
                                                             "that",  "it",   "there", "here"};
       if (Contains(kIsContractions, base)) out.push_back("is");
     } else if (ends_with("'re")) {
@@ -275,11 +287,24 @@ const std::set<std::string>& ClauseStarters() {
 
 // Where a put/move sends its object, longest first so that "on top of" wins over "on".
 const std::vector<Words>& Prepositions() {
-  static const std::vector<Words> kPreps = {
-      {"on", "top", "of"}, {"in", "front", "of"}, {"to", "the", "left", "of"},
-      {"to", "the", "right", "of"}, {"next", "to"}, {"close", "to"}, {"onto"}, {"into"},
-      {"inside"}, {"on"}, {"in"}, {"at"}, {"beside"}, {"by"}, {"under"}, {"behind"}, {"near"},
-      {"to"}};
+  static const std::vector<Words> kPreps = {{"on", "top", "of"},
+                                            {"in", "front", "of"},
+                                            {"to", "the", "left", "of"},
+                                            {"to", "the", "right", "of"},
+                                            {"next", "to"},
+                                            {"close", "to"},
+                                            {"onto"},
+                                            {"into"},
+                                            {"inside"},
+                                            {"on"},
+                                            {"in"},
+                                            {"at"},
+                                            {"beside"},
+                                            {"by"},
+                                            {"under"},
+                                            {"behind"},
+                                            {"near"},
+                                            {"to"}};
   return kPreps;
 }
 
@@ -329,21 +354,33 @@ void MatchAll(const Words& pattern, size_t pi, const Words& words, size_t wi, Ca
 
 const std::set<std::string>& EmptyHeadWords() {
   static const std::set<std::string> words = {
-      "the",   "a",      "an",       "some",      "my",   "your",     "our",   "this",
-      "that",  "these",  "those",    "one",       "ones", "thing",    "things", "object",
-      "objects", "item", "items",    "stuff",     "something", "anything", "everything",
-      "whatever", "what", "any",     "other",     "of",   "another",  "there", "here",
-      "which", "is",     "are",      "please",    ",",    "and",      "again", "just"};
+      "the",     "a",     "an",     "some",  "my",        "your",     "our",        "this",
+      "that",    "these", "those",  "one",   "ones",      "thing",    "things",     "object",
+      "objects", "item",  "items",  "stuff", "something", "anything", "everything", "whatever",
+      "what",    "any",   "other",  "of",    "another",   "there",    "here",       "which",
+      "is",      "are",   "please", ",",     "and",       "again",    "just"};
   return words;
 }
 
 bool IsPronounPhrase(const Words& words) {
-  static const std::vector<Words> kPronouns = {
-      {"it"},           {"that"},         {"this"},          {"them"},
-      {"those"},        {"these"},        {"this", "one"},   {"that", "one"},
-      {"the", "same"},  {"the", "same", "one"}, {"same", "one"}, {"it", "again"},
-      {"that", "thing"}, {"this", "thing"}, {"that", "one", "again"}, {"the", "same", "thing"},
-      {"that", "again"}, {"the", "one", "you", "just", "picked", "up"}};
+  static const std::vector<Words> kPronouns = {{"it"},
+                                               {"that"},
+                                               {"this"},
+                                               {"them"},
+                                               {"those"},
+                                               {"these"},
+                                               {"this", "one"},
+                                               {"that", "one"},
+                                               {"the", "same"},
+                                               {"the", "same", "one"},
+                                               {"same", "one"},
+                                               {"it", "again"},
+                                               {"that", "thing"},
+                                               {"this", "thing"},
+                                               {"that", "one", "again"},
+                                               {"the", "same", "thing"},
+                                               {"that", "again"},
+                                               {"the", "one", "you", "just", "picked", "up"}};
   return std::find(kPronouns.begin(), kPronouns.end(), words) != kPronouns.end();
 }
 
@@ -429,10 +466,10 @@ const std::vector<RelationPhrase>& AbsolutePhrases() {
 // Words between the head and its relation that only introduce it ("the crate *that is* next to").
 const std::set<std::string>& RelativeMarkers() {
   static const std::set<std::string> words = {
-      "that",   "which",  "who",     "is",      "are",   "was",    "were",     "sitting",
-      "located", "standing", "lying", "placed", "parked", "kept",  "stored",   "just",
-      "currently", "now",  "right",  "one",     "there", "somewhere", "thats",  ",",
-      "the",    "stands", "sits",    "lies",    "you",   "saw",    "seen",     "left"};
+      "that",      "which",    "who",   "is",     "are",    "was",       "were",   "sitting",
+      "located",   "standing", "lying", "placed", "parked", "kept",      "stored", "just",
+      "currently", "now",      "right", "one",    "there",  "somewhere", "thats",  ",",
+      "the",       "stands",   "sits",  "lies",   "you",    "saw",       "seen",   "left"};
   return words;
 }
 
@@ -445,11 +482,11 @@ void TrimEdges(Words* words) {
 // Words that only address the robot or soften the command ("bot", "please", "thanks").
 bool IsOnlyPoliteness(const Words& words) {
   static const std::set<std::string> kWords = {
-      "bot",  "robot", "reacq", "hey",  "hi",    "hello",  "ok",     "okay",  "please", "pls",
-      "so",   "well",  "um",    "uh",   "erm",   "buddy",  "mate",   "computer", "there",
-      "alright", "yo", "no",    "yes",  "yeah",  "right",  "and",    "then",  "first",  "now",
-      ",",    ".",     "thanks", "thank", "you", "cheers", "ta",     "great", "sorry", "oh",
-      "good", "very",  "much"};
+      "bot",   "robot",   "reacq", "hey",  "hi",     "hello", "ok",    "okay",   "please",
+      "pls",   "so",      "well",  "um",   "uh",     "erm",   "buddy", "mate",   "computer",
+      "there", "alright", "yo",    "no",   "yes",    "yeah",  "right", "and",    "then",
+      "first", "now",     ",",     ".",    "thanks", "thank", "you",   "cheers", "ta",
+      "great", "sorry",   "oh",    "good", "very",   "much"};
   return std::all_of(words.begin(), words.end(),
                      [](const std::string& w) { return kWords.count(w) > 0; });
 }
@@ -476,10 +513,19 @@ void SplitExclusions(Words* words, std::vector<Words>* excluded) {
     words->clear();
     return;
   }
-  static const std::vector<Words> kMarkers = {
-      {",", "but", "not"}, {"but", "not"}, {",", "not"}, {"and", "not"},   {"not"},
-      {"except", "for"},   {"except"},     {"other", "than"}, {"apart", "from"},
-      {"excluding"},       {"rather", "than"}, {"instead", "of"}, {"but"}};
+  static const std::vector<Words> kMarkers = {{",", "but", "not"},
+                                              {"but", "not"},
+                                              {",", "not"},
+                                              {"and", "not"},
+                                              {"not"},
+                                              {"except", "for"},
+                                              {"except"},
+                                              {"other", "than"},
+                                              {"apart", "from"},
+                                              {"excluding"},
+                                              {"rather", "than"},
+                                              {"instead", "of"},
+                                              {"but"}};
   for (size_t i = 1; i < words->size(); ++i) {
     for (const Words& m : kMarkers) {
       if (!StartsWith(*words, i, m)) continue;
@@ -534,8 +580,8 @@ NounPhrase ParseNp(Words words, int depth) {
         }
         if (absolute) break;
         head = Slice(words, 0, i);
-        while (!head.empty() && (Contains(RelativeMarkers(), head.back()) ||
-                                 head.back() == "not")) {
+        while (!head.empty() &&
+               (Contains(RelativeMarkers(), head.back()) || head.back() == "not")) {
           if (head.back() == "not") np.relation_negated = true;
           head.pop_back();
         }
@@ -597,9 +643,9 @@ NounPhrase ParseNp(Words words, int depth) {
     if (!elided && !head_noun.empty() && ex.size() <= 2 && !HasNamingWord(ex)) continue;
     // "the crate that isn't red": an attribute alone excludes the red crate.
     static const std::set<std::string> kAttributes = {
-        "red",  "blue",  "green", "yellow", "black", "white", "orange", "gray", "grey",
-        "brown", "purple", "pink", "silver", "big", "small", "large", "little", "wooden",
-        "wood", "metal", "plastic", "empty", "full", "new", "old"};
+        "red",   "blue",   "green",   "yellow", "black", "white", "orange", "gray",   "grey",
+        "brown", "purple", "pink",    "silver", "big",   "small", "large",  "little", "wooden",
+        "wood",  "metal",  "plastic", "empty",  "full",  "new",   "old"};
     Words content;
     for (const std::string& w : ex) {
       if (!Contains(EmptyHeadWords(), w)) content.push_back(w);
@@ -623,8 +669,8 @@ std::vector<NounPhrase> ParseNpList(const Words& words) {
   std::vector<Words> parts;
   Words current;
   for (size_t i = 0; i < words.size(); ++i) {
-    const bool and_here = words[i] == "and" || (words[i] == "," && i + 1 < words.size() &&
-                                                words[i + 1] == "and");
+    const bool and_here =
+        words[i] == "and" || (words[i] == "," && i + 1 < words.size() && words[i + 1] == "and");
     if (and_here && HasNamingWord(current)) {
       // Not when the rest is an exclusion or a relation ends the phrase ("and not the red").
       if (i + 1 < words.size() && words[i + 1] == "not") {
@@ -649,29 +695,113 @@ std::vector<NounPhrase> ParseNpList(const Words& words) {
 
 // Politeness, vocatives and sequencing around the clause proper.
 void StripPoliteness(Words* words) {
-  static const std::vector<Words> kPrefixes = {
-      {"i", "would", "like", "you", "to"}, {"i", "would", "like", "to"}, {"i", "want", "you", "to"},
-      {"i", "need", "you", "to"}, {"we", "need", "you", "to"}, {"i", "want", "to"},
-      {"you", "need", "to"}, {"you", "should"}, {"you", "must"}, {"would", "you", "mind"},
-      {"do", "you", "mind"}, {"could", "you", "kindly"}, {"can", "you", "please"},
-      {"could", "you", "please"}, {"would", "you", "please"}, {"will", "you", "please"},
-      {"would", "you", "be", "able", "to"}, {"if", "you", "could"}, {"if", "you", "can"}, {"are", "you", "able", "to"},
-      {"can", "you"}, {"could", "you"}, {"would", "you"}, {"will", "you"}, {"can", "u"},
-      {"could", "u"}, {"go", "ahead", "and"}, {"go", "and"}, {"try", "to"}, {"let", "us"},
-      {"please"}, {"pls"}, {"plz"}, {"kindly"}, {"hey", "there"}, {"hi", "there"},
-      {"hello", "there"}, {"hey"}, {"hi"}, {"hello"}, {"yo"}, {"ok"}, {"okay"}, {"alright"},
-      {"well"}, {"um"}, {"uh"}, {"erm"}, {"so"}, {"now"}, {"then"}, {"and"}, {"but"}, {"also"},
-      {"first"}, {"firstly"}, {"finally"}, {"lastly"}, {"after", "that"}, {"afterwards"},
-      {"just"}, {"quickly"}, {"right", ","}, {"bot"}, {"robot"}, {"reacq"}, {"buddy"},
-      {"mate"}, {"computer"}, {","}};
-  static const std::vector<Words> kSuffixes = {
-      {"thank", "you", "very", "much"}, {"that", "would", "be", "great"},
-      {"that", "would", "be", "good"}, {"if", "you", "would"}, {"thank", "you"}, {"right", "now"}, {"for", "me"},
-      {"if", "you", "can"}, {"when", "you", "can"}, {"if", "possible"}, {"over", "here"},
-      {"will", "you"}, {"would", "you"}, {"please"}, {"pls"}, {"plz"}, {"now"}, {"quickly"},
-      {"thanks"}, {"cheers"}, {"ta"}, {"mate"}, {"asap"}, {"immediately"}, {"robot"}, {"bot"},
-      {"anywhere"}, {"again"}, {"here"}, {"yet"}, {"lately"}, {"recently"}, {"today"},
-      {"ok"}, {"okay"}, {","}, {"."}};
+  static const std::vector<Words> kPrefixes = {{"i", "would", "like", "you", "to"},
+                                               {"i", "would", "like", "to"},
+                                               {"i", "want", "you", "to"},
+                                               {"i", "need", "you", "to"},
+                                               {"we", "need", "you", "to"},
+                                               {"i", "want", "to"},
+                                               {"you", "need", "to"},
+                                               {"you", "should"},
+                                               {"you", "must"},
+                                               {"would", "you", "mind"},
+                                               {"do", "you", "mind"},
+                                               {"could", "you", "kindly"},
+                                               {"can", "you", "please"},
+                                               {"could", "you", "please"},
+                                               {"would", "you", "please"},
+                                               {"will", "you", "please"},
+                                               {"would", "you", "be", "able", "to"},
+                                               {"if", "you", "could"},
+                                               {"if", "you", "can"},
+                                               {"are", "you", "able", "to"},
+                                               {"can", "you"},
+                                               {"could", "you"},
+                                               {"would", "you"},
+                                               {"will", "you"},
+                                               {"can", "u"},
+                                               {"could", "u"},
+                                               {"go", "ahead", "and"},
+                                               {"go", "and"},
+                                               {"try", "to"},
+                                               {"let", "us"},
+                                               {"please"},
+                                               {"pls"},
+                                               {"plz"},
+                                               {"kindly"},
+                                               {"hey", "there"},
+                                               {"hi", "there"},
+                                               {"hello", "there"},
+                                               {"hey"},
+                                               {"hi"},
+                                               {"hello"},
+                                               {"yo"},
+                                               {"ok"},
+                                               {"okay"},
+                                               {"alright"},
+                                               {"well"},
+                                               {"um"},
+                                               {"uh"},
+                                               {"erm"},
+                                               {"so"},
+                                               {"now"},
+                                               {"then"},
+                                               {"and"},
+                                               {"but"},
+                                               {"also"},
+                                               {"first"},
+                                               {"firstly"},
+                                               {"finally"},
+                                               {"lastly"},
+                                               {"after", "that"},
+                                               {"afterwards"},
+                                               {"just"},
+                                               {"quickly"},
+                                               {"right", ","},
+                                               {"bot"},
+                                               {"robot"},
+                                               {"reacq"},
+                                               {"buddy"},
+                                               {"mate"},
+                                               {"computer"},
+                                               {","}};
+  static const std::vector<Words> kSuffixes = {{"thank", "you", "very", "much"},
+                                               {"that", "would", "be", "great"},
+                                               {"that", "would", "be", "good"},
+                                               {"if", "you", "would"},
+                                               {"thank", "you"},
+                                               {"right", "now"},
+                                               {"for", "me"},
+                                               {"if", "you", "can"},
+                                               {"when", "you", "can"},
+                                               {"if", "possible"},
+                                               {"over", "here"},
+                                               {"will", "you"},
+                                               {"would", "you"},
+                                               {"please"},
+                                               {"pls"},
+                                               {"plz"},
+                                               {"now"},
+                                               {"quickly"},
+                                               {"thanks"},
+                                               {"cheers"},
+                                               {"ta"},
+                                               {"mate"},
+                                               {"asap"},
+                                               {"immediately"},
+                                               {"robot"},
+                                               {"bot"},
+                                               {"anywhere"},
+                                               {"again"},
+                                               {"here"},
+                                               {"yet"},
+                                               {"lately"},
+                                               {"recently"},
+                                               {"today"},
+                                               {"ok"},
+                                               {"okay"},
+                                               {","},
+                                               {"."}};
   bool changed = true;
   while (changed && !words->empty()) {
     changed = false;
@@ -696,23 +826,54 @@ void StripPoliteness(Words* words) {
 // "picking up" -> "pick up", "pik" -> "pick": the first word of a clause.
 void NormalizeVerb(Words* words) {
   if (words->empty()) return;
-  static const std::map<std::string, std::string> kForms = {
-      {"picking", "pick"},   {"going", "go"},         {"bringing", "bring"},
-      {"fetching", "fetch"}, {"moving", "move"},      {"grabbing", "grab"},
-      {"getting", "get"},    {"putting", "put"},      {"taking", "take"},
-      {"finding", "find"},   {"heading", "head"},     {"driving", "drive"},
-      {"looking", "look"},   {"placing", "place"},    {"dropping", "drop"},
-      {"stopping", "stop"},  {"lifting", "lift"},     {"carrying", "carry"},
-      {"locating", "locate"}, {"navigating", "navigate"}, {"searching", "search"},
-      {"collecting", "collect"}, {"delivering", "deliver"}, {"pushing", "push"},
-      {"shifting", "shift"}, {"pik", "pick"},         {"pikc", "pick"},
-      {"pcik", "pick"},      {"pic", "pick"},         {"grap", "grab"},
-      {"brign", "bring"},    {"brng", "bring"},       {"fecth", "fetch"},
-      {"dirve", "drive"},    {"mvoe", "move"},        {"mov", "move"},
-      {"stpo", "stop"},      {"sotp", "stop"},        {"goto", "go"},
-      {"bringme", "bring"},  {"nagivate", "navigate"}, {"navigte", "navigate"},
-      {"wher", "where"},     {"were", "where"},       {"whre", "where"},
-      {"fnd", "find"},       {"locat", "locate"},     {"pick-up", "pick"}};
+  static const std::map<std::string, std::string> kForms = {{"picking", "pick"},
+                                                            {"going", "go"},
+                                                            {"bringing", "bring"},
+                                                            {"fetching", "fetch"},
+                                                            {"moving", "move"},
+                                                            {"grabbing", "grab"},
+                                                            {"getting", "get"},
+                                                            {"putting", "put"},
+                                                            {"taking", "take"},
+                                                            {"finding", "find"},
+                                                            {"heading", "head"},
+                                                            {"driving", "drive"},
+                                                            {"looking", "look"},
+                                                            {"placing", "place"},
+                                                            {"dropping", "drop"},
+                                                            {"stopping", "stop"},
+                                                            {"lifting", "lift"},
+                                                            {"carrying", "carry"},
+                                                            {"locating", "locate"},
+                                                            {"navigating", "navigate"},
+                                                            {"searching", "search"},
+                                                            {"collecting", "collect"},
+                                                            {"delivering", "deliver"},
+                                                            {"pushing", "push"},
+                                                            {"shifting", "shift"},
+                                                            {"pik", "pick"},
+                                                            {"pikc", "pick"},
+                                                            {"pcik", "pick"},
+                                                            {"pic", "pick"},
+                                                            {"grap", "grab"},
+                                                            {"brign", "bring"},
+                                                            {"brng", "bring"},
+                                                            {"fecth", "fetch"},
+                                                            {"dirve", "drive"},
+                                                            {"mvoe", "move"},
+                                                            {"mov", "move"},
+                                                            {"stpo", "stop"},
+                                                            {"sotp", "stop"},
+                                                            {"goto", "go"},
+                                                            {"bringme", "bring"},
+                                                            {"nagivate", "navigate"},
+                                                            {"navigte", "navigate"},
+                                                            {"wher", "where"},
+                                                            {"were", "where"},
+                                                            {"whre", "where"},
+                                                            {"fnd", "find"},
+                                                            {"locat", "locate"},
+                                                            {"pick-up", "pick"}};
   auto it = kForms.find(words->front());
   if (it != kForms.end()) {
     // "were" is a verb too ("were you ..."): only as "where" when "is/are" does not follow.
@@ -722,14 +883,34 @@ void NormalizeVerb(Words* words) {
 }
 
 bool IsStop(const Words& words) {
-  static const std::vector<Words> kStops = {
-      {"stop"}, {"halt"}, {"freeze"}, {"abort"}, {"cancel"}, {"cancel", "that"},
-      {"never", "mind"}, {"forget", "it"}, {"stop", "moving"}, {"stop", "everything"},
-      {"stop", "it"}, {"stop", "stop"}, {"stop", "stop", "stop"}, {"emergency", "stop"},
-      {"hold", "on"}, {"wait"}, {"stop", "what", "you", "are", "doing"}, {"stop", "that"},
-      {"cancel", "everything"}, {"abort", "mission"}, {"stop", "there"}, {"stay", "put"},
-      {"don", "t", "move"}, {"do", "not", "move"}, {"stand", "still"}, {"halt", "immediately"},
-      {"whoa"}, {"woah"}};
+  static const std::vector<Words> kStops = {{"stop"},
+                                            {"halt"},
+                                            {"freeze"},
+                                            {"abort"},
+                                            {"cancel"},
+                                            {"cancel", "that"},
+                                            {"never", "mind"},
+                                            {"forget", "it"},
+                                            {"stop", "moving"},
+                                            {"stop", "everything"},
+                                            {"stop", "it"},
+                                            {"stop", "stop"},
+                                            {"stop", "stop", "stop"},
+                                            {"emergency", "stop"},
+                                            {"hold", "on"},
+                                            {"wait"},
+                                            {"stop", "what", "you", "are", "doing"},
+                                            {"stop", "that"},
+                                            {"cancel", "everything"},
+                                            {"abort", "mission"},
+                                            {"stop", "there"},
+                                            {"stay", "put"},
+                                            {"don", "t", "move"},
+                                            {"do", "not", "move"},
+                                            {"stand", "still"},
+                                            {"halt", "immediately"},
+                                            {"whoa"},
+                                            {"woah"}};
   return std::find(kStops.begin(), kStops.end(), words) != kStops.end();
 }
 
@@ -792,9 +973,9 @@ std::vector<Words> SplitClauses(const Words& words) {
 // "the pallet next" (from "bring the pallet next to the generator to ...") is a cut in the
 // middle of a relation, not a noun phrase.
 bool EndsDangling(const Words& words) {
-  static const std::set<std::string> kWords = {"next", "close", "adjacent", "front", "top",
-                                               "closest", "nearest", "in", "of", "on", "by",
-                                               "the", "to", "near", "at", "from"};
+  static const std::set<std::string> kWords = {
+      "next", "close", "adjacent", "front", "top", "closest", "nearest", "in",
+      "of",   "on",    "by",       "the",   "to",  "near",    "at",      "from"};
   return !words.empty() && Contains(kWords, words.back());
 }
 
@@ -1018,8 +1199,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         parsed.readings.push_back(topic);
       } else {
         if (first_error.empty()) {
-          first_error = !error.empty() ? error
-                                       : "no action recognised in \"" + JoinWords(words) + "\"";
+          first_error =
+              !error.empty() ? error : "no action recognised in \"" + JoinWords(words) + "\"";
         }
         continue;
       }
@@ -1027,8 +1208,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     command.clauses.push_back(parsed);
   }
   if (!first_error.empty() || command.clauses.empty()) {
-    std::string help = first_error.empty() ? "nothing to do in \"" + std::string(text) + "\""
-                                           : first_error;
+    std::string help =
+        first_error.empty() ? "nothing to do in \"" + std::string(text) + "\"" : first_error;
     if (first_error.rfind("no action", 0) == 0) {
       help += "; understood: ";
       const auto phrasings = SupportedPhrasings();

@@ -47,21 +47,21 @@ enum class Relation {
 const char* RelationName(Relation relation);  // "near", "left_of", ..., "" for kNone
 
 struct NounPhrase {
-  std::string text;  // the head with its adjectives and "of" phrases ("the pallet of tires")
+  std::string text;         // the head with its adjectives and "of" phrases ("the pallet of tires")
   bool pronoun = false;     // "it", "that one", "the same one"
   bool empty_head = false;  // no naming word: "the one next to ...", "the thing on the left"
   Relation relation = Relation::kNone;
-  bool relation_negated = false;       // "the crate that is not next to the generator"
-  bool superlative = false;            // "the crate closest to ...": the nearest, however far
-  std::string relation_words;          // as said: "next to", "to the left of"
-  std::vector<NounPhrase> landmark;    // 0 or 1: the relation's landmark
-  std::vector<NounPhrase> excluded;    // "not the engine crate", "other than the red one"
-  std::string Describe() const;        // a bracketed form, for tests and --explain
+  bool relation_negated = false;     // "the crate that is not next to the generator"
+  bool superlative = false;          // "the crate closest to ...": the nearest, however far
+  std::string relation_words;        // as said: "next to", "to the left of"
+  std::vector<NounPhrase> landmark;  // 0 or 1: the relation's landmark
+  std::vector<NounPhrase> excluded;  // "not the engine crate", "other than the red one"
+  std::string Describe() const;      // a bracketed form, for tests and --explain
 };
 
 struct Clause {
   Action action = Action::kFind;
-  std::string verb;  // the words that named the action ("pick up", "fetch")
+  std::string verb;      // the words that named the action ("pick up", "fetch")
   bool negated = false;  // "don't ...", "do not ...", "not ..."
   // The objects acted on ("the tire pallet and the spare tire" gives two); none for stop.
   std::vector<NounPhrase> objects;
@@ -75,8 +75,8 @@ struct Clause {
 // truck" is [crate] -> [generator on the truck] or [crate next to generator] -> [truck]. The
 // planner grounds each and acts only when they agree.
 struct ParsedClause {
-  std::string text;               // the words of the clause
-  std::vector<Clause> readings;   // at least one
+  std::string text;              // the words of the clause
+  std::vector<Clause> readings;  // at least one
 };
 
 struct ParsedCommand {

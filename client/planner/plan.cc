@@ -61,8 +61,8 @@ NpGrounding Ambiguous(std::vector<Candidate> candidates, const std::string& expr
   g.status = GroundingStatus::kAmbiguous;
   g.candidates = std::move(candidates);
   g.question = "which " + HeadNoun(expression) + ": " + OrList(g.candidates) + "?";
-  g.message = "\"" + expression + "\" is ambiguous" + (why.empty() ? "" : " (" + why + ")") +
-              ": " + g.question;
+  g.message = "\"" + expression + "\" is ambiguous" + (why.empty() ? "" : " (" + why + ")") + ": " +
+              g.question;
   return g;
 }
 
@@ -138,13 +138,14 @@ class Grounder {
     } else {
       const GroundingResult r = planner::Ground(np.text, pool, options_.grounding);
       if (r.status == GroundingStatus::kUnknown) {
-        std::string m = objects_.empty() ? "no object is known to the server yet: teach \"" +
-                                               np.text + "\" first"
-                        : r.candidates.empty()
-                            ? "no known object matches \"" + np.text + "\""
-                            : "no known object matches \"" + np.text +
-                                  "\"; closest: " + OrList(r.candidates);
-        if (!np.excluded.empty() && pool.size() < objects_.size()) m += " (once the exclusions are ruled out)";
+        std::string m =
+            objects_.empty()
+                ? "no object is known to the server yet: teach \"" + np.text + "\" first"
+            : r.candidates.empty()
+                ? "no known object matches \"" + np.text + "\""
+                : "no known object matches \"" + np.text + "\"; closest: " + OrList(r.candidates);
+        if (!np.excluded.empty() && pool.size() < objects_.size())
+          m += " (once the exclusions are ruled out)";
         return Unknown(m, r.candidates);
       }
       if (np.relation == Relation::kNone) {
@@ -155,9 +156,9 @@ class Grounder {
     }
     NpGrounding g = np.relation == Relation::kLeftmost || np.relation == Relation::kRightmost
                         ? Extreme(np, lexical)
-                        : np.superlative && np.relation == Relation::kNear
-                            ? Nearest(np, lexical, landmark)
-                            : Related(np, lexical, landmark);
+                    : np.superlative && np.relation == Relation::kNear
+                        ? Nearest(np, lexical, landmark)
+                        : Related(np, lexical, landmark);
     g.relation = np.relation;
     if (has_landmark) g.landmark = landmark.object;
     (void)said;
@@ -307,16 +308,16 @@ class Grounder {
       ranked.push_back(c);
     }
     if (scored[0].relation < options_.min_relation) {
-      return Unknown("nothing that is \"" + np.text + "\" is " + rel + " the " +
-                         landmark.object.name,
-                     ranked);
+      return Unknown(
+          "nothing that is \"" + np.text + "\" is " + rel + " the " + landmark.object.name, ranked);
     }
     if (scored[0].combined - scored[1].combined < options_.relation_margin) {
       std::vector<Candidate> close;
       for (const Candidate& c : ranked) {
         if (ranked[0].score - c.score < options_.relation_margin) close.push_back(c);
       }
-      return Ambiguous(close, np.text, "as " + rel + " the " + landmark.object.name + " as each other");
+      return Ambiguous(close, np.text,
+                       "as " + rel + " the " + landmark.object.name + " as each other");
     }
     (void)what;
     return Ok(ranked[0], ranked);
@@ -384,6 +385,7 @@ ClauseResult PlanClause(const Clause& clause, const Grounder& grounder,
     step.candidates = g.candidates;
     step.question = g.question;
     step.message = g.message;
+    if (g.status != GroundingStatus::kOk) step.unresolved = "object";
     if (destination) {
       step.has_destination = true;
       step.destination_expression = clause.destination[0].text;
@@ -392,10 +394,12 @@ ClauseResult PlanClause(const Clause& clause, const Grounder& grounder,
         step.candidates = destination->candidates;
         step.question = destination->question;
         step.message = "destination: " + destination->message;
+        step.unresolved = "destination";
       }
       step.status = Worst(step.status, destination->status);
       if (step.status == GroundingStatus::kOk && step.destination.id == step.object.id) {
         step.status = GroundingStatus::kUnknown;
+        step.unresolved = "destination";
         step.message = "cannot " + std::string(ActionName(clause.action)) + " the " +
                        step.object.name + " " + clause.destination_words + " itself";
       }
@@ -459,6 +463,7 @@ ClauseResult ChooseReading(const std::vector<ClauseResult>& readings, const std:
     s.question = "\"" + text + "\" can be read in more than one way: which do you mean, " +
                  OrList(options) + "?";
     s.message = s.question;
+    s.unresolved = "reading";
   }
   out.has_antecedent = false;
   return out;
@@ -470,13 +475,20 @@ std::string PlanOptions::Check() const {
   std::ostringstream err;
   const std::string g = grounding.Check();
   if (!g.empty()) return g;
-  if (!(view_distance_m >= 0)) err << "view_distance_m must be >= 0, got " << view_distance_m;
-  else if (!(near_scale_m > 0)) err << "near_scale_m must be > 0, got " << near_scale_m;
-  else if (!(on_scale_m > 0)) err << "on_scale_m must be > 0, got " << on_scale_m;
-  else if (!(side_scale_m > 0)) err << "side_scale_m must be > 0, got " << side_scale_m;
-  else if (!(image_near_scale > 0)) err << "image_near_scale must be > 0, got " << image_near_scale;
-  else if (!(min_relation >= 0 && min_relation < 1)) err << "min_relation must be in [0, 1), got " << min_relation;
-  else if (!(relation_margin >= 0 && relation_margin < 1)) err << "relation_margin must be in [0, 1), got " << relation_margin;
+  if (!(view_distance_m >= 0))
+    err << "view_distance_m must be >= 0, got " << view_distance_m;
+  else if (!(near_scale_m > 0))
+    err << "near_scale_m must be > 0, got " << near_scale_m;
+  else if (!(on_scale_m > 0))
+    err << "on_scale_m must be > 0, got " << on_scale_m;
+  else if (!(side_scale_m > 0))
+    err << "side_scale_m must be > 0, got " << side_scale_m;
+  else if (!(image_near_scale > 0))
+    err << "image_near_scale must be > 0, got " << image_near_scale;
+  else if (!(min_relation >= 0 && min_relation < 1))
+    err << "min_relation must be in [0, 1), got " << min_relation;
+  else if (!(relation_margin >= 0 && relation_margin < 1))
+    err << "relation_margin must be in [0, 1), got " << relation_margin;
   return err.str();
 }
 
@@ -577,8 +589,8 @@ Plan MakePlan(std::string_view command, const std::vector<WorldObject>& objects,
     if (pc.readings.front().negated) continue;
     std::vector<ClauseResult> results;
     for (const Clause& reading : pc.readings) {
-      results.push_back(PlanClause(reading, grounder, has_antecedent ? &antecedent : nullptr,
-                                   excluded));
+      results.push_back(
+          PlanClause(reading, grounder, has_antecedent ? &antecedent : nullptr, excluded));
     }
     ClauseResult r = ChooseReading(results, pc.text);
     for (PlanStep& s : r.steps) plan.steps.push_back(s);
@@ -589,16 +601,17 @@ Plan MakePlan(std::string_view command, const std::vector<WorldObject>& objects,
   }
   if (plan.steps.empty()) {
     plan.status = plan.refused.empty() ? "not_understood" : "refused";
-    plan.message = plan.refused.empty() ? "nothing to do"
-                                        : "refused: \"" + plan.refused.front() +
-                                              "\" is negated; nothing else to do";
+    plan.message = plan.refused.empty()
+                       ? "nothing to do"
+                       : "refused: \"" + plan.refused.front() + "\" is negated; nothing else to do";
     return plan;
   }
   GroundingStatus worst = GroundingStatus::kOk;
   for (const PlanStep& s : plan.steps) {
     worst = Worst(worst, s.status);
     if (s.status != GroundingStatus::kOk && plan.message.empty()) plan.message = s.message;
-    if (s.status == GroundingStatus::kAmbiguous && plan.question.empty()) plan.question = s.question;
+    if (s.status == GroundingStatus::kAmbiguous && plan.question.empty())
+      plan.question = s.question;
   }
   plan.status = GroundingStatusName(worst);
   const PlanStep& last = plan.steps.back();

@@ -72,6 +72,9 @@ struct PlanStep {
   std::vector<Candidate> candidates;
   std::string question;  // ambiguous: "which crate: the engine crate or the red crate?"
   std::string message;   // not ok: why
+  // Not ok: which part is not grounded: "object", "destination", or "reading" (the clause's
+  // readings disagree); "" when ok.
+  std::string unresolved;
 };
 
 struct Plan {

@@ -1,7 +1,9 @@
-// reacq-plan: the language-grounding planner. Parses an English command ("pick up the tire
-// pallet"), grounds its referring expression against the objects the server knows, asks the
-// server where the object was last seen, and prints a structured plan (or one JSON object per
-// command with --json). With --wait, waits until the object is seen again.
+// reacq-plan: the language-grounding planner. Parses an English command ("go to the generator
+// and then pick up the crate next to it"), grounds every noun phrase against the objects the
+// server knows (relations against their landmarks, from the objects' world estimates or image
+// positions), and prints a plan of steps (or one JSON object per command with --json). With
+// --wait, waits until the object of the last step is seen again. With --context FILE, "it" in
+// one command refers to the last object grounded by an earlier one.
 #include <grpcpp/grpcpp.h>
 #include <unistd.h>
 
@@ -11,8 +13,10 @@
 #include <condition_variable>
 #include <cstdio>
 #include <ctime>
+#include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -24,6 +28,7 @@
 
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
+#include "client/planner/plan.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 
 namespace reacq::planner {
@@ -33,25 +38,35 @@ using nlohmann::json;
 namespace pb = ::reacq::v1;
 
 constexpr int kExitOk = 0;
-constexpr int kExitError = 1;      // usage, server unreachable, server error
-constexpr int kExitNotParsed = 2;  // no action or no object in the command
-constexpr int kExitAmbiguous = 3;
-constexpr int kExitUnknown = 4;
-constexpr int kExitNotSeen = 5;  // --wait elapsed without a sighting
+constexpr int kExitFailed = 1;       // server unreachable or in error; not seen within --wait
+constexpr int kExitUsage = 2;        // bad options or --context file
+constexpr int kExitNotGrounded = 3;  // not understood, ambiguous, unknown object, or refused
 
 void PrintUsage(std::ostream& out) {
   out << R"(Usage: reacq-plan [options] [COMMAND...]
-Grounds an English command against the objects a reacq-server knows and prints a plan: the
-action, the object (id, name, where and when it was last seen, approximate world pose) and the
-other candidates with their grounding scores. Without COMMAND, reads commands from standard
-input, one per line ("it" then refers to the object of the previous command).
+Parses an English command into steps, grounds every object it names against the objects a
+reacq-server knows, and prints the plan: per step the action, the object (id, name, where and
+when it was last seen, approximate world pose), the landmark and relation that picked it out,
+and the grounding score. The plan is "ok" only when every step's object is grounded with a clear
+margin over the next candidate; otherwise it is "ambiguous" (with the candidates and a question
+to ask: "which crate: the engine crate or the red crate?"), "unknown" (an object matches nothing
+known), "refused" (a negated command: never acted on) or "not_understood". Without COMMAND,
+reads commands from standard input, one per line ("it" then refers to the object of the
+previous command).
 
 Options:
   --server ADDR      the server (default 127.0.0.1:50051)
-  --json             one JSON object per command, with status (ok|ambiguous|unknown|error),
-                     action, object, candidates, plan
-  --wait SECONDS     after grounding, wait up to SECONDS until the object is seen again (a new
-                     detection on a Watch stream, or a newer last sighting on any camera)
+  --json             one JSON object per command: status, message, question, steps[] (action,
+                     status, object, destination, landmark, relation, score, candidates[],
+                     question), excluded[], refused[]; and, for the step the plan hinges on (the
+                     first not grounded, else the last), action, object (the full object; for
+                     put: where it goes), candidates, carried, destination; plan (the
+                     executive's go_to/reacquire/pick_up/... sequence)
+  --context FILE     a small state file: "it" / "that one" in a command with no earlier object
+                     is the last object grounded by a previous command; rewritten after every
+                     ok plan (a missing file is an empty context)
+  --wait SECONDS     after grounding, wait up to SECONDS until the last step's object is seen
+                     again (a new detection on a Watch stream, or a newer last sighting)
   --camera ID        a camera to watch while waiting (repeatable; default: the camera that saw
                      the object last, else "default")
   --timeout SECONDS  deadline of each server call (default 10)
@@ -62,14 +77,23 @@ Commands understood (X, Y: names of taught objects, in any word order, plural or
 )";
   for (const std::string& p : SupportedPhrasings()) out << "  " << p << "\n";
   out << R"(
+Relations are scored from the objects' world estimates when both have one (the object is taken
+2 m along the heading from where the robot stood; left/right/front/behind as seen along the
+landmark's heading), else from their last image positions when both were seen by the same
+camera; otherwise the candidates are listed and the plan is ambiguous. The landmark is never
+the target.
+
 Examples:
   reacq-plan "pick up the tire pallet"
-  reacq-plan --json "put it on the truck"
+  reacq-plan --json "go to the generator and then pick up the crate next to it"
+  reacq-plan --context /tmp/plan.ctx "pick up the engine crate"
+  reacq-plan --context /tmp/plan.ctx "put it on the red truck"
   reacq-plan --wait 30 "go to the generator"
   printf 'pick up the pallet of tires\nput it on the truck\n' | reacq-plan --json
 
-Exit status: 0 ok; 1 error (usage, server); 2 command not understood; 3 ambiguous; 4 unknown
-object; 5 not seen within --wait. With several commands, the status of the last failure.
+Exit status: 0 ok; 1 failed (server unreachable or in error, or not seen within --wait); 2 usage
+error (bad option or --context file); 3 not grounded (not understood, ambiguous, unknown object,
+or refused). With several commands, the status of the last failure.
 )";
 }
 
@@ -80,6 +104,7 @@ struct Flags {
   std::vector<std::string> cameras;
   double timeout_s = 10.0;
   double min_score = 0.6;
+  std::string context_file;
   std::vector<std::string> command_words;
 };
 
@@ -97,32 +122,30 @@ bool ParseDouble(const std::string& s, double* out) {
 std::string ParseFlags(int argc, char** argv, Flags* flags, bool* help) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
-    auto value = [&](const char* name) -> std::optional<std::string> {
-      if (i + 1 >= argc) return std::nullopt;
-      (void)name;
-      return std::string(argv[++i]);
-    };
     if (arg == "-h" || arg == "--help") {
       *help = true;
       return "";
     } else if (arg == "--json") {
       flags->json = true;
     } else if (arg == "--server" || arg == "--wait" || arg == "--camera" || arg == "--timeout" ||
-               arg == "--min-score") {
-      const auto v = value(arg.c_str());
-      if (!v) return arg + " needs a value";
+               arg == "--min-score" || arg == "--context") {
+      if (i + 1 >= argc) return arg + " needs a value";
+      const std::string v = argv[++i];
       double d = 0;
       if (arg == "--server") {
-        flags->server = *v;
+        flags->server = v;
       } else if (arg == "--camera") {
-        flags->cameras.push_back(*v);
-      } else if (!ParseDouble(*v, &d)) {
-        return arg + " needs a number, got \"" + *v + "\"";
+        flags->cameras.push_back(v);
+      } else if (arg == "--context") {
+        if (v.empty()) return "--context needs a file name";
+        flags->context_file = v;
+      } else if (!ParseDouble(v, &d)) {
+        return arg + " needs a number, got \"" + v + "\"";
       } else if (arg == "--wait") {
-        if (d < 0) return "--wait must be >= 0 seconds, got " + *v;
+        if (d < 0) return "--wait must be >= 0 seconds, got " + v;
         flags->wait_s = d;
       } else if (arg == "--timeout") {
-        if (d <= 0) return "--timeout must be > 0 seconds, got " + *v;
+        if (d <= 0) return "--timeout must be > 0 seconds, got " + v;
         flags->timeout_s = d;
       } else {
         flags->min_score = d;
@@ -140,6 +163,42 @@ std::string ParseFlags(int argc, char** argv, Flags* flags, bool* help) {
   const std::string err = options.Check();
   if (!err.empty()) return "--min-score: " + err;
   return "";
+}
+
+// The --context file: {"last_object_id": N, "name": "..."}. Missing = no context.
+struct ContextFile {
+  int64_t object_id = 0;
+  std::string name;
+};
+
+// Returns "" or an error message.
+std::string ReadContext(const std::string& path, ContextFile* out) {
+  std::ifstream in(path);
+  if (!in.good()) return "";  // not written yet
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (text.str().size() > 65536) return "--context " + path + ": larger than 64 KiB";
+  if (text.str().find_first_not_of(" \t\r\n") == std::string::npos) return "";
+  try {
+    const json j = json::parse(text.str());
+    if (!j.is_object() || !j.contains("last_object_id") || !j["last_object_id"].is_number_integer())
+      return "--context " + path + ": no integer \"last_object_id\"";
+    out->object_id = j["last_object_id"].get<int64_t>();
+    out->name = j.value("name", "");
+  } catch (const std::exception& e) {
+    return "--context " + path + ": not JSON (" + e.what() + ")";
+  }
+  return "";
+}
+
+bool WriteContext(const std::string& path, const ContextFile& context) {
+  const std::string tmp = path + ".tmp";
+  {
+    std::ofstream out(tmp, std::ios::trunc);
+    out << json{{"last_object_id", context.object_id}, {"name", context.name}}.dump() << "\n";
+    if (!out.good()) return false;
+  }
+  return std::rename(tmp.c_str(), path.c_str()) == 0;
 }
 
 int64_t NowNs() {
@@ -233,13 +292,33 @@ std::string GrpcError(const grpc::Status& status, const std::string& server) {
   return out.str();
 }
 
-std::string OrList(const std::vector<Candidate>& candidates) {
-  std::string s;
-  for (size_t i = 0; i < candidates.size(); ++i) {
-    if (i > 0) s += i + 1 == candidates.size() ? " or " : ", ";
-    s += "the " + candidates[i].name;
+json CandidateRef(const Candidate& c) {
+  if (c.id == 0) return nullptr;
+  return {{"id", c.id}, {"name", c.name}};
+}
+
+// The object as the grounding sees it: world estimate and last image position.
+WorldObject ToWorldObject(const pb::ObjectInfo& info) {
+  WorldObject o;
+  o.id = info.id();
+  o.name = info.name();
+  if (info.has_world()) {
+    const pb::WorldEstimate& w = info.world();
+    o.world = WorldPosition{w.x_m(), w.y_m(), w.z_m(), w.heading_rad()};
   }
-  return s;
+  if (info.has_last_seen() && info.last_seen().polygon().points_size() >= 3) {
+    const pb::Polygon& polygon = info.last_seen().polygon();
+    double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+    for (const auto& p : polygon.points()) {
+      x0 = std::min(x0, p.x());
+      y0 = std::min(y0, p.y());
+      x1 = std::max(x1, p.x());
+      y1 = std::max(y1, p.y());
+    }
+    const auto [cx, cy] = Centroid(polygon);
+    o.image = ImagePosition{info.last_seen().camera_id(), cx, cy, x1 - x0, y1 - y0};
+  }
+  return o;
 }
 
 class Planner {
@@ -249,10 +328,19 @@ class Planner {
         channel_(grpc::CreateChannel(flags.server, grpc::InsecureChannelCredentials())),
         stub_(pb::Reacquisition::NewStub(channel_)) {}
 
+  // Reads the --context file; "" or an error message.
+  std::string LoadContext() {
+    if (flags_.context_file.empty()) return "";
+    ContextFile context;
+    const std::string err = ReadContext(flags_.context_file, &context);
+    if (err.empty()) last_object_id_ = context.object_id;
+    return err;
+  }
+
   // Runs one command; prints its result; returns its exit code.
   int Run(const std::string& command) {
     json out = {{"command", command}};
-    const int code = Plan(command, &out);
+    const int code = PlanCommand(command, &out);
     if (flags_.json) {
       std::cout << out.dump() << std::endl;
     } else {
@@ -274,210 +362,236 @@ class Planner {
     (*out)["message"] = message;
     if (!out->contains("object")) (*out)["object"] = nullptr;
     if (!out->contains("candidates")) (*out)["candidates"] = json::array();
+    if (!out->contains("steps")) (*out)["steps"] = json::array();
     return code;
   }
 
-  // Grounds `expression` (or resolves a pronoun); fills object/candidates. Returns the object id
-  // (0 when not grounded) and sets *status_out / *message_out.
-  int64_t GroundExpression(const std::string& expression, bool is_pronoun,
-                           const std::vector<NamedObject>& objects, std::string* status_out,
-                           std::string* message_out, std::vector<Candidate>* candidates_out) {
-    if (is_pronoun) {
-      for (const NamedObject& o : objects) {
-        if (o.id == last_object_id_) {
-          *status_out = "ok";
-          candidates_out->push_back({o.id, o.name, 1.0});
-          return o.id;
-        }
-      }
-      *status_out = "unknown";
-      *message_out = "\"" + expression + "\" refers to no object yet: name the object";
-      return 0;
+  // Asks on the terminal which candidate an ambiguous step means; true when answered.
+  bool Choose(PlanStep* step) {
+    std::cerr << step->question << "\n";
+    for (size_t i = 0; i < step->candidates.size(); ++i) {
+      std::cerr << "  [" << i + 1 << "] " << step->candidates[i].name << "\n";
     }
-    GroundingOptions options;
-    options.min_score = flags_.min_score;
-    GroundingResult r = Ground(expression, objects, options);
-    if (r.status == GroundingStatus::kAmbiguous && !flags_.json && isatty(STDIN_FILENO)) {
-      // Ask for a choice: a number or a name among the candidates.
-      std::cerr << "\"" << expression << "\" is ambiguous. Which do you mean?\n";
-      for (size_t i = 0; i < r.candidates.size(); ++i) {
-        std::cerr << "  [" << i + 1 << "] " << r.candidates[i].name << "\n";
-      }
-      std::cerr << "choice (number or name, empty to skip): " << std::flush;
-      std::string answer;
-      if (std::getline(std::cin, answer) && !answer.empty()) {
-        std::vector<NamedObject> among;
-        for (const Candidate& c : r.candidates) among.push_back({c.id, c.name});
-        double index = 0;
-        if (ParseDouble(answer, &index) && index >= 1 && index <= among.size()) {
-          const Candidate chosen = r.candidates[static_cast<size_t>(index) - 1];
-          r.status = GroundingStatus::kOk;
-          r.object = chosen;
-        } else {
-          const GroundingResult again = Ground(answer, among, options);
-          if (again.status == GroundingStatus::kOk) r = again;
-        }
-      }
+    std::cerr << "choice (number or name, empty to skip): " << std::flush;
+    std::string answer;
+    if (!std::getline(std::cin, answer) || answer.empty()) return false;
+    std::optional<Candidate> chosen;
+    double index = 0;
+    if (ParseDouble(answer, &index) && index >= 1 && index <= step->candidates.size()) {
+      chosen = step->candidates[static_cast<size_t>(index) - 1];
+    } else {
+      std::vector<NamedObject> among;
+      for (const Candidate& c : step->candidates) among.push_back({c.id, c.name});
+      const GroundingResult again = Ground(answer, among);
+      if (again.status == GroundingStatus::kOk) chosen = again.object;
     }
-    *candidates_out = r.candidates;
-    *status_out = GroundingStatusName(r.status);
-    if (r.status == GroundingStatus::kAmbiguous) {
-      *message_out =
-          "\"" + expression + "\" is ambiguous: do you mean " + OrList(r.candidates) + "?";
-    } else if (r.status == GroundingStatus::kUnknown) {
-      if (objects.empty()) {
-        *message_out = "no object is known to the server yet: teach \"" + expression + "\" first";
-      } else if (r.candidates.empty()) {
-        *message_out = "no known object matches \"" + expression + "\"";
-      } else {
-        *message_out =
-            "no known object matches \"" + expression + "\"; closest: " + OrList(r.candidates);
-      }
+    if (!chosen) return false;
+    if (step->unresolved == "destination") {
+      step->destination = *chosen;
+    } else {
+      step->object = *chosen;
+      step->score = chosen->score;
     }
-    return r.status == GroundingStatus::kOk ? r.object.id : 0;
+    step->status = GroundingStatus::kOk;
+    step->unresolved.clear();
+    step->question.clear();
+    step->message.clear();
+    return true;
   }
 
-  int Plan(const std::string& command, json* out) {
-    const auto parsed = ParseCommand(command);
-    if (!parsed.ok()) {
-      (*out)["action"] = nullptr;
-      return Fail(out, "error", parsed.status().message(), kExitNotParsed);
+  // The full ObjectInfo of `id` (cached per command).
+  const pb::ObjectInfo* Info(int64_t id, std::string* error) {
+    auto it = infos_.find(id);
+    if (it != infos_.end()) return &it->second;
+    pb::GetObjectRequest request;
+    request.set_id(id);
+    pb::ObjectInfo info;
+    auto ctx = Context();
+    const grpc::Status s = stub_->GetObject(ctx.get(), request, &info);
+    if (!s.ok()) {
+      *error = GrpcError(s, flags_.server);
+      return nullptr;
     }
-    const ParsedCommand& cmd = *parsed;
-    (*out)["action"] = ActionName(cmd.action);
-    (*out)["verb"] = cmd.verb;
-    (*out)["expression"] = cmd.target();
+    return &(infos_[id] = info);
+  }
 
+  int PlanCommand(const std::string& command, json* out) {
+    infos_.clear();
     pb::ListObjectsResponse list;
     {
       auto ctx = Context();
       const grpc::Status s = stub_->ListObjects(ctx.get(), pb::ListObjectsRequest(), &list);
-      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.server), kExitError);
+      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.server), kExitFailed);
     }
-    std::vector<NamedObject> objects;
-    for (const auto& o : list.objects()) objects.push_back({o.id(), o.name()});
+    std::vector<WorldObject> objects;
+    for (const auto& o : list.objects()) objects.push_back(ToWorldObject(o));
+    PlanOptions options;
+    options.grounding.min_score = flags_.min_score;
+    Plan plan = MakePlan(command, objects, last_object_id_, options);
 
-    // put: the thing put ("it", or named) is reported as `carried`; the destination is the object.
-    std::optional<int64_t> carried_id;
-    if (cmd.action == Action::kPut) {
-      std::string status, message;
-      std::vector<Candidate> candidates;
-      const int64_t id = GroundExpression(cmd.object, cmd.object_is_pronoun, objects, &status,
-                                          &message, &candidates);
-      json carried = {{"expression", cmd.object}, {"status", status}};
-      if (id != 0) {
-        carried["id"] = id;
-        carried["name"] = candidates.front().name;
-        carried_id = id;
-      } else if (!message.empty()) {
-        carried["message"] = message;
+    // On a terminal, ask which candidate each ambiguous step means.
+    if (plan.status == "ambiguous" && !flags_.json && isatty(STDIN_FILENO) && !stdin_commands_) {
+      bool all = true;
+      for (PlanStep& step : plan.steps) {
+        if (step.status == GroundingStatus::kOk) continue;
+        if (step.status != GroundingStatus::kAmbiguous || step.unresolved == "reading" ||
+            !Choose(&step)) {
+          all = false;
+          break;
+        }
       }
-      (*out)["carried"] = carried;
-    }
-
-    std::string status, message;
-    std::vector<Candidate> candidates;
-    const bool target_pronoun = cmd.action != Action::kPut && cmd.object_is_pronoun;
-    const int64_t id =
-        GroundExpression(cmd.target(), target_pronoun, objects, &status, &message, &candidates);
-    (*out)["candidates"] = CandidatesJson(candidates);
-    if (id == 0) {
-      return Fail(out, status, message, status == "ambiguous" ? kExitAmbiguous : kExitUnknown);
-    }
-
-    pb::ObjectInfo info;
-    {
-      pb::GetObjectRequest request;
-      request.set_id(id);
-      auto ctx = Context();
-      const grpc::Status s = stub_->GetObject(ctx.get(), request, &info);
-      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.server), kExitError);
-    }
-    (*out)["status"] = "ok";
-    (*out)["object"] = ObjectJson(info);
-
-    if (cmd.action == Action::kBring && !cmd.destination.empty()) {
-      std::string dstatus, dmessage;
-      std::vector<Candidate> dcandidates;
-      const int64_t did =
-          GroundExpression(cmd.destination, false, objects, &dstatus, &dmessage, &dcandidates);
-      json dest = {{"expression", cmd.destination},
-                   {"status", dstatus},
-                   {"candidates", CandidatesJson(dcandidates)}};
-      if (did != 0) {
-        pb::GetObjectRequest request;
-        request.set_id(did);
-        pb::ObjectInfo dinfo;
-        auto ctx = Context();
-        if (stub_->GetObject(ctx.get(), request, &dinfo).ok()) dest["object"] = ObjectJson(dinfo);
-      } else {
-        dest["message"] = dmessage;
+      if (all) {
+        plan.status = "ok";
+        plan.message.clear();
+        plan.question.clear();
+        const PlanStep& last = plan.steps.back();
+        if (last.object.id != 0) plan.last_object_id = last.object.id;
       }
-      (*out)["destination"] = dest;
     }
+
+    (*out)["status"] = plan.status;
+    (*out)["message"] = plan.message;
+    (*out)["question"] = plan.question.empty() ? json(nullptr) : json(plan.question);
+    json steps = json::array();
+    for (const PlanStep& s : plan.steps) {
+      json j = {{"action", ActionName(s.action)},
+                {"status", GroundingStatusName(s.status)},
+                {"expression", s.expression},
+                {"object", CandidateRef(s.object)},
+                {"landmark", CandidateRef(s.landmark)},
+                {"relation",
+                 s.relation == Relation::kNone ? json(nullptr) : json(RelationName(s.relation))},
+                {"score", std::round(s.score * 1000) / 1000},
+                {"candidates", CandidatesJson(s.candidates)}};
+      if (s.has_destination) {
+        j["destination"] = CandidateRef(s.destination);
+        j["destination_expression"] = s.destination_expression;
+      }
+      if (s.status != GroundingStatus::kOk) {
+        j["unresolved"] = s.unresolved;
+        j["message"] = s.message;
+        if (!s.question.empty()) j["question"] = s.question;
+      }
+      steps.push_back(j);
+    }
+    (*out)["steps"] = steps;
+    json excluded = json::array();
+    for (const Candidate& c : plan.excluded) excluded.push_back(CandidateRef(c));
+    (*out)["excluded"] = excluded;
+    (*out)["refused"] = plan.refused;
+
+    if (plan.steps.empty()) {
+      (*out)["action"] = nullptr;
+      return Fail(out, plan.status, plan.message, kExitNotGrounded);
+    }
+    // The step the plan hinges on: the first not grounded, else the last.
+    size_t main = plan.steps.size() - 1;
+    for (size_t i = 0; i < plan.steps.size(); ++i) {
+      if (plan.steps[i].status != GroundingStatus::kOk) {
+        main = i;
+        break;
+      }
+    }
+    const PlanStep& step = plan.steps[main];
+    (*out)["action"] = ActionName(step.action);
+    (*out)["expression"] =
+        step.action == Action::kPut ? step.destination_expression : step.expression;
+    (*out)["candidates"] = CandidatesJson(step.candidates);
+    if (plan.status != "ok") return Fail(out, plan.status, plan.message, kExitNotGrounded);
+
+    std::string error;
+    for (const PlanStep& s : plan.steps) {
+      for (int64_t id : {s.object.id, s.destination.id}) {
+        if (id != 0 && Info(id, &error) == nullptr) return Fail(out, "error", error, kExitFailed);
+      }
+    }
+    // The old single-command shape: object = what the step is about (for put: where it goes).
+    const int64_t target = step.action == Action::kPut ? step.destination.id : step.object.id;
+    if (target != 0) (*out)["object"] = ObjectJson(*Info(target, &error));
+    if (step.action == Action::kPut) {
+      (*out)["carried"] = {{"expression", step.expression},
+                           {"status", "ok"},
+                           {"id", step.object.id},
+                           {"name", step.object.name}};
+    } else if (step.has_destination && step.destination.id != 0) {
+      (*out)["destination"] = {{"expression", step.destination_expression},
+                               {"status", "ok"},
+                               {"object", ObjectJson(*Info(step.destination.id, &error))}};
+    }
+    (*out)["plan"] = Executive(plan);
 
     int code = kExitOk;
-    if (flags_.wait_s > 0) code = Wait(info, out);
-    (*out)["plan"] = Steps(cmd, *out);
-    if (cmd.action == Action::kPut) {
-      last_object_id_ = carried_id.value_or(0);
-    } else {
-      last_object_id_ = id;
+    if (flags_.wait_s > 0 && target != 0) code = Wait(*Info(target, &error), out);
+    last_object_id_ = plan.last_object_id;
+    if (!flags_.context_file.empty() && plan.last_object_id != 0) {
+      const pb::ObjectInfo* last = Info(plan.last_object_id, &error);
+      if (!WriteContext(flags_.context_file,
+                        {plan.last_object_id, last != nullptr ? last->name() : ""})) {
+        std::cerr << "reacq-plan: cannot write --context " << flags_.context_file << "\n";
+      }
     }
     return code;
   }
 
-  // The plan as steps a robot executive can follow.
-  static json Steps(const ParsedCommand& cmd, const json& out) {
-    const json& object = out["object"];
-    const std::string name = object["name"];
-    json steps = json::array();
-    json go = {{"step", "go_to"}, {"object", name}};
-    if (!object["world"].is_null()) {
-      go["world"] = object["world"];
-    } else if (!object["last_seen"].is_null()) {
-      go["camera_id"] = object["last_seen"]["camera_id"];
+  json GoTo(int64_t id) {
+    std::string error;
+    const pb::ObjectInfo& info = *Info(id, &error);
+    json go = {{"step", "go_to"}, {"object", info.name()}};
+    const json o = ObjectJson(info);
+    if (!o["world"].is_null()) {
+      go["world"] = o["world"];
+    } else if (!o["last_seen"].is_null()) {
+      go["camera_id"] = o["last_seen"]["camera_id"];
     }
-    json look = {{"step", "reacquire"}, {"object", name}, {"object_id", object["id"]}};
-    switch (cmd.action) {
-      case Action::kWhereIs:
-        steps.push_back({{"step", "report"}, {"object", name}});
-        break;
-      case Action::kFind:
-        steps.push_back(go);
-        steps.push_back(look);
-        break;
-      case Action::kGoTo:
-        steps.push_back(go);
-        break;
-      case Action::kPickUp:
-        steps.push_back(go);
-        steps.push_back(look);
-        steps.push_back({{"step", "pick_up"}, {"object", name}});
-        break;
-      case Action::kBring: {
-        steps.push_back(go);
-        steps.push_back(look);
-        steps.push_back({{"step", "pick_up"}, {"object", name}});
-        if (out.contains("destination") && out["destination"].contains("object")) {
-          const std::string dest = out["destination"]["object"]["name"];
-          steps.push_back({{"step", "go_to"}, {"object", dest}});
-          steps.push_back({{"step", "put"}, {"object", name}, {"on", dest}});
-        } else {
-          steps.push_back({{"step", "return_to_speaker"}});
-          steps.push_back({{"step", "hand_over"}, {"object", name}});
-        }
-        break;
-      }
-      case Action::kPut: {
-        steps.push_back(go);
-        steps.push_back(look);
-        json put = {{"step", "put"}, {"on", name}};
-        if (out.contains("carried") && out["carried"].contains("name")) {
-          put["object"] = out["carried"]["name"];
-        }
-        steps.push_back(put);
-        break;
+    return go;
+  }
+
+  // The plan as steps a robot executive can follow.
+  json Executive(const Plan& plan) {
+    json steps = json::array();
+    for (const PlanStep& s : plan.steps) {
+      const std::string name = s.object.name;
+      json look = {{"step", "reacquire"}, {"object", name}, {"object_id", s.object.id}};
+      switch (s.action) {
+        case Action::kStop:
+          steps.push_back({{"step", "stop"}});
+          break;
+        case Action::kWhereIs:
+          steps.push_back({{"step", "report"}, {"object", name}});
+          break;
+        case Action::kFind:
+          steps.push_back(GoTo(s.object.id));
+          steps.push_back(look);
+          break;
+        case Action::kGoTo:
+          steps.push_back(GoTo(s.object.id));
+          break;
+        case Action::kPickUp:
+          steps.push_back(GoTo(s.object.id));
+          steps.push_back(look);
+          steps.push_back({{"step", "pick_up"}, {"object", name}});
+          break;
+        case Action::kBring:
+        case Action::kMove:
+        case Action::kPut:
+          steps.push_back(GoTo(s.object.id));
+          steps.push_back(look);
+          steps.push_back({{"step", "pick_up"}, {"object", name}});
+          if (s.has_destination && s.destination.id != 0) {
+            steps.push_back(GoTo(s.destination.id));
+            steps.push_back({{"step", "put"},
+                             {"object", name},
+                             {"on", s.destination.name},
+                             {"relation", s.action == Action::kBring ? "to" : "at"}});
+          } else if (s.action == Action::kBring) {
+            steps.push_back({{"step", "return_to_speaker"}});
+            steps.push_back({{"step", "hand_over"}, {"object", name}});
+          } else {
+            steps.push_back({{"step", "ask_where"}, {"object", name}});
+          }
+          break;
+        case Action::kTopic:
+          break;
       }
     }
     return steps;
@@ -568,7 +682,7 @@ class Planner {
     if (stub_->GetObject(ctx.get(), request, &now).ok()) (*out)["object"] = ObjectJson(now);
     if (!sighting) {
       (*out)["message"] = "not seen within " + std::to_string(flags_.wait_s) + " s";
-      return kExitNotSeen;
+      return kExitFailed;
     }
     return kExitOk;
   }
@@ -580,60 +694,67 @@ class Planner {
       return;
     }
     if (status != "ok") {
-      std::cout << out["action"].get<std::string>() << ": " << out.value("message", "") << "\n";
-      for (const auto& c : out["candidates"]) {
-        std::cout << "  candidate " << c["name"].get<std::string>() << " (object " << c["id"]
-                  << ", score " << std::fixed << std::setprecision(2) << c["score"].get<double>()
-                  << ")\n";
+      std::cout << status << ": " << out.value("message", "") << "\n";
+      for (const auto& s : out["steps"]) {
+        std::cout << "  step " << s["action"].get<std::string>() << ": "
+                  << s["status"].get<std::string>();
+        if (!s["object"].is_null()) std::cout << " " << s["object"]["name"].get<std::string>();
+        std::cout << "\n";
+        if (s["status"] == "ok") continue;
+        for (const auto& c : s["candidates"]) {
+          std::cout << "    candidate " << c["name"].get<std::string>() << " (object " << c["id"]
+                    << ", score " << std::fixed << std::setprecision(2) << c["score"].get<double>()
+                    << ")\n";
+        }
       }
       std::cout << std::flush;
       return;
     }
-    const json& o = out["object"];
-    std::cout << out["action"].get<std::string>() << " \"" << o["name"].get<std::string>()
-              << "\" (object " << o["id"] << ", " << o["num_views"]
-              << (o["num_views"].get<int>() == 1 ? " view" : " views");
-    if (!out["candidates"].empty()) {
-      std::cout << ", grounding score " << std::fixed << std::setprecision(2)
-                << out["candidates"][0]["score"].get<double>();
-    }
-    std::cout << ")\n";
-    if (out.contains("carried")) {
-      const json& c = out["carried"];
-      std::cout << "  carrying: "
-                << (c.contains("name")
-                        ? c["name"].get<std::string>()
-                        : c["expression"].get<std::string>() + " (" + c.value("message", "?") + ")")
-                << "\n";
-    }
-    if (o["last_seen"].is_null()) {
-      std::cout << "  never seen since it was taught\n";
-    } else {
-      const json& s = o["last_seen"];
-      std::cout << "  last seen " << s["time"].get<std::string>() << " (" << std::fixed
-                << std::setprecision(1) << s["age_s"].get<double>() << " s ago) by camera \""
-                << s["camera_id"].get<std::string>() << "\", confidence " << std::setprecision(2)
-                << s["confidence"].get<double>() << ", centred at (" << std::setprecision(0)
-                << s["centroid"][0].get<double>() << ", " << s["centroid"][1].get<double>()
-                << ") px, polygon";
-      for (const auto& p : s["polygon"]) {
-        std::cout << " (" << p[0].get<double>() << "," << p[1].get<double>() << ")";
+    int n = 0;
+    for (const auto& s : out["steps"]) {
+      std::cout << ++n << ". " << s["action"].get<std::string>();
+      if (!s["object"].is_null()) {
+        std::cout << " \"" << s["object"]["name"].get<std::string>() << "\" (object "
+                  << s["object"]["id"] << ", grounding score " << std::fixed << std::setprecision(2)
+                  << s["score"].get<double>();
+        if (!s["landmark"].is_null()) {
+          std::cout << "; " << s["relation"].get<std::string>() << " the "
+                    << s["landmark"]["name"].get<std::string>();
+        }
+        std::cout << ")";
+      }
+      if (s.contains("destination") && !s["destination"].is_null()) {
+        std::cout << " -> \"" << s["destination"]["name"].get<std::string>() << "\"";
       }
       std::cout << "\n";
     }
-    if (!o["world"].is_null()) {
-      const json& w = o["world"];
-      std::cout << "  approximate world position x " << std::setprecision(2)
-                << w["x_m"].get<double>() << " m, y " << w["y_m"].get<double>() << " m, z "
-                << w["z_m"].get<double>() << " m, heading " << std::setprecision(1)
-                << w["heading_rad"].get<double>() * 180.0 / M_PI << " deg\n";
+    if (out.contains("refused") && !out["refused"].empty()) {
+      for (const auto& r : out["refused"]) {
+        std::cout << "  not done (negated): " << r.get<std::string>() << "\n";
+      }
     }
-    if (out.contains("destination")) {
-      const json& d = out["destination"];
-      std::cout << "  to: "
-                << (d.contains("object") ? d["object"]["name"].get<std::string>()
-                                         : d.value("message", ""))
-                << "\n";
+    const json& o = out["object"];
+    if (!o.is_null()) {
+      std::cout << "  " << o["name"].get<std::string>() << ": " << o["num_views"]
+                << (o["num_views"].get<int>() == 1 ? " view" : " views");
+      if (o["last_seen"].is_null()) {
+        std::cout << ", never seen since it was taught\n";
+      } else {
+        const json& s = o["last_seen"];
+        std::cout << ", last seen " << s["time"].get<std::string>() << " (" << std::fixed
+                  << std::setprecision(1) << s["age_s"].get<double>() << " s ago) by camera \""
+                  << s["camera_id"].get<std::string>() << "\", confidence " << std::setprecision(2)
+                  << s["confidence"].get<double>() << ", centred at (" << std::setprecision(0)
+                  << s["centroid"][0].get<double>() << ", " << s["centroid"][1].get<double>()
+                  << ") px\n";
+      }
+      if (!o["world"].is_null()) {
+        const json& w = o["world"];
+        std::cout << "  approximate world position x " << std::setprecision(2)
+                  << w["x_m"].get<double>() << " m, y " << w["y_m"].get<double>() << " m, z "
+                  << w["z_m"].get<double>() << " m, heading " << std::setprecision(1)
+                  << w["heading_rad"].get<double>() * 180.0 / M_PI << " deg\n";
+      }
     }
     if (out.contains("wait")) {
       const json& w = out["wait"];
@@ -654,9 +775,14 @@ class Planner {
     std::cout << std::endl;
   }
 
+ public:
+  bool stdin_commands_ = false;  // commands come from standard input: do not ask on it
+
+ private:
   const Flags& flags_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<pb::Reacquisition::Stub> stub_;
+  std::map<int64_t, pb::ObjectInfo> infos_;
   int64_t last_object_id_ = 0;  // what "it" refers to
 };
 
@@ -670,14 +796,20 @@ int Main(int argc, char** argv) {
   }
   if (!err.empty()) {
     std::cerr << "reacq-plan: " << err << "\n";
-    return kExitError;
+    return kExitUsage;
   }
   Planner planner(flags);
+  const std::string context_err = planner.LoadContext();
+  if (!context_err.empty()) {
+    std::cerr << "reacq-plan: " << context_err << "\n";
+    return kExitUsage;
+  }
   if (!flags.command_words.empty()) {
     std::string command;
     for (const std::string& w : flags.command_words) command += (command.empty() ? "" : " ") + w;
     return planner.Run(command);
   }
+  planner.stdin_commands_ = true;
   if (isatty(STDIN_FILENO))
     std::cerr << "reacq-plan: reading commands, one per line (Ctrl-D ends)\n";
   int code = kExitOk;

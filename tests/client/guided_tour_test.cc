@@ -345,7 +345,7 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
   EXPECT_EQ(ambiguous.value("status", ""), "ambiguous");
   EXPECT_TRUE(ambiguous.at("object").is_null());
   EXPECT_EQ(ambiguous.at("candidates").size(), 2u);
-  const json unknown = Plan({}, "go to the washing machine", 4);
+  const json unknown = Plan({}, "go to the washing machine", 3);  // 3: not grounded
   EXPECT_EQ(unknown.value("status", ""), "unknown");
   EXPECT_TRUE(unknown.at("object").is_null());
 
