@@ -12,13 +12,13 @@ namespace {
 // Words that carry no identity ("the pallet of tires" = "tire pallet").
 const std::set<std::string>& FillerWords() {
   static const std::set<std::string> words = {
-      "a",      "an",     "the",     "of",      "some",     "that",  "this",   "these",
-      "those",  "my",     "your",    "our",     "its",      "their", "please", "one",
-      "thing",  "object", "for",     "to",      "there",    "here",  "over",   "again",
-      "now",    "me",     "and",     "just",    "any",      "kind",  "sort",   "item",
-      "called", "named",  "which",   "is",      "are",      "was",   "were",   "you",
-      "u",      "we",     "us",      "him",     "her",      "them",  "all",    "yonder",
-      "last",   "seen",   "located", "sitting", "standing", "lying", "stuff",  "other"};
+      "a",     "an",    "the",    "of",   "some",  "that",    "this",    "these",    "those",
+      "my",    "your",  "our",    "its",  "their", "please",  "one",     "thing",    "object",
+      "for",   "to",    "there",  "here", "over",  "again",   "now",     "me",       "and",
+      "just",  "any",   "kind",   "sort", "item",  "called",  "named",   "which",    "is",
+      "are",   "was",   "were",   "you",  "u",     "we",      "us",      "him",      "her",
+      "them",  "all",   "yonder", "last", "seen",  "located", "sitting", "standing", "lying",
+      "stuff", "other", "both",   "all",  "either"};
   return words;
 }
 
@@ -260,6 +260,35 @@ WordScore ScoreWords(const std::vector<std::string>& query, const std::vector<st
   return {std::min(1.0, score), covers, exactly, matched};
 }
 
+// The other objects whose names hold a word of `words` that `chosen`'s name lacks (not an
+// attribute: "the blue truck" for "truck" does not name the blue barrel).
+std::vector<Candidate> NamedByTheRest(const std::vector<std::string>& words,
+                                      const Candidate& chosen,
+                                      const std::vector<NamedObject>& objects) {
+  const std::vector<std::string> name = NormalizeWords(chosen.name);
+  const std::string joined = Join(name);
+  std::vector<Candidate> out;
+  for (const std::string& w : words) {
+    if (w.size() < 3 || AttributeClass(w) != 0 || HasDigit(w)) continue;
+    bool matched = joined.find(w) != std::string::npos;
+    for (const std::string& n : name) matched = matched || WordSimilarity(w, n) > 0.0;
+    if (matched) continue;
+    for (const NamedObject& o : objects) {
+      if (o.id == chosen.id) continue;
+      const bool already =
+          std::any_of(out.begin(), out.end(), [&](const Candidate& c) { return c.id == o.id; });
+      if (already) continue;
+      for (const std::string& n : NormalizeWords(o.name)) {
+        if (WordSimilarity(w, n) >= 0.85) {
+          out.push_back({o.id, o.name, GroundingScore(w, o.name)});
+          break;
+        }
+      }
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 std::string GroundingOptions::Check() const {
@@ -354,6 +383,15 @@ GroundingResult Ground(std::string_view expression, const std::vector<NamedObjec
   }
   const Scored& best = *best_it;
   auto ok = [&](const Candidate& object) {
+    // A word of the expression that the object's name lacks but another object's name has
+    // ("the tire off the red truck" is not plainly the red truck): ask.
+    std::vector<Candidate> others = NamedByTheRest(result.expression_words, object, objects);
+    if (!others.empty()) {
+      result.status = GroundingStatus::kAmbiguous;
+      result.candidates = {object};
+      result.candidates.insert(result.candidates.end(), others.begin(), others.end());
+      return result;
+    }
     result.status = GroundingStatus::kOk;
     result.object = object;
     for (const Scored& s : scored) {

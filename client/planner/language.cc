@@ -190,6 +190,18 @@ const std::vector<Template>& Templates() {
       {"proceed to X", Action::kGoTo},
       {"roll over to X", Action::kGoTo},
       {"approach X", Action::kGoTo},
+      {"go next to X", Action::kGoTo},
+      {"go by X", Action::kGoTo},
+      {"park next to X", Action::kGoTo},
+      {"park by X", Action::kGoTo},
+      {"park near X", Action::kGoTo},
+      {"park at X", Action::kGoTo},
+      {"wait for me at X", Action::kGoTo},
+      {"wait for me by X", Action::kGoTo},
+      {"wait at X", Action::kGoTo},
+      {"wait by X", Action::kGoTo},
+      {"wait next to X", Action::kGoTo},
+      {"meet me at X", Action::kGoTo},
       {"visit X", Action::kGoTo},
       // find
       {"look for X", Action::kFind},
@@ -255,6 +267,9 @@ const std::vector<Template>& Templates() {
       {"stack X PREP Y", Action::kPut},
       {"leave X PREP Y", Action::kPut},
       {"unload X PREP Y", Action::kPut},
+      {"throw X PREP Y", Action::kPut},
+      {"toss X PREP Y", Action::kPut},
+      {"dump X PREP Y", Action::kPut},
       // pick up
       {"pick up X", Action::kPickUp},
       {"pick X up", Action::kPickUp},
@@ -277,7 +292,8 @@ const std::set<std::string>& ClauseStarters() {
   static const std::set<std::string> starters = [] {
     std::set<std::string> s;
     for (const Template& t : Templates()) s.insert(Split(t.pattern).front());
-    for (const char* w : {"stop", "halt", "freeze", "abort", "cancel", "never", "do", "not"}) {
+    for (const char* w :
+         {"stop", "halt", "freeze", "abort", "cancel", "never", "do", "not", "wait", "stay"}) {
       s.insert(w);
     }
     return s;
@@ -438,6 +454,14 @@ const std::vector<RelationPhrase>& RelationPhrases() {
         {{"beneath"}, Relation::kUnder},
         {{"under"}, Relation::kUnder},
         {{"below"}, Relation::kUnder},
+        // Where it is now: "the tire off the red truck", "the bottle in the trash can".
+        {{"off", "of"}, Relation::kOn},
+        {{"off"}, Relation::kOn},
+        {{"out", "of"}, Relation::kOn},
+        {{"from"}, Relation::kOn},
+        {{"inside"}, Relation::kOn},
+        {{"in"}, Relation::kOn},
+        {{"at"}, Relation::kNear},
     };
     return p;
   }();
@@ -561,9 +585,69 @@ void SplitExclusions(Words* words, std::vector<Words>* excluded) {
 NounPhrase ParseNp(Words words, int depth) {
   NounPhrase np;
   TrimEdges(&words);
+  // A correction replaces what came before: "the red crate, no, the engine crate".
+  static const std::vector<Words> kCorrections = {{",", "no", ","}, {"no", ","},    {",", "no"},
+                                                  {"i", "mean"},    {"i", "meant"}, {"sorry"},
+                                                  {"or", "rather"}, {"actually"}};
+  for (size_t i = words.size(); i-- > 1;) {
+    bool found = false;
+    for (const Words& m : kCorrections) {
+      if (StartsWith(words, i, m) && i + m.size() < words.size()) {
+        words = Slice(words, i + m.size(), words.size());
+        found = true;
+        break;
+      }
+    }
+    if (found) break;
+  }
+  TrimEdges(&words);
+  // "to its left" -> "to the left of it".
+  for (size_t i = 0; i + 2 < words.size(); ++i) {
+    if ((words[i] == "to" || words[i] == "on" || words[i] == "at") && words[i + 1] == "its" &&
+        (words[i + 2] == "left" || words[i + 2] == "right")) {
+      size_t end = i + 3;
+      if (end < words.size() && words[end] == "side") ++end;
+      Words rewritten = Slice(words, 0, i);
+      for (const std::string& w : Words{"to", "the", words[i + 2], "of", "it"}) {
+        rewritten.push_back(w);
+      }
+      const Words rest = Slice(words, end, words.size());
+      rewritten.insert(rewritten.end(), rest.begin(), rest.end());
+      words = rewritten;
+      break;
+    }
+  }
+  // "the nearest fire extinguisher": nearest to the robot, whose position is not known here;
+  // the word then picks nothing out.
+  for (size_t i = 0; i < words.size(); ++i) {
+    if ((words[i] == "nearest" || words[i] == "closest") &&
+        (i + 1 >= words.size() || words[i + 1] != "to") && !HasNamingWord(Slice(words, 0, i))) {
+      words.erase(words.begin() + static_cast<std::ptrdiff_t>(i));
+      break;
+    }
+  }
   std::vector<Words> excluded;
   SplitExclusions(&words, &excluded);
   TrimEdges(&words);
+  // "the generator or the washing machine": either, so a question.
+  for (size_t i = 1; i + 1 < words.size(); ++i) {
+    if (words[i] != "or" || !HasNamingWord(Slice(words, 0, i))) continue;
+    std::vector<Words> parts;
+    Words current;
+    for (const std::string& w : words) {
+      if (w == "or" && HasNamingWord(current)) {
+        parts.push_back(current);
+        current.clear();
+      } else {
+        current.push_back(w);
+      }
+    }
+    parts.push_back(current);
+    for (const Words& part : parts) np.alternatives.push_back(ParseNp(part, depth + 1));
+    np.text = JoinWords(words);
+    for (const Words& ex : excluded) np.excluded.push_back(ParseNp(ex, depth + 1));
+    return np;
+  }
 
   // A relation with a landmark: the first relation phrase after the head.
   Words head = words;
@@ -573,7 +657,13 @@ NounPhrase ParseNp(Words words, int depth) {
         if (!StartsWith(words, i, r.words)) continue;
         Words landmark = Slice(words, i + r.words.size(), words.size());
         TrimEdges(&landmark);
-        if (landmark.empty()) break;  // "on the left" and such: below
+                if (landmark.empty()) break;  // "on the left" and such: below
+        if (!HasNamingWord(landmark) && !IsPronounPhrase(landmark)) {
+          // "from there", "over here": says nothing about which object.
+          words = Slice(words, 0, i);
+          head = words;
+          break;
+        }
         bool absolute = false;
         for (const RelationPhrase& a : AbsolutePhrases()) {
           if (StartsWith(words, i, a.words) && i + a.words.size() == words.size()) absolute = true;
@@ -661,7 +751,8 @@ NounPhrase ParseNp(Words words, int depth) {
 // A noun phrase names something when it has a naming word, is a pronoun, or picks one out by
 // a relation or an exclusion ("the one next to the generator").
 bool NamesSomething(const NounPhrase& np) {
-  return np.pronoun || !np.empty_head || np.relation != Relation::kNone || !np.excluded.empty();
+  return !np.alternatives.empty() || np.pronoun || !np.empty_head ||
+         np.relation != Relation::kNone || !np.excluded.empty();
 }
 
 // "the tire pallet and the spare tire" -> two noun phrases.
@@ -756,6 +847,11 @@ void StripPoliteness(Words* words) {
                                                {"after", "that"},
                                                {"afterwards"},
                                                {"just"},
+                                               {"no", "wait"},
+                                               {"no"},
+                                               {"actually"},
+                                               {"oh"},
+                                               {"wait", ","},
                                                {"quickly"},
                                                {"right", ","},
                                                {"bot"},
@@ -800,6 +896,7 @@ void StripPoliteness(Words* words) {
                                                {"today"},
                                                {"ok"},
                                                {"okay"},
+                                               {"instead"},
                                                {","},
                                                {"."}};
   bool changed = true;
@@ -898,6 +995,10 @@ bool IsStop(const Words& words) {
                                             {"stop", "stop", "stop"},
                                             {"emergency", "stop"},
                                             {"hold", "on"},
+                                            {"wait", "there"},
+                                            {"wait", "here"},
+                                            {"stay", "there"},
+                                            {"stay", "here"},
                                             {"wait"},
                                             {"stop", "what", "you", "are", "doing"},
                                             {"stop", "that"},
@@ -1011,12 +1112,16 @@ std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* er
       if (cap.has_y) {
         const Words y = Slice(words, cap.y_begin, cap.y_end);
         c.destination.push_back(ParseNp(y, 0));
-        ok = ok && !EndsDangling(y);
         c.destination_words =
             cap.p_end > cap.p_begin ? JoinWords(words, cap.p_begin, cap.p_end) : "to";
-        ok = ok && NamesSomething(c.destination[0]);
-        // "put it on the truck next to ..." is fine, but the thing put cannot hold a relation
-        // that swallowed the preposition ("put it on" + "the truck").
+        // "to the left of the green barrel": a place by a landmark; the landmark says where.
+        NounPhrase& d = c.destination[0];
+        if (d.empty_head && !d.pronoun && d.landmark.size() == 1 && d.excluded.empty()) {
+          c.destination_words = d.relation_words;
+          NounPhrase landmark = d.landmark[0];
+          d = landmark;
+        }
+        ok = ok && !EndsDangling(y) && NamesSomething(c.destination[0]);
       }
       if (ok) readings.push_back(c);
     }
@@ -1165,8 +1270,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       while (!words.empty()) {
         if (StartsWith(words, 0, {"do", "not"})) {
           words.erase(words.begin(), words.begin() + 2);
-        } else if (words.front() == "not" || words.front() == "never" ||
-                   (words.front() == "no" && words.size() > 1)) {
+        } else if (words.front() == "not" || words.front() == "never") {
           words.erase(words.begin());
         } else {
           break;
@@ -1176,7 +1280,13 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       }
     }
     NormalizeVerb(&words);
-    if (words.empty() || IsOnlyPoliteness(words)) continue;
+        if (words.empty() || IsOnlyPoliteness(words)) continue;
+    static const std::vector<Words> kInterjections = {
+        {"no", "wait"}, {"oh", "wait"}, {"wait", "no"}, {"hang", "on"}, {"wait", "a", "second"}};
+    if (std::find(kInterjections.begin(), kInterjections.end(), clauses[k]) !=
+        kInterjections.end()) {
+      continue;
+    }
     std::string error;
     ParsedClause parsed;
     parsed.text = JoinWords(words);

@@ -51,12 +51,14 @@ struct NounPhrase {
   bool pronoun = false;     // "it", "that one", "the same one"
   bool empty_head = false;  // no naming word: "the one next to ...", "the thing on the left"
   Relation relation = Relation::kNone;
-  bool relation_negated = false;     // "the crate that is not next to the generator"
-  bool superlative = false;          // "the crate closest to ...": the nearest, however far
-  std::string relation_words;        // as said: "next to", "to the left of"
-  std::vector<NounPhrase> landmark;  // 0 or 1: the relation's landmark
-  std::vector<NounPhrase> excluded;  // "not the engine crate", "other than the red one"
-  std::string Describe() const;      // a bracketed form, for tests and --explain
+  bool relation_negated = false;         // "the crate that is not next to the generator"
+  bool superlative = false;              // "the crate closest to ...": the nearest, however far
+  std::string relation_words;            // as said: "next to", "to the left of"
+  std::vector<NounPhrase> landmark;      // 0 or 1: the relation's landmark
+  std::vector<NounPhrase> excluded;      // "not the engine crate", "other than the red one"
+  std::vector<NounPhrase> alternatives;  // "the generator or the washing machine": one of them
+
+  std::string Describe() const;  // a bracketed form, for tests and --explain
 };
 
 struct Clause {

@@ -100,6 +100,7 @@ class Grounder {
       return Unknown("\"" + np.text + "\" refers to no object yet: name the object");
     }
     const std::string said = np.Describe();
+    if (!np.alternatives.empty()) return Either(np, antecedent, excluded_ids);
     std::set<int64_t> excluded = excluded_ids;
     for (const NounPhrase& ex : np.excluded) {
       const NpGrounding g = Ground(ex, antecedent, {});
@@ -166,6 +167,25 @@ class Grounder {
   }
 
  private:
+  // "the generator or the washing machine": ok only when every alternative is the same object.
+  NpGrounding Either(const NounPhrase& np, const NpGrounding* antecedent,
+                     const std::set<int64_t>& excluded_ids) const {
+    std::vector<Candidate> all;
+    std::set<int64_t> seen;
+    for (const NounPhrase& alt : np.alternatives) {
+      NpGrounding g = Ground(alt, antecedent, excluded_ids);
+      std::vector<Candidate> found;
+      if (g.status == GroundingStatus::kOk) found.push_back(g.object);
+      if (g.status == GroundingStatus::kAmbiguous) found = g.candidates;
+      for (const Candidate& c : found) {
+        if (seen.insert(c.id).second) all.push_back(c);
+      }
+    }
+    if (all.empty()) return Unknown("no known object matches \"" + np.text + "\"");
+    if (all.size() == 1) return Ok(all[0], all);
+    return Ambiguous(all, np.text, "one or the other");
+  }
+
   // "the barrel on the left": the extreme candidate, by image x on one camera or by world
   // position across the view.
   NpGrounding Extreme(const NounPhrase& np, const std::vector<Candidate>& lexical) const {
