@@ -623,7 +623,7 @@ Plan MakePlan(std::string_view command, const std::vector<WorldObject>& objects,
     plan.status = plan.refused.empty() ? "not_understood" : "refused";
     plan.message = plan.refused.empty()
                        ? "nothing to do"
-                       : "refused: \"" + plan.refused.front() + "\" is negated; nothing else to do";
+                       : "\"" + plan.refused.front() + "\" is negated; nothing else to do";
     return plan;
   }
   GroundingStatus worst = GroundingStatus::kOk;

@@ -320,8 +320,10 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
       {"could you bring me the liqour bottle please", "bring", "liquor bottle", "shelf"},
       {"put it on the chicken graffitti", "put", "chicken graffiti", "hall"},
   };
+    // --context carries "it" from one call to the next: the put's "it" is the liquor bottle.
+  const std::string context = tmp_ + "/plan.ctx";
   for (const Command& c : commands) {
-    const json plan = Plan({}, c.text, 0);
+    const json plan = Plan({"--context", context}, c.text, 0);
     ASSERT_EQ(plan.value("status", ""), "ok") << c.text << ": " << plan.dump();
     EXPECT_EQ(plan.at("action"), c.action) << c.text;
     const json& object = plan.at("object");
@@ -341,6 +343,25 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
               << last.at("centroid")[1].get<double>() << ")\n";
   }
 
+    {
+    const json put = Plan({"--context", context}, "put it on the old man graffiti", 0);
+    EXPECT_EQ(put.at("carried").at("name"), "liquor bottle") << put.dump();
+    EXPECT_EQ(put.at("steps").size(), 1u);
+    EXPECT_NE(ReadFile(context).find("liquor bottle"), std::string::npos) << ReadFile(context);
+    // Without a context, "it" is nothing: not grounded, exit 3, no object.
+    const json alone = Plan({}, "put it on the old man graffiti", 3);
+    EXPECT_EQ(alone.value("status", ""), "unknown") << alone.dump();
+    EXPECT_TRUE(alone.at("object").is_null());
+    // Two steps, each grounded.
+    const json two = Plan({}, "go to the old man and then pick up the bottle", 0);
+    ASSERT_EQ(two.at("steps").size(), 2u) << two.dump();
+    EXPECT_EQ(two.at("steps")[0].at("object").at("name"), "old man graffiti");
+    EXPECT_EQ(two.at("steps")[1].at("object").at("name"), "liquor bottle");
+    // Negated: refused, never acted on.
+    const json no = Plan({}, "don't pick up the liquor bottle", 3);
+    EXPECT_EQ(no.value("status", ""), "refused");
+    EXPECT_TRUE(no.at("steps").empty());
+  }
   const json ambiguous = Plan({}, "where is the graffiti", 3);
   EXPECT_EQ(ambiguous.value("status", ""), "ambiguous");
   EXPECT_TRUE(ambiguous.at("object").is_null());
