@@ -155,6 +155,11 @@ const std::vector<Template>& Templates() {
       {"have you spotted X", Action::kWhereIs},
       {"have you found X", Action::kWhereIs},
       {"did you see X", Action::kWhereIs},
+      {"did you find X", Action::kWhereIs},
+      {"any idea where X is", Action::kWhereIs},
+      {"any idea where X are", Action::kWhereIs},
+      {"where did i leave X", Action::kWhereIs},
+      {"where did i put X", Action::kWhereIs},
       {"do you see X", Action::kWhereIs},
       {"can you see X", Action::kWhereIs},
       {"see X", Action::kWhereIs},
@@ -211,6 +216,10 @@ const std::vector<Template>& Templates() {
       {"show me X", Action::kFind},
       {"is there X", Action::kFind},
       {"spot X", Action::kFind},
+      {"look at X", Action::kFind},
+      {"inspect X", Action::kFind},
+      {"check on X", Action::kFind},
+      {"go check on X", Action::kFind},
       // bring
       {"bring me X", Action::kBring},
       {"bring X to me", Action::kBring},
@@ -233,6 +242,7 @@ const std::vector<Template>& Templates() {
       {"we want X", Action::kBring},
       {"i would like X", Action::kBring},
       {"deliver X to Y", Action::kBring},
+      {"return X to Y", Action::kBring},
       {"carry X to Y", Action::kBring},
       {"take X over to Y", Action::kBring},
       {"take X to Y", Action::kBring},
@@ -270,6 +280,11 @@ const std::vector<Template>& Templates() {
       {"throw X PREP Y", Action::kPut},
       {"toss X PREP Y", Action::kPut},
       {"dump X PREP Y", Action::kPut},
+      {"put down X", Action::kPut},
+      {"put X down", Action::kPut},
+      {"set X down", Action::kPut},
+      {"set down X", Action::kPut},
+      {"drop X", Action::kPut},
       // pick up
       {"pick up X", Action::kPickUp},
       {"pick X up", Action::kPickUp},
@@ -455,12 +470,12 @@ const std::vector<RelationPhrase>& RelationPhrases() {
         {{"under"}, Relation::kUnder},
         {{"below"}, Relation::kUnder},
         // Where it is now: "the tire off the red truck", "the bottle in the trash can".
-        {{"off", "of"}, Relation::kOn},
-        {{"off"}, Relation::kOn},
-        {{"out", "of"}, Relation::kOn},
-        {{"from"}, Relation::kOn},
-        {{"inside"}, Relation::kOn},
-        {{"in"}, Relation::kOn},
+        {{"off", "of"}, Relation::kNear},
+        {{"off"}, Relation::kNear},
+        {{"out", "of"}, Relation::kNear},
+        {{"from"}, Relation::kNear},
+        {{"inside"}, Relation::kNear},
+        {{"in"}, Relation::kNear},
         {{"at"}, Relation::kNear},
     };
     return p;
@@ -657,7 +672,7 @@ NounPhrase ParseNp(Words words, int depth) {
         if (!StartsWith(words, i, r.words)) continue;
         Words landmark = Slice(words, i + r.words.size(), words.size());
         TrimEdges(&landmark);
-                if (landmark.empty()) break;  // "on the left" and such: below
+        if (landmark.empty()) break;  // "on the left" and such: below
         if (!HasNamingWord(landmark) && !IsPronounPhrase(landmark)) {
           // "from there", "over here": says nothing about which object.
           words = Slice(words, 0, i);
@@ -751,12 +766,19 @@ NounPhrase ParseNp(Words words, int depth) {
 // A noun phrase names something when it has a naming word, is a pronoun, or picks one out by
 // a relation or an exclusion ("the one next to the generator").
 bool NamesSomething(const NounPhrase& np) {
-  return !np.alternatives.empty() || np.pronoun || !np.empty_head ||
+  return !np.unsupported.empty() || !np.alternatives.empty() || np.pronoun || !np.empty_head ||
          np.relation != Relation::kNone || !np.excluded.empty();
 }
 
 // "the tire pallet and the spare tire" -> two noun phrases.
 std::vector<NounPhrase> ParseNpList(const Words& words) {
+  for (const std::string& w : words) {
+    if (w == "between" || w == "among" || w == "amongst") {
+      NounPhrase np = ParseNp(words, 0);
+      np.unsupported = w;
+      return {np};
+    }
+  }
   std::vector<Words> parts;
   Words current;
   for (size_t i = 0; i < words.size(); ++i) {
@@ -847,6 +869,10 @@ void StripPoliteness(Words* words) {
                                                {"after", "that"},
                                                {"afterwards"},
                                                {"just"},
+                                               {"carefully"},
+                                               {"slowly"},
+                                               {"gently"},
+                                               {"safely"},
                                                {"no", "wait"},
                                                {"no"},
                                                {"actually"},
@@ -897,6 +923,10 @@ void StripPoliteness(Words* words) {
                                                {"ok"},
                                                {"okay"},
                                                {"instead"},
+                                               {"first"},
+                                               {"carefully"},
+                                               {"gently"},
+                                               {"slowly"},
                                                {","},
                                                {"."}};
   bool changed = true;
@@ -1031,6 +1061,23 @@ std::vector<Words> SplitClauses(const Words& words) {
   };
   for (size_t i = 0; i < words.size(); ++i) {
     const std::string& w = words[i];
+    // "X before Y-ing", "after you X, Y": a new clause, marked for ordering.
+    if ((w == "before" || w == "after" || w == "once") &&
+        !StartsWith(words, i, {"after", "that"}) && !StartsWith(words, i, {"once", "done"})) {
+      Words rest = Slice(words, i + 1, words.size());
+      static const std::set<std::string> kSubjects = {"you",    "i",   "we",    "have",
+                                                      "having", "are", "youve", "you've"};
+      while (!rest.empty() && Contains(kSubjects, rest.front())) rest.erase(rest.begin());
+      NormalizeVerb(&rest);
+      if (!rest.empty() && Contains(ClauseStarters(), rest.front())) {
+        flush(&strong);
+        current.push_back(w == "before" ? "<before>" : "<after>");
+        size_t skip = i + 1;
+        while (skip < words.size() && Contains(kSubjects, words[skip])) ++skip;
+        i = skip - 1;
+        continue;
+      }
+    }
     if (w == "." || w == "then" || w == "afterwards" || w == "afterward" ||
         StartsWith(words, i, {"after", "that"}) || StartsWith(words, i, {"and", "after"}) ||
         StartsWith(words, i, {"once", "done"})) {
@@ -1059,7 +1106,9 @@ std::vector<Words> SplitClauses(const Words& words) {
                           // "and then" is handled above; "and the" is a list of objects
                           !(stripped.front() == "do" && stripped.size() > 1 &&
                             stripped[1] != "not" && stripped[1] != "you");
-        if (verb && HasNamingWord(current) && !IsOnlyPoliteness(current)) {
+        const bool lead_in = current == Words{"go", "ahead"} || current == Words{"go"} ||
+                             current == Words{"come", "on"};
+        if (verb && HasNamingWord(current) && !IsOnlyPoliteness(current) && !lead_in) {
           flush(&clauses);
           continue;
         }
@@ -1256,14 +1305,38 @@ std::vector<std::string> SupportedPhrasings() {
           "you\" are ignored"};
 }
 
+// A noun phrase, not a sentence the grammar does not know ("before you go to X").
+bool LooksLikeNounPhrase(const Words& words) {
+  static const std::set<std::string> kNotInNounPhrases = {
+      "you",    "i",   "we",   "if",  "before", "after", "when",
+      "unless", "has", "have", "can", "will",   "should"};
+  // Clause starters that also occur in noun phrases ("the crate that is ...", "any crate").
+  static const std::set<std::string> kAlsoInNounPhrases = {"is", "not", "any", "do", "see"};
+  for (const std::string& w : words) {
+    if (Contains(kNotInNounPhrases, w)) return false;
+    if (Contains(ClauseStarters(), w) && !Contains(kAlsoInNounPhrases, w)) return false;
+  }
+  // It starts as noun phrases do: "the blue truck", "a crate", "that one".
+  static const std::set<std::string> kDeterminers = {
+      "the", "a",   "an",   "that", "this", "those", "these", "my",     "your",
+      "our", "its", "both", "all",  "any",  "some",  "one",   "either", "not"};
+  return !words.empty() && Contains(kDeterminers, words.front());
+}
+
 StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
   const Words all = Tokenize(text);
   std::vector<Words> clauses = SplitClauses(all);
   if (clauses.empty()) return InvalidArgument("empty command");
   ParsedCommand command;
   std::string first_error;
+  std::vector<std::string> order;  // per parsed clause: "<before>", "<after>" or ""
   for (size_t k = 0; k < clauses.size(); ++k) {
     Words words = clauses[k];
+    std::string marker;
+    if (!words.empty() && (words.front() == "<before>" || words.front() == "<after>")) {
+      marker = words.front();
+      words.erase(words.begin());
+    }
     StripPoliteness(&words);
     bool negated = false;
     if (!IsStop(words)) {
@@ -1280,9 +1353,12 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       }
     }
     NormalizeVerb(&words);
-        if (words.empty() || IsOnlyPoliteness(words)) continue;
+    if (words.empty() || IsOnlyPoliteness(words)) continue;
     static const std::vector<Words> kInterjections = {
-        {"no", "wait"}, {"oh", "wait"}, {"wait", "no"}, {"hang", "on"}, {"wait", "a", "second"}};
+        {"no", "wait"}, {"oh", "wait"},          {"wait", "no"},
+        {"hang", "on"}, {"wait", "a", "second"}, {"i", "repeat"},
+        {"i", "said"},  {"please", "listen"},    {"listen"},
+        {"look"}};
     if (std::find(kInterjections.begin(), kInterjections.end(), clauses[k]) !=
         kInterjections.end()) {
       continue;
@@ -1296,12 +1372,25 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       // pick it up"), or what a negation refuses ("not the generator").
       NounPhrase np = ParseNp(words, 0);
       const bool later = k + 1 < clauses.size();
+      // A bare noun phrase after a clause repeats its verb: "pick up the red crate, then the
+      // engine crate".
+      if (error.empty() && !negated && !command.clauses.empty() && NamesSomething(np) &&
+          command.clauses.back().readings.front().action != Action::kTopic &&
+          command.clauses.back().readings.front().action != Action::kStop &&
+          !command.clauses.back().readings.front().negated && LooksLikeNounPhrase(words)) {
+        Clause again = command.clauses.back().readings.front();
+        again.objects = ParseNpList(words);
+        parsed.readings.push_back(again);
+        command.clauses.push_back(parsed);
+        order.push_back(marker);
+        continue;
+      }
       // "don't touch the bottle": an unknown verb, negated; what it names is still ruled out.
       if (negated && error.empty() && words.size() > 1 && !Contains(EmptyHeadWords(), words[0])) {
         np = ParseNp(Slice(words, 1, words.size()), 0);
       }
       if (error.empty() && NamesSomething(np) && !np.pronoun && (later || negated) &&
-          words.size() <= 12) {
+          words.size() <= 12 && (negated || LooksLikeNounPhrase(words))) {
         Clause topic;
         topic.action = Action::kTopic;
         topic.negated = negated;
@@ -1316,6 +1405,16 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       }
     }
     command.clauses.push_back(parsed);
+    order.push_back(marker);
+  }
+  // "before you go to X, pick up Y" is Y then X; "X after you Y" is Y then X.
+  for (size_t k = 0; k < command.clauses.size(); ++k) {
+    if (order[k] == "<before>" && k == 0 && command.clauses.size() > 1) {
+      std::swap(command.clauses[0], command.clauses[1]);
+      std::swap(order[0], order[1]);
+    } else if (order[k] == "<after>" && k > 0) {
+      std::swap(command.clauses[k - 1], command.clauses[k]);
+    }
   }
   if (!first_error.empty() || command.clauses.empty()) {
     std::string help =

@@ -100,6 +100,10 @@ class Grounder {
       return Unknown("\"" + np.text + "\" refers to no object yet: name the object");
     }
     const std::string said = np.Describe();
+    if (!np.unsupported.empty()) {
+      return Unknown("\"" + np.unsupported + "\" is not understood (\"" + np.text +
+                     "\"): name the object, or say next to / left of / in front of ...");
+    }
     if (!np.alternatives.empty()) return Either(np, antecedent, excluded_ids);
     std::set<int64_t> excluded = excluded_ids;
     for (const NounPhrase& ex : np.excluded) {

@@ -577,6 +577,10 @@ class Planner {
           steps.push_back(GoTo(s.object.id));
           steps.push_back(look);
           steps.push_back({{"step", "pick_up"}, {"object", name}});
+          if (s.action == Action::kPut && !s.has_destination) {
+            steps.push_back({{"step", "put_down"}, {"object", name}});
+            break;
+          }
           if (s.has_destination && s.destination.id != 0) {
             steps.push_back(GoTo(s.destination.id));
             steps.push_back({{"step", "put"},
