@@ -1324,7 +1324,15 @@ bool LooksLikeNounPhrase(const Words& words) {
 }
 
 StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
+  if (text.size() > kMaxCommandChars) {
+    return InvalidArgument("command too long: " + std::to_string(text.size()) +
+                           " characters (at most " + std::to_string(kMaxCommandChars) + ")");
+  }
   const Words all = Tokenize(text);
+  if (all.size() > kMaxCommandWords) {
+    return InvalidArgument("command too long: " + std::to_string(all.size()) + " words (at most " +
+                           std::to_string(kMaxCommandWords) + ")");
+  }
   std::vector<Words> clauses = SplitClauses(all);
   if (clauses.empty()) return InvalidArgument("empty command");
   ParsedCommand command;

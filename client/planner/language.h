@@ -86,6 +86,10 @@ struct ParsedCommand {
   std::vector<ParsedClause> clauses;  // in the order they are to be done
 };
 
+// Longer commands are refused (INVALID_ARGUMENT), so that parsing stays bounded.
+constexpr size_t kMaxCommandChars = 1000;
+constexpr size_t kMaxCommandWords = 80;
+
 // Errors: INVALID_ARGUMENT when no clause has a recognised action (the message lists the
 // phrasings understood) or a clause names no object ("pick up the").
 StatusOr<ParsedCommand> ParseCommand(std::string_view text);

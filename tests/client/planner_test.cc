@@ -2,7 +2,9 @@
 // relations and plans; the issue-15 table as explicit tests.
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <cstdint>
 
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
@@ -337,6 +339,46 @@ TEST(PlanOptions, CheckNamesTheBadField) {
   EXPECT_EQ(options.Check(), "");
   options.near_scale_m = 0;
   EXPECT_NE(options.Check().find("near_scale_m"), std::string::npos);
+}
+
+TEST(MakePlan, HostileInputIsBoundedAndNeverInventsObjects) {
+  const auto world = IssueWorld(true);
+  // Too long: refused at once.
+  std::string very_long;
+  for (int i = 0; i < 5000; ++i) very_long += "pick up the crate next to ";
+  EXPECT_EQ(MakePlan(very_long, world).status, "not_understood");
+  // Word salad from the grammar's own words, up to the length limit: any status, but only known
+  // objects, the landmark never the target, and bounded time.
+  const std::vector<std::string> vocabulary = {
+      "pick",    "up",      "the",     "crate", "next",  "to",   "generator", "and",  "then",
+      "put",     "it",      "on",      "not",   "don't", "red",  "engine",    "tire", "pallet",
+      "washing", "machine", ",",       "or",    "of",    "left", "behind",    "in",   "front",
+      "bot",     "please",  "stop",    "move",  "bring", "me",   "that",      "one",  "between",
+      "before",  "after",   "closest", "go",    "where", "is",   "have",      "you",  "seen"};
+  uint32_t seed = 12345;
+  auto next = [&seed] {
+    seed = seed * 1664525u + 1013904223u;
+    return seed >> 8;
+  };
+  const auto start = std::chrono::steady_clock::now();
+  for (int n = 0; n < 2000; ++n) {
+    std::string command;
+    const int words = 1 + static_cast<int>(next() % 40);
+    for (int w = 0; w < words; ++w) command += vocabulary[next() % vocabulary.size()] + " ";
+    const Plan plan = MakePlan(command, world, static_cast<int64_t>(next() % 6));
+    for (const PlanStep& s : plan.steps) {
+      EXPECT_TRUE(s.object.id >= 0 && s.object.id <= 5) << command;
+      if (s.landmark.id != 0) {
+        EXPECT_NE(s.landmark.id, s.object.id) << command;
+      }
+      if (plan.status == "ok" && s.action != Action::kStop) {
+        EXPECT_NE(s.object.id, 0) << command;
+      }
+    }
+  }
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  EXPECT_LT(seconds, 20.0) << "2000 random commands took " << seconds << " s";
 }
 
 }  // namespace
