@@ -12,13 +12,13 @@ namespace {
 // Words that carry no identity ("the pallet of tires" = "tire pallet").
 const std::set<std::string>& FillerWords() {
   static const std::set<std::string> words = {
-      "a",     "an",    "the",    "of",   "some",  "that",    "this",    "these",    "those",
-      "my",    "your",  "our",    "its",  "their", "please",  "one",     "thing",    "object",
-      "for",   "to",    "there",  "here", "over",  "again",   "now",     "me",       "and",
-      "just",  "any",   "kind",   "sort", "item",  "called",  "named",   "which",    "is",
-      "are",   "was",   "were",   "you",  "u",     "we",      "us",      "him",      "her",
-      "them",  "all",   "yonder", "last", "seen",  "located", "sitting", "standing", "lying",
-      "stuff", "other", "both",   "all",  "either"};
+      "a",     "an",    "the",    "of",   "some",   "that",    "this",    "these",    "those",
+      "my",    "your",  "our",    "its",  "their",  "please",  "one",     "thing",    "object",
+      "for",   "to",    "there",  "here", "over",   "again",   "now",     "me",       "and",
+      "just",  "any",   "kind",   "sort", "item",   "called",  "named",   "which",    "is",
+      "are",   "was",   "were",   "you",  "u",      "we",      "us",      "him",      "her",
+      "them",  "all",   "yonder", "last", "seen",   "located", "sitting", "standing", "lying",
+      "stuff", "other", "both",   "all",  "either", "number"};
   return words;
 }
 
@@ -74,6 +74,17 @@ const std::vector<std::pair<std::vector<std::string>, std::vector<std::string>>>
       {{"photo"}, {"picture"}},
       {{"photograph"}, {"picture"}},
       {{"mural"}, {"picture"}},
+      {{"two"}, {"2"}},
+      {{"three"}, {"3"}},
+      {{"four"}, {"4"}},
+      {{"five"}, {"5"}},
+      {{"six"}, {"6"}},
+      {{"seven"}, {"7"}},
+      {{"eight"}, {"8"}},
+      {{"nine"}, {"9"}},
+      {{"ten"}, {"10"}},
+      {{"number", "one"}, {"1"}},
+      {{"no", "1"}, {"1"}},
   };
   return table;
 }
@@ -244,6 +255,12 @@ WordScore ScoreWords(const std::vector<std::string>& query, const std::vector<st
   // Contradicting attributes: an unmatched expression word and an unmatched name word of the
   // same class ("blue truck" for "red truck").
   for (size_t q = 0; q < query.size(); ++q) {
+    // A number the name lacks: "box 3" is not "box".
+    if (query_sim[q] == 0.0 && HasDigit(query[q])) {
+      score *= 0.5;
+      covers = false;
+      continue;
+    }
     const int cls = AttributeClass(query[q]);
     if (query_sim[q] > 0.0 || cls == 0) continue;
     for (size_t n = 0; n < name.size(); ++n) {

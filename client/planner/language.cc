@@ -719,6 +719,7 @@ NounPhrase ParseNp(Words words, int depth) {
       if (w == "right" || w == "rightmost") np.relation = Relation::kRightmost;
       if (np.relation != Relation::kNone) {
         np.relation_words = w;
+        np.text_with_side = JoinWords(head);
         head.erase(head.begin() + static_cast<std::ptrdiff_t>(i));
         break;
       }

@@ -57,6 +57,9 @@ struct NounPhrase {
   std::vector<NounPhrase> landmark;      // 0 or 1: the relation's landmark
   std::vector<NounPhrase> excluded;      // "not the engine crate", "other than the red one"
   std::vector<NounPhrase> alternatives;  // "the generator or the washing machine": one of them
+                                         // "the left door": the words with the side adjective, for
+                                         // names that hold it ("left door").
+  std::string text_with_side;
   std::string unsupported;  // a relation the planner does not ground ("between"): never ok
 
   std::string Describe() const;  // a bracketed form, for tests and --explain

@@ -159,6 +159,20 @@ class Grounder {
       }
       lexical = r.candidates;
     }
+    // "the left door" when an object is named "left door": the name, not the position.
+    if (!np.text_with_side.empty()) {
+      const std::string side = np.relation == Relation::kLeftmost ? "left" : "right";
+      bool named = false;
+      for (const NamedObject& o : pool) {
+        for (const std::string& w : NormalizeWords(o.name)) named = named || w == side;
+      }
+      if (named) {
+        const GroundingResult r = planner::Ground(np.text_with_side, pool, options_.grounding);
+        if (r.status == GroundingStatus::kOk) return Ok(r.object, r.candidates);
+        if (r.status == GroundingStatus::kAmbiguous) return Ambiguous(r.candidates, np.text, "");
+        return Unknown("no known object matches \"" + np.text_with_side + "\"", r.candidates);
+      }
+    }
     NpGrounding g = np.relation == Relation::kLeftmost || np.relation == Relation::kRightmost
                         ? Extreme(np, lexical)
                     : np.superlative && np.relation == Relation::kNear
@@ -195,6 +209,31 @@ class Grounder {
   NpGrounding Extreme(const NounPhrase& np, const std::vector<Candidate>& lexical) const {
     if (lexical.size() == 1) return Ok(lexical[0], lexical);
     const bool left = np.relation == Relation::kLeftmost;
+    // Names that say a side ("left door", "right door") must agree with the positions.
+    std::vector<Candidate> side_named;
+    bool any_side_name = false;
+    for (const Candidate& c : lexical) {
+      for (const std::string& w : NormalizeWords(c.name)) {
+        any_side_name = any_side_name || w == "left" || w == "right";
+        if (w == (left ? "left" : "right")) side_named.push_back(c);
+      }
+    }
+    if (any_side_name) {
+      NpGrounding by_position = ExtremeByPosition(np, lexical, left);
+      if (side_named.size() == 1 && by_position.status == GroundingStatus::kOk &&
+          by_position.object.id == side_named[0].id) {
+        return by_position;
+      }
+      if (side_named.size() == 1 && by_position.status != GroundingStatus::kOk) {
+        return Ok(side_named[0], lexical);
+      }
+      return Ambiguous(lexical, np.text, "the names and the positions disagree on the sides");
+    }
+    return ExtremeByPosition(np, lexical, left);
+  }
+
+  NpGrounding ExtremeByPosition(const NounPhrase& np, const std::vector<Candidate>& lexical,
+                                bool left) const {
     std::vector<std::pair<double, Candidate>> keyed;  // larger key = more to that side
     double scale = 0;
     std::vector<double> along;

@@ -341,6 +341,17 @@ TEST(PlanOptions, CheckNamesTheBadField) {
   EXPECT_NE(options.Check().find("near_scale_m"), std::string::npos);
 }
 
+TEST(MakePlan, NamesThatSayASideOrANumberWinOverPositions) {
+  // Seen looking along +x: +y is to the left, so the door named "right door" is on the left.
+  const std::vector<WorldObject> world = {At(1, "left door", 10, 0), At(2, "right door", 10, 5),
+                                          At(3, "box", 0, 0), At(4, "box 2", 5, 5)};
+  EXPECT_EQ(Steps(MakePlan("go to the left door", world)), "go_to left door");
+  EXPECT_EQ(Steps(MakePlan("go to the right door", world)), "go_to right door");
+  EXPECT_EQ(MakePlan("go to the door on the left", world).status, "ambiguous");  // they disagree
+  EXPECT_EQ(Steps(MakePlan("pick up box two", world)), "pick_up box 2");
+  EXPECT_EQ(MakePlan("pick up box 3", world).status, "unknown");
+}
+
 TEST(MakePlan, HostileInputIsBoundedAndNeverInventsObjects) {
   const auto world = IssueWorld(true);
   // Too long: refused at once.
