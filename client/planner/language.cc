@@ -608,7 +608,16 @@ NounPhrase ParseNp(Words words, int depth) {
     bool found = false;
     for (const Words& m : kCorrections) {
       if (StartsWith(words, i, m) && i + m.size() < words.size()) {
-        words = Slice(words, i + m.size(), words.size());
+        // "the crate, no, the red one": the red crate.
+        std::string noun;
+        for (size_t j = 0; j < i; ++j) {
+          if (!Contains(EmptyHeadWords(), words[j])) noun = words[j];
+        }
+        Words after = Slice(words, i + m.size(), words.size());
+        for (std::string& w : after) {
+          if (w == "one" && !noun.empty()) w = noun;
+        }
+        words = after;
         found = true;
         break;
       }
@@ -727,6 +736,13 @@ NounPhrase ParseNp(Words words, int depth) {
   }
   TrimEdges(&head);
   np.pronoun = IsPronounPhrase(head) && np.relation == Relation::kNone;
+  static const std::vector<Words> kPlural = {
+      {"them"},         {"those"},      {"these"}, {"both", "of", "them"}, {"all", "of", "them"},
+      {"them", "both"}, {"them", "all"}};
+  if (std::find(kPlural.begin(), kPlural.end(), head) != kPlural.end()) {
+    np.pronoun = true;
+    np.plural = true;
+  }
   np.text = JoinWords(head);
   np.empty_head = !np.pronoun && !HasNamingWord(head);
 
@@ -1011,6 +1027,15 @@ void NormalizeVerb(Words* words) {
 }
 
 bool IsStop(const Words& words) {
+  // "stop the robot", "stop picking up the crate", "stop moving now".
+  if (words.size() >= 2 && words[0] == "stop") {
+    const std::string& w = words[1];
+    if (w.size() > 4 && w.compare(w.size() - 3, 3, "ing") == 0) return true;
+    if (words == Words{"stop", "the", "robot"} || words == Words{"stop", "robot"} ||
+        words == Words{"stop", "the"}) {
+      return true;
+    }
+  }
   static const std::vector<Words> kStops = {{"stop"},
                                             {"halt"},
                                             {"freeze"},
@@ -1339,12 +1364,37 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
   ParsedCommand command;
   std::string first_error;
   std::vector<std::string> order;  // per parsed clause: "<before>", "<after>" or ""
+  // "pick up the red crate. no. the engine crate.": what follows replaces the clause before.
+  bool correcting = false;
+  static const std::vector<Words> kCorrectionClauses = {
+      {"no"},          {"no", "no"},          {"sorry"},
+      {"i", "mean"},   {"i", "meant"},        {"actually"},
+      {"no", "sorry"}, {"wait", "no"},        {"no", "wait"},
+      {"oh", "no"},    {"no", "wait", "no"},  {"scratch", "that"},
+      {"correction"},  {"not", "that", "one"}};
   for (size_t k = 0; k < clauses.size(); ++k) {
     Words words = clauses[k];
     std::string marker;
     if (!words.empty() && (words.front() == "<before>" || words.front() == "<after>")) {
       marker = words.front();
       words.erase(words.begin());
+    }
+    if (std::find(kCorrectionClauses.begin(), kCorrectionClauses.end(), words) !=
+        kCorrectionClauses.end()) {
+      correcting = !command.clauses.empty();
+      continue;
+    }
+    // "No, pick up the engine crate": the correction opens the clause.
+    static const std::vector<Words> kCorrectionOpeners = {
+        {"no", ",", "no", ","},   {"no", "no", ","},   {"no", ","},        {"no", "sorry", ","},
+        {"sorry", ","},           {"actually", ","},   {"i", "mean"},      {"i", "meant"},
+        {"scratch", "that", ","}, {"correction", ","}, {"no", "wait", ","}};
+    for (const Words& opener : kCorrectionOpeners) {
+      if (words.size() > opener.size() && StartsWith(words, 0, opener)) {
+        words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(opener.size()));
+        correcting = !command.clauses.empty();
+        break;
+      }
     }
     StripPoliteness(&words);
     bool negated = false;
@@ -1390,6 +1440,11 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         Clause again = command.clauses.back().readings.front();
         again.objects = ParseNpList(words);
         parsed.readings.push_back(again);
+        if (correcting) {
+          command.clauses.pop_back();
+          order.pop_back();
+          correcting = false;
+        }
         command.clauses.push_back(parsed);
         order.push_back(marker);
         continue;
@@ -1413,6 +1468,11 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         continue;
       }
     }
+    if (correcting && !command.clauses.empty()) {
+      command.clauses.pop_back();
+      order.pop_back();
+    }
+    correcting = false;
     command.clauses.push_back(parsed);
     order.push_back(marker);
   }

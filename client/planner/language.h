@@ -49,6 +49,7 @@ const char* RelationName(Relation relation);  // "near", "left_of", ..., "" for 
 struct NounPhrase {
   std::string text;         // the head with its adjectives and "of" phrases ("the pallet of tires")
   bool pronoun = false;     // "it", "that one", "the same one"
+  bool plural = false;      // "them", "those", "both of them": every object of the clause before
   bool empty_head = false;  // no naming word: "the one next to ...", "the thing on the left"
   Relation relation = Relation::kNone;
   bool relation_negated = false;         // "the crate that is not next to the generator"

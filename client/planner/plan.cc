@@ -402,11 +402,13 @@ struct ClauseResult {
   std::vector<PlanStep> steps;
   NpGrounding antecedent;  // what a following "it" refers to
   bool has_antecedent = false;
-  bool failed = false;  // some noun phrase grounds to nothing
+  std::vector<NpGrounding> all;  // every object of the clause: what "them" refers to
+  bool failed = false;           // some noun phrase grounds to nothing
 };
 
 ClauseResult PlanClause(const Clause& clause, const Grounder& grounder,
-                        const NpGrounding* antecedent, const std::set<int64_t>& excluded) {
+                        const NpGrounding* antecedent, const std::vector<NpGrounding>& previous,
+                        const std::set<int64_t>& excluded) {
   ClauseResult out;
   if (clause.action == Action::kStop) {
     PlanStep step;
@@ -417,9 +419,32 @@ ClauseResult PlanClause(const Clause& clause, const Grounder& grounder,
     return out;
   }
   std::vector<NpGrounding> objects;
+  std::vector<NounPhrase> phrases;  // one per grounding
   for (const NounPhrase& np : clause.objects) {
+    if (np.pronoun && previous.size() > 1) {
+      if (np.plural) {
+        // "pick up the red crate and the engine crate and put them on the truck"
+        for (const NpGrounding& g : previous) {
+          objects.push_back(g);
+          phrases.push_back(np);
+        }
+      } else {
+        // "... and put it on the truck": which of them?
+        std::vector<Candidate> which;
+        for (const NpGrounding& g : previous) {
+          if (g.status == GroundingStatus::kOk) which.push_back(g.object);
+        }
+        objects.push_back(which.size() > 1
+                              ? Ambiguous(which, "one", "\"" + np.text + "\" after several objects")
+                              : grounder.Ground(np, antecedent, excluded));
+        phrases.push_back(np);
+      }
+      continue;
+    }
     objects.push_back(grounder.Ground(np, antecedent, excluded));
+    phrases.push_back(np);
   }
+  out.all = objects;
   if (!objects.empty()) {
     out.antecedent = objects.back();
     out.has_antecedent = true;
@@ -437,7 +462,7 @@ ClauseResult PlanClause(const Clause& clause, const Grounder& grounder,
     const NpGrounding& g = objects[i];
     PlanStep step;
     step.action = clause.action;
-    step.expression = clause.objects[i].text;
+    step.expression = phrases[i].text;
     step.status = g.status;
     step.relation = g.relation;
     step.landmark = g.landmark;
@@ -648,18 +673,20 @@ Plan MakePlan(std::string_view command, const std::vector<WorldObject>& objects,
   }
   NpGrounding antecedent = context;
   bool has_antecedent = has_context;
+  std::vector<NpGrounding> previous;  // the objects of the clause before
   for (const ParsedClause& pc : parsed->clauses) {
     if (pc.readings.front().negated) continue;
     std::vector<ClauseResult> results;
     for (const Clause& reading : pc.readings) {
-      results.push_back(
-          PlanClause(reading, grounder, has_antecedent ? &antecedent : nullptr, excluded));
+      results.push_back(PlanClause(reading, grounder, has_antecedent ? &antecedent : nullptr,
+                                   previous, excluded));
     }
     ClauseResult r = ChooseReading(results, pc.text);
     for (PlanStep& s : r.steps) plan.steps.push_back(s);
     if (r.has_antecedent) {
       antecedent = r.antecedent;
       has_antecedent = true;
+      previous = r.all;
     }
   }
   if (plan.steps.empty()) {
