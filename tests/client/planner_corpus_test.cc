@@ -2,7 +2,8 @@
 // corpus's fixed world (names, world estimates, image positions) and compared with the plan
 // expected. Prints, for each part (tuning, held-out): correct, ambiguous when it should not be,
 // refused when it should have acted, confident-wrong (status ok with a wrong plan), and other
-// misses. Fails below 95% correct on either part or on any confident-wrong plan.
+// misses. Fails below a part's minimum (95% unless its "part" line says "min P") or on any
+// confident-wrong plan anywhere.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -44,6 +45,7 @@ struct Case {
 struct Corpus {
   std::vector<WorldObject> objects;
   std::vector<Case> cases;
+  std::map<std::string, double> min_correct;  // per part, percent ("part NAME [min P]")
 };
 
 Corpus LoadCorpus(const std::string& path) {
@@ -84,8 +86,14 @@ Corpus LoadCorpus(const std::string& path) {
       corpus.objects.push_back(o);
       continue;
     }
-    if (line.rfind("part ", 0) == 0) {
-      part = Trim(line.substr(5));
+        if (line.rfind("part ", 0) == 0) {
+      std::istringstream f(line.substr(5));
+      std::string word;
+      double min = 95.0;
+      f >> part >> word;
+      if (word == "min") f >> min;
+      EXPECT_FALSE(f.fail() && word == "min") << "line " << n << ": bad part line";
+      corpus.min_correct[part] = min;
       continue;
     }
     if (line.rfind("context ", 0) == 0) {
@@ -236,8 +244,8 @@ TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
               << " ambiguous when they should not be, " << t.refused
               << " refused when they should have acted, " << t.wrong << " confident-wrong, "
               << t.other << " other misses\n";
-    wrong += t.wrong;
-    EXPECT_GE(100.0 * t.correct / std::max(1, t.total), 95.0) << part;
+        wrong += t.wrong;
+    EXPECT_GE(100.0 * t.correct / std::max(1, t.total), corpus.min_correct.at(part)) << part;
   }
   ASSERT_TRUE(tallies.count("heldout") && tallies.count("tuning"));
   EXPECT_GE(tallies["heldout"].total, 100);
