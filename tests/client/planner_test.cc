@@ -352,6 +352,31 @@ TEST(MakePlan, NamesThatSayASideOrANumberWinOverPositions) {
   EXPECT_EQ(MakePlan("pick up box 3", world).status, "unknown");
 }
 
+TEST(MakePlan, ThemIsEveryObjectItAfterSeveralIsAQuestion) {
+  const auto world = IssueWorld(true);
+  Plan plan = MakePlan(
+      "pick up the red crate and the engine crate and put them next to the generator", world);
+  EXPECT_EQ(plan.status, "ok");
+  EXPECT_EQ(Steps(plan),
+            "pick_up red crate; pick_up engine crate; put red crate -> generator; "
+            "put engine crate -> generator");
+  plan = MakePlan("pick up the red crate and the engine crate and put it next to the generator",
+                  world);
+  EXPECT_EQ(plan.status, "ambiguous");
+}
+
+TEST(MakePlan, ACorrectionReplacesWhatCameBefore) {
+  const auto world = IssueWorld(true);
+  EXPECT_EQ(Steps(MakePlan("pick up the red crate, no, the engine crate", world)),
+            "pick_up engine crate");
+  EXPECT_EQ(Steps(MakePlan("pick up the red crate. No, pick up the engine crate.", world)),
+            "pick_up engine crate");
+  EXPECT_EQ(Steps(MakePlan("go to the generator before picking up the red crate", world)),
+            "go_to generator; pick_up red crate");
+  EXPECT_EQ(Steps(MakePlan("pick up the red crate after going to the generator", world)),
+            "go_to generator; pick_up red crate");
+}
+
 TEST(MakePlan, HostileInputIsBoundedAndNeverInventsObjects) {
   const auto world = IssueWorld(true);
   // Too long: refused at once.
