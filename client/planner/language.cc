@@ -1322,13 +1322,15 @@ std::vector<std::string> SupportedPhrasings() {
           "move X [to|next to|... Y] / push X",
           "put X on|in|onto|into|next to|... Y / place X on Y / drop X at Y / load X onto Y",
           "stop / halt / cancel / never mind",
-          "X and Y may carry a relation with its own landmark: next to, near, by, beside, left of,"
-          " right of, in front of, behind, on, under (\"the crate next to the generator\"), or"
-          " \"on the left\" / \"on the right\"; and exclusions (\"the crate, not the red one\")",
-          "clauses chain with \"and then\", \"then\", \", and\" (\"go to X and then pick up Y\");"
-          " \"it\" / \"that one\" is the previous clause's object",
-          "\"don't ...\" / \"not X\" is refused, never acted on; \"bot,\", \"please\", \"could "
-          "you\" are ignored"};
+          "X, Y may have a relation with its own landmark: next to, near, by, beside, left of,",
+          "  right of, in front of, behind, on, under, closest to (\"the crate next to the",
+          "  generator\"), or \"on the left\" / \"on the right\"; exclusions (\"the crate, not",
+          "  the red one\"); alternatives (\"X or Y\": a question); corrections (\"X, no, Y\")",
+          "clauses chain with \"and then\", \"then\", \", and\", \"before\", \"after\"; \"it\" / "
+          "\"that",
+          "  one\" is the previous clause's object, \"them\" all of its objects",
+          "\"don't ...\" / \"not X\" is refused, never acted on, and rules X out of the rest;",
+          "  \"bot,\", \"please\", \"could you\", \"thanks\" are ignored"};
 }
 
 // A noun phrase, not a sentence the grammar does not know ("before you go to X").

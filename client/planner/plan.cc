@@ -99,7 +99,6 @@ class Grounder {
       if (antecedent != nullptr) return *antecedent;
       return Unknown("\"" + np.text + "\" refers to no object yet: name the object");
     }
-    const std::string said = np.Describe();
     if (!np.unsupported.empty()) {
       return Unknown("\"" + np.unsupported + "\" is not understood (\"" + np.text +
                      "\"): name the object, or say next to / left of / in front of ...");
@@ -180,7 +179,6 @@ class Grounder {
                         : Related(np, lexical, landmark);
     g.relation = np.relation;
     if (has_landmark) g.landmark = landmark.object;
-    (void)said;
     return g;
   }
 
@@ -341,7 +339,6 @@ class Grounder {
       scored.push_back({c, r, std::isnan(r) ? kNaN : c.score * r});
     }
     const std::string rel = std::string(np.relation_negated ? "not " : "") + np.relation_words;
-    const std::string what = "\"" + np.text + "\" " + rel + " the " + landmark.object.name;
     if (scored.size() == 1) {
       const Scored& s = scored[0];
       if (std::isnan(s.relation)) return Ok(s.c, {s.c});  // the only one: the relation is moot
@@ -382,7 +379,6 @@ class Grounder {
       return Ambiguous(close, np.text,
                        "as " + rel + " the " + landmark.object.name + " as each other");
     }
-    (void)what;
     return Ok(ranked[0], ranked);
   }
 
