@@ -134,6 +134,13 @@ struct Template {
 const std::vector<Template>& Templates() {
   static const std::vector<Template> kTemplates = {
       // where is
+      {"where is X at", Action::kWhereIs},
+      {"where did X go", Action::kWhereIs},
+      {"where has X gone", Action::kWhereIs},
+      {"where have X gone", Action::kWhereIs},
+      {"where might X be", Action::kWhereIs},
+      {"where could X be", Action::kWhereIs},
+      {"where would X be", Action::kWhereIs},
       {"where is X", Action::kWhereIs},
       {"where are X", Action::kWhereIs},
       {"where was X", Action::kWhereIs},
@@ -156,6 +163,12 @@ const std::vector<Template>& Templates() {
       {"have you found X", Action::kWhereIs},
       {"did you see X", Action::kWhereIs},
       {"did you find X", Action::kWhereIs},
+      {"did you spot X", Action::kWhereIs},
+      {"have you noticed X", Action::kWhereIs},
+      {"is X around", Action::kWhereIs},
+      {"is X nearby", Action::kWhereIs},
+      {"is X here", Action::kWhereIs},
+      {"are X around", Action::kWhereIs},
       {"any idea where X is", Action::kWhereIs},
       {"any idea where X are", Action::kWhereIs},
       {"where did i leave X", Action::kWhereIs},
@@ -185,6 +198,16 @@ const std::vector<Template>& Templates() {
       {"move over to X", Action::kGoTo},
       {"navigate to X", Action::kGoTo},
       {"head over to X", Action::kGoTo},
+      {"head down to X", Action::kGoTo},
+      {"head up to X", Action::kGoTo},
+      {"go down to X", Action::kGoTo},
+      {"get over to X", Action::kGoTo},
+      {"come over to X", Action::kGoTo},
+      {"run over to X", Action::kGoTo},
+      {"pop over to X", Action::kGoTo},
+      {"nip over to X", Action::kGoTo},
+      {"drive down to X", Action::kGoTo},
+      {"make your way to X", Action::kGoTo},
       {"head back to X", Action::kGoTo},
       {"head to X", Action::kGoTo},
       {"head for X", Action::kGoTo},
@@ -208,6 +231,9 @@ const std::vector<Template>& Templates() {
       {"wait next to X", Action::kGoTo},
       {"meet me at X", Action::kGoTo},
       {"visit X", Action::kGoTo},
+      {"go fetch X", Action::kBring},
+      {"go bring X", Action::kBring},
+      {"go find X", Action::kFind},
       // find
       {"look for X", Action::kFind},
       {"search for X", Action::kFind},
@@ -236,6 +262,18 @@ const std::vector<Template>& Templates() {
       {"go get me X", Action::kBring},
       {"give me X", Action::kBring},
       {"hand me X", Action::kBring},
+      {"i need X at Y", Action::kBring},
+      {"we need X at Y", Action::kBring},
+      {"we will need X at Y", Action::kBring},
+      {"i will need X at Y", Action::kBring},
+      {"need X at Y", Action::kBring},
+      {"i am gonna need X", Action::kBring},
+      {"i am going to need X", Action::kBring},
+      {"we are gonna need X", Action::kBring},
+      {"we are going to need X", Action::kBring},
+      {"i will need X", Action::kBring},
+      {"we will need X", Action::kBring},
+      {"need X", Action::kBring},
       {"i need X", Action::kBring},
       {"we need X", Action::kBring},
       {"i want X", Action::kBring},
@@ -280,6 +318,11 @@ const std::vector<Template>& Templates() {
       {"throw X PREP Y", Action::kPut},
       {"toss X PREP Y", Action::kPut},
       {"dump X PREP Y", Action::kPut},
+      {"pop X PREP Y", Action::kPut},
+      {"stick X PREP Y", Action::kPut},
+      {"chuck X PREP Y", Action::kPut},
+      {"shove X PREP Y", Action::kPut},
+      {"bung X PREP Y", Action::kPut},
       {"put down X", Action::kPut},
       {"put X down", Action::kPut},
       {"set X down", Action::kPut},
@@ -298,6 +341,8 @@ const std::vector<Template>& Templates() {
       {"take X", Action::kPickUp},
       {"get X", Action::kPickUp},
       {"pick X", Action::kPickUp},
+      // Terse: "robot go forklift". Last, and not before a verb or a direction (ReadClause).
+      {"go X", Action::kGoTo},
   };
   return kTemplates;
 }
@@ -453,6 +498,10 @@ const std::vector<RelationPhrase>& RelationPhrases() {
         {{"nearest", "to"}, Relation::kNear},
         {{"near", "to"}, Relation::kNear},
         {{"adjacent", "to"}, Relation::kNear},
+        {{"furthest", "away", "from"}, Relation::kNear},
+        {{"farthest", "away", "from"}, Relation::kNear},
+        {{"furthest", "from"}, Relation::kNear},
+        {{"farthest", "from"}, Relation::kNear},
         {{"nearest"}, Relation::kNear},
         {{"closest"}, Relation::kNear},
         {{"near"}, Relation::kNear},
@@ -701,7 +750,9 @@ NounPhrase ParseNp(Words words, int depth) {
         }
         np.relation = r.relation;
         np.relation_words = JoinWords(r.words);
-        np.superlative = r.words.front() == "closest" || r.words.front() == "nearest";
+        np.superlative = r.words.front() == "closest" || r.words.front() == "nearest" ||
+                         r.words.front() == "furthest" || r.words.front() == "farthest";
+        np.superlative_far = r.words.front() == "furthest" || r.words.front() == "farthest";
         np.landmark.push_back(ParseNp(landmark, depth + 1));
         break;
       }
@@ -886,6 +937,8 @@ void StripPoliteness(Words* words) {
                                                {"after", "that"},
                                                {"afterwards"},
                                                {"just"},
+                                               {"you"},
+                                               {"to"},
                                                {"carefully"},
                                                {"slowly"},
                                                {"gently"},
@@ -1027,6 +1080,14 @@ void NormalizeVerb(Words* words) {
 }
 
 bool IsStop(const Words& words) {
+  // "halt halt", "stop stop", "whoa whoa wait".
+  static const std::set<std::string> kStopWords = {"stop", "halt", "freeze", "whoa", "woah"};
+  if (!words.empty() &&
+      std::all_of(words.begin(), words.end(),
+                  [](const std::string& w) { return kStopWords.count(w) > 0 || w == "wait"; }) &&
+      kStopWords.count(words.front())) {
+    return true;
+  }
   // "stop the robot", "stop picking up the crate", "stop moving now".
   if (words.size() >= 2 && words[0] == "stop") {
     const std::string& w = words[1];
@@ -1174,6 +1235,16 @@ std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* er
     Words verb;
     for (const std::string& tok : pattern) {
       if (tok != "X" && tok != "Y" && tok != "PREP") verb.push_back(tok);
+    }
+    if (templates[t].pattern == std::string("go X")) {
+      static const std::set<std::string> kNotAnObject = {
+          "left",   "right",  "forward",  "forwards", "back", "backwards", "home", "up",
+          "down",   "away",   "there",    "here",     "next", "to",        "near", "by",
+          "behind", "around", "straight", "ahead",    "on",   "in",        "out",  "over"};
+      if (words.size() < 2 || Contains(kNotAnObject, words[1]) ||
+          Contains(ClauseStarters(), words[1])) {
+        continue;
+      }
     }
     for (const Captures& cap : matches) {
       Clause c;

@@ -54,6 +54,7 @@ struct NounPhrase {
   Relation relation = Relation::kNone;
   bool relation_negated = false;         // "the crate that is not next to the generator"
   bool superlative = false;              // "the crate closest to ...": the nearest, however far
+  bool superlative_far = false;          // "the pallet furthest from ...": the farthest
   std::string relation_words;            // as said: "next to", "to the left of"
   std::vector<NounPhrase> landmark;      // 0 or 1: the relation's landmark
   std::vector<NounPhrase> excluded;      // "not the engine crate", "other than the red one"

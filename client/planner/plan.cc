@@ -305,10 +305,25 @@ class Grounder {
       return Ambiguous(lexical, np.text,
                        "their distances to the " + landmark.object.name + " are not known");
     }
-    std::stable_sort(by_distance.begin(), by_distance.end(),
-                     [](const auto& a, const auto& b) { return a.first < b.first; });
+    const bool far = np.superlative_far;
+    std::stable_sort(by_distance.begin(), by_distance.end(), [far](const auto& a, const auto& b) {
+      return far ? a.first > b.first : a.first < b.first;
+    });
     const double d1 = by_distance[0].first, d2 = by_distance[1].first;
     const double gap = in_image ? 0.5 : 1.0;  // object sizes or metres
+    if (far) {
+      // The farthest must be clearly farther: 1.5 times the next, and by the gap.
+      if (d1 < 1.5 * d2 || d1 - d2 < gap) {
+        std::vector<Candidate> close;
+        for (const auto& [d, c] : by_distance) {
+          if (d * 1.5 > d1 || d1 - d < gap) close.push_back(c);
+        }
+        return Ambiguous(close, np.text, "about as far from the " + landmark.object.name);
+      }
+      std::vector<Candidate> ranked;
+      for (const auto& [d, c] : by_distance) ranked.push_back(c);
+      return Ok(ranked[0], ranked);
+    }
     if (d2 < 1.5 * d1 || d2 - d1 < gap) {
       std::vector<Candidate> close;
       for (const auto& [d, c] : by_distance) {
