@@ -320,7 +320,7 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
       {"could you bring me the liqour bottle please", "bring", "liquor bottle", "shelf"},
       {"put it on the chicken graffitti", "put", "chicken graffiti", "hall"},
   };
-    // --context carries "it" from one call to the next: the put's "it" is the liquor bottle.
+  // --context carries "it" from one call to the next: the put's "it" is the liquor bottle.
   const std::string context = tmp_ + "/plan.ctx";
   for (const Command& c : commands) {
     const json plan = Plan({"--context", context}, c.text, 0);
@@ -343,7 +343,7 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
               << last.at("centroid")[1].get<double>() << ")\n";
   }
 
-    {
+  {
     const json put = Plan({"--context", context}, "put it on the old man graffiti", 0);
     EXPECT_EQ(put.at("carried").at("name"), "liquor bottle") << put.dump();
     EXPECT_EQ(put.at("steps").size(), 1u);

@@ -86,7 +86,7 @@ Corpus LoadCorpus(const std::string& path) {
       corpus.objects.push_back(o);
       continue;
     }
-        if (line.rfind("part ", 0) == 0) {
+    if (line.rfind("part ", 0) == 0) {
       std::istringstream f(line.substr(5));
       std::string word;
       double min = 95.0;
@@ -244,7 +244,7 @@ TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
               << " ambiguous when they should not be, " << t.refused
               << " refused when they should have acted, " << t.wrong << " confident-wrong, "
               << t.other << " other misses\n";
-        wrong += t.wrong;
+    wrong += t.wrong;
     EXPECT_GE(100.0 * t.correct / std::max(1, t.total), corpus.min_correct.at(part)) << part;
   }
   ASSERT_TRUE(tallies.count("heldout") && tallies.count("tuning"));
