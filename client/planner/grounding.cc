@@ -12,13 +12,13 @@ namespace {
 // Words that carry no identity ("the pallet of tires" = "tire pallet").
 const std::set<std::string>& FillerWords() {
   static const std::set<std::string> words = {
-      "a",     "an",    "the",    "of",   "some",   "that",    "this",    "these",    "those",
-      "my",    "your",  "our",    "its",  "their",  "please",  "one",     "thing",    "object",
-      "for",   "to",    "there",  "here", "over",   "again",   "now",     "me",       "and",
-      "just",  "any",   "kind",   "sort", "item",   "called",  "named",   "which",    "is",
-      "are",   "was",   "were",   "you",  "u",      "we",      "us",      "him",      "her",
-      "them",  "all",   "yonder", "last", "seen",   "located", "sitting", "standing", "lying",
-      "stuff", "other", "both",   "all",  "either", "number"};
+      "a",     "an",    "the",    "of",   "some",   "that",    "this",      "these",    "those",
+      "my",    "your",  "our",    "its",  "their",  "please",  "one",       "thing",    "object",
+      "for",   "to",    "there",  "here", "over",   "again",   "now",       "me",       "and",
+      "just",  "any",   "kind",   "sort", "item",   "called",  "named",     "which",    "is",
+      "are",   "was",   "were",   "you",  "u",      "we",      "us",        "him",      "her",
+      "them",  "all",   "yonder", "last", "seen",   "located", "sitting",   "standing", "lying",
+      "stuff", "other", "both",   "all",  "either", "number",  "whichever", "whatever"};
   return words;
 }
 

@@ -135,6 +135,14 @@ const std::vector<Template>& Templates() {
   static const std::vector<Template> kTemplates = {
       // where is
       {"where is X at", Action::kWhereIs},
+      {"whereabouts is X", Action::kWhereIs},
+      {"where abouts is X", Action::kWhereIs},
+      {"whereabouts are X", Action::kWhereIs},
+      {"where did you leave X", Action::kWhereIs},
+      {"have you come across X", Action::kWhereIs},
+      {"have you got eyes on X", Action::kWhereIs},
+      {"know where X is", Action::kWhereIs},
+      {"which X", Action::kWhereIs},
       {"where did X go", Action::kWhereIs},
       {"where has X gone", Action::kWhereIs},
       {"where have X gone", Action::kWhereIs},
@@ -232,6 +240,7 @@ const std::vector<Template>& Templates() {
       {"meet me at X", Action::kGoTo},
       {"visit X", Action::kGoTo},
       {"go fetch X", Action::kBring},
+      {"retrieve X", Action::kBring},
       {"go bring X", Action::kBring},
       {"go find X", Action::kFind},
       // find
@@ -319,6 +328,10 @@ const std::vector<Template>& Templates() {
       {"toss X PREP Y", Action::kPut},
       {"dump X PREP Y", Action::kPut},
       {"pop X PREP Y", Action::kPut},
+      {"offload X PREP Y", Action::kPut},
+      {"lift X onto Y", Action::kPut},
+      {"lift X into Y", Action::kPut},
+      {"lift X on to Y", Action::kPut},
       {"stick X PREP Y", Action::kPut},
       {"chuck X PREP Y", Action::kPut},
       {"shove X PREP Y", Action::kPut},
@@ -341,6 +354,7 @@ const std::vector<Template>& Templates() {
       {"take X", Action::kPickUp},
       {"get X", Action::kPickUp},
       {"pick X", Action::kPickUp},
+      {"unload X", Action::kPickUp},
       // Terse: "robot go forklift". Last, and not before a verb or a direction (ReadClause).
       {"go X", Action::kGoTo},
   };
@@ -554,10 +568,11 @@ const std::vector<RelationPhrase>& AbsolutePhrases() {
 // Words between the head and its relation that only introduce it ("the crate *that is* next to").
 const std::set<std::string>& RelativeMarkers() {
   static const std::set<std::string> words = {
-      "that",      "which",    "who",   "is",     "are",    "was",       "were",   "sitting",
-      "located",   "standing", "lying", "placed", "parked", "kept",      "stored", "just",
-      "currently", "now",      "right", "one",    "there",  "somewhere", "thats",  ",",
-      "the",       "stands",   "sits",  "lies",   "you",    "saw",       "seen",   "left"};
+      "that",    "which",   "who",       "is",       "are",       "was",    "were",
+      "sitting", "located", "standing",  "lying",    "placed",    "parked", "kept",
+      "stored",  "just",    "whichever", "whatever", "currently", "now",    "right",
+      "one",     "there",   "somewhere", "thats",    ",",         "the",    "stands",
+      "sits",    "lies",    "you",       "saw",      "seen",      "left"};
   return words;
 }
 
@@ -695,7 +710,15 @@ NounPhrase ParseNp(Words words, int depth) {
   for (size_t i = 0; i < words.size(); ++i) {
     if ((words[i] == "nearest" || words[i] == "closest") &&
         (i + 1 >= words.size() || words[i + 1] != "to") && !HasNamingWord(Slice(words, 0, i))) {
+      // "the closest crate to the generator" is "the crate closest to the generator".
+      const std::string superlative = words[i];
       words.erase(words.begin() + static_cast<std::ptrdiff_t>(i));
+      for (size_t j = i; j < words.size(); ++j) {
+        if (words[j] == "to") {
+          words.insert(words.begin() + static_cast<std::ptrdiff_t>(j), superlative);
+          break;
+        }
+      }
       break;
     }
   }
@@ -753,6 +776,14 @@ NounPhrase ParseNp(Words words, int depth) {
         np.superlative = r.words.front() == "closest" || r.words.front() == "nearest" ||
                          r.words.front() == "furthest" || r.words.front() == "farthest";
         np.superlative_far = r.words.front() == "furthest" || r.words.front() == "farthest";
+        // "the barrel to the right of the blue one": the blue barrel.
+        std::string noun;
+        for (const std::string& w : head) {
+          if (!Contains(EmptyHeadWords(), w) && !Contains(RelativeMarkers(), w)) noun = w;
+        }
+        for (std::string& w : landmark) {
+          if (w == "one" && !noun.empty() && HasNamingWord(landmark)) w = noun;
+        }
         np.landmark.push_back(ParseNp(landmark, depth + 1));
         break;
       }
@@ -895,6 +926,18 @@ void StripPoliteness(Words* words) {
                                                {"would", "you", "be", "able", "to"},
                                                {"if", "you", "could"},
                                                {"if", "you", "can"},
+                                               {"when", "you", "get", "a", "chance"},
+                                               {"when", "you", "have", "a", "moment"},
+                                               {"when", "you", "have", "a", "minute"},
+                                               {"would", "it", "be", "possible", "to"},
+                                               {"is", "it", "possible", "to"},
+                                               {"i", "was", "wondering", "if", "you", "could"},
+                                               {"i", "wonder", "if", "you", "could"},
+                                               {"it", "would", "be", "great", "if", "you", "could"},
+                                               {"it", "would", "be", "great", "if", "you"},
+                                               {"do", "you", "happen", "to"},
+                                               {"i", "would", "love", "it", "if", "you"},
+                                               {"any", "chance", "you", "could"},
                                                {"are", "you", "able", "to"},
                                                {"can", "you"},
                                                {"could", "you"},
@@ -1023,54 +1066,36 @@ void StripPoliteness(Words* words) {
 // "picking up" -> "pick up", "pik" -> "pick": the first word of a clause.
 void NormalizeVerb(Words* words) {
   if (words->empty()) return;
-  static const std::map<std::string, std::string> kForms = {{"picking", "pick"},
-                                                            {"going", "go"},
-                                                            {"bringing", "bring"},
-                                                            {"fetching", "fetch"},
-                                                            {"moving", "move"},
-                                                            {"grabbing", "grab"},
-                                                            {"getting", "get"},
-                                                            {"putting", "put"},
-                                                            {"taking", "take"},
-                                                            {"finding", "find"},
-                                                            {"heading", "head"},
-                                                            {"driving", "drive"},
-                                                            {"looking", "look"},
-                                                            {"placing", "place"},
-                                                            {"dropping", "drop"},
-                                                            {"stopping", "stop"},
-                                                            {"lifting", "lift"},
-                                                            {"carrying", "carry"},
-                                                            {"locating", "locate"},
-                                                            {"navigating", "navigate"},
-                                                            {"searching", "search"},
-                                                            {"collecting", "collect"},
-                                                            {"delivering", "deliver"},
-                                                            {"pushing", "push"},
-                                                            {"shifting", "shift"},
-                                                            {"pik", "pick"},
-                                                            {"pikc", "pick"},
-                                                            {"pcik", "pick"},
-                                                            {"pic", "pick"},
-                                                            {"grap", "grab"},
-                                                            {"brign", "bring"},
-                                                            {"brng", "bring"},
-                                                            {"fecth", "fetch"},
-                                                            {"dirve", "drive"},
-                                                            {"mvoe", "move"},
-                                                            {"mov", "move"},
-                                                            {"stpo", "stop"},
-                                                            {"sotp", "stop"},
-                                                            {"goto", "go"},
-                                                            {"bringme", "bring"},
-                                                            {"nagivate", "navigate"},
-                                                            {"navigte", "navigate"},
-                                                            {"wher", "where"},
-                                                            {"were", "where"},
-                                                            {"whre", "where"},
-                                                            {"fnd", "find"},
-                                                            {"locat", "locate"},
-                                                            {"pick-up", "pick"}};
+  static const std::map<std::string, std::string> kForms = {
+      {"picking", "pick"},       {"going", "go"},
+      {"bringing", "bring"},     {"fetching", "fetch"},
+      {"moving", "move"},        {"grabbing", "grab"},
+      {"getting", "get"},        {"putting", "put"},
+      {"taking", "take"},        {"finding", "find"},
+      {"heading", "head"},       {"driving", "drive"},
+      {"looking", "look"},       {"placing", "place"},
+      {"dropping", "drop"},      {"stopping", "stop"},
+      {"lifting", "lift"},       {"carrying", "carry"},
+      {"locating", "locate"},    {"navigating", "navigate"},
+      {"searching", "search"},   {"collecting", "collect"},
+      {"delivering", "deliver"}, {"pushing", "push"},
+      {"shifting", "shift"},     {"brought", "bring"},
+      {"picked", "pick"},        {"moved", "move"},
+      {"took", "take"},          {"fetched", "fetch"},
+      {"grabbed", "grab"},       {"went", "go"},
+      {"found", "find"},         {"located", "locate"},
+      {"pik", "pick"},           {"pikc", "pick"},
+      {"pcik", "pick"},          {"pic", "pick"},
+      {"grap", "grab"},          {"brign", "bring"},
+      {"brng", "bring"},         {"fecth", "fetch"},
+      {"dirve", "drive"},        {"mvoe", "move"},
+      {"mov", "move"},           {"stpo", "stop"},
+      {"sotp", "stop"},          {"goto", "go"},
+      {"bringme", "bring"},      {"nagivate", "navigate"},
+      {"navigte", "navigate"},   {"wher", "where"},
+      {"were", "where"},         {"whre", "where"},
+      {"fnd", "find"},           {"locat", "locate"},
+      {"pick-up", "pick"}};
   auto it = kForms.find(words->front());
   if (it != kForms.end()) {
     // "were" is a verb too ("were you ..."): only as "where" when "is/are" does not follow.
@@ -1112,6 +1137,7 @@ bool IsStop(const Words& words) {
                                             {"stop", "stop", "stop"},
                                             {"emergency", "stop"},
                                             {"hold", "on"},
+                                            {"stop", "right", "there"},
                                             {"wait", "there"},
                                             {"wait", "here"},
                                             {"stay", "there"},
@@ -1281,7 +1307,8 @@ std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* er
     error->clear();
     // A template with a preposition ("move X next to Y") may also be read as the same verb
     // without one, the relation then describing the object ("move [the crate next to Y]").
-    if (std::find(pattern.begin(), pattern.end(), "PREP") != pattern.end()) {
+    if (std::find(pattern.begin(), pattern.end(), "PREP") != pattern.end() &&
+        templates[t].action == Action::kMove) {
       for (size_t u = t + 1; u < templates.size(); ++u) {
         const Words other = Split(templates[u].pattern);
         if (other.front() != pattern.front() ||
@@ -1485,12 +1512,22 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       }
     }
     NormalizeVerb(&words);
+    // "leave the red crate alone", "stay away from X", "avoid X": negations of acting on X.
+    if (words.size() > 2 && words.front() == "leave" && words.back() == "alone") {
+      words = Slice(words, 0, words.size() - 1);
+      negated = true;
+    } else if (StartsWith(words, 0, {"stay", "away", "from"}) ||
+               StartsWith(words, 0, {"keep", "away", "from"})) {
+      words = Slice(words, 2, words.size());
+      negated = true;
+    } else if (words.size() > 1 && words.front() == "avoid") {
+      negated = true;
+    }
     if (words.empty() || IsOnlyPoliteness(words)) continue;
     static const std::vector<Words> kInterjections = {
-        {"no", "wait"}, {"oh", "wait"},          {"wait", "no"},
-        {"hang", "on"}, {"wait", "a", "second"}, {"i", "repeat"},
-        {"i", "said"},  {"please", "listen"},    {"listen"},
-        {"look"}};
+        {"no", "wait"},          {"oh", "wait"},  {"wait", "no"}, {"hang", "on"},
+        {"wait", "a", "second"}, {"i", "repeat"}, {"i", "said"},  {"whatever", "you", "do"},
+        {"please", "listen"},    {"listen"},      {"look"}};
     if (std::find(kInterjections.begin(), kInterjections.end(), clauses[k]) !=
         kInterjections.end()) {
       continue;
