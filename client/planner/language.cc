@@ -1242,6 +1242,18 @@ bool EndsDangling(const Words& words) {
   return !words.empty() && Contains(kWords, words.back());
 }
 
+// "need [to go to the forklift]": a verb inside what should be a noun phrase.
+bool HoldsAVerb(const Words& words) {
+  static const std::set<std::string> kVerbs = {"go",       "pick",  "bring",   "fetch",
+                                               "move",     "put",   "grab",    "find",
+                                               "navigate", "carry", "deliver", "to"};
+  if (!words.empty() && words.front() == "to") return true;
+  for (size_t i = 0; i < words.size(); ++i) {
+    if (words[i] != "to" && Contains(kVerbs, words[i])) return true;
+  }
+  return false;
+}
+
 std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* error) {
   std::vector<Clause> readings;
   if (IsStop(words)) {
@@ -1279,7 +1291,7 @@ std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* er
       c.negated = negated;
       const Words x = Slice(words, cap.x_begin, cap.x_end);
       c.objects = ParseNpList(x);
-      bool ok = !c.objects.empty() && !EndsDangling(x);
+      bool ok = !c.objects.empty() && !EndsDangling(x) && !HoldsAVerb(x);
       for (const NounPhrase& np : c.objects) ok = ok && NamesSomething(np);
       if (cap.has_y) {
         const Words y = Slice(words, cap.y_begin, cap.y_end);
@@ -1293,7 +1305,7 @@ std::vector<Clause> ReadClause(const Words& words, bool negated, std::string* er
           NounPhrase landmark = d.landmark[0];
           d = landmark;
         }
-        ok = ok && !EndsDangling(y) && NamesSomething(c.destination[0]);
+        ok = ok && !EndsDangling(y) && !HoldsAVerb(y) && NamesSomething(c.destination[0]);
       }
       if (ok) readings.push_back(c);
     }
@@ -1496,8 +1508,22 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         break;
       }
     }
-    StripPoliteness(&words);
+    // "no need to go to the forklift", "you don't have to ...": nothing to do.
     bool negated = false;
+    static const std::vector<Words> kNoNeed = {{"there", "is", "no", "need", "to"},
+                                               {"no", "need", "to"},
+                                               {"no", "need", "for"},
+                                               {"you", "do", "not", "have", "to"},
+                                               {"you", "do", "not", "need", "to"},
+                                               {"no", "need", "to", "bother", "to"}};
+    for (const Words& p : kNoNeed) {
+      if (words.size() > p.size() && StartsWith(words, 0, p)) {
+        words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(p.size()));
+        negated = true;
+        break;
+      }
+    }
+    StripPoliteness(&words);
     if (!IsStop(words)) {
       while (!words.empty()) {
         if (StartsWith(words, 0, {"do", "not"})) {

@@ -685,6 +685,7 @@ Plan MakePlan(std::string_view command, const std::vector<WorldObject>& objects,
   NpGrounding antecedent = context;
   bool has_antecedent = has_context;
   std::vector<NpGrounding> previous;  // the objects of the clause before
+  bool last_was_topic = false;
   for (const ParsedClause& pc : parsed->clauses) {
     if (pc.readings.front().negated) continue;
     std::vector<ClauseResult> results;
@@ -693,12 +694,26 @@ Plan MakePlan(std::string_view command, const std::vector<WorldObject>& objects,
                                    previous, excluded));
     }
     ClauseResult r = ChooseReading(results, pc.text);
-    for (PlanStep& s : r.steps) plan.steps.push_back(s);
+    for (PlanStep& s : r.steps) {
+      // "stop, stop, stop" is one stop.
+      if (s.action == Action::kStop && !plan.steps.empty() &&
+          plan.steps.back().action == Action::kStop) {
+        continue;
+      }
+      plan.steps.push_back(s);
+    }
+    const bool topic = pc.readings.front().action == Action::kTopic;
     if (r.has_antecedent) {
       antecedent = r.antecedent;
       has_antecedent = true;
-      previous = r.all;
+      // "first the red crate, then the engine crate, pick them up": topics in a row add up.
+      if (topic && last_was_topic) {
+        previous.insert(previous.end(), r.all.begin(), r.all.end());
+      } else {
+        previous = r.all;
+      }
     }
+    last_was_topic = topic;
   }
   if (plan.steps.empty()) {
     plan.status = plan.refused.empty() ? "not_understood" : "refused";
