@@ -22,7 +22,7 @@ if(REACQ_WERROR)
   list(APPEND REACQ_WARNINGS -Werror)
 endif()
 
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d videoio)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d video videoio)
 find_package(OpenCV 4 QUIET OPTIONAL_COMPONENTS tracking)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(spdlog REQUIRED)

@@ -6,14 +6,22 @@ reacq_library(reacq_geometry SOURCES geometry/polygon.cc geometry/homography.cc
   DEPS reacq_camera opencv_core PRIVATE_DEPS Eigen3::Eigen opencv_imgproc)
 reacq_library(reacq_features SOURCES features/features.cc
   DEPS reacq_geometry opencv_core PRIVATE_DEPS opencv_imgproc opencv_imgcodecs opencv_features2d)
-reacq_library(reacq_matching SOURCES matching/matcher.cc matching/index.cc
+reacq_library(reacq_matching SOURCES matching/matcher.cc matching/index.cc matching/guided.cc
   DEPS reacq_features PRIVATE_DEPS Eigen3::Eigen)
 reacq_library(reacq_model SOURCES model/model.cc model/serialize.cc DEPS reacq_geometry)
 reacq_library(reacq_reasoning SOURCES reasoning/reasoning.cc DEPS reacq_geometry)
 reacq_library(reacq_augmentation SOURCES augmentation/augmentation.cc DEPS reacq_model reacq_reasoning)
+reacq_library(reacq_tracking SOURCES tracking/track.cc DEPS reacq_geometry opencv_core
+  PRIVATE_DEPS opencv_imgproc opencv_video opencv_calib3d)
+# The CSRT track backend needs opencv_contrib's tracking module (libopencv-contrib-dev, which
+# scripts/install-deps.sh installs); without it only the Lucas-Kanade backend exists.
+if(OpenCV_tracking_FOUND AND TARGET opencv_tracking)
+  target_link_libraries(reacq_tracking PRIVATE opencv_tracking)
+  target_compile_definitions(reacq_tracking PRIVATE REACQ_HAVE_CV_TRACKING=1)
+endif()
 reacq_library(reacq_store SOURCES store/memory_store.cc DEPS reacq_model)
 reacq_library(reacq_engine SOURCES engine/options.cc engine/reacquirer.cc
-  DEPS reacq_features reacq_matching reacq_augmentation reacq_store Threads::Threads
+  DEPS reacq_features reacq_matching reacq_augmentation reacq_tracking reacq_store Threads::Threads
   PRIVATE_DEPS spdlog::spdlog)
 
 reacq_library(reacq_viz SOURCES viz/annotate.cc DEPS reacq_geometry PRIVATE_DEPS opencv_imgproc)

@@ -1,5 +1,7 @@
 #include "server/convert.h"
 
+#include <algorithm>
+
 #include <cmath>
 #include <cstring>
 #include <opencv2/imgproc.hpp>
@@ -347,6 +349,7 @@ void DetectionToProto(const Detection& detection, v1::Detection* out) {
   out->set_view_id(detection.view_id);
   out->set_num_inliers(detection.num_inliers);
   out->set_num_matches(detection.num_matches);
+  out->set_source(detection.source == DetectionSource::kTracked ? v1::TRACKED : v1::REACQUIRED);
 }
 
 void ViewAddedToProto(const ViewAdded& added, const std::string& name, v1::ViewAdded* out) {
@@ -398,12 +401,17 @@ void SummaryToProto(const ObjectSummary& summary, v1::ObjectInfo* out) {
   out->set_num_views(summary.num_views);
   out->set_num_keypoints(summary.num_keypoints);
   out->set_created_ns(summary.created_ns);
+  out->set_trackable_only(summary.trackable_only);
   if (summary.last_seen) LastSeenToProto(*summary.last_seen, out->mutable_last_seen());
   if (summary.world) WorldToProto(*summary.world, out->mutable_world());
 }
 
-void ObjectToProto(const Object& object, v1::ObjectInfo* out) {
+void ObjectToProto(const Object& object, v1::ObjectInfo* out, int min_model_keypoints) {
   out->Clear();
+  out->set_trackable_only(std::none_of(object.views.begin(), object.views.end(),
+                                       [&](const View& v) {
+                                         return v.num_keypoints() >= min_model_keypoints;
+                                       }));
   out->set_id(object.id);
   out->set_name(object.name);
   out->set_num_views(static_cast<int>(object.views.size()));

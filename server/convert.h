@@ -77,6 +77,7 @@ void ViewToProto(const View& view, v1::ViewInfo* out);
 // An object without its views (lists).
 void SummaryToProto(const ObjectSummary& summary, v1::ObjectInfo* out);
 // An object with a ViewInfo per view.
-void ObjectToProto(const Object& object, v1::ObjectInfo* out);
+// `min_model_keypoints` (the engine's option) decides trackable_only: no view holds as many.
+void ObjectToProto(const Object& object, v1::ObjectInfo* out, int min_model_keypoints);
 
 }  // namespace reacq::server

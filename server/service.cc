@@ -709,7 +709,7 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
     response->set_num_keypoints(result->num_keypoints);
     StatusOr<Object> object = state_->engine->GetObject(result->object_id);
     if (object.ok()) {
-      ObjectToProto(*object, response->mutable_object());
+      ObjectToProto(*object, response->mutable_object(), state_->engine->options().min_model_keypoints);
     } else {  // removed meanwhile by another client: report what was taught
       response->mutable_object()->set_id(result->object_id);
       response->mutable_object()->set_name(result->name);
@@ -742,7 +742,7 @@ grpc::Status ReacquisitionService::QueryByName(grpc::ServerContext* /*context*/,
   if (!summary.ok()) return ToGrpcStatus(summary.status());
   StatusOr<Object> object = state_->engine->GetObject(summary->id);
   if (object.ok()) {
-    ObjectToProto(*object, response);
+    ObjectToProto(*object, response, state_->engine->options().min_model_keypoints);
   } else {
     SummaryToProto(*summary, response);
   }
@@ -777,7 +777,7 @@ grpc::Status ReacquisitionService::GetObject(grpc::ServerContext* /*context*/,
   if (!valid.ok()) return ToGrpcStatus(valid);
   StatusOr<Object> object = state_->engine->GetObject(request->id());
   if (!object.ok()) return ToGrpcStatus(object.status());
-  ObjectToProto(*object, response);
+  ObjectToProto(*object, response, state_->engine->options().min_model_keypoints);
   return grpc::Status::OK;
 }
 
@@ -789,7 +789,7 @@ grpc::Status ReacquisitionService::RenameObject(grpc::ServerContext* context,
   if (status.ok()) status = state_->engine->RenameObject(request->id(), request->new_name());
   if (!status.ok()) return ToGrpcStatus(status);
   StatusOr<Object> object = state_->engine->GetObject(request->id());
-  if (object.ok()) ObjectToProto(*object, response);
+  if (object.ok()) ObjectToProto(*object, response, state_->engine->options().min_model_keypoints);
   spdlog::info("rename: object={} new_name=\"{}\" peer={}", request->id(),
                ForLog(request->new_name()), context->peer());
   return grpc::Status::OK;

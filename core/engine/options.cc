@@ -24,6 +24,7 @@ Status EngineOptions::Check() const {
                            " must be >= 4");
   }
   REACQ_RETURN_IF_ERROR(index.Check());
+  REACQ_RETURN_IF_ERROR(track.Check());
   if (matcher != "exhaustive" && matcher != "index") {
     return InvalidArgument("matcher = '" + matcher + "' must be 'exhaustive' or 'index'");
   }
@@ -45,6 +46,7 @@ EngineOptions EngineOptions::Paper() {
   o.augmentation.d_min_m = 0.5;
   o.confidence.alpha = 1.0 / 12.0;
   o.ransac.seed = 0;
+  o.track.enabled = false;  // the paper has no tracking
   return o;
 }
 
@@ -56,6 +58,7 @@ EngineOptions EngineOptions::Defaults() {
   o.matching.max_distance_ratio = 0.85;  // distinctiveness (look-alikes, repeated texture)
   o.confidence.max_view_size = 150;      // large views keep their confidence under zoom/blur
   o.reasoning.sanity.max_depth_ratio = 2.5;  // no slivers from a few inliers (tld_car)
+  o.track.enabled = true;  // follow objects between reacquisitions (issue 10, docs/TUNING.md)
   return o;
 }
 
@@ -158,6 +161,14 @@ Entry IntEntry(const char* name, const char* description, T EngineOptions::*grou
             (o->*group).*field = static_cast<I>(i);
             return true;
           }};
+}
+
+template <typename T>
+Entry BoolEntry(const char* name, const char* description, T EngineOptions::*group,
+                bool T::*field) {
+  return {name, description,
+          [=](const EngineOptions& o) { return std::string(o.*group.*field ? "true" : "false"); },
+          [=](EngineOptions* o, const std::string& v) { return ParseBool(v, &((o->*group).*field)); }};
 }
 
 Entry TopIntEntry(const char* name, const char* description, int EngineOptions::*field) {
@@ -266,6 +277,83 @@ const std::vector<Entry>& Table() {
       IntEntry("index_branching", "index: children per tree node", &EngineOptions::index,
                &IndexOptions::branching),
       IntEntry("index_depth", "index: tree depth", &EngineOptions::index, &IndexOptions::depth),
+      BoolEntry("track", "follow objects between reacquisitions on consecutive frames of a camera",
+                &EngineOptions::track, &TrackOptions::enabled),
+      IntEntry("track_max_frames", "track: frames reported without a verified detection",
+               &EngineOptions::track, &TrackOptions::max_frames),
+      DoubleEntry("track_max_gap_s", "track: seconds reported without a verified detection",
+                  &EngineOptions::track, &TrackOptions::max_gap_s),
+      DoubleEntry("track_max_step_s",
+                  "track: a camera frame more than this after the track's last frame ends it, s",
+                  &EngineOptions::track, &TrackOptions::max_step_s),
+      {"track_method", "track: how a track predicts: lk (Lucas-Kanade) or csrt (OpenCV CSRT)",
+       [](const EngineOptions& o) { return o.track.method; },
+       [](EngineOptions* o, const std::string& v) {
+         o->track.method = v;
+         return true;
+       }},
+      IntEntry("track_window_px", "track: Lucas-Kanade window, px", &EngineOptions::track,
+               &TrackOptions::window_px),
+      IntEntry("track_pyramid_levels", "track: Lucas-Kanade pyramid levels", &EngineOptions::track,
+               &TrackOptions::pyramid_levels),
+      IntEntry("track_max_points", "track: corner points seeded in the region",
+               &EngineOptions::track, &TrackOptions::max_points),
+      DoubleEntry("track_seed_inset",
+                  "track: corners are sought in the region shrunk to this linear fraction",
+                  &EngineOptions::track, &TrackOptions::seed_inset),
+      IntEntry("track_min_points", "track: points that must survive for a prediction",
+               &EngineOptions::track, &TrackOptions::min_points),
+      DoubleEntry("track_max_fb_error_px", "track: forward-backward error of a kept point, px",
+                  &EngineOptions::track, &TrackOptions::max_fb_error_px),
+      DoubleEntry("track_min_inlier_fraction",
+                  "track: share of the points the per-frame motion must explain",
+                  &EngineOptions::track, &TrackOptions::min_inlier_fraction),
+      {"track_motion", "track: per-frame motion model: similarity, affine or homography",
+       [](const EngineOptions& o) { return o.track.motion; },
+       [](EngineOptions* o, const std::string& v) {
+         o->track.motion = v;
+         return true;
+       }},
+      DoubleEntry("track_max_step_scale", "track: symmetric scale change allowed per frame",
+                  &EngineOptions::track, &TrackOptions::max_step_scale),
+      DoubleEntry("track_min_ncc",
+                  "track: appearance correlation against the last verified detection",
+                  &EngineOptions::track, &TrackOptions::min_ncc),
+      DoubleEntry("track_confidence_half_life_s",
+                  "track: a tracked result's confidence halves every this many seconds",
+                  &EngineOptions::track, &TrackOptions::confidence_half_life_s),
+      BoolEntry("guided", "guided reacquisition near a track's prediction", &EngineOptions::track,
+                &TrackOptions::guided),
+      DoubleEntry("guided_radius_px", "guided: search radius around a predicted feature, px",
+                  &EngineOptions::track, &TrackOptions::guided_radius_px),
+      DoubleEntry("guided_min_similarity", "guided: minimum descriptor dot product",
+                  &EngineOptions::track, &TrackOptions::guided_min_similarity),
+      DoubleEntry("guided_ratio",
+                  "guided: best/second-best distance ratio within the radius (1 = off)",
+                  &EngineOptions::track, &TrackOptions::guided_max_distance_ratio),
+      DoubleEntry("guided_refine_radius_px",
+                  "guided: radius of the refinement around the verified homography, px (0 = off)",
+                  &EngineOptions::track, &TrackOptions::guided_refine_radius_px),
+      DoubleEntry("guided_refine_similarity", "guided: similarity bar of the refinement",
+                  &EngineOptions::track, &TrackOptions::guided_refine_similarity),
+      DoubleEntry("guided_min_iou",
+                  "guided: overlap of a guided hypothesis with the predicted region (IoU)",
+                  &EngineOptions::track, &TrackOptions::guided_min_iou),
+      DoubleEntry("guided_simpler_model",
+                  "guided: report a similarity/affine explaining this share of the inliers",
+                  &EngineOptions::track, &TrackOptions::guided_simpler_model),
+      DoubleEntry("guided_h_min", "guided: minimum scale change for a new view",
+                  &EngineOptions::track, &TrackOptions::guided_h_min),
+      IntEntry("guided_min_inliers_for_new_view", "guided: drift guard, inliers of the source",
+               &EngineOptions::track, &TrackOptions::guided_min_inliers_for_new_view),
+      DoubleEntry("guided_t_c_augment", "guided: drift guard, confidence of the source",
+                  &EngineOptions::track, &TrackOptions::guided_t_c_augment),
+      IntEntry("reacquire_every_n",
+               "full reacquisition every n-th frame while a camera's objects are tracked (1 = all)",
+               &EngineOptions::track, &TrackOptions::reacquire_every_n),
+      BoolEntry("trackable_only",
+                "a gesture with too few keypoints for a model is taught as trackable only",
+                &EngineOptions::track, &TrackOptions::allow_trackable_only),
       {"matcher", "'index' (shared approximate index) or 'exhaustive'",
        [](const EngineOptions& o) { return o.matcher; },
        [](EngineOptions* o, const std::string& v) {

@@ -13,6 +13,7 @@
 #include "core/matching/index.h"
 #include "core/matching/matcher.h"
 #include "core/reasoning/reasoning.h"
+#include "core/tracking/track.h"
 
 namespace reacq {
 
@@ -31,6 +32,8 @@ struct EngineOptions {
   // feature against every frame feature: the definition the index must agree with).
   std::string matcher = "index";
   IndexOptions index;
+  // Tracking between reacquisitions and guided reacquisition (off in the paper preset).
+  TrackOptions track;
 
   Status Check() const;
 

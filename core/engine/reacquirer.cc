@@ -11,7 +11,9 @@
 #include "core/augmentation/augmentation.h"
 #include "core/features/features.h"
 #include "core/geometry/homography.h"
+#include "core/matching/guided.h"
 #include "core/matching/matcher.h"
+#include "core/tracking/track.h"
 
 namespace reacq {
 
@@ -19,6 +21,13 @@ namespace reacq {
 struct Reacquirer::Entry {
   Object object;
   int64_t last_view_counter = 0;    // detect_counter_ when a view was last added
+};
+
+// The short-term tracks of one camera's objects.
+struct Reacquirer::CameraTracks {
+  std::mutex mutex;  // held for a whole Detect of this camera's frame
+  std::map<int64_t, Track> tracks;  // by object id
+  int64_t frames = 0;
 };
 
 namespace {
@@ -65,8 +74,11 @@ Status CheckFrame(const Frame& frame) {
   return Status::Ok();
 }
 
-ObjectSummary Summarise(const Object& o) {
+ObjectSummary Summarise(const Object& o, int min_model_keypoints) {
   ObjectSummary s;
+  s.trackable_only = std::none_of(o.views.begin(), o.views.end(), [&](const View& v) {
+    return v.num_keypoints() >= min_model_keypoints;
+  });
   s.id = o.id;
   s.name = o.name;
   s.num_views = static_cast<int>(o.views.size());
@@ -145,11 +157,27 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
   StatusOr<FeatureSet> features = ExtractFeatures(frame.image, options_.features);
   if (!features.ok()) return features.status();
   const std::vector<int> inside = KeypointsInPolygon(*features, gesture);
+  bool trackable_only = false;
   if (static_cast<int>(inside.size()) < options_.min_model_keypoints) {
-    return FailedPrecondition("the gesture holds " + std::to_string(inside.size()) +
-                              " keypoint(s); a model needs at least " +
-                              std::to_string(options_.min_model_keypoints) +
-                              " (circle a larger or more textured region)");
+    std::string msg = "the gesture holds " + std::to_string(inside.size()) +
+                      " keypoint(s); a model needs at least " +
+                      std::to_string(options_.min_model_keypoints);
+    if (!options_.track.enabled || !options_.track.allow_trackable_only ||
+        teach_options.add_view_to_existing) {
+      return FailedPrecondition(msg + " (circle a larger or more textured region)");
+    }
+    // Too few for a model: it may still be tracked while it stays in view.
+    Track probe;
+    probe.teach_gesture_undistorted = gesture;
+    SeedTrack(&probe, MakeTrackFrame(frame.image, frame.timestamp_ns, options_.track),
+              CameraCalibration{}, Homography::eye(), options_.track);
+    if (static_cast<int>(probe.points.size()) < options_.track.min_points) {
+      return FailedPrecondition(msg + ", and " + std::to_string(probe.points.size()) +
+                                " corner(s) to track (tracking needs " +
+                                std::to_string(options_.track.min_points) +
+                                "): circle a larger or more textured region");
+    }
+    trackable_only = true;
   }
   const FeatureSet selected = SelectFeatures(*features, inside);
 
@@ -225,37 +253,171 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
   result.num_views = 1;
   spdlog::info("teach: object {} '{}' from camera '{}' ({} keypoints)", o.id, o.name,
                o.views[0].camera_id, result.num_keypoints);
+  result.trackable_only = trackable_only;
+  if (trackable_only) {
+    spdlog::info("teach: object {} '{}' is trackable only ({} keypoint(s) < {})", o.id, o.name,
+                 result.num_keypoints, options_.min_model_keypoints);
+  }
+  const Polygon teach_gesture = o.views[0].teach_gesture_undistorted;
   objects_[o.id] = std::move(entry);
+  lock.unlock();
+  SeedTeachTrack(frame, camera, result.object_id, teach_gesture, trackable_only);
   return result;
+}
+
+Reacquirer::CameraTracks* Reacquirer::TracksFor(const std::string& camera_id) {
+  std::lock_guard<std::mutex> lock(tracks_mutex_);
+  auto& slot = tracks_[camera_id];
+  if (!slot) slot = std::make_unique<CameraTracks>();
+  return slot.get();
+}
+
+void Reacquirer::SeedTeachTrack(const Frame& frame, const CameraCalibration& camera,
+                                int64_t object_id, const Polygon& teach_gesture_undistorted,
+                                bool trackable_only) {
+  if (!options_.track.enabled) return;
+  CameraTracks* ct = TracksFor(frame.camera_id);
+  std::lock_guard<std::mutex> lock(ct->mutex);
+  Track t;
+  t.object_id = object_id;
+  t.teach_gesture_undistorted = teach_gesture_undistorted;
+  t.trackable_only = trackable_only;
+  t.verified_confidence = 1.0;  // the user's own gesture
+  SeedTrack(&t, MakeTrackFrame(frame.image, frame.timestamp_ns, options_.track), camera,
+            Homography::eye(), options_.track);
+  ct->tracks[object_id] = std::move(t);
 }
 
 StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   REACQ_RETURN_IF_ERROR(CheckFrame(frame));
   if (frame.calibration) REACQ_RETURN_IF_ERROR(RegisterCamera(frame.camera_id, *frame.calibration));
   DetectResult result;
+  const TrackOptions& topt = options_.track;
+
+  // The camera's tracks are held for the whole frame: frames of one camera are taken in turn.
+  CameraTracks* ct = topt.enabled ? TracksFor(frame.camera_id) : nullptr;
+  std::unique_lock<std::mutex> ct_lock;
+  if (ct) ct_lock = std::unique_lock<std::mutex>(ct->mutex);
+
+  CameraCalibration camera;
+  {
+    std::shared_lock lock(mutex_);
+    if (auto it = cameras_.find(frame.camera_id); it != cameras_.end()) camera = it->second;
+  }
+
+  // 1. Track predictions, from each track's last frame to this one.
+  TrackFrame current;
+  std::map<int64_t, TrackPrediction> predictions;
+  if (ct) {
+    const auto tt = std::chrono::steady_clock::now();
+    for (auto it = ct->tracks.begin(); it != ct->tracks.end();) {
+      Track& t = it->second;
+      const int64_t step_ns = frame.timestamp_ns - t.frame.timestamp_ns;
+      if (step_ns <= 0 || step_ns * 1e-9 > topt.max_step_s) {
+        if (step_ns > 0) {
+          spdlog::debug("track: object {} ends: {:.3f} s since its last frame", t.object_id,
+                        step_ns * 1e-9);
+          it = ct->tracks.erase(it);
+        } else {
+          ++it;  // an older frame than the track's: left alone
+        }
+        continue;
+      }
+      if (current.empty()) current = MakeTrackFrame(frame.image, frame.timestamp_ns, topt);
+      predictions[t.object_id] =
+          PredictTrack(t, current, camera, frame.image.cols, frame.image.rows, topt);
+      ++it;
+    }
+    result.track_ms = MsSince(tt);
+  }
+  bool skip = false;
+  if (ct) {
+    ++ct->frames;
+    if (topt.reacquire_every_n > 1 && !predictions.empty() &&
+        ct->frames % topt.reacquire_every_n != 0) {
+      skip = std::all_of(predictions.begin(), predictions.end(),
+                         [](const auto& p) { return p.second.ok; });
+    }
+  }
+  result.reacquisition_skipped = skip;
+
   const auto t0 = std::chrono::steady_clock::now();
-  StatusOr<FeatureSet> features_or = ExtractFeatures(frame.image, options_.features);
-  if (!features_or.ok()) return features_or.status();
-  const FeatureSet& features = *features_or;
+  FeatureSet features;
+  if (!skip) {
+    StatusOr<FeatureSet> features_or = ExtractFeatures(frame.image, options_.features);
+    if (!features_or.ok()) return features_or.status();
+    features = std::move(features_or).value();
+  } else {
+    features.image_width = frame.image.cols;
+    features.image_height = frame.image.rows;
+  }
   result.num_frame_features = features.size();
   result.extract_ms = MsSince(t0);
   const auto t1 = std::chrono::steady_clock::now();
 
   std::vector<ViewHypothesis> hypotheses;
   std::vector<Detection> detections;
-  {
+  std::map<int64_t, Polygon> teach_gestures;  // of the objects whose tracks are (re)seeded
+  if (!skip) {
     std::shared_lock lock(mutex_);
-    CameraCalibration camera;
-    if (auto it = cameras_.find(frame.camera_id); it != cameras_.end()) camera = it->second;
     const std::vector<cv::Point2d> frame_undistorted = UndistortPoints(camera, features.points);
 
-    // One pass over the shared index gives every view's correspondences; RANSAC runs only on
-    // views with enough of them, in parallel, each with the same seed (deterministic).
+    // Verification of one view's correspondences: RANSAC, confidence, sanity (Alg. 1).
+    RansacOptions guided_ransac = options_.ransac;
+    guided_ransac.simpler_model_fraction = topt.guided_simpler_model;
+    auto verify = [&](const Object& o, int vi, const std::vector<Correspondence>& corr,
+                      bool guided) -> std::optional<ViewHypothesis> {
+      const View& view = o.views[vi];
+      // A view too poor for a model (a trackable-only teach) is never verified from; and
+      // inliers are a subset of the correspondences and the confidence grows with them, so a
+      // view whose correspondences could not reach t_c even if all were inliers is skipped.
+      if (view.num_keypoints() < options_.min_model_keypoints ||
+          static_cast<int>(corr.size()) < options_.min_correspondences ||
+          Confidence(static_cast<int>(corr.size()), view.num_keypoints(),
+                     options_.confidence.alpha,
+                     options_.confidence.max_view_size) < options_.confidence.t_c) {
+        return std::nullopt;
+      }
+      std::vector<cv::Point2d> vp, fu, fd;
+      for (const Correspondence& c : corr) {
+        vp.push_back(view.points_undistorted[c.view_index]);
+        fu.push_back(frame_undistorted[c.frame_index]);
+        fd.push_back(features.points[c.frame_index]);
+      }
+      RansacReport rep =
+          EstimateHomographyRansac(vp, fu, fd, camera, guided ? guided_ransac : options_.ransac);
+      if (!rep.success) return std::nullopt;
+      const double c = Confidence(rep.num_inliers, view.num_keypoints(), options_.confidence.alpha,
+                                  options_.confidence.max_view_size);
+      if (c < options_.confidence.t_c) return std::nullopt;
+      const std::string why =
+          HomographyDegeneracy(rep.frame_from_view, view.teach_gesture_undistorted,
+                               features.image_width, features.image_height,
+                               options_.reasoning.sanity);
+      if (!why.empty()) {
+        spdlog::debug("detect: object {} view {} rejected{}: {}", o.id, view.id,
+                      guided ? " (guided)" : "", why);
+        return std::nullopt;
+      }
+      ViewHypothesis h;
+      h.object_id = o.id;
+      h.view_index = vi;
+      h.view_id = view.id;
+      h.frame_from_view = rep.frame_from_view;
+      h.confidence = c;
+      h.num_inliers = rep.num_inliers;
+      h.num_matches = static_cast<int>(corr.size());
+      h.polygon = DistortPoints(camera, Apply(rep.frame_from_view, view.teach_gesture_undistorted));
+      h.guided = guided;
+      return h;
+    };
+
+    // 2a. Global matching: one pass over the shared index gives every view's correspondences;
+    // RANSAC runs only on views with enough of them, in parallel, each with the same seed.
     std::vector<ViewMatches> candidates =
         index_->Match(features.descriptors, options_.matching, options_.min_correspondences);
     std::vector<std::optional<ViewHypothesis>> results(candidates.size());
     cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& r) {
-      std::vector<cv::Point2d> vp, fu, fd;
       for (int ci = r.start; ci < r.end; ++ci) {
         const ViewMatches& vm = candidates[ci];
         auto it = objects_.find(vm.object_id);
@@ -266,51 +428,84 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
           if (o.views[k].id == vm.view_id) vi = static_cast<int>(k);
         }
         if (vi < 0) continue;
-        const View& view = o.views[vi];
-        // Inliers are a subset of the correspondences and the confidence grows with them, so a
-        // view whose correspondences could not reach t_c even if all were inliers is skipped.
-        if (Confidence(static_cast<int>(vm.correspondences.size()), view.num_keypoints(),
-                       options_.confidence.alpha,
-                       options_.confidence.max_view_size) < options_.confidence.t_c) {
-          continue;
-        }
-        vp.clear();
-        fu.clear();
-        fd.clear();
-        for (const Correspondence& c : vm.correspondences) {
-          vp.push_back(view.points_undistorted[c.view_index]);
-          fu.push_back(frame_undistorted[c.frame_index]);
-          fd.push_back(features.points[c.frame_index]);
-        }
-        RansacReport rep = EstimateHomographyRansac(vp, fu, fd, camera, options_.ransac);
-        if (!rep.success) continue;
-        const double c = Confidence(rep.num_inliers, view.num_keypoints(),
-                                    options_.confidence.alpha, options_.confidence.max_view_size);
-        if (c < options_.confidence.t_c) continue;
-        const std::string why =
-            HomographyDegeneracy(rep.frame_from_view, view.teach_gesture_undistorted,
-                                 features.image_width, features.image_height,
-                                 options_.reasoning.sanity);
-        if (!why.empty()) {
-          spdlog::debug("detect: object {} view {} rejected: {}", o.id, view.id, why);
-          continue;
-        }
-        ViewHypothesis h;
-        h.object_id = o.id;
-        h.view_index = vi;
-        h.view_id = view.id;
-        h.frame_from_view = rep.frame_from_view;
-        h.confidence = c;
-        h.num_inliers = rep.num_inliers;
-        h.num_matches = static_cast<int>(vm.correspondences.size());
-        h.polygon =
-            DistortPoints(camera, Apply(rep.frame_from_view, view.teach_gesture_undistorted));
-        results[ci] = std::move(h);
+        results[ci] = verify(o, vi, vm.correspondences, false);
       }
     });
-    for (auto& h : results) {
-      if (h) hypotheses.push_back(std::move(*h));
+
+    // 2b. Guided matching: each view of a tracked object, near where the track puts it.
+    std::vector<std::pair<int64_t, int>> guided_jobs;  // (object, view index)
+    if (topt.guided) {
+      for (const auto& [id, p] : predictions) {
+        if (!p.geometry_ok) continue;
+        auto it = objects_.find(id);
+        if (it == objects_.end()) continue;
+        const Object& o = it->second->object;
+        for (int vi = 0; vi < static_cast<int>(o.views.size()); ++vi) {
+          if (o.views[vi].num_keypoints() >= options_.min_correspondences) {
+            guided_jobs.emplace_back(id, vi);
+          }
+        }
+      }
     }
+    std::vector<std::optional<ViewHypothesis>> guided_results(guided_jobs.size());
+    if (!guided_jobs.empty()) {
+      const FrameGrid grid(frame_undistorted, features.descriptors, topt.guided_radius_px);
+      GuidedMatchOptions gopt;
+      gopt.radius_px = topt.guided_radius_px;
+      gopt.min_similarity = topt.guided_min_similarity;
+      gopt.max_distance_ratio = topt.guided_max_distance_ratio;
+      cv::parallel_for_(cv::Range(0, static_cast<int>(guided_jobs.size())),
+                        [&](const cv::Range& r) {
+                          for (int gi = r.start; gi < r.end; ++gi) {
+                            const auto [id, vi] = guided_jobs[gi];
+                            const Object& o = objects_.at(id)->object;
+                            const View& view = o.views[vi];
+                            const Homography frame_from_view =
+                                predictions.at(id).frame_from_teach * view.teach_from_view;
+                            const std::vector<cv::Point2d> predicted =
+                                Apply(frame_from_view, view.points_undistorted);
+                            std::optional<ViewHypothesis> h =
+                                verify(o, vi, MatchGuided(view.descriptors, predicted, grid, gopt),
+                                       true);
+                            // A confirmation of the prediction, or nothing.
+                            if (!h || HullIoU(h->polygon, predictions.at(id).polygon) <
+                                          topt.guided_min_iou) {
+                              continue;
+                            }
+                            if (topt.guided_refine_radius_px > 0) {
+                              GuidedMatchOptions fine = gopt;
+                              fine.radius_px = topt.guided_refine_radius_px;
+                              fine.min_similarity = topt.guided_refine_similarity;
+                              std::optional<ViewHypothesis> refined = verify(
+                                  o, vi,
+                                  MatchGuided(view.descriptors,
+                                              Apply(h->frame_from_view, view.points_undistorted),
+                                              grid, fine),
+                                  true);
+                              if (refined && refined->num_inliers > h->num_inliers &&
+                                  HullIoU(refined->polygon, predictions.at(id).polygon) >=
+                                      topt.guided_min_iou) {
+                                h = std::move(refined);
+                              }
+                            }
+                            guided_results[gi] = std::move(h);
+                          }
+                        });
+    }
+    // One hypothesis per view: the global one unless the guided one has more inliers.
+    std::map<std::pair<int64_t, int64_t>, ViewHypothesis> per_view;
+    auto keep = [&](std::optional<ViewHypothesis>& h) {
+      if (!h) return;
+      const auto key = std::make_pair(h->object_id, h->view_id);
+      auto it = per_view.find(key);
+      if (it == per_view.end() || h->num_inliers > it->second.num_inliers) {
+        per_view[key] = std::move(*h);
+      }
+    };
+    for (auto& h : results) keep(h);
+    for (auto& h : guided_results) keep(h);
+    for (auto& [key, h] : per_view) hypotheses.push_back(std::move(h));
+
     for (const ViewHypothesis& h : BestPerModel(hypotheses, options_.reasoning)) {
       const Object& o = objects_.at(h.object_id)->object;
       const View& view = o.views[h.view_index];
@@ -325,26 +520,98 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       d.view_index = h.view_index;
       d.num_inliers = h.num_inliers;
       d.num_matches = h.num_matches;
+      d.guided = h.guided;
       detections.push_back(std::move(d));
+    }
+    if (ct) {
+      for (const Detection& d : detections) {
+        teach_gestures[d.object_id] = objects_.at(d.object_id)->object.views[0].teach_gesture_undistorted;
+      }
     }
   }
   detections = ResolveOverlaps(std::move(detections), options_.reasoning);
   result.match_ms = MsSince(t1);
 
+  // 3. Tracks: a verified detection re-seeds its object's track; an object not reacquired is
+  // reported from its track while the failure test accepts it, unless the region is another
+  // object's verified detection; every other track ends.
+  if (ct) {
+    std::vector<Detection> tracked;
+    for (auto& [id, p] : predictions) {
+      const bool reacquired =
+          std::any_of(detections.begin(), detections.end(),
+                      [id = id](const Detection& d) { return d.object_id == id; });
+      if (reacquired) continue;
+      auto it = ct->tracks.find(id);
+      if (it == ct->tracks.end()) continue;
+      bool ok = p.ok;
+      if (ok) {
+        for (const Detection& d : detections) {
+          if (HullIoU(d.polygon, p.polygon) >= options_.reasoning.overlap_iou) {
+            ok = false;
+            p.reason = "the region is object " + std::to_string(d.object_id) + "'s detection";
+          }
+        }
+      }
+      if (!ok) {
+        spdlog::debug("track: object {} lost: {}", id, p.reason);
+        ct->tracks.erase(it);
+        continue;
+      }
+      AdvanceTrack(&it->second, p, current, topt);
+      Detection d;
+      d.object_id = id;
+      d.source = DetectionSource::kTracked;
+      d.confidence = p.confidence;
+      d.polygon = p.polygon;
+      d.frame_from_teach = p.frame_from_teach;
+      d.frame_from_view = p.frame_from_teach;
+      d.view_id = 0;
+      d.view_index = -1;
+      d.num_inliers = 0;
+      d.num_matches = p.num_points;
+      tracked.push_back(std::move(d));
+    }
+    for (const Detection& d : detections) {
+      if (current.empty()) current = MakeTrackFrame(frame.image, frame.timestamp_ns, topt);
+      Track& t = ct->tracks[d.object_id];
+      t.object_id = d.object_id;
+      t.teach_gesture_undistorted = teach_gestures[d.object_id];
+      t.trackable_only = false;
+      t.verified_confidence = d.confidence;
+      SeedTrack(&t, current, camera, d.frame_from_teach, topt);
+    }
+    if (!tracked.empty()) {
+      std::shared_lock lock(mutex_);
+      for (Detection& d : tracked) {
+        auto it = objects_.find(d.object_id);
+        if (it == objects_.end()) {
+          ct->tracks.erase(d.object_id);
+          continue;
+        }
+        d.name = it->second->object.name;
+        detections.push_back(std::move(d));
+      }
+    }
+    std::stable_sort(detections.begin(), detections.end(),
+                     [](const Detection& a, const Detection& b) { return a.confidence > b.confidence; });
+  }
+
   // Bookkeeping and augmentation change the models: exclusive lock. Objects may have been removed
-  // or changed since the shared section; everything is looked up again by id.
+  // or changed since the shared section; everything is looked up again by id. Tracked results
+  // are reported only: they neither update last-seen nor add views.
   std::unique_lock lock(mutex_);
   ++detect_counter_;
-  CameraCalibration camera;
-  if (auto it = cameras_.find(frame.camera_id); it != cameras_.end()) camera = it->second;
   // The frame's last-seen records are written together (one commit) after the loop.
   std::vector<LastSeenUpdate> last_seen_updates;
   for (const Detection& d : detections) {
+    if (d.source != DetectionSource::kReacquired) continue;
     auto it = objects_.find(d.object_id);
     if (it == objects_.end()) continue;
     Entry& entry = *it->second;
     Object& o = entry.object;
-    if (d.view_index >= static_cast<int>(o.views.size()) || o.views[d.view_index].id != d.view_id) {
+    if (d.view_index < 0 || d.view_index >= static_cast<int>(o.views.size()) ||
+        o.views[d.view_index].id != d.view_id) {
       continue;  // the model changed under us; skip this frame's bookkeeping for it
     }
     LastSeen seen;
@@ -377,9 +644,15 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       if (h.view_id == d.view_id) best = &h;
     }
     if (best == nullptr) continue;
+    AugmentationOptions guards = options_.augmentation;
+    if (best->guided) {
+      guards.h_min = topt.guided_h_min;
+      guards.min_inliers_for_new_view = topt.guided_min_inliers_for_new_view;
+      guards.t_c_augment = topt.guided_t_c_augment;
+    }
     const AugmentationDecision decision =
         DecideAugmentation(o, matching, *best, frame.robot_pose,
-                           detect_counter_ - entry.last_view_counter, options_.augmentation);
+                           detect_counter_ - entry.last_view_counter, guards);
     if (!decision.add) {
       spdlog::debug("augment: object {} not augmented: {}", o.id, decision.reason);
       continue;
@@ -430,7 +703,8 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     }
     o.next_view_id = view.id + 1;
     index_->AddView(o.id, view.id, view.descriptors);
-    ViewAdded added{o.id, view.id, replaced, view.scale_to_teach, decision.reason};
+    ViewAdded added{o.id,  view.id, replaced, view.scale_to_teach, decision.reason,
+                    d.guided, d.polygon};
     spdlog::info("augment: object {} '{}' +view {} ({} keypoints, scale {:.2f} to teach; {})", o.id,
                  o.name, view.id, view.num_keypoints(), view.scale_to_teach, decision.reason);
     o.views.push_back(std::move(view));
@@ -451,7 +725,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
 std::vector<ObjectSummary> Reacquirer::ListObjects() const {
   std::shared_lock lock(mutex_);
   std::vector<ObjectSummary> out;
-  for (const auto& [id, e] : objects_) out.push_back(Summarise(e->object));
+  for (const auto& [id, e] : objects_) out.push_back(Summarise(e->object, options_.min_model_keypoints));
   return out;
 }
 
@@ -466,7 +740,7 @@ StatusOr<ObjectSummary> Reacquirer::GetSummary(int64_t id) const {
   std::shared_lock lock(mutex_);
   auto it = objects_.find(id);
   if (it == objects_.end()) return NotFound("no object with id " + std::to_string(id));
-  return Summarise(it->second->object);
+  return Summarise(it->second->object, options_.min_model_keypoints);
 }
 
 StatusOr<ObjectSummary> Reacquirer::QueryByName(const std::string& raw_name) const {
@@ -474,11 +748,11 @@ StatusOr<ObjectSummary> Reacquirer::QueryByName(const std::string& raw_name) con
   if (name.empty()) return InvalidArgument("object name is empty");
   std::shared_lock lock(mutex_);
   for (const auto& [id, e] : objects_) {
-    if (e->object.name == name) return Summarise(e->object);
+    if (e->object.name == name) return Summarise(e->object, options_.min_model_keypoints);
   }
   const std::string lower = Lower(name);
   for (const auto& [id, e] : objects_) {
-    if (Lower(e->object.name) == lower) return Summarise(e->object);
+    if (Lower(e->object.name) == lower) return Summarise(e->object, options_.min_model_keypoints);
   }
   std::vector<std::pair<int, std::string>> scored;
   for (const auto& [id, e] : objects_) {

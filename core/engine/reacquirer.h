@@ -46,6 +46,9 @@ struct TeachResult {
   std::string name;
   int num_keypoints = 0;  // in the new view
   int num_views = 0;
+  // The gesture held too few keypoints for a model but enough corners to track: the object is
+  // followed while its track holds and cannot be reacquired after a cut.
+  bool trackable_only = false;
 };
 
 struct ViewAdded {
@@ -54,6 +57,8 @@ struct ViewAdded {
   int64_t replaced_view_id = 0;  // 0 when no view was replaced
   double scale_to_teach = 1.0;
   std::string reason;
+  bool guided = false;  // the source detection came from guided matching
+  Polygon region;       // the new view's (virtual) gesture, px
 };
 
 struct DetectResult {
@@ -62,6 +67,8 @@ struct DetectResult {
   int num_frame_features = 0;
   double extract_ms = 0.0;
   double match_ms = 0.0;
+  double track_ms = 0.0;            // Lucas-Kanade predictions and failure tests
+  bool reacquisition_skipped = false;  // reacquire_every_n: tracked only on this frame
 };
 
 struct ObjectSummary {
@@ -72,6 +79,7 @@ struct ObjectSummary {
   int64_t created_ns = 0;
   std::optional<LastSeen> last_seen;
   std::optional<WorldEstimate> world;
+  bool trackable_only = false;  // no view holds enough keypoints to be reacquired
 };
 
 class Reacquirer {
@@ -107,8 +115,12 @@ class Reacquirer {
 
  private:
   struct Entry;
+  struct CameraTracks;
   explicit Reacquirer(const EngineOptions& options, ObjectStore* store);
   Status Load();
+  CameraTracks* TracksFor(const std::string& camera_id);
+  void SeedTeachTrack(const Frame& frame, const CameraCalibration& camera, int64_t object_id,
+                      const Polygon& teach_gesture_undistorted, bool trackable_only);
 
   EngineOptions options_;
   ObjectStore* store_;
@@ -118,6 +130,9 @@ class Reacquirer {
   int64_t next_object_id_ = 1;
   int64_t detect_counter_ = 0;
   std::unique_ptr<DescriptorIndex> index_;  // over every view of every object
+  // Short-term tracks per camera. Lock order: a camera's tracks, then mutex_.
+  std::mutex tracks_mutex_;  // guards the map, not the cameras' tracks
+  std::map<std::string, std::unique_ptr<CameraTracks>> tracks_;
 };
 
 }  // namespace reacq

@@ -38,6 +38,7 @@ struct ViewHypothesis {
   int num_inliers = 0;
   int num_matches = 0;
   Polygon polygon;  // reconstituted teach gesture in the frame, observed (distorted) px
+  bool guided = false;  // from correspondences sought near a track's prediction
 };
 
 struct ReasoningOptions {
@@ -50,15 +51,21 @@ struct ReasoningOptions {
   Status Check() const;
 };
 
+// How a detection was obtained: verified by RANSAC on a view's correspondences (global or guided
+// matching), or predicted by a short-term track and accepted by its failure test only.
+enum class DetectionSource { kReacquired, kTracked };
+
 struct Detection {
   int64_t object_id = 0;
+  DetectionSource source = DetectionSource::kReacquired;
+  bool guided = false;  // reacquired from guided correspondences
   std::string name;
   double confidence = 0.0;
   Polygon polygon;  // reconstituted teach gesture, observed px
   Homography frame_from_view = Homography::eye();
   Homography frame_from_teach = Homography::eye();
   int64_t view_id = 0;
-  int view_index = 0;
+  int view_index = 0;  // -1 for a tracked result
   int num_inliers = 0;
   int num_matches = 0;
 };

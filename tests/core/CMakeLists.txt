@@ -19,3 +19,7 @@ reacq_test(real_images_test SOURCES real_images_test.cc
   DEPS reacq_engine reacq_testlib opencv_imgcodecs LABELS real_data)
 reacq_test(index_test SOURCES index_test.cc DEPS reacq_matching reacq_testlib LABELS unit)
 reacq_test(allocator_test SOURCES allocator_test.cc DEPS reacq_common LABELS unit)
+reacq_test(track_test SOURCES track_test.cc
+  DEPS reacq_tracking reacq_testlib opencv_imgproc LABELS unit)
+reacq_test(engine_track_test SOURCES engine_track_test.cc
+  DEPS reacq_engine reacq_testlib opencv_imgproc LABELS unit)

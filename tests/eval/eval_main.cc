@@ -42,6 +42,7 @@ struct Task {
   int stride = 1;
   int frames = 0;
   double cost = 0;  // for scheduling: the longest runs first
+  bool revisit = false;  // followed by its revisit pass
 };
 
 std::string Duration(double s) {
@@ -200,6 +201,9 @@ int Main(int argc, char** argv) {
 
   std::error_code ec;
   for (const MethodSpec& m : config.methods) {
+    if (config.revisit && m.is_engine()) {
+      fs::create_directories(RunDir(config, RevisitLabel(m.label), 10), ec);
+    }
     for (int stride : config.strides) {
       const std::string dir = RunDir(config, m.label, stride);
       fs::create_directories(dir, ec);
@@ -225,6 +229,8 @@ int Main(int argc, char** argv) {
         t.method = &m;
         t.stride = stride;
         t.frames = static_cast<int>(EvaluatedFrames(s, stride, config.max_frames).size());
+        t.revisit = config.revisit && stride == 1 && m.is_engine();
+        if (t.revisit) t.frames += static_cast<int>(EvaluatedFrames(s, 10, config.max_frames).size());
         t.cost = t.frames * pixels[&s] * (m.is_engine() || m.kind == "sv-sift" ? 4.0 : 1.0);
         total_frames += t.frames;
         tasks.push_back(t);
@@ -243,6 +249,7 @@ int Main(int argc, char** argv) {
 
   const auto start = Clock::now();
   std::vector<SequenceRun> results(tasks.size());
+  std::vector<SequenceRun> revisits(tasks.size());
   std::vector<std::string> write_errors(tasks.size());
   {
     Progress progress(total_frames, static_cast<int>(tasks.size()), config.progress);
@@ -257,14 +264,18 @@ int Main(int argc, char** argv) {
         progress.Started(what);
         results[order[k]] = RunSequence(
             *t.sequence, *t.method, t.stride, config.max_frames, [&] { progress.Frame(); },
-            &g_cancel);
+            &g_cancel, t.revisit ? &revisits[order[k]] : nullptr);
         // The run's CSVs are written as soon as it ends: inspectable during a long run, and
         // kept if a later run crashes.
+        for (const SequenceRun* written : {&results[order[k]], &revisits[order[k]]}) {
+          if (written->method.empty()) continue;
+          const std::string base =
+              RunDir(config, written->method, written->stride) + "/" + written->sequence;
+          Status s = WriteDetectionsCsv(*written, base + ".detections.csv");
+          if (s.ok()) s = WriteFramesCsv(*written, *t.sequence, base + ".frames.csv");
+          if (!s.ok()) write_errors[order[k]] = s.message();
+        }
         const SequenceRun& run = results[order[k]];
-        const std::string base = RunDir(config, run.method, run.stride) + "/" + run.sequence;
-        Status s = WriteDetectionsCsv(run, base + ".detections.csv");
-        if (s.ok()) s = WriteFramesCsv(run, *t.sequence, base + ".frames.csv");
-        if (!s.ok()) write_errors[order[k]] = s.message();
         progress.Finished(what, run);
       }
     };
@@ -284,8 +295,25 @@ int Main(int argc, char** argv) {
     std::cerr << "reacq-eval: " << e << "\n";
     exit_code = 2;
   }
-  const std::vector<RunGroup> groups = GroupRuns(config, results);
-  const nlohmann::json summary = BuildSummary(config, groups, wall_s);
+  // The revisit passes are runs of their own (method <label>@revisit, stride 10) in every output.
+  EvalConfig out_config = config;
+  if (config.revisit) {
+    for (const MethodSpec& m : config.methods) {
+      if (!m.is_engine()) continue;
+      MethodSpec r = m;
+      r.label = RevisitLabel(m.label);
+      out_config.methods.push_back(r);
+    }
+    if (std::find(out_config.strides.begin(), out_config.strides.end(), 10) ==
+        out_config.strides.end()) {
+      out_config.strides.push_back(10);
+    }
+    for (SequenceRun& r : revisits) {
+      if (!r.method.empty()) results.push_back(std::move(r));
+    }
+  }
+  const std::vector<RunGroup> groups = GroupRuns(out_config, results);
+  const nlohmann::json summary = BuildSummary(out_config, groups, wall_s);
   {
     const std::string path = config.out_dir + "/summary.json";
     std::ofstream out(path);
@@ -298,7 +326,7 @@ int Main(int argc, char** argv) {
   PrintTable(groups, std::cout);
   if (config.write_report) {
     const std::string path = config.out_dir + "/report.html";
-    const Status s = WriteReport(path, config, groups, sequences, wall_s);
+    const Status s = WriteReport(path, out_config, groups, sequences, wall_s);
     if (!s.ok()) {
       std::cerr << "reacq-eval: " << s.message() << "\n";
       exit_code = 2;

@@ -49,7 +49,7 @@ size_t EditDistance(const std::string& a, const std::string& b) {
 const std::vector<std::string>& ToolFlags() {
   static const std::vector<std::string> kFlags = {
       "method", "stride",    "max_frames",  "out",   "preset",    "jobs",
-      "strip",  "no_report", "no_progress", "check", "log_level", "help"};
+      "strip",  "no_report", "no_progress", "revisit", "check", "log_level", "help"};
   return kFlags;
 }
 
@@ -151,7 +151,8 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
       has_value = true;
     }
     name = Normalize(name);
-    const bool is_switch = name == "help" || name == "no_report" || name == "no_progress";
+    const bool is_switch =
+        name == "help" || name == "no_report" || name == "no_progress" || name == "revisit";
     const bool is_tool =
         std::find(ToolFlags().begin(), ToolFlags().end(), name) != ToolFlags().end();
     const bool is_engine =
@@ -174,6 +175,8 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
       config.write_report = false;
     } else if (name == "no_progress") {
       config.progress = false;
+    } else if (name == "revisit") {
+      config.revisit = true;
     } else if (name == "method") {
       method_list = value;
     } else if (name == "stride") {
@@ -225,6 +228,10 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
     if (std::find(config.strides.begin(), config.strides.end(), k) == config.strides.end()) {
       config.strides.push_back(k);
     }
+  }
+  if (config.revisit &&
+      std::find(config.strides.begin(), config.strides.end(), 1) == config.strides.end()) {
+    return InvalidArgument("--revisit follows the every-frame pass: --stride must include 1");
   }
 
   // Base options: the preset, then the flags.
@@ -311,6 +318,10 @@ std::string HelpText() {
          "1;\n"
          "                    with N > 1 OpenCV's own threads are set to 1)\n"
          "  --strip N         annotated frames per sequence in the report (default 8; 0 = none)\n"
+         "  --revisit         after each engine method's every-frame pass (needs stride 1), detect\n"
+         "                    again on every 10th frame with the grown model, as from another\n"
+         "                    camera after a cut (no tracks, no augmentation): method\n"
+         "                    <label>@revisit, stride 10, recall by scale bin in the outputs\n"
          "  --no-report       do not write report.html\n"
          "  --no-progress     no progress output on stderr\n"
          "  --log-level L     the engine's log: trace|debug|info|warn|error|off (default warn)\n"
@@ -335,7 +346,9 @@ std::string HelpText() {
 }
 
 std::string RunDir(const EvalConfig& config, const std::string& method_label, int stride) {
-  if (config.methods.size() == 1 && config.strides.size() == 1) return config.out_dir;
+  if (config.methods.size() == 1 && config.strides.size() == 1 && !config.revisit) {
+    return config.out_dir;
+  }
   return config.out_dir + "/" + method_label + "/stride" + std::to_string(stride);
 }
 

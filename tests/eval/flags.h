@@ -22,6 +22,9 @@ struct EvalConfig {
   int jobs = 1;
   int strip_frames = 8;  // annotated frames per sequence in the report (first method)
   bool write_report = true;
+  // After each engine method's stride-1 pass, detect again on every 10th frame with the grown
+  // model, no tracks and no augmentation (RunSequence's revisit pass).
+  bool revisit = false;
   bool progress = true;
   std::string log_level = "warn";  // the engine's spdlog level
   std::string check_file;          // thresholds.json to check the results against

@@ -13,6 +13,7 @@
 #endif
 
 #include "core/engine/reacquirer.h"
+#include "core/store/object_store.h"
 
 namespace reacq::eval {
 namespace {
@@ -34,12 +35,16 @@ class EngineMethod : public Method {
   explicit EngineMethod(const EngineOptions& options) : options_(options) {}
 
   Status Teach(const TeachInput& input) override {
-    auto engine = Reacquirer::Create(options_);
+    // A memory store behind the engine, so that the revisit pass can load the grown model into
+    // a second engine, as another server or a restart would.
+    store_ = std::make_unique<MemoryObjectStore>();
+    auto engine = Reacquirer::Create(options_, store_.get());
     if (!engine.ok()) return engine.status();
     engine_ = std::move(engine).value();
     Frame frame;
     frame.image = *input.image;
     frame.timestamp_ns = input.timestamp_ns;
+    frame.camera_id = camera_;
     Polygon gesture;
     for (const Point& p : input.polygon) gesture.emplace_back(p.x, p.y);
     auto taught = engine_->Teach(frame, gesture, input.name);
@@ -55,6 +60,7 @@ class EngineMethod : public Method {
     Frame frame;
     frame.image = *input.image;
     frame.timestamp_ns = input.timestamp_ns;
+    frame.camera_id = camera_;
     auto result = engine_->Detect(frame);
     if (!result.ok()) return result.status();
     for (const Detection& d : result->detections) {
@@ -64,8 +70,17 @@ class EngineMethod : public Method {
       out.num_inliers = d.num_inliers;
       out.num_matches = d.num_matches;
       out.view_index = d.view_index;
+      out.source = d.source == DetectionSource::kTracked ? "tracked" : "reacquired";
+      if (d.source == DetectionSource::kTracked) out.num_inliers = -1;
       for (const cv::Point2d& p : d.polygon) out.polygon.push_back({p.x, p.y});
       step.detections.push_back(std::move(out));
+    }
+    for (const ViewAdded& v : result->views_added) {
+      if (v.object_id != object_id_) continue;
+      AddedView added;
+      added.guided = v.guided;
+      for (const cv::Point2d& p : v.region) added.polygon.push_back({p.x, p.y});
+      step.views_added.push_back(std::move(added));
     }
     // Asked of the engine every frame rather than counted from views_added, so that the series
     // shows what the model really holds.
@@ -75,13 +90,29 @@ class EngineMethod : public Method {
     step.num_frame_features = result->num_frame_features;
     step.extract_ms = result->extract_ms;
     step.match_ms = result->match_ms;
+    step.track_ms = result->track_ms;
     return step;
   }
 
   int num_views() const override { return views_; }
 
+  bool CanRevisit() const override { return engine_ != nullptr; }
+  Status BeginRevisit() override {
+    if (!engine_) return FailedPrecondition("nothing was taught");
+    EngineOptions revisit = options_;
+    revisit.augmentation.enabled = false;
+    engine_.reset();  // the first engine's tracks go with it
+    auto engine = Reacquirer::Create(revisit, store_.get());
+    if (!engine.ok()) return engine.status();
+    engine_ = std::move(engine).value();
+    camera_ = "revisit";
+    return Status::Ok();
+  }
+
  private:
   EngineOptions options_;
+  std::unique_ptr<MemoryObjectStore> store_;
+  std::string camera_ = "default";
   std::unique_ptr<Reacquirer> engine_;
   int64_t object_id_ = 0;
   int views_ = 0;
@@ -280,7 +311,9 @@ class OracleMethod : public Method {
     MethodStep step;
     if (input.truth) {
       const Box& b = *input.truth;
-      step.detections.push_back({1.0, BoxPolygon(b.x, b.y, b.w, b.h)});
+      MethodDetection d;
+      d.polygon = BoxPolygon(b.x, b.y, b.w, b.h);
+      step.detections.push_back(std::move(d));
     }
     return step;
   }

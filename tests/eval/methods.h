@@ -43,6 +43,14 @@ struct MethodDetection {
   int num_inliers = -1;
   int num_matches = -1;
   int view_index = -1;  // the engine's matched view (0 = the teach view)
+  // The engine's source: "reacquired" (verified) or "tracked"; empty for other methods.
+  std::string source;
+};
+
+// A view the engine added on a frame, with the region it was cut from.
+struct AddedView {
+  std::vector<Point> polygon;
+  bool guided = false;  // from a guided (track-predicted) verification
 };
 
 struct MethodStep {
@@ -52,6 +60,8 @@ struct MethodStep {
   int num_frame_features = -1;
   double extract_ms = -1;
   double match_ms = -1;
+  double track_ms = -1;
+  std::vector<AddedView> views_added;
 };
 
 struct TeachInput {
@@ -77,6 +87,10 @@ class Method {
   virtual StatusOr<MethodStep> Detect(const FrameInput& input) = 0;
   // Views of the model right after Teach (-1 for methods without a model).
   virtual int num_views() const { return -1; }
+  // The revisit pass (--revisit): the model as grown so far, detected again as from another
+  // camera after a cut (no tracks) and with augmentation off. Engine methods only.
+  virtual bool CanRevisit() const { return false; }
+  virtual Status BeginRevisit() { return FailedPrecondition("this method has no model to revisit"); }
 };
 
 StatusOr<std::unique_ptr<Method>> CreateMethod(const MethodSpec& spec);

@@ -452,6 +452,66 @@ std::string ViewPlots(const EvalConfig& config, const std::vector<RunGroup>& gro
   return s.str();
 }
 
+// Per frame, where each engine run's result came from: one strip per run, a cell per evaluated
+// frame (reacquired = verified, tracked = reported from the track only), ticks where a view was
+// added (red tick: its region missed the truth).
+std::string SourceStrips(const std::vector<RunGroup>& groups, const std::vector<Sequence>& sequences) {
+  std::ostringstream s;
+  s << "<div class=\"legend\">" << LegendItem("#2ca02c", false, "reacquired, correct")
+    << LegendItem("#1f77b4", false, "tracked, correct") << LegendItem("#d62728", false, "reacquired, false")
+    << LegendItem("#ff7f0e", false, "tracked, false") << LegendItem("#cccccc", false, "missed")
+    << LegendItem("#000000", false, "tick: view added") << "</div>";
+  for (const std::string& name : SequenceNames(groups)) {
+    const Sequence* seq = FindSequence(sequences, name);
+    if (!seq) continue;
+    std::vector<std::pair<const RunGroup*, const SequenceRun*>> rows;
+    for (const RunGroup& g : groups) {
+      if (g.kind != "reacq" && g.kind != "single-view") continue;
+      if (const SequenceRun* r = FindRun(g, name)) rows.push_back({&g, r});
+    }
+    if (rows.empty()) continue;
+    const double label_w = 230, w = 640, row_h = 14;
+    const double first = seq->teach_frame, last = std::max(seq->num_frames(), seq->teach_frame + 1);
+    auto X = [&](double f) { return label_w + (f - first) / (last - first + 1) * w; };
+    s << "<figure><figcaption>" << Escape(name) << "</figcaption><svg xmlns=\"http://www.w3.org/2000/svg\" width=\""
+      << label_w + w + 10 << "\" height=\"" << rows.size() * (row_h + 6) + 4 << "\">";
+    for (size_t i = 0; i < rows.size(); ++i) {
+      const RunGroup& g = *rows[i].first;
+      const SequenceRun& r = *rows[i].second;
+      const double y = 4 + i * (row_h + 6);
+      s << "<text x=\"0\" y=\"" << Num(y + row_h - 3) << "\" class=\"tick\">" << Escape(g.method)
+        << " s" << g.stride << "</text>";
+      s << "<rect x=\"" << Num(label_w) << "\" y=\"" << Num(y) << "\" width=\"" << Num(w)
+        << "\" height=\"" << Num(row_h) << "\" fill=\"#fafafa\" stroke=\"#ddd\"/>";
+      const double cell = std::max(1.0, w / (last - first + 1) * r.stride);
+      for (const FrameRecord& f : r.frames) {
+        std::string colour;
+        const bool hit =
+            f.outcome == FrameOutcome::kHit || f.outcome == FrameOutcome::kHitAndFalse;
+        if (!f.detections.empty()) {
+          const bool tracked = f.detections[0].source == "tracked";
+          colour = hit ? (tracked ? "#1f77b4" : "#2ca02c") : (tracked ? "#ff7f0e" : "#d62728");
+        } else if (f.outcome == FrameOutcome::kMiss) {
+          colour = "#cccccc";
+        }
+        if (!colour.empty()) {
+          s << "<rect x=\"" << Num(X(f.frame)) << "\" y=\"" << Num(y) << "\" width=\"" << Num(cell)
+            << "\" height=\"" << Num(row_h) << "\" fill=\"" << colour << "\"/>";
+        }
+        for (size_t k = 0; k < f.views_added.size(); ++k) {
+          const bool off = k < f.views_added_iou.size() && f.views_added_iou[k] < 0.5;
+          s << "<line x1=\"" << Num(X(f.frame)) << "\" x2=\"" << Num(X(f.frame)) << "\" y1=\""
+            << Num(y - 3) << "\" y2=\"" << Num(y + row_h + 2) << "\" stroke=\""
+            << (off ? "#d62728" : "#000") << "\" stroke-width=\"1.5\"><title>frame " << f.frame
+            << ": view added" << (f.views_added[k].guided ? " (guided)" : "") << "</title></line>";
+        }
+      }
+    }
+    s << "</svg></figure>";
+  }
+  return s.str();
+}
+
 // Draws ground truth (green) and the reported regions (red) on a thumbnail of the frame.
 std::string Thumbnail(const Sequence& seq, int frame, const std::vector<std::vector<Point>>& red) {
   auto image = ReadFrame(seq, frame);
@@ -755,7 +815,7 @@ std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& 
   html << "</header>";
 
   html << "<nav><a href=\"#summary\">Summary</a><a href=\"#scale\">Recall vs scale</a><a "
-          "href=\"#views\">Views over time</a>"
+          "href=\"#views\">Views over time</a><a href=\"#sources\">Reacquired or tracked</a>"
        << (config.strip_frames > 0 ? "<a href=\"#frames\">Annotated frames</a>" : "") << "</nav>";
   html << "<h2 id=\"summary\">Summary</h2>" << SummaryTables(config, groups) << DetailTable(groups);
   html << "<h2 id=\"scale\">Recall against scale change</h2>"
@@ -766,6 +826,11 @@ std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& 
           "<p class=\"note\">Number of views of the object's model after each evaluated frame "
           "(paper Fig. 8); single-view stays at 1 by construction.</p>"
        << ViewPlots(config, groups, sequences);
+  html << "<h2 id=\"sources\">Reacquired or tracked, per frame</h2>"
+          "<p class=\"note\">Each evaluated frame of each engine run: verified by reacquisition "
+          "(global or guided matching) or reported from the short-term track only; ticks mark "
+          "the frames where a view was added.</p>"
+       << SourceStrips(groups, sequences);
   if (config.strip_frames > 0) {
     html << "<h2 id=\"frames\">Annotated frames</h2><p class=\"key\"><span><i "
             "style=\"border-color:#e61e1e\">"

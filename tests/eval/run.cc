@@ -31,7 +31,7 @@ int64_t TimestampNs(int frame) { return static_cast<int64_t>(frame - 1) * 100000
 
 SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int stride,
                         int max_frames, const std::function<void()>& on_frame,
-                        const std::atomic<bool>* cancel) {
+                        const std::atomic<bool>* cancel, SequenceRun* revisit) {
   const auto wall_start = Clock::now();
   SequenceRun run;
   run.sequence = sequence.name;
@@ -74,16 +74,17 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
     }
   }
 
-  for (int f : frames) {
+  auto pass = [&](SequenceRun& target, const std::vector<int>& list) {
+  for (int f : list) {
     if (cancel && cancel->load()) {
-      run.aborted = true;
-      run.errors.push_back("cancelled");
+      target.aborted = true;
+      target.errors.push_back("cancelled");
       break;
     }
     auto image = ReadFrame(sequence, f);
     if (!image.ok()) {
-      run.errors.push_back(image.status().ToString());
-      run.aborted = true;
+      target.errors.push_back(image.status().ToString());
+      target.aborted = true;
       break;
     }
     FrameRecord record;
@@ -98,17 +99,19 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
       const auto start = Clock::now();
       auto step = impl->Detect(input);
       record.ms = MsSince(start);
-      run.detect_cpu_ms_total += ThreadCpuMs() - cpu_start;
+      target.detect_cpu_ms_total += ThreadCpuMs() - cpu_start;
       if (step.ok()) {
         record.detections = std::move(step->detections);
         record.num_views = step->num_views;
         record.num_frame_features = step->num_frame_features;
         record.extract_ms = step->extract_ms;
         record.match_ms = step->match_ms;
+        record.track_ms = step->track_ms;
+        record.views_added = std::move(step->views_added);
       } else {
-        ++run.detect_errors;
-        if (run.errors.size() < 20) {
-          run.errors.push_back("frame " + std::to_string(f) + ": " + step.status().ToString());
+        ++target.detect_errors;
+        if (target.errors.size() < 20) {
+          target.errors.push_back("frame " + std::to_string(f) + ": " + step.status().ToString());
         }
       }
     }
@@ -116,24 +119,63 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
       record.boxes.push_back({BoundingBoxOf(d.polygon), d.confidence});
     }
     const std::optional<Box>& truth = sequence.truth[f - 1];
-    record.outcome = AccumulateFrame(record.boxes, truth, teach_size, &run.counts);
+    record.outcome = AccumulateFrame(record.boxes, truth, teach_size, &target.counts);
     if (truth) {
       for (const ScoredBox& b : record.boxes) {
         record.best_iou = std::max(record.best_iou, BoxIoU(b.box, *truth));
       }
     }
-    run.detect_ms_total += record.ms;
-    run.frames.push_back(std::move(record));
+    if (!record.detections.empty()) {
+      const bool tracked = record.detections[0].source == "tracked";
+      const bool hit = record.outcome == FrameOutcome::kHit ||
+                       record.outcome == FrameOutcome::kHitAndFalse;
+      (tracked ? (hit ? target.sources.tracked_tp : target.sources.tracked_fp)
+               : (hit ? target.sources.reacquired_tp : target.sources.reacquired_fp))++;
+    }
+    for (const AddedView& v : record.views_added) {
+      const double iou = truth ? BoxIoU(BoundingBoxOf(v.polygon), *truth) : 0.0;
+      record.views_added_iou.push_back(iou);
+      ++target.sources.views_added;
+      if (v.guided) ++target.sources.views_added_guided;
+      if (iou < 0.5) {
+        ++target.sources.views_added_off;
+        if (v.guided) ++target.sources.views_added_off_guided;
+      }
+    }
+    target.detect_ms_total += record.ms;
+    target.frames.push_back(std::move(record));
     if (on_frame) on_frame();
   }
+  };
+  pass(run, frames);
   run.wall_s = MsSince(wall_start) / 1000.0;
+  if (revisit != nullptr && impl && impl->CanRevisit() && !run.aborted) {
+    SequenceRun& r = *revisit;
+    r.sequence = run.sequence;
+    r.method = RevisitLabel(method.label);
+    r.kind = run.kind;
+    r.stride = 10;
+    r.views_after_teach = run.frames.empty() ? run.views_after_teach : run.frames.back().num_views;
+    const std::vector<int> revisit_frames = EvaluatedFrames(sequence, 10, max_frames);
+    r.planned_frames = static_cast<int>(revisit_frames.size());
+    const auto revisit_start = Clock::now();
+    const Status begun = impl->BeginRevisit();
+    if (!begun.ok()) {
+      r.teach_error = begun.ToString();
+    } else {
+      pass(r, revisit_frames);
+    }
+    r.wall_s = MsSince(revisit_start) / 1000.0;
+  }
   return run;
 }
+
+std::string RevisitLabel(const std::string& method_label) { return method_label + "@revisit"; }
 
 Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
   std::ofstream out(path);
   if (!out) return InvalidArgument("cannot write " + path);
-  out << "frame,object,confidence,x,y,w,h,polygon\n";
+  out << "frame,object,confidence,x,y,w,h,polygon,source\n";
   char buf[256];
   for (const FrameRecord& record : run.frames) {
     for (size_t i = 0; i < record.detections.size(); ++i) {
@@ -147,7 +189,7 @@ Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
                       d.polygon[k].y);
         out << buf;
       }
-      out << "\n";
+      out << "," << d.source << "\n";
     }
   }
   out.flush();
@@ -159,7 +201,7 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
   std::ofstream out(path);
   if (!out) return InvalidArgument("cannot write " + path);
   out << "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms,"
-         "inliers,matches,view,features,extract_ms,match_ms\n";
+         "inliers,matches,view,features,extract_ms,match_ms,source,track_ms,views_added\n";
   char buf[256];
   for (const FrameRecord& record : run.frames) {
     const std::optional<Box>& truth = sequence.truth[record.frame - 1];
@@ -195,7 +237,13 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
         << optional_int(best ? best->num_matches : -1) << ","
         << optional_int(best ? best->view_index : -1) << ","
         << optional_int(record.num_frame_features) << "," << optional_ms(record.extract_ms) << ","
-        << optional_ms(record.match_ms) << "\n";
+        << optional_ms(record.match_ms) << "," << (best ? best->source : std::string()) << ","
+        << optional_ms(record.track_ms) << ",";
+    for (size_t i = 0; i < record.views_added.size(); ++i) {
+      out << (i ? " " : "") << "+" << (record.views_added[i].guided ? "g" : "")
+          << (record.views_added_iou[i] < 0.5 ? "!" : "");
+    }
+    out << "\n";
   }
   out.flush();
   if (!out) return Internal("error while writing " + path);

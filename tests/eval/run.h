@@ -23,7 +23,29 @@ struct FrameRecord {
   double ms = 0.0;        // time of the method's call on this frame
   int num_views = -1;
   int num_frame_features = -1;
-  double extract_ms = -1, match_ms = -1;
+  double extract_ms = -1, match_ms = -1, track_ms = -1;
+  std::vector<AddedView> views_added;
+  std::vector<double> views_added_iou;  // box IoU of each added view's region with the truth
+};
+
+// Sources of the engine's results and the views it added, with the drift check: a view added
+// from a region whose box overlaps the ground truth by IoU < 0.5 (or on an absent frame) is a
+// view of something else.
+struct SourceCounts {
+  int64_t reacquired_tp = 0, reacquired_fp = 0;
+  int64_t tracked_tp = 0, tracked_fp = 0;
+  int64_t views_added = 0, views_added_guided = 0;
+  int64_t views_added_off = 0, views_added_off_guided = 0;  // IoU < 0.5 with the truth
+  void Add(const SourceCounts& o) {
+    reacquired_tp += o.reacquired_tp;
+    reacquired_fp += o.reacquired_fp;
+    tracked_tp += o.tracked_tp;
+    tracked_fp += o.tracked_fp;
+    views_added += o.views_added;
+    views_added_guided += o.views_added_guided;
+    views_added_off += o.views_added_off;
+    views_added_off_guided += o.views_added_off_guided;
+  }
 };
 
 struct SequenceRun {
@@ -33,6 +55,7 @@ struct SequenceRun {
   int stride = 1;
   std::vector<FrameRecord> frames;
   Counts counts;
+  SourceCounts sources;
   int views_after_teach = -1;
   std::string teach_error;          // when Teach failed (the run then has no detections)
   std::vector<std::string> errors;  // detect errors, unreadable frames (the run stops there)
@@ -56,17 +79,27 @@ struct SequenceRun {
 
 // `on_frame` is called after each evaluated frame (for the progress bar); `cancel` stops the
 // run early when set.
+// With `revisit` (engine methods at stride 1), the pass is followed by the revisit pass: every
+// 10th frame again (teach+10, +20, ...), through Method::BeginRevisit, recorded in *revisit as
+// method "<label>@revisit", stride 10.
 SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int stride,
                         int max_frames, const std::function<void()>& on_frame = {},
-                        const std::atomic<bool>* cancel = nullptr);
+                        const std::atomic<bool>* cancel = nullptr,
+                        SequenceRun* revisit = nullptr);
+
+// The label of a method's revisit pass.
+std::string RevisitLabel(const std::string& method_label);
 
 // OUT/<seq>.detections.csv: header `frame,object,confidence,x,y,w,h,polygon`, one row per
 // reported detection.
 Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path);
 
 // OUT/<seq>.frames.csv, one row per evaluated frame, for finding the frames a change affects:
-// `frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms`
-// (truth empty where absent; confidence of the most confident detection, empty when none).
+// `frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms,
+// inliers,matches,view,features,extract_ms,match_ms,source,track_ms,views_added`
+// (truth empty where absent; confidence and source of the most confident detection, empty
+// when none; views_added: views added on the frame, `g` marking a guided one, `!` one whose
+// region misses the truth).
 Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const std::string& path);
 
 }  // namespace reacq::eval

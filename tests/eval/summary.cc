@@ -74,7 +74,8 @@ std::vector<RunGroup> GroupRuns(const EvalConfig& config, const std::vector<Sequ
         g.detect_cpu_ms_total += r.detect_cpu_ms_total;
         g.frames_timed += static_cast<int64_t>(r.frames.size());
       }
-      groups.push_back(std::move(g));
+      // A method may not run at every stride (a revisit pass runs at stride 10 only).
+      if (!g.runs.empty()) groups.push_back(std::move(g));
     }
   }
   return groups;
@@ -92,6 +93,19 @@ json ViewSeries(const SequenceRun& run) {
     }
   }
   return series;
+}
+
+json SourcesJson(const SourceCounts& c) {
+  json j;
+  j["reacquired_tp"] = c.reacquired_tp;
+  j["reacquired_fp"] = c.reacquired_fp;
+  j["tracked_tp"] = c.tracked_tp;
+  j["tracked_fp"] = c.tracked_fp;
+  j["views_added"] = c.views_added;
+  j["views_added_guided"] = c.views_added_guided;
+  j["views_added_off_truth"] = c.views_added_off;
+  j["views_added_off_truth_guided"] = c.views_added_off_guided;
+  return j;
 }
 
 json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups, double wall_s) {
@@ -151,6 +165,7 @@ json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups,
       s["detect_errors"] = r->detect_errors;
       s["errors"] = r->errors;
       s["aborted"] = r->aborted;
+      s["sources"] = SourcesJson(r->sources);
       seqs.push_back(s);
     }
     gj["sequences"] = seqs;
@@ -159,6 +174,9 @@ json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups,
         g.frames_timed > 0 ? g.detect_ms_total / static_cast<double>(g.frames_timed) : 0.0;
     overall["cpu_ms_per_frame"] =
         g.frames_timed > 0 ? g.detect_cpu_ms_total / static_cast<double>(g.frames_timed) : 0.0;
+    SourceCounts all;
+    for (const SequenceRun* r : g.runs) all.Add(r->sources);
+    overall["sources"] = SourcesJson(all);
     gj["overall"] = overall;
     runs.push_back(gj);
   }
@@ -235,6 +253,41 @@ void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out) {
   for (const RunGroup& g : groups) {
     for (const SequenceRun* r : g.runs) scale_row(g.method, g.stride, r->sequence, r->counts);
     if (g.runs.size() > 1) scale_row(g.method, g.stride, "OVERALL", g.overall);
+  }
+
+  // Where the engine's results came from, and the drift check on the views it added.
+  bool any_engine = false;
+  for (const RunGroup& g : groups) {
+    for (const SequenceRun* r : g.runs) {
+      any_engine |= r->sources.reacquired_tp + r->sources.reacquired_fp + r->sources.tracked_tp +
+                        r->sources.tracked_fp + r->sources.views_added >
+                    0;
+    }
+  }
+  if (any_engine) {
+    out << "\nEngine results by source (TP/FP of reacquired = verified, tracked = track only) and "
+           "views added (guided: from a guided match; off: region IoU < 0.5 with the truth)\n";
+    header(out);
+    out << Pad("reacq TP", 9) << Pad("reacq FP", 9) << Pad("track TP", 9) << Pad("track FP", 9)
+        << Pad("+views", 7) << Pad("guided", 7) << Pad("off", 5) << Pad("off(g)", 7) << "\n";
+    auto source_row = [&](const std::string& method, int stride, const std::string& seq,
+                          const SourceCounts& c) {
+      out << Pad(method, mw, true) << " " << Pad(std::to_string(stride), 6) << "  "
+          << Pad(seq, sw, true) << Pad(std::to_string(c.reacquired_tp), 9)
+          << Pad(std::to_string(c.reacquired_fp), 9) << Pad(std::to_string(c.tracked_tp), 9)
+          << Pad(std::to_string(c.tracked_fp), 9) << Pad(std::to_string(c.views_added), 7)
+          << Pad(std::to_string(c.views_added_guided), 7)
+          << Pad(std::to_string(c.views_added_off), 5)
+          << Pad(std::to_string(c.views_added_off_guided), 7) << "\n";
+    };
+    for (const RunGroup& g : groups) {
+      SourceCounts all;
+      for (const SequenceRun* r : g.runs) {
+        source_row(g.method, g.stride, r->sequence, r->sources);
+        all.Add(r->sources);
+      }
+      if (g.runs.size() > 1) source_row(g.method, g.stride, "OVERALL", all);
+    }
   }
 
   // Side by side: F1 (precision/recall) per sequence, one column per (method, stride).

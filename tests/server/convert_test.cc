@@ -320,7 +320,7 @@ TEST(ToProto, DetectionAndObjectCarryEveryField) {
   o.views = {v};
   o.world = WorldEstimate{1, 2, 3, 0.5};
   v1::ObjectInfo info;
-  ObjectToProto(o, &info);
+  ObjectToProto(o, &info, 12);
   EXPECT_EQ(info.id(), 9);
   EXPECT_EQ(info.num_views(), 1);
   EXPECT_EQ(info.num_keypoints(), 2);

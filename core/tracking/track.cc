@@ -1,0 +1,393 @@
+#include "core/tracking/track.h"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#ifdef REACQ_HAVE_CV_TRACKING
+#include <opencv2/tracking.hpp>
+#endif
+
+namespace reacq {
+
+struct BoxTracker {
+#ifdef REACQ_HAVE_CV_TRACKING
+  cv::Ptr<cv::Tracker> tracker;
+#endif
+  cv::Rect box;  // the tracker's box in the track's last frame
+};
+
+bool HaveCsrtBackend() {
+#ifdef REACQ_HAVE_CV_TRACKING
+  return true;
+#else
+  return false;
+#endif
+}
+
+Status TrackOptions::Check() const {
+  auto bad = [](const std::string& what) { return InvalidArgument("track option " + what); };
+  if (max_frames < 0) return bad("track_max_frames must be >= 0");
+  if (!(max_gap_s >= 0.0) || !std::isfinite(max_gap_s)) return bad("track_max_gap_s must be >= 0");
+  if (!(max_step_s > 0.0) || !std::isfinite(max_step_s)) return bad("track_max_step_s must be > 0");
+  if (method != "lk" && method != "csrt") {
+    return bad("track_method = '" + method + "' must be lk or csrt");
+  }
+  if (method == "csrt" && !HaveCsrtBackend()) {
+    return bad("track_method = csrt: this build has no OpenCV tracking module (libopencv-contrib-dev)");
+  }
+  if (window_px < 5 || window_px > 101) return bad("track_window_px must be in [5, 101]");
+  if (pyramid_levels < 0 || pyramid_levels > 8) return bad("track_pyramid_levels must be in [0, 8]");
+  if (max_points < 4) return bad("track_max_points must be >= 4");
+  if (min_points < 4 || min_points > max_points) {
+    return bad("track_min_points must be in [4, track_max_points]");
+  }
+  if (!(max_fb_error_px > 0.0)) return bad("track_max_fb_error_px must be > 0");
+  if (!(seed_inset > 0.0 && seed_inset <= 1.0)) return bad("track_seed_inset must be in (0, 1]");
+  if (!(min_inlier_fraction >= 0.0 && min_inlier_fraction <= 1.0)) {
+    return bad("track_min_inlier_fraction must be in [0, 1]");
+  }
+  if (motion != "similarity" && motion != "affine" && motion != "homography") {
+    return bad("track_motion = '" + motion + "' must be similarity, affine or homography");
+  }
+  if (!(max_step_scale >= 1.0)) return bad("track_max_step_scale must be >= 1");
+  if (!(min_ncc >= -1.0 && min_ncc <= 1.0)) return bad("track_min_ncc must be in [-1, 1]");
+  if (!(confidence_half_life_s > 0.0)) return bad("track_confidence_half_life_s must be > 0");
+  if (!(guided_radius_px > 0.0)) return bad("guided_radius_px must be > 0");
+  if (!(guided_min_similarity > 0.0 && guided_min_similarity <= 1.0)) {
+    return bad("guided_min_similarity must be in (0, 1]");
+  }
+  if (!(guided_max_distance_ratio > 0.0 && guided_max_distance_ratio <= 1.0)) {
+    return bad("guided_ratio must be in (0, 1]");
+  }
+  if (!(guided_refine_radius_px >= 0.0)) return bad("guided_refine_radius_px must be >= 0");
+  if (!(guided_refine_similarity > 0.0 && guided_refine_similarity <= 1.0)) {
+    return bad("guided_refine_similarity must be in (0, 1]");
+  }
+  if (!(guided_min_iou >= 0.0 && guided_min_iou <= 1.0)) return bad("guided_min_iou must be in [0, 1]");
+  if (!(guided_simpler_model >= 0.0 && guided_simpler_model <= 1.0)) {
+    return bad("guided_simpler_model must be in [0, 1]");
+  }
+  if (!(guided_h_min >= 1.0)) return bad("guided_h_min must be >= 1");
+  if (guided_min_inliers_for_new_view < 4) {
+    return bad("guided_min_inliers_for_new_view must be >= 4");
+  }
+  if (!(guided_t_c_augment >= 0.0 && guided_t_c_augment <= 1.0)) {
+    return bad("guided_t_c_augment must be in [0, 1]");
+  }
+  if (reacquire_every_n < 1) return bad("reacquire_every_n must be >= 1");
+  return Status::Ok();
+}
+
+TrackFrame MakeTrackFrame(const cv::Mat& image, int64_t timestamp_ns, const TrackOptions& options) {
+  TrackFrame f;
+  f.timestamp_ns = timestamp_ns;
+  f.image = image;
+  cv::Mat grey;
+  if (image.channels() == 3) {
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  } else if (image.channels() == 4) {
+    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  } else {
+    grey = image;
+  }
+  if (grey.depth() != CV_8U) grey.convertTo(grey, CV_8U, 1.0 / 257.0);
+  f.grey = grey.clone();
+  cv::buildOpticalFlowPyramid(f.grey, f.pyramid, cv::Size(options.window_px, options.window_px),
+                              options.pyramid_levels);
+  return f;
+}
+
+namespace {
+
+// Canonical patch: the teach gesture's bounding box, its longer side kPatchSide px.
+constexpr int kPatchSide = 40;
+
+cv::Matx33d PatchFromTeach(const Polygon& teach_gesture, cv::Size* size) {
+  const cv::Rect2d box = BoundingBox(teach_gesture);
+  const double side = std::max(box.width, box.height);
+  const double s = side > 0 ? kPatchSide / side : 1.0;
+  *size = cv::Size(std::max(4, static_cast<int>(std::lround(box.width * s))),
+                   std::max(4, static_cast<int>(std::lround(box.height * s))));
+  return cv::Matx33d(s, 0, -box.x * s, 0, s, -box.y * s, 0, 0, 1);
+}
+
+std::vector<cv::Point2f> Corners(const cv::Mat& grey, const Polygon& polygon, int max_points,
+                                 double inset) {
+  cv::Mat mask = cv::Mat::zeros(grey.size(), CV_8U);
+  std::vector<cv::Point> px;
+  const cv::Point2d c = Centroid(polygon);
+  for (const cv::Point2d& p : polygon) {
+    px.emplace_back(cvRound(c.x + inset * (p.x - c.x)), cvRound(c.y + inset * (p.y - c.y)));
+  }
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(255));
+  std::vector<cv::Point2f> corners;
+  if (cv::countNonZero(mask) < 16) return corners;
+  cv::goodFeaturesToTrack(grey, corners, max_points, 0.005, 3.0, mask, 5);
+  return corners;
+}
+
+}  // namespace
+
+AppearancePatch WarpAppearance(const cv::Mat& grey, const Homography& frame_from_teach,
+                               const Polygon& teach_gesture_undistorted) {
+  AppearancePatch out;
+  if (grey.empty() || teach_gesture_undistorted.size() < 3) return out;
+  cv::Size size;
+  const cv::Matx33d patch_from_teach = PatchFromTeach(teach_gesture_undistorted, &size);
+  const cv::Matx33d patch_from_frame = patch_from_teach * frame_from_teach.inv();
+  cv::Mat warped;
+  cv::warpPerspective(grey, warped, cv::Mat(patch_from_frame), size, cv::INTER_AREA,
+                      cv::BORDER_CONSTANT, cv::Scalar(0));
+  // Pixels that came from outside the frame are left out of the mask.
+  cv::Mat inside;
+  cv::warpPerspective(cv::Mat(grey.size(), CV_8U, cv::Scalar(255)), inside,
+                      cv::Mat(patch_from_frame), size, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+                      cv::Scalar(0));
+  out.mask = cv::Mat::zeros(size, CV_8U);
+  std::vector<cv::Point> px;
+  for (const cv::Point2d& p : Apply(patch_from_teach, teach_gesture_undistorted)) {
+    px.emplace_back(cvRound(p.x), cvRound(p.y));
+  }
+  cv::fillPoly(out.mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(255));
+  cv::bitwise_and(out.mask, inside, out.mask);
+  warped.convertTo(out.patch, CV_32F);
+  cv::GaussianBlur(out.patch, out.patch, cv::Size(3, 3), 0.8);
+  return out;
+}
+
+double PatchNcc(const AppearancePatch& a, const AppearancePatch& b) {
+  if (a.empty() || b.empty() || a.patch.size() != b.patch.size()) return -1.0;
+  cv::Mat mask;
+  cv::bitwise_and(a.mask, b.mask, mask);
+  const int n = cv::countNonZero(mask);
+  if (n < 16) return -1.0;
+  cv::Scalar ma, sa, mb, sb;
+  cv::meanStdDev(a.patch, ma, sa, mask);
+  cv::meanStdDev(b.patch, mb, sb, mask);
+  if (sa[0] < 1e-3 || sb[0] < 1e-3) return -1.0;
+  cv::Mat da = a.patch - ma[0], db = b.patch - mb[0];
+  cv::Mat prod = da.mul(db);
+  const double cov = cv::mean(prod, mask)[0];
+  return cov / (sa[0] * sb[0]);
+}
+
+namespace {
+
+cv::Rect ClippedBox(const Polygon& polygon, const cv::Size& size) {
+  const cv::Rect2d b = BoundingBox(polygon);
+  cv::Rect r(cvRound(b.x), cvRound(b.y), cvRound(b.width), cvRound(b.height));
+  return r & cv::Rect(0, 0, size.width, size.height);
+}
+
+double RectIoU(const cv::Rect& a, const cv::Rect& b) {
+  const double i = (a & b).area();
+  const double u = a.area() + b.area() - i;
+  return u > 0 ? i / u : 0.0;
+}
+
+}  // namespace
+
+void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& camera,
+               const Homography& frame_from_teach, const TrackOptions& options) {
+  track->frame = frame;
+  track->frame.image.release();  // a track keeps its own grey copy, not the caller's frame
+  track->frame_from_teach = frame_from_teach;
+  const Polygon polygon =
+      DistortPoints(camera, Apply(frame_from_teach, track->teach_gesture_undistorted));
+  track->points = Corners(frame.grey, polygon, options.max_points, options.seed_inset);
+#ifdef REACQ_HAVE_CV_TRACKING
+  if (options.method == "csrt" && !frame.image.empty()) {
+    const cv::Rect box = ClippedBox(polygon, frame.image.size());
+    // A tracker already on this region (it was updated on this frame) keeps its model.
+    if (!track->box || !track->box->tracker || RectIoU(track->box->box, box) < 0.7) {
+      track->box = std::make_shared<BoxTracker>();
+      if (box.width >= 8 && box.height >= 8) {
+        track->box->tracker = cv::TrackerCSRT::create();
+        track->box->tracker->init(frame.image, box);
+        track->box->box = box;
+      }
+    }
+  }
+#endif
+  track->appearance = WarpAppearance(frame.grey, frame_from_teach, track->teach_gesture_undistorted);
+  track->verified_ns = frame.timestamp_ns;
+  track->frames_since_verified = 0;
+}
+
+void AdvanceTrack(Track* track, const TrackPrediction& prediction, const TrackFrame& current,
+                  const TrackOptions& options) {
+  track->frame = current;
+  track->frame.image.release();
+  track->frame_from_teach = prediction.frame_from_teach;
+  track->points = prediction.points;
+  ++track->frames_since_verified;
+  if (options.method == "lk" && static_cast<int>(track->points.size()) * 2 < options.max_points) {
+    std::vector<cv::Point2f> fresh = Corners(current.grey, prediction.polygon, options.max_points, options.seed_inset);
+    for (const cv::Point2f& c : fresh) {
+      if (static_cast<int>(track->points.size()) >= options.max_points) break;
+      bool near = false;
+      for (const cv::Point2f& q : track->points) {
+        if (std::abs(q.x - c.x) < 3 && std::abs(q.y - c.y) < 3) {
+          near = true;
+          break;
+        }
+      }
+      if (!near) track->points.push_back(c);
+    }
+  }
+}
+
+TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const CameraCalibration& camera,
+                             int frame_width, int frame_height, const TrackOptions& options) {
+  TrackPrediction p;
+  std::ostringstream why;
+  const TrackFrame& previous = track.frame;
+  if (previous.empty() || previous.grey.size() != current.grey.size()) {
+    p.reason = "no previous frame of this size";
+    return p;
+  }
+  Homography step = Homography::eye();
+  if (options.method == "csrt") {
+#ifdef REACQ_HAVE_CV_TRACKING
+    if (!track.box || !track.box->tracker || current.image.empty()) {
+      p.reason = "no csrt tracker";
+      return p;
+    }
+    cv::Rect r;
+    if (!track.box->tracker->update(current.image, r) || r.area() <= 0) {
+      p.reason = "csrt lost the region";
+      return p;
+    }
+    const cv::Rect before = track.box->box;
+    track.box->box = r;
+    const double s = std::sqrt(static_cast<double>(r.area()) / std::max(1, before.area()));
+    const cv::Point2d c0 = UndistortPoint(
+        camera, {before.x + before.width / 2.0, before.y + before.height / 2.0});
+    const cv::Point2d c1 =
+        UndistortPoint(camera, {r.x + r.width / 2.0, r.y + r.height / 2.0});
+    step = Homography(s, 0, c1.x - s * c0.x, 0, s, c1.y - s * c0.y, 0, 0, 1);
+    p.num_points = 0;
+#else
+    p.reason = "no csrt backend in this build";
+    return p;
+#endif
+  } else {
+  if (static_cast<int>(track.points.size()) < options.min_points) {
+    why << "only " << track.points.size() << " point(s) to track";
+    p.reason = why.str();
+    return p;
+  }
+  const cv::Size win(options.window_px, options.window_px);
+  const cv::TermCriteria term(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+  std::vector<cv::Point2f> fwd, back;
+  std::vector<uchar> st1, st2;
+  std::vector<float> err;
+  cv::calcOpticalFlowPyrLK(previous.pyramid, current.pyramid, track.points, fwd, st1, err, win,
+                           options.pyramid_levels, term);
+  back = track.points;
+  cv::calcOpticalFlowPyrLK(current.pyramid, previous.pyramid, fwd, back, st2, err, win,
+                           options.pyramid_levels, term, cv::OPTFLOW_USE_INITIAL_FLOW);
+  std::vector<cv::Point2d> from, to;
+  std::vector<cv::Point2f> kept;
+  std::vector<double> fb_all;
+  for (size_t i = 0; i < track.points.size(); ++i) {
+    if (!st1[i] || !st2[i]) continue;
+    const double fb = cv::norm(track.points[i] - back[i]);
+    fb_all.push_back(fb);
+    if (fb > options.max_fb_error_px) continue;
+    if (fwd[i].x < 0 || fwd[i].y < 0 || fwd[i].x >= frame_width || fwd[i].y >= frame_height) {
+      continue;
+    }
+    from.emplace_back(track.points[i].x, track.points[i].y);
+    to.emplace_back(fwd[i].x, fwd[i].y);
+    kept.push_back(fwd[i]);
+  }
+  if (!fb_all.empty()) {
+    std::nth_element(fb_all.begin(), fb_all.begin() + fb_all.size() / 2, fb_all.end());
+    p.fb_error_px = fb_all[fb_all.size() / 2];
+  }
+  p.num_points = static_cast<int>(kept.size());
+  if (p.num_points < options.min_points) {
+    why << p.num_points << " point(s) pass the forward-backward test (< " << options.min_points
+        << ")";
+    p.reason = why.str();
+    return p;
+  }
+  // The per-frame motion, fitted robustly in undistorted px.
+  const std::vector<cv::Point2d> fu = UndistortPoints(camera, from);
+  const std::vector<cv::Point2d> tu = UndistortPoints(camera, to);
+  std::vector<cv::Point2f> f32(fu.begin(), fu.end()), t32(tu.begin(), tu.end());
+  cv::Mat inl;
+  cv::Mat m;
+  if (options.motion == "homography" && p.num_points >= 8) {
+    m = cv::findHomography(f32, t32, cv::RANSAC, 2.0, inl, 500, 0.995);
+  } else if (options.motion == "affine") {
+    m = cv::estimateAffine2D(f32, t32, inl, cv::RANSAC, 2.0, 500, 0.995, 10);
+  } else {
+    m = cv::estimateAffinePartial2D(f32, t32, inl, cv::RANSAC, 2.0, 500, 0.995, 10);
+  }
+  if (m.empty()) {
+    p.reason = "no motion fits the tracked points";
+    return p;
+  }
+  for (int r = 0; r < m.rows; ++r) {
+    for (int c = 0; c < 3; ++c) step(r, c) = m.at<double>(r, c);
+  }
+  const int inliers = cv::countNonZero(inl);
+  if (inliers < options.min_points ||
+      inliers < options.min_inlier_fraction * static_cast<double>(p.num_points)) {
+    why << "motion explains " << inliers << " of " << p.num_points << " points";
+    p.reason = why.str();
+    return p;
+  }
+  for (int i = 0; i < inl.rows; ++i) {
+    if (inl.at<uchar>(i)) p.points.push_back(kept[i]);
+  }
+  }
+  p.frame_from_teach = step * track.frame_from_teach;
+  const double s = SymmetricScale(step, Centroid(Apply(track.frame_from_teach,
+                                                       track.teach_gesture_undistorted)));
+  if (!(s <= options.max_step_scale)) {
+    why << "scale changed " << s << "x in one frame";
+    p.reason = why.str();
+    return p;
+  }
+  HomographySanityOptions sanity;  // the shape checks of reasoning, on the tracked region
+  sanity.min_area_ratio = 1.0 / 64.0;
+  sanity.max_area_ratio = 64.0;
+  const std::string bad = HomographyDegeneracy(p.frame_from_teach, track.teach_gesture_undistorted,
+                                               frame_width, frame_height, sanity);
+  if (!bad.empty()) {
+    p.reason = "tracked region: " + bad;
+    return p;
+  }
+  p.polygon = DistortPoints(camera, Apply(p.frame_from_teach, track.teach_gesture_undistorted));
+  p.geometry_ok = true;
+  // Appearance against the last verified detection.
+  if (!track.appearance.empty()) {
+    const AppearancePatch now =
+        WarpAppearance(current.grey, p.frame_from_teach, track.teach_gesture_undistorted);
+    p.ncc = PatchNcc(now, track.appearance);
+    if (p.ncc < options.min_ncc) {
+      why << "appearance NCC " << p.ncc << " < " << options.min_ncc;
+      p.reason = why.str();
+      return p;
+    }
+  }
+  const double gap_s = (current.timestamp_ns - track.verified_ns) * 1e-9;
+  if (track.frames_since_verified + 1 > options.max_frames || gap_s > options.max_gap_s) {
+    why << "unverified for " << track.frames_since_verified + 1 << " frame(s), " << gap_s << " s";
+    p.reason = why.str();
+    return p;
+  }
+  p.confidence =
+      track.verified_confidence * std::pow(0.5, std::max(0.0, gap_s) / options.confidence_half_life_s);
+  p.ok = true;
+  return p;
+}
+
+}  // namespace reacq

@@ -1,0 +1,162 @@
+// Short-term tracking between reacquisitions (ALGORITHM.md "Between reacquisitions"): a track
+// follows one object on consecutive frames of one camera with pyramidal Lucas-Kanade on corner
+// points inside the object's region, a robust similarity (or affine/homography) update per frame,
+// and a failure test (forward-backward error, inlier share, shape, appearance against the last
+// verified view). It predicts; it never verifies: the engine reports a tracked region only while
+// the failure test accepts it, and only a verified detection (re)seeds it.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "core/camera/camera.h"
+#include "core/common/status.h"
+#include "core/geometry/homography.h"
+#include "core/geometry/polygon.h"
+
+namespace reacq {
+
+struct TrackOptions {
+  bool enabled = true;
+  // Limits since the last verified detection (or the teach): whichever comes first ends the track.
+  int max_frames = 150;
+  double max_gap_s = 6.0;
+  // A frame more than this after the camera's previous frame breaks the track (a cut).
+  double max_step_s = 0.25;
+  // How a track predicts the region: "lk" (pyramidal Lucas-Kanade on corners inside the region,
+  // forward-backward checked, robust similarity/affine/homography update) or "csrt" (OpenCV's
+  // discriminative correlation filter tracker on the region's box: translation and scale).
+  std::string method = "lk";
+  // Lucas-Kanade: window side, px, and pyramid levels.
+  int window_px = 21;
+  int pyramid_levels = 3;
+  // Corner points seeded inside the region (goodFeaturesToTrack), and the fewest that must
+  // survive the forward-backward test for a prediction.
+  int max_points = 120;
+  int min_points = 8;
+  // Corners are sought in the region shrunk about its centroid to this linear fraction: a
+  // gesture's border holds background, which does not move with the object.
+  double seed_inset = 0.8;
+  double max_fb_error_px = 1.0;
+  // Share of the surviving points the per-frame motion must explain (within 2 px).
+  double min_inlier_fraction = 0.6;
+  // Motion model of the per-frame update: "similarity", "affine" or "homography".
+  std::string motion = "similarity";
+  // Per-frame scale change allowed (symmetric: 1.15 = 15% per frame).
+  double max_step_scale = 1.15;
+  // Normalised cross-correlation of the region, warped back to the teach frame, against the
+  // appearance at the last verified detection.
+  double min_ncc = 0.6;
+  // Confidence of a tracked result: the last verified confidence, halved every this many seconds.
+  double confidence_half_life_s = 1.0;
+  // Guided reacquisition near a track's prediction: search radius around each view feature's
+  // predicted position, px, and the similarity bar (looser than s_min: the position is known).
+  bool guided = true;
+  double guided_radius_px = 12.0;
+  double guided_min_similarity = 0.8;
+  // Then once more near where the verified homography puts each view feature: a tight radius
+  // and a looser bar, the classic guided-matching refinement (0 = no refinement).
+  double guided_refine_radius_px = 4.0;
+  double guided_refine_similarity = 0.7;
+  // Distinctiveness among the frame features within the radius (1 = off).
+  double guided_max_distance_ratio = 0.95;
+  // A guided hypothesis confirms the prediction: its region must overlap the predicted one by
+  // at least this IoU (convex hulls), else it is not taken as a verification.
+  double guided_min_iou = 0.7;
+  // Guided RANSAC reports a similarity/affine when it explains this fraction of the homography's
+  // tight inliers (RansacOptions::simpler_model_fraction; a few inliers on a small object do not
+  // pin down a perspective).
+  double guided_simpler_model = 0.9;
+  // Augmentation from a guided verification: a verified detection that agrees with an
+  // independent prediction is two pieces of evidence, so its drift guards are these, and the
+  // scale step for a new view is smaller, so that the model keeps up with an object that
+  // changes gradually out of reach of its views (docs/TUNING.md, issue 10).
+  double guided_h_min = 1.1;
+  int guided_min_inliers_for_new_view = 12;
+  double guided_t_c_augment = 0.12;
+  // Full reacquisition (SIFT + matching) on every n-th frame of a camera while all of its
+  // objects in view are tracked confidently; the frames between are tracked only. 1 = every frame.
+  int reacquire_every_n = 1;
+  // A teach whose gesture holds too few SIFT keypoints for a model still creates the object,
+  // flagged trackable-only, when its region holds enough corners to track.
+  bool allow_trackable_only = true;
+  Status Check() const;
+};
+
+// A grey frame's Lucas-Kanade pyramid, built once per frame and shared by every track of the
+// camera.
+struct TrackFrame {
+  std::vector<cv::Mat> pyramid;
+  cv::Mat grey;
+  cv::Mat image;  // the frame as given (BGR or grey), for the csrt backend
+  int64_t timestamp_ns = 0;
+  bool empty() const { return grey.empty(); }
+};
+TrackFrame MakeTrackFrame(const cv::Mat& image, int64_t timestamp_ns, const TrackOptions& options);
+
+// The appearance of a region, warped to a canonical patch of the teach frame's gesture box.
+struct AppearancePatch {
+  cv::Mat patch;  // CV_32F, blurred
+  cv::Mat mask;   // CV_8U, the gesture inside the patch
+  bool empty() const { return patch.empty(); }
+};
+
+struct BoxTracker;  // the csrt backend's state
+
+// True when this build has the csrt backend.
+bool HaveCsrtBackend();
+
+struct Track {
+  int64_t object_id = 0;
+  std::shared_ptr<BoxTracker> box;  // csrt: the tracker (its state advances with each frame)
+  // Teach-view undistorted px -> this camera's undistorted px, as of the last frame.
+  Homography frame_from_teach = Homography::eye();
+  Polygon teach_gesture_undistorted;  // the object's teach gesture (teach-view undistorted px)
+  TrackFrame frame;                   // the last frame the track was updated on
+  std::vector<cv::Point2f> points;    // tracked corners, observed px, in that frame
+  AppearancePatch appearance;         // at the last verified detection
+  int64_t verified_ns = 0;            // timestamp of the last verified detection (or teach)
+  int frames_since_verified = 0;
+  double verified_confidence = 1.0;
+  bool trackable_only = false;        // no model to verify with
+};
+
+struct TrackPrediction {
+  bool ok = false;           // every test passed: may be reported as TRACKED
+  bool geometry_ok = false;  // motion and shape passed (appearance may not): may guide matching
+  std::string reason;        // why not, for logs
+  Homography frame_from_teach = Homography::eye();
+  Polygon polygon;  // observed px
+  std::vector<cv::Point2f> points;
+  double ncc = 0.0;
+  double fb_error_px = 0.0;  // median
+  int num_points = 0;
+  double confidence = 0.0;
+};
+
+// Seeds `track` on `frame` from a verified region: corners inside the polygon, the appearance.
+void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& camera,
+               const Homography& frame_from_teach, const TrackOptions& options);
+
+// Predicts `track` from its last frame to `current` and applies the failure test. The csrt
+// backend's tracker state moves to `current` (a track whose prediction is not taken is ended or
+// re-seeded by the caller).
+TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const CameraCalibration& camera,
+                             int frame_width, int frame_height, const TrackOptions& options);
+
+// Moves `track` to the accepted (geometry_ok) prediction on `current`: its points are the motion's
+// inliers, topped up with new corners inside the region when fewer than half are left.
+void AdvanceTrack(Track* track, const TrackPrediction& prediction, const TrackFrame& current,
+                  const TrackOptions& options);
+
+// The gesture polygon's appearance in `grey` under `frame_from_teach`.
+AppearancePatch WarpAppearance(const cv::Mat& grey, const Homography& frame_from_teach,
+                               const Polygon& teach_gesture_undistorted);
+// Normalised cross-correlation of two patches over their common mask, in [-1, 1].
+double PatchNcc(const AppearancePatch& a, const AppearancePatch& b);
+
+}  // namespace reacq

@@ -1,0 +1,206 @@
+// core/engine with tracking between reacquisitions (ALGORITHM.md "Between reacquisitions"): a
+// verified detection starts the track; on a consecutive frame where reacquisition fails (heavy
+// blur) the track reports the object, marked TRACKED, with a decayed confidence, and that result
+// neither updates last-seen nor adds a view; a cut (a gap in time) ends the track; the paper
+// preset has none; a gesture too poor for a model is taught trackable-only.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/engine/reacquirer.h"
+#include "core/store/object_store.h"
+#include "tests/testlib/status_matchers.h"
+#include "tests/testlib/synthetic_scene.h"
+
+namespace reacq {
+namespace {
+
+using ::reacq::testing::StatusIs;
+using ::testing::HasSubstr;
+
+constexpr int kTexW = 600, kTexH = 450;
+constexpr int64_t kFrameNs = 33'333'333;  // 30 fps
+
+const cv::Mat& Texture() {
+  static const cv::Mat t = testing::MakeTexture(kTexW, kTexH, 1);
+  return t;
+}
+const Polygon& Gesture() {
+  static const Polygon g = testing::DefaultGesture(kTexW, kTexH);
+  return g;
+}
+
+// The object at 0.4 (the teach scale) shifted by `dx` px, optionally blurred.
+testing::Scene SceneAt(double dx, double blur_sigma, double contrast = 1.0) {
+  testing::SceneOptions o;
+  o.frame_from_texture =
+      testing::SimilarityAbout(0.4, 0.0, {kTexW / 2.0, kTexH / 2.0}, {320.0 + dx, 240.0});
+  o.photometric.noise_sigma = 2.0;
+  o.photometric.blur_sigma = blur_sigma;
+  o.photometric.contrast = contrast;
+  o.photometric.brightness = 128.0 * (1.0 - contrast);
+  return testing::MakeScene(Texture(), Gesture(), o);
+}
+
+Frame FrameOf(const testing::Scene& s, int index) {
+  Frame f;
+  f.image = s.image;
+  f.timestamp_ns = index * kFrameNs;
+  f.camera_id = "front";
+  return f;
+}
+
+class EngineTrackTest : public ::testing::Test {
+ protected:
+  void Init(const EngineOptions& options) {
+    auto engine = Reacquirer::Create(options, &store_);
+    ASSERT_TRUE(engine.ok()) << engine.status().ToString();
+    engine_ = std::move(engine).value();
+    testing::TeachFrameOptions t;
+    t.scale = 0.4;
+    teach_ = testing::MakeTeachFrame(Texture(), Gesture(), t);
+    Frame f;
+    f.image = teach_.image;
+    f.timestamp_ns = 0;
+    f.camera_id = "front";
+    auto taught = engine_->Teach(f, teach_.gesture_teach, "poster");
+    ASSERT_TRUE(taught.ok()) << taught.status().ToString();
+    id_ = taught->object_id;
+  }
+
+  const Detection* Find(const DetectResult& r) {
+    for (const Detection& d : r.detections) {
+      if (d.object_id == id_) return &d;
+    }
+    return nullptr;
+  }
+
+  MemoryObjectStore store_;
+  std::unique_ptr<Reacquirer> engine_;
+  testing::TeachFrame teach_;
+  int64_t id_ = 0;
+};
+
+// A blur that SIFT cannot see through but the track's correlation still can.
+constexpr double kHeavyBlur = 5.0;
+
+TEST_F(EngineTrackTest, ReportsTheTrackWhereReacquisitionFailsAndMarksIt) {
+  Init(EngineOptions::Defaults());
+  // Frame 1: sharp, reacquired (and the track re-seeded from it).
+  auto r1 = engine_->Detect(FrameOf(SceneAt(4, 0), 1));
+  ASSERT_TRUE(r1.ok());
+  const Detection* d1 = Find(*r1);
+  ASSERT_NE(d1, nullptr);
+  EXPECT_EQ(d1->source, DetectionSource::kReacquired);
+  const int64_t seen_ns = engine_->GetSummary(id_)->last_seen->timestamp_ns;
+
+  // Frame 2: heavily blurred. Reacquisition alone finds nothing there (checked on a second
+  // engine without tracking), the track does.
+  const testing::Scene blurred = SceneAt(8, kHeavyBlur);
+  {
+    EngineOptions off = EngineOptions::Defaults();
+    off.track.enabled = false;
+    auto plain = Reacquirer::Create(off);
+    ASSERT_TRUE(plain.ok());
+    Frame tf;
+    tf.image = teach_.image;
+    ASSERT_TRUE((*plain)->Teach(tf, teach_.gesture_teach, "poster").ok());
+    auto r = (*plain)->Detect(FrameOf(blurred, 2));
+    ASSERT_TRUE(r.ok());
+    ASSERT_TRUE(r->detections.empty()) << "the blur must defeat reacquisition for this test";
+  }
+  auto r2 = engine_->Detect(FrameOf(blurred, 2));
+  ASSERT_TRUE(r2.ok());
+  const Detection* d2 = Find(*r2);
+  ASSERT_NE(d2, nullptr) << "the track should carry the object through the blurred frame";
+  EXPECT_EQ(d2->source, DetectionSource::kTracked);
+  EXPECT_LT(d2->confidence, d1->confidence);
+  EXPECT_GT(d2->confidence, 0.0);
+  EXPECT_EQ(d2->num_inliers, 0);
+  EXPECT_LT(testing::MaxCornerError(d2->polygon, blurred.true_polygon), 6.0)
+      << testing::ToString(d2->polygon) << " vs " << testing::ToString(blurred.true_polygon);
+  // A tracked result is reported only: no view, no last-seen update.
+  EXPECT_TRUE(r2->views_added.empty());
+  EXPECT_EQ(engine_->GetSummary(id_)->last_seen->timestamp_ns, seen_ns);
+}
+
+TEST_F(EngineTrackTest, ACutInTimeEndsTheTrack) {
+  Init(EngineOptions::Defaults());
+  ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);
+  // The next frame of the camera comes 2 s later: no longer "closely in time".
+  auto r = engine_->Detect(FrameOf(SceneAt(8, kHeavyBlur), 61));
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(Find(*r), nullptr);
+}
+
+TEST_F(EngineTrackTest, TracksArePerCamera) {
+  Init(EngineOptions::Defaults());
+  ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);
+  Frame other = FrameOf(SceneAt(8, kHeavyBlur), 2);
+  other.camera_id = "rear";
+  auto r = engine_->Detect(other);
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(Find(*r), nullptr);
+}
+
+TEST_F(EngineTrackTest, ThePaperPresetHasNoTracking) {
+  Init(EngineOptions::Paper());
+  ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);
+  auto r = engine_->Detect(FrameOf(SceneAt(8, kHeavyBlur), 2));
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(Find(*r), nullptr);
+}
+
+TEST_F(EngineTrackTest, TheTrackFromTheTeachCarriesTheNextFrame) {
+  Init(EngineOptions::Defaults());
+  // The first Detect after the teach: blurred. The teach gesture seeded the track.
+  auto r = engine_->Detect(FrameOf(SceneAt(3, kHeavyBlur), 1));
+  ASSERT_TRUE(r.ok());
+  const Detection* d = Find(*r);
+  ASSERT_NE(d, nullptr);
+  EXPECT_EQ(d->source, DetectionSource::kTracked);
+}
+
+TEST(EngineTrackableOnlyTest, AGesturePoorInKeypointsIsTaughtTrackableOnly) {
+  testing::TeachFrameOptions t;
+  t.scale = 0.4;
+  const testing::TeachFrame teach = testing::MakeTeachFrame(Texture(), Gesture(), t);
+  Frame f;
+  f.image = teach.image;
+  f.camera_id = "front";
+  // A model bar no gesture here can reach: the gesture is "too poor" for a model.
+  EngineOptions options = EngineOptions::Defaults();
+  options.min_model_keypoints = 100000;
+  {
+    EngineOptions off = options;
+    off.track.enabled = false;
+    auto engine = Reacquirer::Create(off);
+    ASSERT_TRUE(engine.ok());
+    EXPECT_THAT((*engine)->Teach(f, teach.gesture_teach, "poster").status(),
+                StatusIs(StatusCode::kFailedPrecondition, HasSubstr("keypoint")));
+  }
+  auto engine = Reacquirer::Create(options);
+  ASSERT_TRUE(engine.ok());
+  auto taught = (*engine)->Teach(f, teach.gesture_teach, "poster");
+  ASSERT_TRUE(taught.ok()) << taught.status().ToString();
+  EXPECT_TRUE(taught->trackable_only);
+  EXPECT_TRUE((*engine)->GetSummary(taught->object_id)->trackable_only);
+  // It is followed on the next frame of its camera, and only tracked.
+  Frame next;
+  next.image = SceneAt(4, 0).image;
+  next.timestamp_ns = kFrameNs;
+  next.camera_id = "front";
+  auto r = (*engine)->Detect(next);
+  ASSERT_TRUE(r.ok());
+  ASSERT_EQ(r->detections.size(), 1u);
+  EXPECT_EQ(r->detections[0].source, DetectionSource::kTracked);
+  // A flat region has nothing to track either: refused, saying so.
+  Frame flat;
+  flat.image = testing::MakeFlatImage(640, 480);
+  EXPECT_THAT((*engine)->Teach(flat, teach.gesture_teach, "wall").status(),
+              StatusIs(StatusCode::kFailedPrecondition, HasSubstr("corner")));
+}
+
+}  // namespace
+}  // namespace reacq
