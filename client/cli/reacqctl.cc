@@ -348,6 +348,10 @@ class Client {
            << " '" << response.object().name() << "' (object " << response.object().id()
            << "): " << response.num_keypoints() << " keypoints in view " << response.view_id()
            << ", " << response.object().num_views() << " view(s)\n";
+      if (response.object().trackable_only()) {
+        out_ << "note: too few keypoints for a model: the object is trackable only (followed while "
+                "it stays in view of this camera's stream, not found again after it leaves)\n";
+      }
     }
     return kExitOk;
   }
@@ -751,6 +755,7 @@ json ObjectJson(const v1::ObjectInfo& object) {
             {"name", object.name()},
             {"views", object.num_views()},
             {"num_keypoints", object.num_keypoints()},
+            {"trackable_only", object.trackable_only()},
             {"created_ns", object.created_ns()}};
   if (object.has_last_seen()) {
     const v1::LastSeen& s = object.last_seen();
@@ -799,6 +804,7 @@ json DetectionJson(const v1::Detection& d) {
           {"object_id", d.object_id()},
           {"name", d.name()},
           {"confidence", d.confidence()},
+          {"source", d.source() == v1::TRACKED ? "tracked" : "reacquired"},
           {"polygon", PolygonJson(d.polygon())},
           {"homography", h},
           {"frame_from_view", hv},
@@ -865,7 +871,7 @@ std::string ObjectText(const v1::ObjectInfo& o) {
   std::ostringstream out;
   out << "object " << o.id() << " '" << o.name() << "'\n"
       << "  views:     " << o.num_views() << " (teach view: " << o.num_keypoints()
-      << " keypoints)\n"
+      << " keypoints" << (o.trackable_only() ? "; trackable only" : "") << ")\n"
       << "  created:   " << TimeText(o.created_ns()) << "\n";
   if (o.has_last_seen()) {
     const v1::LastSeen& s = o.last_seen();
@@ -897,7 +903,8 @@ std::string DetectLine(const std::string& label, const v1::DetectResponse& r) {
   if (r.detections().empty()) out << " no detections";
   bool first = true;
   for (const v1::Detection& d : r.detections()) {
-    out << (first ? " " : "; ") << d.name() << " (id " << d.object_id() << ") confidence "
+    out << (first ? " " : "; ") << d.name() << " (id " << d.object_id() << ")"
+        << (d.source() == v1::TRACKED ? " tracked" : "") << " confidence "
         << Fixed(d.confidence(), 3) << " view " << d.view_id() << " polygon "
         << PolygonText(d.polygon());
     first = false;

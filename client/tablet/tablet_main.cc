@@ -226,6 +226,7 @@ json ObjectJson(const pb::ObjectInfo& o) {
             {"name", o.name()},
             {"num_views", o.num_views()},
             {"num_keypoints", o.num_keypoints()},
+            {"trackable_only", o.trackable_only()},
             {"created_ns", o.created_ns()}};
   if (o.has_last_seen()) {
     j["last_seen"] = {{"timestamp_ns", o.last_seen().timestamp_ns()},
@@ -245,7 +246,8 @@ json ResultJson(const pb::DetectResponse& r) {
                     {"name", d.name()},
                     {"confidence", d.confidence()},
                     {"polygon", PolygonJson(d.polygon())},
-                    {"num_inliers", d.num_inliers()}});
+                    {"num_inliers", d.num_inliers()},
+                    {"source", d.source() == pb::TRACKED ? "tracked" : "reacquired"}});
   }
   json views = json::array();
   for (const auto& v : r.views_added()) {
