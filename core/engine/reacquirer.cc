@@ -646,6 +646,14 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     if (best == nullptr) continue;
     AugmentationOptions guards = options_.augmentation;
     if (best->guided) {
+      auto pred = predictions.find(o.id);
+      const double agree =
+          pred == predictions.end() ? 0.0 : HullIoU(d.polygon, pred->second.polygon);
+      if (agree < topt.guided_augment_min_iou) {
+        spdlog::debug("augment: object {} not augmented: guided region overlaps the track's by {}",
+                      o.id, agree);
+        continue;
+      }
       guards.h_min = topt.guided_h_min;
       guards.min_inliers_for_new_view = topt.guided_min_inliers_for_new_view;
       guards.t_c_augment = topt.guided_t_c_augment;

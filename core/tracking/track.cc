@@ -72,6 +72,9 @@ Status TrackOptions::Check() const {
     return bad("guided_simpler_model must be in [0, 1]");
   }
   if (!(guided_h_min >= 1.0)) return bad("guided_h_min must be >= 1");
+  if (!(guided_augment_min_iou >= 0.0 && guided_augment_min_iou <= 1.0)) {
+    return bad("guided_augment_min_iou must be in [0, 1]");
+  }
   if (guided_min_inliers_for_new_view < 4) {
     return bad("guided_min_inliers_for_new_view must be >= 4");
   }

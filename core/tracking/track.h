@@ -76,6 +76,9 @@ struct TrackOptions {
   // scale step for a new view is smaller, so that the model keeps up with an object that
   // changes gradually out of reach of its views (docs/TUNING.md, issue 10).
   double guided_h_min = 1.1;
+  // ... and the new view's region must agree this closely with the track's prediction (IoU):
+  // a view inherits its region's error for good, so it is cut only where two estimates agree.
+  double guided_augment_min_iou = 0.8;
   int guided_min_inliers_for_new_view = 12;
   double guided_t_c_augment = 0.12;
   // Full reacquisition (SIFT + matching) on every n-th frame of a camera while all of its
