@@ -3,15 +3,17 @@
 # configuration, and the program.
 find_package(gRPC CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
+# OpenSSL: to check at start that the TLS key belongs to its certificate (gRPC uses it anyway).
+find_package(OpenSSL REQUIRED)
 
 reacq_library(reacq_sqlite_store SOURCES store/sqlite_object_store.cc
   DEPS reacq_store reacq_model PRIVATE_DEPS SQLite::SQLite3)
 
 reacq_library(reacq_server
-  SOURCES status_mapping.cc convert.cc config.cc frame_cache.cc worker_pool.cc service.cc
+  SOURCES auth.cc status_mapping.cc convert.cc config.cc frame_cache.cc worker_pool.cc service.cc
           server.cc
   DEPS reacq_engine reacq_sqlite_store reacq_proto gRPC::grpc++ Threads::Threads
-  PRIVATE_DEPS gRPC::grpc++_reflection spdlog::spdlog opencv_imgproc opencv_imgcodecs)
+  PRIVATE_DEPS gRPC::grpc++_reflection OpenSSL::Crypto spdlog::spdlog opencv_imgproc opencv_imgcodecs)
 target_compile_definitions(reacq_server PRIVATE REACQ_VERSION="${PROJECT_VERSION}")
 # The reflection plugin registers itself from a static initialiser: keep the library linked.
 target_link_options(reacq_server INTERFACE "LINKER:--no-as-needed")

@@ -140,9 +140,34 @@ Status ApplyKey(const std::string& section, const std::string& key_raw, const st
       StatusOr<double> v = ParseDouble(value, where);
       if (!v.ok()) return v.status();
       config->shutdown_grace_s = *v;
+    } else if (key == "tls_cert") {
+      config->tls.cert_file = value;
+    } else if (key == "tls_key") {
+      config->tls.key_file = value;
+    } else if (key == "tls_client_ca") {
+      config->tls.client_ca_file = value;
+    } else if (key == "tls_reload_interval_s") {
+      REACQ_RETURN_IF_ERROR(SetInt(&config->tls.reload_interval_s, value, where));
+      if (config->tls.reload_interval_s < 1 || config->tls.reload_interval_s > 86400) {
+        return InvalidArgument(where + ": tls_reload_interval_s must be in [1, 86400], got " +
+                               value);
+      }
+    } else if (key == "auth_tokens") {
+      config->auth_tokens_path = value;
+    } else if (key == "allow_insecure_network") {
+      if (value == "true" || value == "1" || value == "yes") {
+        config->allow_insecure_network = true;
+      } else if (value == "false" || value == "0" || value == "no") {
+        config->allow_insecure_network = false;
+      } else {
+        return InvalidArgument(where + ": allow_insecure_network must be true or false, got '" +
+                               value + "'");
+      }
     } else {
       return InvalidArgument(where + ": unknown key '" + key_raw +
-                             "' in [server] (listen, db, log_level, shutdown_grace_s)");
+                             "' in [server] (listen, db, log_level, shutdown_grace_s, tls_cert, "
+                             "tls_key, tls_client_ca, tls_reload_interval_s, auth_tokens, "
+                             "allow_insecure_network)");
     }
     return Status::Ok();
   }
@@ -259,7 +284,17 @@ object lives in a SQLite database and is reloaded on start.
 
 Options (flags override the configuration file, which overrides the defaults):
   --listen HOST:PORT        address to listen on (default 127.0.0.1:50051, loopback only;
-                            0.0.0.0:50051 to serve the network; port 0 = any free port)
+                            0.0.0.0:50051 to serve the network, which needs TLS or
+                            --allow-insecure-network; port 0 = any free port)
+  --tls-cert FILE           serve TLS with this PEM certificate chain (with --tls-key)
+  --tls-key FILE            the PEM private key of --tls-cert
+  --tls-client-ca FILE      mutual TLS: clients must present a certificate this CA signed
+  --tls-reload-interval S   check the TLS files for changes every S seconds (default 60);
+                            replaced certificates are used without a restart
+  --auth-tokens FILE        require tokens: lines "detect TOKEN" or "admin TOKEN" (Teach,
+                            Rename, Delete, RegisterCamera need admin; the other reacq.v1
+                            calls detect or admin; health and reflection stay open)
+  --allow-insecure-network  allow a non-loopback --listen without TLS (trusted networks only)
   --db PATH                 SQLite object database (default $XDG_DATA_HOME/reacq/objects.db or
                             ~/.local/share/reacq/objects.db; created with its directory);
                             ':memory:' = no persistence
@@ -283,7 +318,8 @@ Options (flags override the configuration file, which overrides the defaults):
 
 Examples:
   reacq-server
-  reacq-server --listen 0.0.0.0:50051 --db /var/lib/reacq/objects.db
+  reacq-server --listen 0.0.0.0:50051 --db /var/lib/reacq/objects.db \
+               --tls-cert server.crt --tls-key server.key --auth-tokens tokens.txt
   reacq-server --config /etc/reacq/reacq-server.conf --log-level debug
 )";
 }
@@ -309,9 +345,14 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
                                      "--frame-cache",
                                      "--workers",
                                      "--log-level",
-                                     "--shutdown-grace"};
-  static const char* kWithoutValue[] = {"--help", "-h", "--version", "--print-config",
-                                        "--list-options"};
+                                     "--shutdown-grace",
+                                     "--tls-cert",
+                                     "--tls-key",
+                                     "--tls-client-ca",
+                                     "--tls-reload-interval",
+                                     "--auth-tokens"};
+  static const char* kWithoutValue[] = {
+      "--help", "-h", "--version", "--print-config", "--list-options", "--allow-insecure-network"};
   std::vector<Flag> flags;
   for (size_t i = 0; i < args.size(); ++i) {
     Flag f;
@@ -369,6 +410,18 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
       REACQ_RETURN_IF_ERROR(ApplyKey("server", "log_level", v, what, &c));
     } else if (f.name == "--shutdown-grace") {
       REACQ_RETURN_IF_ERROR(ApplyKey("server", "shutdown_grace_s", v, what, &c));
+    } else if (f.name == "--tls-cert") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "tls_cert", v, what, &c));
+    } else if (f.name == "--tls-key") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "tls_key", v, what, &c));
+    } else if (f.name == "--tls-client-ca") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "tls_client_ca", v, what, &c));
+    } else if (f.name == "--tls-reload-interval") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "tls_reload_interval_s", v, what, &c));
+    } else if (f.name == "--auth-tokens") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "auth_tokens", v, what, &c));
+    } else if (f.name == "--allow-insecure-network") {
+      c.allow_insecure_network = true;
     } else if (f.name == "--preset") {
       REACQ_RETURN_IF_ERROR(ApplyKey("engine", "preset", v, what, &c));
     } else if (f.name == "--set") {
@@ -410,7 +463,15 @@ std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine
       << "listen = " << config.listen_address << "\n"
       << "db = " << ResolveDatabasePath(config) << "\n"
       << "log_level = " << config.log_level << "\n"
-      << "shutdown_grace_s = " << config.shutdown_grace_s << "\n\n"
+      << "shutdown_grace_s = " << config.shutdown_grace_s << "\n"
+      << (config.tls.cert_file.empty() ? "# " : "") << "tls_cert = " << config.tls.cert_file << "\n"
+      << (config.tls.key_file.empty() ? "# " : "") << "tls_key = " << config.tls.key_file << "\n"
+      << (config.tls.client_ca_file.empty() ? "# " : "")
+      << "tls_client_ca = " << config.tls.client_ca_file << "\n"
+      << "tls_reload_interval_s = " << config.tls.reload_interval_s << "\n"
+      << (config.auth_tokens_path.empty() ? "# " : "")
+      << "auth_tokens = " << config.auth_tokens_path << "\n"
+      << "allow_insecure_network = " << (config.allow_insecure_network ? "true" : "false") << "\n\n"
       << "[limits]\n"
       << "max_detect_streams = " << l.max_detect_streams << "\n"
       << "max_watch_streams = " << l.max_watch_streams << "\n"

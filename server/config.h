@@ -2,7 +2,8 @@
 // overriding the one before). The file is INI-like (see deploy/reacq-server.conf):
 //
 //   # comment
-//   [server]   listen, db, log_level, shutdown_grace_s
+//   [server]   listen, db, log_level, shutdown_grace_s, tls_cert, tls_key, tls_client_ca,
+//              tls_reload_interval_s, auth_tokens, allow_insecure_network
 //   [limits]   the fields of ServerLimits (max_detect_streams, queue_depth, ...)
 //   [engine]   preset ("default" or "paper"), then any engine option by name (s_min, t_d, ...)
 //
@@ -28,6 +29,9 @@ struct ServerConfig {
   std::string db_path;             // "" = DefaultDatabasePath(); kInMemoryDatabase = no persistence
   std::string log_level = "info";  // trace, debug, info, warn, error, off
   double shutdown_grace_s = 5.0;
+  TlsOptions tls;
+  std::string auth_tokens_path;  // "" = no authentication
+  bool allow_insecure_network = false;
   std::string preset = "default";
   // Engine options by name, applied in order on top of the preset.
   std::vector<std::pair<std::string, std::string>> engine_settings;

@@ -52,6 +52,27 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
   }
   SetUpLogging(config.log_level);
 
+  reacq::server::ServerOptions options;
+  options.listen_address = config.listen_address;
+  options.engine = *engine;
+  options.limits = config.limits;
+  options.shutdown_grace_s = config.shutdown_grace_s;
+  options.tls = config.tls;
+  options.allow_insecure_network = config.allow_insecure_network;
+  if (!config.auth_tokens_path.empty()) {
+    auto tokens = reacq::server::TokenTable::Load(config.auth_tokens_path);
+    if (!tokens.ok()) {
+      spdlog::critical("cannot use --auth-tokens: {}", tokens.status().message());
+      return 2;
+    }
+    options.tokens = std::make_shared<const reacq::server::TokenTable>(std::move(*tokens));
+  }
+  reacq::Status security = reacq::server::CheckSecurity(options);
+  if (!security.ok()) {
+    spdlog::critical("{}", security.message());
+    return 2;
+  }
+
   std::unique_ptr<reacq::ObjectStore> store;
   std::string store_description;
   if (config.db_path == reacq::server::kInMemoryDatabase) {
@@ -69,12 +90,7 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
     store = std::move(*sqlite);
   }
 
-  reacq::server::ServerOptions options;
-  options.listen_address = config.listen_address;
-  options.engine = *engine;
-  options.limits = config.limits;
   options.store_description = store_description;
-  options.shutdown_grace_s = config.shutdown_grace_s;
   auto server = reacq::server::ReacqServer::Start(options, store.get());
   if (!server.ok()) {
     spdlog::critical("cannot start: {}", server.status().ToString());

@@ -1,13 +1,24 @@
 #include "server/server.h"
 
+#include <arpa/inet.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/security/server_credentials.h>
+#include <grpcpp/security/tls_certificate_provider.h>
+#include <grpcpp/security/tls_credentials_options.h>
+#include <openssl/bio.h>
+#include <openssl/err.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
 #include <spdlog/spdlog.h>
 
 #include <chrono>
 #include <condition_variable>
+#include <cstring>
+#include <fstream>
 #include <mutex>
+#include <sstream>
 #include <utility>
 
 #include "core/engine/reacquirer.h"
@@ -33,7 +44,111 @@ Status CheckRange(const char* name, int64_t value, int64_t low, int64_t high) {
   return Status::Ok();
 }
 
+StatusOr<std::string> ReadPem(const std::string& path, const std::string& what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return InvalidArgument("cannot read the " + what + " " + path);
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (text.str().find("-----BEGIN ") == std::string::npos) {
+    return InvalidArgument("the " + what + " " + path + " is not PEM");
+  }
+  return text.str();
+}
+
+std::string OpenSslError() {
+  const unsigned long e = ERR_get_error();
+  ERR_clear_error();
+  if (e == 0) return "unknown error";
+  char buffer[256];
+  ERR_error_string_n(e, buffer, sizeof(buffer));
+  return buffer;
+}
+
 }  // namespace
+
+bool IsLoopbackAddress(const std::string& listen_address) {
+  if (listen_address.rfind("unix:", 0) == 0 || listen_address.rfind("unix-abstract:", 0) == 0) {
+    return true;
+  }
+  std::string host;
+  if (!listen_address.empty() && listen_address[0] == '[') {
+    const size_t close = listen_address.find(']');
+    if (close == std::string::npos) return false;
+    host = listen_address.substr(1, close - 1);
+  } else {
+    const size_t colon = listen_address.rfind(':');
+    host = listen_address.substr(0, colon);
+  }
+  if (host == "localhost") return true;
+  in_addr v4{};
+  if (inet_pton(AF_INET, host.c_str(), &v4) == 1) {
+    return (ntohl(v4.s_addr) >> 24) == 127;
+  }
+  in6_addr v6{};
+  if (inet_pton(AF_INET6, host.c_str(), &v6) == 1) {
+    static const in6_addr loopback = IN6ADDR_LOOPBACK_INIT;
+    return std::memcmp(&v6, &loopback, sizeof(v6)) == 0;
+  }
+  return false;
+}
+
+Status TlsOptions::Check() const {
+  if (cert_file.empty() && key_file.empty() && client_ca_file.empty()) return Status::Ok();
+  if (cert_file.empty() || key_file.empty()) {
+    return InvalidArgument("TLS needs both --tls-cert and --tls-key");
+  }
+  if (reload_interval_s < 1 || reload_interval_s > 86400) {
+    return InvalidArgument("tls_reload_interval_s=" + std::to_string(reload_interval_s) +
+                           " is out of range [1, 86400]");
+  }
+  StatusOr<std::string> cert_pem = ReadPem(cert_file, "TLS certificate");
+  if (!cert_pem.ok()) return cert_pem.status();
+  StatusOr<std::string> key_pem = ReadPem(key_file, "TLS key");
+  if (!key_pem.ok()) return key_pem.status();
+  if (!client_ca_file.empty()) {
+    StatusOr<std::string> ca_pem = ReadPem(client_ca_file, "TLS client CA");
+    if (!ca_pem.ok()) return ca_pem.status();
+  }
+  BIO* cert_bio = BIO_new_mem_buf(cert_pem->data(), static_cast<int>(cert_pem->size()));
+  X509* cert = PEM_read_bio_X509(cert_bio, nullptr, nullptr, nullptr);
+  BIO_free(cert_bio);
+  if (cert == nullptr) {
+    return InvalidArgument("the TLS certificate " + cert_file +
+                           " cannot be parsed: " + OpenSslError());
+  }
+  BIO* key_bio = BIO_new_mem_buf(key_pem->data(), static_cast<int>(key_pem->size()));
+  EVP_PKEY* key = PEM_read_bio_PrivateKey(key_bio, nullptr, nullptr, nullptr);
+  BIO_free(key_bio);
+  if (key == nullptr) {
+    X509_free(cert);
+    return InvalidArgument(
+        "the TLS key " + key_file +
+        " cannot be parsed (an unencrypted PEM private key is needed): " + OpenSslError());
+  }
+  const bool match = X509_check_private_key(cert, key) == 1;
+  ERR_clear_error();
+  EVP_PKEY_free(key);
+  X509_free(cert);
+  if (!match) {
+    return InvalidArgument("the TLS key " + key_file + " does not belong to the certificate " +
+                           cert_file);
+  }
+  return Status::Ok();
+}
+
+Status CheckSecurity(const ServerOptions& options) {
+  REACQ_RETURN_IF_ERROR(options.tls.Check());
+  if (!options.tls.enabled() && !options.allow_insecure_network &&
+      !IsLoopbackAddress(options.listen_address)) {
+    return InvalidArgument(
+        "refusing to listen on " + options.listen_address +
+        " without TLS: that address is reachable from the network, and frames, object names and "
+        "tokens would cross it in clear text. Give --tls-cert/--tls-key (scripts/"
+        "make-dev-certs.sh makes a test set), listen on 127.0.0.1, or pass "
+        "--allow-insecure-network on a network you trust");
+  }
+  return Status::Ok();
+}
 
 Status ServerLimits::Check() const {
   REACQ_RETURN_IF_ERROR(CheckRange("max_detect_streams", max_detect_streams, 1, 100000));
@@ -54,6 +169,7 @@ struct ReacqServer::Impl {
   std::unique_ptr<Reacquirer> engine;
   std::unique_ptr<ReacquisitionService> service;
   std::unique_ptr<grpc::Server> server;
+  std::shared_ptr<grpc::experimental::CertificateProviderInterface> certificates;
   int port = 0;
   std::string address;
 
@@ -74,6 +190,7 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
                                                           ObjectStore* store) {
   REACQ_RETURN_IF_ERROR(options.limits.Check());
   if (options.listen_address.empty()) return InvalidArgument("listen address is empty");
+  REACQ_RETURN_IF_ERROR(CheckSecurity(options));
   auto impl = std::make_unique<Impl>();
   impl->options = options;
   StatusOr<std::unique_ptr<Reacquirer>> engine = Reacquirer::Create(options.engine, store);
@@ -90,8 +207,23 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
       grpc::health::v1::HealthCheckRequest::descriptor()->file();
   (void)health_file;
 
+  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
+  if (options.tls.enabled()) {
+    const TlsOptions& t = options.tls;
+    impl->certificates = std::make_shared<grpc::experimental::FileWatcherCertificateProvider>(
+        t.key_file, t.cert_file, t.client_ca_file, static_cast<unsigned>(t.reload_interval_s));
+    grpc::experimental::TlsServerCredentialsOptions tls_options(impl->certificates);
+    tls_options.watch_identity_key_cert_pairs();
+    if (!t.client_ca_file.empty()) {
+      tls_options.watch_root_certs();
+      tls_options.set_cert_request_type(GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+    } else {
+      tls_options.set_cert_request_type(GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE);
+    }
+    credentials = grpc::experimental::TlsServerCredentials(tls_options);
+  }
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(options.listen_address, grpc::InsecureServerCredentials(), &impl->port);
+  builder.AddListeningPort(options.listen_address, credentials, &impl->port);
   builder.RegisterService(impl->service.get());
   builder.SetMaxReceiveMessageSize(static_cast<int>(options.limits.max_message_bytes));
   // Find dead peers (a robot that drove out of Wi-Fi) so that their streams end and free their
@@ -113,9 +245,30 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
     health->SetServingStatus(true);
     health->SetServingStatus(v1::Reacquisition::service_full_name(), true);
   }
-  spdlog::info("listening: address={} objects={} views={} store={} workers={} queue_depth={}",
-               impl->address, impl->engine->num_objects(), impl->engine->num_views(),
-               options.store_description, impl->service->num_workers(), options.limits.queue_depth);
+  std::string security = "plaintext";
+  if (options.tls.enabled()) {
+    security = options.tls.client_ca_file.empty() ? "tls" : "mutual-tls";
+    security += " (files checked every " + std::to_string(options.tls.reload_interval_s) + " s)";
+  }
+  const std::string auth =
+      options.tokens == nullptr
+          ? std::string("none")
+          : "tokens (" + std::to_string(options.tokens->count(Scope::kAdmin)) + " admin, " +
+                std::to_string(options.tokens->count(Scope::kDetect)) + " detect)";
+  spdlog::info(
+      "listening: address={} security={} auth={} objects={} views={} store={} workers={} "
+      "queue_depth={}",
+      impl->address, security, auth, impl->engine->num_objects(), impl->engine->num_views(),
+      options.store_description, impl->service->num_workers(), options.limits.queue_depth);
+  if (!options.tls.enabled() && !IsLoopbackAddress(options.listen_address)) {
+    spdlog::warn("serving {} without TLS (--allow-insecure-network)", impl->address);
+  }
+  if (options.tokens == nullptr && !IsLoopbackAddress(options.listen_address)) {
+    spdlog::warn(
+        "serving {} without --auth-tokens: anyone who reaches it can teach, rename "
+        "and delete objects",
+        impl->address);
+  }
   return std::unique_ptr<ReacqServer>(new ReacqServer(std::move(impl)));
 }
 

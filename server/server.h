@@ -10,6 +10,7 @@
 #include "core/common/status.h"
 #include "core/engine/options.h"
 #include "core/store/object_store.h"
+#include "server/auth.h"
 
 namespace reacq::server {
 
@@ -29,12 +30,31 @@ struct ServerLimits {
   Status Check() const;
 };
 
+// TLS of the listening port. The files are watched (gRPC's FileWatcherCertificateProvider):
+// replacing them takes effect within reload_interval_s, without a restart. Replace the
+// certificate and the key together (write both, then rename them into place).
+struct TlsOptions {
+  std::string cert_file;       // PEM certificate chain of the server
+  std::string key_file;        // PEM private key of cert_file
+  std::string client_ca_file;  // PEM CA bundle: when set, clients must present a certificate it
+                               // signed (mutual TLS)
+  int reload_interval_s = 60;  // how often the files are checked for changes
+  bool enabled() const { return !cert_file.empty(); }
+  Status Check() const;  // both files, readable, PEM, the key matching the certificate
+};
+
 struct ServerOptions {
   std::string listen_address = "127.0.0.1:50051";  // host:port; port 0 = any free port
   EngineOptions engine = EngineOptions::Defaults();
   ServerLimits limits;
   std::string store_description = "memory";  // reported by GetServerInfo, e.g. "sqlite:PATH"
   double shutdown_grace_s = 5.0;             // Shutdown() lets running calls finish for this long
+  TlsOptions tls;                            // none = plaintext
+  // Start() refuses a non-loopback listen address without TLS unless this is set: tokens and
+  // images would cross the network in clear text.
+  bool allow_insecure_network = false;
+  // nullptr = no authentication; else every reacq.v1 call needs a token (server/auth.h).
+  std::shared_ptr<const TokenTable> tokens;
 };
 
 // Counters and high-water marks, for GetServerInfo, logs and tests.
@@ -58,7 +78,8 @@ class ReacqServer {
  public:
   // Creates the engine on `store` (loading every stored object; the store must outlive the
   // server; nullptr = no persistence) and starts listening. Errors: INVALID_ARGUMENT (bad
-  // options), UNAVAILABLE (cannot listen on the address), the store's load errors.
+  // options, a non-loopback address without TLS or allow_insecure_network, unusable TLS
+  // files), UNAVAILABLE (cannot listen on the address), the store's load errors.
   static StatusOr<std::unique_ptr<ReacqServer>> Start(const ServerOptions& options,
                                                       ObjectStore* store);
   ~ReacqServer();  // Shutdown() and Wait()
@@ -82,6 +103,14 @@ class ReacqServer {
   explicit ReacqServer(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// True for addresses only this machine can reach: localhost, 127.0.0.0/8, [::1], unix: sockets.
+bool IsLoopbackAddress(const std::string& listen_address);
+
+// What Start() checks first: the TLS files (readable PEM, the key matching the certificate)
+// and that a non-loopback address has TLS or allow_insecure_network. INVALID_ARGUMENT saying
+// why and what to do.
+Status CheckSecurity(const ServerOptions& options);
 
 // The server's version ("0.1.0").
 const char* ServerVersion();

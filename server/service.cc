@@ -14,6 +14,7 @@
 #include <utility>
 #include <vector>
 
+#include "server/auth.h"
 #include "server/convert.h"
 #include "server/frame_cache.h"
 #include "server/status_mapping.h"
@@ -80,6 +81,9 @@ struct ServiceState {
   // Stream bookkeeping: false (with the status to finish with) when the stream is refused.
   bool AdmitStream(bool detect, grpc::Status* refusal);
   void StreamDone(bool detect);
+  // OK when the call may run `method` (its name in reacq.v1.Reacquisition): always when no
+  // token file is set; else UNAUTHENTICATED / PERMISSION_DENIED (server/auth.h).
+  grpc::Status Authorize(const grpc::ServerContextBase& context, const char* method) const;
   template <typename Fn>
   void UpdateStats(Fn fn) {
     std::lock_guard<std::mutex> lock(stats_mutex);
@@ -590,6 +594,36 @@ bool ServiceState::AdmitStream(bool detect, grpc::Status* refusal) {
   return true;
 }
 
+grpc::Status ServiceState::Authorize(const grpc::ServerContextBase& context,
+                                     const char* method) const {
+  if (options.tokens == nullptr) return grpc::Status::OK;
+  const std::string full_method =
+      std::string("/") + v1::Reacquisition::service_full_name() + "/" + method;
+  const Scope required = RequiredScope(full_method);
+  const auto& metadata = context.client_metadata();
+  const auto it = metadata.find("authorization");
+  const bool present = it != metadata.end();
+  const std::string_view value =
+      present ? std::string_view(it->second.data(), it->second.size()) : std::string_view();
+  switch (options.tokens->Check(present, value, required)) {
+    case TokenTable::Outcome::kAllowed:
+      return grpc::Status::OK;
+    case TokenTable::Outcome::kUnauthenticated:
+      spdlog::warn("unauthenticated call refused: method={} peer={} token={}", method,
+                   context.peer(), present ? "not valid" : "none");
+      return grpc::Status(grpc::StatusCode::UNAUTHENTICATED,
+                          std::string(method) + " needs a valid token: send 'authorization: " +
+                              "Bearer TOKEN' (clients: --token-file FILE or REACQ_TOKEN)");
+    case TokenTable::Outcome::kPermissionDenied:
+      spdlog::warn("call refused for its scope: method={} needs={} peer={}", method,
+                   ScopeName(required), context.peer());
+      return grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
+                          std::string(method) + " needs a token of scope '" + ScopeName(required) +
+                              "'; this token does not have it");
+  }
+  return grpc::Status(grpc::StatusCode::INTERNAL, "authorization");
+}
+
 void ServiceState::StreamDone(bool detect) {
   std::lock_guard<std::mutex> lock(stats_mutex);
   --(detect ? stats.active_detect_streams : stats.active_watch_streams);
@@ -631,7 +665,11 @@ int ReacquisitionService::num_workers() const { return state_->pool.num_threads(
 
 grpc::ServerBidiReactor<v1::DetectRequest, v1::DetectResponse>* ReacquisitionService::Detect(
     grpc::CallbackServerContext* context) {
-  grpc::Status refusal;
+  grpc::Status refusal = state_->Authorize(*context, "Detect");
+  if (!refusal.ok()) {
+    return new RefusedReactor<grpc::ServerBidiReactor<v1::DetectRequest, v1::DetectResponse>>(
+        refusal);
+  }
   if (!state_->AdmitStream(/*detect=*/true, &refusal)) {
     spdlog::warn("detect stream refused: peer={} reason=\"{}\"", context->peer(),
                  refusal.error_message());
@@ -643,6 +681,8 @@ grpc::ServerBidiReactor<v1::DetectRequest, v1::DetectResponse>* ReacquisitionSer
 
 grpc::ServerWriteReactor<v1::WatchResponse>* ReacquisitionService::Watch(
     grpc::CallbackServerContext* context, const v1::WatchRequest* request) {
+  const grpc::Status denied = state_->Authorize(*context, "Watch");
+  if (!denied.ok()) return new RefusedReactor<grpc::ServerWriteReactor<v1::WatchResponse>>(denied);
   StatusOr<std::string> camera = CameraIdFromProto(request->camera_id(), "camera_id");
   if (!camera.ok()) {
     return new RefusedReactor<grpc::ServerWriteReactor<v1::WatchResponse>>(
@@ -660,6 +700,7 @@ grpc::ServerWriteReactor<v1::WatchResponse>* ReacquisitionService::Watch(
 grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
                                          const v1::TeachRequest* request,
                                          v1::TeachResponse* response) {
+  if (grpc::Status denied = state_->Authorize(*context, "Teach"); !denied.ok()) return denied;
   const auto t0 = std::chrono::steady_clock::now();
   auto teach = [&]() -> Status {
     REACQ_RETURN_IF_ERROR(ValidateName(request->name(), "name"));
@@ -733,9 +774,10 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
   return ToGrpcStatus(status);
 }
 
-grpc::Status ReacquisitionService::QueryByName(grpc::ServerContext* /*context*/,
+grpc::Status ReacquisitionService::QueryByName(grpc::ServerContext* context,
                                                const v1::QueryByNameRequest* request,
                                                v1::ObjectInfo* response) {
+  if (grpc::Status denied = state_->Authorize(*context, "QueryByName"); !denied.ok()) return denied;
   Status valid = ValidateName(request->name(), "name");
   if (!valid.ok()) return ToGrpcStatus(valid);
   StatusOr<ObjectSummary> summary = state_->engine->QueryByName(request->name());
@@ -749,9 +791,10 @@ grpc::Status ReacquisitionService::QueryByName(grpc::ServerContext* /*context*/,
   return grpc::Status::OK;
 }
 
-grpc::Status ReacquisitionService::ListObjects(grpc::ServerContext* /*context*/,
+grpc::Status ReacquisitionService::ListObjects(grpc::ServerContext* context,
                                                const v1::ListObjectsRequest* /*request*/,
                                                v1::ListObjectsResponse* response) {
+  if (grpc::Status denied = state_->Authorize(*context, "ListObjects"); !denied.ok()) return denied;
   for (const ObjectSummary& s : state_->engine->ListObjects()) {
     SummaryToProto(s, response->add_objects());
   }
@@ -770,9 +813,10 @@ Status CheckId(int64_t id, const std::string& field) {
 
 }  // namespace
 
-grpc::Status ReacquisitionService::GetObject(grpc::ServerContext* /*context*/,
+grpc::Status ReacquisitionService::GetObject(grpc::ServerContext* context,
                                              const v1::GetObjectRequest* request,
                                              v1::ObjectInfo* response) {
+  if (grpc::Status denied = state_->Authorize(*context, "GetObject"); !denied.ok()) return denied;
   Status valid = CheckId(request->id(), "id");
   if (!valid.ok()) return ToGrpcStatus(valid);
   StatusOr<Object> object = state_->engine->GetObject(request->id());
@@ -784,6 +828,8 @@ grpc::Status ReacquisitionService::GetObject(grpc::ServerContext* /*context*/,
 grpc::Status ReacquisitionService::RenameObject(grpc::ServerContext* context,
                                                 const v1::RenameObjectRequest* request,
                                                 v1::ObjectInfo* response) {
+  if (grpc::Status denied = state_->Authorize(*context, "RenameObject"); !denied.ok())
+    return denied;
   Status status = CheckId(request->id(), "id");
   if (status.ok()) status = ValidateName(request->new_name(), "new_name");
   if (status.ok()) status = state_->engine->RenameObject(request->id(), request->new_name());
@@ -798,6 +844,8 @@ grpc::Status ReacquisitionService::RenameObject(grpc::ServerContext* context,
 grpc::Status ReacquisitionService::DeleteObject(grpc::ServerContext* context,
                                                 const v1::DeleteObjectRequest* request,
                                                 v1::DeleteObjectResponse* response) {
+  if (grpc::Status denied = state_->Authorize(*context, "DeleteObject"); !denied.ok())
+    return denied;
   Status valid = CheckId(request->id(), "id");
   if (!valid.ok()) return ToGrpcStatus(valid);
   StatusOr<ObjectSummary> summary = state_->engine->GetSummary(request->id());
@@ -813,6 +861,8 @@ grpc::Status ReacquisitionService::DeleteObject(grpc::ServerContext* context,
 grpc::Status ReacquisitionService::RegisterCamera(grpc::ServerContext* context,
                                                   const v1::RegisterCameraRequest* request,
                                                   v1::RegisterCameraResponse* /*response*/) {
+  if (grpc::Status denied = state_->Authorize(*context, "RegisterCamera"); !denied.ok())
+    return denied;
   auto run = [&]() -> Status {
     StatusOr<std::string> camera = CameraIdFromProto(request->camera_id(), "camera_id");
     if (!camera.ok()) return camera.status();
@@ -829,9 +879,11 @@ grpc::Status ReacquisitionService::RegisterCamera(grpc::ServerContext* context,
   return ToGrpcStatus(run());
 }
 
-grpc::Status ReacquisitionService::GetServerInfo(grpc::ServerContext* /*context*/,
+grpc::Status ReacquisitionService::GetServerInfo(grpc::ServerContext* context,
                                                  const v1::GetServerInfoRequest* /*request*/,
                                                  v1::ServerInfo* response) {
+  if (grpc::Status denied = state_->Authorize(*context, "GetServerInfo"); !denied.ok())
+    return denied;
   response->set_version(ServerVersion());
   response->set_api("reacq.v1");
   const EngineOptions& engine_options = state_->engine->options();

@@ -18,6 +18,7 @@
 #include <optional>
 #include <sstream>
 
+#include "client/common/channel.h"
 #include "core/camera/camera.h"
 #include "core/viz/annotate.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -28,13 +29,12 @@ namespace {
 
 using json = nlohmann::json;
 
-constexpr const char* kDefaultServer = "127.0.0.1:50051";
 constexpr double kDefaultTimeoutS = 60.0;
 
 // ---- command line ----------------------------------------------------------------------------
 
 struct Globals {
-  std::string server = kDefaultServer;
+  client::ChannelOptions channel;  // --server, TLS, token
   bool json = false;
   double timeout_s = kDefaultTimeoutS;
 };
@@ -70,8 +70,9 @@ struct Args {
 void ParseArgs(const std::vector<std::string>& args, Globals* globals, std::string* command,
                Args* rest, bool* help) {
   static const std::vector<std::string> kValued = {
-      "--server",   "--timeout",  "--image",    "--polygon",     "--name", "--camera",
-      "--annotate", "--frame-id", "--sequence", "--calibration", "--count"};
+      "--server",   "--timeout",  "--image",           "--polygon",     "--name",  "--camera",
+      "--annotate", "--frame-id", "--sequence",        "--calibration", "--count", "--tls-ca",
+      "--tls-cert", "--tls-key",  "--tls-server-name", "--token-file"};
   static const std::vector<std::string> kSwitches = {"--json",     "--add-view", "--latest",
                                                      "--no-image", "--help",     "-h"};
   for (size_t i = 0; i < args.size(); ++i) {
@@ -104,8 +105,7 @@ void ParseArgs(const std::vector<std::string>& args, Globals* globals, std::stri
         if (i + 1 >= args.size()) throw UsageError(a + " needs a value");
         value = args[++i];
       }
-      if (a == "--server") {
-        globals->server = value;
+      if (client::ApplyChannelFlag(a, value, &globals->channel)) {
       } else if (a == "--timeout") {
         char* end = nullptr;
         globals->timeout_s = std::strtod(value.c_str(), &end);
@@ -207,13 +207,9 @@ json PoseJson(const v1::Pose& p) {
 
 class Client {
  public:
-  Client(const Globals& globals, std::ostream& out, std::ostream& err)
-      : globals_(globals), out_(out), err_(err) {
-    grpc::ChannelArguments arguments;
-    arguments.SetMaxReceiveMessageSize(256 * 1024 * 1024);
-    arguments.SetMaxSendMessageSize(256 * 1024 * 1024);
-    channel_ =
-        grpc::CreateCustomChannel(globals.server, grpc::InsecureChannelCredentials(), arguments);
+  Client(const Globals& globals, std::shared_ptr<grpc::Channel> channel, std::ostream& out,
+         std::ostream& err)
+      : globals_(globals), out_(out), err_(err), channel_(std::move(channel)) {
     stub_ = v1::Reacquisition::NewStub(channel_);
   }
 
@@ -232,11 +228,13 @@ class Client {
     const std::string code = CodeName(status.error_code());
     err_ << "reacqctl: " << (what.empty() ? "" : what + ": ");
     if (status.error_code() == grpc::StatusCode::UNAVAILABLE) {
-      err_ << "cannot reach reacq-server at " << globals_.server << " (" << code << ": "
-           << status.error_message() << ")\n";
+      err_ << "cannot reach reacq-server at " << globals_.channel.address << " (" << code << ": "
+           << status.error_message() << ")"
+           << (globals_.channel.tls() ? "" : "; if the server uses TLS, give --tls-ca FILE")
+           << "\n";
     } else if (status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
-      err_ << code << ": no answer from " << globals_.server << " within " << globals_.timeout_s
-           << " s (--timeout)\n";
+      err_ << code << ": no answer from " << globals_.channel.address << " within "
+           << globals_.timeout_s << " s (--timeout)\n";
     } else {
       err_ << code << ": " << status.error_message() << "\n";
     }
@@ -554,8 +552,8 @@ class Client {
       return kExitOk;
     }
     const v1::ServerLimits& l = info.limits();
-    out_ << "reacq-server " << info.version() << " (" << info.api() << ") at " << globals_.server
-         << "\n"
+    out_ << "reacq-server " << info.version() << " (" << info.api() << ") at "
+         << globals_.channel.address << "\n"
          << "  store:   " << info.store() << "\n"
          << "  objects: " << info.num_objects() << " (" << info.num_views() << " views)\n"
          << "  streams: " << info.active_detect_streams() << " detect, "
@@ -702,6 +700,8 @@ Options (anywhere on the line):
                             confidence, polygon, ...}]; list prints an array
   --timeout S               deadline of each call, seconds (default 60; detect and watch
                             streams have none: they last as long as their input)
+)" + client::ChannelFlagsHelp() +
+         R"(
   -h, --help                this help
 
 Exit status: 0 on success, 1 when the server refused (its message is printed) or a file could
@@ -927,7 +927,12 @@ int Run(const std::vector<std::string>& args, std::ostream& out, std::ostream& e
       err << "reacqctl: no command given\n\n" << UsageText();
       return kExitUsage;
     }
-    Client client(globals, out, err);
+    StatusOr<std::shared_ptr<grpc::Channel>> channel = client::MakeChannel(globals.channel);
+    if (!channel.ok()) {
+      err << "reacqctl: " << channel.status().message() << "\n";
+      return kExitFailed;
+    }
+    Client client(globals, *channel, out, err);
     if (command == "teach") return client.Teach(rest);
     if (command == "detect") return client.Detect(rest);
     if (command == "list") return client.List(rest);
