@@ -6,5 +6,5 @@ reacq_library(reacq_planner SOURCES language.cc grounding.cc DEPS reacq_common)
 if(TARGET reacq_proto)
   find_package(nlohmann_json 3 REQUIRED)
   reacq_program(reacq-plan SOURCES plan_main.cc
-    DEPS reacq_planner reacq_proto nlohmann_json::nlohmann_json Threads::Threads)
+    DEPS reacq_planner reacq_proto reacq_client_common nlohmann_json::nlohmann_json Threads::Threads)
 endif()

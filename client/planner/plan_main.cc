@@ -22,6 +22,7 @@
 #include <thread>
 #include <vector>
 
+#include "client/common/channel.h"
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
 #include "reacq/v1/reacq.grpc.pb.h"
@@ -56,7 +57,8 @@ Options:
                      the object last, else "default")
   --timeout SECONDS  deadline of each server call (default 10)
   --min-score S      grounding score below which an expression is unknown (default 0.6)
-  -h, --help         this help
+)" << client::ChannelFlagsHelp()
+      << R"(  -h, --help         this help
 
 Commands understood (X, Y: names of taught objects, in any word order, plural or with typos):
 )";
@@ -74,7 +76,7 @@ object; 5 not seen within --wait. With several commands, the status of the last 
 }
 
 struct Flags {
-  std::string server = "127.0.0.1:50051";
+  client::ChannelOptions channel;  // --server, TLS, token
   bool json = false;
   double wait_s = 0.0;
   std::vector<std::string> cameras;
@@ -107,14 +109,15 @@ std::string ParseFlags(int argc, char** argv, Flags* flags, bool* help) {
       return "";
     } else if (arg == "--json") {
       flags->json = true;
-    } else if (arg == "--server" || arg == "--wait" || arg == "--camera" || arg == "--timeout" ||
-               arg == "--min-score") {
+    } else if (client::IsChannelFlag(arg)) {
+      const auto v = value(arg.c_str());
+      if (!v) return arg + " needs a value";
+      client::ApplyChannelFlag(arg, *v, &flags->channel);
+    } else if (arg == "--wait" || arg == "--camera" || arg == "--timeout" || arg == "--min-score") {
       const auto v = value(arg.c_str());
       if (!v) return arg + " needs a value";
       double d = 0;
-      if (arg == "--server") {
-        flags->server = *v;
-      } else if (arg == "--camera") {
+      if (arg == "--camera") {
         flags->cameras.push_back(*v);
       } else if (!ParseDouble(*v, &d)) {
         return arg + " needs a number, got \"" + *v + "\"";
@@ -244,10 +247,8 @@ std::string OrList(const std::vector<Candidate>& candidates) {
 
 class Planner {
  public:
-  explicit Planner(const Flags& flags)
-      : flags_(flags),
-        channel_(grpc::CreateChannel(flags.server, grpc::InsecureChannelCredentials())),
-        stub_(pb::Reacquisition::NewStub(channel_)) {}
+  Planner(const Flags& flags, std::shared_ptr<grpc::Channel> channel)
+      : flags_(flags), channel_(std::move(channel)), stub_(pb::Reacquisition::NewStub(channel_)) {}
 
   // Runs one command; prints its result; returns its exit code.
   int Run(const std::string& command) {
@@ -352,7 +353,7 @@ class Planner {
     {
       auto ctx = Context();
       const grpc::Status s = stub_->ListObjects(ctx.get(), pb::ListObjectsRequest(), &list);
-      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.server), kExitError);
+      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.channel.address), kExitError);
     }
     std::vector<NamedObject> objects;
     for (const auto& o : list.objects()) objects.push_back({o.id(), o.name()});
@@ -391,7 +392,7 @@ class Planner {
       request.set_id(id);
       auto ctx = Context();
       const grpc::Status s = stub_->GetObject(ctx.get(), request, &info);
-      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.server), kExitError);
+      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.channel.address), kExitError);
     }
     (*out)["status"] = "ok";
     (*out)["object"] = ObjectJson(info);
@@ -672,7 +673,12 @@ int Main(int argc, char** argv) {
     std::cerr << "reacq-plan: " << err << "\n";
     return kExitError;
   }
-  Planner planner(flags);
+  auto channel = client::MakeChannel(flags.channel);
+  if (!channel.ok()) {
+    std::cerr << "reacq-plan: " << channel.status().message() << "\n";
+    return kExitError;
+  }
+  Planner planner(flags, *channel);
   if (!flags.command_words.empty()) {
     std::string command;
     for (const std::string& w : flags.command_words) command += (command.empty() ? "" : " ") + w;

@@ -6,6 +6,6 @@ reacq_library(reacq_stream_source SOURCES source.cc
 if(TARGET reacq_proto)
   find_package(nlohmann_json 3 REQUIRED)
   reacq_program(reacq-stream SOURCES stream_main.cc
-    DEPS reacq_stream_source reacq_proto reacq_viz reacq_camera nlohmann_json::nlohmann_json
+    DEPS reacq_stream_source reacq_proto reacq_client_common reacq_viz reacq_camera nlohmann_json::nlohmann_json
          opencv_imgcodecs opencv_imgproc opencv_videoio Threads::Threads)
 endif()

@@ -23,6 +23,7 @@
 #include <string>
 #include <thread>
 
+#include "client/common/channel.h"
 #include "client/stream/source.h"
 #include "core/camera/camera.h"
 #include "core/viz/annotate.h"
@@ -76,7 +77,8 @@ Options:
                        when OUT ends in .mp4/.avi/.mkv, else a folder of JPEG files (named
                        after the source images, or by frame number)
   --timeout S          seconds to wait for the server to accept the connection (default 10)
-  -h, --help           this help
+)" << client::ChannelFlagsHelp()
+      << R"(  -h, --help           this help
 
 Examples:
   reacq-stream --camera-id front --fps 2 /dev/video0
@@ -87,7 +89,7 @@ Examples:
 
 struct Flags {
   std::string source;
-  std::string server = "127.0.0.1:50051";
+  client::ChannelOptions channel;  // --server, TLS, token
   std::string camera_id = "default";
   double fps = 0;
   bool loop = false;
@@ -146,8 +148,7 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
         return "";
       };
       std::string err;
-      if (arg == "--server") {
-        f->server = v;
+      if (client::ApplyChannelFlag(arg, v, &f->channel)) {
       } else if (arg == "--camera-id") {
         if (v.empty()) return "--camera-id must not be empty";
         f->camera_id = v;
@@ -315,12 +316,17 @@ class Streamer {
       if (!err.empty()) return Error(err);
     }
 
-    auto channel = grpc::CreateChannel(flags_.server, grpc::InsecureChannelCredentials());
+    auto channel_or = client::MakeChannel(flags_.channel);
+    if (!channel_or.ok()) return Error(channel_or.status().message());
+    std::shared_ptr<grpc::Channel> channel = *channel_or;
     if (!channel->WaitForConnected(
             std::chrono::system_clock::now() +
             std::chrono::milliseconds(static_cast<int64_t>(flags_.timeout_s * 1000)))) {
-      return Error("cannot connect to reacq-server at " + flags_.server + " within " +
-                   std::to_string(static_cast<int>(flags_.timeout_s)) + " s");
+      return Error("cannot connect to reacq-server at " + flags_.channel.address + " within " +
+                   std::to_string(static_cast<int>(flags_.timeout_s)) + " s (" +
+                   client::DescribeChannel(flags_.channel) +
+                   (flags_.channel.tls() ? "" : "; if the server uses TLS, give --tls-ca FILE") +
+                   ")");
     }
     stub_ = pb::Reacquisition::NewStub(channel);
 
@@ -343,7 +349,8 @@ class Streamer {
     }
 
     if (!flags_.quiet) {
-      std::cerr << "reacq-stream: " << source_->Describe() << " -> " << flags_.server
+      std::cerr << "reacq-stream: " << source_->Describe() << " -> " << flags_.channel.address
+                << " (" << client::DescribeChannel(flags_.channel) << ")"
                 << " as camera \"" << flags_.camera_id << "\"\n";
     }
     std::signal(SIGINT, OnSignal);

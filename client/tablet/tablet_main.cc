@@ -6,6 +6,9 @@
 // HTTP API (JSON; errors are {"error": {"code": "ALREADY_EXISTS", "message": ..., "hint": ...}}
 // with a matching HTTP status):
 //   GET    /                            the page
+//   POST   /api/login                   {"token"}: the login token -> {"csrf"} and a session
+//                                       cookie (HttpOnly, SameSite=Strict)
+//   POST   /api/logout                  ends the session
 //   GET    /api/status                  gateway + server state
 //   GET    /api/frame?after=V&wait_ms=T the latest frame's metadata and detections, waiting up to
 //                                       T ms (<= 10000) for one newer than version V
@@ -15,15 +18,25 @@
 //   GET    /api/objects                 the objects
 //   POST   /api/objects/ID/rename       {"name"}
 //   DELETE /api/objects/ID
+//
+// Safety: every /api call but login needs the session cookie. Mutations (teach, rename,
+// delete, logout) also need an X-CSRF-Token header equal to the session's, a same-origin request
+// (Origin, if sent, must be this gateway's scheme://Host; Sec-Fetch-Site must not be
+// cross-site) and, with a body, Content-Type: application/json: a form POST from another page
+// fails every one of these. Bodies over --max-body-bytes get 413. The gateway calls the server
+// with its own token (--token-file).
 #include <grpcpp/grpcpp.h>
 #include <httplib.h>
+#include <openssl/rand.h>
 
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <csignal>
 #include <deque>
+#include <fstream>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -32,6 +45,7 @@
 #include <string>
 #include <thread>
 
+#include "client/common/channel.h"
 #include "client/tablet/page.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 
@@ -51,21 +65,40 @@ rename and delete objects. Talks gRPC to a reacq-server; the frames are those a 
 Options:
   --server ADDR      the reacq-server (default 127.0.0.1:50051)
   --listen HOST:PORT where to serve the page (default 127.0.0.1:8080; port 0 = any free port,
-                     printed on start; 0.0.0.0 to serve other machines, e.g. the tablet)
+                     printed on start; 0.0.0.0 to serve other machines, e.g. the tablet, which
+                     needs --https-cert or --allow-insecure-network)
   --camera-id ID     the camera to show and teach on (default "default")
   --timeout S        deadline of each server call, seconds (default 20)
+  --https-cert FILE  serve HTTPS with this PEM certificate chain (with --https-key)
+  --https-key FILE   the PEM private key of --https-cert
+  --login-token-file FILE
+                     the login token the page asks for (first line of FILE); default: a random
+                     token, printed on start
+  --max-body-bytes N largest request body accepted; larger get 413 (default 1048576)
+  --allowed-origin O another origin allowed to call the API (repeatable), e.g. the
+                     https://name:port of a reverse proxy in front of the gateway
+  --allow-insecure-network
+                     allow a non-loopback --listen without HTTPS
+)" << client::ChannelFlagsHelp()
+      << R"(  (--token-file is the gateway's own token for the server: it needs the admin scope)
   -h, --help         this help
 
-Then open http://HOST:PORT/ on the tablet.
+Then open http(s)://HOST:PORT/ on the tablet and type the login token once.
 )";
 }
 
 struct Flags {
-  std::string server = "127.0.0.1:50051";
+  client::ChannelOptions channel;  // --server, TLS to the server, its token
   std::string host = "127.0.0.1";
   int port = 8080;
   std::string camera_id = "default";
   double timeout_s = 20;
+  std::string https_cert;
+  std::string https_key;
+  std::string login_token_file;
+  size_t max_body_bytes = 1024 * 1024;
+  std::vector<std::string> allowed_origins;
+  bool allow_insecure_network = false;
 };
 
 std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
@@ -75,14 +108,37 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
       *help = true;
       return "";
     }
-    if (arg != "--server" && arg != "--listen" && arg != "--camera-id" && arg != "--timeout") {
+    if (arg == "--allow-insecure-network") {
+      f->allow_insecure_network = true;
+      continue;
+    }
+    if (!client::IsChannelFlag(arg) && arg != "--listen" && arg != "--camera-id" &&
+        arg != "--timeout" && arg != "--https-cert" && arg != "--https-key" &&
+        arg != "--login-token-file" && arg != "--max-body-bytes" && arg != "--allowed-origin") {
       return "unknown argument " + arg + " (see --help)";
     }
     if (i + 1 >= argc) return arg + " needs a value";
     const std::string v = argv[++i];
     try {
-      if (arg == "--server") {
-        f->server = v;
+      if (client::ApplyChannelFlag(arg, v, &f->channel)) {
+      } else if (arg == "--https-cert") {
+        f->https_cert = v;
+      } else if (arg == "--https-key") {
+        f->https_key = v;
+      } else if (arg == "--login-token-file") {
+        f->login_token_file = v;
+      } else if (arg == "--allowed-origin") {
+        if (v.rfind("http://", 0) != 0 && v.rfind("https://", 0) != 0) {
+          return "--allowed-origin needs http(s)://HOST[:PORT], got \"" + v + "\"";
+        }
+        f->allowed_origins.push_back(v);
+      } else if (arg == "--max-body-bytes") {
+        size_t used = 0;
+        const long long n = std::stoll(v, &used);
+        if (used != v.size() || n < 1024 || n > (1LL << 31)) {
+          return "--max-body-bytes needs an integer in [1024, 2^31], got " + v;
+        }
+        f->max_body_bytes = static_cast<size_t>(n);
       } else if (arg == "--camera-id") {
         if (v.empty()) return "--camera-id must not be empty";
         f->camera_id = v;
@@ -104,6 +160,9 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
     } catch (const std::exception&) {
       return arg + ": bad value \"" + v + "\"";
     }
+  }
+  if (f->https_cert.empty() != f->https_key.empty()) {
+    return "--https-cert and --https-key go together";
   }
   return "";
 }
@@ -140,6 +199,8 @@ std::string CodeName(grpc::StatusCode code) {
       return "UNAVAILABLE";
     case grpc::StatusCode::DATA_LOSS:
       return "DATA_LOSS";
+    case grpc::StatusCode::UNAUTHENTICATED:
+      return "UNAUTHENTICATED";
     default:
       return "UNKNOWN";
   }
@@ -149,6 +210,9 @@ int HttpStatus(grpc::StatusCode code) {
   switch (code) {
     case grpc::StatusCode::INVALID_ARGUMENT:
       return 400;
+    case grpc::StatusCode::UNAUTHENTICATED:  // the gateway's token: a server-side problem
+    case grpc::StatusCode::PERMISSION_DENIED:
+      return 502;
     case grpc::StatusCode::NOT_FOUND:
       return 404;
     case grpc::StatusCode::ALREADY_EXISTS:
@@ -193,6 +257,10 @@ std::string Hint(grpc::StatusCode code, const std::string& message) {
       return "The reacq-server is not reachable: is it running?";
     case grpc::StatusCode::RESOURCE_EXHAUSTED:
       return "The server is at a limit: try again shortly.";
+    case grpc::StatusCode::UNAUTHENTICATED:
+    case grpc::StatusCode::PERMISSION_DENIED:
+      return "The gateway's own token is not accepted by the server: reacq-tablet needs "
+             "--token-file with an admin token.";
     default:
       return "";
   }
@@ -387,37 +455,102 @@ void OnSignal(int) {
   if (g_server) g_server->stop();
 }
 
+bool IsLoopbackHost(const std::string& host) {
+  return host == "localhost" || host == "::1" || host == "[::1]" || host.rfind("127.", 0) == 0;
+}
+
+std::string RandomHex(size_t bytes) {
+  std::vector<unsigned char> raw(bytes);
+  if (RAND_bytes(raw.data(), static_cast<int>(raw.size())) != 1) {
+    throw std::runtime_error("no random bytes from OpenSSL");
+  }
+  static const char* kHex = "0123456789abcdef";
+  std::string out;
+  for (const unsigned char b : raw) {
+    out += kHex[b >> 4];
+    out += kHex[b & 15];
+  }
+  return out;
+}
+
+// Equality whose time does not depend on where the strings differ.
+bool ConstantTimeEquals(const std::string& a, const std::string& b) {
+  unsigned char diff = a.size() == b.size() ? 0 : 1;
+  for (size_t i = 0; i < a.size(); ++i) {
+    diff |= static_cast<unsigned char>(a[i] ^ (b.empty() ? 0 : b[i % b.size()]));
+  }
+  return diff == 0;
+}
+
+std::string CookieValue(const httplib::Request& req, const std::string& name) {
+  const std::string cookies = req.get_header_value("Cookie");
+  size_t pos = 0;
+  while (pos < cookies.size()) {
+    size_t end = cookies.find(';', pos);
+    if (end == std::string::npos) end = cookies.size();
+    std::string item = cookies.substr(pos, end - pos);
+    const size_t b = item.find_first_not_of(' ');
+    item = b == std::string::npos ? "" : item.substr(b);
+    if (item.rfind(name + "=", 0) == 0) return item.substr(name.size() + 1);
+    pos = end + 1;
+  }
+  return "";
+}
+
 class Gateway {
  public:
-  explicit Gateway(const Flags& flags)
+  Gateway(const Flags& flags, std::shared_ptr<grpc::Channel> channel, std::string login_token)
       : flags_(flags),
-        channel_(grpc::CreateChannel(flags.server, grpc::InsecureChannelCredentials())),
+        channel_(std::move(channel)),
         stub_(pb::Reacquisition::NewStub(channel_)),
-        feed_(stub_.get(), flags.camera_id) {}
+        feed_(stub_.get(), flags.camera_id),
+        login_token_(std::move(login_token)),
+        https_(!flags.https_cert.empty()) {
+    if (https_) {
+      server_ =
+          std::make_unique<httplib::SSLServer>(flags.https_cert.c_str(), flags.https_key.c_str());
+    } else {
+      server_ = std::make_unique<httplib::Server>();
+    }
+  }
 
   int Run() {
+    if (!server_->is_valid()) {
+      return Fail("cannot serve HTTPS with " + flags_.https_cert + " and " + flags_.https_key +
+                  " (unreadable, not PEM, or the key does not match the certificate)");
+    }
+    server_->set_payload_max_length(flags_.max_body_bytes);
+    server_->set_default_headers({{"X-Content-Type-Options", "nosniff"},
+                                  {"X-Frame-Options", "DENY"},
+                                  {"Referrer-Policy", "no-referrer"},
+                                  {"Content-Security-Policy",
+                                   "default-src 'self'; script-src 'self' 'unsafe-inline'; "
+                                   "style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; "
+                                   "frame-ancestors 'none'; form-action 'none'"}});
     Routes();
     // SO_REUSEADDR only: httplib's default also sets SO_REUSEPORT, which would let the gateway
     // "bind" a port another server (even reacq-server) is listening on.
-    server_.set_socket_options([](socket_t sock) {
+    server_->set_socket_options([](socket_t sock) {
       int yes = 1;
       setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, reinterpret_cast<const void*>(&yes), sizeof(yes));
     });
     int port = flags_.port;
     if (port == 0) {
-      port = server_.bind_to_any_port(flags_.host);
+      port = server_->bind_to_any_port(flags_.host);
       if (port <= 0) return Fail("cannot listen on " + flags_.host + ":0");
-    } else if (!server_.bind_to_port(flags_.host, port)) {
+    } else if (!server_->bind_to_port(flags_.host, port)) {
       return Fail("cannot listen on " + flags_.host + ":" + std::to_string(port) +
                   " (in use? try another --listen port)");
     }
     feed_.Start();
-    std::cout << "reacq-tablet: serving http://" << flags_.host << ":" << port << "/ (camera \""
-              << flags_.camera_id << "\", server " << flags_.server << ")" << std::endl;
-    g_server = &server_;
+    std::cout << "reacq-tablet: serving " << (https_ ? "https" : "http") << "://" << flags_.host
+              << ":" << port << "/ (camera \"" << flags_.camera_id << "\", server "
+              << flags_.channel.address << ", " << client::DescribeChannel(flags_.channel) << ")"
+              << std::endl;
+    g_server = server_.get();
     std::signal(SIGINT, OnSignal);
     std::signal(SIGTERM, OnSignal);
-    const bool ok = server_.listen_after_bind();
+    const bool ok = server_->listen_after_bind();
     g_server = nullptr;
     feed_.Stop();
     return ok ? 0 : Fail("the HTTP server stopped with an error");
@@ -436,6 +569,140 @@ class Gateway {
     return ctx;
   }
 
+  // ---- sessions and cross-site protection ----------------------------------------------------
+  struct Session {
+    std::string csrf;
+    std::chrono::steady_clock::time_point last_used;
+  };
+  static constexpr size_t kMaxSessions = 64;
+  static constexpr std::chrono::hours kSessionIdle{12};
+  static constexpr const char* kCookie = "reacq_session";
+
+  // The CSRF token of the request's session, or "" when it has none (expired, unknown, absent).
+  std::string SessionCsrf(const httplib::Request& req) {
+    const std::string id = CookieValue(req, kCookie);
+    if (id.empty()) return "";
+    std::lock_guard<std::mutex> lock(sessions_mutex_);
+    const auto now = std::chrono::steady_clock::now();
+    for (auto it = sessions_.begin(); it != sessions_.end(); ++it) {
+      if (!ConstantTimeEquals(id, it->first)) continue;
+      if (now - it->second.last_used > kSessionIdle) {
+        sessions_.erase(it);
+        return "";
+      }
+      it->second.last_used = now;
+      return it->second.csrf;
+    }
+    return "";
+  }
+
+  // A same-origin request: Origin (when sent) is this gateway's or an allowed one, and the
+  // browser does not report it as cross-site.
+  bool SameOrigin(const httplib::Request& req, httplib::Response& res) const {
+    const std::string host = req.get_header_value("Host");
+    if (host.empty()) {
+      SendError(res, 400, "INVALID_ARGUMENT", "no Host header", "");
+      return false;
+    }
+    if (req.get_header_value("Sec-Fetch-Site") == "cross-site") {
+      SendError(res, 403, "PERMISSION_DENIED", "cross-site request refused", "");
+      return false;
+    }
+    if (req.has_header("Origin")) {
+      const std::string origin = req.get_header_value("Origin");
+      bool allowed = origin == std::string(https_ ? "https://" : "http://") + host;
+      for (const std::string& o : flags_.allowed_origins) allowed = allowed || origin == o;
+      if (!allowed) {
+        SendError(res, 403, "PERMISSION_DENIED",
+                  "request from another origin (" + origin + ") refused",
+                  "Open the page from this gateway, or start it with --allowed-origin.");
+        return false;
+      }
+    }
+    return true;
+  }
+
+  static bool JsonContentType(const httplib::Request& req, httplib::Response& res) {
+    std::string type = req.get_header_value("Content-Type");
+    type = type.substr(0, type.find(';'));
+    while (!type.empty() && type.back() == ' ') type.pop_back();
+    for (char& c : type) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (type != "application/json") {
+      SendError(res, 415, "INVALID_ARGUMENT", "the body must be Content-Type: application/json",
+                "");
+      return false;
+    }
+    return true;
+  }
+
+  // Any /api call but login: a session.
+  bool Authenticated(const httplib::Request& req, httplib::Response& res) {
+    if (SessionCsrf(req).empty()) {
+      SendError(res, 401, "UNAUTHENTICATED", "log in first (POST /api/login with the token)",
+                "Type the login token of this tablet gateway.");
+      return false;
+    }
+    return true;
+  }
+
+  // A call that changes something: same origin, JSON body (when it has one), a session and its
+  // CSRF token.
+  bool MutationAllowed(const httplib::Request& req, httplib::Response& res, bool has_body) {
+    if (!SameOrigin(req, res)) return false;
+    if (has_body && !JsonContentType(req, res)) return false;
+    const std::string csrf = SessionCsrf(req);
+    if (csrf.empty()) {
+      SendError(res, 401, "UNAUTHENTICATED", "log in first (POST /api/login with the token)",
+                "Type the login token of this tablet gateway.");
+      return false;
+    }
+    if (!ConstantTimeEquals(req.get_header_value("X-CSRF-Token"), csrf)) {
+      SendError(res, 403, "PERMISSION_DENIED", "missing or wrong X-CSRF-Token", "Reload the page.");
+      return false;
+    }
+    return true;
+  }
+
+  void Login(const httplib::Request& req, httplib::Response& res) {
+    if (!SameOrigin(req, res) || !JsonContentType(req, res)) return;
+    const auto body = ParseBody(req, res);
+    if (!body) return;
+    const json token = body->value("token", json());
+    if (!token.is_string() || !ConstantTimeEquals(token.get<std::string>(), login_token_)) {
+      // Slows guessing down; the token is random in the default set-up anyway.
+      std::this_thread::sleep_for(std::chrono::milliseconds(300));
+      std::cerr << "reacq-tablet: login refused from " << req.remote_addr << "\n";
+      return SendError(res, 401, "UNAUTHENTICATED", "wrong login token",
+                       "Type the token reacq-tablet printed on start (or of --login-token-file).");
+    }
+    const std::string id = RandomHex(32);
+    Session session{RandomHex(32), std::chrono::steady_clock::now()};
+    {
+      std::lock_guard<std::mutex> lock(sessions_mutex_);
+      while (sessions_.size() >= kMaxSessions) {
+        auto oldest = sessions_.begin();
+        for (auto it = sessions_.begin(); it != sessions_.end(); ++it) {
+          if (it->second.last_used < oldest->second.last_used) oldest = it;
+        }
+        sessions_.erase(oldest);
+      }
+      sessions_[id] = session;
+    }
+    res.set_header("Set-Cookie", std::string(kCookie) + "=" + id +
+                                     "; Path=/; HttpOnly; SameSite=Strict" +
+                                     (https_ ? "; Secure" : ""));
+    SendJson(res, json{{"csrf", session.csrf}});
+  }
+
+  void Logout(const httplib::Request& req, httplib::Response& res) {
+    if (!MutationAllowed(req, res, /*has_body=*/false)) return;
+    const std::string id = CookieValue(req, kCookie);
+    std::lock_guard<std::mutex> lock(sessions_mutex_);
+    sessions_.erase(id);
+    res.set_header("Set-Cookie", std::string(kCookie) + "=; Path=/; Max-Age=0");
+    SendJson(res, json{{"logged_out", true}});
+  }
+
   static std::optional<json> ParseBody(const httplib::Request& req, httplib::Response& res) {
     try {
       json body = json::parse(req.body);
@@ -448,14 +715,22 @@ class Gateway {
   }
 
   void Routes() {
-    server_.Get("/", [](const httplib::Request&, httplib::Response& res) {
+    server_->Post("/api/login",
+                  [this](const httplib::Request& req, httplib::Response& res) { Login(req, res); });
+    server_->Post("/api/logout", [this](const httplib::Request& req, httplib::Response& res) {
+      Logout(req, res);
+    });
+
+    server_->Get("/", [](const httplib::Request&, httplib::Response& res) {
       res.set_header("Cache-Control", "no-store");
       res.set_content(kPageHtml, "text/html; charset=utf-8");
     });
 
-    server_.Get("/api/status", [this](const httplib::Request&, httplib::Response& res) {
-      json out = {
-          {"server", flags_.server}, {"camera_id", flags_.camera_id}, {"feed", feed_.State()}};
+    server_->Get("/api/status", [this](const httplib::Request& req, httplib::Response& res) {
+      if (!Authenticated(req, res)) return;
+      json out = {{"server", flags_.channel.address},
+                  {"camera_id", flags_.camera_id},
+                  {"feed", feed_.State()}};
       pb::ServerInfo info;
       auto ctx = Context();
       ctx->set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(3));
@@ -473,7 +748,8 @@ class Gateway {
       SendJson(res, out);
     });
 
-    server_.Get("/api/frame", [this](const httplib::Request& req, httplib::Response& res) {
+    server_->Get("/api/frame", [this](const httplib::Request& req, httplib::Response& res) {
+      if (!Authenticated(req, res)) return;
       uint64_t after = 0;
       int wait_ms = 0;
       try {
@@ -492,25 +768,28 @@ class Gateway {
       SendJson(res, json{{"frame", snap->meta}, {"feed", feed_.State()}});
     });
 
-    server_.Get(R"(/api/frame/(\d+)\.jpg)",
-                [this](const httplib::Request& req, httplib::Response& res) {
-                  const auto jpeg = feed_.Jpeg(std::stoull(req.matches[1].str()));
-                  if (!jpeg) {
-                    SendError(res, 404, "NOT_FOUND",
-                              "frame " + req.matches[1].str() + " is no longer kept", "");
-                    return;
-                  }
-                  res.set_header("Cache-Control", "max-age=60");
-                  res.set_content(*jpeg, "image/jpeg");
-                });
+    server_->Get(R"(/api/frame/(\d+)\.jpg)",
+                 [this](const httplib::Request& req, httplib::Response& res) {
+                   if (!Authenticated(req, res)) return;
+                   const auto jpeg = feed_.Jpeg(std::stoull(req.matches[1].str()));
+                   if (!jpeg) {
+                     SendError(res, 404, "NOT_FOUND",
+                               "frame " + req.matches[1].str() + " is no longer kept", "");
+                     return;
+                   }
+                   res.set_header("Cache-Control", "max-age=60");
+                   res.set_content(*jpeg, "image/jpeg");
+                 });
 
-    server_.Post("/api/teach", [this](const httplib::Request& req, httplib::Response& res) {
+    server_->Post("/api/teach", [this](const httplib::Request& req, httplib::Response& res) {
+      if (!MutationAllowed(req, res, /*has_body=*/true)) return;
       const auto body = ParseBody(req, res);
       if (!body) return;
       Teach(*body, res);
     });
 
-    server_.Get("/api/objects", [this](const httplib::Request&, httplib::Response& res) {
+    server_->Get("/api/objects", [this](const httplib::Request& req, httplib::Response& res) {
+      if (!Authenticated(req, res)) return;
       pb::ListObjectsResponse list;
       auto ctx = Context();
       const grpc::Status s = stub_->ListObjects(ctx.get(), pb::ListObjectsRequest(), &list);
@@ -520,32 +799,34 @@ class Gateway {
       SendJson(res, json{{"objects", objects}});
     });
 
-    server_.Post(R"(/api/objects/(\d+)/rename)",
-                 [this](const httplib::Request& req, httplib::Response& res) {
-                   const auto body = ParseBody(req, res);
-                   if (!body) return;
-                   pb::RenameObjectRequest request;
-                   request.set_id(std::stoll(req.matches[1].str()));
-                   request.set_new_name(body->value("name", ""));
-                   pb::ObjectInfo info;
-                   auto ctx = Context();
-                   const grpc::Status s = stub_->RenameObject(ctx.get(), request, &info);
-                   if (!s.ok()) return SendGrpcError(res, s);
-                   SendJson(res, json{{"object", ObjectJson(info)}});
-                 });
+    server_->Post(R"(/api/objects/(\d+)/rename)",
+                  [this](const httplib::Request& req, httplib::Response& res) {
+                    if (!MutationAllowed(req, res, /*has_body=*/true)) return;
+                    const auto body = ParseBody(req, res);
+                    if (!body) return;
+                    pb::RenameObjectRequest request;
+                    request.set_id(std::stoll(req.matches[1].str()));
+                    request.set_new_name(body->value("name", ""));
+                    pb::ObjectInfo info;
+                    auto ctx = Context();
+                    const grpc::Status s = stub_->RenameObject(ctx.get(), request, &info);
+                    if (!s.ok()) return SendGrpcError(res, s);
+                    SendJson(res, json{{"object", ObjectJson(info)}});
+                  });
 
-    server_.Delete(R"(/api/objects/(\d+))",
-                   [this](const httplib::Request& req, httplib::Response& res) {
-                     pb::DeleteObjectRequest request;
-                     request.set_id(std::stoll(req.matches[1].str()));
-                     pb::DeleteObjectResponse response;
-                     auto ctx = Context();
-                     const grpc::Status s = stub_->DeleteObject(ctx.get(), request, &response);
-                     if (!s.ok()) return SendGrpcError(res, s);
-                     SendJson(res, json{{"deleted", ObjectJson(response.object())}});
-                   });
+    server_->Delete(R"(/api/objects/(\d+))",
+                    [this](const httplib::Request& req, httplib::Response& res) {
+                      if (!MutationAllowed(req, res, /*has_body=*/false)) return;
+                      pb::DeleteObjectRequest request;
+                      request.set_id(std::stoll(req.matches[1].str()));
+                      pb::DeleteObjectResponse response;
+                      auto ctx = Context();
+                      const grpc::Status s = stub_->DeleteObject(ctx.get(), request, &response);
+                      if (!s.ok()) return SendGrpcError(res, s);
+                      SendJson(res, json{{"deleted", ObjectJson(response.object())}});
+                    });
 
-    server_.set_exception_handler(
+    server_->set_exception_handler(
         [](const httplib::Request&, httplib::Response& res, std::exception_ptr ep) {
           std::string what = "unexpected error";
           try {
@@ -619,7 +900,11 @@ class Gateway {
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<pb::Reacquisition::Stub> stub_;
   FrameFeed feed_;
-  httplib::Server server_;
+  const std::string login_token_;
+  const bool https_;
+  std::unique_ptr<httplib::Server> server_;
+  std::mutex sessions_mutex_;
+  std::map<std::string, Session> sessions_;
 };
 
 }  // namespace
@@ -637,5 +922,31 @@ int main(int argc, char** argv) {
     std::cerr << "reacq-tablet: " << err << "\n";
     return 1;
   }
-  return reacq::tablet::Gateway(flags).Run();
+  if (flags.https_cert.empty() && !flags.allow_insecure_network &&
+      !reacq::tablet::IsLoopbackHost(flags.host)) {
+    std::cerr << "reacq-tablet: refusing to serve " << flags.host
+              << " without HTTPS: the login token and the session would cross the network in "
+                 "clear text. Give --https-cert/--https-key (scripts/make-dev-certs.sh), listen "
+                 "on 127.0.0.1, or pass --allow-insecure-network on a network you trust\n";
+    return 1;
+  }
+  std::string login_token;
+  if (!flags.login_token_file.empty()) {
+    auto token = reacq::client::ReadTokenFile(flags.login_token_file);
+    if (!token.ok()) {
+      std::cerr << "reacq-tablet: --login-token-file: " << token.status().message() << "\n";
+      return 1;
+    }
+    login_token = *token;
+  } else {
+    login_token = reacq::tablet::RandomHex(16);
+    std::cout << "reacq-tablet: login token (type it on the tablet once): " << login_token
+              << std::endl;
+  }
+  auto channel = reacq::client::MakeChannel(flags.channel);
+  if (!channel.ok()) {
+    std::cerr << "reacq-tablet: " << channel.status().message() << "\n";
+    return 1;
+  }
+  return reacq::tablet::Gateway(flags, *channel, login_token).Run();
 }
