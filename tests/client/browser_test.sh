@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# The tablet in a real browser (ctest label `browser`): starts reacq-server (temporary database,
-# free port), a reacq-stream on real frames (looping), and reacq-tablet, then drives the page in
-# Debian's headless chromium with playwright-core (tests/client/browser/tablet.test.mjs).
+# The tablet in a real browser (ctest label `browser`): makes certificates and tokens
+# (scripts/make-dev-certs.sh), starts reacq-server with TLS and tokens (temporary database, free
+# port), a reacq-stream on real frames (looping, detect token), and reacq-tablet over HTTPS (its
+# own admin token, a login token), then drives the page in Debian's headless chromium with
+# playwright-core (tests/client/browser/tablet.test.mjs). Chromium trusts exactly the gateway's
+# certificate (its public key pinned with --ignore-certificate-errors-spki-list).
 #   browser_test.sh BUILD_DIR SOURCE_DIR DATA_DIR
 # Exits 77 (ctest: skipped) when chromium or node is absent; prints the screenshots' paths.
 set -euo pipefail
@@ -50,7 +53,14 @@ else
   echo "note: $DATA/sequences/oxford_graf is absent; streaming $FRAMES"
 fi
 
+CERTS=$TMP/certs
+"$SRC/scripts/make-dev-certs.sh" --out "$CERTS" >/dev/null
+echo "tablet-login-$(openssl rand -hex 12)" >"$TMP/login.token"
+SPKI=$(openssl x509 -in "$CERTS/server.crt" -pubkey -noout | openssl pkey -pubin -outform der |
+       openssl dgst -sha256 -binary | base64)
+
 "$BUILD/server/reacq-server" --listen 127.0.0.1:0 --port-file "$TMP/port" --db "$TMP/objects.db" \
+  --tls-cert "$CERTS/server.crt" --tls-key "$CERTS/server.key" --auth-tokens "$CERTS/tokens.txt" \
   >"$TMP/server.log" 2>&1 &
 PIDS+=($!)
 for _ in $(seq 300); do [[ -s $TMP/port ]] && break; sleep 0.1; done
@@ -58,14 +68,18 @@ for _ in $(seq 300); do [[ -s $TMP/port ]] && break; sleep 0.1; done
 SERVER=127.0.0.1:$(cat "$TMP/port")
 
 "$BUILD/client/stream/reacq-stream" --server "$SERVER" --camera-id tablet --fps 3 --loop --quiet \
+  --tls-ca "$CERTS/ca.crt" --token-file "$CERTS/detect.token" \
   "$FRAMES" >"$TMP/stream.log" 2>&1 &
 PIDS+=($!)
 "$BUILD/client/tablet/reacq-tablet" --server "$SERVER" --listen 127.0.0.1:0 --camera-id tablet \
+  --tls-ca "$CERTS/ca.crt" --token-file "$CERTS/admin.token" \
+  --https-cert "$CERTS/server.crt" --https-key "$CERTS/server.key" \
+  --login-token-file "$TMP/login.token" --max-body-bytes 1048576 \
   >"$TMP/tablet.log" 2>&1 &
 PIDS+=($!)
 URL=
 for _ in $(seq 300); do
-  URL=$(grep -o 'http://[0-9.:]*/' "$TMP/tablet.log" | head -n 1 || true)
+  URL=$(grep -o 'https://[0-9.:]*/' "$TMP/tablet.log" | head -n 1 || true)
   [[ -n $URL ]] && break
   sleep 0.1
 done
@@ -73,7 +87,8 @@ done
 echo "server $SERVER, tablet $URL, frames $FRAMES"
 
 SHOTS=$BUILD/tests/client/screenshots
-if ! CHROMIUM=$CHROMIUM node "$NODE_DIR/tablet.test.mjs" "$URL" "$SHOTS"; then
+if ! CHROMIUM=$CHROMIUM SPKI=$SPKI LOGIN_TOKEN=$(cat "$TMP/login.token") \
+     node "$NODE_DIR/tablet.test.mjs" "$URL" "$SHOTS"; then
   show_logs
   exit 1
 fi

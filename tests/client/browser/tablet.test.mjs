@@ -4,6 +4,11 @@
 // tests/client/browser_test.sh, which starts the server, the streamer and the gateway).
 //
 // Checks, in order (each failure ends the test with a message and exit status 1):
+//  0. safety (the gateway serves HTTPS; env LOGIN_TOKEN is its login token, SPKI the pinned
+//     public key of its certificate): the page asks for the login token; a mutation without
+//     login is refused (401); a wrong token is refused; after login a cross-site form POST from
+//     another origin is refused (and teaches nothing); a 20 MB body gets 413; the login survives
+//     a reload (sessionStorage);
 //  1. the page shows the camera's live frames (the canvas is drawn from the Watch stream);
 //  2. a lasso drawn with real touch pointer events freezes the frame on screen, and the name
 //     typed + Teach creates the object: success feedback, and the object in the list;
@@ -14,6 +19,7 @@
 //  5. rename and delete from the list.
 import { chromium } from 'playwright-core';
 import fs from 'node:fs';
+import http from 'node:http';
 import os from 'node:os';
 import path from 'node:path';
 
@@ -23,6 +29,8 @@ if (!url || !shotDir) {
   process.exit(2);
 }
 const executablePath = process.env.CHROMIUM || '/usr/bin/chromium';
+const loginToken = process.env.LOGIN_TOKEN || '';
+const spki = process.env.SPKI || '';
 const NAME = 'graffiti wall';
 const checks = [];
 const pass = (what) => { checks.push(what); console.log(`ok ${checks.length} - ${what}`); };
@@ -97,7 +105,8 @@ async function main() {
     executablePath,
     headless: true,
     args: ['--headless', '--no-sandbox', '--disable-gpu', '--disable-quic', '--no-first-run',
-           '--disable-background-networking', '--disable-component-update', '--disable-sync'],
+           '--disable-background-networking', '--disable-component-update', '--disable-sync',
+           ...(spki ? [`--ignore-certificate-errors-spki-list=${spki}`] : [])],
     viewport: { width: 1280, height: 900 },
     hasTouch: true,
   });
@@ -108,8 +117,75 @@ async function main() {
     if (m.type() === 'error' && !m.text().startsWith('Failed to load resource')) consoleErrors.push(m.text());
   });
   page.on('pageerror', (e) => consoleErrors.push(String(e)));
+  // Another origin, as a hostile page would be: it auto-submits a "simple" form POST (no
+  // preflight) to the gateway's teach endpoint, with a body that parses as JSON.
+  const evil = http.createServer((req, res) => {
+    res.writeHead(200, { 'Content-Type': 'text/html' });
+    res.end(`<!DOCTYPE html><form id="f" method="POST" action="${url}api/teach" enctype="text/plain">
+      <input name='{"name":"evil","frame_id":1,"polygon":[[0,0],[99,0],[99,99]],"x":"' value='"}'>
+      </form><script>document.getElementById('f').submit();</script>`);
+  });
+  await new Promise((r) => evil.listen(0, '127.0.0.1', r));
+  const evilUrl = `http://127.0.0.1:${evil.address().port}/`;
   try {
     await page.goto(url);
+
+    // 0. safety
+    if (!url.startsWith('https://')) fail(`the gateway is not served over HTTPS: ${url}`);
+    await page.waitForSelector('#login:not([hidden])', { timeout: 10000 })
+      .catch(() => fail('the page does not ask for the login token'));
+    const unauth = await page.evaluate(async () => {
+      const r = await fetch('/api/teach', { method: 'POST', headers: { 'Content-Type': 'application/json' },
+                                            body: JSON.stringify({ name: 'sneaky', frame_id: 1, polygon: [[0, 0], [50, 0], [50, 50]] }) });
+      return { status: r.status, body: await r.json().catch(() => null) };
+    });
+    if (unauth.status !== 401) fail(`a teach without login got HTTP ${unauth.status}, not 401`);
+    const unauthDelete = await page.evaluate(async () => (await fetch('/api/objects/1', { method: 'DELETE' })).status);
+    if (unauthDelete !== 401) fail(`a delete without login got HTTP ${unauthDelete}, not 401`);
+    pass(`over HTTPS the page asks for the login token; mutations without login are refused (teach ${unauth.status} ${unauth.body && unauth.body.error.code}, delete ${unauthDelete})`);
+    await page.fill('#login-token', 'not-the-token');
+    await page.click('#login-button');
+    await page.waitForFunction(() => document.getElementById('login-error').textContent.includes('UNAUTHENTICATED'),
+                               null, { timeout: 10000 }).catch(() => fail('a wrong login token is not refused'));
+    pass('a wrong login token is refused');
+    await page.fill('#login-token', loginToken);
+    await page.click('#login-button');
+    await page.waitForSelector('#login', { state: 'hidden', timeout: 10000 })
+      .catch(() => fail('login with the right token did not close the login box'));
+    pass('login with the token');
+
+    // Cross-site form POST, with the victim logged in (its session cookie exists).
+    const evilPage = await context.newPage();
+    const teachResponse = evilPage.waitForResponse((r) => r.url().startsWith(`${url}api/teach`), { timeout: 15000 });
+    await evilPage.goto(evilUrl);
+    const crossSite = await teachResponse.catch(() => fail('the cross-site form POST did not reach the gateway'));
+    const crossBody = await crossSite.text().catch(() => '');
+    if (crossSite.status() !== 403 && crossSite.status() !== 401) {
+      fail(`a cross-site form POST got HTTP ${crossSite.status()}: ${crossBody}`);
+    }
+    await evilPage.close();
+    const afterEvil = await page.evaluate(async () => (await (await fetch('/api/objects')).json()).objects.map((o) => o.name));
+    if (afterEvil.includes('evil')) fail('the cross-site form POST taught an object');
+    pass(`a cross-site form POST from ${evilUrl} is refused (HTTP ${crossSite.status()}: ${crossBody.slice(0, 90)}...) and teaches nothing`);
+
+    // 20 MB body.
+    const big = await page.evaluate(async () => {
+      const body = JSON.stringify({ name: 'big', pad: 'x'.repeat(20 * 1024 * 1024) });
+      try {
+        const r = await fetch('/api/teach', { method: 'POST', headers: { 'Content-Type': 'application/json' }, body });
+        return { status: r.status, bytes: body.length };
+      } catch (e) {
+        return { status: 0, error: String(e), bytes: body.length };
+      }
+    });
+    if (big.status !== 413) fail(`a ${big.bytes}-byte body got ${big.status || big.error}, not 413`);
+    pass(`a ${(big.bytes / 1e6).toFixed(1)} MB body gets 413`);
+
+    await page.reload();
+    await page.waitForFunction(() => window.reacqLoggedIn && window.reacqLoggedIn(), null, { timeout: 10000 })
+      .catch(() => fail('after a reload the page is not logged in again from sessionStorage'));
+    if (await page.isVisible('#login')) fail('after a reload the page asks for the token again');
+    pass('after a reload the login is kept (sessionStorage), no prompt');
 
     // 1. live frames
     await page.waitForFunction(() => window.reacq && window.reacq.shown && window.reacq.drawnFrames > 0,
@@ -222,6 +298,7 @@ async function main() {
     console.error(`screenshot of the failure: ${shotFail}`);
     throw e;
   } finally {
+    evil.close();
     await context.close();
     fs.rmSync(profile, { recursive: true, force: true });
   }
