@@ -378,24 +378,7 @@ class Streamer {
   }
 
  private:
-  static std::string CodeName(grpc::StatusCode code) {
-    switch (code) {
-      case grpc::StatusCode::INVALID_ARGUMENT:
-        return "INVALID_ARGUMENT";
-      case grpc::StatusCode::NOT_FOUND:
-        return "NOT_FOUND";
-      case grpc::StatusCode::RESOURCE_EXHAUSTED:
-        return "RESOURCE_EXHAUSTED";
-      case grpc::StatusCode::UNAVAILABLE:
-        return "UNAVAILABLE";
-      case grpc::StatusCode::FAILED_PRECONDITION:
-        return "FAILED_PRECONDITION";
-      case grpc::StatusCode::INTERNAL:
-        return "INTERNAL";
-      default:
-        return "code " + std::to_string(static_cast<int>(code));
-    }
-  }
+  static std::string CodeName(grpc::StatusCode code) { return client::StatusCodeName(code); }
 
   int Error(const std::string& message) {
     std::cerr << "reacq-stream: " << message << "\n";

@@ -16,3 +16,9 @@ target_compile_definitions(reacq_e2e_test PRIVATE
   REACQCTL_BIN="$<TARGET_FILE:reacqctl>"
   REACQ_MAKE_WARPS_BIN="$<TARGET_FILE:reacq-make-warps>")
 add_dependencies(reacq_e2e_test reacq-server reacqctl reacq-make-warps)
+
+# TLS, tokens and the tablet's guards with the real binaries and certificates made by openssl at
+# test time (scripts/make-dev-certs.sh).
+add_test(NAME security_e2e_test
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/security_e2e_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(security_e2e_test PROPERTIES LABELS e2e TIMEOUT 300)
