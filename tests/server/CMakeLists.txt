@@ -19,3 +19,7 @@ reacq_test(reacq_server_test SOURCES server_test.cc
   DEPS reacq_server_testutil LABELS server)
 reacq_test(reacqctl_test SOURCES reacqctl_test.cc
   DEPS reacq_server_testutil reacq_cli LABELS server)
+# Tokens and scopes: the token file, the scope table, the start-up rules, and every RPC through
+# a real server with no / detect / admin tokens.
+reacq_test(reacq_auth_test SOURCES auth_test.cc
+  DEPS reacq_server_testutil reacq_client_common LABELS server unit)
