@@ -103,12 +103,33 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
     std::rename((port_file + ".tmp").c_str(), port_file.c_str());
   }
 
-  // SIGINT/SIGTERM are blocked in every thread; this one waits for them.
+  // SIGINT/SIGTERM/SIGHUP are blocked in every thread; this one waits for them. SIGHUP reloads
+  // the token file (a bad file is logged and the old tokens stay); the TLS files reload by
+  // themselves.
   std::thread signal_thread([&] {
-    int signal_number = 0;
-    sigwait(&signals, &signal_number);
-    spdlog::info("signal: {}", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
-    (*server)->Shutdown();
+    while (true) {
+      int signal_number = 0;
+      sigwait(&signals, &signal_number);
+      if (signal_number == SIGHUP) {
+        if (config.auth_tokens_path.empty()) {
+          spdlog::info("signal: SIGHUP (no --auth-tokens to reload)");
+          continue;
+        }
+        auto tokens = reacq::server::TokenTable::Load(config.auth_tokens_path);
+        if (!tokens.ok()) {
+          spdlog::error("signal: SIGHUP: the token file is not reloaded, the old tokens stay: {}",
+                        tokens.status().message());
+          continue;
+        }
+        reacq::Status replaced = (*server)->ReplaceTokens(
+            std::make_shared<const reacq::server::TokenTable>(std::move(*tokens)));
+        if (!replaced.ok()) spdlog::error("signal: SIGHUP: {}", replaced.message());
+        continue;
+      }
+      spdlog::info("signal: {}", signal_number == SIGINT ? "SIGINT" : "SIGTERM");
+      (*server)->Shutdown();
+      return;
+    }
   });
   (*server)->Wait();
   signal_thread.join();
@@ -125,6 +146,7 @@ int main(int argc, char** argv) {
   sigemptyset(&signals);
   sigaddset(&signals, SIGINT);
   sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGHUP);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   std::vector<std::string> args(argv + 1, argv + argc);

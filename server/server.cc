@@ -277,6 +277,14 @@ std::string ReacqServer::address() const { return impl_->address; }
 int ReacqServer::num_objects() const { return impl_->engine->num_objects(); }
 ServerStats ReacqServer::stats() const { return impl_->service->stats(); }
 
+Status ReacqServer::ReplaceTokens(std::shared_ptr<const TokenTable> tokens) {
+  if (tokens == nullptr) return InvalidArgument("no token table: authentication stays on");
+  spdlog::info("tokens replaced: {} admin, {} detect", tokens->count(Scope::kAdmin),
+               tokens->count(Scope::kDetect));
+  impl_->service->SetTokens(std::move(tokens));
+  return Status::Ok();
+}
+
 void ReacqServer::Shutdown() {
   {
     std::lock_guard<std::mutex> lock(impl_->mutex);

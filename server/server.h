@@ -92,6 +92,10 @@ class ReacqServer {
   int num_objects() const;
   ServerStats stats() const;
 
+  // Replaces the token table (a reloaded --auth-tokens file) for calls that start from now on.
+  // INVALID_ARGUMENT for nullptr: authentication cannot be switched off while running.
+  Status ReplaceTokens(std::shared_ptr<const TokenTable> tokens);
+
   // Stops accepting calls, lets running ones finish for up to shutdown_grace_s, then cancels
   // the rest. Idempotent and thread-safe (a signal-watching thread may call it).
   void Shutdown();

@@ -72,7 +72,8 @@ struct ServiceState {
         frame_limits{options_in.limits.max_image_width_px, options_in.limits.max_image_height_px},
         cache(options_in.limits.frame_cache_per_camera, options_in.limits.frame_cache_bytes),
         pool(options_in.limits.workers),
-        started_ns(NowNs()) {}
+        started_ns(NowNs()),
+        tokens(options_in.tokens) {}
 
   // Decodes, validates and detects one frame; fills everything of `out` but the drop counts.
   Status ProcessFrame(const v1::Frame& proto, int64_t receive_ns, uint64_t stream_id,
@@ -97,6 +98,9 @@ struct ServiceState {
   WorkerPool pool;
   WatchHub hub;
   const int64_t started_ns;
+  // The token table (nullptr = no authentication); replaced whole by SetTokens (SIGHUP), read
+  // with std::atomic_load.
+  std::shared_ptr<const TokenTable> tokens;
   std::atomic<uint64_t> next_frame_id{1};
   std::atomic<uint64_t> next_stream_id{1};
 
@@ -596,7 +600,8 @@ bool ServiceState::AdmitStream(bool detect, grpc::Status* refusal) {
 
 grpc::Status ServiceState::Authorize(const grpc::ServerContextBase& context,
                                      const char* method) const {
-  if (options.tokens == nullptr) return grpc::Status::OK;
+  const std::shared_ptr<const TokenTable> table = std::atomic_load(&tokens);
+  if (table == nullptr) return grpc::Status::OK;
   const std::string full_method =
       std::string("/") + v1::Reacquisition::service_full_name() + "/" + method;
   const Scope required = RequiredScope(full_method);
@@ -605,7 +610,7 @@ grpc::Status ServiceState::Authorize(const grpc::ServerContextBase& context,
   const bool present = it != metadata.end();
   const std::string_view value =
       present ? std::string_view(it->second.data(), it->second.size()) : std::string_view();
-  switch (options.tokens->Check(present, value, required)) {
+  switch (table->Check(present, value, required)) {
     case TokenTable::Outcome::kAllowed:
       return grpc::Status::OK;
     case TokenTable::Outcome::kUnauthenticated:
@@ -659,6 +664,10 @@ void ReacquisitionService::FinishShutdown() {
 ServerStats ReacquisitionService::stats() const {
   std::lock_guard<std::mutex> lock(state_->stats_mutex);
   return state_->stats;
+}
+
+void ReacquisitionService::SetTokens(std::shared_ptr<const TokenTable> tokens) {
+  std::atomic_store(&state_->tokens, std::move(tokens));
 }
 
 int ReacquisitionService::num_workers() const { return state_->pool.num_threads(); }

@@ -54,6 +54,8 @@ class ReacquisitionService final : public ServiceBase {
   void FinishShutdown();
   ServerStats stats() const;
   int num_workers() const;
+  // Replaces the token table for calls that start from now on (thread-safe).
+  void SetTokens(std::shared_ptr<const TokenTable> tokens);
 
  private:
   std::unique_ptr<ServiceState> state_;

@@ -110,7 +110,7 @@ cp "$A/server.crt" "$TMP/live/server.crt"
 cp "$A/server.key" "$TMP/live/server.key"
 start_server tls --tls-cert "$TMP/live/server.crt" --tls-key "$TMP/live/server.key" \
   --tls-reload-interval 1 --auth-tokens "$A/tokens.txt"
-TLS_PID=${PIDS[-1]}
+TLS_PID=${PIDS[-1]} TLS_ADDR=$ADDR
 TLS_A=(--server "$ADDR" --tls-ca "$A/ca.crt")
 DET=(--token-file "$A/detect.token")
 ADM=(--token-file "$A/admin.token")
@@ -182,6 +182,26 @@ ok "reacq-stream without a token is refused: UNAUTHENTICATED"
 grep -q "$(cat "$A/detect.token")\|$(cat "$A/admin.token")" "$TMP/tls.log" && fail "a token appears in the server's log"
 ok "no token appears in the server's log ($(grep -c 'refused' "$TMP/tls.log") refusals logged)"
 
+# ---- token reload (SIGHUP) ----------------------------------------------------------------
+cp "$A/tokens.txt" "$TMP/live-tokens.txt"
+start_server hup --auth-tokens "$TMP/live-tokens.txt"
+HUP_PID=${PIDS[-1]}
+expect_ok "detect token before SIGHUP" hup1 "$CTL" --server "$ADDR" "${DET[@]}" list
+NEW_DETECT=$(openssl rand -hex 32)
+printf 'admin %s\ndetect %s\n' "$(cat "$A/admin.token")" "$NEW_DETECT" >"$TMP/live-tokens.txt"
+kill -HUP "$HUP_PID"
+for _ in $(seq 50); do grep -q "tokens replaced" "$TMP/hup.log" && break; sleep 0.1; done
+expect_code "old detect token after SIGHUP" UNAUTHENTICATED hup2 "$CTL" --server "$ADDR" "${DET[@]}" list
+echo "$NEW_DETECT" >"$TMP/new-detect.token"
+expect_ok "new detect token after SIGHUP" hup3 "$CTL" --server "$ADDR" --token-file "$TMP/new-detect.token" list
+echo "detect short" >"$TMP/live-tokens.txt"
+kill -HUP "$HUP_PID"
+for _ in $(seq 50); do grep -q "not reloaded" "$TMP/hup.log" && break; sleep 0.1; done
+grep -q "not reloaded.*live-tokens.txt:1" "$TMP/hup.log" || fail "a bad token file on SIGHUP is not reported"
+expect_ok "new detect token after a bad SIGHUP" hup4 "$CTL" --server "$ADDR" --token-file "$TMP/new-detect.token" list
+kill -0 "$HUP_PID" 2>/dev/null || fail "the server died on SIGHUP"
+ok "SIGHUP reloads the token file (old token refused, new one accepted); a bad file keeps the old tokens"
+
 # ---- certificate reload --------------------------------------------------------------------
 cp "$B/server.crt" "$TMP/live/server.crt.new"
 cp "$B/server.key" "$TMP/live/server.key.new"
@@ -190,14 +210,14 @@ mv "$TMP/live/server.crt.new" "$TMP/live/server.crt"
 T0=$(date +%s%N)
 RELOADED=0
 for _ in $(seq 30); do
-  run reload "$CTL" --server "$ADDR" --tls-ca "$B/ca.crt" "${DET[@]}" --timeout 5 info
+  run reload "$CTL" --server "$TLS_ADDR" --tls-ca "$B/ca.crt" "${DET[@]}" --timeout 5 info
   [[ $RC -eq 0 ]] && { RELOADED=1; break; }
   sleep 0.5
 done
 T1=$(date +%s%N)
 [[ $RELOADED -eq 1 ]] || fail "the server did not serve the replaced certificate within 15 s: $(cat "$TMP/reload.err")"
 kill -0 "$TLS_PID" 2>/dev/null || fail "the server died during the reload"
-expect_code "CA A after the reload" UNAVAILABLE reload-old "$CTL" --server "$ADDR" --tls-ca "$A/ca.crt" "${DET[@]}" info
+expect_code "CA A after the reload" UNAVAILABLE reload-old "$CTL" --server "$TLS_ADDR" --tls-ca "$A/ca.crt" "${DET[@]}" info
 ok "certificate reload without restart: CA B accepted after $(((T1 - T0) / 1000000)) ms, CA A refused (same server, pid $TLS_PID)"
 
 # ---- mutual TLS ----------------------------------------------------------------------------
