@@ -42,17 +42,17 @@ bool ValidToken(const std::string& token) {
 // Adds `authorization: Bearer TOKEN` to the initial metadata of every call of the channel.
 class TokenInterceptor final : public grpc::experimental::Interceptor {
  public:
-  explicit TokenInterceptor(const std::string* header) : header_(header) {}
+  explicit TokenInterceptor(std::string header) : header_(std::move(header)) {}
   void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
     if (methods->QueryInterceptionHookPoint(
             grpc::experimental::InterceptionHookPoints::PRE_SEND_INITIAL_METADATA)) {
-      methods->GetSendInitialMetadata()->emplace("authorization", *header_);
+      methods->GetSendInitialMetadata()->emplace("authorization", header_);
     }
     methods->Proceed();
   }
 
  private:
-  const std::string* header_;
+  const std::string header_;
 };
 
 class TokenInterceptorFactory final : public grpc::experimental::ClientInterceptorFactoryInterface {
@@ -60,11 +60,11 @@ class TokenInterceptorFactory final : public grpc::experimental::ClientIntercept
   explicit TokenInterceptorFactory(const std::string& token) : header_("Bearer " + token) {}
   grpc::experimental::Interceptor* CreateClientInterceptor(
       grpc::experimental::ClientRpcInfo* /*info*/) override {
-    return new TokenInterceptor(&header_);
+    return new TokenInterceptor(header_);
   }
 
  private:
-  const std::string header_;  // lives as long as the channel (which owns the factory)
+  const std::string header_;
 };
 
 }  // namespace
