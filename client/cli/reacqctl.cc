@@ -701,8 +701,7 @@ Options (anywhere on the line):
   --timeout S               deadline of each call, seconds (default 60; detect and watch
                             streams have none: they last as long as their input)
 )" + client::ChannelFlagsHelp() +
-         R"(
-  -h, --help                this help
+         R"(  -h, --help                this help
 
 Exit status: 0 on success, 1 when the server refused (its message is printed) or a file could
 not be read, 2 for a malformed command line.
