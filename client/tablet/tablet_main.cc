@@ -25,6 +25,7 @@
 // cross-site) and, with a body, Content-Type: application/json: a form POST from another page
 // fails every one of these. Bodies over --max-body-bytes get 413. The gateway calls the server
 // with its own token (--token-file).
+#include <arpa/inet.h>
 #include <grpcpp/grpcpp.h>
 #include <httplib.h>
 #include <openssl/rand.h>
@@ -456,7 +457,9 @@ void OnSignal(int) {
 }
 
 bool IsLoopbackHost(const std::string& host) {
-  return host == "localhost" || host == "::1" || host == "[::1]" || host.rfind("127.", 0) == 0;
+  if (host == "localhost" || host == "::1" || host == "[::1]") return true;
+  in_addr v4{};
+  return inet_pton(AF_INET, host.c_str(), &v4) == 1 && (ntohl(v4.s_addr) >> 24) == 127;
 }
 
 std::string RandomHex(size_t bytes) {

@@ -22,4 +22,4 @@ reacq_test(reacqctl_test SOURCES reacqctl_test.cc
 # Tokens and scopes: the token file, the scope table, the start-up rules, and every RPC through
 # a real server with no / detect / admin tokens.
 reacq_test(reacq_auth_test SOURCES auth_test.cc
-  DEPS reacq_server_testutil reacq_client_common LABELS server unit)
+  DEPS reacq_server_testutil reacq_client_common LABELS server)
