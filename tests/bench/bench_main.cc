@@ -153,6 +153,9 @@ Usage: reacq-bench [flags]
   --index-stats            also time the index query and RANSAC of the largest database apart,
                            single-threaded, through the public DescriptorIndex and RANSAC APIs
   --no-server              skip the server and in-process fps figures
+  --tls-cert F --tls-key F --tls-ca F
+                           the server figures over TLS: the in-process server serves cert/key,
+                           the streams trust the CA (scripts/make-dev-certs.sh makes a set)
   --no-sqlite              skip loading through the SQLite store
   --option NAME=VALUE      set an engine option (as reacq-eval's flags, e.g.
                            index_leaves_checked=6); repeatable
@@ -183,6 +186,7 @@ struct Flags {
   bool detect_only = false;
   bool index_stats = false;
   bool server = true;
+  BenchTls tls;
   bool sqlite = true;
   std::string data_dir = REACQ_DATA_DIR;
   std::string perf_ctl;
@@ -264,6 +268,12 @@ Flags ParseFlags(int argc, char** argv) {
       f.index_stats = true;
     } else if (a == "--no-server") {
       f.server = false;
+    } else if (a == "--tls-cert") {
+      f.tls.cert_file = value(i);
+    } else if (a == "--tls-key") {
+      f.tls.key_file = value(i);
+    } else if (a == "--tls-ca") {
+      f.tls.ca_file = value(i);
     } else if (a == "--no-sqlite") {
       f.sqlite = false;
     } else if (a == "--option") {
@@ -294,6 +304,10 @@ Flags ParseFlags(int argc, char** argv) {
     if (f.fps_db.empty()) f.fps_db = "1x1";
     if (!sizes_set) f.sizes = ParseSizes("1x1,10x10");
     if (!exh_set) f.exhaustive_max_views = 1;
+  }
+  if (f.tls.cert_file.empty() != f.tls.key_file.empty() ||
+      f.tls.cert_file.empty() != f.tls.ca_file.empty()) {
+    Die("--tls-cert, --tls-key and --tls-ca go together");
   }
   if (f.sizes.empty()) f.sizes = ParseSizes("1x1,1x4,1x10,10x1,10x4,10x10,100x1,100x4,100x10");
   return f;
@@ -742,10 +756,11 @@ int Main(int argc, char** argv) {
       if (flags.perf_phase == "inprocess") perf.Disable();
     }
     if (flags.perf_phase == "server") perf.Enable();
-    StatusOr<ServerBenchResult> srv =
-        RunServerBench(OptionsFor(primary), &store, jpegs, flags.stream_frames, flags.window, 1);
+    StatusOr<ServerBenchResult> srv = RunServerBench(
+        OptionsFor(primary), &store, jpegs, flags.stream_frames, flags.window, 1, flags.tls);
     if (flags.perf_phase == "server") perf.Disable();
     if (srv.ok()) {
+      server_json["security"] = flags.tls.enabled() ? "tls" : "plaintext";
       server_fps_1 = srv->one.fps;
       server_fps_2 = srv->two.fps;
       for (const StreamRun* run : {&srv->one, &srv->two}) {

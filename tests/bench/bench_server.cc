@@ -6,7 +6,9 @@
 
 #include <chrono>
 #include <condition_variable>
+#include <fstream>
 #include <mutex>
+#include <sstream>
 #include <thread>
 
 #include "reacq/v1/reacq.grpc.pb.h"
@@ -30,13 +32,19 @@ struct StreamStats {
   Status status;
 };
 
-void RunOneStream(const std::string& address, int stream_index,
+void RunOneStream(const std::string& address, const std::string& ca_pem, int stream_index,
                   const std::vector<std::string>& jpegs, int frames, int window, StreamStats* out) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(-1);
   args.SetMaxSendMessageSize(-1);
   args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);  // a connection of its own per stream
-  auto channel = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  std::shared_ptr<grpc::ChannelCredentials> credentials = grpc::InsecureChannelCredentials();
+  if (!ca_pem.empty()) {
+    grpc::SslCredentialsOptions ssl;
+    ssl.pem_root_certs = ca_pem;
+    credentials = grpc::SslCredentials(ssl);
+  }
+  auto channel = grpc::CreateCustomChannel(address, credentials, args);
   auto stub = v1::Reacquisition::NewStub(channel);
   grpc::ClientContext context;
   auto stream = stub->Detect(&context);
@@ -86,14 +94,14 @@ void RunOneStream(const std::string& address, int stream_index,
   }
 }
 
-StatusOr<StreamRun> RunStreams(const std::string& address, int streams,
+StatusOr<StreamRun> RunStreams(const std::string& address, const std::string& ca_pem, int streams,
                                const std::vector<std::string>& jpegs, int frames, int window,
                                int warmup) {
   std::vector<StreamStats> stats(static_cast<size_t>(streams));
   std::vector<std::thread> threads;
   for (int s = 0; s < streams; ++s) {
-    threads.emplace_back(RunOneStream, address, s, std::cref(jpegs), frames, window,
-                         &stats[static_cast<size_t>(s)]);
+    threads.emplace_back(RunOneStream, address, std::cref(ca_pem), s, std::cref(jpegs), frames,
+                         window, &stats[static_cast<size_t>(s)]);
   }
   for (auto& t : threads) t.join();
   StreamRun run;
@@ -121,20 +129,33 @@ bool ServerBenchAvailable() { return true; }
 
 StatusOr<ServerBenchResult> RunServerBench(const EngineOptions& engine, ObjectStore* store,
                                            const std::vector<std::string>& jpegs,
-                                           int frames_per_stream, int window, int warmup) {
+                                           int frames_per_stream, int window, int warmup,
+                                           const BenchTls& tls) {
   if (jpegs.empty()) return InvalidArgument("no frames to stream");
+  std::string ca_pem;
+  if (tls.enabled()) {
+    std::ifstream in(tls.ca_file);
+    if (!in) return InvalidArgument("cannot read --tls-ca " + tls.ca_file);
+    std::ostringstream text;
+    text << in.rdbuf();
+    ca_pem = text.str();
+  }
   server::ServerOptions options;
   options.listen_address = "127.0.0.1:0";
   options.engine = engine;
   options.store_description = "memory (reacq-bench)";
+  options.tls.cert_file = tls.cert_file;
+  options.tls.key_file = tls.key_file;
   StatusOr<std::unique_ptr<server::ReacqServer>> srv = server::ReacqServer::Start(options, store);
   if (!srv.ok()) return srv.status();
   ServerBenchResult result;
   result.address = (*srv)->address();
-  StatusOr<StreamRun> one = RunStreams(result.address, 1, jpegs, frames_per_stream, window, warmup);
+  StatusOr<StreamRun> one =
+      RunStreams(result.address, ca_pem, 1, jpegs, frames_per_stream, window, warmup);
   if (!one.ok()) return one.status();
   result.one = *one;
-  StatusOr<StreamRun> two = RunStreams(result.address, 2, jpegs, frames_per_stream, window, warmup);
+  StatusOr<StreamRun> two =
+      RunStreams(result.address, ca_pem, 2, jpegs, frames_per_stream, window, warmup);
   if (!two.ok()) return two.status();
   result.two = *two;
   (*srv)->Shutdown();

@@ -35,6 +35,15 @@ struct ServerBenchResult {
   StreamRun two;
 };
 
+// TLS for the server figures (reacq-bench --tls-cert/--tls-key/--tls-ca): the in-process server
+// serves TLS with cert/key and the streams trust ca. Empty = plaintext.
+struct BenchTls {
+  std::string cert_file;
+  std::string key_file;
+  std::string ca_file;
+  bool enabled() const { return !cert_file.empty(); }
+};
+
 // Whether this build has the server library (else every call below is UNAVAILABLE).
 bool ServerBenchAvailable();
 
@@ -44,7 +53,8 @@ bool ServerBenchAvailable();
 // depth, so that none is dropped).
 StatusOr<ServerBenchResult> RunServerBench(const EngineOptions& engine, ObjectStore* store,
                                            const std::vector<std::string>& jpegs,
-                                           int frames_per_stream, int window, int warmup);
+                                           int frames_per_stream, int window, int warmup,
+                                           const BenchTls& tls = BenchTls());
 
 // The server's SQLite store at `path` (created when missing), or UNAVAILABLE.
 StatusOr<std::unique_ptr<ObjectStore>> OpenSqliteStore(const std::string& path);

@@ -6,7 +6,8 @@ namespace reacq::bench {
 bool ServerBenchAvailable() { return false; }
 
 StatusOr<ServerBenchResult> RunServerBench(const EngineOptions&, ObjectStore*,
-                                           const std::vector<std::string>&, int, int, int) {
+                                           const std::vector<std::string>&, int, int, int,
+                                           const BenchTls&) {
   return Unavailable("reacq-bench was built without the server library");
 }
 
