@@ -26,6 +26,7 @@
 #include <thread>
 #include <vector>
 
+#include "client/common/channel.h"
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
 #include "client/planner/plan.h"
@@ -71,7 +72,8 @@ Options:
                      the object last, else "default")
   --timeout SECONDS  deadline of each server call (default 10)
   --min-score S      grounding score below which an expression is unknown (default 0.6)
-  -h, --help         this help
+)" << client::ChannelFlagsHelp()
+      << R"(  -h, --help         this help
 
 Commands understood (X, Y: names of taught objects, in any word order, plural or with typos):
 )";
@@ -98,7 +100,7 @@ or refused). With several commands, the status of the last failure.
 }
 
 struct Flags {
-  std::string server = "127.0.0.1:50051";
+  client::ChannelOptions channel;  // --server, TLS, token
   bool json = false;
   double wait_s = 0.0;
   std::vector<std::string> cameras;
@@ -127,25 +129,27 @@ std::string ParseFlags(int argc, char** argv, Flags* flags, bool* help) {
       return "";
     } else if (arg == "--json") {
       flags->json = true;
-    } else if (arg == "--server" || arg == "--wait" || arg == "--camera" || arg == "--timeout" ||
-               arg == "--min-score" || arg == "--context") {
-      if (i + 1 >= argc) return arg + " needs a value";
-      const std::string v = argv[++i];
+    } else if (client::IsChannelFlag(arg)) {
+      const auto v = value(arg.c_str());
+      if (!v) return arg + " needs a value";
+      client::ApplyChannelFlag(arg, *v, &flags->channel);
+    } else if (arg == "--wait" || arg == "--camera" || arg == "--timeout" || arg == "--min-score" ||
+               arg == "--context") {
+      const auto v = value(arg.c_str());
+      if (!v) return arg + " needs a value";
       double d = 0;
-      if (arg == "--server") {
-        flags->server = v;
-      } else if (arg == "--camera") {
-        flags->cameras.push_back(v);
+      if (arg == "--camera") {
+        flags->cameras.push_back(*v);
       } else if (arg == "--context") {
-        if (v.empty()) return "--context needs a file name";
-        flags->context_file = v;
-      } else if (!ParseDouble(v, &d)) {
-        return arg + " needs a number, got \"" + v + "\"";
+        if (v->empty()) return "--context needs a file name";
+        flags->context_file = *v;
+      } else if (!ParseDouble(*v, &d)) {
+        return arg + " needs a number, got \"" + *v + "\"";
       } else if (arg == "--wait") {
-        if (d < 0) return "--wait must be >= 0 seconds, got " + v;
+        if (d < 0) return "--wait must be >= 0 seconds, got " + *v;
         flags->wait_s = d;
       } else if (arg == "--timeout") {
-        if (d <= 0) return "--timeout must be > 0 seconds, got " + v;
+        if (d <= 0) return "--timeout must be > 0 seconds, got " + *v;
         flags->timeout_s = d;
       } else {
         flags->min_score = d;
@@ -323,10 +327,8 @@ WorldObject ToWorldObject(const pb::ObjectInfo& info) {
 
 class Planner {
  public:
-  explicit Planner(const Flags& flags)
-      : flags_(flags),
-        channel_(grpc::CreateChannel(flags.server, grpc::InsecureChannelCredentials())),
-        stub_(pb::Reacquisition::NewStub(channel_)) {}
+  Planner(const Flags& flags, std::shared_ptr<grpc::Channel> channel)
+      : flags_(flags), channel_(std::move(channel)), stub_(pb::Reacquisition::NewStub(channel_)) {}
 
   // Reads the --context file; "" or an error message.
   std::string LoadContext() {
@@ -409,7 +411,7 @@ class Planner {
     auto ctx = Context();
     const grpc::Status s = stub_->GetObject(ctx.get(), request, &info);
     if (!s.ok()) {
-      *error = GrpcError(s, flags_.server);
+      *error = GrpcError(s, flags_.channel.address);
       return nullptr;
     }
     return &(infos_[id] = info);
@@ -421,7 +423,7 @@ class Planner {
     {
       auto ctx = Context();
       const grpc::Status s = stub_->ListObjects(ctx.get(), pb::ListObjectsRequest(), &list);
-      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.server), kExitFailed);
+      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.channel.address), kExitFailed);
     }
     std::vector<WorldObject> objects;
     for (const auto& o : list.objects()) objects.push_back(ToWorldObject(o));
@@ -802,7 +804,12 @@ int Main(int argc, char** argv) {
     std::cerr << "reacq-plan: " << err << "\n";
     return kExitUsage;
   }
-  Planner planner(flags);
+  auto channel = client::MakeChannel(flags.channel);
+  if (!channel.ok()) {
+    std::cerr << "reacq-plan: " << channel.status().message() << "\n";
+    return kExitFailed;
+  }
+  Planner planner(flags, *channel);
   const std::string context_err = planner.LoadContext();
   if (!context_err.empty()) {
     std::cerr << "reacq-plan: " << context_err << "\n";
