@@ -15,4 +15,17 @@ BUILD_DIR=${REACQ_BUILD_DIR:-build}
 JOBS=${REACQ_JOBS:-$(nproc)}
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DREACQ_WERROR=ON
 cmake --build "$BUILD_DIR" -j "$JOBS"
+
+# A throwaway PostgreSQL cluster for the PostgreSQL cases (tests/pg/start-pg.sh: initdb + pg_ctl
+# as the postgres user, a free loopback port), stopped at the end, on failure too.
+PG_DIR=$(mktemp -d "${TMPDIR:-/tmp}/reacq-pg-XXXXXX")
+if tests/pg/start-pg.sh start "$PG_DIR"; then
+  trap 'tests/pg/start-pg.sh stop "$PG_DIR"' EXIT
+  # shellcheck disable=SC1091
+  source "$PG_DIR/env"
+else
+  echo "test: PostgreSQL could not be started; its cases will skip, saying so" >&2
+  rm -rf "$PG_DIR"
+fi
+
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 "$@"

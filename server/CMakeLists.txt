@@ -7,10 +7,16 @@ find_package(SQLite3 REQUIRED)
 reacq_library(reacq_sqlite_store SOURCES store/sqlite_object_store.cc
   DEPS reacq_store reacq_model PRIVATE_DEPS SQLite::SQLite3)
 
+# PostgreSQL (a fleet of servers on one database): libpqxx 6 (Debian 12 libpqxx-dev).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
+reacq_library(reacq_pg_store SOURCES store/postgres_object_store.cc
+  DEPS reacq_store reacq_model PRIVATE_DEPS PkgConfig::PQXX spdlog::spdlog)
+
 reacq_library(reacq_server
   SOURCES status_mapping.cc convert.cc config.cc frame_cache.cc worker_pool.cc service.cc
-          server.cc
-  DEPS reacq_engine reacq_sqlite_store reacq_proto gRPC::grpc++ Threads::Threads
+          server.cc store_sync.cc
+  DEPS reacq_engine reacq_sqlite_store reacq_pg_store reacq_proto gRPC::grpc++ Threads::Threads
   PRIVATE_DEPS gRPC::grpc++_reflection spdlog::spdlog opencv_imgproc opencv_imgcodecs)
 target_compile_definitions(reacq_server PRIVATE REACQ_VERSION="${PROJECT_VERSION}")
 # The reflection plugin registers itself from a static initialiser: keep the library linked.

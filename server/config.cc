@@ -8,6 +8,7 @@
 #include <map>
 #include <sstream>
 
+#include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
 
 namespace reacq::server {
@@ -255,14 +256,21 @@ std::string UsageText() {
 
 The Reacq gRPC service (reacq.v1.Reacquisition, plus grpc.health.v1 and server reflection):
 teach objects from one example, detect them in streams of frames, query them by name. Every
-object lives in a SQLite database and is reloaded on start.
+object lives in a SQLite database (one server) or a PostgreSQL database shared by several
+servers (a fleet: what one server is taught, the others find), and is reloaded on start.
 
 Options (flags override the configuration file, which overrides the defaults):
   --listen HOST:PORT        address to listen on (default 127.0.0.1:50051, loopback only;
                             0.0.0.0:50051 to serve the network; port 0 = any free port)
   --db PATH                 SQLite object database (default $XDG_DATA_HOME/reacq/objects.db or
                             ~/.local/share/reacq/objects.db; created with its directory);
-                            ':memory:' = no persistence
+                            ':memory:' = no persistence;
+                            postgresql://USER@HOST[:PORT]/DBNAME (or postgres://...) = a
+                            PostgreSQL database shared with other servers (a libpq URI; the
+                            password is best given in PGPASSWORD or ~/.pgpass). Until it is
+                            reachable the server retries with backoff and grpc.health.v1 says
+                            NOT_SERVING; while it is lost, Detect goes on from memory and
+                            changes fail with UNAVAILABLE
   --config FILE             configuration file (see deploy/reacq-server.conf)
   --preset NAME             engine preset: default or paper
   --set NAME=VALUE          set one engine option (repeatable), e.g. --set s_min=0.85
@@ -284,6 +292,7 @@ Options (flags override the configuration file, which overrides the defaults):
 Examples:
   reacq-server
   reacq-server --listen 0.0.0.0:50051 --db /var/lib/reacq/objects.db
+  reacq-server --listen 0.0.0.0:50051 --db postgresql://reacq@db.example/reacq
   reacq-server --config /etc/reacq/reacq-server.conf --log-level debug
 )";
 }
@@ -408,7 +417,10 @@ std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine
   out << "# reacq-server configuration (effective values)\n"
       << "[server]\n"
       << "listen = " << config.listen_address << "\n"
-      << "db = " << ResolveDatabasePath(config) << "\n"
+      << "db = "
+      << (IsPostgresUri(config.db_path) ? RedactPostgresUri(config.db_path)
+                                        : ResolveDatabasePath(config))
+      << "\n"
       << "log_level = " << config.log_level << "\n"
       << "shutdown_grace_s = " << config.shutdown_grace_s << "\n\n"
       << "[limits]\n"

@@ -3,7 +3,9 @@
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <cstdio>
+#include <ctime>
 #include <fstream>
 #include <iostream>
 #include <memory>
@@ -15,7 +17,9 @@
 #include "core/store/object_store.h"
 #include "server/config.h"
 #include "server/server.h"
+#include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
+#include "server/store_sync.h"
 
 namespace {
 
@@ -53,32 +57,101 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
   SetUpLogging(config.log_level);
 
   std::unique_ptr<reacq::ObjectStore> store;
+  reacq::PostgresObjectStore* postgres = nullptr;
   std::string store_description;
-  if (config.db_path == reacq::server::kInMemoryDatabase) {
-    store = std::make_unique<reacq::MemoryObjectStore>();
-    store_description = "memory (not persistent)";
-    spdlog::warn("store: in memory only; objects are lost when the server stops");
-  } else {
-    const std::string path = reacq::server::ResolveDatabasePath(config);
-    auto sqlite = reacq::SqliteObjectStore::Open(path);
-    if (!sqlite.ok()) {
-      spdlog::critical("cannot open the object database: {}", sqlite.status().ToString());
-      return 1;
-    }
-    store_description = "sqlite:" + path;
-    store = std::move(*sqlite);
-  }
-
   reacq::server::ServerOptions options;
   options.listen_address = config.listen_address;
   options.engine = *engine;
   options.limits = config.limits;
-  options.store_description = store_description;
   options.shutdown_grace_s = config.shutdown_grace_s;
-  auto server = reacq::server::ReacqServer::Start(options, store.get());
-  if (!server.ok()) {
-    spdlog::critical("cannot start: {}", server.status().ToString());
-    return 1;
+
+  std::unique_ptr<reacq::server::StartingUpServer> starting;
+  reacq::StatusOr<std::unique_ptr<reacq::server::ReacqServer>> server =
+      reacq::Internal("not started");
+  if (reacq::IsPostgresUri(config.db_path)) {
+    // PostgreSQL may be down (or not up yet): retry with backoff, saying NOT_SERVING meanwhile.
+    reacq::PostgresStoreOptions pg_options;
+    pg_options.max_views = engine->augmentation.max_views;
+    store_description = "postgresql:" + reacq::RedactPostgresUri(config.db_path);
+    double backoff_s = 0.25;
+    for (int attempt = 1;; ++attempt) {
+      reacq::Status failure;
+      auto pg = reacq::PostgresObjectStore::Open(config.db_path, pg_options);
+      if (pg.ok()) {
+        postgres = pg->get();
+        store = std::move(*pg);
+        options.store_description = store_description;
+        if (starting) {
+          options.listen_address = config.listen_address.substr(
+                                       0, config.listen_address.rfind(':')) +
+                                   ":" + std::to_string(starting->port());
+        }
+        server = reacq::server::ReacqServer::Start(options, store.get());
+        if (server.ok()) break;
+        failure = server.status();
+        store.reset();
+        postgres = nullptr;
+      } else {
+        failure = pg.status();
+      }
+      if (failure.code() != reacq::StatusCode::kUnavailable) {
+        spdlog::critical("cannot start on {}: {}", store_description, failure.ToString());
+        return 1;
+      }
+      if (!starting) {
+        auto placeholder = reacq::server::StartingUpServer::Start(config.listen_address);
+        if (!placeholder.ok()) {
+          spdlog::critical("cannot start: {}", placeholder.status().ToString());
+          return 1;
+        }
+        starting = std::move(*placeholder);
+        if (!port_file.empty()) {
+          std::ofstream out(port_file + ".tmp");
+          out << starting->port() << "\n";
+          out.close();
+          std::rename((port_file + ".tmp").c_str(), port_file.c_str());
+        }
+      }
+      spdlog::warn("store: attempt {}: {}; health NOT_SERVING, retrying in {:.2f} s", attempt,
+                   failure.ToString(), backoff_s);
+      const timespec wait{static_cast<time_t>(backoff_s),
+                          static_cast<long>((backoff_s - static_cast<double>(
+                                                             static_cast<time_t>(backoff_s))) *
+                                            1e9)};
+      if (sigtimedwait(&signals, nullptr, &wait) > 0) {
+        spdlog::info("signal while waiting for the database: stopping");
+        return 0;
+      }
+      backoff_s = std::min(backoff_s * 2, 5.0);
+    }
+    starting.reset();  // the real server holds the port now
+    reacq::Reacquirer* running = (*server)->engine();
+    postgres->StartFollowing(
+        [running](const reacq::StoreChange& change) {
+          reacq::server::ApplyStoreChange(running, change);
+        },
+        nullptr, postgres->loaded_seq());
+  } else {
+    if (config.db_path == reacq::server::kInMemoryDatabase) {
+      store = std::make_unique<reacq::MemoryObjectStore>();
+      store_description = "memory (not persistent)";
+      spdlog::warn("store: in memory only; objects are lost when the server stops");
+    } else {
+      const std::string path = reacq::server::ResolveDatabasePath(config);
+      auto sqlite = reacq::SqliteObjectStore::Open(path);
+      if (!sqlite.ok()) {
+        spdlog::critical("cannot open the object database: {}", sqlite.status().ToString());
+        return 1;
+      }
+      store_description = "sqlite:" + path;
+      store = std::move(*sqlite);
+    }
+    options.store_description = store_description;
+    server = reacq::server::ReacqServer::Start(options, store.get());
+    if (!server.ok()) {
+      spdlog::critical("cannot start: {}", server.status().ToString());
+      return 1;
+    }
   }
   if (!port_file.empty()) {
     std::ofstream out(port_file + ".tmp");
@@ -96,7 +169,8 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
   });
   (*server)->Wait();
   signal_thread.join();
-  server->reset();  // before the store it writes through
+  if (postgres) postgres->StopFollowing();  // it applies changes to the engine
+  server->reset();                          // before the store it writes through
   return 0;
 }
 

@@ -123,6 +123,37 @@ int ReacqServer::port() const { return impl_->port; }
 std::string ReacqServer::address() const { return impl_->address; }
 int ReacqServer::num_objects() const { return impl_->engine->num_objects(); }
 ServerStats ReacqServer::stats() const { return impl_->service->stats(); }
+Reacquirer* ReacqServer::engine() const { return impl_->engine.get(); }
+
+struct StartingUpServer::Impl {
+  std::unique_ptr<grpc::Server> server;
+};
+
+StartingUpServer::StartingUpServer(std::unique_ptr<Impl> impl, int port)
+    : impl_(std::move(impl)), port_(port) {}
+
+StartingUpServer::~StartingUpServer() {
+  impl_->server->Shutdown(std::chrono::system_clock::now() + std::chrono::milliseconds(500));
+  impl_->server->Wait();
+}
+
+StatusOr<std::unique_ptr<StartingUpServer>> StartingUpServer::Start(const std::string& address) {
+  grpc::EnableDefaultHealthCheckService(true);
+  auto impl = std::make_unique<Impl>();
+  int port = 0;
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(address, grpc::InsecureServerCredentials(), &port);
+  impl->server = builder.BuildAndStart();
+  if (impl->server == nullptr || port == 0) {
+    if (impl->server) impl->server->Shutdown();
+    return Unavailable("cannot listen on " + address);
+  }
+  if (grpc::HealthCheckServiceInterface* health = impl->server->GetHealthCheckService()) {
+    health->SetServingStatus(false);
+    health->SetServingStatus(v1::Reacquisition::service_full_name(), false);
+  }
+  return std::unique_ptr<StartingUpServer>(new StartingUpServer(std::move(impl), port));
+}
 
 void ReacqServer::Shutdown() {
   {

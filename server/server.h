@@ -11,6 +11,10 @@
 #include "core/engine/options.h"
 #include "core/store/object_store.h"
 
+namespace reacq {
+class Reacquirer;
+}  // namespace reacq
+
 namespace reacq::server {
 
 struct ServerLimits {
@@ -70,6 +74,8 @@ class ReacqServer {
   std::string address() const;
   int num_objects() const;
   ServerStats stats() const;
+  // The engine the service runs on (e.g. to apply other servers' changes to a shared store).
+  Reacquirer* engine() const;
 
   // Stops accepting calls, lets running ones finish for up to shutdown_grace_s, then cancels
   // the rest. Idempotent and thread-safe (a signal-watching thread may call it).
@@ -81,6 +87,24 @@ class ReacqServer {
   struct Impl;
   explicit ReacqServer(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
+};
+
+// While the object database cannot be reached at start: listens on `address` with only
+// grpc.health.v1, which says NOT_SERVING, so that probes and clients see the server is starting.
+// The real server then binds the same port (gRPC sets SO_REUSEPORT) before this one stops.
+class StartingUpServer {
+ public:
+  static StatusOr<std::unique_ptr<StartingUpServer>> Start(const std::string& address);
+  ~StartingUpServer();
+  StartingUpServer(const StartingUpServer&) = delete;
+  StartingUpServer& operator=(const StartingUpServer&) = delete;
+  int port() const { return port_; }
+
+ private:
+  struct Impl;
+  explicit StartingUpServer(std::unique_ptr<Impl> impl, int port);
+  std::unique_ptr<Impl> impl_;
+  int port_;
 };
 
 // The server's version ("0.1.0").

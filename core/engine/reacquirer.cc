@@ -204,9 +204,18 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
     return AlreadyExists("an object named '" + existing->object.name + "' already exists (id " +
                          std::to_string(existing->object.id) + ")");
   }
+  int64_t new_id = next_object_id_;
+  if (store_) {
+    StatusOr<int64_t> id = store_->NewObjectId(next_object_id_);
+    if (!id.ok()) return id.status();
+    if (objects_.count(*id) != 0) {
+      return Internal("the store handed out object id " + std::to_string(*id) + ", already in use");
+    }
+    new_id = *id;
+  }
   auto entry = std::make_unique<Entry>();
   Object& o = entry->object;
-  o.id = next_object_id_;
+  o.id = new_id;
   o.name = name;
   o.created_ns = frame.timestamp_ns;
   view.id = 1;
@@ -217,7 +226,7 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
                             frame.robot_pose->yaw_rad};
   }
   if (store_) REACQ_RETURN_IF_ERROR(store_->InsertObject(o));
-  ++next_object_id_;
+  next_object_id_ = std::max(next_object_id_, o.id + 1);
   index_->AddView(o.id, o.views[0].id, o.views[0].descriptors);
   entry->last_view_counter = detect_counter_;
   result.object_id = o.id;
@@ -537,6 +546,95 @@ int Reacquirer::num_views() const {
   int n = 0;
   for (const auto& [id, e] : objects_) n += static_cast<int>(e->object.views.size());
   return n;
+}
+
+// ---- Changes another server made to a shared store -----------------------------------------------
+
+void Reacquirer::ApplyExternalObject(Object object) {
+  std::unique_lock lock(mutex_);
+  const int64_t id = object.id;
+  auto it = objects_.find(id);
+  if (it != objects_.end()) {
+    index_->RemoveObject(id);
+    // What this server saw most recently stays (the store merges last-seen records by time).
+    const Object& old = it->second->object;
+    if (old.last_seen &&
+        (!object.last_seen || object.last_seen->timestamp_ns < old.last_seen->timestamp_ns)) {
+      object.last_seen = old.last_seen;
+    }
+  }
+  auto entry = std::make_unique<Entry>();
+  entry->last_view_counter = detect_counter_;
+  for (const View& v : object.views) index_->AddView(id, v.id, v.descriptors);
+  for (const View& v : object.views) object.next_view_id = std::max(object.next_view_id, v.id + 1);
+  next_object_id_ = std::max(next_object_id_, id + 1);
+  spdlog::info("sync: object {} '{}' ({} views) from another server", id, object.name,
+               object.views.size());
+  entry->object = std::move(object);
+  objects_[id] = std::move(entry);
+}
+
+Status Reacquirer::ApplyExternalView(int64_t object_id, View view, int64_t replaced_view_id) {
+  std::unique_lock lock(mutex_);
+  auto it = objects_.find(object_id);
+  if (it == objects_.end()) return NotFound("no object with id " + std::to_string(object_id));
+  Object& o = it->second->object;
+  if (replaced_view_id > 0) {
+    for (size_t k = 1; k < o.views.size(); ++k) {  // never the teach view
+      if (o.views[k].id == replaced_view_id) {
+        index_->RemoveView(object_id, replaced_view_id);
+        o.views.erase(o.views.begin() + static_cast<long>(k));
+        break;
+      }
+    }
+  }
+  o.next_view_id = std::max(o.next_view_id, view.id + 1);
+  for (const View& v : o.views) {
+    if (v.id == view.id) return Status::Ok();
+  }
+  spdlog::info("sync: object {} '{}' +view {}{} from another server", object_id, o.name, view.id,
+               replaced_view_id > 0 ? " replacing " + std::to_string(replaced_view_id) : "");
+  index_->AddView(object_id, view.id, view.descriptors);
+  o.views.push_back(std::move(view));
+  it->second->last_view_counter = detect_counter_;
+  return Status::Ok();
+}
+
+Status Reacquirer::ApplyExternalRemoveView(int64_t object_id, int64_t view_id) {
+  std::unique_lock lock(mutex_);
+  auto it = objects_.find(object_id);
+  if (it == objects_.end()) return NotFound("no object with id " + std::to_string(object_id));
+  Object& o = it->second->object;
+  for (size_t k = 1; k < o.views.size(); ++k) {
+    if (o.views[k].id == view_id) {
+      index_->RemoveView(object_id, view_id);
+      o.views.erase(o.views.begin() + static_cast<long>(k));
+      break;
+    }
+  }
+  return Status::Ok();
+}
+
+Status Reacquirer::ApplyExternalRename(int64_t object_id, const std::string& new_name) {
+  std::unique_lock lock(mutex_);
+  auto it = objects_.find(object_id);
+  if (it == objects_.end()) return NotFound("no object with id " + std::to_string(object_id));
+  if (it->second->object.name != new_name) {
+    spdlog::info("sync: object {} '{}' renamed '{}' by another server", object_id,
+                 it->second->object.name, new_name);
+    it->second->object.name = new_name;
+  }
+  return Status::Ok();
+}
+
+void Reacquirer::ApplyExternalDelete(int64_t object_id) {
+  std::unique_lock lock(mutex_);
+  auto it = objects_.find(object_id);
+  if (it == objects_.end()) return;
+  spdlog::info("sync: object {} '{}' deleted by another server", object_id,
+               it->second->object.name);
+  index_->RemoveObject(object_id);
+  objects_.erase(it);
 }
 
 }  // namespace reacq

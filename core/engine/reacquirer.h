@@ -105,6 +105,19 @@ class Reacquirer {
   int num_objects() const;
   int num_views() const;
 
+  // ---- Changes another server made to a shared store ------------------------------------------
+  // Already durable there: they change memory and the index only, nothing is written to the
+  // store. Idempotent (a change applied twice, or one this engine already holds, is a no-op).
+  // Adds the object, or replaces the one of that id, keeping what it had in memory only.
+  void ApplyExternalObject(Object object);
+  // Adds `view` to the object (if it has no view of that id) and removes `replaced_view_id`
+  // (0 = none). NOT_FOUND when the object is not known (the caller then loads it whole).
+  Status ApplyExternalView(int64_t object_id, View view, int64_t replaced_view_id);
+  Status ApplyExternalRemoveView(int64_t object_id, int64_t view_id);
+  Status ApplyExternalRename(int64_t object_id, const std::string& new_name);
+  // No-op when unknown.
+  void ApplyExternalDelete(int64_t object_id);
+
  private:
   struct Entry;
   explicit Reacquirer(const EngineOptions& options, ObjectStore* store);

@@ -26,6 +26,10 @@ class ObjectStore {
 
   // Every stored object with all its views, ordered by id.
   virtual StatusOr<std::vector<Object>> LoadAll() = 0;
+  // The id for a new object. `proposed` is the engine's next id (one past the largest it holds);
+  // the default returns it. A store shared by several servers hands out ids from its own sequence
+  // so that two servers never give one id to two objects, and no id is reused.
+  virtual StatusOr<int64_t> NewObjectId(int64_t proposed) { return proposed; }
   // A new object with its views; ALREADY_EXISTS for a duplicate id or name.
   virtual Status InsertObject(const Object& object) = 0;
   virtual Status InsertView(int64_t object_id, const View& view) = 0;

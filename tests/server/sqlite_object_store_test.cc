@@ -1,3 +1,5 @@
+// The ObjectStore conformance cases run on both stores (SQLite, and PostgreSQL on a real server:
+// tests/pg/pg_test_util.h), parameterised; the file-level cases are SQLite's own.
 #include "server/store/sqlite_object_store.h"
 
 #include <gmock/gmock.h>
@@ -11,6 +13,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "server/store/postgres_object_store.h"
+#include "tests/pg/pg_test_util.h"
 #include "tests/server/test_util.h"
 
 namespace reacq {
@@ -105,6 +109,97 @@ void ExecRaw(const std::string& path, const std::string& sql) {
   sqlite3_close(db);
 }
 
+// ---- the two stores behind one set of cases -------------------------------------------------
+
+class Backend {
+ public:
+  virtual ~Backend() = default;
+  // "" when usable, else why the case is skipped.
+  virtual std::string SkipReason() const { return ""; }
+  // Opens (again) the same database.
+  virtual StatusOr<std::unique_ptr<ObjectStore>> TryOpen() = 0;
+  std::unique_ptr<ObjectStore> Open() {
+    auto store = TryOpen();
+    EXPECT_TRUE(store.ok()) << store.status().ToString();
+    return store.ok() ? std::move(*store) : nullptr;
+  }
+  // Raw SQL on the database through a connection of its own (as a shell would).
+  virtual void Exec(const std::string& sql) = 0;
+  virtual int64_t QueryInt(const std::string& sql) = 0;
+  // SQL that breaks the stored descriptors of one view.
+  virtual std::string CorruptViewSql(int64_t object_id, int64_t view_id) const = 0;
+};
+
+class SqliteBackend : public Backend {
+ public:
+  StatusOr<std::unique_ptr<ObjectStore>> TryOpen() override {
+    auto s = SqliteObjectStore::Open(path_);
+    if (!s.ok()) return s.status();
+    return std::unique_ptr<ObjectStore>(std::move(*s));
+  }
+  void Exec(const std::string& sql) override { ExecRaw(path_, sql); }
+  int64_t QueryInt(const std::string& sql) override {
+    sqlite3* db = nullptr;
+    EXPECT_EQ(sqlite3_open(path_.c_str(), &db), SQLITE_OK);
+    sqlite3_stmt* stmt = nullptr;
+    EXPECT_EQ(sqlite3_prepare_v2(db, sql.c_str(), -1, &stmt, nullptr), SQLITE_OK);
+    int64_t v = -1;
+    if (sqlite3_step(stmt) == SQLITE_ROW) v = sqlite3_column_int64(stmt, 0);
+    sqlite3_finalize(stmt);
+    sqlite3_close(db);
+    return v;
+  }
+  std::string CorruptViewSql(int64_t object_id, int64_t view_id) const override {
+    return "UPDATE views SET descriptors = x'0102' WHERE object_id = " +
+           std::to_string(object_id) + " AND view_id = " + std::to_string(view_id);
+  }
+
+ private:
+  TempDir dir_;
+  std::string path_ = dir_.File("objects.db");
+};
+
+class PostgresBackend : public Backend {
+ public:
+  std::string SkipReason() const override {
+    return db_.uri().empty() ? "PostgreSQL is not available: " + db_.skip_reason() : "";
+  }
+  StatusOr<std::unique_ptr<ObjectStore>> TryOpen() override {
+    auto s = PostgresObjectStore::Open(db_.uri());
+    if (!s.ok()) return s.status();
+    return std::unique_ptr<ObjectStore>(std::move(*s));
+  }
+  void Exec(const std::string& sql) override { db_.Exec(sql); }
+  int64_t QueryInt(const std::string& sql) override { return db_.QueryInt(sql); }
+  std::string CorruptViewSql(int64_t object_id, int64_t view_id) const override {
+    return "UPDATE views SET data = '\\x0102'::bytea WHERE object_id = " +
+           std::to_string(object_id) + " AND view_id = " + std::to_string(view_id);
+  }
+
+ private:
+  testing::PgDatabase db_;
+};
+
+class ObjectStoreConformance : public ::testing::TestWithParam<std::string> {
+ protected:
+  void SetUp() override {
+    if (GetParam() == "sqlite") {
+      backend_ = std::make_unique<SqliteBackend>();
+    } else {
+      backend_ = std::make_unique<PostgresBackend>();
+    }
+    const std::string why = backend_->SkipReason();
+    if (!why.empty()) GTEST_SKIP() << why;
+  }
+  std::unique_ptr<ObjectStore> Open() { return backend_->Open(); }
+  std::unique_ptr<Backend> backend_;
+};
+
+INSTANTIATE_TEST_SUITE_P(Stores, ObjectStoreConformance, ::testing::Values("sqlite", "postgres"),
+                         [](const ::testing::TestParamInfo<std::string>& param) {
+                           return param.param;
+                         });
+
 TEST(SqliteObjectStore, CreatesFileDirectoriesSchemaAndWalMode) {
   TempDir dir;
   const std::string path = dir.File("a/b/objects.db");
@@ -119,9 +214,7 @@ TEST(SqliteObjectStore, CreatesFileDirectoriesSchemaAndWalMode) {
   EXPECT_TRUE(objects->empty());
 }
 
-TEST(SqliteObjectStore, RoundTripsEveryFieldAcrossReopen) {
-  TempDir dir;
-  const std::string path = dir.File("objects.db");
+TEST_P(ObjectStoreConformance, RoundTripsEveryFieldAcrossReopen) {
   Object a = MakeObject(3, "tire pallet", 3);
   Object b = MakeObject(7, "crate", 1);
   LastSeen seen;
@@ -133,12 +226,14 @@ TEST(SqliteObjectStore, RoundTripsEveryFieldAcrossReopen) {
   seen.robot_pose = a.views[1].robot_pose;
   const WorldEstimate world{10.5, -3.25, 0.5, 1.25};
   {
-    auto store = OpenOrDie(path);
+    auto store = Open();
+    ASSERT_NE(store, nullptr);
     ASSERT_TRUE(store->InsertObject(a).ok());
     ASSERT_TRUE(store->InsertObject(b).ok());
     ASSERT_TRUE(store->UpdateLastSeen(3, seen, world).ok());
   }
-  auto store = OpenOrDie(path);
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   auto loaded = store->LoadAll();
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   ASSERT_EQ(loaded->size(), 2u);
@@ -167,9 +262,9 @@ TEST(SqliteObjectStore, RoundTripsEveryFieldAcrossReopen) {
   EXPECT_FALSE(lb.views[0].robot_pose.has_value());
 }
 
-TEST(SqliteObjectStore, LastSeenWithoutWorldKeepsThePreviousEstimate) {
-  TempDir dir;
-  auto store = OpenOrDie(dir.File("objects.db"));
+TEST_P(ObjectStoreConformance, LastSeenWithoutWorldKeepsThePreviousEstimate) {
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
   LastSeen seen;
   seen.polygon = {{0, 0}, {1, 0}, {1, 1}};
@@ -184,11 +279,10 @@ TEST(SqliteObjectStore, LastSeenWithoutWorldKeepsThePreviousEstimate) {
   EXPECT_EQ(store->UpdateLastSeen(5, seen, std::nullopt).code(), StatusCode::kNotFound);
 }
 
-TEST(SqliteObjectStore, LastSeenBatchIsOneCommitAndSkipsUnknownObjects) {
-  TempDir dir;
-  const std::string path = dir.File("objects.db");
+TEST_P(ObjectStoreConformance, LastSeenBatchIsOneCommitAndSkipsUnknownObjects) {
   {
-    auto store = OpenOrDie(path);
+    auto store = Open();
+    ASSERT_NE(store, nullptr);
     ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
     ASSERT_TRUE(store->InsertObject(MakeObject(2, "cup", 1)).ok());
     LastSeen a, b;
@@ -207,7 +301,8 @@ TEST(SqliteObjectStore, LastSeenBatchIsOneCommitAndSkipsUnknownObjects) {
     EXPECT_EQ(not_found, std::vector<int64_t>{42});
     EXPECT_TRUE(store->UpdateLastSeenBatch({}).ok());
   }
-  auto reopened = OpenOrDie(path);  // durable: read back from the file
+  auto reopened = Open();  // durable: read back from the database
+  ASSERT_NE(reopened, nullptr);
   auto loaded = reopened->LoadAll();
   ASSERT_TRUE(loaded.ok());
   ASSERT_EQ(loaded->size(), 2u);
@@ -222,9 +317,9 @@ TEST(SqliteObjectStore, LastSeenBatchIsOneCommitAndSkipsUnknownObjects) {
   EXPECT_FALSE((*loaded)[1].world.has_value());
 }
 
-TEST(SqliteObjectStore, DuplicateIdOrNameIsAlreadyExistsCaseInsensitively) {
-  TempDir dir;
-  auto store = OpenOrDie(dir.File("objects.db"));
+TEST_P(ObjectStoreConformance, DuplicateIdOrNameIsAlreadyExistsCaseInsensitively) {
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   ASSERT_TRUE(store->InsertObject(MakeObject(1, "Box", 1)).ok());
   Status same_id = store->InsertObject(MakeObject(1, "other", 1));
   EXPECT_EQ(same_id.code(), StatusCode::kAlreadyExists);
@@ -238,11 +333,10 @@ TEST(SqliteObjectStore, DuplicateIdOrNameIsAlreadyExistsCaseInsensitively) {
   EXPECT_EQ(loaded->size(), 1u);
 }
 
-TEST(SqliteObjectStore, InsertAndDeleteViewsKeepIdsIncreasing) {
-  TempDir dir;
-  const std::string path = dir.File("objects.db");
+TEST_P(ObjectStoreConformance, InsertAndDeleteViewsKeepIdsIncreasing) {
   {
-    auto store = OpenOrDie(path);
+    auto store = Open();
+    ASSERT_NE(store, nullptr);
     ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
     ASSERT_TRUE(store->InsertView(1, MakeView(2, 25, 9, true)).ok());
     ASSERT_TRUE(store->InsertView(1, MakeView(3, 25, 10, false)).ok());
@@ -251,7 +345,8 @@ TEST(SqliteObjectStore, InsertAndDeleteViewsKeepIdsIncreasing) {
     ASSERT_TRUE(store->DeleteView(1, 3).ok());
     EXPECT_EQ(store->DeleteView(1, 3).code(), StatusCode::kNotFound);
   }
-  auto store = OpenOrDie(path);
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   auto loaded = store->LoadAll();
   ASSERT_TRUE(loaded.ok());
   ASSERT_EQ((*loaded)[0].views.size(), 2u);
@@ -261,9 +356,9 @@ TEST(SqliteObjectStore, InsertAndDeleteViewsKeepIdsIncreasing) {
   EXPECT_EQ((*loaded)[0].next_view_id, 4);
 }
 
-TEST(SqliteObjectStore, RenameAndDelete) {
-  TempDir dir;
-  auto store = OpenOrDie(dir.File("objects.db"));
+TEST_P(ObjectStoreConformance, RenameAndDelete) {
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 2)).ok());
   ASSERT_TRUE(store->InsertObject(MakeObject(2, "crate", 1)).ok());
   EXPECT_EQ(store->RenameObject(2, "BOX").code(), StatusCode::kAlreadyExists);
@@ -280,33 +375,26 @@ TEST(SqliteObjectStore, RenameAndDelete) {
   EXPECT_EQ((*loaded)[0].name, "crate");
   // The deleted object's views and last-seen row went with it.
   store.reset();
-  sqlite3* db = nullptr;
-  ASSERT_EQ(sqlite3_open(dir.File("objects.db").c_str(), &db), SQLITE_OK);
-  sqlite3_stmt* stmt = nullptr;
-  ASSERT_EQ(sqlite3_prepare_v2(db,
-                               "SELECT (SELECT COUNT(*) FROM views WHERE object_id = 1) + "
-                               "(SELECT COUNT(*) FROM last_seen WHERE object_id = 1)",
-                               -1, &stmt, nullptr),
-            SQLITE_OK);
-  ASSERT_EQ(sqlite3_step(stmt), SQLITE_ROW);
-  EXPECT_EQ(sqlite3_column_int(stmt, 0), 0);
-  sqlite3_finalize(stmt);
-  sqlite3_close(db);
+  EXPECT_EQ(backend_->QueryInt("SELECT (SELECT COUNT(*) FROM views WHERE object_id = 1) + "
+                               "(SELECT COUNT(*) FROM last_seen WHERE object_id = 1)"),
+            0);
 }
 
-TEST(SqliteObjectStore, OtherSchemaVersionFailsClearlyAndLeavesTheFileAlone) {
-  TempDir dir;
-  const std::string path = dir.File("objects.db");
-  { ASSERT_NE(OpenOrDie(path), nullptr); }
-  ExecRaw(path, "UPDATE schema_version SET version = 2");
-  const auto before = std::filesystem::file_size(path);
-  auto store = SqliteObjectStore::Open(path);
+TEST_P(ObjectStoreConformance, OtherSchemaVersionFailsClearlyAndLeavesTheDatabaseAlone) {
+  {
+    auto store = Open();
+    ASSERT_NE(store, nullptr);
+    ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
+  }
+  backend_->Exec("UPDATE schema_version SET version = 2");
+  auto store = backend_->TryOpen();
   ASSERT_FALSE(store.ok());
   EXPECT_EQ(store.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_THAT(store.status().message(), HasSubstr("schema version 2"));
   EXPECT_THAT(store.status().message(), HasSubstr("reads schema version 1"));
   EXPECT_THAT(store.status().message(), HasSubstr("newer reacq-server"));
-  EXPECT_EQ(std::filesystem::file_size(path), before);
+  EXPECT_EQ(backend_->QueryInt("SELECT version FROM schema_version"), 2);
+  EXPECT_EQ(backend_->QueryInt("SELECT COUNT(*) FROM objects"), 1);
 }
 
 TEST(SqliteObjectStore, ForeignDatabasesAndNonDatabasesAreRefused) {
@@ -333,15 +421,15 @@ TEST(SqliteObjectStore, ForeignDatabasesAndNonDatabasesAreRefused) {
   EXPECT_FALSE(std::filesystem::exists(dir.File("missing.db")));
 }
 
-TEST(SqliteObjectStore, CorruptBlobIsDataLossNamingTheView) {
-  TempDir dir;
-  const std::string path = dir.File("objects.db");
+TEST_P(ObjectStoreConformance, CorruptBlobIsDataLossNamingTheView) {
   {
-    auto store = OpenOrDie(path);
+    auto store = Open();
+    ASSERT_NE(store, nullptr);
     ASSERT_TRUE(store->InsertObject(MakeObject(4, "box", 2)).ok());
   }
-  ExecRaw(path, "UPDATE views SET descriptors = x'0102' WHERE view_id = 2");
-  auto store = OpenOrDie(path);
+  backend_->Exec(backend_->CorruptViewSql(4, 2));
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   auto loaded = store->LoadAll();
   ASSERT_FALSE(loaded.ok());
   EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
@@ -361,19 +449,17 @@ TEST(SqliteObjectStore, SecondOpenOfTheSameFileIsUnavailable) {
   EXPECT_NE(OpenOrDie(path), nullptr);  // released on close
 }
 
-TEST(SqliteObjectStore, AcknowledgedWritesSurviveAKilledProcess) {
-  TempDir dir;
-  const std::string path = dir.File("objects.db");
+TEST_P(ObjectStoreConformance, AcknowledgedWritesSurviveAKilledProcess) {
   const pid_t child = fork();
   ASSERT_GE(child, 0);
   if (child == 0) {
-    auto store = SqliteObjectStore::Open(path);
+    auto store = backend_->TryOpen();
     if (!store.ok()) _exit(1);
     for (int i = 1; i <= 5; ++i) {
       if (!(*store)->InsertObject(MakeObject(i, "object " + std::to_string(i), 2)).ok()) _exit(2);
     }
     if (!(*store)->InsertView(1, MakeView(3, 40, 77, true)).ok()) _exit(3);
-    // Die without closing: no checkpoint, no destructor; the WAL holds everything.
+    // Die without closing: no checkpoint, no destructor (SQLite: the WAL holds everything).
     kill(getpid(), SIGKILL);
     _exit(4);
   }
@@ -381,7 +467,8 @@ TEST(SqliteObjectStore, AcknowledgedWritesSurviveAKilledProcess) {
   ASSERT_EQ(waitpid(child, &status, 0), child);
   ASSERT_TRUE(WIFSIGNALED(status)) << "child exited with " << WEXITSTATUS(status);
   EXPECT_EQ(WTERMSIG(status), SIGKILL);
-  auto store = OpenOrDie(path);
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
   auto loaded = store->LoadAll();
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   ASSERT_EQ(loaded->size(), 5u);

@@ -1,0 +1,155 @@
+// The PostgreSQL implementation of the engine's ObjectStore, for a fleet: several reacq-servers
+// share one database (selected by `--db postgresql://...` or `postgres://...`, a libpq URI).
+//
+// Tables (schema_version, objects, views, last_seen, changes) are created on first use. Views are
+// bytea in the versioned blob format of core/model (SerializeView); a database of another schema
+// version is refused with FAILED_PRECONDITION, untouched.
+//
+// Durability: every call is one transaction, committed before the call returns OK.
+// Concurrency between servers:
+//  - object ids come from a sequence (never reused); view ids are never reused either
+//    (objects.next_view_id, checked inside the transaction);
+//  - names are unique case-insensitively by a unique index on lower(name): the loser of a race
+//    gets ALREADY_EXISTS;
+//  - adding or replacing a view locks the object row (SELECT ... FOR UPDATE) and checks the
+//    per-object cap (max_views) inside the same transaction, so two servers augmenting one object
+//    at once never exceed it;
+//  - last-seen records are merged: the newest timestamp wins.
+// Change propagation: every committed change (object taught, view added / replaced / removed,
+// rename, delete) is recorded in the `changes` table with a sequence number, in commit order, and
+// announced with NOTIFY reacq_changes. StartFollowing() runs a thread that LISTENs, applies the
+// changes of other servers (by sequence number: after a lost connection it resynchronises from
+// the last one it applied) and reconnects with backoff. While the connection is lost every write
+// fails fast with UNAVAILABLE.
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <mutex>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/common/status.h"
+#include "core/model/model.h"
+#include "core/store/object_store.h"
+
+namespace pqxx {
+class connection_base;
+class transaction_base;
+}  // namespace pqxx
+
+namespace reacq {
+
+struct PostgresStoreOptions {
+  // The per-object cap on views for views not made by the user (augmentation): an InsertView of
+  // such a view into an object that already has max_views views is FAILED_PRECONDITION. 0 = none.
+  int max_views = 0;
+  // Who writes: recorded with each change so that a server skips its own. Empty = made up
+  // (host, pid and a random number).
+  std::string origin;
+  // Seconds a connection attempt may take (added to the URI unless it has connect_timeout).
+  int connect_timeout_s = 3;
+};
+
+// One committed change of another server, as StartFollowing hands it over.
+struct StoreChange {
+  enum class Kind { kObjectAdded, kViewAdded, kViewRemoved, kRenamed, kObjectDeleted };
+  int64_t seq = 0;
+  Kind kind = Kind::kObjectAdded;
+  int64_t object_id = 0;
+  int64_t view_id = 0;           // kViewAdded, kViewRemoved
+  int64_t replaced_view_id = 0;  // kViewAdded: the view it replaced, 0 = none
+  std::string name;              // kRenamed
+  std::optional<Object> object;  // kObjectAdded: as stored now (unset when deleted since)
+  std::optional<View> view;      // kViewAdded: as stored (unset when removed since)
+};
+
+// True for "postgresql://..." and "postgres://...": what selects this store.
+bool IsPostgresUri(const std::string& db);
+// The URI without its password, for logs and GetServerInfo.
+std::string RedactPostgresUri(const std::string& uri);
+
+class PostgresObjectStore : public ObjectStore {
+ public:
+  static constexpr int kSchemaVersion = 1;
+
+  // Connects, creates the tables when the database has none, checks the schema version.
+  // Errors: UNAVAILABLE (cannot connect), FAILED_PRECONDITION (another schema version, or tables
+  // that are not Reacq's), INVALID_ARGUMENT (not a postgres URI).
+  static StatusOr<std::unique_ptr<PostgresObjectStore>> Open(
+      const std::string& uri, const PostgresStoreOptions& options = {});
+  ~PostgresObjectStore() override;
+  PostgresObjectStore(const PostgresObjectStore&) = delete;
+  PostgresObjectStore& operator=(const PostgresObjectStore&) = delete;
+
+  StatusOr<std::vector<Object>> LoadAll() override;
+  StatusOr<int64_t> NewObjectId(int64_t proposed) override;
+  Status InsertObject(const Object& object) override;
+  Status InsertView(int64_t object_id, const View& view) override;
+  Status DeleteView(int64_t object_id, int64_t view_id) override;
+  Status ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id) override;
+  Status DeleteObject(int64_t object_id) override;
+  Status RenameObject(int64_t object_id, const std::string& new_name) override;
+  Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
+                        const std::optional<WorldEstimate>& world) override;
+  Status UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
+                             std::vector<int64_t>* not_found = nullptr) override;
+
+  // Starts the thread that applies other servers' changes after `after_seq` (by default the
+  // sequence number LoadAll saw) through `apply`, in commit order, and that reconnects after a
+  // lost connection (writes are refused with UNAVAILABLE until it has reconnected and applied
+  // what it missed). `on_state(true/false)` is told when the connection is back / lost.
+  // Call once; the thread stops in the destructor.
+  void StartFollowing(std::function<void(const StoreChange&)> apply,
+                      std::function<void(bool connected)> on_state = nullptr,
+                      std::optional<int64_t> after_seq = std::nullopt);
+
+  // Stops the follower thread (before the engine it applies to goes). Idempotent.
+  void StopFollowing();
+
+  // The highest change sequence number seen by LoadAll, and the last one the follower applied.
+  int64_t loaded_seq() const { return loaded_seq_.load(); }
+  int64_t applied_seq() const { return applied_seq_.load(); }
+  bool connected() const { return connected_.load(); }
+  const std::string& origin() const { return origin_; }
+  const std::string& uri() const { return uri_; }
+
+ private:
+  PostgresObjectStore(std::string uri, std::string conninfo, PostgresStoreOptions options,
+                      std::string origin);
+  Status Connect();  // the write connection; mutex_ held
+  Status InitSchema();
+  // Runs `body` in one transaction on the write connection, committing when it returns OK.
+  Status Write(const std::string& what,
+               const std::function<Status(pqxx::transaction_base& tx)>& body);
+  void FollowLoop();
+  // Applies the changes after applied_seq_ on `conn`; false when the connection broke.
+  bool CatchUp(pqxx::connection_base& conn);
+
+  const std::string uri_;
+  const std::string conninfo_;
+  const PostgresStoreOptions options_;
+  const std::string origin_;
+
+  std::mutex mutex_;  // the write connection
+  struct Connection;  // a pqxx::connection
+  std::unique_ptr<Connection> conn_;
+  std::atomic<bool> connected_{false};
+  std::atomic<int64_t> loaded_seq_{0};
+  std::atomic<int64_t> applied_seq_{0};
+
+  std::function<void(const StoreChange&)> apply_;
+  std::function<void(bool)> on_state_;
+  std::thread follower_;
+  std::mutex stop_mutex_;
+  std::condition_variable stop_cv_;
+  bool stop_ = false;
+  bool following_ = false;
+};
+
+}  // namespace reacq

@@ -1,0 +1,15 @@
+# tests/pg: PostgreSQL, a real server (no mock): the test cluster helper, the store's own cases
+# (races between two servers, the change log and its follower, a lost connection), and two real
+# reacq-servers on one database. The cases skip with a message only where PostgreSQL cannot be
+# installed or started. Label: pg (and server / e2e).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
+
+add_library(reacq_pg_testutil STATIC pg_test_util.cc)
+target_include_directories(reacq_pg_testutil PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
+target_compile_options(reacq_pg_testutil PRIVATE ${REACQ_WARNINGS})
+target_compile_definitions(reacq_pg_testutil PRIVATE REACQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(reacq_pg_testutil PUBLIC PkgConfig::PQXX)
+
+reacq_test(reacq_pg_store_test SOURCES postgres_object_store_test.cc
+  DEPS reacq_pg_store reacq_pg_testutil reacq_server_testutil LABELS server pg)

@@ -1,0 +1,394 @@
+// The PostgreSQL store's own cases, on a real server (the cases shared with SQLite are in
+// tests/server/sqlite_object_store_test.cc): two stores on one database as two servers would be,
+// racing on a name and on the view cap; ids from the sequence; last-seen merged by time; the
+// change log and its follower; a lost connection.
+#include "server/store/postgres_object_store.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+#include "tests/pg/pg_test_util.h"
+
+namespace reacq {
+namespace {
+
+using ::testing::HasSubstr;
+
+View MakeView(int64_t id, int num_keypoints, uint64_t seed, bool from_user) {
+  cv::RNG rng(seed);
+  View v;
+  v.id = id;
+  v.timestamp_ns = 1700000000000000000LL + id;
+  v.camera_id = "cam";
+  v.from_user = from_user;
+  v.gesture = {{1.5, 2.25}, {300.125, 2}, {300, 200.5}, {1, 200}};
+  v.teach_gesture_undistorted = v.gesture;
+  v.image_width = 640;
+  v.image_height = 480;
+  for (int i = 0; i < num_keypoints; ++i) {
+    v.points.emplace_back(rng.uniform(0.0, 640.0), rng.uniform(0.0, 480.0));
+    v.points_undistorted.push_back(v.points.back());
+  }
+  v.descriptors.create(num_keypoints, 128, CV_8U);
+  rng.fill(v.descriptors, cv::RNG::UNIFORM, 0, 256);
+  return v;
+}
+
+Object MakeObject(int64_t id, const std::string& name) {
+  Object o;
+  o.id = id;
+  o.name = name;
+  o.created_ns = 1600000000000000000LL + id;
+  o.views.push_back(MakeView(1, 20, static_cast<uint64_t>(id), true));
+  o.next_view_id = 2;
+  return o;
+}
+
+class PostgresStore : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    if (db_.uri().empty()) GTEST_SKIP() << "PostgreSQL is not available: " << db_.skip_reason();
+  }
+  std::unique_ptr<PostgresObjectStore> Open(const PostgresStoreOptions& options = {}) {
+    auto store = PostgresObjectStore::Open(db_.uri(), options);
+    EXPECT_TRUE(store.ok()) << store.status().ToString();
+    return store.ok() ? std::move(*store) : nullptr;
+  }
+  testing::PgDatabase db_;
+};
+
+TEST_F(PostgresStore, ForeignTablesAreRefusedUntouched) {
+  db_.Exec("CREATE TABLE objects (x integer)");
+  auto store = PostgresObjectStore::Open(db_.uri());
+  ASSERT_FALSE(store.ok());
+  EXPECT_EQ(store.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(store.status().message(), HasSubstr("not a Reacq object database"));
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM information_schema.tables WHERE table_name = "
+                         "'schema_version'"),
+            0);
+}
+
+TEST_F(PostgresStore, UnreachableServerIsUnavailableAndUriHelpers) {
+  PostgresStoreOptions options;
+  options.connect_timeout_s = 2;
+  // Port 1 on loopback: nothing listens there.
+  auto store = PostgresObjectStore::Open("postgresql://reacq:secret@127.0.0.1:1/reacq", options);
+  ASSERT_FALSE(store.ok());
+  EXPECT_EQ(store.status().code(), StatusCode::kUnavailable);
+  EXPECT_THAT(store.status().message(), ::testing::Not(HasSubstr("secret")));
+  EXPECT_TRUE(IsPostgresUri("postgres://a@b/c"));
+  EXPECT_TRUE(IsPostgresUri("postgresql://a@b/c"));
+  EXPECT_FALSE(IsPostgresUri("/var/lib/reacq/objects.db"));
+  EXPECT_FALSE(IsPostgresUri("postgresql.db"));
+  EXPECT_EQ(RedactPostgresUri("postgresql://u:pw@h:5/d"), "postgresql://u:***@h:5/d");
+  EXPECT_EQ(RedactPostgresUri("postgresql://u@h/d"), "postgresql://u@h/d");
+  EXPECT_EQ(PostgresObjectStore::Open("/tmp/x.db").status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST_F(PostgresStore, ObjectIdsComeFromOneSequenceAndAreNeverReused) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  std::vector<int64_t> ids;
+  for (int i = 0; i < 3; ++i) {
+    for (ObjectStore* s :
+         {static_cast<ObjectStore*>(a.get()), static_cast<ObjectStore*>(b.get())}) {
+      auto id = s->NewObjectId(1);  // both engines would propose 1
+      ASSERT_TRUE(id.ok()) << id.status().ToString();
+      ids.push_back(*id);
+    }
+  }
+  for (size_t i = 1; i < ids.size(); ++i) EXPECT_GT(ids[i], ids[i - 1]);
+  // An id inserted by hand (a migration, a test) is skipped by the sequence.
+  ASSERT_TRUE(a->InsertObject(MakeObject(100, "box")).ok());
+  auto next = b->NewObjectId(1);
+  ASSERT_TRUE(next.ok());
+  EXPECT_GT(*next, 100);
+  // A deleted object's id is not handed out again.
+  ASSERT_TRUE(a->DeleteObject(100).ok());
+  auto after = a->NewObjectId(1);
+  ASSERT_TRUE(after.ok());
+  EXPECT_GT(*after, *next);
+}
+
+TEST_F(PostgresStore, ConcurrentInsertsOfOneNameFromTwoServersLeaveExactlyOne) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  constexpr int kRounds = 10;
+  for (int round = 0; round < kRounds; ++round) {
+    const std::string name = "pallet " + std::to_string(round);
+    std::atomic<int> ok{0}, exists{0}, other{0};
+    std::vector<std::thread> threads;
+    for (int t = 0; t < 4; ++t) {
+      PostgresObjectStore* s = (t % 2 == 0) ? a.get() : b.get();
+      threads.emplace_back([&, s, t] {
+        auto id = s->NewObjectId(1);
+        if (!id.ok()) {
+          ++other;
+          return;
+        }
+        // Case differs between servers: still one name.
+        Status st =
+            s->InsertObject(MakeObject(*id, t % 2 ? name : "PALLET " + std::to_string(round)));
+        if (st.ok()) {
+          ++ok;
+        } else if (st.code() == StatusCode::kAlreadyExists) {
+          ++exists;
+        } else {
+          ++other;
+          ADD_FAILURE() << st.ToString();
+        }
+      });
+    }
+    for (auto& t : threads) t.join();
+    EXPECT_EQ(ok.load(), 1) << name;
+    EXPECT_EQ(exists.load(), 3) << name;
+    EXPECT_EQ(other.load(), 0);
+  }
+  auto loaded = a->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  EXPECT_EQ(loaded->size(), static_cast<size_t>(kRounds));
+}
+
+TEST_F(PostgresStore, ViewCapHoldsUnderConcurrentAugmentationFromTwoServers) {
+  PostgresStoreOptions options;
+  options.max_views = 5;
+  auto a = Open(options);
+  auto b = Open(options);
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  std::atomic<int> added{0}, refused{0}, replaced{0};
+  std::atomic<int> max_seen{0};
+  std::atomic<bool> done{false};
+  // Watches the count while the servers write: it never exceeds the cap, not even for a moment.
+  std::thread watcher([&] {
+    while (!done) {
+      const int n =
+          static_cast<int>(db_.QueryInt("SELECT count(*) FROM views WHERE object_id = 1"));
+      int m = max_seen.load();
+      while (n > m && !max_seen.compare_exchange_weak(m, n)) {
+      }
+    }
+  });
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    PostgresObjectStore* s = (t % 2 == 0) ? a.get() : b.get();
+    threads.emplace_back([&, s, t] {
+      for (int i = 0; i < 15; ++i) {
+        // Each "engine" picks the next id it believes is free, as Detect does.
+        auto objects = s->LoadAll();
+        if (!objects.ok() || objects->empty()) continue;
+        const Object& o = (*objects)[0];
+        View v = MakeView(o.next_view_id, 12, static_cast<uint64_t>(t * 100 + i), false);
+        Status st;
+        if (static_cast<int>(o.views.size()) >= options.max_views) {
+          st = s->ReplaceView(1, v, o.views.back().id);
+          if (st.ok()) ++replaced;
+        } else {
+          st = s->InsertView(1, v);
+          if (st.ok()) ++added;
+        }
+        if (!st.ok()) {
+          EXPECT_TRUE(st.code() == StatusCode::kAlreadyExists ||
+                      st.code() == StatusCode::kFailedPrecondition ||
+                      st.code() == StatusCode::kNotFound)
+              << st.ToString();
+          ++refused;
+        }
+      }
+    });
+  }
+  for (auto& t : threads) t.join();
+  done = true;
+  watcher.join();
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM views WHERE object_id = 1"), 5);
+  EXPECT_LE(max_seen.load(), 5);
+  EXPECT_EQ(added.load(), 4);  // 1 teach view + 4 = the cap
+  EXPECT_GT(replaced.load(), 0);
+  EXPECT_GT(refused.load(), 0);  // the races did happen
+  // View ids stayed unique and increasing; the teach view was never replaced.
+  auto loaded = a->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_EQ((*loaded)[0].views.size(), 5u);
+  EXPECT_EQ((*loaded)[0].views[0].id, 1);
+  // A user's view is not subject to the cap.
+  View user = MakeView((*loaded)[0].next_view_id, 12, 999, true);
+  EXPECT_TRUE(a->InsertView(1, user).ok());
+  View auto_view = MakeView(user.id + 1, 12, 998, false);
+  Status full = b->InsertView(1, auto_view);
+  EXPECT_EQ(full.code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(full.message(), HasSubstr("max_views 5"));
+}
+
+TEST_F(PostgresStore, ReplaceViewIsOneTransaction) {
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
+  Object o = MakeObject(1, "box");
+  o.views.push_back(MakeView(2, 15, 5, false));
+  o.next_view_id = 3;
+  ASSERT_TRUE(store->InsertObject(o).ok());
+  // The replaced view is missing: nothing happens, the new view is not added.
+  Status missing = store->ReplaceView(1, MakeView(3, 15, 6, false), 9);
+  EXPECT_EQ(missing.code(), StatusCode::kNotFound);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM views WHERE object_id = 1 AND view_id = 3"), 0);
+  ASSERT_TRUE(store->ReplaceView(1, MakeView(3, 15, 6, false), 2).ok());
+  auto loaded = store->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_EQ((*loaded)[0].views.size(), 2u);
+  EXPECT_EQ((*loaded)[0].views[1].id, 3);
+  EXPECT_EQ((*loaded)[0].next_view_id, 4);
+  // A used id (2, replaced) is refused: view ids are never reused.
+  EXPECT_EQ(store->InsertView(1, MakeView(2, 15, 7, false)).code(), StatusCode::kAlreadyExists);
+}
+
+TEST_F(PostgresStore, LastSeenIsMergedNewestWins) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  LastSeen newer;
+  newer.timestamp_ns = 200;
+  newer.camera_id = "a-front";
+  newer.polygon = {{0, 0}, {1, 0}, {1, 1}};
+  newer.confidence = 0.1;  // not exactly representable: round trip checked below
+  LastSeen older = newer;
+  older.timestamp_ns = 100;
+  older.camera_id = "b-back";
+  ASSERT_TRUE(a->UpdateLastSeenBatch({{1, newer, WorldEstimate{1, 2, 3, 0.3}}}).ok());
+  // Server B's batch comes later but holds an older sighting: it loses, world estimate included.
+  ASSERT_TRUE(b->UpdateLastSeenBatch({{1, older, WorldEstimate{9, 9, 9, 9}}}).ok());
+  auto loaded = a->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_TRUE((*loaded)[0].last_seen.has_value());
+  EXPECT_EQ((*loaded)[0].last_seen->timestamp_ns, 200);
+  EXPECT_EQ((*loaded)[0].last_seen->camera_id, "a-front");
+  EXPECT_EQ((*loaded)[0].last_seen->confidence, 0.1);
+  ASSERT_TRUE((*loaded)[0].world.has_value());
+  EXPECT_EQ((*loaded)[0].world->x_m, 1);
+  EXPECT_EQ((*loaded)[0].world->heading_rad, 0.3);
+  older.timestamp_ns = 300;
+  ASSERT_TRUE(b->UpdateLastSeen(1, older, std::nullopt).ok());
+  loaded = a->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  EXPECT_EQ((*loaded)[0].last_seen->camera_id, "b-back");
+}
+
+// Collects what a follower hands over.
+struct Collected {
+  std::mutex mutex;
+  std::vector<StoreChange> changes;
+  size_t size() {
+    std::lock_guard<std::mutex> lock(mutex);
+    return changes.size();
+  }
+  bool WaitFor(size_t n, double seconds) {
+    const auto until = std::chrono::steady_clock::now() +
+                       std::chrono::milliseconds(static_cast<int64_t>(seconds * 1000));
+    while (std::chrono::steady_clock::now() < until) {
+      if (size() >= n) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return size() >= n;
+  }
+};
+
+TEST_F(PostgresStore, FollowerAppliesOtherServersChangesInOrderAndSkipsItsOwn) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(b->LoadAll().ok());
+  Collected got;
+  b->StartFollowing([&](const StoreChange& c) {
+    std::lock_guard<std::mutex> lock(got.mutex);
+    got.changes.push_back(c);
+  });
+  const auto t0 = std::chrono::steady_clock::now();
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  ASSERT_TRUE(got.WaitFor(1, 5.0));
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  std::printf("store change propagation (commit on A -> handed over on B): %.1f ms\n", ms);
+  ASSERT_TRUE(b->InsertObject(MakeObject(2, "crate")).ok());  // B's own: not handed back
+  ASSERT_TRUE(a->InsertView(1, MakeView(2, 12, 3, false)).ok());
+  ASSERT_TRUE(a->ReplaceView(1, MakeView(3, 12, 4, false), 2).ok());
+  ASSERT_TRUE(a->DeleteView(1, 3).ok());
+  ASSERT_TRUE(a->RenameObject(1, "big box").ok());
+  ASSERT_TRUE(a->DeleteObject(1).ok());
+  ASSERT_TRUE(got.WaitFor(6, 5.0));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  std::lock_guard<std::mutex> lock(got.mutex);
+  ASSERT_EQ(got.changes.size(), 6u);
+  using K = StoreChange::Kind;
+  const auto& c = got.changes;
+  EXPECT_EQ(c[0].kind, K::kObjectAdded);
+  ASSERT_TRUE(c[0].object.has_value());
+  EXPECT_EQ(c[0].object->name, "box");
+  EXPECT_EQ(c[0].object->views.size(), 1u);
+  EXPECT_EQ(c[1].kind, K::kViewAdded);
+  EXPECT_EQ(c[1].view_id, 2);
+  EXPECT_EQ(c[2].kind, K::kViewAdded);
+  EXPECT_EQ(c[2].replaced_view_id, 2);
+  EXPECT_EQ(c[3].kind, K::kViewRemoved);
+  EXPECT_EQ(c[3].view_id, 3);
+  EXPECT_EQ(c[4].kind, K::kRenamed);
+  EXPECT_EQ(c[4].name, "big box");
+  EXPECT_EQ(c[5].kind, K::kObjectDeleted);
+  for (size_t i = 1; i < c.size(); ++i) EXPECT_GT(c[i].seq, c[i - 1].seq);
+}
+
+TEST_F(PostgresStore, LostConnectionRefusesWritesThenResynchronises) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(b->LoadAll().ok());
+  Collected got;
+  std::atomic<int> lost{0}, back{0};
+  b->StartFollowing(
+      [&](const StoreChange& c) {
+        std::lock_guard<std::mutex> lock(got.mutex);
+        got.changes.push_back(c);
+      },
+      [&](bool connected) { ++(connected ? back : lost); });
+  const auto wait_until = [](const std::function<bool()>& f, double seconds) {
+    const auto until = std::chrono::steady_clock::now() +
+                       std::chrono::milliseconds(static_cast<int64_t>(seconds * 1000));
+    while (!f() && std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return f();
+  };
+  ASSERT_TRUE(wait_until([&] { return back.load() >= 1; }, 5.0));
+  // Every connection of the database is cut, as when the network or PostgreSQL goes.
+  db_.Exec(
+      "SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = "
+      "current_database() AND pid <> pg_backend_pid()");
+  // A's first write after the cut finds the connection dead: UNAVAILABLE, with a message.
+  Status cut = a->InsertObject(MakeObject(1, "box"));
+  EXPECT_EQ(cut.code(), StatusCode::kUnavailable) << cut.ToString();
+  // Without a follower, A reconnects on its next write.
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  // B notices (follower), reconnects and catches up by sequence number: nothing lost.
+  ASSERT_TRUE(wait_until([&] { return lost.load() >= 1 && back.load() >= 2; }, 10.0))
+      << "lost " << lost.load() << " back " << back.load();
+  ASSERT_TRUE(got.WaitFor(1, 5.0));
+  EXPECT_TRUE(b->RenameObject(1, "box 2").ok());
+  std::lock_guard<std::mutex> lock(got.mutex);
+  EXPECT_EQ(got.changes[0].kind, StoreChange::Kind::kObjectAdded);
+  EXPECT_EQ(got.changes[0].object_id, 1);
+}
+
+}  // namespace
+}  // namespace reacq
