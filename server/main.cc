@@ -82,9 +82,9 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
         store = std::move(*pg);
         options.store_description = store_description;
         if (starting) {
-          options.listen_address = config.listen_address.substr(
-                                       0, config.listen_address.rfind(':')) +
-                                   ":" + std::to_string(starting->port());
+          options.listen_address =
+              config.listen_address.substr(0, config.listen_address.rfind(':')) + ":" +
+              std::to_string(starting->port());
         }
         server = reacq::server::ReacqServer::Start(options, store.get());
         if (server.ok()) break;
@@ -114,10 +114,10 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
       }
       spdlog::warn("store: attempt {}: {}; health NOT_SERVING, retrying in {:.2f} s", attempt,
                    failure.ToString(), backoff_s);
-      const timespec wait{static_cast<time_t>(backoff_s),
-                          static_cast<long>((backoff_s - static_cast<double>(
-                                                             static_cast<time_t>(backoff_s))) *
-                                            1e9)};
+      const timespec wait{
+          static_cast<time_t>(backoff_s),
+          static_cast<long>((backoff_s - static_cast<double>(static_cast<time_t>(backoff_s))) *
+                            1e9)};
       if (sigtimedwait(&signals, nullptr, &wait) > 0) {
         spdlog::info("signal while waiting for the database: stopping");
         return 0;

@@ -548,7 +548,7 @@ int Reacquirer::num_views() const {
   return n;
 }
 
-// ---- Changes another server made to a shared store -----------------------------------------------
+// ---- Changes another server made to a shared store ------------------------------------------
 
 void Reacquirer::ApplyExternalObject(Object object) {
   std::unique_lock lock(mutex_);
