@@ -13,3 +13,9 @@ target_link_libraries(reacq_pg_testutil PUBLIC PkgConfig::PQXX)
 
 reacq_test(reacq_pg_store_test SOURCES postgres_object_store_test.cc
   DEPS reacq_pg_store reacq_pg_testutil reacq_server_testutil LABELS server pg)
+
+reacq_test(reacq_fleet_e2e_test SOURCES fleet_e2e_test.cc
+  DEPS reacq_pg_testutil reacq_server_testutil LABELS e2e pg)
+target_compile_definitions(reacq_fleet_e2e_test PRIVATE
+  REACQ_SERVER_BIN="$<TARGET_FILE:reacq-server>")
+add_dependencies(reacq_fleet_e2e_test reacq-server)
