@@ -119,15 +119,33 @@ fi
 
 # 4: run-stage packages cover the programs' direct libraries.
 run_pkgs=$(awk '/^FROM .*12-slim/{r=1} r' "$here/Containerfile" | tr ' \\' '\n\n' | grep -E '^(lib|ca-|zlib)' | sort -u)
+declare -A owner=()
+paths=()
 for bin in "$prefix"/bin/*; do
   for lib in $(readelf -d "$bin" | sed -n 's/.*NEEDED.*\[\(.*\)\]/\1/p'); do
     path=$(ldconfig -p | awk -v l="$lib" '$1 == l && !f {print $NF; f = 1}')
-    [[ -z "$path" ]] && { bad "$(basename "$bin"): $lib not found"; continue; }
-    pkg=$(dpkg -S "$(readlink -f "$path")" 2>/dev/null | sed -n "1s/:.*//p") || true
-    [[ -z "$pkg" ]] && pkg=$(dpkg -S "$path" 2>/dev/null | sed -n "1s/:.*//p") || true
-    case "$pkg" in libc6|libgcc-s1|libstdc++6) continue ;; esac  # in the base image
-    if grep -qx "$pkg" <<<"$run_pkgs"; then :; else bad "$(basename "$bin") needs $lib ($pkg), not installed by the Containerfile's run stage"; fi
+    if [[ -z "$path" ]]; then
+      bad "$(basename "$bin"): $lib not found"
+      continue
+    fi
+    paths+=("$(readlink -f "$path")")
+    owner["$(readlink -f "$path")"]="$(basename "$bin") needs $lib"
   done
+done
+# One dpkg -S for all of them (it is slow per call); /usr/lib/X is registered as /lib/X for the
+# packages that install into /lib (merged /usr).
+declare -A found=()
+while IFS= read -r line; do
+  pkg=${line%%:*}
+  file=${line##*: }
+  found["/usr${file#/usr}"]=1
+  case "$pkg" in libc6|libgcc-s1|libstdc++6) continue ;; esac  # in the base image
+  grep -qx "$pkg" <<<"$run_pkgs" ||
+    bad "${owner["/usr${file#/usr}"]:-$file} ($pkg), not installed by the Containerfile's run stage"
+done < <(for p in $(printf '%s\n' "${paths[@]}" | sort -u); do echo "$p"; echo "${p#/usr}"; done |
+           xargs dpkg -S 2>/dev/null | grep -v '^diversion')
+for p in $(printf '%s\n' "${paths[@]}" | sort -u); do
+  [[ -n "${found["/usr${p#/usr}"]:-}" ]] || bad "${owner[$p]}: no Debian package owns $p"
 done
 [[ $fail -eq 0 ]] && ok "every directly linked library's package is in the run stage"
 
