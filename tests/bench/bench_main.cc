@@ -154,6 +154,9 @@ Usage: reacq-bench [flags]
                            single-threaded, through the public DescriptorIndex and RANSAC APIs
   --no-server              skip the server and in-process fps figures
   --no-sqlite              skip loading through the SQLite store
+  --pg URI                 also load through the PostgreSQL store (postgresql://...; default
+                           $REACQ_BENCH_PG_URI): an EMPTY database, filled with the largest
+                           database's objects and emptied again at the end
   --option NAME=VALUE      set an engine option (as reacq-eval's flags, e.g.
                            index_leaves_checked=6); repeatable
   --default-malloc         keep glibc's default malloc settings (the programs set one arena
@@ -184,6 +187,7 @@ struct Flags {
   bool index_stats = false;
   bool server = true;
   bool sqlite = true;
+  std::string pg_uri;
   std::string data_dir = REACQ_DATA_DIR;
   std::string perf_ctl;
   std::string perf_phase = "detect";
@@ -266,6 +270,8 @@ Flags ParseFlags(int argc, char** argv) {
       f.server = false;
     } else if (a == "--no-sqlite") {
       f.sqlite = false;
+    } else if (a == "--pg") {
+      f.pg_uri = value(i);
     } else if (a == "--option") {
       const std::string kv = value(i);
       const size_t eq = kv.find('=');
@@ -577,7 +583,8 @@ int Main(int argc, char** argv) {
   double teach_sift_ms = std::nan(""), teach_sift_ms_large = std::nan("");  // paired SIFT
   int64_t bytes_counted = 0, index_bytes = 0;
   double load_memory_ms = std::nan(""), load_sqlite_ms = std::nan("");
-  std::string sqlite_note;
+  double load_pg_ms = std::nan("");
+  std::string sqlite_note, pg_note = "not measured (--pg URI)";
   if (!flags.detect_only) {
     // Teach and add-view on query frame 0 (so the ratio is to that frame's SIFT), a different
     // grid cell each run; into an empty engine and into the largest database.
@@ -684,6 +691,35 @@ int Main(int argc, char** argv) {
       std::filesystem::remove_all(dir, ec);
     } else {
       sqlite_note = "skipped (--no-sqlite)";
+    }
+    std::string pg_uri = flags.pg_uri;
+    if (pg_uri.empty()) {
+      if (const char* env = std::getenv("REACQ_BENCH_PG_URI")) pg_uri = env;
+    }
+    if (!pg_uri.empty()) {
+      // The same objects through the PostgreSQL store: opening (connect, schema check) and
+      // Reacquirer::Create (LoadAll of every view's bytea, then the index), as a server starts.
+      StatusOr<std::unique_ptr<ObjectStore>> store = OpenPostgresStore(pg_uri);
+      if (store.ok()) {
+        auto existing = (*store)->LoadAll();
+        if (existing.ok() && !existing->empty()) {
+          pg_note = "the PostgreSQL database is not empty: not measured";
+        } else {
+          OrDie(FillStore(*largest, store->get()), "postgres store");
+          std::vector<double> t;
+          for (int r = 0; r < std::max(3, flags.repeats / 2); ++r) {
+            const auto t0 = Clock::now();
+            std::unique_ptr<ObjectStore> s = OrDie(OpenPostgresStore(pg_uri), "pg open");
+            auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), s.get()), "engine");
+            t.push_back(MsSince(t0));
+          }
+          load_pg_ms = Median(t);
+          pg_note.clear();
+          for (const Object& o : largest->objects) (void)(*store)->DeleteObject(o.id);
+        }
+      } else {
+        pg_note = store.status().ToString();
+      }
     }
   }
 
@@ -857,7 +893,9 @@ int Main(int argc, char** argv) {
           << Fmt(static_cast<double>(index_bytes) / largest->total_views / kb) << ")\n";
     table << "  load " << largest->total_views << " views: memory store " << Fmt(load_memory_ms)
           << " ms, SQLite store "
-          << (std::isfinite(load_sqlite_ms) ? Fmt(load_sqlite_ms) + " ms" : sqlite_note) << "\n";
+          << (std::isfinite(load_sqlite_ms) ? Fmt(load_sqlite_ms) + " ms" : sqlite_note)
+          << ", PostgreSQL store "
+          << (std::isfinite(load_pg_ms) ? Fmt(load_pg_ms) + " ms" : pg_note) << "\n";
   }
   if (!flags.detect_only && flags.server) {
     table << "  frames/s on " << fps_db->spec.Key() << " (" << flags.stream_frames
@@ -953,7 +991,8 @@ int Main(int argc, char** argv) {
     j["counted_bytes_per_view"] = flags.detect_only ? json(nullptr) : num(counted_per_view);
     j["load_ms"] = {{"views", largest->total_views},
                     {"memory_store", num(load_memory_ms)},
-                    {"sqlite_store", num(load_sqlite_ms)}};
+                    {"sqlite_store", num(load_sqlite_ms)},
+                    {"postgres_store", num(load_pg_ms)}};
     j["fps_db"] = fps_db->spec.Key();
     j["jpeg_decode_ms"] = num(decode_ms);
     j["inprocess_fps"] = num(inprocess_fps);
@@ -963,6 +1002,7 @@ int Main(int argc, char** argv) {
     j["server"] = server_json;
     if (!server_note.empty()) j["server_note"] = server_note;
     if (!sqlite_note.empty()) j["sqlite_note"] = sqlite_note;
+    if (!pg_note.empty()) j["postgres_note"] = pg_note;
     j["targets"] = targets;
     if (flags.index_stats) j["index_stats"] = index_stats;
     j["run_s"] = MsSince(run_start) / 1000.0;

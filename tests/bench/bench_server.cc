@@ -11,6 +11,7 @@
 
 #include "reacq/v1/reacq.grpc.pb.h"
 #include "server/server.h"
+#include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
 
 namespace reacq::bench {
@@ -145,6 +146,12 @@ StatusOr<std::unique_ptr<ObjectStore>> OpenSqliteStore(const std::string& path) 
   SqliteStoreOptions options;
   options.synchronous_full = false;  // the bench measures loading, not durable writes
   StatusOr<std::unique_ptr<SqliteObjectStore>> store = SqliteObjectStore::Open(path, options);
+  if (!store.ok()) return store.status();
+  return std::unique_ptr<ObjectStore>(std::move(*store));
+}
+
+StatusOr<std::unique_ptr<ObjectStore>> OpenPostgresStore(const std::string& uri) {
+  StatusOr<std::unique_ptr<PostgresObjectStore>> store = PostgresObjectStore::Open(uri);
   if (!store.ok()) return store.status();
   return std::unique_ptr<ObjectStore>(std::move(*store));
 }

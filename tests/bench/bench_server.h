@@ -48,5 +48,7 @@ StatusOr<ServerBenchResult> RunServerBench(const EngineOptions& engine, ObjectSt
 
 // The server's SQLite store at `path` (created when missing), or UNAVAILABLE.
 StatusOr<std::unique_ptr<ObjectStore>> OpenSqliteStore(const std::string& path);
+// The server's PostgreSQL store on `uri` (postgresql://...), or UNAVAILABLE.
+StatusOr<std::unique_ptr<ObjectStore>> OpenPostgresStore(const std::string& uri);
 
 }  // namespace reacq::bench

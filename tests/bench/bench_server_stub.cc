@@ -14,4 +14,8 @@ StatusOr<std::unique_ptr<ObjectStore>> OpenSqliteStore(const std::string&) {
   return Unavailable("reacq-bench was built without the server's SQLite store");
 }
 
+StatusOr<std::unique_ptr<ObjectStore>> OpenPostgresStore(const std::string&) {
+  return Unavailable("reacq-bench was built without the server's PostgreSQL store");
+}
+
 }  // namespace reacq::bench
