@@ -329,10 +329,23 @@ StatusOr<std::vector<Object>> ReadObjects(pqxx::transaction_base& tx, std::optio
   return objects;
 }
 
-std::string WithConnectTimeout(const std::string& uri, int seconds) {
-  if (uri.find("connect_timeout") != std::string::npos || seconds <= 0) return uri;
-  return uri + (uri.find('?') == std::string::npos ? "?" : "&") +
-         "connect_timeout=" + std::to_string(seconds);
+// The URI with bounds on a dead peer, unless it sets them itself: a connection attempt takes at
+// most `connect_timeout_s`, and a connection whose peer vanished (no RST: a network cut) is
+// declared dead after ~10 s (TCP keepalives, tcp_user_timeout) instead of the kernel's minutes,
+// because a write in progress holds the engine's lock.
+std::string WithConnectionBounds(const std::string& uri, int connect_timeout_s) {
+  std::string out = uri;
+  auto add = [&](const std::string& key, const std::string& value) {
+    if (uri.find(key + "=") != std::string::npos) return;
+    out += (out.find('?') == std::string::npos ? "?" : "&") + key + "=" + value;
+  };
+  if (connect_timeout_s > 0) add("connect_timeout", std::to_string(connect_timeout_s));
+  add("keepalives", "1");
+  add("keepalives_idle", "5");
+  add("keepalives_interval", "2");
+  add("keepalives_count", "3");
+  add("tcp_user_timeout", "10000");
+  return out;
 }
 
 }  // namespace
@@ -382,7 +395,7 @@ StatusOr<std::unique_ptr<PostgresObjectStore>> PostgresObjectStore::Open(
     return InvalidArgument("'" + uri + "' is not a postgresql:// or postgres:// URI");
   }
   std::unique_ptr<PostgresObjectStore> store(
-      new PostgresObjectStore(uri, WithConnectTimeout(uri, options.connect_timeout_s), options,
+      new PostgresObjectStore(uri, WithConnectionBounds(uri, options.connect_timeout_s), options,
                               options.origin.empty() ? OriginMadeUp() : options.origin));
   {
     std::lock_guard<std::mutex> lock(store->mutex_);
