@@ -19,3 +19,5 @@ reacq_test(real_images_test SOURCES real_images_test.cc
   DEPS reacq_engine reacq_testlib opencv_imgcodecs LABELS real_data)
 reacq_test(index_test SOURCES index_test.cc DEPS reacq_matching reacq_testlib LABELS unit)
 reacq_test(allocator_test SOURCES allocator_test.cc DEPS reacq_common LABELS unit)
+reacq_test(engine_external_test SOURCES engine_external_test.cc
+  DEPS reacq_engine reacq_testlib LABELS unit)
