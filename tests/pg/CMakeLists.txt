@@ -1,7 +1,8 @@
 # tests/pg: PostgreSQL, a real server (no mock): the test cluster helper, the store's own cases
 # (races between two servers, the change log and its follower, a lost connection), and two real
 # reacq-servers on one database. The cases skip with a message only where PostgreSQL cannot be
-# installed or started. Label: pg (and server / e2e).
+# installed or started. Label: pg (the conformance cases shared with SQLite are in
+# tests/server, label server).
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
 
@@ -12,10 +13,10 @@ target_compile_definitions(reacq_pg_testutil PRIVATE REACQ_SOURCE_DIR="${PROJECT
 target_link_libraries(reacq_pg_testutil PUBLIC PkgConfig::PQXX)
 
 reacq_test(reacq_pg_store_test SOURCES postgres_object_store_test.cc
-  DEPS reacq_pg_store reacq_pg_testutil reacq_server_testutil LABELS server pg)
+  DEPS reacq_pg_store reacq_pg_testutil reacq_server_testutil LABELS pg)
 
 reacq_test(reacq_fleet_e2e_test SOURCES fleet_e2e_test.cc
-  DEPS reacq_pg_testutil reacq_server_testutil LABELS e2e pg)
+  DEPS reacq_pg_testutil reacq_server_testutil LABELS pg)
 target_compile_definitions(reacq_fleet_e2e_test PRIVATE
   REACQ_SERVER_BIN="$<TARGET_FILE:reacq-server>")
 add_dependencies(reacq_fleet_e2e_test reacq-server)

@@ -14,7 +14,7 @@ reacq_test(reacq_server_unit_test
   SOURCES status_mapping_test.cc convert_test.cc config_test.cc frame_cache_test.cc
   DEPS reacq_server_testutil LABELS server)
 reacq_test(reacq_sqlite_store_test SOURCES sqlite_object_store_test.cc
-  DEPS reacq_server_testutil reacq_pg_testutil SQLite::SQLite3 LABELS server pg)
+  DEPS reacq_server_testutil reacq_pg_testutil SQLite::SQLite3 LABELS server)
 reacq_test(reacq_server_test SOURCES server_test.cc
   DEPS reacq_server_testutil LABELS server)
 reacq_test(reacqctl_test SOURCES reacqctl_test.cc
