@@ -8,6 +8,7 @@
 #include <map>
 #include <sstream>
 
+#include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
 
 namespace reacq::server {
@@ -280,7 +281,8 @@ std::string UsageText() {
 
 The Reacq gRPC service (reacq.v1.Reacquisition, plus grpc.health.v1 and server reflection):
 teach objects from one example, detect them in streams of frames, query them by name. Every
-object lives in a SQLite database and is reloaded on start.
+object lives in a SQLite database (one server) or a PostgreSQL database shared by several
+servers (a fleet: what one server is taught, the others find), and is reloaded on start.
 
 Options (flags override the configuration file, which overrides the defaults):
   --listen HOST:PORT        address to listen on (default 127.0.0.1:50051, loopback only;
@@ -297,7 +299,13 @@ Options (flags override the configuration file, which overrides the defaults):
   --allow-insecure-network  allow a non-loopback --listen without TLS (trusted networks only)
   --db PATH                 SQLite object database (default $XDG_DATA_HOME/reacq/objects.db or
                             ~/.local/share/reacq/objects.db; created with its directory);
-                            ':memory:' = no persistence
+                            ':memory:' = no persistence;
+                            postgresql://USER@HOST[:PORT]/DBNAME (or postgres://...) = a
+                            PostgreSQL database shared with other servers (a libpq URI; the
+                            password is best given in PGPASSWORD or ~/.pgpass). Until it is
+                            reachable the server retries with backoff and grpc.health.v1 says
+                            NOT_SERVING; while it is lost, Detect goes on from memory and
+                            changes fail with UNAVAILABLE
   --config FILE             configuration file (see deploy/reacq-server.conf)
   --preset NAME             engine preset: default or paper
   --set NAME=VALUE          set one engine option (repeatable), e.g. --set s_min=0.85
@@ -319,6 +327,8 @@ Options (flags override the configuration file, which overrides the defaults):
 Examples:
   reacq-server
   reacq-server --listen 0.0.0.0:50051 --db /var/lib/reacq/objects.db \
+               --tls-cert server.crt --tls-key server.key --auth-tokens tokens.txt
+  reacq-server --listen 0.0.0.0:50051 --db postgresql://reacq@db.example/reacq \
                --tls-cert server.crt --tls-key server.key --auth-tokens tokens.txt
   reacq-server --config /etc/reacq/reacq-server.conf --log-level debug
 )";
@@ -461,7 +471,10 @@ std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine
   out << "# reacq-server configuration (effective values)\n"
       << "[server]\n"
       << "listen = " << config.listen_address << "\n"
-      << "db = " << ResolveDatabasePath(config) << "\n"
+      << "db = "
+      << (IsPostgresUri(config.db_path) ? RedactPostgresUri(config.db_path)
+                                        : ResolveDatabasePath(config))
+      << "\n"
       << "log_level = " << config.log_level << "\n"
       << "shutdown_grace_s = " << config.shutdown_grace_s << "\n"
       << (config.tls.cert_file.empty() ? "# " : "") << "tls_cert = " << config.tls.cert_file << "\n"

@@ -12,6 +12,10 @@
 #include "core/store/object_store.h"
 #include "server/auth.h"
 
+namespace reacq {
+class Reacquirer;
+}  // namespace reacq
+
 namespace reacq::server {
 
 struct ServerLimits {
@@ -91,6 +95,8 @@ class ReacqServer {
   std::string address() const;
   int num_objects() const;
   ServerStats stats() const;
+  // The engine the service runs on (e.g. to apply other servers' changes to a shared store).
+  Reacquirer* engine() const;
 
   // Replaces the token table (a reloaded --auth-tokens file) for calls that start from now on.
   // INVALID_ARGUMENT for nullptr: authentication cannot be switched off while running.
@@ -115,6 +121,24 @@ bool IsLoopbackAddress(const std::string& listen_address);
 // and that a non-loopback address has TLS or allow_insecure_network. INVALID_ARGUMENT saying
 // why and what to do.
 Status CheckSecurity(const ServerOptions& options);
+
+// While the object database cannot be reached at start: listens on `address` with only
+// grpc.health.v1, which says NOT_SERVING, so that probes and clients see the server is starting.
+// The real server then binds the same port (gRPC sets SO_REUSEPORT) before this one stops.
+class StartingUpServer {
+ public:
+  static StatusOr<std::unique_ptr<StartingUpServer>> Start(const std::string& address);
+  ~StartingUpServer();
+  StartingUpServer(const StartingUpServer&) = delete;
+  StartingUpServer& operator=(const StartingUpServer&) = delete;
+  int port() const { return port_; }
+
+ private:
+  struct Impl;
+  explicit StartingUpServer(std::unique_ptr<Impl> impl, int port);
+  std::unique_ptr<Impl> impl_;
+  int port_;
+};
 
 // The server's version ("0.1.0").
 const char* ServerVersion();
