@@ -72,10 +72,11 @@ struct TrackOptions {
   // pin down a perspective).
   double guided_simpler_model = 0.9;
   // Augmentation from a guided verification: a verified detection that agrees with an
-  // independent prediction is two pieces of evidence, so its drift guards are these, and the
-  // scale step for a new view is smaller, so that the model keeps up with an object that
-  // changes gradually out of reach of its views (docs/TUNING.md, issue 10).
-  double guided_h_min = 1.1;
+  // independent prediction is two pieces of evidence, so its drift guards are these. A smaller
+  // scale step (1.1) lets the model keep up with an object that changes gradually out of reach
+  // of its views (otb_car4 0.28 -> 0.96 with csrt), but drifts on a curved label (otb_liquor:
+  // views cut from rotated regions); the paper's 1.2 is the default (docs/TUNING.md, issue 10).
+  double guided_h_min = 1.2;
   // ... and the new view's region must agree this closely with the track's prediction (IoU):
   // a view inherits its region's error for good, so it is cut only where two estimates agree.
   double guided_augment_min_iou = 0.8;
