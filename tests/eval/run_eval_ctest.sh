@@ -12,7 +12,7 @@ eval_bin=$1
 seqs=$2/sequences
 out=$3
 thresholds=$4
-for s in oxford_graf oxford_boat oxford_bikes oxford_leuven tld_car; do
+for s in oxford_graf oxford_boat oxford_bikes oxford_leuven tld_car otb_car4; do
   if [ ! -f "$seqs/$s/teach.txt" ]; then
     echo "SKIPPED: the shared real data is absent ($seqs/$s not found); configure with"
     echo "-DREACQ_DATA_DIR=/path/to/shared/data to run the evaluation test"
@@ -20,7 +20,7 @@ for s in oxford_graf oxford_boat oxford_bikes oxford_leuven tld_car; do
   fi
 done
 rm -rf "$out"
-exec "$eval_bin" --method reacq --stride 1,10 --max-frames 300 --jobs 2 --no-progress \
+exec "$eval_bin" --method reacq --stride 1,10 --revisit --max-frames 300 --jobs 2 --no-progress \
   --strip 4 --out "$out" --check "$thresholds" \
   "$seqs/oxford_graf" "$seqs/oxford_boat" "$seqs/oxford_bikes" "$seqs/oxford_leuven" \
-  "$seqs/tld_car"
+  "$seqs/tld_car" "$seqs/otb_car4"
