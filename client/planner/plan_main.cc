@@ -124,6 +124,11 @@ bool ParseDouble(const std::string& s, double* out) {
 std::string ParseFlags(int argc, char** argv, Flags* flags, bool* help) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
+    auto value = [&](const char* name) -> std::optional<std::string> {
+      if (i + 1 >= argc) return std::nullopt;
+      (void)name;
+      return std::string(argv[++i]);
+    };
     if (arg == "-h" || arg == "--help") {
       *help = true;
       return "";
