@@ -129,6 +129,11 @@ std::vector<cv::Point2f> Corners(const cv::Mat& grey, const Polygon& polygon, in
   cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(255));
   std::vector<cv::Point2f> corners;
   if (cv::countNonZero(mask) < 16) return corners;
+  // goodFeaturesToTrack's quality is relative to the region's strongest corner: a flat region
+  // would still yield "corners". Nothing to track where the grey levels barely vary.
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(grey, mean, stddev, mask);
+  if (stddev[0] < 4.0) return corners;
   cv::goodFeaturesToTrack(grey, corners, max_points, 0.005, 3.0, mask, 5);
   return corners;
 }

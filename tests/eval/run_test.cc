@@ -147,10 +147,11 @@ TEST_F(RunTest, DetectionsCsvHasTheSpecifiedHeaderAndRows) {
   std::string header, first;
   std::getline(in, header);
   std::getline(in, first);
-  EXPECT_EQ(header, "frame,object,confidence,x,y,w,h,polygon");
+  EXPECT_EQ(header, "frame,object,confidence,x,y,w,h,polygon,source");
+  // The oracle is no engine: its source column is empty.
   EXPECT_EQ(first,
             "2,slide,1,66.00,52.00,160.00,120.00,66.00 52.00 226.00 52.00 226.00 172.00 "
-            "66.00 172.00");
+            "66.00 172.00,");
   int rows = 1;
   std::string line;
   while (std::getline(in, line)) ++rows;
@@ -167,10 +168,10 @@ TEST_F(RunTest, FramesCsvHasOneRowPerEvaluatedFrame) {
   ASSERT_EQ(lines.size(), 8u);
   EXPECT_EQ(lines[0],
             "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms,"
-            "inliers,matches,view,features,extract_ms,match_ms");
+            "inliers,matches,view,features,extract_ms,match_ms,source,track_ms,views_added");
   EXPECT_THAT(lines[1], ::testing::StartsWith("2,66.00,52.00,160.00,120.00,TP,1,1.0000,1,-1,"));
   EXPECT_THAT(lines[5], ::testing::StartsWith("6,,,,,absent,0,0.0000,,-1,"));
-  EXPECT_THAT(lines[1], ::testing::EndsWith(",,,,,,"));  // the oracle says nothing more
+  EXPECT_THAT(lines[1], ::testing::EndsWith(",,,,,,,,,"));  // the oracle says nothing more
 }
 
 }  // namespace
