@@ -1,5 +1,6 @@
 #include "server/convert.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <opencv2/imgproc.hpp>
@@ -205,45 +206,202 @@ StatusOr<CameraCalibration> CalibrationFromProto(const v1::CameraCalibration& ca
   return out;
 }
 
-std::optional<ImageSize> ProbeEncodedImageSize(const std::string& bytes) {
+namespace {
+
+uint32_t Crc32(const unsigned char* p, size_t n) {
+  static const auto* table = [] {
+    auto* t = new uint32_t[256];
+    for (uint32_t i = 0; i < 256; ++i) {
+      uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+      t[i] = c;
+    }
+    return t;
+  }();
+  uint32_t c = 0xffffffffu;
+  for (size_t i = 0; i < n; ++i) c = table[(c ^ p[i]) & 0xff] ^ (c >> 8);
+  return c ^ 0xffffffffu;
+}
+
+// PNG (ISO/IEC 15948 sec. 11.2.2): the IHDR chunk must come first, 13 bytes, with a valid CRC
+// and a legal bit depth / colour type pair.
+StatusOr<ImageHeader> ReadPngHeader(const unsigned char* b, size_t n) {
+  if (n < 33) return InvalidArgument("PNG is truncated: " + std::to_string(n) + " bytes, no IHDR");
+  if (BigEndian32(b + 8) != 13 || std::memcmp(b + 12, "IHDR", 4) != 0) {
+    return InvalidArgument("PNG does not start with a 13-byte IHDR chunk");
+  }
+  if (Crc32(b + 12, 17) != BigEndian32(b + 29)) {
+    return InvalidArgument("PNG IHDR has a wrong CRC (corrupt or edited header)");
+  }
+  const uint32_t w = BigEndian32(b + 16);
+  const uint32_t h = BigEndian32(b + 20);
+  if (w == 0 || h == 0 || w > 0x7fffffffu || h > 0x7fffffffu) {
+    return InvalidArgument("PNG IHDR says " + SizeText(w, h) + " px, which PNG does not allow");
+  }
+  const int depth = b[24];
+  const int colour = b[25];
+  bool legal = false;
+  switch (colour) {
+    case 0:
+      legal = depth == 1 || depth == 2 || depth == 4 || depth == 8 || depth == 16;
+      break;
+    case 3:
+      legal = depth == 1 || depth == 2 || depth == 4 || depth == 8;
+      break;
+    case 2:
+    case 4:
+    case 6:
+      legal = depth == 8 || depth == 16;
+      break;
+    default:
+      break;
+  }
+  if (!legal || b[26] != 0 || b[27] != 0 || b[28] > 1) {
+    return InvalidArgument("PNG IHDR is invalid (bit depth " + std::to_string(depth) +
+                           ", colour type " + std::to_string(colour) + ")");
+  }
+  ImageHeader out;
+  out.format = ImageHeader::Format::kPng;
+  out.width = static_cast<int64_t>(w);
+  out.height = static_cast<int64_t>(h);
+  return out;
+}
+
+// JPEG (ITU T.81 annex B): walks the marker segments up to the frame header (SOFn), each
+// segment's length checked against the bytes present; then counts the scans, skipping their
+// entropy-coded data, so that a progressive file with thousands of scans (a CPU bomb: each scan
+// is a pass over the whole coefficient buffer) is refused before decoding.
+StatusOr<ImageHeader> ReadJpegHeader(const unsigned char* b, size_t n) {
+  ImageHeader out;
+  out.format = ImageHeader::Format::kJpeg;
+  bool have_frame = false;
+  bool ended = false;
+  size_t i = 2;
+  for (;;) {
+    if (i >= n) break;
+    if (b[i] != 0xff) {
+      return InvalidArgument("JPEG is malformed: no marker at byte " + std::to_string(i));
+    }
+    while (i < n && b[i] == 0xff) ++i;  // fill bytes
+    if (i >= n) break;
+    const unsigned char marker = b[i++];
+    if (marker == 0x00 || marker == 0xd8) {
+      return InvalidArgument("JPEG is malformed: unexpected marker at byte " +
+                             std::to_string(i - 2));
+    }
+    if (marker == 0xd9) {  // EOI
+      ended = true;
+      break;
+    }
+    if (marker == 0x01 || (marker >= 0xd0 && marker <= 0xd7)) {  // no length
+      continue;
+    }
+    if (i + 2 > n) break;
+    const size_t length = (size_t{b[i]} << 8) | b[i + 1];
+    if (length < 2 || i + length > n) break;  // truncated segment
+    const unsigned char* seg = b + i + 2;     // the segment's payload, length - 2 bytes
+    const bool is_sof =
+        marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
+    if (is_sof) {
+      if (have_frame) return InvalidArgument("JPEG has a second frame header (SOF)");
+      // Baseline, extended and progressive, Huffman or arithmetic: what libjpeg decodes.
+      if (marker != 0xc0 && marker != 0xc1 && marker != 0xc2 && marker != 0xc9 && marker != 0xca) {
+        return InvalidArgument("JPEG process SOF" + std::to_string(marker - 0xc0) +
+                               " (lossless or hierarchical) is not supported");
+      }
+      if (length < 8) return InvalidArgument("JPEG frame header is truncated");
+      const int precision = seg[0];
+      out.height = (int64_t{seg[1]} << 8) | seg[2];
+      out.width = (int64_t{seg[3]} << 8) | seg[4];
+      const int components = seg[5];
+      if (precision != 8) {
+        return InvalidArgument("JPEG sample precision is " + std::to_string(precision) +
+                               " bits; only 8 is supported");
+      }
+      if (components != 1 && components != 3 && components != 4) {
+        return InvalidArgument("JPEG has " + std::to_string(components) +
+                               " components; 1, 3 or 4 are supported");
+      }
+      if (length != 8 + 3 * static_cast<size_t>(components)) {
+        return InvalidArgument("JPEG frame header length does not match its components");
+      }
+      if (out.width == 0 || out.height == 0) {
+        return InvalidArgument("JPEG frame header says " + SizeText(out.width, out.height) +
+                               " px (a height defined later, DNL, is not supported)");
+      }
+      have_frame = true;
+    }
+    i += length;
+    if (marker == 0xda) {  // SOS: entropy-coded data follows up to the next real marker
+      if (!have_frame) return InvalidArgument("JPEG has a scan before its frame header");
+      if (++out.num_scans > kMaxJpegScans) {
+        return InvalidArgument("JPEG has more than " + std::to_string(kMaxJpegScans) + " scans");
+      }
+      // 0xff 0x00 is a stuffed byte, 0xff 0xd0..0xd7 a restart marker, 0xff 0xff fill; any
+      // other 0xff xx is the next marker.
+      while (i + 1 < n) {
+        if (b[i] == 0xff) {
+          const unsigned char next = b[i + 1];
+          if (next == 0x00 || (next >= 0xd0 && next <= 0xd7)) {
+            i += 2;
+            continue;
+          }
+          if (next != 0xff) break;
+        }
+        ++i;
+      }
+      if (i + 1 >= n) {
+        return InvalidArgument("JPEG is truncated: scan " + std::to_string(out.num_scans) +
+                               " has no end (no EOI marker)");
+      }
+    }
+  }
+  if (!have_frame) {
+    return InvalidArgument("JPEG is truncated or malformed: no frame header (SOF) found in " +
+                           std::to_string(n) + " bytes");
+  }
+  if (out.num_scans == 0) return InvalidArgument("JPEG is truncated: no scan data");
+  if (!ended) return InvalidArgument("JPEG is truncated: no end of image (EOI) marker");
+  return out;
+}
+
+}  // namespace
+
+StatusOr<ImageHeader> ReadImageHeader(const std::string& bytes) {
   const auto* b = reinterpret_cast<const unsigned char*>(bytes.data());
   const size_t n = bytes.size();
   static const unsigned char kPng[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-  if (n >= 24 && std::memcmp(b, kPng, 8) == 0 && std::memcmp(b + 12, "IHDR", 4) == 0) {
-    const uint32_t w = BigEndian32(b + 16);
-    const uint32_t h = BigEndian32(b + 20);
-    if (w > 0x7fffffffu || h > 0x7fffffffu) return ImageSize{0x7fffffff, 0x7fffffff};
-    return ImageSize{static_cast<int>(w), static_cast<int>(h)};
+  if (n >= 8 && std::memcmp(b, kPng, 8) == 0) return ReadPngHeader(b, n);
+  if (n >= 3 && b[0] == 0xff && b[1] == 0xd8 && b[2] == 0xff) return ReadJpegHeader(b, n);
+  std::string start;
+  for (size_t i = 0; i < std::min<size_t>(n, 4); ++i) {
+    static const char kHex[] = "0123456789abcdef";
+    start += kHex[b[i] >> 4];
+    start += kHex[b[i] & 15];
   }
-  if (n >= 4 && b[0] == 0xff && b[1] == 0xd8) {
-    size_t i = 2;
-    while (i + 4 <= n) {
-      if (b[i] != 0xff) return std::nullopt;  // not at a marker: malformed
-      const unsigned char marker = b[i + 1];
-      if (marker == 0xff) {  // fill byte
-        ++i;
-        continue;
-      }
-      if (marker == 0x01 || (marker >= 0xd0 && marker <= 0xd8)) {  // markers without a length
-        i += 2;
-        continue;
-      }
-      if (marker == 0xd9 || marker == 0xda) return std::nullopt;  // EOI / scan before a frame
-      const size_t length = (size_t{b[i + 2]} << 8) | b[i + 3];
-      if (length < 2) return std::nullopt;
-      const bool is_sof =
-          marker >= 0xc0 && marker <= 0xcf && marker != 0xc4 && marker != 0xc8 && marker != 0xcc;
-      if (is_sof) {
-        if (i + 9 > n) return std::nullopt;
-        const int h = (b[i + 5] << 8) | b[i + 6];
-        const int w = (b[i + 7] << 8) | b[i + 8];
-        if (w == 0 || h == 0) return std::nullopt;  // height defined later (DNL): decode to know
-        return ImageSize{w, h};
-      }
-      i += 2 + length;
-    }
+  return InvalidArgument("image is not JPEG or PNG (" + std::to_string(n) +
+                         " bytes starting with 0x" + start + "); only JPEG and PNG are accepted");
+}
+
+std::optional<ImageSize> ProbeEncodedImageSize(const std::string& bytes) {
+  StatusOr<ImageHeader> header = ReadImageHeader(bytes);
+  if (!header.ok()) return std::nullopt;
+  const auto clamp = [](int64_t v) { return static_cast<int>(std::min<int64_t>(v, 0x7fffffff)); };
+  return ImageSize{clamp(header->width), clamp(header->height)};
+}
+
+StatusOr<cv::Mat> DecodeEncodedImage(const std::string& bytes, const FrameLimits& limits,
+                                     const std::string& field) {
+  StatusOr<ImageHeader> header = ReadImageHeader(bytes);
+  if (!header.ok()) return InvalidArgument(field + ": " + header.status().message());
+  REACQ_RETURN_IF_ERROR(CheckSizeLimit(header->width, header->height, limits, field));
+  StatusOr<cv::Mat> decoded = DecodeImage(bytes);
+  if (!decoded.ok()) return InvalidArgument(field + ": " + decoded.status().message());
+  if (decoded->cols != header->width || decoded->rows != header->height) {
+    return InvalidArgument(field + " decoded to " + SizeText(decoded->cols, decoded->rows) +
+                           " px but its header says " + SizeText(header->width, header->height));
   }
-  return std::nullopt;
+  return decoded;
 }
 
 StatusOr<cv::Mat> ImageFromProto(const v1::Image& image, const FrameLimits& limits,
@@ -251,17 +409,9 @@ StatusOr<cv::Mat> ImageFromProto(const v1::Image& image, const FrameLimits& limi
   switch (image.data_case()) {
     case v1::Image::kRaw:
       return RawImageFromProto(image.raw(), limits, field + ".raw");
-    case v1::Image::kEncoded: {
-      const std::string& bytes = image.encoded();
-      if (bytes.empty()) return InvalidArgument(field + ".encoded is empty (0 bytes)");
-      if (std::optional<ImageSize> size = ProbeEncodedImageSize(bytes)) {
-        REACQ_RETURN_IF_ERROR(CheckSizeLimit(size->width, size->height, limits, field));
-      }
-      StatusOr<cv::Mat> decoded = DecodeImage(bytes);
-      if (!decoded.ok()) return InvalidArgument(field + ": " + decoded.status().message());
-      REACQ_RETURN_IF_ERROR(CheckSizeLimit(decoded->cols, decoded->rows, limits, field));
-      return decoded;
-    }
+    case v1::Image::kEncoded:
+      if (image.encoded().empty()) return InvalidArgument(field + ".encoded is empty (0 bytes)");
+      return DecodeEncodedImage(image.encoded(), limits, field);
     case v1::Image::DATA_NOT_SET:
       break;
   }

@@ -43,17 +43,36 @@ StatusOr<Pose6D> PoseFromProto(const v1::Pose& pose, const std::string& field);
 StatusOr<CameraCalibration> CalibrationFromProto(const v1::CameraCalibration& calibration,
                                                  const std::string& field);
 
-// Width and height read from a PNG or JPEG header without decoding, so that an oversized image
-// is refused before it is decompressed; nullopt for other or truncated formats.
+// The header of an encoded image, read without decoding, so that an image that is not JPEG or
+// PNG, malformed, or oversized is refused before any decoder runs (a 5 MB TIFF or a 10 KB WebP
+// can decompress to gigabytes). PNG: the IHDR chunk (first, 13 bytes, CRC checked). JPEG: the
+// marker segments walked to the frame header (SOF0/1/2/9/10, 8-bit, 1/3/4 components), then the
+// scans counted. INVALID_ARGUMENT naming what is wrong otherwise.
+inline constexpr int kMaxJpegScans = 100;
+struct ImageHeader {
+  enum class Format { kPng, kJpeg };
+  Format format = Format::kPng;
+  int64_t width = 0;
+  int64_t height = 0;
+  int num_scans = 0;  // JPEG only
+};
+StatusOr<ImageHeader> ReadImageHeader(const std::string& bytes);
+
+// Width and height from ReadImageHeader; nullopt when it refuses the bytes.
 struct ImageSize {
   int width = 0;
   int height = 0;
 };
 std::optional<ImageSize> ProbeEncodedImageSize(const std::string& bytes);
 
-// Encoded (JPEG/PNG) or raw pixels -> an 8-bit BGR or grey image within `limits`.
-// INVALID_ARGUMENT for a missing/empty/undecodable image, an inconsistent raw buffer, an
-// unspecified pixel format, or a size over the limits.
+// JPEG or PNG bytes -> 8-bit BGR: the header read and checked against `limits` first, then
+// decoded, then the decoded size checked against the header's. `field` names the bytes.
+StatusOr<cv::Mat> DecodeEncodedImage(const std::string& bytes, const FrameLimits& limits,
+                                     const std::string& field);
+
+// Encoded (JPEG/PNG, DecodeEncodedImage) or raw pixels -> an 8-bit BGR or grey image within
+// `limits`. INVALID_ARGUMENT for a missing/empty/undecodable image, an inconsistent raw buffer,
+// an unspecified pixel format, or a size over the limits.
 StatusOr<cv::Mat> ImageFromProto(const v1::Image& image, const FrameLimits& limits,
                                  const std::string& field);
 

@@ -3,12 +3,14 @@
 # reacqctl's commands run in-process against it. Label: server.
 find_package(gRPC CONFIG REQUIRED)
 find_package(SQLite3 REQUIRED)
+find_package(ZLIB REQUIRED)
 
 add_library(reacq_server_testutil STATIC test_util.cc)
 target_include_directories(reacq_server_testutil PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
 target_compile_options(reacq_server_testutil PRIVATE ${REACQ_WARNINGS})
 target_compile_definitions(reacq_server_testutil PRIVATE REACQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-target_link_libraries(reacq_server_testutil PUBLIC reacq_server opencv_imgcodecs opencv_imgproc)
+target_link_libraries(reacq_server_testutil PUBLIC reacq_server opencv_imgcodecs opencv_imgproc
+  PRIVATE ZLIB::ZLIB)
 
 reacq_test(reacq_server_unit_test
   SOURCES status_mapping_test.cc convert_test.cc config_test.cc frame_cache_test.cc

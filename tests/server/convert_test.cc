@@ -139,6 +139,15 @@ std::string HugePngHeader() {
       bytes.push_back(static_cast<char>((v >> shift) & 0xff));
   }
   bytes += std::string("\x08\x02\x00\x00\x00", 5);
+  // The IHDR CRC (over type and data), which the header reader checks.
+  uint32_t c = 0xffffffffu;
+  for (size_t i = 12; i < bytes.size(); ++i) {
+    c ^= static_cast<unsigned char>(bytes[i]);
+    for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+  }
+  c ^= 0xffffffffu;
+  for (int shift = 24; shift >= 0; shift -= 8)
+    bytes.push_back(static_cast<char>((c >> shift) & 0xff));
   return bytes;
 }
 
@@ -162,18 +171,139 @@ TEST(ImageFromProto, RefusesMissingEmptyUndecodableAndOversizedImages) {
                 "frame.image.encoded is empty");
   v1::Image garbage;
   garbage.set_encoded(std::string(1000, 'x'));
-  ExpectInvalid(ImageFromProto(garbage, limits, "frame.image").status(), "could not be decoded");
+  ExpectInvalid(ImageFromProto(garbage, limits, "frame.image").status(),
+                "frame.image: image is not JPEG or PNG (1000 bytes starting with 0x78787878)");
   v1::Image huge;
   huge.set_encoded(HugePngHeader());
   ExpectInvalid(ImageFromProto(huge, limits, "frame.image").status(),
                 "frame.image is 60000x50000 px; this server accepts at most 4096x4096");
-  // Over a smaller configured limit, found after decoding a format without a probe (BMP).
+  // Over a smaller configured limit, from the header.
   FrameLimits small{100, 100};
-  std::vector<uchar> bmp;
-  cv::imencode(".bmp", cv::Mat(50, 150, CV_8UC3, cv::Scalar::all(0)), bmp);
   v1::Image wide;
-  wide.set_encoded(std::string(bmp.begin(), bmp.end()));
+  wide.set_encoded(testing::EncodeJpeg(cv::Mat(50, 150, CV_8UC3, cv::Scalar::all(0))));
   ExpectInvalid(ImageFromProto(wide, small, "frame.image").status(), "150x50 px");
+}
+
+// Issue 12: formats other than the proto's JPEG and PNG reached OpenCV's decoders.
+TEST(ImageFromProto, OnlyJpegAndPngReachADecoder) {
+  const cv::Mat image(20, 30, CV_8UC3, cv::Scalar(1, 2, 3));
+  for (const char* ext : {".bmp", ".tiff", ".webp", ".ppm", ".exr", ".jp2", ".hdr", ".ras"}) {
+    std::vector<uchar> bytes;
+    try {
+      if (!cv::imencode(ext,
+                        ext == std::string(".exr") || ext == std::string(".hdr")
+                            ? cv::Mat(20, 30, CV_32FC3, cv::Scalar::all(0.5))
+                            : image,
+                        bytes)) {
+        continue;
+      }
+    } catch (const cv::Exception&) {
+      continue;  // encoder not built into this OpenCV
+    }
+    v1::Image encoded;
+    encoded.set_encoded(std::string(bytes.begin(), bytes.end()));
+    ExpectInvalid(ImageFromProto(encoded, FrameLimits(), "frame.image").status(),
+                  "only JPEG and PNG are accepted");
+  }
+}
+
+TEST(ReadImageHeader, AcceptsBaselineAndProgressiveJpegAndEveryPngColourType) {
+  const cv::Mat colour(21, 34, CV_8UC3, cv::Scalar(10, 200, 30));
+  std::vector<uchar> progressive;
+  cv::imencode(".jpg", colour, progressive, {cv::IMWRITE_JPEG_PROGRESSIVE, 1});
+  for (const std::string& bytes :
+       {testing::EncodeJpeg(colour), std::string(progressive.begin(), progressive.end()),
+        testing::EncodeJpeg(cv::Mat(21, 34, CV_8UC1, cv::Scalar(7))), testing::EncodePng(colour),
+        testing::EncodePng(cv::Mat(21, 34, CV_8UC1, cv::Scalar(7))),
+        testing::EncodePng(cv::Mat(21, 34, CV_16UC1, cv::Scalar(7))),
+        testing::EncodePng(cv::Mat(21, 34, CV_8UC4, cv::Scalar(7, 8, 9, 10)))}) {
+    StatusOr<ImageHeader> header = ReadImageHeader(bytes);
+    ASSERT_TRUE(header.ok()) << header.status().ToString();
+    EXPECT_EQ(header->width, 34);
+    EXPECT_EQ(header->height, 21);
+    StatusOr<cv::Mat> decoded = DecodeEncodedImage(bytes, FrameLimits(), "image");
+    ASSERT_TRUE(decoded.ok()) << decoded.status().ToString();
+    EXPECT_EQ(decoded->size(), cv::Size(34, 21));
+  }
+  StatusOr<ImageHeader> p = ReadImageHeader(std::string(progressive.begin(), progressive.end()));
+  ASSERT_TRUE(p.ok());
+  EXPECT_GT(p->num_scans, 1);  // a progressive JPEG has several scans, all walked
+}
+
+std::string ReplaceFirstSof0(std::string jpeg, unsigned char marker) {
+  for (size_t i = 2; i + 3 < jpeg.size();) {
+    if (static_cast<unsigned char>(jpeg[i + 1]) == 0xc0) {
+      jpeg[i + 1] = static_cast<char>(marker);
+      return jpeg;
+    }
+    i += 2 +
+         ((static_cast<unsigned char>(jpeg[i + 2]) << 8) | static_cast<unsigned char>(jpeg[i + 3]));
+  }
+  return jpeg;
+}
+
+TEST(ReadImageHeader, RefusesMalformedTruncatedAndUnsupportedHeaders) {
+  const std::string jpeg = testing::EncodeJpeg(cv::Mat(16, 16, CV_8UC3, cv::Scalar(9, 9, 9)));
+  const std::string png = testing::EncodePng(cv::Mat(16, 16, CV_8UC3, cv::Scalar(9, 9, 9)));
+  auto refused = [](const std::string& bytes, const std::string& fragment) {
+    StatusOr<ImageHeader> h = ReadImageHeader(bytes);
+    EXPECT_FALSE(h.ok());
+    if (!h.ok()) ExpectInvalid(h.status(), fragment);
+  };
+  refused("", "not JPEG or PNG (0 bytes");
+  refused(std::string("\xff\xd8", 2), "not JPEG or PNG");
+  refused(jpeg.substr(0, 3), "no frame header");
+  refused(jpeg.substr(0, 30), "no frame header");
+  refused(ReplaceFirstSof0(jpeg, 0xc3), "SOF3 (lossless or hierarchical) is not supported");
+  refused(testing::JpegWithFrameSize(16, 0), "DNL");
+  // A scan before any frame header, and a second frame header.
+  refused(std::string("\xff\xd8\xff\xda\x00\x02\x00\xff\xd9", 9), "scan before its frame");
+  {
+    size_t sof = jpeg.find(std::string("\xff\xc0", 2));
+    ASSERT_NE(sof, std::string::npos);
+    const size_t length = (static_cast<unsigned char>(jpeg[sof + 2]) << 8) |
+                          static_cast<unsigned char>(jpeg[sof + 3]);
+    std::string twice = jpeg;
+    twice.insert(sof, jpeg.substr(sof, 2 + length));
+    refused(twice, "second frame header");
+  }
+  // A progressive CPU bomb: more scans than kMaxJpegScans.
+  {
+    std::string many = jpeg.substr(0, jpeg.size() - 2);  // without EOI
+    const size_t sos = many.find(std::string("\xff\xda", 2));
+    ASSERT_NE(sos, std::string::npos);
+    const std::string scan = many.substr(sos);
+    for (int i = 0; i < kMaxJpegScans; ++i) many += scan;
+    many += "\xff\xd9";
+    refused(many, "more than 100 scans");
+  }
+  refused(png.substr(0, 20), "PNG is truncated");
+  refused(testing::PngWithHeaderSize(0, 16), "0x16 px, which PNG does not allow");
+  refused(testing::PngWithHeaderSize(16, 16, false).replace(24, 1, "\x03"), "wrong CRC");
+  {
+    std::string bad_depth = png;
+    bad_depth[24] = 3;  // 3-bit RGB does not exist
+    uint32_t c = 0xffffffffu;
+    for (size_t i = 12; i < 29; ++i) {
+      c ^= static_cast<unsigned char>(bad_depth[i]);
+      for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+    }
+    c ^= 0xffffffffu;
+    for (int k = 0; k < 4; ++k) bad_depth[29 + k] = static_cast<char>(c >> (24 - 8 * k));
+    refused(bad_depth, "bit depth 3, colour type 2");
+  }
+}
+
+TEST(DecodeEncodedImage, ALyingHeaderIsRefused) {
+  // IHDR says 4000x4000 over the data of a 16x16 image: libpng runs out of data.
+  ExpectInvalid(
+      DecodeEncodedImage(testing::PngWithHeaderSize(4000, 4000), FrameLimits(), "image").status(),
+      "image");
+  // A JPEG cut inside its scan (no EOI) is refused before decoding.
+  const std::string jpeg = testing::EncodeJpeg(cv::Mat(64, 64, CV_8UC3, cv::Scalar(1, 50, 99)));
+  ExpectInvalid(
+      DecodeEncodedImage(jpeg.substr(0, jpeg.size() - 40), FrameLimits(), "image").status(),
+      "image: JPEG is truncated");
 }
 
 TEST(ImageFromProto, ConvertsRawFormatsToBgr) {

@@ -9,7 +9,10 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <new>
 #include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
 #include <thread>
 
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -216,7 +219,7 @@ TEST_F(ServerTest, BadTeachRequestsGetTheirCodeAndTheServerKeepsServing) {
        [](v1::TeachRequest* r) {
          r->mutable_frame()->mutable_image()->set_encoded(std::string(5000, '\x42'));
        },
-       grpc::StatusCode::INVALID_ARGUMENT, "could not be decoded"},
+       grpc::StatusCode::INVALID_ARGUMENT, "not JPEG or PNG"},
       {"image over the size limit",
        [&](v1::TeachRequest* r) { r->mutable_frame()->mutable_image()->set_encoded(scene); },
        grpc::StatusCode::INVALID_ARGUMENT, "512x384 px; this server accepts at most 400x300"},
@@ -294,6 +297,63 @@ TEST_F(ServerTest, BadTeachRequestsGetTheirCodeAndTheServerKeepsServing) {
   v1::TeachResponse good;
   ASSERT_TRUE(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "second box"), &good).ok());
   EXPECT_EQ(good.object().id(), 2);
+  EXPECT_EQ(store_.num_objects_inserted(), 2);
+}
+
+// Issue 12: a 5 MB TIFF took 9.6 s and 1.2 GB before being refused, a 40-byte WebP 0.8 GB.
+// Every hostile image must be answered within 100 ms with < 50 MB of extra peak memory, as
+// Teach and as a Detect frame, and the server must go on serving.
+TEST_F(ServerTest, DecompressionBombsAndLyingHeadersAreRefusedBeforeDecoding) {
+  StartServer();
+  ASSERT_EQ(TeachBox("box").object().id(), 1);
+  struct Bomb {
+    std::string name;
+    std::string bytes;
+    std::string fragment;
+  };
+  const std::vector<Bomb> bombs = {
+      {"TIFF 20000x20000 deflate", testing::TiffBomb(), "not JPEG or PNG"},
+      {"WebP 16000x16000 lossless", testing::WebpBomb(), "not JPEG or PNG"},
+      {"JPEG whose SOF says 65500x65500", testing::JpegWithFrameSize(65500, 65500),
+       "65500x65500 px; this server accepts at most 4096x4096"},
+      {"PNG whose IHDR says 65500x65500", testing::PngWithHeaderSize(65500, 65500),
+       "65500x65500 px; this server accepts at most 4096x4096"},
+      {"PNG whose IHDR says 4000x4000 over 16x16 data", testing::PngWithHeaderSize(4000, 4000),
+       "frame.image"},
+      {"PNG whose IHDR was edited (wrong CRC)", testing::PngWithHeaderSize(4000, 4000, false),
+       "wrong CRC"},
+      {"JPEG truncated before its frame header", testing::JpegWithFrameSize(16, 16).substr(0, 20),
+       "no frame header"},
+  };
+  for (const Bomb& bomb : bombs) {
+    SCOPED_TRACE(bomb.name);
+    const int64_t rss_before = testing::CurrentRssBytes();
+    testing::ResetPeakRss();
+    auto t0 = std::chrono::steady_clock::now();
+    const grpc::Status taught =
+        Teach(TeachRequestFor(bomb.bytes, testing::BoxGesture(), "bomb " + bomb.name));
+    const double teach_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ExpectStatus(taught, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
+    t0 = std::chrono::steady_clock::now();
+    auto context = ContextWithDeadline();
+    std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
+    v1::DetectResponse response;
+    ASSERT_TRUE(stream->Write(DetectRequestFor(bomb.bytes, 1)));
+    EXPECT_FALSE(stream->Read(&response));
+    const grpc::Status detected = stream->Finish();
+    const double detect_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ExpectStatus(detected, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
+    const double growth_mb = static_cast<double>(testing::PeakRssBytes() - rss_before) / 1e6;
+    std::printf("%-48s %7zu bytes: teach %.1f ms, detect %.1f ms, peak RSS growth %.1f MB\n",
+                bomb.name.c_str(), bomb.bytes.size(), teach_ms, detect_ms, growth_mb);
+    EXPECT_LT(teach_ms, 100.0);
+    EXPECT_LT(detect_ms, 100.0);
+    EXPECT_LT(growth_mb, 50.0);
+  }
+  // Still serving, and nothing of the bombs was stored.
+  EXPECT_EQ(TeachBox("second box").object().id(), 2);
   EXPECT_EQ(store_.num_objects_inserted(), 2);
 }
 

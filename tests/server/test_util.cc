@@ -2,6 +2,7 @@
 
 #include <grpcpp/generic/generic_stub.h>
 #include <unistd.h>
+#include <zlib.h>
 
 #include <chrono>
 #include <cmath>
@@ -46,6 +47,158 @@ std::string EncodeJpeg(const cv::Mat& image, int quality) {
   cv::imencode(".jpg", image, buffer, {cv::IMWRITE_JPEG_QUALITY, quality});
   return std::string(buffer.begin(), buffer.end());
 }
+
+namespace {
+
+void PutLe16(std::string* s, uint32_t v) {
+  s->push_back(static_cast<char>(v & 0xff));
+  s->push_back(static_cast<char>((v >> 8) & 0xff));
+}
+void PutLe32(std::string* s, uint32_t v) {
+  PutLe16(s, v & 0xffff);
+  PutLe16(s, v >> 16);
+}
+void PutBe32At(std::string* s, size_t at, uint32_t v) {
+  for (int k = 0; k < 4; ++k)
+    (*s)[at + static_cast<size_t>(k)] = static_cast<char>(v >> (24 - 8 * k));
+}
+
+uint32_t Crc32(const std::string& s, size_t at, size_t n) {
+  uint32_t c = 0xffffffffu;
+  for (size_t i = at; i < at + n; ++i) {
+    c ^= static_cast<unsigned char>(s[i]);
+    for (int k = 0; k < 8; ++k) c = (c & 1) ? 0xedb88320u ^ (c >> 1) : c >> 1;
+  }
+  return c ^ 0xffffffffu;
+}
+
+}  // namespace
+
+std::string TiffBomb(int width, int height) {
+  constexpr int kRowsPerStrip = 100;
+  const int strips = (height + kRowsPerStrip - 1) / kRowsPerStrip;
+  const std::vector<unsigned char> zeros(static_cast<size_t>(width) * kRowsPerStrip, 0);
+  uLongf packed_size = compressBound(static_cast<uLong>(zeros.size()));
+  std::vector<unsigned char> packed(packed_size);
+  if (compress2(packed.data(), &packed_size, zeros.data(), static_cast<uLong>(zeros.size()), 9) !=
+      Z_OK) {
+    throw std::runtime_error("zlib failed");
+  }
+  // Header, IFD of 9 entries, strip offset and byte count arrays, then the strips (all alike).
+  const uint32_t ifd_size = 2 + 9 * 12 + 4;
+  const uint32_t offsets_at = 8 + ifd_size;
+  const uint32_t counts_at = offsets_at + 4 * static_cast<uint32_t>(strips);
+  const uint32_t data_at = counts_at + 4 * static_cast<uint32_t>(strips);
+  std::string s = std::string("II*\0", 4);
+  PutLe32(&s, 8);
+  PutLe16(&s, 9);
+  auto entry = [&](uint16_t tag, uint16_t type, uint32_t count, uint32_t value) {
+    PutLe16(&s, tag);
+    PutLe16(&s, type);
+    PutLe32(&s, count);
+    if (type == 3 && count == 1) {
+      PutLe16(&s, value);
+      PutLe16(&s, 0);
+    } else {
+      PutLe32(&s, value);
+    }
+  };
+  entry(256, 4, 1, static_cast<uint32_t>(width));            // ImageWidth
+  entry(257, 4, 1, static_cast<uint32_t>(height));           // ImageLength
+  entry(258, 3, 1, 8);                                       // BitsPerSample
+  entry(259, 3, 1, 8);                                       // Compression: deflate
+  entry(262, 3, 1, 1);                                       // Photometric: black is zero
+  entry(273, 4, static_cast<uint32_t>(strips), offsets_at);  // StripOffsets
+  entry(277, 3, 1, 1);                                       // SamplesPerPixel
+  entry(278, 4, 1, kRowsPerStrip);                           // RowsPerStrip
+  entry(279, 4, static_cast<uint32_t>(strips), counts_at);   // StripByteCounts
+  PutLe32(&s, 0);                                            // no next IFD
+  for (int i = 0; i < strips; ++i) PutLe32(&s, data_at + static_cast<uint32_t>(i * packed_size));
+  for (int i = 0; i < strips; ++i) PutLe32(&s, static_cast<uint32_t>(packed_size));
+  for (int i = 0; i < strips; ++i)
+    s.append(reinterpret_cast<const char*>(packed.data()), packed_size);
+  return s;
+}
+
+std::string WebpBomb(int width, int height) {
+  // VP8L bit stream, least significant bit first.
+  std::vector<bool> bits;
+  auto put = [&](uint32_t value, int n) {
+    for (int k = 0; k < n; ++k) bits.push_back((value >> k) & 1);
+  };
+  put(0x2f, 8);                                // signature
+  put(static_cast<uint32_t>(width - 1), 14);   // image width - 1
+  put(static_cast<uint32_t>(height - 1), 14);  // image height - 1
+  put(0, 1);                                   // alpha is not used
+  put(0, 3);                                   // version 0
+  put(0, 1);                                   // no transform
+  put(0, 1);                                   // no colour cache
+  put(0, 1);                                   // no meta prefix codes
+  for (int code = 0; code < 5; ++code) {       // green, red, blue, alpha, distance
+    put(1, 1);                                 // simple code
+    put(0, 1);                                 // one symbol
+    put(0, 1);                                 // symbol coded on 1 bit
+    put(0, 1);                                 // symbol 0
+  }
+  std::string data((bits.size() + 7) / 8 + 8, '\0');  // zero padding after the stream
+  for (size_t i = 0; i < bits.size(); ++i) {
+    if (bits[i]) data[i / 8] = static_cast<char>(data[i / 8] | (1 << (i % 8)));
+  }
+  if (data.size() % 2) data.push_back('\0');
+  std::string s = "RIFF";
+  PutLe32(&s, static_cast<uint32_t>(4 + 8 + data.size()));
+  s += "WEBPVP8L";
+  PutLe32(&s, static_cast<uint32_t>(data.size()));
+  s += data;
+  return s;
+}
+
+std::string JpegWithFrameSize(int width, int height) {
+  std::string s = EncodeJpeg(cv::Mat(16, 16, CV_8UC3, cv::Scalar(40, 90, 200)));
+  for (size_t i = 2; i + 9 < s.size();) {
+    const auto marker = static_cast<unsigned char>(s[i + 1]);
+    const size_t length =
+        (static_cast<unsigned char>(s[i + 2]) << 8) | static_cast<unsigned char>(s[i + 3]);
+    if (marker == 0xc0) {
+      s[i + 5] = static_cast<char>(height >> 8);
+      s[i + 6] = static_cast<char>(height & 0xff);
+      s[i + 7] = static_cast<char>(width >> 8);
+      s[i + 8] = static_cast<char>(width & 0xff);
+      return s;
+    }
+    i += 2 + length;
+  }
+  throw std::runtime_error("no SOF0 in the encoded JPEG");
+}
+
+std::string PngWithHeaderSize(uint32_t width, uint32_t height, bool fix_crc) {
+  std::string s = EncodePng(cv::Mat(16, 16, CV_8UC3, cv::Scalar(40, 90, 200)));
+  PutBe32At(&s, 16, width);
+  PutBe32At(&s, 20, height);
+  if (fix_crc) PutBe32At(&s, 29, Crc32(s, 12, 17));
+  return s;
+}
+
+namespace {
+
+int64_t StatusKb(const char* key) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  const std::string prefix = std::string(key) + ":";
+  while (std::getline(in, line)) {
+    if (line.rfind(prefix, 0) == 0) return std::stoll(line.substr(prefix.size()));
+  }
+  return -1;
+}
+
+}  // namespace
+
+void ResetPeakRss() {
+  std::ofstream out("/proc/self/clear_refs");
+  out << "5";
+}
+int64_t PeakRssBytes() { return StatusKb("VmHWM") * 1024; }
+int64_t CurrentRssBytes() { return StatusKb("VmRSS") * 1024; }
 
 Polygon BoxGesture() { return {{4, 4}, {319, 4}, {319, 218}, {4, 218}}; }
 

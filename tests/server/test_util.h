@@ -26,6 +26,22 @@ cv::Mat LoadSample(const std::string& name);  // BGR
 std::string EncodePng(const cv::Mat& image);
 std::string EncodeJpeg(const cv::Mat& image, int quality = 90);
 
+// Hostile images (issue 12), each a few hundred KB or less:
+// a 20000x20000 8-bit grey TIFF of deflate-compressed zeros (0.4 GB decoded, 1.2 GB as BGR);
+std::string TiffBomb(int width = 20000, int height = 20000);
+// a complete lossless WebP (VP8L) of one colour whose prefix codes have one symbol each, so
+// every pixel costs 0 bits: ~40 bytes that decode to width x height (at most 16384);
+std::string WebpBomb(int width = 16000, int height = 16000);
+// a real JPEG whose frame header (SOF0) is patched to say width x height;
+std::string JpegWithFrameSize(int width, int height);
+// a real 16x16 PNG whose IHDR (with its CRC recomputed unless `fix_crc` is false) says
+// width x height.
+std::string PngWithHeaderSize(uint32_t width, uint32_t height, bool fix_crc = true);
+// Peak resident memory of this process since the last ResetPeakRss(), bytes (VmHWM).
+void ResetPeakRss();
+int64_t PeakRssBytes();
+int64_t CurrentRssBytes();
+
 // The teach gesture used on box.png: a few px inside the border.
 Polygon BoxGesture();
 
