@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -35,6 +36,9 @@ struct ServerOptions {
   ServerLimits limits;
   std::string store_description = "memory";  // reported by GetServerInfo, e.g. "sqlite:PATH"
   double shutdown_grace_s = 5.0;             // Shutdown() lets running calls finish for this long
+  // Tests only (fault injection): called with "frame" before the engine processes a frame and
+  // with "teach" before it teaches; it may throw, as an allocation inside SIFT might.
+  std::function<void(const std::string& where)> fault_hook;
 };
 
 // Counters and high-water marks, for GetServerInfo, logs and tests.
@@ -44,6 +48,8 @@ struct ServerStats {
   int64_t frames_received = 0;
   int64_t frames_processed = 0;
   int64_t frames_dropped = 0;
+  // Frames answered with an error_code (a fault or allocation failure of the server's).
+  int64_t frames_failed = 0;
   int64_t streams_refused = 0;
   // The most frames ever waiting in one Detect stream's queue (<= queue_depth).
   int max_queued_frames_per_stream = 0;

@@ -39,6 +39,7 @@ struct Published {
 };
 
 class WatchReactor;
+std::string ForLog(const std::string& text);
 
 // Who watches which camera. Publish and CloseAll call into reactors with the hub's lock held;
 // a reactor removes itself (OnDone) under the same lock, so it cannot disappear meanwhile.
@@ -271,7 +272,25 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
       return;
     }
     v1::DetectResponse response;
-    const Status status = state_->ProcessFrame(pending.frame, pending.receive_ns, id_, &response);
+    bool failed = false;
+    Status status = CatchFaults("frame", [&] {
+      return state_->ProcessFrame(pending.frame, pending.receive_ns, id_, &response);
+    });
+    if (status.code() == StatusCode::kResourceExhausted || status.code() == StatusCode::kInternal) {
+      // The server's failure, not the frame's: this frame is answered with the error and the
+      // stream goes on.
+      spdlog::warn("frame failed: stream={} sequence={} error=\"{}\"", id_,
+                   pending.frame.sequence(), ForLog(status.ToString()));
+      response.Clear();
+      response.set_camera_id(pending.frame.camera_id().empty() ? kDefaultCameraId
+                                                               : pending.frame.camera_id());
+      response.set_sequence(pending.frame.sequence());
+      response.set_timestamp_ns(pending.frame.timestamp_ns());
+      response.set_error_code(static_cast<int32_t>(ToGrpcCode(status.code())));
+      response.set_error_message(status.message());
+      failed = true;
+      status = Status::Ok();
+    }
     {
       std::lock_guard<std::mutex> lock(mutex_);
       scheduled_ = false;
@@ -286,8 +305,8 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
         const bool waits = write_in_flight_;
         ready_ = std::move(response);
         const int buffered = 1 + (write_in_flight_ ? 1 : 0);
-        state_->UpdateStats([waits, buffered](ServerStats& s) {
-          ++s.frames_processed;
+        state_->UpdateStats([waits, buffered, failed](ServerStats& s) {
+          ++(failed ? s.frames_failed : s.frames_processed);
           if (waits) ++s.write_waits;
           s.max_buffered_responses_per_stream =
               std::max(s.max_buffered_responses_per_stream, buffered);
@@ -518,6 +537,7 @@ Status ServiceState::ProcessFrame(const v1::Frame& proto, int64_t receive_ns, ui
   const auto t0 = std::chrono::steady_clock::now();
   StatusOr<Frame> frame = FrameFromProto(proto, frame_limits, receive_ns);
   if (!frame.ok()) return FrameContext(frame.status(), proto);
+  if (options.fault_hook) options.fault_hook("frame");
   StatusOr<DetectResult> result = engine->Detect(*frame);
   if (!result.ok()) return FrameContext(result.status(), proto);
   const uint64_t frame_id = next_frame_id++;
@@ -702,6 +722,7 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
     REACQ_RETURN_IF_ERROR(ValidateGestureOnFrame(*gesture, *frame));
     TeachOptions teach_options;
     teach_options.add_view_to_existing = request->add_view_to_existing();
+    if (state_->options.fault_hook) state_->options.fault_hook("teach");
     StatusOr<TeachResult> result =
         state_->engine->Teach(*frame, *gesture, request->name(), teach_options);
     if (!result.ok()) return result.status();
@@ -725,7 +746,7 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
         MsSince(t0));
     return Status::Ok();
   };
-  const Status status = teach();
+  const Status status = CatchFaults("teach", teach);
   if (!status.ok()) {
     spdlog::warn("teach refused: name=\"{}\" peer={} error=\"{}\"", ForLog(request->name()),
                  context->peer(), ForLog(status.ToString()));

@@ -1,8 +1,28 @@
 #include "server/worker_pool.h"
 
+#include <spdlog/spdlog.h>
+
+#include <exception>
+#include <new>
 #include <utility>
 
 namespace reacq::server {
+
+Status CatchFaults(const std::string& what, const std::function<Status()>& fn) {
+  try {
+    return fn();
+  } catch (const std::bad_alloc& e) {
+    spdlog::error("{}: out of memory: {}", what, e.what());
+    return ResourceExhausted(what + ": the server ran out of memory (" + e.what() +
+                             "); retry later or send a smaller image");
+  } catch (const std::exception& e) {
+    spdlog::error("{}: unexpected exception: {}", what, e.what());
+    return Internal(what + ": internal error: " + e.what());
+  } catch (...) {
+    spdlog::error("{}: unexpected exception of unknown type", what);
+    return Internal(what + ": internal error (unknown exception)");
+  }
+}
 
 WorkerPool::WorkerPool(int num_threads) {
   if (num_threads <= 0) num_threads = static_cast<int>(std::thread::hardware_concurrency());
@@ -45,7 +65,13 @@ void WorkerPool::Run() {
       task = std::move(tasks_.front());
       tasks_.pop_front();
     }
-    task();
+    try {
+      task();
+    } catch (const std::exception& e) {
+      spdlog::error("worker: a task threw (a bug: tasks report their own errors): {}", e.what());
+    } catch (...) {
+      spdlog::error("worker: a task threw an exception of unknown type");
+    }
   }
 }
 

@@ -7,10 +7,18 @@
 #include <deque>
 #include <functional>
 #include <mutex>
+#include <string>
 #include <thread>
 #include <vector>
 
+#include "core/common/status.h"
+
 namespace reacq::server {
+
+// Runs `fn` and turns an exception escaping it into the status of that call: std::bad_alloc is
+// RESOURCE_EXHAUSTED (an allocation failed: a retry or a smaller frame may work), any other
+// exception INTERNAL. `what` names the call in the message ("frame", "teach").
+Status CatchFaults(const std::string& what, const std::function<Status()>& fn);
 
 class WorkerPool {
  public:
@@ -21,7 +29,9 @@ class WorkerPool {
   WorkerPool& operator=(const WorkerPool&) = delete;
 
   // Tasks posted after Stop() are run on the caller's thread, so that a stream is never left
-  // waiting for a task that will not run.
+  // waiting for a task that will not run. Tasks are expected to report their own failures
+  // (CatchFaults); an exception that still escapes one is logged and the thread goes on, never
+  // std::terminate.
   void Post(std::function<void()> task);
   // Runs what is queued, then joins the threads. Idempotent.
   void Stop();

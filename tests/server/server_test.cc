@@ -357,6 +357,56 @@ TEST_F(ServerTest, DecompressionBombsAndLyingHeadersAreRefusedBeforeDecoding) {
   EXPECT_EQ(store_.num_objects_inserted(), 2);
 }
 
+// Issue 12: an exception in a worker (std::bad_alloc in SIFT) was std::terminate. Now the call
+// that hit it fails (RESOURCE_EXHAUSTED for an allocation, INTERNAL otherwise) and the stream
+// and the server go on.
+TEST_F(ServerTest, AFaultFailsOnlyTheFrameOrTeachThatHitIt) {
+  std::atomic<int> frame_fault{0}, teach_fault{0};  // 1 = std::bad_alloc, 2 = runtime_error
+  server::ServerOptions options = testing::TestServerOptions();
+  options.fault_hook = [&](const std::string& where) {
+    const int fault = (where == "frame" ? frame_fault : teach_fault).exchange(0);
+    if (fault == 1) throw std::bad_alloc();
+    if (fault == 2) throw std::runtime_error("injected fault");
+  };
+  StartServer(options);
+  ASSERT_EQ(TeachBox("box").object().id(), 1);
+  teach_fault = 1;
+  ExpectStatus(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "a")),
+               grpc::StatusCode::RESOURCE_EXHAUSTED, "teach: the server ran out of memory");
+  teach_fault = 2;
+  ExpectStatus(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "b")),
+               grpc::StatusCode::INTERNAL, "teach: internal error: injected fault");
+  EXPECT_EQ(TeachBox("c").object().id(), 2);
+
+  auto context = ContextWithDeadline();
+  std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
+  for (uint64_t seq = 1; seq <= 4; ++seq) {
+    if (seq == 2) frame_fault = 1;
+    if (seq == 3) frame_fault = 2;
+    v1::DetectResponse response;
+    ASSERT_TRUE(RoundTrip(stream.get(), DetectRequestFor(ScenePng(), seq), &response)) << seq;
+    EXPECT_EQ(response.sequence(), seq);
+    if (seq == 2 || seq == 3) {
+      EXPECT_EQ(response.error_code(),
+                seq == 2 ? grpc::StatusCode::RESOURCE_EXHAUSTED : grpc::StatusCode::INTERNAL);
+      EXPECT_THAT(response.error_message(),
+                  HasSubstr(seq == 2 ? "out of memory" : "injected fault"));
+      EXPECT_EQ(response.detections_size(), 0);
+      EXPECT_EQ(response.frame_id(), 0u);
+    } else {
+      EXPECT_EQ(response.error_code(), 0);
+      ASSERT_GE(response.detections_size(), 1) << seq;
+      EXPECT_LT(
+          MaxCornerError(FromProto(response.detections(0).polygon()), SceneFrame().box_polygon),
+          5.0);
+    }
+  }
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+  EXPECT_EQ(stats().frames_failed, 2);
+  EXPECT_EQ(stats().frames_processed, 2);
+}
+
 TEST_F(ServerTest, OversizedMessagesAreResourceExhausted) {
   server::ServerOptions options = testing::TestServerOptions();
   options.limits.max_message_bytes = 20 * 1024;  // box.png is ~50 kB
