@@ -111,7 +111,10 @@ Status Reacquirer::Load() {
   if (store_ == nullptr) return Status::Ok();
   StatusOr<std::vector<Object>> objects = store_->LoadAll();
   if (!objects.ok()) return objects.status();
+  StatusOr<int64_t> next_id = store_->NextObjectId();  // ids of deleted objects stay used
+  if (!next_id.ok()) return next_id.status();
   std::unique_lock lock(mutex_);
+  next_object_id_ = std::max(next_object_id_, *next_id);
   index_->BeginBulkLoad();  // the tree is trained once, for the whole database
   for (Object& o : *objects) {
     auto entry = std::make_unique<Entry>();
@@ -409,20 +412,16 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         LinearScale(view_from_teach, Centroid(o.views[0].teach_gesture_undistorted));
     if (!std::isfinite(view.scale_to_teach) || view.scale_to_teach <= 0) continue;
 
-    int64_t replaced = 0;
+    const bool replacing = decision.replace_view_index >= 1;
+    const int64_t replaced = replacing ? o.views[decision.replace_view_index].id : 0;
     if (store_) {
-      Status s = store_->InsertView(o.id, view);
+      // One transaction for a replacement: memory changes only after the store said OK.
+      Status s =
+          replacing ? store_->ReplaceView(o.id, view, replaced) : store_->InsertView(o.id, view);
       if (!s.ok()) {
         spdlog::warn("store: new view of object {} not saved, not added: {}", o.id, s.ToString());
         continue;
       }
-      if (decision.replace_view_index >= 1) {
-        replaced = o.views[decision.replace_view_index].id;
-        Status del = store_->DeleteView(o.id, replaced);
-        if (!del.ok()) spdlog::warn("store: view {} not deleted: {}", replaced, del.ToString());
-      }
-    } else if (decision.replace_view_index >= 1) {
-      replaced = o.views[decision.replace_view_index].id;
     }
     if (decision.replace_view_index >= 1) {
       index_->RemoveView(o.id, replaced);

@@ -1,11 +1,10 @@
 #include "core/matching/index.h"
 
+#include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
-
-#include <Eigen/Core>
-
 #include <opencv2/core/utility.hpp>
 
 #include "core/features/features.h"
@@ -106,6 +105,13 @@ void DescriptorIndex::AddView(int64_t object_id, int64_t view_id, const cv::Mat&
   slot->view_id = view_id;
   slot->alive = true;
   slot->descriptors = descriptors_u8;
+  const uint32_t rows = static_cast<uint32_t>(descriptors_u8.rows);
+  if (next_base_ > std::numeric_limits<uint32_t>::max() - rows ||
+      (free_slots_ > 64 && 2 * free_slots_ > slots_.size())) {
+    CompactIds();
+  }
+  // Live descriptors fill at most a few GB, far from 2^32 ids.
+  CV_Assert(next_base_ <= std::numeric_limits<uint32_t>::max() - rows);
   slot->base = next_base_;
   next_base_ += static_cast<uint32_t>(descriptors_u8.rows);
   num_descriptors_ += descriptors_u8.rows;
@@ -114,6 +120,34 @@ void DescriptorIndex::AddView(int64_t object_id, int64_t view_id, const cv::Mat&
     AssignSlot(static_cast<uint32_t>(slots_.size() - 1), LeavesOfRows(descriptors_u8));
   }
   MaybeRetrain();
+}
+
+void DescriptorIndex::CompactIds() {
+  // slots_ is in increasing base order (bases are handed out in order, and kept in order here).
+  std::vector<uint32_t> old_base, new_base;
+  std::vector<std::unique_ptr<Slot>> alive;
+  uint32_t next = 0;
+  for (auto& s : slots_) {
+    if (!s->alive) continue;
+    old_base.push_back(s->base);
+    new_base.push_back(next);
+    s->base = next;
+    next += static_cast<uint32_t>(s->descriptors.rows);
+    alive.push_back(std::move(s));
+  }
+  // Leaves hold only live rows (RemoveView takes a view's rows out); a row's slot is the last one
+  // whose old base is <= its id (an empty slot shares its base with the next one).
+  for (Leaf& leaf : leaves_) {
+    for (uint32_t& id : leaf.id) {
+      const size_t k = static_cast<size_t>(std::upper_bound(old_base.begin(), old_base.end(), id) -
+                                           old_base.begin()) -
+                       1;
+      id = new_base[k] + (id - old_base[k]);
+    }
+  }
+  slots_ = std::move(alive);
+  free_slots_ = 0;
+  next_base_ = next;
 }
 
 void DescriptorIndex::BeginBulkLoad() { bulk_loading_ = true; }

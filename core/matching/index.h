@@ -74,12 +74,21 @@ class DescriptorIndex {
   bool trained() const { return !centres_.empty(); }
   // Bytes held by the index itself (not the shared descriptors).
   size_t MemoryBytes() const;
+  // Tests only: the next global feature id handed out, to reach the end of the 32-bit id space
+  // without adding 2^32 descriptors.
+  void SetNextIdForTesting(uint32_t next_id) { next_base_ = next_id; }
+  size_t num_slots() const { return slots_.size(); }  // live and dead, for tests
 
  private:
   struct Slot;
   struct Leaf;
   void MaybeRetrain();
   void Train();
+  // Renumbers the live slots' global ids densely from 0 (rewriting the leaves' ids) and drops the
+  // dead slots. Called when the next view's ids would not fit in 32 bits, or when dead slots
+  // outnumber live ones: the ids grow with every added view, and a full model under constant
+  // augmentation replaces views forever without the database growing enough to retrain.
+  void CompactIds();
   // Appends the slot's rows to the leaves' blocks (the tree must be trained).
   void AssignSlot(uint32_t slot_index, const std::vector<int>& leaf_of_row);
   std::vector<int> LeavesOfRows(const cv::Mat& descriptors_u8) const;

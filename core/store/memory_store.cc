@@ -30,6 +30,7 @@ Status MemoryObjectStore::InsertObject(const Object& object) {
     return AlreadyExists("object id " + std::to_string(object.id) + " already stored");
   }
   objects_.emplace_back(object.id, SerializeObject(object));
+  next_object_id_ = std::max(next_object_id_, object.id + 1);
   return Status::Ok();
 }
 
@@ -66,6 +67,28 @@ Status MemoryObjectStore::DeleteView(int64_t object_id, int64_t view_id) {
     o.views.erase(it);
     return Status::Ok();
   });
+}
+
+Status MemoryObjectStore::ReplaceView(int64_t object_id, const View& view,
+                                      int64_t replaced_view_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  // Modify writes the object back only when the function succeeded: both steps or neither.
+  return Modify(objects_, object_id, [&](Object& o) {
+    auto it = std::find_if(o.views.begin(), o.views.end(),
+                           [&](const View& v) { return v.id == replaced_view_id; });
+    if (it == o.views.end()) {
+      return NotFound("view " + std::to_string(replaced_view_id) + " is not stored");
+    }
+    o.views.erase(it);
+    o.views.push_back(view);
+    o.next_view_id = std::max(o.next_view_id, view.id + 1);
+    return Status::Ok();
+  });
+}
+
+StatusOr<int64_t> MemoryObjectStore::NextObjectId() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return next_object_id_;
 }
 
 Status MemoryObjectStore::DeleteObject(int64_t object_id) {

@@ -34,6 +34,11 @@ class ObjectStore {
   // make it one transaction: after a crash either both happened or neither did. The default is
   // InsertView then DeleteView, which is NOT atomic; every real store overrides it.
   virtual Status ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id);
+  // The smallest object id never handed out (ids of deleted objects included), so that a
+  // restarted engine does not reuse the id of a deleted object a client may still hold; 1 for
+  // an empty store. The default, for stores without a counter, is 1 (the engine then uses
+  // max(stored id) + 1).
+  virtual StatusOr<int64_t> NextObjectId() { return int64_t{1}; }
   virtual Status DeleteObject(int64_t object_id) = 0;
   virtual Status RenameObject(int64_t object_id, const std::string& new_name) = 0;
   virtual Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
@@ -53,6 +58,10 @@ class MemoryObjectStore : public ObjectStore {
   Status InsertObject(const Object& object) override;
   Status InsertView(int64_t object_id, const View& view) override;
   Status DeleteView(int64_t object_id, int64_t view_id) override;
+  // Atomic: under one lock, on a copy of the object that replaces it only when both steps
+  // succeeded.
+  Status ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id) override;
+  StatusOr<int64_t> NextObjectId() override;
   Status DeleteObject(int64_t object_id) override;
   Status RenameObject(int64_t object_id, const std::string& new_name) override;
   Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
@@ -60,6 +69,7 @@ class MemoryObjectStore : public ObjectStore {
 
  private:
   std::mutex mutex_;
+  int64_t next_object_id_ = 1;                            // ids below were handed out
   std::vector<std::pair<int64_t, std::string>> objects_;  // id -> serialised object
 };
 

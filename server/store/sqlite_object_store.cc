@@ -75,6 +75,15 @@ CREATE TABLE last_seen (
 );
 )sql";
 
+constexpr const char* kCreateCounter = R"sql(
+CREATE TABLE IF NOT EXISTS object_id_counter (
+  next_object_id INTEGER NOT NULL            -- one row; ids below it were handed out
+);
+INSERT INTO object_id_counter (next_object_id)
+  SELECT COALESCE(MAX(id), 0) + 1 FROM objects
+  WHERE NOT EXISTS (SELECT 1 FROM object_id_counter);
+)sql";
+
 // ---- errors ----------------------------------------------------------------------------------
 
 Status FromSqlite(sqlite3* db, int rc, const std::string& what) {
@@ -448,6 +457,10 @@ Status SqliteObjectStore::InitSchema(bool create_if_missing) {
     REACQ_RETURN_IF_ERROR(Exec(db_, stamp.c_str(), where + ": stamp schema version"));
     REACQ_RETURN_IF_ERROR(tx.Commit());
   }
+  // Object ids are never reused, even after the newest object is deleted: the next id is kept
+  // here (added in place to schema 1 files, initialised from their largest id; a server that
+  // predates it ignores the table and InsertObject catches up with the ids it wrote).
+  REACQ_RETURN_IF_ERROR(Exec(db_, kCreateCounter, where + ": create the id counter"));
   return Status::Ok();
 }
 
@@ -665,6 +678,21 @@ Status SqliteObjectStore::InsertObject(const Object& object) {
                            std::to_string(stmt.Int(0)) + ")");
     }
   }
+  {
+    Stmt stmt(db_, "SELECT next_object_id FROM object_id_counter");
+    REACQ_RETURN_IF_ERROR(stmt.Prepared(what));
+    if (stmt.Step() == SQLITE_ROW && object.id < stmt.Int(0)) {
+      return AlreadyExists(what + ": id " + std::to_string(object.id) +
+                           " was handed out before (ids are never reused; the next is " +
+                           std::to_string(stmt.Int(0)) + ")");
+    }
+  }
+  {
+    Stmt stmt(db_, "UPDATE object_id_counter SET next_object_id = MAX(next_object_id, ?1)");
+    REACQ_RETURN_IF_ERROR(stmt.Prepared(what));
+    stmt.Bind(1, object.id + 1);
+    REACQ_RETURN_IF_ERROR(stmt.Run("advance the id counter for " + what));
+  }
   int64_t next_view_id = object.next_view_id;
   for (const View& v : object.views) next_view_id = std::max(next_view_id, v.id + 1);
   {
@@ -702,8 +730,40 @@ Status SqliteObjectStore::InsertView(int64_t object_id, const View& view) {
   return tx.Commit();
 }
 
+Status SqliteObjectStore::ReplaceView(int64_t object_id, const View& view,
+                                      int64_t replaced_view_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Transaction tx(db_);
+  REACQ_RETURN_IF_ERROR(tx.Begin());
+  REACQ_RETURN_IF_ERROR(CheckObjectExistsLocked(object_id));
+  REACQ_RETURN_IF_ERROR(InsertViewLocked(object_id, view));
+  REACQ_RETURN_IF_ERROR(DeleteViewLocked(object_id, replaced_view_id));
+  return tx.Commit();  // both or neither
+}
+
+StatusOr<int64_t> SqliteObjectStore::NextObjectId() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt stmt(db_, "SELECT next_object_id FROM object_id_counter");
+  REACQ_RETURN_IF_ERROR(stmt.Prepared("read the id counter"));
+  if (stmt.Step() != SQLITE_ROW) return DataLoss("the object id counter is empty");
+  return stmt.Int(0);
+}
+
+StatusOr<std::string> SqliteObjectStore::Pragma(const std::string& name) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  const std::string sql = "PRAGMA " + name;
+  Stmt stmt(db_, sql.c_str());
+  REACQ_RETURN_IF_ERROR(stmt.Prepared(sql));
+  if (stmt.Step() != SQLITE_ROW) return Internal(sql + " returned nothing");
+  return stmt.Text(0);
+}
+
 Status SqliteObjectStore::DeleteView(int64_t object_id, int64_t view_id) {
   std::lock_guard<std::mutex> lock(mutex_);
+  return DeleteViewLocked(object_id, view_id);
+}
+
+Status SqliteObjectStore::DeleteViewLocked(int64_t object_id, int64_t view_id) {
   Stmt stmt(db_, "DELETE FROM views WHERE object_id = ?1 AND view_id = ?2");
   REACQ_RETURN_IF_ERROR(stmt.Prepared("delete view"));
   stmt.Bind(1, object_id);

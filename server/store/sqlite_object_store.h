@@ -57,6 +57,11 @@ class SqliteObjectStore : public ObjectStore {
   Status InsertObject(const Object& object) override;
   Status InsertView(int64_t object_id, const View& view) override;
   Status DeleteView(int64_t object_id, int64_t view_id) override;
+  // One transaction: after a crash either the new view is stored and the old one gone, or
+  // neither.
+  Status ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id) override;
+  // From the object_id_counter table: deleting the newest object does not free its id.
+  StatusOr<int64_t> NextObjectId() override;
   Status DeleteObject(int64_t object_id) override;
   Status RenameObject(int64_t object_id, const std::string& new_name) override;
   Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
@@ -67,6 +72,8 @@ class SqliteObjectStore : public ObjectStore {
   const std::string& path() const { return path_; }
   // The journal mode SQLite reports ("wal").
   StatusOr<std::string> JournalMode();
+  // The value of a PRAGMA ("synchronous" is "2" for FULL), for tests and diagnostics.
+  StatusOr<std::string> Pragma(const std::string& name);
 
  private:
   SqliteObjectStore(std::string path, sqlite3* db, int lock_fd);
@@ -74,6 +81,7 @@ class SqliteObjectStore : public ObjectStore {
   // The *Locked helpers run inside a transaction with mutex_ held.
   Status InsertViewLocked(int64_t object_id, const View& view);
   Status CheckObjectExistsLocked(int64_t object_id);
+  Status DeleteViewLocked(int64_t object_id, int64_t view_id);
   Status UpsertLastSeenLocked(int64_t object_id, const LastSeen& seen);
   Status UpdateWorldLocked(int64_t object_id, const WorldEstimate& world);
 

@@ -657,6 +657,88 @@ TEST(EngineStoreTest, ObjectsAndAddedViewsSurviveARestart) {
   EXPECT_GT(t->object_id, id);
 }
 
+// A store whose view deletions and replacements fail while `fail` is set (a full disk, a
+// locked file).
+class FailingReplaceStore : public MemoryObjectStore {
+ public:
+  Status DeleteView(int64_t object_id, int64_t view_id) override {
+    if (fail) return Unavailable("injected: database is locked");
+    return MemoryObjectStore::DeleteView(object_id, view_id);
+  }
+  Status ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id) override {
+    if (fail) return Unavailable("injected: database is locked");
+    return MemoryObjectStore::ReplaceView(object_id, view, replaced_view_id);
+  }
+  bool fail = false;
+};
+
+std::vector<int64_t> ViewIds(const Object& o) {
+  std::vector<int64_t> ids;
+  for (const View& v : o.views) ids.push_back(v.id);
+  return ids;
+}
+
+// Issue 12: a replacement was InsertView then DeleteView; a failed DeleteView was only logged,
+// leaving max_views + 1 views on disk and memory diverged from it.
+TEST(EngineStoreTest, AFailedViewReplacementLeavesMemoryAndStoreAlike) {
+  FailingReplaceStore store;
+  EngineOptions options = EngineOptions::Defaults();
+  options.augmentation.max_views = 2;
+  auto engine = NewEngine(options, &store);
+  const int64_t id = TeachDefault(engine.get());
+  auto stored_ids = [&] {
+    StatusOr<std::vector<Object>> all = store.LoadAll();
+    EXPECT_OK(all);
+    return all.ok() && all->size() == 1 ? ViewIds((*all)[0]) : std::vector<int64_t>{};
+  };
+  const testing::Scene near = testing::MakeScene(Texture(), Gesture(), ObjectAt(1.6, 0));
+  for (int i = 0; i < 6; ++i) ASSERT_OK(engine->Detect(MakeFrame(near.image, i)));
+  ASSERT_EQ(ViewIds(*engine->GetObject(id)), (std::vector<int64_t>{1, 2}));
+  ASSERT_EQ(stored_ids(), (std::vector<int64_t>{1, 2}));
+  // Model full; a frame at 0.7x wants a view and must replace view 2, but the store fails.
+  const testing::Scene far = testing::MakeScene(Texture(), Gesture(), ObjectAt(0.7, 0));
+  store.fail = true;
+  int failed_attempts = 0;
+  for (int i = 0; i < 12; ++i) {
+    StatusOr<DetectResult> r = engine->Detect(MakeFrame(far.image, 100 + i));
+    ASSERT_OK(r);
+    EXPECT_TRUE(r->views_added.empty()) << "a view reported added although the store failed";
+    if (!r->detections.empty()) ++failed_attempts;
+    EXPECT_EQ(ViewIds(*engine->GetObject(id)), stored_ids()) << "frame " << i;
+  }
+  ASSERT_GT(failed_attempts, 5);
+  EXPECT_EQ(ViewIds(*engine->GetObject(id)), (std::vector<int64_t>{1, 2}));
+  // The store recovers: the replacement happens, in memory and on disk alike.
+  store.fail = false;
+  bool replaced = false;
+  for (int i = 0; i < 12 && !replaced; ++i) {
+    StatusOr<DetectResult> r = engine->Detect(MakeFrame(far.image, 200 + i));
+    ASSERT_OK(r);
+    for (const ViewAdded& a : r->views_added) replaced = replaced || a.replaced_view_id == 2;
+  }
+  ASSERT_TRUE(replaced);
+  const std::vector<int64_t> ids = ViewIds(*engine->GetObject(id));
+  EXPECT_EQ(ids.size(), 2u);
+  EXPECT_EQ(ids, stored_ids());
+  // Ids are never reused: the replacement got a new one.
+  EXPECT_GT(ids.back(), 2);
+}
+
+// Issue 12: the next object id was max(id) + 1 on load, so deleting the newest object and
+// restarting handed its id to the next new object.
+TEST(EngineStoreTest, ObjectIdsAreNotReusedAfterDeletingTheNewestAndRestarting) {
+  MemoryObjectStore store;
+  int64_t deleted = 0;
+  {
+    auto engine = NewEngine(EngineOptions::Defaults(), &store);
+    TeachDefault(engine.get(), "first");
+    deleted = TeachDefault(engine.get(), "second");
+    ASSERT_OK(engine->RemoveObject(deleted));
+  }
+  auto restarted = NewEngine(EngineOptions::Defaults(), &store);
+  EXPECT_GT(TeachDefault(restarted.get(), "third"), deleted);
+}
+
 // ---- Thread safety.
 
 TEST(EngineThreadTest, ConcurrentDetectsAgreeWithSerialResults) {

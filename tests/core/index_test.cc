@@ -3,12 +3,13 @@
 // as views are added, removed and the tree retrained.
 #include "core/matching/index.h"
 
-#include <iostream>
-#include <map>
-#include <vector>
-
 #include <gtest/gtest.h>
+
+#include <iostream>
+#include <limits>
+#include <map>
 #include <opencv2/core/utility.hpp>
+#include <vector>
 
 #include "core/features/features.h"
 #include "core/geometry/homography.h"
@@ -210,6 +211,51 @@ TEST(DescriptorIndexTest, RemovedViewsAreNotMatchedAndOthersAreUnchanged) {
   ASSERT_TRUE(readded.count(copy));
   ASSERT_TRUE(before.count(original));
   EXPECT_EQ(readded.at(copy).size(), before.at(original).size());
+}
+
+// Issue 12: global feature ids were uint32, growing with every added view and compacted only on
+// retraining; a full model under constant augmentation wraps them and correspondences then go
+// to the wrong view. Simulated: the ids start 5000 below 2^32, then one object's view is
+// replaced 40 times (about 30000 ids), with other objects' views indexed from before.
+TEST(DescriptorIndexTest, IdsDoNotWrapUnderConstantViewReplacement) {
+  const Database& db = TestDatabase();
+  DescriptorIndex index(Trained());
+  for (size_t k = 1; k < db.views.size(); ++k) {
+    index.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+  }
+  index.AddView(1, 1, db.views[0].descriptors);
+  ASSERT_TRUE(index.trained());
+  const auto reference = ByView(index.Match(db.frame.descriptors, Rule(), 1));
+  ASSERT_TRUE(reference.count({1, 1}));
+  const std::vector<Correspondence>& expected = reference.at({1, 1});
+  index.SetNextIdForTesting(std::numeric_limits<uint32_t>::max() - 5000);
+  const size_t views = index.num_views();
+  for (int64_t v = 2; v <= 41; ++v) {
+    index.AddView(1, v, db.views[0].descriptors);
+    index.RemoveView(1, v - 1);
+    ASSERT_EQ(index.num_views(), views);
+    const auto now = ByView(index.Match(db.frame.descriptors, Rule(), 1));
+    for (const auto& [key, c] : now) {
+      if (key.first == 1) {
+        EXPECT_EQ(key.second, v) << "a replaced view matched";
+      }
+    }
+    ASSERT_TRUE(now.count({1, v})) << "view " << v << " lost its correspondences";
+    const std::vector<Correspondence>& got = now.at({1, v});
+    ASSERT_EQ(got.size(), expected.size()) << "view " << v;
+    for (size_t i = 0; i < got.size(); ++i) {
+      EXPECT_EQ(got[i].view_index, expected[i].view_index);
+      EXPECT_EQ(got[i].frame_index, expected[i].frame_index);
+    }
+    // Other objects keep exactly their correspondences.
+    for (const auto& [key, c] : reference) {
+      if (key.first != 1) {
+        EXPECT_EQ(now.count(key) ? now.at(key).size() : 0u, c.size());
+      }
+    }
+  }
+  // Dead slots do not pile up either.
+  EXPECT_LE(index.num_slots(), 2 * views + 66);
 }
 
 TEST(DescriptorIndexTest, BulkLoadTrainsOnceAtTheEnd) {

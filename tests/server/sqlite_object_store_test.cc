@@ -11,6 +11,7 @@
 #include <filesystem>
 #include <fstream>
 
+#include "core/engine/reacquirer.h"
 #include "tests/server/test_util.h"
 
 namespace reacq {
@@ -387,6 +388,93 @@ TEST(SqliteObjectStore, AcknowledgedWritesSurviveAKilledProcess) {
   ASSERT_EQ(loaded->size(), 5u);
   EXPECT_EQ((*loaded)[0].views.size(), 3u);
   EXPECT_EQ((*loaded)[4].name, "object 5");
+}
+
+std::vector<int64_t> StoredViewIds(SqliteObjectStore* store, int64_t object_id) {
+  std::vector<int64_t> ids;
+  auto loaded = store->LoadAll();
+  EXPECT_TRUE(loaded.ok()) << loaded.status().ToString();
+  if (!loaded.ok()) return ids;
+  for (const Object& o : *loaded) {
+    if (o.id != object_id) continue;
+    for (const View& v : o.views) ids.push_back(v.id);
+  }
+  return ids;
+}
+
+// Issue 12: a replacement was InsertView then DeleteView, two transactions; a crash or a failed
+// delete between them left max_views + 1 views.
+TEST(SqliteObjectStore, ReplaceViewIsOneTransaction) {
+  TempDir dir;
+  auto store = OpenOrDie(dir.File("objects.db"));
+  ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 2)).ok());
+  // The delete half fails (no view 9): the insert half is rolled back with it.
+  Status missing = store->ReplaceView(1, MakeView(3, 40, 5, false), 9);
+  EXPECT_EQ(missing.code(), StatusCode::kNotFound) << missing.ToString();
+  EXPECT_EQ(StoredViewIds(store.get(), 1), (std::vector<int64_t>{1, 2}));
+  // The insert half fails (view 2 exists): nothing is deleted.
+  Status duplicate = store->ReplaceView(1, MakeView(2, 40, 5, false), 1);
+  EXPECT_EQ(duplicate.code(), StatusCode::kAlreadyExists) << duplicate.ToString();
+  EXPECT_EQ(StoredViewIds(store.get(), 1), (std::vector<int64_t>{1, 2}));
+  ASSERT_TRUE(store->ReplaceView(1, MakeView(3, 40, 5, false), 2).ok());
+  EXPECT_EQ(StoredViewIds(store.get(), 1), (std::vector<int64_t>{1, 3}));
+  EXPECT_EQ(store->ReplaceView(7, MakeView(4, 40, 5, false), 1).code(), StatusCode::kNotFound);
+}
+
+// Issue 12: the kill -9 tests cannot tell synchronous=FULL from OFF (SIGKILL keeps the page
+// cache), so the settings that make an acknowledged write survive a power loss are asserted.
+TEST(SqliteObjectStore, DurabilityIsWalWithSynchronousFull) {
+  TempDir dir;
+  auto store = OpenOrDie(dir.File("objects.db"));
+  EXPECT_EQ(*store->JournalMode(), "wal");
+  EXPECT_EQ(*store->Pragma("synchronous"), "2");  // 0 OFF, 1 NORMAL, 2 FULL, 3 EXTRA
+  EXPECT_EQ(*store->Pragma("foreign_keys"), "1");
+  store.reset();
+  auto reopened = OpenOrDie(dir.File("objects.db"));  // per connection: set again on open
+  EXPECT_EQ(*reopened->Pragma("synchronous"), "2");
+  EXPECT_EQ(*reopened->JournalMode(), "wal");
+}
+
+// Issue 12: the next id on load was max(id) + 1, so deleting the newest object and restarting
+// handed its id to the next new object while a planner or tablet may still hold the old one.
+TEST(SqliteObjectStore, ObjectIdsAreNeverReusedAcrossARestart) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  {
+    auto store = OpenOrDie(path);
+    EXPECT_EQ(*store->NextObjectId(), 1);
+    ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
+    ASSERT_TRUE(store->InsertObject(MakeObject(2, "cup", 1)).ok());
+    ASSERT_TRUE(store->DeleteObject(2).ok());
+    EXPECT_EQ(*store->NextObjectId(), 3);
+  }
+  auto store = OpenOrDie(path);
+  EXPECT_EQ(*store->NextObjectId(), 3);
+  Status reused = store->InsertObject(MakeObject(2, "other cup", 1));
+  EXPECT_EQ(reused.code(), StatusCode::kAlreadyExists);
+  EXPECT_THAT(reused.message(), HasSubstr("never reused"));
+  // Through the engine: a restarted engine gives the next object id 3, not 2.
+  StatusOr<std::unique_ptr<Reacquirer>> engine =
+      Reacquirer::Create(EngineOptions::Defaults(), store.get());
+  ASSERT_TRUE(engine.ok()) << engine.status().ToString();
+  Frame frame;
+  frame.image = testing::LoadSample("box.png");
+  StatusOr<TeachResult> taught = (*engine)->Teach(frame, testing::BoxGesture(), "new box");
+  ASSERT_TRUE(taught.ok()) << taught.status().ToString();
+  EXPECT_EQ(taught->object_id, 3);
+}
+
+// A schema-1 file written before the counter existed gets it, from its largest id.
+TEST(SqliteObjectStore, TheIdCounterIsAddedToOlderFiles) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  {
+    auto store = OpenOrDie(path);
+    ASSERT_TRUE(store->InsertObject(MakeObject(4, "box", 1)).ok());
+  }
+  ExecRaw(path, "DROP TABLE object_id_counter");
+  auto store = OpenOrDie(path);
+  EXPECT_EQ(*store->NextObjectId(), 5);
 }
 
 TEST(DefaultDatabasePath, FollowsXdgThenHome) {

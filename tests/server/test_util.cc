@@ -270,6 +270,15 @@ Status RecordingStore::InsertView(int64_t object_id, const View& view) {
   return s;
 }
 
+Status RecordingStore::ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id) {
+  Status s = inner_.ReplaceView(object_id, view, replaced_view_id);
+  if (s.ok()) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    views_.emplace_back(object_id, view.id);
+  }
+  return s;
+}
+
 bool RecordingStore::HasView(int64_t object_id, int64_t view_id) const {
   std::lock_guard<std::mutex> lock(mutex_);
   for (const auto& [o, v] : views_) {

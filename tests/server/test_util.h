@@ -77,6 +77,8 @@ class RecordingStore : public ObjectStore {
   Status DeleteView(int64_t object_id, int64_t view_id) override {
     return inner_.DeleteView(object_id, view_id);
   }
+  Status ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id) override;
+  StatusOr<int64_t> NextObjectId() override { return inner_.NextObjectId(); }
   Status DeleteObject(int64_t object_id) override { return inner_.DeleteObject(object_id); }
   Status RenameObject(int64_t object_id, const std::string& new_name) override {
     return inner_.RenameObject(object_id, new_name);
