@@ -15,4 +15,7 @@ BUILD_DIR=${REACQ_BUILD_DIR:-build}
 JOBS=${REACQ_JOBS:-$(nproc)}
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release -DREACQ_WERROR=ON
 cmake --build "$BUILD_DIR" -j "$JOBS"
-ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 "$@"
+# Tests labelled `long` (e.g. the 100-trial crash injection) run only with REACQ_LONG=1.
+LONG_ARGS=(-LE '^long$')
+if [ "${REACQ_LONG:-0}" = 1 ]; then LONG_ARGS=(); fi
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 "${LONG_ARGS[@]}" "$@"

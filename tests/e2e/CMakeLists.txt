@@ -16,3 +16,15 @@ target_compile_definitions(reacq_e2e_test PRIVATE
   REACQCTL_BIN="$<TARGET_FILE:reacqctl>"
   REACQ_MAKE_WARPS_BIN="$<TARGET_FILE:reacq-make-warps>")
 add_dependencies(reacq_e2e_test reacq-server reacqctl reacq-make-warps)
+
+# Crash injection: kill -9 at random moments during teach/augmentation/rename/delete. 8 trials
+# in the default run; the entry labelled `long` runs 100 (scripts/test.sh skips `long` unless
+# REACQ_LONG=1).
+reacq_test(reacq_crash_e2e_test SOURCES crash_e2e_test.cc
+  DEPS reacq_server_testutil SQLite::SQLite3 LABELS e2e)
+target_compile_definitions(reacq_crash_e2e_test PRIVATE
+  REACQ_SERVER_BIN="$<TARGET_FILE:reacq-server>")
+add_dependencies(reacq_crash_e2e_test reacq-server)
+add_test(NAME crash_e2e_100_trials COMMAND reacq_crash_e2e_test)
+set_tests_properties(crash_e2e_100_trials PROPERTIES LABELS long ENVIRONMENT REACQ_CRASH_TRIALS=100
+  TIMEOUT 3600)
