@@ -113,6 +113,14 @@ const std::map<std::string, LimitSetter>& LimitSetters() {
        [](ServerLimits* l, const std::string& v, const std::string& w) {
          return SetInt(&l->watch_jpeg_quality, v, w);
        }},
+      {"max_concurrent_teach",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt(&l->max_concurrent_teach, v, w);
+       }},
+      {"max_queued_bytes",
+       [](ServerLimits* l, const std::string& v, const std::string& w) {
+         return SetInt64(&l->max_queued_bytes, v, w);
+       }},
   };
   return *table;
 }
@@ -421,7 +429,9 @@ std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine
       << "frame_cache_per_camera = " << l.frame_cache_per_camera << "\n"
       << "frame_cache_bytes = " << l.frame_cache_bytes << "\n"
       << "workers = " << l.workers << "\n"
-      << "watch_jpeg_quality = " << l.watch_jpeg_quality << "\n\n"
+      << "watch_jpeg_quality = " << l.watch_jpeg_quality << "\n"
+      << "max_concurrent_teach = " << l.max_concurrent_teach << "\n"
+      << "max_queued_bytes = " << l.max_queued_bytes << "\n\n"
       << "[engine]\n"
       << "preset = " << config.preset << "\n";
   for (const OptionInfo& info : DescribeOptions()) {

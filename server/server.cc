@@ -5,6 +5,7 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <mutex>
@@ -46,7 +47,27 @@ Status ServerLimits::Check() const {
   REACQ_RETURN_IF_ERROR(CheckRange("frame_cache_bytes", frame_cache_bytes, 0, int64_t{1} << 40));
   REACQ_RETURN_IF_ERROR(CheckRange("workers", workers, 0, 1024));
   REACQ_RETURN_IF_ERROR(CheckRange("watch_jpeg_quality", watch_jpeg_quality, 1, 100));
+  REACQ_RETURN_IF_ERROR(CheckRange("max_concurrent_teach", max_concurrent_teach, 1, 1024));
+  REACQ_RETURN_IF_ERROR(
+      CheckRange("max_queued_bytes", max_queued_bytes, 1024 * 1024, int64_t{1} << 40));
   return Status::Ok();
+}
+
+int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engine, int workers,
+                          int64_t stored_keypoints, int64_t typical_request_bytes) {
+  const double w = limits.max_image_width_px, h = limits.max_image_height_px;
+  const int side = engine.features.max_working_side_px;
+  const double scale = side > 0 && std::max(w, h) > side ? side / std::max(w, h) : 1.0;
+  const double working_pixels = w * scale * h * scale;
+  const double per_worker = w * h * 5 + kSiftBytesPerWorkingPixel * working_pixels;
+  const double request = typical_request_bytes > 0
+                             ? std::min<double>(typical_request_bytes, limits.max_message_bytes)
+                             : static_cast<double>(limits.max_message_bytes);
+  const double total =
+      kBaseBytes + workers * per_worker + static_cast<double>(limits.max_queued_bytes) +
+      (limits.max_detect_streams + limits.max_concurrent_teach) * request +
+      static_cast<double>(limits.frame_cache_bytes) + 450.0 * static_cast<double>(stored_keypoints);
+  return static_cast<int64_t>(total);
 }
 
 struct ReacqServer::Impl {

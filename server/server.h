@@ -27,8 +27,34 @@ struct ServerLimits {
   int64_t frame_cache_bytes = 256 * 1024 * 1024;  // all cameras together, decoded pixels
   int workers = 0;                                // threads processing frames; 0 = one per CPU core
   int watch_jpeg_quality = 80;                    // of the frames sent to Watch streams, 1..100
+  // Teach calls admitted at once (running on the worker pool or waiting for it); more get
+  // RESOURCE_EXHAUSTED. Teach runs on the same pool as frames, so at most `workers` SIFT
+  // extractions run at once whatever the load.
+  int max_concurrent_teach = 2;
+  // Frames waiting in all Detect streams' queues together, bytes of their requests; a frame
+  // that would exceed it drops its stream's oldest waiting frame, or itself (counted as dropped).
+  int64_t max_queued_bytes = 256 * 1024 * 1024;
   Status Check() const;
 };
+
+// The documented worst case of the server's resident memory, bytes, as a formula of the limits
+// (docs/MEMORY.md; GetServerInfo reports it as limits.memory_bound_bytes):
+//   kBaseBytes                                  binary, libraries, gRPC, allocator arenas
+// + workers x (decoded frame + SIFT at the working size)
+//       decoded frame = W x H x 5 (BGR + grey + the working copy), W x H = max image size
+//       SIFT          = kSiftBytesPerWorkingPixel x working pixels, working pixels = the max
+//                       image size scaled so that its longer side is max_working_side_px
+// + max_queued_bytes                            requests waiting in the Detect queues
+// + (max_detect_streams + max_concurrent_teach) x request in flight (being received or
+//       processed), each <= max_message_bytes; counted at `typical_request_bytes` when given
+// + frame_cache_bytes                           decoded frames kept for Teach by reference
+// + stored model bytes                          ~ 450 B per stored keypoint (descriptor,
+//                                               points, index copy)
+// `typical_request_bytes` = 0 counts every request at max_message_bytes (the true worst case).
+inline constexpr int64_t kBaseBytes = 160LL * 1024 * 1024;
+inline constexpr int64_t kSiftBytesPerWorkingPixel = 240;  // measured: 384 MB at 1600x1200
+int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engine, int workers,
+                          int64_t stored_keypoints, int64_t typical_request_bytes = 0);
 
 struct ServerOptions {
   std::string listen_address = "127.0.0.1:50051";  // host:port; port 0 = any free port

@@ -7,6 +7,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <deque>
+#include <future>
 #include <map>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
@@ -95,6 +96,8 @@ struct ServiceState {
   WatchHub hub;
   const int64_t started_ns;
   std::atomic<uint64_t> next_frame_id{1};
+  std::atomic<int64_t> queued_bytes{0};  // all Detect streams' waiting frames, request bytes
+  std::atomic<int> teaching{0};          // Teach calls admitted (running or waiting)
   std::atomic<uint64_t> next_stream_id{1};
 
   mutable std::mutex stats_mutex;
@@ -144,15 +147,24 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
         // A deadline or a cancellation also ends the reads, maybe before OnCancel runs.
         if (context_->IsCancelled()) CancelLocked();
       } else if (!finish_decided_ && !cancelled_ && error_.ok()) {
-        if (static_cast<int>(queue_.size()) >= state_->options.limits.queue_depth) {
-          queue_.pop_front();  // drop the oldest waiting frame, never the stream
-          ++dropped_since_response_;
-          ++dropped_total_;
-          state_->UpdateStats([](ServerStats& s) { ++s.frames_dropped; });
+        const int64_t bytes = static_cast<int64_t>(request_.frame().ByteSizeLong());
+        const int64_t budget = state_->options.limits.max_queued_bytes;
+        // Drop the oldest waiting frame, never the stream: over the queue depth, or while all
+        // streams' waiting frames together would exceed max_queued_bytes.
+        while (!queue_.empty() &&
+               (static_cast<int>(queue_.size()) >= state_->options.limits.queue_depth ||
+                state_->queued_bytes.load() + bytes > budget)) {
+          PopFrontLocked();
+          CountDropLocked();
         }
-        queue_.push_back(Pending{std::move(*request_.mutable_frame()), NowNs()});
-        request_.Clear();
         ++received_;
+        if (state_->queued_bytes.load() + bytes > budget) {
+          CountDropLocked();  // other streams hold the budget: this frame is the one dropped
+        } else {
+          state_->queued_bytes += bytes;
+          queue_.push_back(Pending{std::move(*request_.mutable_frame()), NowNs(), bytes});
+        }
+        request_.Clear();
         const int queued = static_cast<int>(queue_.size());
         state_->UpdateStats([queued](ServerStats& s) {
           ++s.frames_received;
@@ -202,7 +214,21 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
   struct Pending {
     v1::Frame frame;
     int64_t receive_ns = 0;
+    int64_t bytes = 0;  // counted in state_->queued_bytes while queued
   };
+
+  void PopFrontLocked() {
+    state_->queued_bytes -= queue_.front().bytes;
+    queue_.pop_front();
+  }
+  void ClearQueueLocked() {
+    while (!queue_.empty()) PopFrontLocked();
+  }
+  void CountDropLocked() {
+    ++dropped_since_response_;
+    ++dropped_total_;
+    state_->UpdateStats([](ServerStats& s) { ++s.frames_dropped; });
+  }
   struct Actions {
     bool post = false;
     bool write = false;
@@ -211,7 +237,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
 
   void CancelLocked() {
     cancelled_ = true;
-    queue_.clear();
+    ClearQueueLocked();
     ready_.reset();
   }
 
@@ -263,7 +289,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
         actions = DecideLocked();  // nothing to process; e.g. finish
       } else {
         pending = std::move(queue_.front());
-        queue_.pop_front();
+        PopFrontLocked();
         have_frame = true;
       }
     }
@@ -296,7 +322,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
       scheduled_ = false;
       if (!status.ok()) {
         error_ = status;
-        queue_.clear();
+        ClearQueueLocked();
       } else if (!cancelled_) {
         ++processed_;
         response.set_frames_dropped(dropped_since_response_);
@@ -746,7 +772,22 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
         MsSince(t0));
     return Status::Ok();
   };
-  const Status status = CatchFaults("teach", teach);
+  Status status;
+  const int limit = state_->options.limits.max_concurrent_teach;
+  const int admitted = state_->teaching.fetch_add(1);
+  if (admitted >= limit) {
+    status = ResourceExhausted("too many concurrent Teach calls: " + std::to_string(admitted) +
+                               " running or waiting, the limit is " + std::to_string(limit) +
+                               " (--max-concurrent-teach); retry shortly");
+  } else {
+    // On the worker pool, so that frames and teaches together run at most `workers` SIFT
+    // extractions at once; this gRPC thread waits for it.
+    std::promise<Status> done;
+    std::future<Status> result = done.get_future();
+    state_->pool.Post([&] { done.set_value(CatchFaults("teach", teach)); });
+    status = result.get();
+  }
+  --state_->teaching;
   if (!status.ok()) {
     spdlog::warn("teach refused: name=\"{}\" peer={} error=\"{}\"", ForLog(request->name()),
                  context->peer(), ForLog(status.ToString()));
@@ -877,6 +918,14 @@ grpc::Status ReacquisitionService::GetServerInfo(grpc::ServerContext* /*context*
   limits->set_max_message_bytes(l.max_message_bytes);
   limits->set_frame_cache_per_camera(l.frame_cache_per_camera);
   limits->set_workers(state_->pool.num_threads());
+  limits->set_max_concurrent_teach(l.max_concurrent_teach);
+  limits->set_max_queued_bytes(l.max_queued_bytes);
+  limits->set_frame_cache_bytes(l.frame_cache_bytes);
+  limits->set_max_working_side_px(engine_options.features.max_working_side_px);
+  limits->set_max_frame_keypoints(engine_options.features.max_features);
+  limits->set_max_view_keypoints(engine_options.features.max_view_keypoints);
+  limits->set_memory_bound_bytes(WorstCaseRssBytes(l, engine_options, state_->pool.num_threads(),
+                                                   state_->engine->num_keypoints()));
   const ServerStats s = stats();
   response->set_active_detect_streams(s.active_detect_streams);
   response->set_active_watch_streams(s.active_watch_streams);

@@ -173,10 +173,9 @@ Entry TopIntEntry(const char* name, const char* description, int EngineOptions::
 const std::vector<Entry>& Table() {
   static const std::vector<Entry> table = {
       IntEntry("N", "RANSAC iterations", &EngineOptions::ransac, &RansacOptions::num_iterations),
-      DoubleEntry("s_min", "minimum descriptor dot product for a match",
-                  &EngineOptions::matching, &MatchOptions::min_similarity),
-      DoubleEntry("ratio",
-                  "distinctiveness: best/second-best descriptor distance ratio (1 = off)",
+      DoubleEntry("s_min", "minimum descriptor dot product for a match", &EngineOptions::matching,
+                  &MatchOptions::min_similarity),
+      DoubleEntry("ratio", "distinctiveness: best/second-best descriptor distance ratio (1 = off)",
                   &EngineOptions::matching, &MatchOptions::max_distance_ratio),
       DoubleEntry("t_d", "RANSAC inlier distance, px", &EngineOptions::ransac,
                   &RansacOptions::inlier_threshold_px),
@@ -223,8 +222,12 @@ const std::vector<Entry>& Table() {
          return ParseDouble(v, &o->reasoning.sanity.max_depth_ratio);
        }},
       {"augmentation", "grow models with new views (false = single view, the paper's ablation)",
-       [](const EngineOptions& o) { return std::string(o.augmentation.enabled ? "true" : "false"); },
-       [](EngineOptions* o, const std::string& v) { return ParseBool(v, &o->augmentation.enabled); }},
+       [](const EngineOptions& o) {
+         return std::string(o.augmentation.enabled ? "true" : "false");
+       },
+       [](EngineOptions* o, const std::string& v) {
+         return ParseBool(v, &o->augmentation.enabled);
+       }},
       DoubleEntry("h_min", "minimum scale change for a new view", &EngineOptions::augmentation,
                   &AugmentationOptions::h_min),
       DoubleEntry("d_min", "minimum robot displacement for a new view, m",
@@ -237,8 +240,14 @@ const std::vector<Entry>& Table() {
                   &EngineOptions::augmentation, &AugmentationOptions::t_c_augment),
       IntEntry("max_views", "views per model (when full the most scale-redundant is replaced)",
                &EngineOptions::augmentation, &AugmentationOptions::max_views),
-      IntEntry("max_features", "SIFT keypoints kept per frame (0 = all)",
+      IntEntry("max_features", "SIFT keypoints kept per frame, the strongest (0 = all)",
                &EngineOptions::features, &FeatureOptions::max_features),
+      IntEntry("max_view_keypoints", "keypoints kept per view, the strongest (0 = all)",
+               &EngineOptions::features, &FeatureOptions::max_view_keypoints),
+      IntEntry("max_working_side_px",
+               "frames with a longer side above this are downscaled to it for extraction; "
+               "results stay in the frame's pixels (0 = off)",
+               &EngineOptions::features, &FeatureOptions::max_working_side_px),
       IntEntry("octave_layers", "SIFT scales per octave", &EngineOptions::features,
                &FeatureOptions::octave_layers),
       DoubleEntry("contrast_threshold", "SIFT contrast threshold", &EngineOptions::features,
@@ -261,8 +270,9 @@ const std::vector<Entry>& Table() {
                   &EngineOptions::min_correspondences),
       IntEntry("index_leaves_checked", "index: tree leaves visited per frame feature",
                &EngineOptions::index, &IndexOptions::leaves_checked),
-      IntEntry("index_min_descriptors", "index: below this many view descriptors search exhaustively",
-               &EngineOptions::index, &IndexOptions::min_descriptors),
+      IntEntry("index_min_descriptors",
+               "index: below this many view descriptors search exhaustively", &EngineOptions::index,
+               &IndexOptions::min_descriptors),
       IntEntry("index_branching", "index: children per tree node", &EngineOptions::index,
                &IndexOptions::branching),
       IntEntry("index_depth", "index: tree depth", &EngineOptions::index, &IndexOptions::depth),

@@ -538,4 +538,13 @@ int Reacquirer::num_views() const {
   return n;
 }
 
+int64_t Reacquirer::num_keypoints() const {
+  std::shared_lock lock(mutex_);
+  int64_t n = 0;
+  for (const auto& [id, e] : objects_) {
+    for (const View& v : e->object.views) n += v.num_keypoints();
+  }
+  return n;
+}
+
 }  // namespace reacq

@@ -104,6 +104,7 @@ class Reacquirer {
   Status RemoveObject(int64_t id);
   int num_objects() const;
   int num_views() const;
+  int64_t num_keypoints() const;  // over every view of every object
 
  private:
   struct Entry;

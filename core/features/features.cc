@@ -1,11 +1,11 @@
 #include "core/features/features.h"
 
+#include <algorithm>
 #include <cmath>
-#include <sstream>
-
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 namespace reacq {
 
@@ -32,6 +32,14 @@ Status FeatureOptions::Check() const {
     std::ostringstream m;
     m << "features.sigma = " << sigma << " must be in (0, 10)";
     return InvalidArgument(m.str());
+  }
+  if (max_view_keypoints < 0) {
+    return InvalidArgument("features.max_view_keypoints = " + std::to_string(max_view_keypoints) +
+                           " must be >= 0 (0 = all)");
+  }
+  if (max_working_side_px != 0 && max_working_side_px < 64) {
+    return InvalidArgument("features.max_working_side_px = " + std::to_string(max_working_side_px) +
+                           " must be 0 (off) or >= 64");
   }
   if (upsample_below_px < 0) {
     return InvalidArgument("features.upsample_below_px = " + std::to_string(upsample_below_px) +
@@ -91,11 +99,20 @@ StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions&
         gray.convertTo(input, CV_8U, gain, -gain * lo);
       }
     }
-    double factor = 1.0;
-    if (options.upsample_below_px > 0 &&
-        std::max(gray.cols, gray.rows) < options.upsample_below_px) {
+    double factor = 1.0;  // working px per frame px (x; y the same but for rounding)
+    double factor_y = 1.0;
+    const int long_side = std::max(gray.cols, gray.rows);
+    if (options.upsample_below_px > 0 && long_side < options.upsample_below_px) {
       cv::resize(cv::Mat(input), input, cv::Size(), 2.0, 2.0, cv::INTER_LINEAR);
-      factor = 2.0;
+      factor = factor_y = 2.0;
+    } else if (options.max_working_side_px > 0 && long_side > options.max_working_side_px) {
+      factor = static_cast<double>(options.max_working_side_px) / long_side;
+      const cv::Size working(std::max(1, static_cast<int>(std::lround(gray.cols * factor))),
+                             std::max(1, static_cast<int>(std::lround(gray.rows * factor))));
+      cv::resize(cv::Mat(input), input, working, 0, 0, cv::INTER_AREA);
+      // The exact ratio per axis after rounding (cv::resize maps pixel centres with it).
+      factor = static_cast<double>(working.width) / gray.cols;
+      factor_y = static_cast<double>(working.height) / gray.rows;
     }
     cv::Ptr<cv::SIFT> sift =
         cv::SIFT::create(options.max_features, options.octave_layers, options.contrast_threshold,
@@ -105,6 +122,8 @@ StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions&
     sift->detectAndCompute(input, cv::noArray(), keypoints, descriptors);
     out.points.reserve(keypoints.size());
     out.scales.reserve(keypoints.size());
+    out.responses.reserve(keypoints.size());
+    out.max_view_keypoints = options.max_view_keypoints;
     for (const auto& k : keypoints) {
       // OpenCV's SIFT doubles the image internally (first octave -1, bilinear resize) and halves
       // the positions it finds there, which shifts every keypoint by +0.25 px: undo it
@@ -113,8 +132,9 @@ StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions&
       const double x_in = k.pt.x - kSiftUpscaleBiasPx;
       const double y_in = k.pt.y - kSiftUpscaleBiasPx;
       // Pixel centres: x_in = (x_orig + 0.5) * factor - 0.5 for cv::resize.
-      out.points.emplace_back((x_in + 0.5) / factor - 0.5, (y_in + 0.5) / factor - 0.5);
+      out.points.emplace_back((x_in + 0.5) / factor - 0.5, (y_in + 0.5) / factor_y - 0.5);
       out.scales.push_back(static_cast<float>(k.size / factor));
+      out.responses.push_back(k.response);
     }
     if (descriptors.empty()) descriptors = cv::Mat(0, kDescriptorSize, CV_8U);
     if (descriptors.type() != CV_8U) descriptors.convertTo(descriptors, CV_8U);
@@ -136,6 +156,21 @@ std::vector<int> KeypointsInPolygon(const FeatureSet& features, const Polygon& p
     }
     if (PointInPolygon(polygon, p)) indices.push_back(i);
   }
+  const size_t cap = static_cast<size_t>(std::max(0, features.max_view_keypoints));
+  if (cap > 0 && indices.size() > cap &&
+      features.responses.size() == static_cast<size_t>(features.size())) {
+    // The strongest `cap`, ties broken by index (deterministic), returned in index order.
+    std::nth_element(indices.begin(), indices.begin() + static_cast<std::ptrdiff_t>(cap),
+                     indices.end(), [&](int a, int b) {
+                       const float ra = features.responses[static_cast<size_t>(a)];
+                       const float rb = features.responses[static_cast<size_t>(b)];
+                       return ra != rb ? ra > rb : a < b;
+                     });
+    indices.resize(cap);
+    std::sort(indices.begin(), indices.end());
+  } else if (cap > 0 && indices.size() > cap) {
+    indices.resize(cap);
+  }
   return indices;
 }
 
@@ -143,6 +178,9 @@ FeatureSet SelectFeatures(const FeatureSet& features, const std::vector<int>& in
   FeatureSet out;
   out.image_width = features.image_width;
   out.image_height = features.image_height;
+  out.max_view_keypoints = features.max_view_keypoints;
+  const bool with_responses = features.responses.size() == features.points.size();
+  if (with_responses) out.responses.reserve(indices.size());
   out.points.reserve(indices.size());
   out.scales.reserve(indices.size());
   out.descriptors = cv::Mat(static_cast<int>(indices.size()), kDescriptorSize, CV_8U);
@@ -150,6 +188,7 @@ FeatureSet SelectFeatures(const FeatureSet& features, const std::vector<int>& in
     const int i = indices[r];
     out.points.push_back(features.points[i]);
     out.scales.push_back(features.scales.empty() ? 0.f : features.scales[i]);
+    if (with_responses) out.responses.push_back(features.responses[i]);
     features.descriptors.row(i).copyTo(out.descriptors.row(static_cast<int>(r)));
   }
   return out;

@@ -15,7 +15,16 @@ namespace reacq {
 constexpr int kDescriptorSize = 128;
 
 struct FeatureOptions {
-  int max_features = 0;             // 0 = keep all; else the strongest max_features
+  // Keypoints kept per frame, the strongest (SIFT response); 0 = all. Bounds the cost of
+  // matching a frame and, since a view is a frame's keypoints inside a gesture, of every view.
+  int max_features = 8000;
+  // Keypoints kept per view (KeypointsInPolygon), the strongest; 0 = all.
+  int max_view_keypoints = 4000;
+  // Frames whose longer side is above this many px are downscaled to it (area interpolation)
+  // before SIFT, and keypoint positions and sizes reported in the frame's own pixels: SIFT's
+  // scale space costs about 60 bytes per pixel (a 4096x4096 frame peaked at 3.9 GB), and a
+  // working side of 1600 px bounds it to ~0.2 GB per extraction at a 4:3 frame. 0 = off.
+  int max_working_side_px = 1600;
   int octave_layers = 3;            // SIFT scales per octave
   double contrast_threshold = 0.04;  // SIFT DoG contrast threshold (lower = more keypoints)
   double edge_threshold = 10.0;      // SIFT edge response threshold
@@ -33,6 +42,8 @@ struct FeatureOptions {
 struct FeatureSet {
   std::vector<cv::Point2d> points;  // keypoint positions, px, as observed (distorted)
   std::vector<float> scales;        // keypoint size, px (SIFT diameter)
+  std::vector<float> responses;     // SIFT response (strength); may be empty (all equal)
+  int max_view_keypoints = 0;       // from FeatureOptions; KeypointsInPolygon keeps at most this
   cv::Mat descriptors;              // N x 128, CV_8U
   int image_width = 0;
   int image_height = 0;
@@ -42,7 +53,8 @@ struct FeatureSet {
 // Converts colour to grey, runs SIFT. An empty image is INVALID_ARGUMENT.
 StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions& options);
 
-// Indices of the keypoints strictly inside `polygon`.
+// Indices of the keypoints strictly inside `polygon`, in increasing order; at most
+// features.max_view_keypoints of them (when > 0), the strongest by response.
 std::vector<int> KeypointsInPolygon(const FeatureSet& features, const Polygon& polygon);
 // The subset of `features` at `indices`, in that order.
 FeatureSet SelectFeatures(const FeatureSet& features, const std::vector<int>& indices);

@@ -2,16 +2,18 @@
 // gesture, descriptor normalisation, image decoding.
 #include "core/features/features.h"
 
-#include <algorithm>
-#include <cmath>
-#include <functional>
-#include <string>
-#include <vector>
-
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <functional>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <string>
+#include <vector>
 
 #include "tests/testlib/status_matchers.h"
 #include "tests/testlib/synthetic_scene.h"
@@ -205,6 +207,95 @@ TEST(KeypointGeometryTest, UpsampledSmallFramesReportOriginalPixelCoordinates) {
   ASSERT_GT(r.n, 50);
   EXPECT_LT(std::abs(r.mean.x), 0.1) << r.mean;
   EXPECT_LT(std::abs(r.mean.y), 0.1) << r.mean;
+}
+
+int64_t PeakRssKb() {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind("VmHWM:", 0) == 0) return std::stoll(line.substr(6));
+  }
+  return -1;
+}
+
+// Issue 12: a 4096x4096 textured frame peaked at 3.9 GB in SIFT. Frames above the working side
+// are extracted downscaled, and the results are in the frame's own pixels: exactly the
+// keypoints of the downscaled frame, mapped back through the pixel centres.
+TEST(KeypointGeometryTest, LargeFramesAreExtractedAtTheWorkingSideInFramePixels) {
+  const cv::Mat frame = Texture(3200, 2400, 8);
+  FeatureOptions o;
+  ASSERT_EQ(o.max_working_side_px, 1600);  // the documented default
+  o.max_features = 0;
+  std::ofstream("/proc/self/clear_refs") << "5";
+  const int64_t before_kb = PeakRssKb();
+  StatusOr<FeatureSet> big = ExtractFeatures(frame, o);
+  const int64_t growth_mb = (PeakRssKb() - before_kb) / 1024;
+  ASSERT_OK(big);
+  std::printf("3200x2400 frame: %d keypoints, peak RSS growth %lld MB\n", big->size(),
+              static_cast<long long>(growth_mb));
+  EXPECT_LT(growth_mb, 600);  // at full size SIFT needs ~1.9 GB here
+  EXPECT_EQ(big->image_width, 3200);
+  EXPECT_EQ(big->image_height, 2400);
+  cv::Mat gray = frame, half;
+  if (frame.channels() == 3) cv::cvtColor(frame, gray, cv::COLOR_BGR2GRAY);
+  cv::resize(gray, half, cv::Size(1600, 1200), 0, 0, cv::INTER_AREA);
+  o.max_working_side_px = 0;
+  StatusOr<FeatureSet> small = ExtractFeatures(half, o);
+  ASSERT_OK(small);
+  ASSERT_EQ(big->size(), small->size());
+  ASSERT_GT(big->size(), 1000);
+  for (int i = 0; i < big->size(); ++i) {
+    EXPECT_NEAR(big->points[i].x, (small->points[i].x + 0.5) * 2.0 - 0.5, 1e-9);
+    EXPECT_NEAR(big->points[i].y, (small->points[i].y + 0.5) * 2.0 - 0.5, 1e-9);
+    EXPECT_FLOAT_EQ(big->scales[i], small->scales[i] * 2.f);
+  }
+  EXPECT_EQ(cv::norm(big->descriptors, small->descriptors, cv::NORM_L1), 0.0);
+}
+
+TEST(ExtractFeaturesTest, TheDefaultsCapKeypointsPerFrameKeepingTheStrongest) {
+  FeatureOptions o;
+  EXPECT_EQ(o.max_features, 8000);  // documented in features.h and core/engine/options.cc
+  EXPECT_EQ(o.max_view_keypoints, 4000);
+  const cv::Mat frame = Texture(800, 600, 9);
+  o.max_features = 1000;
+  StatusOr<FeatureSet> capped = ExtractFeatures(frame, o);
+  o.max_features = 0;
+  StatusOr<FeatureSet> all = ExtractFeatures(frame, o);
+  ASSERT_OK(capped);
+  ASSERT_OK(all);
+  ASSERT_GT(all->size(), 1500) << "the test frame must exceed the cap";
+  EXPECT_LE(capped->size(), 1000 + 10);  // OpenCV keeps ties at the cut
+  EXPECT_GE(capped->size(), 1000);
+  std::vector<float> r = all->responses;
+  std::sort(r.begin(), r.end(), std::greater<float>());
+  const float cut = r[999];
+  for (float v : capped->responses) EXPECT_GE(v, cut);
+}
+
+TEST(KeypointsInPolygonTest, AtMostMaxViewKeypointsTheStrongestInIndexOrder) {
+  FeatureSet f;
+  for (int i = 0; i < 100; ++i) {
+    f.points.emplace_back(1 + i % 10, 1 + i / 10);
+    f.responses.push_back(static_cast<float>((i * 37) % 100));
+  }
+  f.scales.assign(f.points.size(), 2.f);
+  f.descriptors = cv::Mat(100, kDescriptorSize, CV_8U, cv::Scalar(1));
+  const Polygon square = {{0, 0}, {20, 0}, {20, 20}, {0, 20}};
+  EXPECT_EQ(KeypointsInPolygon(f, square).size(), 100u);  // 0 = no cap
+  f.max_view_keypoints = 10;
+  const std::vector<int> kept = KeypointsInPolygon(f, square);
+  ASSERT_EQ(kept.size(), 10u);
+  EXPECT_TRUE(std::is_sorted(kept.begin(), kept.end()));
+  for (int i : kept) EXPECT_GE(f.responses[static_cast<size_t>(i)], 90.f);
+  // ExtractFeatures carries the cap, and SelectFeatures the responses.
+  FeatureOptions o;
+  o.max_view_keypoints = 25;
+  StatusOr<FeatureSet> e = ExtractFeatures(Texture(), o);
+  ASSERT_OK(e);
+  ASSERT_GT(e->size(), 100);
+  const std::vector<int> in = KeypointsInPolygon(*e, {{0, 0}, {400, 0}, {400, 300}, {0, 300}});
+  EXPECT_EQ(in.size(), 25u);
+  EXPECT_EQ(SelectFeatures(*e, in).responses.size(), 25u);
 }
 
 TEST(KeypointsInPolygonTest, StrictlyInsideOnly) {

@@ -28,3 +28,9 @@ add_dependencies(reacq_crash_e2e_test reacq-server)
 add_test(NAME crash_e2e_100_trials COMMAND reacq_crash_e2e_test)
 set_tests_properties(crash_e2e_100_trials PROPERTIES LABELS long ENVIRONMENT REACQ_CRASH_TRIALS=100
   TIMEOUT 3600)
+
+# Bounded memory at the heaviest legal load: max-size frames on every stream plus Teach.
+reacq_test(reacq_load_e2e_test SOURCES load_e2e_test.cc DEPS reacq_server_testutil LABELS e2e)
+target_compile_definitions(reacq_load_e2e_test PRIVATE
+  REACQ_SERVER_BIN="$<TARGET_FILE:reacq-server>")
+add_dependencies(reacq_load_e2e_test reacq-server)

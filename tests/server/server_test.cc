@@ -407,6 +407,64 @@ TEST_F(ServerTest, AFaultFailsOnlyTheFrameOrTeachThatHitIt) {
   EXPECT_EQ(stats().frames_processed, 2);
 }
 
+// Issue 12: Teach ran on gRPC's threads without a bound. It now runs on the worker pool behind
+// an admission bound; over it, RESOURCE_EXHAUSTED at once.
+TEST_F(ServerTest, TeachCallsOverTheBoundAreResourceExhausted) {
+  std::atomic<bool> release{false};
+  std::atomic<int> inside{0};
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_concurrent_teach = 1;
+  options.fault_hook = [&](const std::string& where) {
+    if (where != "teach") return;
+    ++inside;
+    while (!release) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  };
+  StartServer(options);
+  std::thread first(
+      [&] { EXPECT_TRUE(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "first")).ok()); });
+  ASSERT_TRUE(testing::WaitFor([&] { return inside.load() == 1; }));
+  const auto t0 = std::chrono::steady_clock::now();
+  ExpectStatus(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "second")),
+               grpc::StatusCode::RESOURCE_EXHAUSTED,
+               "too many concurrent Teach calls: 1 running or waiting, the limit is 1");
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
+  release = true;
+  first.join();
+  EXPECT_TRUE(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "third")).ok());
+}
+
+// Frames waiting in all streams together are bounded in bytes; every frame is answered or
+// counted as dropped.
+TEST_F(ServerTest, QueuedFramesAreBoundedInBytesAndEveryFrameIsAccounted) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_queued_bytes = 1024 * 1024;
+  options.limits.queue_depth = 100;
+  options.fault_hook = [](const std::string& where) {
+    if (where == "frame") std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  };
+  StartServer(options);
+  cv::Mat noise(400, 400, CV_8UC3);
+  cv::randu(noise, 0, 256);
+  const std::string big = testing::EncodePng(noise);  // ~480 kB: two fit in the budget
+  ASSERT_GT(big.size(), 400000u);
+  auto context = ContextWithDeadline();
+  std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
+  constexpr int kFrames = 12;
+  for (int i = 1; i <= kFrames; ++i) ASSERT_TRUE(stream->Write(DetectRequestFor(big, i)));
+  stream->WritesDone();
+  v1::DetectResponse response;
+  int answered = 0;
+  uint64_t dropped_total = 0;
+  while (stream->Read(&response)) {
+    ++answered;
+    dropped_total = response.frames_dropped_total();
+  }
+  EXPECT_TRUE(stream->Finish().ok());
+  EXPECT_GT(dropped_total, 0u);
+  EXPECT_EQ(answered + static_cast<int>(dropped_total), kFrames);
+  EXPECT_EQ(stats().frames_dropped, static_cast<int64_t>(dropped_total));
+}
+
 TEST_F(ServerTest, OversizedMessagesAreResourceExhausted) {
   server::ServerOptions options = testing::TestServerOptions();
   options.limits.max_message_bytes = 20 * 1024;  // box.png is ~50 kB
@@ -506,7 +564,7 @@ TEST_F(ServerTest, BadFramesEndTheirStreamWithInvalidArgumentOthersContinue) {
   const std::string scene = testing::ReadFileBytes(testing::SamplePath("box_in_scene.png"));
   const std::vector<BadFrame> cases = {
       {"undecodable", [](v1::Frame* f) { f->mutable_image()->set_encoded("GIF89a garbage"); },
-       "could not be decoded"},
+       "not JPEG or PNG"},
       {"empty", [](v1::Frame* f) { f->mutable_image()->set_encoded(""); }, "is empty"},
       {"over the size limit", [&](v1::Frame* f) { f->mutable_image()->set_encoded(scene); },
        "512x384 px; this server accepts at most 500x500"},
@@ -954,7 +1012,7 @@ TEST_F(ServerTest, ServerInfoReportsVersionParametersLimitsAndCounts) {
   options.store_description = "sqlite:/somewhere/objects.db";
   ASSERT_TRUE(SetOption(&options.engine, "s_min", "0.85").ok());
   StartServer(options);
-  TeachBox();
+  const v1::TeachResponse taught = TeachBox();
   v1::ServerInfo info;
   auto context = ContextWithDeadline();
   ASSERT_TRUE(stub().GetServerInfo(context.get(), {}, &info).ok());
@@ -966,6 +1024,15 @@ TEST_F(ServerTest, ServerInfoReportsVersionParametersLimitsAndCounts) {
   EXPECT_EQ(info.limits().queue_depth(), 3);
   EXPECT_EQ(info.limits().max_image_width(), 4096);
   EXPECT_EQ(info.limits().workers(), 2);
+  // The memory limits (issue 12) and the bound they give.
+  EXPECT_EQ(info.limits().max_concurrent_teach(), 2);
+  EXPECT_EQ(info.limits().max_queued_bytes(), 256 * 1024 * 1024);
+  EXPECT_EQ(info.limits().frame_cache_bytes(), 256 * 1024 * 1024);
+  EXPECT_EQ(info.limits().max_working_side_px(), 1600);
+  EXPECT_EQ(info.limits().max_frame_keypoints(), 8000);
+  EXPECT_EQ(info.limits().max_view_keypoints(), 4000);
+  EXPECT_EQ(info.limits().memory_bound_bytes(),
+            server::WorstCaseRssBytes(options.limits, options.engine, 2, taught.num_keypoints()));
   bool found = false;
   for (const v1::EngineParameter& p : info.engine_parameters()) {
     if (p.name() == "s_min") {
