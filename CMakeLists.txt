@@ -22,6 +22,16 @@ if(REACQ_WERROR)
   list(APPEND REACQ_WARNINGS -Werror)
 endif()
 
+# libFuzzer harnesses (tests/fuzz, scripts/fuzz.sh): everything built with ASan + UBSan and
+# coverage instrumentation; clang only.
+option(REACQ_FUZZ "Build the libFuzzer harnesses (clang) with ASan+UBSan" OFF)
+if(REACQ_FUZZ)
+  add_compile_options(-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+  enable_testing()
+endif()
+
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d videoio)
 find_package(OpenCV 4 QUIET OPTIONAL_COMPONENTS tracking)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -78,3 +88,6 @@ foreach(dir proto server client)
     add_subdirectory(${dir})
   endif()
 endforeach()
+if(REACQ_FUZZ)
+  add_subdirectory(tests/fuzz)
+endif()

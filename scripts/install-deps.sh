@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs what Reacq needs to build and run, from Debian 12 packages. Idempotent and
 # non-interactive: packages already present are not touched, apt runs only when one is missing.
-#   scripts/install-deps.sh            build + run dependencies
+#   scripts/install-deps.sh            build + run dependencies (clang-14 and its runtime
+#                                      libraries for the libFuzzer harnesses, scripts/fuzz.sh)
 #   scripts/install-deps.sh --browser  also Chromium and Node.js for the tablet browser test
 set -euo pipefail
 
@@ -11,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libsqlite3-dev sqlite3 libcpp-httplib-dev nlohmann-json3-dev
+  zlib1g-dev clang-14 libclang-rt-14-dev
 )
 if [[ "${1:-}" == "--browser" ]]; then
   packages+=(chromium nodejs npm)

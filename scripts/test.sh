@@ -2,7 +2,8 @@
 # The README's test command: installs what is needed (Debian 12 packages, and Chromium + Node for
 # the tablet's browser test), builds everything warning-free, and runs every test with ctest:
 # unit tests, server tests through a real stub, end-to-end tests with the real binaries, the
-# evaluation on a small real subset (label `eval`), the planner corpus and the browser test.
+# evaluation on a small real subset (label `eval`), the planner corpus, the browser test, and
+# (with no arguments) a short run of every fuzz harness (scripts/fuzz.sh, label `fuzz`).
 #   scripts/test.sh [ctest args...]      e.g. scripts/test.sh -L unit
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -19,3 +20,8 @@ cmake --build "$BUILD_DIR" -j "$JOBS"
 LONG_ARGS=(-LE '^long$')
 if [ "${REACQ_LONG:-0}" = 1 ]; then LONG_ARGS=(); fi
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 "${LONG_ARGS[@]}" "$@"
+# The fuzz harnesses (label `fuzz`) live in their own clang build (scripts/fuzz.sh): a few
+# seconds each, run when all tests are asked for (no arguments) or with REACQ_FUZZ=1.
+if [ $# -eq 0 ] || [ "${REACQ_FUZZ:-0}" = 1 ]; then
+  REACQ_JOBS="$JOBS" scripts/fuzz.sh
+fi
