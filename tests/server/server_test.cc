@@ -329,22 +329,29 @@ TEST_F(ServerTest, DecompressionBombsAndLyingHeadersAreRefusedBeforeDecoding) {
     SCOPED_TRACE(bomb.name);
     const int64_t rss_before = testing::CurrentRssBytes();
     testing::ResetPeakRss();
-    auto t0 = std::chrono::steady_clock::now();
-    const grpc::Status taught =
-        Teach(TeachRequestFor(bomb.bytes, testing::BoxGesture(), "bomb " + bomb.name));
-    const double teach_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    ExpectStatus(taught, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
-    t0 = std::chrono::steady_clock::now();
-    auto context = ContextWithDeadline();
-    std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
-    v1::DetectResponse response;
-    ASSERT_TRUE(stream->Write(DetectRequestFor(bomb.bytes, 1)));
-    EXPECT_FALSE(stream->Read(&response));
-    const grpc::Status detected = stream->Finish();
-    const double detect_ms =
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    ExpectStatus(detected, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
+    // The best of 3 round trips: the cost of the refusal, robust to a busy machine's scheduling
+    // (before issue 12 each of these cost seconds and gigabytes).
+    double teach_ms = 1e9, detect_ms = 1e9;
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      auto t0 = std::chrono::steady_clock::now();
+      const grpc::Status taught =
+          Teach(TeachRequestFor(bomb.bytes, testing::BoxGesture(), "bomb " + bomb.name));
+      teach_ms = std::min(
+          teach_ms,
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      ExpectStatus(taught, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
+      t0 = std::chrono::steady_clock::now();
+      auto context = ContextWithDeadline();
+      std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
+      v1::DetectResponse response;
+      ASSERT_TRUE(stream->Write(DetectRequestFor(bomb.bytes, 1)));
+      EXPECT_FALSE(stream->Read(&response));
+      const grpc::Status detected = stream->Finish();
+      detect_ms = std::min(
+          detect_ms,
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      ExpectStatus(detected, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
+    }
     const double growth_mb = static_cast<double>(testing::PeakRssBytes() - rss_before) / 1e6;
     std::printf("%-48s %7zu bytes: teach %.1f ms, detect %.1f ms, peak RSS growth %.1f MB\n",
                 bomb.name.c_str(), bomb.bytes.size(), teach_ms, detect_ms, growth_mb);
