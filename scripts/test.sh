@@ -3,7 +3,7 @@
 # the tablet's browser test), builds everything warning-free, and runs every test with ctest:
 # unit tests, server tests through a real stub, end-to-end tests with the real binaries, the
 # evaluation on a small real subset (label `eval`), the planner corpus, the browser test, and
-# (with no arguments) a short run of every fuzz harness (scripts/fuzz.sh, label `fuzz`).
+# (with REACQ_FUZZ=1) a short run of every fuzz harness (scripts/fuzz.sh, label `fuzz`).
 #   scripts/test.sh [ctest args...]      e.g. scripts/test.sh -L unit
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -21,7 +21,7 @@ LONG_ARGS=(-LE '^long$')
 if [ "${REACQ_LONG:-0}" = 1 ]; then LONG_ARGS=(); fi
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 "${LONG_ARGS[@]}" "$@"
 # The fuzz harnesses (label `fuzz`) live in their own clang build (scripts/fuzz.sh): a few
-# seconds each, run when all tests are asked for (no arguments) or with REACQ_FUZZ=1.
-if [ $# -eq 0 ] || [ "${REACQ_FUZZ:-0}" = 1 ]; then
+# seconds each, with REACQ_FUZZ=1 (opt-in until their build has been timed in CI).
+if [ "${REACQ_FUZZ:-0}" = 1 ]; then
   REACQ_JOBS="$JOBS" scripts/fuzz.sh
 fi
