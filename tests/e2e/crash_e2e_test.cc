@@ -134,7 +134,11 @@ class CrashTest : public ::testing::Test {
                                            "--set",
                                            "max_views=" + std::to_string(kMaxViews),
                                            "--set",
-                                           "min_frame_gap=1"};
+                                           "min_frame_gap=1",
+                                           // every frame a reacquisition, so that views are
+                                           // added (and replaced) on every scale change
+                                           "--set",
+                                           "track=false"};
     server_pid_ = fork();
     ASSERT_GE(server_pid_, 0);
     if (server_pid_ == 0) {
