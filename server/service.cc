@@ -7,6 +7,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <deque>
+#include <future>
 #include <map>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
@@ -40,6 +41,7 @@ struct Published {
 };
 
 class WatchReactor;
+std::string ForLog(const std::string& text);
 
 // Who watches which camera. Publish and CloseAll call into reactors with the hub's lock held;
 // a reactor removes itself (OnDone) under the same lock, so it cannot disappear meanwhile.
@@ -102,6 +104,8 @@ struct ServiceState {
   // with std::atomic_load.
   std::shared_ptr<const TokenTable> tokens;
   std::atomic<uint64_t> next_frame_id{1};
+  std::atomic<int64_t> queued_bytes{0};  // all Detect streams' waiting frames, request bytes
+  std::atomic<int> teaching{0};          // Teach calls admitted (running or waiting)
   std::atomic<uint64_t> next_stream_id{1};
 
   mutable std::mutex stats_mutex;
@@ -151,15 +155,24 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
         // A deadline or a cancellation also ends the reads, maybe before OnCancel runs.
         if (context_->IsCancelled()) CancelLocked();
       } else if (!finish_decided_ && !cancelled_ && error_.ok()) {
-        if (static_cast<int>(queue_.size()) >= state_->options.limits.queue_depth) {
-          queue_.pop_front();  // drop the oldest waiting frame, never the stream
-          ++dropped_since_response_;
-          ++dropped_total_;
-          state_->UpdateStats([](ServerStats& s) { ++s.frames_dropped; });
+        const int64_t bytes = static_cast<int64_t>(request_.frame().ByteSizeLong());
+        const int64_t budget = state_->options.limits.max_queued_bytes;
+        // Drop the oldest waiting frame, never the stream: over the queue depth, or while all
+        // streams' waiting frames together would exceed max_queued_bytes.
+        while (!queue_.empty() &&
+               (static_cast<int>(queue_.size()) >= state_->options.limits.queue_depth ||
+                state_->queued_bytes.load() + bytes > budget)) {
+          PopFrontLocked();
+          CountDropLocked();
         }
-        queue_.push_back(Pending{std::move(*request_.mutable_frame()), NowNs()});
-        request_.Clear();
         ++received_;
+        if (state_->queued_bytes.load() + bytes > budget) {
+          CountDropLocked();  // other streams hold the budget: this frame is the one dropped
+        } else {
+          state_->queued_bytes += bytes;
+          queue_.push_back(Pending{std::move(*request_.mutable_frame()), NowNs(), bytes});
+        }
+        request_.Clear();
         const int queued = static_cast<int>(queue_.size());
         state_->UpdateStats([queued](ServerStats& s) {
           ++s.frames_received;
@@ -209,7 +222,21 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
   struct Pending {
     v1::Frame frame;
     int64_t receive_ns = 0;
+    int64_t bytes = 0;  // counted in state_->queued_bytes while queued
   };
+
+  void PopFrontLocked() {
+    state_->queued_bytes -= queue_.front().bytes;
+    queue_.pop_front();
+  }
+  void ClearQueueLocked() {
+    while (!queue_.empty()) PopFrontLocked();
+  }
+  void CountDropLocked() {
+    ++dropped_since_response_;
+    ++dropped_total_;
+    state_->UpdateStats([](ServerStats& s) { ++s.frames_dropped; });
+  }
   struct Actions {
     bool post = false;
     bool write = false;
@@ -218,7 +245,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
 
   void CancelLocked() {
     cancelled_ = true;
-    queue_.clear();
+    ClearQueueLocked();
     ready_.reset();
   }
 
@@ -270,7 +297,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
         actions = DecideLocked();  // nothing to process; e.g. finish
       } else {
         pending = std::move(queue_.front());
-        queue_.pop_front();
+        PopFrontLocked();
         have_frame = true;
       }
     }
@@ -279,13 +306,31 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
       return;
     }
     v1::DetectResponse response;
-    const Status status = state_->ProcessFrame(pending.frame, pending.receive_ns, id_, &response);
+    bool failed = false;
+    Status status = CatchFaults("frame", [&] {
+      return state_->ProcessFrame(pending.frame, pending.receive_ns, id_, &response);
+    });
+    if (status.code() == StatusCode::kResourceExhausted || status.code() == StatusCode::kInternal) {
+      // The server's failure, not the frame's: this frame is answered with the error and the
+      // stream goes on.
+      spdlog::warn("frame failed: stream={} sequence={} error=\"{}\"", id_,
+                   pending.frame.sequence(), ForLog(status.ToString()));
+      response.Clear();
+      response.set_camera_id(pending.frame.camera_id().empty() ? kDefaultCameraId
+                                                               : pending.frame.camera_id());
+      response.set_sequence(pending.frame.sequence());
+      response.set_timestamp_ns(pending.frame.timestamp_ns());
+      response.set_error_code(static_cast<int32_t>(ToGrpcCode(status.code())));
+      response.set_error_message(status.message());
+      failed = true;
+      status = Status::Ok();
+    }
     {
       std::lock_guard<std::mutex> lock(mutex_);
       scheduled_ = false;
       if (!status.ok()) {
         error_ = status;
-        queue_.clear();
+        ClearQueueLocked();
       } else if (!cancelled_) {
         ++processed_;
         response.set_frames_dropped(dropped_since_response_);
@@ -294,8 +339,8 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
         const bool waits = write_in_flight_;
         ready_ = std::move(response);
         const int buffered = 1 + (write_in_flight_ ? 1 : 0);
-        state_->UpdateStats([waits, buffered](ServerStats& s) {
-          ++s.frames_processed;
+        state_->UpdateStats([waits, buffered, failed](ServerStats& s) {
+          ++(failed ? s.frames_failed : s.frames_processed);
           if (waits) ++s.write_waits;
           s.max_buffered_responses_per_stream =
               std::max(s.max_buffered_responses_per_stream, buffered);
@@ -526,6 +571,7 @@ Status ServiceState::ProcessFrame(const v1::Frame& proto, int64_t receive_ns, ui
   const auto t0 = std::chrono::steady_clock::now();
   StatusOr<Frame> frame = FrameFromProto(proto, frame_limits, receive_ns);
   if (!frame.ok()) return FrameContext(frame.status(), proto);
+  if (options.fault_hook) options.fault_hook("frame");
   StatusOr<DetectResult> result = engine->Detect(*frame);
   if (!result.ok()) return FrameContext(result.status(), proto);
   const uint64_t frame_id = next_frame_id++;
@@ -752,6 +798,7 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
     REACQ_RETURN_IF_ERROR(ValidateGestureOnFrame(*gesture, *frame));
     TeachOptions teach_options;
     teach_options.add_view_to_existing = request->add_view_to_existing();
+    if (state_->options.fault_hook) state_->options.fault_hook("teach");
     StatusOr<TeachResult> result =
         state_->engine->Teach(*frame, *gesture, request->name(), teach_options);
     if (!result.ok()) return result.status();
@@ -775,7 +822,22 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
         MsSince(t0));
     return Status::Ok();
   };
-  const Status status = teach();
+  Status status;
+  const int limit = state_->options.limits.max_concurrent_teach;
+  const int admitted = state_->teaching.fetch_add(1);
+  if (admitted >= limit) {
+    status = ResourceExhausted("too many concurrent Teach calls: " + std::to_string(admitted) +
+                               " running or waiting, the limit is " + std::to_string(limit) +
+                               " (--max-concurrent-teach); retry shortly");
+  } else {
+    // On the worker pool, so that frames and teaches together run at most `workers` SIFT
+    // extractions at once; this gRPC thread waits for it.
+    std::promise<Status> done;
+    std::future<Status> result = done.get_future();
+    state_->pool.Post([&] { done.set_value(CatchFaults("teach", teach)); });
+    status = result.get();
+  }
+  --state_->teaching;
   if (!status.ok()) {
     spdlog::warn("teach refused: name=\"{}\" peer={} error=\"{}\"", ForLog(request->name()),
                  context->peer(), ForLog(status.ToString()));
@@ -917,6 +979,14 @@ grpc::Status ReacquisitionService::GetServerInfo(grpc::ServerContext* context,
   limits->set_max_message_bytes(l.max_message_bytes);
   limits->set_frame_cache_per_camera(l.frame_cache_per_camera);
   limits->set_workers(state_->pool.num_threads());
+  limits->set_max_concurrent_teach(l.max_concurrent_teach);
+  limits->set_max_queued_bytes(l.max_queued_bytes);
+  limits->set_frame_cache_bytes(l.frame_cache_bytes);
+  limits->set_max_working_side_px(engine_options.features.max_working_side_px);
+  limits->set_max_frame_keypoints(engine_options.features.max_features);
+  limits->set_max_view_keypoints(engine_options.features.max_view_keypoints);
+  limits->set_memory_bound_bytes(WorstCaseRssBytes(l, engine_options, state_->pool.num_threads(),
+                                                   state_->engine->num_keypoints()));
   const ServerStats s = stats();
   response->set_active_detect_streams(s.active_detect_streams);
   response->set_active_watch_streams(s.active_watch_streams);

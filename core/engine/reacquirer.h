@@ -112,6 +112,7 @@ class Reacquirer {
   Status RemoveObject(int64_t id);
   int num_objects() const;
   int num_views() const;
+  int64_t num_keypoints() const;  // over every view of every object
 
   // ---- Changes another server made to a shared store ------------------------------------------
   // Already durable there: they change memory and the index only, nothing is written to the

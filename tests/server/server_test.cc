@@ -9,7 +9,10 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
+#include <new>
 #include <opencv2/imgcodecs.hpp>
+#include <stdexcept>
 #include <thread>
 
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -216,7 +219,7 @@ TEST_F(ServerTest, BadTeachRequestsGetTheirCodeAndTheServerKeepsServing) {
        [](v1::TeachRequest* r) {
          r->mutable_frame()->mutable_image()->set_encoded(std::string(5000, '\x42'));
        },
-       grpc::StatusCode::INVALID_ARGUMENT, "could not be decoded"},
+       grpc::StatusCode::INVALID_ARGUMENT, "not JPEG or PNG"},
       {"image over the size limit",
        [&](v1::TeachRequest* r) { r->mutable_frame()->mutable_image()->set_encoded(scene); },
        grpc::StatusCode::INVALID_ARGUMENT, "512x384 px; this server accepts at most 400x300"},
@@ -295,6 +298,178 @@ TEST_F(ServerTest, BadTeachRequestsGetTheirCodeAndTheServerKeepsServing) {
   ASSERT_TRUE(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "second box"), &good).ok());
   EXPECT_EQ(good.object().id(), 2);
   EXPECT_EQ(store_.num_objects_inserted(), 2);
+}
+
+// Issue 12: a 5 MB TIFF took 9.6 s and 1.2 GB before being refused, a 40-byte WebP 0.8 GB.
+// Every hostile image must be answered within 100 ms with < 50 MB of extra peak memory, as
+// Teach and as a Detect frame, and the server must go on serving.
+TEST_F(ServerTest, DecompressionBombsAndLyingHeadersAreRefusedBeforeDecoding) {
+  StartServer();
+  ASSERT_EQ(TeachBox("box").object().id(), 1);
+  struct Bomb {
+    std::string name;
+    std::string bytes;
+    std::string fragment;
+  };
+  const std::vector<Bomb> bombs = {
+      {"TIFF 20000x20000 deflate", testing::TiffBomb(), "not JPEG or PNG"},
+      {"WebP 16000x16000 lossless", testing::WebpBomb(), "not JPEG or PNG"},
+      {"JPEG whose SOF says 65500x65500", testing::JpegWithFrameSize(65500, 65500),
+       "65500x65500 px; this server accepts at most 4096x4096"},
+      {"PNG whose IHDR says 65500x65500", testing::PngWithHeaderSize(65500, 65500),
+       "65500x65500 px; this server accepts at most 4096x4096"},
+      {"PNG whose IHDR says 4000x4000 over 16x16 data", testing::PngWithHeaderSize(4000, 4000),
+       "frame.image"},
+      {"PNG whose IHDR was edited (wrong CRC)", testing::PngWithHeaderSize(4000, 4000, false),
+       "wrong CRC"},
+      {"JPEG truncated before its frame header", testing::JpegWithFrameSize(16, 16).substr(0, 20),
+       "no frame header"},
+  };
+  for (const Bomb& bomb : bombs) {
+    SCOPED_TRACE(bomb.name);
+    const int64_t rss_before = testing::CurrentRssBytes();
+    testing::ResetPeakRss();
+    // The best of 3 round trips: the cost of the refusal, robust to a busy machine's scheduling
+    // (before issue 12 each of these cost seconds and gigabytes).
+    double teach_ms = 1e9, detect_ms = 1e9;
+    for (int attempt = 0; attempt < 3; ++attempt) {
+      auto t0 = std::chrono::steady_clock::now();
+      const grpc::Status taught =
+          Teach(TeachRequestFor(bomb.bytes, testing::BoxGesture(), "bomb " + bomb.name));
+      teach_ms = std::min(
+          teach_ms,
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      ExpectStatus(taught, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
+      t0 = std::chrono::steady_clock::now();
+      auto context = ContextWithDeadline();
+      std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
+      v1::DetectResponse response;
+      ASSERT_TRUE(stream->Write(DetectRequestFor(bomb.bytes, 1)));
+      EXPECT_FALSE(stream->Read(&response));
+      const grpc::Status detected = stream->Finish();
+      detect_ms = std::min(
+          detect_ms,
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+      ExpectStatus(detected, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
+    }
+    const double growth_mb = static_cast<double>(testing::PeakRssBytes() - rss_before) / 1e6;
+    std::printf("%-48s %7zu bytes: teach %.1f ms, detect %.1f ms, peak RSS growth %.1f MB\n",
+                bomb.name.c_str(), bomb.bytes.size(), teach_ms, detect_ms, growth_mb);
+    EXPECT_LT(teach_ms, 100.0);
+    EXPECT_LT(detect_ms, 100.0);
+    EXPECT_LT(growth_mb, 50.0);
+  }
+  // Still serving, and nothing of the bombs was stored.
+  EXPECT_EQ(TeachBox("second box").object().id(), 2);
+  EXPECT_EQ(store_.num_objects_inserted(), 2);
+}
+
+// Issue 12: an exception in a worker (std::bad_alloc in SIFT) was std::terminate. Now the call
+// that hit it fails (RESOURCE_EXHAUSTED for an allocation, INTERNAL otherwise) and the stream
+// and the server go on.
+TEST_F(ServerTest, AFaultFailsOnlyTheFrameOrTeachThatHitIt) {
+  std::atomic<int> frame_fault{0}, teach_fault{0};  // 1 = std::bad_alloc, 2 = runtime_error
+  server::ServerOptions options = testing::TestServerOptions();
+  options.fault_hook = [&](const std::string& where) {
+    const int fault = (where == "frame" ? frame_fault : teach_fault).exchange(0);
+    if (fault == 1) throw std::bad_alloc();
+    if (fault == 2) throw std::runtime_error("injected fault");
+  };
+  StartServer(options);
+  ASSERT_EQ(TeachBox("box").object().id(), 1);
+  teach_fault = 1;
+  ExpectStatus(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "a")),
+               grpc::StatusCode::RESOURCE_EXHAUSTED, "teach: the server ran out of memory");
+  teach_fault = 2;
+  ExpectStatus(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "b")),
+               grpc::StatusCode::INTERNAL, "teach: internal error: injected fault");
+  EXPECT_EQ(TeachBox("c").object().id(), 2);
+
+  auto context = ContextWithDeadline();
+  std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
+  for (uint64_t seq = 1; seq <= 4; ++seq) {
+    if (seq == 2) frame_fault = 1;
+    if (seq == 3) frame_fault = 2;
+    v1::DetectResponse response;
+    ASSERT_TRUE(RoundTrip(stream.get(), DetectRequestFor(ScenePng(), seq), &response)) << seq;
+    EXPECT_EQ(response.sequence(), seq);
+    if (seq == 2 || seq == 3) {
+      EXPECT_EQ(response.error_code(),
+                seq == 2 ? grpc::StatusCode::RESOURCE_EXHAUSTED : grpc::StatusCode::INTERNAL);
+      EXPECT_THAT(response.error_message(),
+                  HasSubstr(seq == 2 ? "out of memory" : "injected fault"));
+      EXPECT_EQ(response.detections_size(), 0);
+      EXPECT_EQ(response.frame_id(), 0u);
+    } else {
+      EXPECT_EQ(response.error_code(), 0);
+      ASSERT_GE(response.detections_size(), 1) << seq;
+      EXPECT_LT(
+          MaxCornerError(FromProto(response.detections(0).polygon()), SceneFrame().box_polygon),
+          5.0);
+    }
+  }
+  stream->WritesDone();
+  EXPECT_TRUE(stream->Finish().ok());
+  EXPECT_EQ(stats().frames_failed, 2);
+  EXPECT_EQ(stats().frames_processed, 2);
+}
+
+// Issue 12: Teach ran on gRPC's threads without a bound. It now runs on the worker pool behind
+// an admission bound; over it, RESOURCE_EXHAUSTED at once.
+TEST_F(ServerTest, TeachCallsOverTheBoundAreResourceExhausted) {
+  std::atomic<bool> release{false};
+  std::atomic<int> inside{0};
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_concurrent_teach = 1;
+  options.fault_hook = [&](const std::string& where) {
+    if (where != "teach") return;
+    ++inside;
+    while (!release) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  };
+  StartServer(options);
+  std::thread first(
+      [&] { EXPECT_TRUE(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "first")).ok()); });
+  ASSERT_TRUE(testing::WaitFor([&] { return inside.load() == 1; }));
+  const auto t0 = std::chrono::steady_clock::now();
+  ExpectStatus(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "second")),
+               grpc::StatusCode::RESOURCE_EXHAUSTED,
+               "too many concurrent Teach calls: 1 running or waiting, the limit is 1");
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 1.0);
+  release = true;
+  first.join();
+  EXPECT_TRUE(Teach(TeachRequestFor(BoxPng(), testing::BoxGesture(), "third")).ok());
+}
+
+// Frames waiting in all streams together are bounded in bytes; every frame is answered or
+// counted as dropped.
+TEST_F(ServerTest, QueuedFramesAreBoundedInBytesAndEveryFrameIsAccounted) {
+  server::ServerOptions options = testing::TestServerOptions();
+  options.limits.max_queued_bytes = 1024 * 1024;
+  options.limits.queue_depth = 100;
+  options.fault_hook = [](const std::string& where) {
+    if (where == "frame") std::this_thread::sleep_for(std::chrono::milliseconds(150));
+  };
+  StartServer(options);
+  cv::Mat noise(400, 400, CV_8UC3);
+  cv::randu(noise, 0, 256);
+  const std::string big = testing::EncodePng(noise);  // ~480 kB: two fit in the budget
+  ASSERT_GT(big.size(), 400000u);
+  auto context = ContextWithDeadline();
+  std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
+  constexpr int kFrames = 12;
+  for (int i = 1; i <= kFrames; ++i) ASSERT_TRUE(stream->Write(DetectRequestFor(big, i)));
+  stream->WritesDone();
+  v1::DetectResponse response;
+  int answered = 0;
+  uint64_t dropped_total = 0;
+  while (stream->Read(&response)) {
+    ++answered;
+    dropped_total = response.frames_dropped_total();
+  }
+  EXPECT_TRUE(stream->Finish().ok());
+  EXPECT_GT(dropped_total, 0u);
+  EXPECT_EQ(answered + static_cast<int>(dropped_total), kFrames);
+  EXPECT_EQ(stats().frames_dropped, static_cast<int64_t>(dropped_total));
 }
 
 TEST_F(ServerTest, OversizedMessagesAreResourceExhausted) {
@@ -396,7 +571,7 @@ TEST_F(ServerTest, BadFramesEndTheirStreamWithInvalidArgumentOthersContinue) {
   const std::string scene = testing::ReadFileBytes(testing::SamplePath("box_in_scene.png"));
   const std::vector<BadFrame> cases = {
       {"undecodable", [](v1::Frame* f) { f->mutable_image()->set_encoded("GIF89a garbage"); },
-       "could not be decoded"},
+       "not JPEG or PNG"},
       {"empty", [](v1::Frame* f) { f->mutable_image()->set_encoded(""); }, "is empty"},
       {"over the size limit", [&](v1::Frame* f) { f->mutable_image()->set_encoded(scene); },
        "512x384 px; this server accepts at most 500x500"},
@@ -844,7 +1019,7 @@ TEST_F(ServerTest, ServerInfoReportsVersionParametersLimitsAndCounts) {
   options.store_description = "sqlite:/somewhere/objects.db";
   ASSERT_TRUE(SetOption(&options.engine, "s_min", "0.85").ok());
   StartServer(options);
-  TeachBox();
+  const v1::TeachResponse taught = TeachBox();
   v1::ServerInfo info;
   auto context = ContextWithDeadline();
   ASSERT_TRUE(stub().GetServerInfo(context.get(), {}, &info).ok());
@@ -856,6 +1031,15 @@ TEST_F(ServerTest, ServerInfoReportsVersionParametersLimitsAndCounts) {
   EXPECT_EQ(info.limits().queue_depth(), 3);
   EXPECT_EQ(info.limits().max_image_width(), 4096);
   EXPECT_EQ(info.limits().workers(), 2);
+  // The memory limits (issue 12) and the bound they give.
+  EXPECT_EQ(info.limits().max_concurrent_teach(), 2);
+  EXPECT_EQ(info.limits().max_queued_bytes(), 256 * 1024 * 1024);
+  EXPECT_EQ(info.limits().frame_cache_bytes(), 256 * 1024 * 1024);
+  EXPECT_EQ(info.limits().max_working_side_px(), 1600);
+  EXPECT_EQ(info.limits().max_frame_keypoints(), 8000);
+  EXPECT_EQ(info.limits().max_view_keypoints(), 4000);
+  EXPECT_EQ(info.limits().memory_bound_bytes(),
+            server::WorstCaseRssBytes(options.limits, options.engine, 2, taught.num_keypoints()));
   bool found = false;
   for (const v1::EngineParameter& p : info.engine_parameters()) {
     if (p.name() == "s_min") {
