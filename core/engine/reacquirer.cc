@@ -74,6 +74,13 @@ Status CheckFrame(const Frame& frame) {
   return Status::Ok();
 }
 
+// Tracks keep a grey copy and a pyramid of their last frame: only frames within the engine's
+// working size are tracked, so that this memory stays bounded (docs/MEMORY.md).
+bool Trackable(const cv::Mat& image, const EngineOptions& options) {
+  const int limit = options.features.max_working_side_px;
+  return limit <= 0 || std::max(image.cols, image.rows) <= limit;
+}
+
 ObjectSummary Summarise(const Object& o, int min_model_keypoints) {
   ObjectSummary s;
   s.trackable_only = std::none_of(o.views.begin(), o.views.end(), [&](const View& v) {
@@ -287,7 +294,7 @@ Reacquirer::CameraTracks* Reacquirer::TracksFor(const std::string& camera_id) {
 void Reacquirer::SeedTeachTrack(const Frame& frame, const CameraCalibration& camera,
                                 int64_t object_id, const Polygon& teach_gesture_undistorted,
                                 bool trackable_only) {
-  if (!options_.track.enabled) return;
+  if (!options_.track.enabled || !Trackable(frame.image, options_)) return;
   CameraTracks* ct = TracksFor(frame.camera_id);
   std::lock_guard<std::mutex> lock(ct->mutex);
   Track t;
@@ -310,6 +317,10 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   CameraTracks* ct = topt.enabled ? TracksFor(frame.camera_id) : nullptr;
   std::unique_lock<std::mutex> ct_lock;
   if (ct) ct_lock = std::unique_lock<std::mutex>(ct->mutex);
+  if (ct && !Trackable(frame.image, options_)) {
+    ct->tracks.clear();  // above the working size: no track memory (a cut for this camera)
+    ct = nullptr;
+  }
 
   CameraCalibration camera;
   {

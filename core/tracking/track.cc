@@ -99,8 +99,9 @@ TrackFrame MakeTrackFrame(const cv::Mat& image, int64_t timestamp_ns, const Trac
   }
   if (grey.depth() != CV_8U) grey.convertTo(grey, CV_8U, 1.0 / 257.0);
   f.grey = grey.clone();
+  // Without the derivative images: a fifth of the memory; Lucas-Kanade computes them itself.
   cv::buildOpticalFlowPyramid(f.grey, f.pyramid, cv::Size(options.window_px, options.window_px),
-                              options.pyramid_levels);
+                              options.pyramid_levels, false);
   return f;
 }
 
