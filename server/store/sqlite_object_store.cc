@@ -1,5 +1,7 @@
 #include "server/store/sqlite_object_store.h"
 
+#include "server/store/point_blob.h"
+
 #include <fcntl.h>
 #include <sqlite3.h>
 #include <sys/file.h>
@@ -204,42 +206,10 @@ class Transaction {
 
 // ---- blobs: little-endian float64 ------------------------------------------------------------
 
-void PutF64(std::string* out, double v) {
-  uint64_t bits;
-  std::memcpy(&bits, &v, sizeof bits);
-  for (int i = 0; i < 8; ++i) out->push_back(static_cast<char>((bits >> (8 * i)) & 0xff));
-}
-
-double GetF64(const char* p) {
-  uint64_t bits = 0;
-  for (int i = 0; i < 8; ++i)
-    bits |= static_cast<uint64_t>(static_cast<unsigned char>(p[i])) << (8 * i);
-  double v;
-  std::memcpy(&v, &bits, sizeof v);
-  return v;
-}
-
-std::string EncodePoints(const std::vector<cv::Point2d>& points) {
-  std::string out;
-  out.reserve(points.size() * 16);
-  for (const cv::Point2d& p : points) {
-    PutF64(&out, p.x);
-    PutF64(&out, p.y);
-  }
-  return out;
-}
-
-StatusOr<std::vector<cv::Point2d>> DecodePoints(const std::string& blob, const std::string& what) {
-  if (blob.size() % 16 != 0) {
-    return DataLoss(what + ": blob of " + std::to_string(blob.size()) +
-                    " bytes is not a list of (x, y) float64 pairs");
-  }
-  std::vector<cv::Point2d> points(blob.size() / 16);
-  for (size_t i = 0; i < points.size(); ++i) {
-    points[i] = {GetF64(blob.data() + 16 * i), GetF64(blob.data() + 16 * i + 8)};
-  }
-  return points;
-}
+using point_blob::DecodePoints;
+using point_blob::EncodePoints;
+using point_blob::GetF64;
+using point_blob::PutF64;
 
 std::string EncodeHomography(const Homography& h) {
   std::string out;
