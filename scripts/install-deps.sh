@@ -4,6 +4,8 @@
 #   scripts/install-deps.sh            build + run dependencies (clang-14 and its runtime
 #                                      libraries for the libFuzzer harnesses, scripts/fuzz.sh)
 #   scripts/install-deps.sh --browser  also Chromium and Node.js for the tablet browser test
+#   scripts/install-deps.sh --site-pool  also Debian's opencv-doc sample images: the default
+#                                      distractor pool of `reacq-eval --site` (about 95 MB)
 set -euo pipefail
 
 packages=(
@@ -16,9 +18,13 @@ packages=(
   libpqxx-dev postgresql python3-yaml
   zlib1g-dev clang-14 libclang-rt-14-dev
 )
-if [[ "${1:-}" == "--browser" ]]; then
-  packages+=(chromium nodejs npm)
-fi
+for arg in "$@"; do
+  case "$arg" in
+    --browser) packages+=(chromium nodejs npm) ;;
+    --site-pool) packages+=(opencv-doc) ;;
+    *) echo "install-deps: unknown option $arg (--browser, --site-pool)" >&2; exit 2 ;;
+  esac
+done
 
 missing=()
 for p in "${packages[@]}"; do

@@ -28,6 +28,25 @@ struct Reacquirer::CameraTracks {
   std::mutex mutex;  // held for a whole Detect of this camera's frame
   std::map<int64_t, Track> tracks;  // by object id
   int64_t frames = 0;
+  // The verified detections of this camera's last frame, whose tracks are seeded only when the
+  // camera's next frame follows within track_max_step_s: on a 2 Hz stream no track is ever used,
+  // and seeding one per detected object (corners, appearance, the frame's pyramid) cost as much
+  // as the reacquisition on a frame showing dozens of known objects.
+  struct PendingSeed {
+    Homography frame_from_teach;
+    Polygon teach_gesture_undistorted;
+    double confidence = 0.0;
+  };
+  std::map<int64_t, PendingSeed> pending;  // by object id
+  TrackFrame pending_frame;                // built when the frame had tracks, else empty
+  cv::Mat pending_image;                   // a copy of the frame, when pending_frame is empty
+  int64_t pending_ns = 0;
+  CameraCalibration pending_camera;
+  void ClearPending() {
+    pending.clear();
+    pending_frame = TrackFrame();
+    pending_image.release();
+  }
 };
 
 namespace {
@@ -319,6 +338,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   if (ct) ct_lock = std::unique_lock<std::mutex>(ct->mutex);
   if (ct && !Trackable(frame.image, options_)) {
     ct->tracks.clear();  // above the working size: no track memory (a cut for this camera)
+    ct->ClearPending();
     ct = nullptr;
   }
 
@@ -333,6 +353,26 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   std::map<int64_t, TrackPrediction> predictions;
   if (ct) {
     const auto tt = std::chrono::steady_clock::now();
+    // The last frame's detections become tracks now that a frame follows closely.
+    if (!ct->pending.empty()) {
+      const int64_t step_ns = frame.timestamp_ns - ct->pending_ns;
+      if (step_ns > 0 && step_ns * 1e-9 <= topt.max_step_s) {
+        const TrackFrame seed_frame =
+            !ct->pending_frame.empty()
+                ? ct->pending_frame
+                : MakeTrackFrame(ct->pending_image, ct->pending_ns, topt);
+        for (const auto& [id, p] : ct->pending) {
+          Track& t = ct->tracks[id];
+          t = Track();
+          t.object_id = id;
+          t.teach_gesture_undistorted = p.teach_gesture_undistorted;
+          t.trackable_only = false;
+          t.verified_confidence = p.confidence;
+          SeedTrack(&t, seed_frame, ct->pending_camera, p.frame_from_teach, topt);
+        }
+      }
+      if (step_ns > 0) ct->ClearPending();  // an older frame leaves them for the next one
+    }
     for (auto it = ct->tracks.begin(); it != ct->tracks.end();) {
       Track& t = it->second;
       const int64_t step_ns = frame.timestamp_ns - t.frame.timestamp_ns;
@@ -552,7 +592,11 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       }
     }
   }
-  detections = ResolveOverlaps(std::move(detections), options_.reasoning);
+  {
+    const size_t before = detections.size();
+    detections = ResolveOverlaps(std::move(detections), options_.reasoning);
+    result.overlaps_resolved = static_cast<int>(before - detections.size());
+  }
   result.match_ms = MsSince(t1);
 
   // 3. Tracks: a verified detection re-seeds its object's track; an object not reacquired is
@@ -595,14 +639,24 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       d.num_matches = p.num_points;
       tracked.push_back(std::move(d));
     }
+    // Verified detections (re)seed their tracks, deferred to the camera's next frame (see
+    // CameraTracks::pending); until then the object has no track.
+    ct->ClearPending();
     for (const Detection& d : detections) {
-      if (current.empty()) current = MakeTrackFrame(frame.image, frame.timestamp_ns, topt);
-      Track& t = ct->tracks[d.object_id];
-      t.object_id = d.object_id;
-      t.teach_gesture_undistorted = teach_gestures[d.object_id];
-      t.trackable_only = false;
-      t.verified_confidence = d.confidence;
-      SeedTrack(&t, current, camera, d.frame_from_teach, topt);
+      ct->tracks.erase(d.object_id);
+      CameraTracks::PendingSeed& p = ct->pending[d.object_id];
+      p.frame_from_teach = d.frame_from_teach;
+      p.teach_gesture_undistorted = teach_gestures[d.object_id];
+      p.confidence = d.confidence;
+    }
+    if (!ct->pending.empty()) {
+      ct->pending_ns = frame.timestamp_ns;
+      ct->pending_camera = camera;
+      if (!current.empty()) {
+        ct->pending_frame = current;
+      } else {
+        ct->pending_image = frame.image.clone();
+      }
     }
     if (!tracked.empty()) {
       std::shared_lock lock(mutex_);

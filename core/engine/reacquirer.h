@@ -69,6 +69,9 @@ struct DetectResult {
   double match_ms = 0.0;
   double track_ms = 0.0;            // Lucas-Kanade predictions and failure tests
   bool reacquisition_skipped = false;  // reacquire_every_n: tracked only on this frame
+  // Detections of one object dropped because another object's more confident detection claimed
+  // the same region (the exclusivity rule, ResolveOverlaps).
+  int overlaps_resolved = 0;
 };
 
 struct ObjectSummary {

@@ -23,6 +23,10 @@ Status IndexOptions::Check() const {
     return InvalidArgument("index.leaves_checked = " + std::to_string(leaves_checked) +
                            " must be >= 1");
   }
+  if (shortlist_min_matches < 1 || rematch_budget_pairs < 0) {
+    return InvalidArgument(
+        "index: shortlist_min_matches >= 1 and rematch_budget_pairs >= 0 are required");
+  }
   if (min_descriptors < 0 || training_sample < branching || kmeans_iterations < 1) {
     return InvalidArgument("index: min_descriptors >= 0, training_sample >= branching and "
                            "kmeans_iterations >= 1 are required");
@@ -445,6 +449,9 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
     out = MatchExhaustiveAll(frame_u8, options, min_matches);
   } else {
     CV_Assert(frame_u8.type() == CV_8U && frame_u8.cols == kDescriptorSize);
+    // With rematch the index only nominates views: a lower bar, the exact rule decides.
+    const int keep_at = options_.rematch ? std::min(min_matches, options_.shortlist_min_matches)
+                                         : min_matches;
     const int nf = frame_u8.rows;
     const int per = options_.leaves_checked;
     const std::vector<float> frame_inv = InverseNorms(frame_u8);
@@ -525,6 +532,7 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
     std::vector<Found> all;
     for (auto& f : found) all.insert(all.end(), f.begin(), f.end());
     std::sort(all.begin(), all.end(), [](const Found& a, const Found& b) { return a.id < b.id; });
+    std::vector<const Slot*> out_slots;  // the slot of each entry of `out`
     size_t slot_cursor = 0;
     size_t i = 0;
     while (i < all.size()) {
@@ -542,7 +550,7 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
         ++i;
         continue;
       }
-      if (s.alive && static_cast<int>(j - i) >= min_matches) {
+      if (s.alive && static_cast<int>(j - i) >= keep_at) {
         ViewMatches vm{s.object_id, s.view_id, {}};
         vm.correspondences.reserve(j - i);
         for (size_t k = i; k < j; ++k) {
@@ -550,13 +558,70 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
               {static_cast<int>(all[k].id - s.base), all[k].frame, all[k].similarity});
         }
         out.push_back(std::move(vm));
+        out_slots.push_back(&s);
       }
       i = j;
     }
+    if (options_.rematch) out = Rematch(std::move(out), out_slots, frame_u8, options, min_matches);
   }
   std::sort(out.begin(), out.end(), [](const ViewMatches& a, const ViewMatches& b) {
     return a.object_id != b.object_id ? a.object_id < b.object_id : a.view_id < b.view_id;
   });
+  return out;
+}
+
+std::vector<ViewMatches> DescriptorIndex::Rematch(std::vector<ViewMatches> shortlist,
+                                                  const std::vector<const Slot*>& slots,
+                                                  const cv::Mat& frame_u8,
+                                                  const MatchOptions& options,
+                                                  int min_matches) const {
+  // The views whose features found the largest share of index correspondences first (a share,
+  // as the confidence is: a large view collects more chance matches than a small one, and the
+  // index's ratio test, blind to the frame features outside a leaf, lets many through); ties by
+  // (object, view) so that the cut does not depend on the order of the leaves.
+  std::vector<size_t> order(shortlist.size());
+  std::vector<double> score(shortlist.size());
+  for (size_t i = 0; i < shortlist.size(); ++i) {
+    score[i] = static_cast<double>(shortlist[i].correspondences.size()) /
+               std::max(1, slots[i]->descriptors.rows);
+  }
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    if (score[a] != score[b]) return score[a] > score[b];
+    const ViewMatches& x = shortlist[a];
+    const ViewMatches& y = shortlist[b];
+    return x.object_id != y.object_id ? x.object_id < y.object_id : x.view_id < y.view_id;
+  });
+  // In rank order, while the exact work fits the budget (a view that does not fit is skipped and
+  // the next, smaller one may still fit).
+  const int64_t frame_rows = frame_u8.rows;
+  int64_t spent = 0;
+  std::vector<size_t> exact_list;
+  std::vector<ViewMatches> out;
+  for (size_t i : order) {
+    const int64_t cost = static_cast<int64_t>(slots[i]->descriptors.rows) * frame_rows;
+    if (spent + cost <= options_.rematch_budget_pairs) {
+      spent += cost;
+      exact_list.push_back(i);
+    } else if (static_cast<int>(shortlist[i].correspondences.size()) >= min_matches) {
+      out.push_back(std::move(shortlist[i]));  // past the budget: the index's correspondences
+    }
+  }
+  if (exact_list.empty()) return out;
+  const cv::Mat frame_normalized = NormalizeDescriptors(frame_u8);
+  std::vector<ViewMatches> exact(exact_list.size());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(exact_list.size())), [&](const cv::Range& r) {
+    for (int k = r.start; k < r.end; ++k) {
+      const Slot& slot = *slots[exact_list[k]];
+      exact[k].object_id = slot.object_id;
+      exact[k].view_id = slot.view_id;
+      exact[k].correspondences =
+          MatchExhaustive(NormalizeDescriptors(slot.descriptors), frame_normalized, options);
+    }
+  });
+  for (ViewMatches& vm : exact) {
+    if (static_cast<int>(vm.correspondences.size()) >= min_matches) out.push_back(std::move(vm));
+  }
   return out;
 }
 

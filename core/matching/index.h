@@ -12,6 +12,10 @@
 // exhaustive search and retraining) and, once trained, a copy of every descriptor in its leaf's
 // block plus 8 bytes (inverse norm and id): 136 bytes per feature.
 //
+// With `rematch` (the default) the index only shortlists views: each shortlisted view is matched
+// again exhaustively (MatchExhaustive against every frame feature), so the correspondences of a
+// kept view are exactly the rule's, whatever else the database holds.
+//
 // Matching a frame: each frame feature descends the tree to its `leaves_checked` nearest leaves;
 // the frame features are bucketed by leaf; then each leaf's block is scanned once against its
 // bucket, giving every view feature of the leaf its best and second-best frame feature among
@@ -37,6 +41,15 @@ struct IndexOptions {
                                  // the database is small (about 64 descriptors per leaf or fewer)
   int leaves_checked = 3;        // leaves visited per frame feature (best-bin-first)
   int min_descriptors = 2000;    // below this many indexed descriptors, search exhaustively
+  // The index as a shortlist (ALGORITHM.md, "Many objects, one frame"): the views with at least
+  // `shortlist_min_matches` index correspondences are ranked by the share of their features that
+  // found one, and matched again by the exact rule against every frame feature, in that order,
+  // while the exact work (view features x frame features, summed) stays within
+  // `rematch_budget_pairs`; so a kept view gets exactly the correspondences it would get alone.
+  // Views past the budget keep the index's own correspondences (and need min_matches of them).
+  bool rematch = true;
+  int shortlist_min_matches = 1;
+  int64_t rematch_budget_pairs = 4000000;
   int training_sample = 50000;   // descriptors sampled to train the tree
   int kmeans_iterations = 8;
   uint64_t seed = 0;
@@ -95,6 +108,11 @@ class DescriptorIndex {
   // The leaves nearest to a unit descriptor, best first (best-bin-first descent).
   void NearestLeaves(const float* unit_descriptor, int count, std::vector<int>* leaves) const;
   int NearestLeaf(const float* unit_descriptor) const;
+  // The exact rule on a shortlist of views (see IndexOptions::rematch); `slots[i]` is the slot of
+  // `shortlist[i]`.
+  std::vector<ViewMatches> Rematch(std::vector<ViewMatches> shortlist,
+                                   const std::vector<const Slot*>& slots, const cv::Mat& frame_u8,
+                                   const MatchOptions& options, int min_matches) const;
   std::vector<ViewMatches> MatchExhaustiveAll(const cv::Mat& frame_u8, const MatchOptions& options,
                                               int min_matches) const;
 

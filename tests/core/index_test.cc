@@ -86,7 +86,9 @@ TEST(DescriptorIndexTest, FindsTheExhaustiveCorrespondencesOfTheTrueView) {
   const Database& db = TestDatabase();
   IndexOptions reference;
   reference.exhaustive = true;  // exactly MatchExhaustive, the rule the index approximates
-  DescriptorIndex index(Trained()), exhaustive(reference);
+  IndexOptions approximate = Trained();
+  approximate.rematch = false;  // the index's own correspondences
+  DescriptorIndex index(approximate), exhaustive(reference);
   for (size_t k = 0; k < db.views.size(); ++k) {
     index.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
     exhaustive.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
@@ -133,6 +135,82 @@ TEST(DescriptorIndexTest, FindsTheExhaustiveCorrespondencesOfTheTrueView) {
       }
     }
   }
+}
+
+TEST(DescriptorIndexTest, RematchedViewsGetExactlyTheRulesCorrespondences) {
+  // The shortlist + exact rule (the default): every view the index keeps has exactly the
+  // correspondences MatchExhaustive gives it, and the true view is kept.
+  const Database& db = TestDatabase();
+  IndexOptions reference;
+  reference.exhaustive = true;
+  IndexOptions unbounded = Trained();
+  unbounded.rematch_budget_pairs = std::numeric_limits<int64_t>::max() / 2;  // every view fits
+  DescriptorIndex index(unbounded), exhaustive(reference);
+  for (size_t k = 0; k < db.views.size(); ++k) {
+    index.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+    exhaustive.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+  }
+  ASSERT_TRUE(index.trained());
+  const auto fast = ByView(index.Match(db.frame.descriptors, Rule(), 4));
+  const auto slow = ByView(exhaustive.Match(db.frame.descriptors, Rule(), 4));
+  ASSERT_TRUE(fast.count({1, 1}));
+  for (const auto& [key, corr] : fast) {
+    ASSERT_TRUE(slow.count(key)) << "object " << key.first;
+    const std::vector<Correspondence>& want = slow.at(key);
+    ASSERT_EQ(corr.size(), want.size()) << "object " << key.first;
+    for (size_t i = 0; i < corr.size(); ++i) {
+      EXPECT_EQ(corr[i].view_index, want[i].view_index);
+      EXPECT_EQ(corr[i].frame_index, want[i].frame_index);
+      EXPECT_FLOAT_EQ(corr[i].similarity, want[i].similarity);
+    }
+  }
+  // Without rematch the same view's correspondences are the index's own, and they differ (else
+  // this test would not show anything).
+  IndexOptions plain = Trained();
+  plain.rematch = false;
+  DescriptorIndex approximate(plain);
+  for (size_t k = 0; k < db.views.size(); ++k) {
+    approximate.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+  }
+  const auto own = ByView(approximate.Match(db.frame.descriptors, Rule(), 4));
+  ASSERT_TRUE(own.count({1, 1}));
+  EXPECT_NE(own.at({1, 1}).size(), slow.at({1, 1}).size());
+}
+
+TEST(DescriptorIndexTest, PastTheRematchBudgetViewsKeepTheIndexCorrespondences) {
+  const Database& db = TestDatabase();
+  IndexOptions none = Trained();
+  none.rematch_budget_pairs = 0;  // nothing fits: every view as without rematch
+  IndexOptions plain = Trained();
+  plain.rematch = false;
+  DescriptorIndex a(none), b(plain);
+  for (size_t k = 0; k < db.views.size(); ++k) {
+    a.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+    b.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+  }
+  const auto x = ByView(a.Match(db.frame.descriptors, Rule(), 4));
+  const auto y = ByView(b.Match(db.frame.descriptors, Rule(), 4));
+  ASSERT_EQ(x.size(), y.size());
+  for (const auto& [key, corr] : y) {
+    ASSERT_TRUE(x.count(key));
+    EXPECT_EQ(x.at(key).size(), corr.size());
+  }
+  // A budget for exactly the true view's work: it alone is rematched (it ranks first).
+  IndexOptions one = Trained();
+  one.rematch_budget_pairs =
+      static_cast<int64_t>(db.views[0].descriptors.rows) * db.frame.descriptors.rows;
+  DescriptorIndex c(one);
+  for (size_t k = 0; k < db.views.size(); ++k) {
+    c.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+  }
+  IndexOptions reference;
+  reference.exhaustive = true;
+  DescriptorIndex exhaustive(reference);
+  exhaustive.AddView(1, 1, db.views[0].descriptors);
+  const auto z = ByView(c.Match(db.frame.descriptors, Rule(), 4));
+  const auto want = ByView(exhaustive.Match(db.frame.descriptors, Rule(), 4));
+  ASSERT_TRUE(z.count({1, 1}));
+  EXPECT_EQ(z.at({1, 1}).size(), want.at({1, 1}).size());
 }
 
 TEST(DescriptorIndexTest, SmallDatabasesAreSearchedExhaustively) {

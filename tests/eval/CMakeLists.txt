@@ -10,7 +10,7 @@ reacq_library(reacq_eval_metrics SOURCES metrics.cc)
 find_package(nlohmann_json 3 REQUIRED)
 
 reacq_library(reacq_eval
-  SOURCES sequence.cc methods.cc run.cc flags.cc summary.cc report.cc
+  SOURCES sequence.cc methods.cc run.cc site.cc flags.cc summary.cc report.cc
   DEPS reacq_eval_metrics reacq_engine reacq_common opencv_core nlohmann_json::nlohmann_json
   PRIVATE_DEPS opencv_imgcodecs opencv_imgproc opencv_features2d opencv_calib3d)
 # The OpenCV trackers come from opencv_contrib's tracking module (libopencv-contrib-dev); without
@@ -42,7 +42,7 @@ reacq_program(reacq-eval SOURCES eval_main.cc DEPS reacq_eval spdlog::spdlog Thr
 if(REACQ_BUILD_TESTS)
   reacq_test(reacq_eval_metrics_test SOURCES metrics_test.cc DEPS reacq_eval_metrics LABELS unit)
   reacq_test(reacq_eval_tool_test
-    SOURCES sequence_test.cc flags_test.cc run_test.cc report_test.cc
+    SOURCES sequence_test.cc flags_test.cc run_test.cc report_test.cc site_test.cc
     DEPS reacq_eval opencv_imgcodecs opencv_imgproc LABELS unit)
 
   # The regression test on real data: reacq at both protocols on the four oxford_* sequences and
@@ -55,4 +55,10 @@ if(REACQ_BUILD_TESTS)
             ${REACQ_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/eval-ctest ${REACQ_EVAL_THRESHOLDS})
   set_tests_properties(reacq_eval_real_data PROPERTIES
     LABELS eval SKIP_RETURN_CODE 77 TIMEOUT 180 PROCESSORS 2)
+  # The site protocol (issue 11) on a small subset: one database of every object + distractors.
+  add_test(NAME reacq_eval_site
+    COMMAND sh ${CMAKE_CURRENT_SOURCE_DIR}/run_site_ctest.sh $<TARGET_FILE:reacq-eval>
+            ${REACQ_DATA_DIR} ${CMAKE_CURRENT_BINARY_DIR}/eval-site-ctest ${REACQ_EVAL_THRESHOLDS})
+  set_tests_properties(reacq_eval_site PROPERTIES
+    LABELS eval SKIP_RETURN_CODE 77 TIMEOUT 600 PROCESSORS 2)
 endif()

@@ -15,6 +15,7 @@
 #include <map>
 #include <mutex>
 #include <opencv2/core/utility.hpp>
+#include <sstream>
 #include <thread>
 
 #include "core/common/allocator.h"
@@ -22,6 +23,7 @@
 #include "tests/eval/report.h"
 #include "tests/eval/run.h"
 #include "tests/eval/sequence.h"
+#include "tests/eval/site.h"
 #include "tests/eval/summary.h"
 
 namespace reacq::eval {
@@ -43,6 +45,7 @@ struct Task {
   int frames = 0;
   double cost = 0;  // for scheduling: the longest runs first
   bool revisit = false;  // followed by its revisit pass
+  bool site = false;     // the site protocol over every sequence (sequence unused)
 };
 
 std::string Duration(double s) {
@@ -72,14 +75,31 @@ class Progress {
   ~Progress() { Stop(); }
 
   void Frame() { done_.fetch_add(1, std::memory_order_relaxed); }
+  // A line of its own (e.g. the site database being built), above the bar.
+  void Line(const std::string& line) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (!enabled_) return;
+    if (tty_) std::fprintf(stderr, "\r\033[K");
+    std::fprintf(stderr, "%s\n", line.c_str());
+    if (tty_) Draw();
+  }
   void Started(const std::string& what) {
     std::lock_guard<std::mutex> lock(mutex_);
     running_.push_back(what);
   }
-  void Finished(const std::string& what, const SequenceRun& run) {
+  // Ends a task (removed from the bar's list, counted).
+  void Done(const std::string& what) {
     std::lock_guard<std::mutex> lock(mutex_);
     running_.erase(std::remove(running_.begin(), running_.end(), what), running_.end());
     ++finished_;
+  }
+  void Finished(const std::string& what, const SequenceRun& run) {
+    Done(what);
+    Report(what, run);
+  }
+  // The result line of a run.
+  void Report(const std::string& what, const SequenceRun& run) {
+    std::lock_guard<std::mutex> lock(mutex_);
     if (!enabled_) return;
     const Rates r = ComputeRates(run.counts);
     char line[512];
@@ -193,6 +213,27 @@ int Main(int argc, char** argv) {
     }
     sequences.push_back(std::move(seq).value());
   }
+  SiteOptions site_options;
+  if (config.site) {
+    site_options.distractors = config.distractors;
+    site_options.seed = config.distractor_seed;
+    std::vector<std::string> pool = config.distractor_pool;
+    if (pool.empty() && config.distractors > 0) {
+      const std::string dir = DefaultDistractorPool();
+      if (dir.empty()) {
+        std::cerr << "reacq-eval: --site needs distractor images: --distractor-pool PATH..., or "
+                     "Debian's opencv-doc samples (scripts/install-deps.sh --site-pool)\n";
+        return 1;
+      }
+      pool.push_back(dir);
+    }
+    auto images = ExpandDistractorPool(pool, sequences);
+    if (!images.ok()) {
+      std::cerr << "reacq-eval: " << images.status().message() << "\n";
+      return 1;
+    }
+    site_options.pool_images = std::move(images).value();
+  }
   if (!config.check_file.empty() && !fs::exists(config.check_file)) {
     std::cerr << "reacq-eval: --check: thresholds file " << config.check_file
               << " does not exist\n";
@@ -203,6 +244,11 @@ int Main(int argc, char** argv) {
   for (const MethodSpec& m : config.methods) {
     if (config.revisit && m.is_engine()) {
       fs::create_directories(RunDir(config, RevisitLabel(m.label), 10), ec);
+    }
+    if (config.site && m.is_engine()) {
+      for (int stride : config.strides) {
+        fs::create_directories(RunDir(config, SiteLabel(m.label), stride), ec);
+      }
     }
     for (int stride : config.strides) {
       const std::string dir = RunDir(config, m.label, stride);
@@ -237,6 +283,24 @@ int Main(int argc, char** argv) {
       }
     }
   }
+  if (config.site) {
+    for (const MethodSpec& m : config.methods) {
+      if (!m.is_engine()) continue;
+      for (int stride : config.strides) {
+        Task t;
+        t.method = &m;
+        t.stride = stride;
+        t.site = true;
+        for (const Sequence& s : sequences) {
+          const int n = static_cast<int>(EvaluatedFrames(s, stride, config.max_frames).size());
+          t.frames += n;
+          t.cost += n * pixels[&s] * 8.0;  // a database of many objects: the longest runs
+        }
+        total_frames += t.frames;
+        tasks.push_back(t);
+      }
+    }
+  }
   std::vector<size_t> order(tasks.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(),
@@ -250,6 +314,7 @@ int Main(int argc, char** argv) {
   const auto start = Clock::now();
   std::vector<SequenceRun> results(tasks.size());
   std::vector<SequenceRun> revisits(tasks.size());
+  std::vector<SiteRun> sites(tasks.size());
   std::vector<std::string> write_errors(tasks.size());
   {
     Progress progress(total_frames, static_cast<int>(tasks.size()), config.progress);
@@ -259,6 +324,26 @@ int Main(int argc, char** argv) {
         const size_t k = next.fetch_add(1);
         if (k >= order.size()) return;
         const Task& t = tasks[order[k]];
+        if (t.site) {
+          const std::string what = SiteLabel(t.method->label) + " s" + std::to_string(t.stride);
+          progress.Started(what);
+          SiteRun& site = sites[order[k]];
+          site = RunSite(
+              sequences, *t.method, t.stride, config.max_frames, site_options,
+              [&] { progress.Frame(); }, [&](const std::string& line) { progress.Line(line); },
+              &g_cancel);
+          for (size_t i = 0; i < site.runs.size(); ++i) {
+            const SequenceRun& run = site.runs[i];
+            const std::string base = RunDir(config, run.method, run.stride) + "/" + run.sequence;
+            Status st = WriteDetectionsCsv(run, base + ".detections.csv");
+            if (st.ok()) st = WriteFramesCsv(run, sequences[i], base + ".frames.csv");
+            if (!st.ok()) write_errors[order[k]] = st.message();
+            progress.Report(what + " " + run.sequence, run);
+          }
+          if (!site.error.empty()) progress.Line("error: " + what + ": " + site.error);
+          progress.Done(what);
+          continue;
+        }
         const std::string what =
             t.method->label + " s" + std::to_string(t.stride) + " " + t.sequence->name;
         progress.Started(what);
@@ -312,8 +397,26 @@ int Main(int argc, char** argv) {
       if (!r.method.empty()) results.push_back(std::move(r));
     }
   }
+  if (config.site) {
+    for (const MethodSpec& m : config.methods) {
+      if (!m.is_engine()) continue;
+      MethodSpec r = m;
+      r.label = SiteLabel(m.label);
+      out_config.methods.push_back(r);
+    }
+  }
+  std::vector<SiteSummary> site_summaries;
+  for (size_t k = 0; k < tasks.size(); ++k) {
+    if (!tasks[k].site) continue;
+    SiteRun& site = sites[k];
+    site_summaries.push_back({SiteLabel(tasks[k].method->label), tasks[k].stride, site.stats,
+                              site.error});
+    if (!site.error.empty()) exit_code = 2;
+    for (SequenceRun& r : site.runs) results.push_back(std::move(r));
+  }
   const std::vector<RunGroup> groups = GroupRuns(out_config, results);
-  const nlohmann::json summary = BuildSummary(out_config, groups, wall_s);
+  nlohmann::json summary = BuildSummary(out_config, groups, wall_s);
+  if (config.site) AddSiteSummary(config, site_summaries, &summary);
   {
     const std::string path = config.out_dir + "/summary.json";
     std::ofstream out(path);
@@ -324,9 +427,16 @@ int Main(int argc, char** argv) {
     }
   }
   PrintTable(groups, std::cout);
+  std::string site_table;
+  if (config.site) {
+    std::ostringstream text;
+    PrintSiteTable(site_summaries, groups, text);
+    site_table = text.str();
+    std::cout << site_table;
+  }
   if (config.write_report) {
     const std::string path = config.out_dir + "/report.html";
-    const Status s = WriteReport(path, out_config, groups, sequences, wall_s);
+    const Status s = WriteReport(path, out_config, groups, sequences, wall_s, site_table);
     if (!s.ok()) {
       std::cerr << "reacq-eval: " << s.message() << "\n";
       exit_code = 2;
@@ -353,7 +463,7 @@ int Main(int argc, char** argv) {
   }
 
   if (!config.check_file.empty()) {
-    auto check = CheckThresholds(summary, config.check_file);
+    auto check = CheckThresholds(summary, config.check_file, config.check_set);
     if (!check.ok()) {
       std::cerr << "reacq-eval: " << check.status().message() << "\n";
       return 1;

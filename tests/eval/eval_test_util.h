@@ -37,10 +37,12 @@ inline void WriteText(const std::string& path, const std::string& text) {
 // A textured patch (blobs and lines, seeded) pasted on a plain noisy background at a known
 // place per frame: frames/NNNNNN.jpg, groundtruth.txt, teach.txt. `boxes[i]` is frame i+1's
 // box (x, y, w, h) or w <= 0 for absent.
+// `seed` chooses the patch's texture (two sequences of one seed show the same object).
 inline void WriteSequence(const std::string& dir, const std::vector<cv::Rect>& boxes,
-                          cv::Size frame_size = cv::Size(320, 240)) {
+                          cv::Size frame_size = cv::Size(320, 240), unsigned seed = 7) {
   std::filesystem::create_directories(dir + "/frames");
-  std::mt19937 rng(7);
+  std::mt19937 rng(seed);
+  cv::setRNGSeed(static_cast<int>(seed));
   cv::Mat patch(120, 160, CV_8UC3);
   cv::randu(patch, cv::Scalar::all(0), cv::Scalar::all(255));
   cv::GaussianBlur(patch, patch, cv::Size(0, 0), 2.0);
@@ -77,6 +79,23 @@ inline void WriteSequence(const std::string& dir, const std::vector<cv::Rect>& b
                                     " " + std::to_string(t.x + t.width) + " " +
                                     std::to_string(t.y + t.height) + " " + std::to_string(t.x) +
                                     " " + std::to_string(t.y + t.height) + "\n");
+}
+
+// A textured image of its own (blobs and lines on noise), for distractor pools.
+inline cv::Mat TexturedImage(cv::Size size, unsigned seed) {
+  std::mt19937 rng(seed);
+  cv::Mat image(size, CV_8UC3);
+  cv::setRNGSeed(static_cast<int>(seed));
+  cv::randu(image, cv::Scalar::all(0), cv::Scalar::all(255));
+  cv::GaussianBlur(image, image, cv::Size(0, 0), 2.0);
+  for (int i = 0; i < size.area() / 300; ++i) {
+    cv::circle(image, cv::Point(rng() % size.width, rng() % size.height), 3 + rng() % 10,
+               cv::Scalar(rng() % 256, rng() % 256, rng() % 256), cv::FILLED);
+    cv::line(image, cv::Point(rng() % size.width, rng() % size.height),
+             cv::Point(rng() % size.width, rng() % size.height),
+             cv::Scalar(rng() % 256, rng() % 256, rng() % 256), 2);
+  }
+  return image;
 }
 
 }  // namespace reacq::eval::testing

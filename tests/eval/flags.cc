@@ -49,7 +49,8 @@ size_t EditDistance(const std::string& a, const std::string& b) {
 const std::vector<std::string>& ToolFlags() {
   static const std::vector<std::string> kFlags = {
       "method", "stride",    "max_frames",  "out",   "preset",    "jobs",
-      "strip",  "no_report", "no_progress", "revisit", "check", "log_level", "help"};
+      "strip",  "no_report", "no_progress", "revisit", "check", "log_level", "help",
+      "site",   "distractors", "distractor_seed", "distractor_pool", "check_set"};
   return kFlags;
 }
 
@@ -151,8 +152,8 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
       has_value = true;
     }
     name = Normalize(name);
-    const bool is_switch =
-        name == "help" || name == "no_report" || name == "no_progress" || name == "revisit";
+    const bool is_switch = name == "help" || name == "no_report" || name == "no_progress" ||
+                           name == "revisit" || name == "site";
     const bool is_tool =
         std::find(ToolFlags().begin(), ToolFlags().end(), name) != ToolFlags().end();
     const bool is_engine =
@@ -177,6 +178,29 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
       config.progress = false;
     } else if (name == "revisit") {
       config.revisit = true;
+    } else if (name == "site") {
+      config.site = true;
+    } else if (name == "distractors") {
+      if (!ParseInt(value, &n) || n < 0 || n > 100000) {
+        return InvalidArgument("--distractors " + value + ": expected an integer in [0, 100000]");
+      }
+      config.distractors = n;
+    } else if (name == "distractor_seed") {
+      char* end = nullptr;
+      const unsigned long long seed = std::strtoull(value.c_str(), &end, 10);
+      if (value.empty() || value[0] == '-' || end != value.c_str() + value.size()) {
+        return InvalidArgument("--distractor-seed " + value + ": expected an integer >= 0");
+      }
+      config.distractor_seed = seed;
+    } else if (name == "distractor_pool") {
+      // Every following argument up to the next flag (--distractor-pool A B --out ...), or a
+      // comma-separated list; the flag may be repeated.
+      for (const std::string& v : Split(value, ',')) {
+        if (!v.empty()) config.distractor_pool.push_back(v);
+      }
+      while (!has_value && i + 1 < args.size() && args[i + 1].rfind("-", 0) != 0) {
+        config.distractor_pool.push_back(args[++i]);
+      }
     } else if (name == "method") {
       method_list = value;
     } else if (name == "stride") {
@@ -211,6 +235,9 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
       config.log_level = value;
     } else if (name == "check") {
       config.check_file = value;
+    } else if (name == "check_set") {
+      if (value.empty()) return InvalidArgument("--check-set needs the name of an array");
+      config.check_set = value;
     } else {
       config.overrides.push_back({name, value});
     }
@@ -276,6 +303,9 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
     }
     config.methods.push_back(std::move(spec));
   }
+  if (!config.site && (!config.distractor_pool.empty())) {
+    return InvalidArgument("--distractor-pool is part of the site protocol: add --site");
+  }
   if (config.sequence_dirs.empty()) {
     return InvalidArgument("no sequence given: reacq-eval [flags] SEQ_DIR... (see --help)");
   }
@@ -322,11 +352,28 @@ std::string HelpText() {
          "                    again on every 10th frame with the grown model, as from another\n"
          "                    camera after a cut (no tracks, no augmentation): method\n"
          "                    <label>@revisit, stride 10, recall by scale bin in the outputs\n"
+         "  --site            also the site protocol: for each engine method and stride, ONE\n"
+         "                    database holds every listed sequence's object plus the\n"
+         "                    distractors; the sequences are streamed in turn (each as its own\n"
+         "                    camera, augmentation carrying over) and each is scored on its own\n"
+         "                    object: method <label>@site, with cross-detections (detections\n"
+         "                    of any other object, false by construction) and the exclusivity\n"
+         "                    rule's decisions\n"
+         "  --distractors N   distractor objects in the site database (default 100): random\n"
+         "                    rectangles of the pool images, drawn again when too flat to teach\n"
+         "  --distractor-seed S  the draw's seed (default 1): the same seed, the same database\n"
+         "  --distractor-pool PATH...  images the distractors are cut from, never streamed: a\n"
+         "                    sequence folder (every 10th frame), a folder of .jpg/.png or an\n"
+         "                    image; takes the arguments up to the next flag, or A,B. Default:\n"
+         "                    Debian's opencv-doc samples (scripts/install-deps.sh --site-pool).\n"
+         "                    Pool images showing a streamed object are left out, and listed\n"
          "  --no-report       do not write report.html\n"
          "  --no-progress     no progress output on stderr\n"
          "  --log-level L     the engine's log: trace|debug|info|warn|error|off (default warn)\n"
          "  --check FILE      compare with thresholds (tests/eval/thresholds.json): exit 3 when\n"
          "                    a precision or recall is below its minimum\n"
+         "  --check-set NAME  the array of FILE to check (default checks; the site ctest uses\n"
+         "                    site_checks)\n"
          "  --help            this text\n\n"
          "engine options (--name VALUE, --name=VALUE; dashes or underscores; applied after\n"
          "--preset, to every engine method; default of the 'default' preset, [paper's value]):\n";

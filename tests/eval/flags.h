@@ -25,9 +25,17 @@ struct EvalConfig {
   // After each engine method's stride-1 pass, detect again on every 10th frame with the grown
   // model, no tracks and no augmentation (RunSequence's revisit pass).
   bool revisit = false;
+  // The site protocol (tests/eval/site.h): besides the one-object runs, each engine method runs
+  // every sequence against one database holding all their objects plus `distractors` others
+  // cut from `distractor_pool` (method "<label>@site").
+  bool site = false;
+  int distractors = 100;
+  uint64_t distractor_seed = 1;
+  std::vector<std::string> distractor_pool;  // as given; empty = DefaultDistractorPool()
   bool progress = true;
   std::string log_level = "warn";  // the engine's spdlog level
   std::string check_file;          // thresholds.json to check the results against
+  std::string check_set = "checks";  // which array of it (e.g. "site_checks")
   std::string command_line;
   bool help = false;
 };

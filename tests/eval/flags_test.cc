@@ -98,5 +98,27 @@ TEST(FlagsTest, HelpListsEveryEngineOptionWithItsDefault) {
   EXPECT_THAT(help, HasSubstr("--preset"));
 }
 
+TEST(FlagsTest, SiteProtocolFlags) {
+  auto c = Parse({"--site", "--distractors", "250", "--distractor-seed=7", "--distractor-pool",
+                  "p1", "p2", "--out", "o", "s1", "s2"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_TRUE(c->site);
+  EXPECT_EQ(c->distractors, 250);
+  EXPECT_EQ(c->distractor_seed, 7u);
+  EXPECT_EQ(c->distractor_pool, (std::vector<std::string>{"p1", "p2"}));
+  EXPECT_EQ(c->sequence_dirs, (std::vector<std::string>{"s1", "s2"}));
+  auto listed = Parse({"--site", "--distractor-pool=a,b", "s"});
+  ASSERT_TRUE(listed.ok());
+  EXPECT_EQ(listed->distractor_pool, (std::vector<std::string>{"a", "b"}));
+  EXPECT_EQ(listed->distractors, 100);  // the default
+  EXPECT_THAT(Parse({"--distractors", "-1", "--site", "s"}).status().message(),
+              HasSubstr("--distractors -1"));
+  EXPECT_THAT(Parse({"--distractor-seed", "x", "--site", "s"}).status().message(),
+              HasSubstr("--distractor-seed x"));
+  EXPECT_THAT(Parse({"--distractor-pool", "p", "--out", "o", "s"}).status().message(),
+              HasSubstr("add --site"));
+  EXPECT_THAT(Parse({"--site=1", "s"}).status().message(), HasSubstr("takes no value"));
+}
+
 }  // namespace
 }  // namespace reacq::eval

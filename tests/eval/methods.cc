@@ -33,14 +33,23 @@ std::vector<Point> BoxPolygon(double x, double y, double w, double h) {
 class EngineMethod : public Method {
  public:
   explicit EngineMethod(const EngineOptions& options) : options_(options) {}
+  // A view of a shared engine that already holds the object (site runs).
+  EngineMethod(Reacquirer* shared, int64_t object_id, std::string camera)
+      : options_(shared->options()), camera_(std::move(camera)), engine_(shared),
+        object_id_(object_id) {
+    auto summary = engine_->GetSummary(object_id_);
+    if (summary.ok()) views_ = summary->num_views;
+  }
 
   Status Teach(const TeachInput& input) override {
     // A memory store behind the engine, so that the revisit pass can load the grown model into
     // a second engine, as another server or a restart would.
+    if (engine_ != nullptr && !owned_) return FailedPrecondition("the shared engine was taught");
     store_ = std::make_unique<MemoryObjectStore>();
     auto engine = Reacquirer::Create(options_, store_.get());
     if (!engine.ok()) return engine.status();
-    engine_ = std::move(engine).value();
+    owned_ = std::move(engine).value();
+    engine_ = owned_.get();
     Frame frame;
     frame.image = *input.image;
     frame.timestamp_ns = input.timestamp_ns;
@@ -63,8 +72,12 @@ class EngineMethod : public Method {
     frame.camera_id = camera_;
     auto result = engine_->Detect(frame);
     if (!result.ok()) return result.status();
+    step.overlaps_resolved = result->overlaps_resolved;
     for (const Detection& d : result->detections) {
-      if (d.object_id != object_id_) continue;
+      if (d.object_id != object_id_) {
+        ++step.cross_detections;
+        continue;
+      }
       MethodDetection out;
       out.confidence = d.confidence;
       out.num_inliers = d.num_inliers;
@@ -96,15 +109,17 @@ class EngineMethod : public Method {
 
   int num_views() const override { return views_; }
 
-  bool CanRevisit() const override { return engine_ != nullptr; }
+  bool CanRevisit() const override { return owned_ != nullptr; }
   Status BeginRevisit() override {
-    if (!engine_) return FailedPrecondition("nothing was taught");
+    if (!owned_) return FailedPrecondition("nothing was taught");
     EngineOptions revisit = options_;
     revisit.augmentation.enabled = false;
-    engine_.reset();  // the first engine's tracks go with it
+    owned_.reset();  // the first engine's tracks go with it
+    engine_ = nullptr;
     auto engine = Reacquirer::Create(revisit, store_.get());
     if (!engine.ok()) return engine.status();
-    engine_ = std::move(engine).value();
+    owned_ = std::move(engine).value();
+    engine_ = owned_.get();
     camera_ = "revisit";
     return Status::Ok();
   }
@@ -113,7 +128,8 @@ class EngineMethod : public Method {
   EngineOptions options_;
   std::unique_ptr<MemoryObjectStore> store_;
   std::string camera_ = "default";
-  std::unique_ptr<Reacquirer> engine_;
+  std::unique_ptr<Reacquirer> owned_;
+  Reacquirer* engine_ = nullptr;  // owned_, or a shared engine
   int64_t object_id_ = 0;
   int views_ = 0;
 };
@@ -342,6 +358,11 @@ std::string MethodUnavailableReason(const std::string& kind) {
   }
 #endif
   return "";
+}
+
+std::unique_ptr<Method> CreateSharedEngineMethod(Reacquirer* engine, int64_t object_id,
+                                                 const std::string& camera) {
+  return std::make_unique<EngineMethod>(engine, object_id, camera);
 }
 
 StatusOr<std::unique_ptr<Method>> CreateMethod(const MethodSpec& spec) {

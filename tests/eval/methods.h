@@ -19,6 +19,10 @@
 #include "core/engine/options.h"
 #include "tests/eval/metrics.h"
 
+namespace reacq {
+class Reacquirer;
+}  // namespace reacq
+
 namespace reacq::eval {
 
 // One method as run: its kind, the label that names it in outputs (the kind, or the kind with
@@ -62,6 +66,8 @@ struct MethodStep {
   double match_ms = -1;
   double track_ms = -1;
   std::vector<AddedView> views_added;
+  int cross_detections = 0;   // detections of other objects (site runs); 0 for other methods
+  int overlaps_resolved = 0;  // DetectResult::overlaps_resolved (engine methods)
 };
 
 struct TeachInput {
@@ -94,5 +100,11 @@ class Method {
 };
 
 StatusOr<std::unique_ptr<Method>> CreateMethod(const MethodSpec& spec);
+
+// A method over a shared engine that already holds object `object_id` (site runs): Detect sends
+// the frames as camera `camera` and reports that object's detections; every other object's
+// detection on the frame is counted in MethodStep::cross_detections. Teach is refused.
+std::unique_ptr<Method> CreateSharedEngineMethod(Reacquirer* engine, int64_t object_id,
+                                                 const std::string& camera);
 
 }  // namespace reacq::eval

@@ -260,6 +260,18 @@ std::string SummaryTables(const EvalConfig& config, const std::vector<RunGroup>&
           s << "<div class=\"pr" << (c->fp_on_absent > 0 ? " warn" : "") << "\">FP on absent "
             << c->fp_on_absent << "/" << c->absent_frames << "</div>";
         }
+        if (cols[i]->method.size() > 5 &&
+            cols[i]->method.compare(cols[i]->method.size() - 5, 5, "@site") == 0) {
+          int64_t cross = 0, excl = 0;
+          for (const SequenceRun* run : cols[i]->runs) {
+            if (!overall && run->sequence != seq) continue;
+            cross += run->cross_detections;
+            excl += run->overlaps_resolved;
+          }
+          s << "<div class=\"pr" << (cross > 0 ? " warn" : "")
+            << "\" title=\"detections of other objects on this sequence's frames; decisions of "
+               "the exclusivity rule\">cross " << cross << " &middot; excl " << excl << "</div>";
+        }
         s << "</td>";
       }
       s << "</tr>";
@@ -269,7 +281,9 @@ std::string SummaryTables(const EvalConfig& config, const std::vector<RunGroup>&
   s << "</div><p class=\"note\">F1, precision (P) and recall (R) at IoU &ge; 0.5 of the reported "
        "region's bounding box with the ground-truth box; bold: best of the row. &ldquo;FP on "
        "absent&rdquo;: detections on frames where the object is not visible / number of such "
-       "frames.</p>";
+       "frames. Site runs (&lt;method&gt;@site): the sequence against one database of every "
+       "object; cross: detections of any other object on its frames (false by construction), "
+       "excl: detections dropped by the exclusivity rule.</p>";
   return s.str();
 }
 
@@ -780,7 +794,8 @@ std::vector<size_t> SelectStripFrames(const SequenceRun& run, int count) {
 }
 
 std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& groups,
-                         const std::vector<Sequence>& sequences, double wall_s) {
+                         const std::vector<Sequence>& sequences, double wall_s,
+                         const std::string& site_table) {
   std::ostringstream html;
   const std::time_t now = std::time(nullptr);
   char date[64];
@@ -818,6 +833,12 @@ std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& 
           "href=\"#views\">Views over time</a><a href=\"#sources\">Reacquired or tracked</a>"
        << (config.strip_frames > 0 ? "<a href=\"#frames\">Annotated frames</a>" : "") << "</nav>";
   html << "<h2 id=\"summary\">Summary</h2>" << SummaryTables(config, groups) << DetailTable(groups);
+  if (!site_table.empty()) {
+    html << "<h2 id=\"site\">Site protocol</h2><p class=\"note\">Each sequence against one "
+            "database of every listed sequence's object plus the distractors, side by side with "
+            "its one-object figures of the same run.</p><pre>"
+         << Escape(site_table) << "</pre>";
+  }
   html << "<h2 id=\"scale\">Recall against scale change</h2>"
           "<p class=\"note\">Scale change: linear size of the ground-truth box relative to the "
           "teach box, binned (paper Fig. 7, Fig. 11).</p>"
@@ -845,8 +866,8 @@ std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& 
 
 Status WriteReport(const std::string& path, const EvalConfig& config,
                    const std::vector<RunGroup>& groups, const std::vector<Sequence>& sequences,
-                   double wall_s) {
-  const std::string html = RenderReport(config, groups, sequences, wall_s);
+                   double wall_s, const std::string& site_table) {
+  const std::string html = RenderReport(config, groups, sequences, wall_s, site_table);
   std::ofstream out(path, std::ios::binary);
   if (!out) return InvalidArgument("cannot write " + path);
   out << html;

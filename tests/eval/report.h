@@ -15,11 +15,13 @@
 namespace reacq::eval {
 
 // `sequences` are the loaded sequences the runs refer to (by name).
+// `site_table`: the site protocol's table (PrintSiteTable), shown as text when not empty.
 std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& groups,
-                         const std::vector<Sequence>& sequences, double wall_s);
+                         const std::vector<Sequence>& sequences, double wall_s,
+                         const std::string& site_table = "");
 Status WriteReport(const std::string& path, const EvalConfig& config,
                    const std::vector<RunGroup>& groups, const std::vector<Sequence>& sequences,
-                   double wall_s);
+                   double wall_s, const std::string& site_table = "");
 
 // The frames of a run shown in its strip: up to `count`, a few misses and false positives
 // among mostly true positives (evenly spread over the sequence), in frame order. Indices into

@@ -29,9 +29,11 @@ int64_t TimestampNs(int frame) { return static_cast<int64_t>(frame - 1) * 100000
 
 }  // namespace
 
-SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int stride,
-                        int max_frames, const std::function<void()>& on_frame,
-                        const std::atomic<bool>* cancel, SequenceRun* revisit) {
+namespace {
+
+SequenceRun Run(Method* shared, const Sequence& sequence, const MethodSpec& method, int stride,
+                int max_frames, const std::function<void()>& on_frame,
+                const std::atomic<bool>* cancel, SequenceRun* revisit) {
   const auto wall_start = Clock::now();
   SequenceRun run;
   run.sequence = sequence.name;
@@ -45,12 +47,16 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
   // OpenCV's thread-local default generator starts every run where a fresh thread starts it, so
   // that no run depends on the runs its worker thread did before (see also TrackerMethod::Teach).
   cv::theRNG() = cv::RNG();
-  auto created = CreateMethod(method);
-  std::unique_ptr<Method> impl;
-  if (!created.ok()) {
+  std::unique_ptr<Method> owned;
+  Method* impl = nullptr;
+  if (shared != nullptr) {
+    impl = shared;
+    run.views_after_teach = shared->num_views();
+  } else if (auto created = CreateMethod(method); !created.ok()) {
     run.teach_error = created.status().ToString();
   } else {
-    impl = std::move(created).value();
+    owned = std::move(created).value();
+    impl = owned.get();
     auto teach_image = ReadFrame(sequence, sequence.teach_frame);
     if (!teach_image.ok()) {
       run.errors.push_back(teach_image.status().ToString());
@@ -68,7 +74,8 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
     run.teach_ms = MsSince(start);
     if (!taught.ok()) {
       run.teach_error = taught.ToString();
-      impl.reset();
+      owned.reset();
+      impl = nullptr;
     } else {
       run.views_after_teach = impl->num_views();
     }
@@ -108,6 +115,10 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
         record.match_ms = step->match_ms;
         record.track_ms = step->track_ms;
         record.views_added = std::move(step->views_added);
+        record.cross_detections = step->cross_detections;
+        record.overlaps_resolved = step->overlaps_resolved;
+        target.cross_detections += step->cross_detections;
+        target.overlaps_resolved += step->overlaps_resolved;
       } else {
         ++target.detect_errors;
         if (target.errors.size() < 20) {
@@ -168,6 +179,20 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
     r.wall_s = MsSince(revisit_start) / 1000.0;
   }
   return run;
+}
+
+}  // namespace
+
+SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int stride,
+                        int max_frames, const std::function<void()>& on_frame,
+                        const std::atomic<bool>* cancel, SequenceRun* revisit) {
+  return Run(nullptr, sequence, method, stride, max_frames, on_frame, cancel, revisit);
+}
+
+SequenceRun RunSequenceWith(Method* method, const Sequence& sequence, const MethodSpec& spec,
+                            int stride, int max_frames, const std::function<void()>& on_frame,
+                            const std::atomic<bool>* cancel) {
+  return Run(method, sequence, spec, stride, max_frames, on_frame, cancel, nullptr);
 }
 
 std::string RevisitLabel(const std::string& method_label) { return method_label + "@revisit"; }

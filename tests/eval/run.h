@@ -26,6 +26,8 @@ struct FrameRecord {
   double extract_ms = -1, match_ms = -1, track_ms = -1;
   std::vector<AddedView> views_added;
   std::vector<double> views_added_iou;  // box IoU of each added view's region with the truth
+  int cross_detections = 0;   // site runs: detections of other objects on this frame
+  int overlaps_resolved = 0;  // detections the exclusivity rule dropped on this frame
 };
 
 // Sources of the engine's results and the views it added, with the drift check: a view added
@@ -57,6 +59,11 @@ struct SequenceRun {
   Counts counts;
   SourceCounts sources;
   int views_after_teach = -1;
+  // Site runs (--site): detections of any object other than the sequence's own (false by
+  // construction: those objects were never taught from this scene), and how often the
+  // exclusivity rule dropped a detection because another object claimed the same region.
+  int64_t cross_detections = 0;
+  int64_t overlaps_resolved = 0;
   std::string teach_error;          // when Teach failed (the run then has no detections)
   std::vector<std::string> errors;  // detect errors, unreadable frames (the run stops there)
   int detect_errors = 0;
@@ -86,6 +93,12 @@ SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int 
                         int max_frames, const std::function<void()>& on_frame = {},
                         const std::atomic<bool>* cancel = nullptr,
                         SequenceRun* revisit = nullptr);
+
+// The same with a method that already holds the sequence's object (a site run's shared engine):
+// no Teach, and the frames are detected through `method`.
+SequenceRun RunSequenceWith(Method* method, const Sequence& sequence, const MethodSpec& spec,
+                            int stride, int max_frames, const std::function<void()>& on_frame = {},
+                            const std::atomic<bool>* cancel = nullptr);
 
 // The label of a method's revisit pass.
 std::string RevisitLabel(const std::string& method_label);

@@ -166,6 +166,8 @@ json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups,
       s["errors"] = r->errors;
       s["aborted"] = r->aborted;
       s["sources"] = SourcesJson(r->sources);
+      s["cross_detections"] = r->cross_detections;
+      s["overlaps_resolved"] = r->overlaps_resolved;
       seqs.push_back(s);
     }
     gj["sequences"] = seqs;
@@ -175,8 +177,15 @@ json BuildSummary(const EvalConfig& config, const std::vector<RunGroup>& groups,
     overall["cpu_ms_per_frame"] =
         g.frames_timed > 0 ? g.detect_cpu_ms_total / static_cast<double>(g.frames_timed) : 0.0;
     SourceCounts all;
-    for (const SequenceRun* r : g.runs) all.Add(r->sources);
+    int64_t cross = 0, overlaps = 0;
+    for (const SequenceRun* r : g.runs) {
+      all.Add(r->sources);
+      cross += r->cross_detections;
+      overlaps += r->overlaps_resolved;
+    }
     overall["sources"] = SourcesJson(all);
+    overall["cross_detections"] = cross;
+    overall["overlaps_resolved"] = overlaps;
     gj["overall"] = overall;
     runs.push_back(gj);
   }
@@ -327,7 +336,130 @@ void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out) {
   }
 }
 
-StatusOr<CheckResult> CheckThresholds(const json& summary, const std::string& path) {
+void AddSiteSummary(const EvalConfig& config, const std::vector<SiteSummary>& sites,
+                    json* summary) {
+  json j;
+  j["distractors"] = config.distractors;
+  j["distractor_seed"] = config.distractor_seed;
+  j["distractor_pool"] = config.distractor_pool;
+  json runs = json::array();
+  for (const SiteSummary& site : sites) {
+    json r;
+    r["method"] = site.method;
+    r["stride"] = site.stride;
+    r["error"] = site.error.empty() ? json(nullptr) : json(site.error);
+    r["objects"] = site.stats.objects;
+    r["sequence_objects"] = site.stats.sequence_objects;
+    r["distractors"] = site.stats.distractors;
+    r["distractor_draws"] = site.stats.distractor_draws;
+    r["pool_images"] = site.stats.pool_images;
+    r["excluded_pool_images"] = site.stats.excluded_pool_images;
+    r["views_at_start"] = site.stats.views_at_start;
+    r["views_at_end"] = site.stats.views_at_end;
+    r["keypoints_at_start"] = site.stats.keypoints_at_start;
+    r["build_s"] = site.stats.build_s;
+    runs.push_back(r);
+  }
+  j["runs"] = runs;
+  (*summary)["site"] = j;
+}
+
+void PrintSiteTable(const std::vector<SiteSummary>& sites, const std::vector<RunGroup>& groups,
+                    std::ostream& out) {
+  auto find = [&](const std::string& method, int stride) -> const RunGroup* {
+    for (const RunGroup& g : groups) {
+      if (g.method == method && g.stride == stride) return &g;
+    }
+    return nullptr;
+  };
+  auto find_run = [](const RunGroup* g, const std::string& seq) -> const Counts* {
+    if (!g) return nullptr;
+    if (seq == "OVERALL") return &g->overall;
+    for (const SequenceRun* r : g->runs) {
+      if (r->sequence == seq) return &r->counts;
+    }
+    return nullptr;
+  };
+  // The exhaustive reference: a one-object method whose label names matcher=exhaustive.
+  std::string reference;
+  for (const RunGroup& g : groups) {
+    if (g.method.find("matcher=exhaustive") != std::string::npos &&
+        g.method.find('@') == std::string::npos) {
+      reference = g.method;
+      break;
+    }
+  }
+  out << "\nSite protocol: each sequence against one database of every object (P, R; d: site "
+         "minus alone, in points;\ncross: detections of other objects on the sequence's frames; "
+         "excl: detections dropped by the exclusivity rule)"
+      << (reference.empty() ? "" : "; ex: alone with " + reference) << "\n";
+  for (const SiteSummary& site : sites) {
+    out << site.method << " stride " << site.stride << ": " << site.stats.objects
+        << " objects (" << site.stats.sequence_objects << " of the sequences, "
+        << site.stats.distractors << " distractors from " << site.stats.pool_images
+        << " pool images";
+    if (!site.stats.excluded_pool_images.empty()) {
+      out << ", " << site.stats.excluded_pool_images.size() << " left out as showing a streamed "
+          << "object";
+    }
+    out << "), " << site.stats.views_at_start << " views / " << site.stats.keypoints_at_start
+        << " keypoints at start, " << site.stats.views_at_end << " views at the end, built in "
+        << Fixed(site.stats.build_s, 1) << " s";
+    if (!site.error.empty()) out << "  ERROR: " << site.error;
+    out << "\n";
+    const RunGroup* g = find(site.method, site.stride);
+    const std::string alone_label = site.method.substr(0, site.method.rfind("@site"));
+    const RunGroup* alone = find(alone_label, site.stride);
+    const RunGroup* ex = reference.empty() ? nullptr : find(reference, site.stride);
+    if (!g) continue;
+    size_t sw = 8;
+    for (const SequenceRun* r : g->runs) sw = std::max(sw, r->sequence.size());
+    out << "  " << Pad("sequence", sw, true) << Pad("alone P", 9) << Pad("alone R", 9)
+        << Pad("site P", 9) << Pad("site R", 9) << Pad("dP", 7) << Pad("dR", 7);
+    if (ex) out << Pad("ex P", 8) << Pad("ex R", 8) << Pad("dP-ex", 7) << Pad("dR-ex", 7);
+    out << Pad("cross", 7) << Pad("excl", 6) << "\n";
+    std::vector<std::pair<std::string, const SequenceRun*>> rows;
+    for (const SequenceRun* r : g->runs) rows.push_back({r->sequence, r});
+    rows.push_back({"OVERALL", nullptr});
+    for (const auto& [seq, run] : rows) {
+      const Counts* c = find_run(g, seq);
+      const Counts* a = find_run(alone, seq);
+      const Counts* e = find_run(ex, seq);
+      const Rates rs = ComputeRates(*c);
+      const Rates ra = a ? ComputeRates(*a) : Rates{};
+      auto pts = [](double x, double y) {
+        if (!std::isfinite(x) || !std::isfinite(y)) return std::string("-");
+        char buf[16];
+        std::snprintf(buf, sizeof(buf), "%+.1f", 100.0 * (x - y));
+        return std::string(buf);
+      };
+      out << "  " << Pad(seq, sw, true) << Pad(a ? Fixed(ra.precision) : "-", 9)
+          << Pad(a ? Fixed(ra.recall) : "-", 9) << Pad(Fixed(rs.precision), 9)
+          << Pad(Fixed(rs.recall), 9) << Pad(a ? pts(rs.precision, ra.precision) : "-", 7)
+          << Pad(a ? pts(rs.recall, ra.recall) : "-", 7);
+      if (ex) {
+        const Rates re = e ? ComputeRates(*e) : Rates{};
+        out << Pad(e ? Fixed(re.precision) : "-", 8) << Pad(e ? Fixed(re.recall) : "-", 8)
+            << Pad(e ? pts(rs.precision, re.precision) : "-", 7)
+            << Pad(e ? pts(rs.recall, re.recall) : "-", 7);
+      }
+      int64_t cross = 0, excl = 0;
+      if (run) {
+        cross = run->cross_detections;
+        excl = run->overlaps_resolved;
+      } else {
+        for (const SequenceRun* r : g->runs) {
+          cross += r->cross_detections;
+          excl += r->overlaps_resolved;
+        }
+      }
+      out << Pad(std::to_string(cross), 7) << Pad(std::to_string(excl), 6) << "\n";
+    }
+  }
+}
+
+StatusOr<CheckResult> CheckThresholds(const json& summary, const std::string& path,
+                                      const std::string& set) {
   std::ifstream in(path);
   if (!in) return NotFound("--check: cannot read thresholds file " + path);
   json thresholds;
@@ -336,14 +468,14 @@ StatusOr<CheckResult> CheckThresholds(const json& summary, const std::string& pa
   } catch (const json::parse_error& e) {
     return InvalidArgument("--check: " + path + " is not valid JSON: " + e.what());
   }
-  if (!thresholds.contains("checks") || !thresholds["checks"].is_array()) {
-    return InvalidArgument("--check: " + path + " has no \"checks\" array");
+  if (!thresholds.contains(set) || !thresholds[set].is_array()) {
+    return InvalidArgument("--check: " + path + " has no \"" + set + "\" array");
   }
   CheckResult result;
   int index = 0;
-  for (const json& check : thresholds["checks"]) {
+  for (const json& check : thresholds[set]) {
     ++index;
-    const std::string where = path + ": checks[" + std::to_string(index - 1) + "]";
+    const std::string where = path + ": " + set + "[" + std::to_string(index - 1) + "]";
     if (!check.is_object() || !check.contains("sequence") || !check["sequence"].is_string()) {
       return InvalidArgument(where + " needs a \"sequence\" (a name or \"overall\")");
     }
@@ -381,6 +513,14 @@ StatusOr<CheckResult> CheckThresholds(const json& summary, const std::string& pa
            << Fixed(minimum) << ")";
       if (!ok) result.passed = false;
       result.lines.push_back(line.str());
+    }
+    if (check.contains("max_cross_detections")) {
+      const int64_t maximum = check["max_cross_detections"].get<int64_t>();
+      const int64_t v = metrics->value("cross_detections", int64_t{0});
+      const bool ok = v <= maximum;
+      if (!ok) result.passed = false;
+      result.lines.push_back(std::string(ok ? "PASS " : "FAIL ") + what + ": cross_detections " +
+                             std::to_string(v) + " (maximum " + std::to_string(maximum) + ")");
     }
     if (check.contains("max_fp_on_absent")) {
       const int64_t maximum = check["max_fp_on_absent"].get<int64_t>();

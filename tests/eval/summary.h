@@ -9,6 +9,7 @@
 #include "core/common/status.h"
 #include "tests/eval/flags.h"
 #include "tests/eval/run.h"
+#include "tests/eval/site.h"
 
 namespace reacq::eval {
 
@@ -36,6 +37,24 @@ nlohmann::json BuildSummary(const EvalConfig& config, const std::vector<RunGroup
 // The table of every (method, stride, sequence) and overall, then recall by scale bin.
 void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out);
 
+// One site run (method "<label>@site" at a stride): how its database was built.
+struct SiteSummary {
+  std::string method;  // "<label>@site"
+  int stride = 1;
+  SiteStats stats;
+  std::string error;
+};
+
+// summary.json "site": the protocol's settings and, per site run, the database it built.
+void AddSiteSummary(const EvalConfig& config, const std::vector<SiteSummary>& sites,
+                    nlohmann::json* summary);
+
+// Each site run's sequences side by side with the one-object figures of the same run (same
+// method, same stride) and with the one-object figures of an exhaustive-matcher method when the
+// run has one: P, R, their differences in points, cross-detections and exclusivity decisions.
+void PrintSiteTable(const std::vector<SiteSummary>& sites, const std::vector<RunGroup>& groups,
+                    std::ostream& out);
+
 struct CheckResult {
   bool passed = true;
   std::vector<std::string> lines;  // one per check: PASS/FAIL, what, measured vs minimum
@@ -43,6 +62,8 @@ struct CheckResult {
 // thresholds.json: {"checks": [{"method": "reacq", "stride": 1, "sequence": "tld_car" or
 // "overall", "min_precision": 0.9, "min_recall": 0.5}, ...]}. A check whose run is missing
 // fails. Errors: the file is missing or malformed (naming it).
-StatusOr<CheckResult> CheckThresholds(const nlohmann::json& summary, const std::string& path);
+// `set` names the array (default "checks").
+StatusOr<CheckResult> CheckThresholds(const nlohmann::json& summary, const std::string& path,
+                                      const std::string& set = "checks");
 
 }  // namespace reacq::eval
