@@ -211,6 +211,10 @@ const std::vector<Entry>& Table() {
                   &EngineOptions::reasoning, &ReasoningOptions::overlap_iou),
       DoubleEntry("high_confidence", "both detections above this survive an overlap",
                   &EngineOptions::reasoning, &ReasoningOptions::high_confidence),
+      DoubleEntry("incumbent_margin",
+                  "an overlap is won by the object reported there on the camera's last frame "
+                  "unless the other is this many times more confident",
+                  &EngineOptions::reasoning, &ReasoningOptions::incumbent_margin),
       {"min_area_ratio", "minimum projected/view area ratio of a sane homography",
        [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.min_area_ratio); },
        [](EngineOptions* o, const std::string& v) {

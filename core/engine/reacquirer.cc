@@ -594,7 +594,14 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   }
   {
     const size_t before = detections.size();
-    detections = ResolveOverlaps(std::move(detections), options_.reasoning);
+    std::vector<ReportedRegion> incumbents;
+    {
+      std::lock_guard<std::mutex> reported_lock(reported_mutex_);
+      if (auto it = last_reported_.find(frame.camera_id); it != last_reported_.end()) {
+        incumbents = it->second;
+      }
+    }
+    detections = ResolveOverlaps(std::move(detections), options_.reasoning, incumbents);
     result.overlaps_resolved = static_cast<int>(before - detections.size());
   }
   result.match_ms = MsSince(t1);
@@ -798,6 +805,12 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       spdlog::warn("store: last-seen of {} object(s) not saved: {}", last_seen_updates.size(),
                    s.ToString());
     }
+  }
+  {
+    std::vector<ReportedRegion> reported;
+    for (const Detection& d : detections) reported.push_back({d.object_id, d.polygon});
+    std::lock_guard<std::mutex> reported_lock(reported_mutex_);
+    last_reported_[frame.camera_id] = std::move(reported);
   }
   result.detections = detections;
   return result;

@@ -150,6 +150,9 @@ class Reacquirer {
   // Short-term tracks per camera. Lock order: a camera's tracks, then mutex_.
   std::mutex tracks_mutex_;  // guards the map, not the cameras' tracks
   std::map<std::string, std::unique_ptr<CameraTracks>> tracks_;
+  // What each camera's last frame reported (the incumbents of ResolveOverlaps).
+  std::mutex reported_mutex_;
+  std::map<std::string, std::vector<ReportedRegion>> last_reported_;
 };
 
 }  // namespace reacq

@@ -35,6 +35,11 @@ Status ReasoningOptions::Check() const {
     m << "reasoning.overlap_iou = " << overlap_iou << " must be in (0, 1]";
     return InvalidArgument(m.str());
   }
+  if (!(incumbent_margin >= 1.0 && incumbent_margin <= 100.0)) {
+    std::ostringstream m;
+    m << "reasoning.incumbent_margin = " << incumbent_margin << " must be in [1, 100]";
+    return InvalidArgument(m.str());
+  }
   if (!(high_confidence >= 0.0 && high_confidence <= 1.0)) {
     std::ostringstream m;
     m << "reasoning.high_confidence = " << high_confidence << " must be in [0, 1]";
@@ -71,14 +76,29 @@ std::vector<ViewHypothesis> BestPerModel(const std::vector<ViewHypothesis>& hypo
 }
 
 std::vector<Detection> ResolveOverlaps(std::vector<Detection> detections,
-                                       const ReasoningOptions& options) {
-  std::stable_sort(detections.begin(), detections.end(),
-                   [](const Detection& a, const Detection& b) {
-                     if (a.confidence != b.confidence) return a.confidence > b.confidence;
-                     return a.object_id < b.object_id;
-                   });
+                                       const ReasoningOptions& options,
+                                       const std::vector<ReportedRegion>& incumbents) {
+  std::vector<double> weight(detections.size(), 1.0);
+  for (size_t i = 0; i < detections.size(); ++i) {
+    for (const ReportedRegion& r : incumbents) {
+      if (r.object_id == detections[i].object_id &&
+          HullIoU(r.polygon, detections[i].polygon) >= options.overlap_iou) {
+        weight[i] = options.incumbent_margin;
+      }
+    }
+  }
+  // Contested in order of weighted confidence; ties by object id.
+  std::vector<size_t> order(detections.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    const double wa = detections[a].confidence * weight[a];
+    const double wb = detections[b].confidence * weight[b];
+    if (wa != wb) return wa > wb;
+    return detections[a].object_id < detections[b].object_id;
+  });
   std::vector<Detection> kept;
-  for (Detection& d : detections) {
+  for (size_t i : order) {
+    Detection& d = detections[i];
     bool drop = false;
     for (const Detection& k : kept) {
       if (k.object_id == d.object_id) continue;
@@ -90,6 +110,10 @@ std::vector<Detection> ResolveOverlaps(std::vector<Detection> detections,
     }
     if (!drop) kept.push_back(std::move(d));
   }
+  std::stable_sort(kept.begin(), kept.end(), [](const Detection& a, const Detection& b) {
+    if (a.confidence != b.confidence) return a.confidence > b.confidence;
+    return a.object_id < b.object_id;
+  });
   return kept;
 }
 

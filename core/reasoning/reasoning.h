@@ -47,6 +47,10 @@ struct ReasoningOptions {
   // confident is dropped, unless both are at least `high_confidence`.
   double overlap_iou = 0.5;
   double high_confidence = 0.5;
+  // Look-alikes (two copies of one box taught as two objects) must not swap ids from frame to
+  // frame: the object reported at a place on the camera's previous frame keeps it against a
+  // competitor unless the competitor is this many times more confident.
+  double incumbent_margin = 1.25;
   HomographySanityOptions sanity;
   Status Check() const;
 };
@@ -75,9 +79,19 @@ struct Detection {
 std::vector<ViewHypothesis> BestPerModel(const std::vector<ViewHypothesis>& hypotheses,
                                          const ReasoningOptions& options);
 
+// A detection reported on a camera's previous frame (object and region).
+struct ReportedRegion {
+  int64_t object_id = 0;
+  Polygon polygon;
+};
+
 // Drops the less confident of two detections of different objects that overlap by >=
-// overlap_iou, unless both are >= high_confidence. Output sorted by confidence, descending.
+// overlap_iou, unless both are >= high_confidence. A detection that continues one of
+// `incumbents` (the same object at the same place, IoU >= overlap_iou) counts as
+// incumbent_margin times more confident in that contest. Output sorted by confidence,
+// descending.
 std::vector<Detection> ResolveOverlaps(std::vector<Detection> detections,
-                                       const ReasoningOptions& options);
+                                       const ReasoningOptions& options,
+                                       const std::vector<ReportedRegion>& incumbents = {});
 
 }  // namespace reacq

@@ -3,6 +3,7 @@
 // published homographies). Teach on frame 1 from teach.txt, detect on frames 2-4 in order, and
 // compare the reconstituted gesture with groundtruth_polygon.txt: the mean corner error of each
 // frame must be below 2 px. Skips with a message when the shared data is absent.
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -121,6 +122,72 @@ TEST_P(OxfordTest, ReconstitutedGestureWithinTwoPixels) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Sequences, OxfordTest, ::testing::Values("oxford_graf", "oxford_boat"));
+
+// Look-alikes (issue 11): the same bottle of otb_liquor taught twice, from frames 1 and 31, as two
+// objects. On the frames that follow (one camera, every 4th frame) the region is claimed by both;
+// the ids reported there must not swap from frame to frame. `margin`: the rule that the object
+// reported at a place keeps it (ReasoningOptions::incumbent_margin; 1 = off).
+int LookAlikeSwaps(double margin, int* reported) {
+  const std::string dir = SequenceDir("otb_liquor");
+  const std::vector<std::string> truth = ReadLines(dir + "/groundtruth.txt");
+  auto box = [&](int frame) {
+    double x, y, w, h;
+    char c;
+    std::istringstream in(truth[frame - 1]);
+    in >> x >> c >> y >> c >> w >> c >> h;
+    return Polygon{{x, y}, {x + w, y}, {x + w, y + h}, {x, y + h}};
+  };
+  EngineOptions options = EngineOptions::Defaults();
+  options.reasoning.incumbent_margin = margin;
+  auto engine = Reacquirer::Create(options);
+  EXPECT_TRUE(engine.ok());
+  for (const auto& [frame, name] : {std::pair<int, const char*>{1, "bottle a"}, {31, "bottle b"}}) {
+    Frame f;
+    f.image = cv::imread(FramePath(dir, frame), cv::IMREAD_COLOR);
+    f.camera_id = "teach";
+    f.timestamp_ns = frame * 33'000'000LL;
+    EXPECT_TRUE((*engine)->Teach(f, box(frame), name).ok()) << name;
+  }
+  // A swap: the ids reported at the bottle's place on a frame share none with the previous
+  // frame's (both twins reported together, as two confident claims, is not a swap).
+  int swaps = 0;
+  std::vector<int64_t> last;
+  *reported = 0;
+  for (int frame = 41; frame <= 281; frame += 4) {
+    Frame f;
+    f.image = cv::imread(FramePath(dir, frame), cv::IMREAD_COLOR);
+    f.camera_id = "cam";
+    f.timestamp_ns = frame * 33'000'000LL;
+    auto result = (*engine)->Detect(f);
+    EXPECT_TRUE(result.ok());
+    std::vector<int64_t> ids;
+    for (const Detection& d : result->detections) {
+      if (HullIoU(d.polygon, box(frame)) >= 0.5) ids.push_back(d.object_id);
+    }
+    if (ids.empty()) continue;
+    ++*reported;
+    bool shared = last.empty();
+    for (int64_t id : ids) shared |= std::find(last.begin(), last.end(), id) != last.end();
+    if (!shared) ++swaps;
+    last = ids;
+  }
+  return swaps;
+}
+
+TEST(LookAlikeTest, TwoCopiesOfOneObjectDoNotSwapIdsFromFrameToFrame) {
+  if (!Exists(SequenceDir("otb_liquor") + "/teach.txt")) {
+    GTEST_SKIP() << "real data not found: " << SequenceDir("otb_liquor");
+  }
+  // Measured: 0 swaps in 61 frames, the twins being reported together (both above
+  // high_confidence) on every frame; with incumbent_margin 1 also 0 here, so the incumbent rule
+  // itself is shown by reasoning_test (TheIncumbentKeepsItsPlaceUnlessClearlyBeaten). This test
+  // fails when the engine lets the twins alternate.
+  int reported = 0;
+  const int swaps = LookAlikeSwaps(ReasoningOptions().incumbent_margin, &reported);
+  std::cout << "[look-alike] swaps " << swaps << " in " << reported << " reported frames\n";
+  EXPECT_GE(reported, 30);  // the bottle is found on most of the 61 frames
+  EXPECT_EQ(swaps, 0);
+}
 
 }  // namespace
 }  // namespace reacq

@@ -144,6 +144,30 @@ TEST(ResolveOverlapsTest, BothAboveTheHighConfidenceBarSurvive) {
   EXPECT_EQ(out[1].object_id, 1);
 }
 
+TEST(ResolveOverlapsTest, TheIncumbentKeepsItsPlaceUnlessClearlyBeaten) {
+  const std::vector<Detection> both = {Det(1, 0.40, Box(0, 0, 100, 100)),
+                                       Det(2, 0.45, Box(5, 5, 100, 100))};
+  // Object 1 was reported there on the last frame: 0.40 x 1.25 > 0.45, it stays.
+  const std::vector<ReportedRegion> last = {{1, Box(2, 2, 100, 100)}};
+  std::vector<Detection> out = ResolveOverlaps(both, {}, last);
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].object_id, 1);
+  // Without the incumbent (or elsewhere on the frame), the more confident wins.
+  out = ResolveOverlaps(both, {});
+  ASSERT_EQ(out.size(), 1u);
+  EXPECT_EQ(out[0].object_id, 2);
+  out = ResolveOverlaps(both, {}, {{1, Box(300, 300, 100, 100)}});
+  EXPECT_EQ(out[0].object_id, 2);
+  // Clearly more confident (0.55 > 0.40 x 1.25): the challenger wins.
+  out = ResolveOverlaps({Det(1, 0.40, Box(0, 0, 100, 100)), Det(2, 0.55, Box(5, 5, 100, 100))},
+                        {}, last);
+  EXPECT_EQ(out[0].object_id, 2);
+  ReasoningOptions off;
+  off.incumbent_margin = 1.0;
+  out = ResolveOverlaps(both, off, last);
+  EXPECT_EQ(out[0].object_id, 2);
+}
+
 TEST(ResolveOverlapsTest, SmallOverlapDoesNotCompete) {
   // IoU = 0.25 * 100^2 / (2 * 100^2 - 2500) ~ 0.14 < 0.5.
   const std::vector<Detection> out =
