@@ -59,13 +59,15 @@ function(reacq_program name)
   install(TARGETS ${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endfunction()
 
+# Where the real sequences live (tests skip with a message when absent; reacq-eval and
+# reacq-bench default to it).
+get_filename_component(REACQ_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
+set(REACQ_DATA_DIR "${REACQ_DEFAULT_DATA_DIR}" CACHE PATH "Directory of the shared real data")
+
 if(REACQ_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   include(GoogleTest)
-  # Where the real sequences live (tests skip with a message when absent).
-  get_filename_component(REACQ_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" ABSOLUTE)
-  set(REACQ_DATA_DIR "${REACQ_DEFAULT_DATA_DIR}" CACHE PATH "Directory of the shared real data")
   # reacq_test(NAME SOURCES... DEPS ... [LABELS ...])
   function(reacq_test name)
     cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
@@ -82,6 +84,11 @@ endif()
 add_subdirectory(core)
 if(REACQ_BUILD_TESTS)
   add_subdirectory(tests)
+else()
+  # reacq-eval and reacq-bench are installed programs: built without GTest too (their own tests
+  # only with REACQ_BUILD_TESTS).
+  add_subdirectory(tests/eval)
+  add_subdirectory(tests/bench)
 endif()
 foreach(dir proto server client)
   if(EXISTS ${PROJECT_SOURCE_DIR}/${dir}/CMakeLists.txt)

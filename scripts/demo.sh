@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The README's main command: a real job against reacq-server through its public API.
-#   1. builds reacq-server, reacqctl and the frame generator if needed;
+#   1. builds reacq-server, reacqctl and the frame generator (always the incremental build);
 #   2. starts reacq-server on its default SQLite store ($XDG_DATA_HOME/reacq/objects.db, with
 #      XDG_DATA_HOME pointed at the demo directory so that your own store is left alone);
 #   3. teaches the box of samples/box.png with reacqctl;
@@ -36,12 +36,15 @@ WARPS="$BUILD_DIR/tests/e2e/reacq-make-warps"
 say() { printf '\n\033[1m== %s\033[0m\n' "$*"; }
 
 # ---- 1. build ---------------------------------------------------------------------------------
-if [[ ! -x "$SERVER" || ! -x "$CTL" || ! -x "$WARPS" ]]; then
-  say "building reacq-server, reacqctl and reacq-make-warps in $BUILD_DIR"
-  scripts/install-deps.sh
+# Always the incremental build (a no-op when nothing changed), so that after a pull or an edit
+# the demo never runs stale binaries.
+scripts/install-deps.sh
+if [[ ! -f "$BUILD_DIR/CMakeCache.txt" ]]; then
+  say "configuring $BUILD_DIR"
   cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=Release >/dev/null
-  cmake --build "$BUILD_DIR" -j "${REACQ_JOBS:-$(nproc)}" --target reacq-server reacqctl reacq-make-warps
 fi
+say "building reacq-server, reacqctl and reacq-make-warps in $BUILD_DIR (incremental)"
+cmake --build "$BUILD_DIR" -j "${REACQ_JOBS:-$(nproc)}" --target reacq-server reacqctl reacq-make-warps
 
 mkdir -p "$DEMO_DIR"
 DEMO_DIR=$(cd "$DEMO_DIR" && pwd)

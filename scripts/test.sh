@@ -8,7 +8,27 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-scripts/install-deps.sh --browser
+# Chromium and Node only when the browser test can be among those run: not for a run restricted
+# to labels without it (e.g. -L unit, -L server).
+want_browser=1
+args=("$@")
+for ((i = 0; i < ${#args[@]}; i++)); do
+  case "${args[i]}" in
+    -L | --label-regex) label="${args[i + 1]:-}" ;;
+    -L?* ) label="${args[i]#-L}" ;;
+    --label-regex=*) label="${args[i]#--label-regex=}" ;;
+    -LE | --label-exclude) exclude="${args[i + 1]:-}"
+      if [[ "browser" =~ $exclude ]]; then want_browser=0; fi
+      continue ;;
+    *) continue ;;
+  esac
+  if ! [[ "browser" =~ $label ]]; then want_browser=0; fi
+done
+if ((want_browser)); then
+  scripts/install-deps.sh --browser
+else
+  scripts/install-deps.sh
+fi
 
 # ccache keyed on paths relative to the checkout, so a fresh clone elsewhere reuses the cache.
 export CCACHE_BASEDIR="$PWD"

@@ -38,6 +38,9 @@ function(reacq_bench_attach_server)
 endfunction()
 cmake_language(DEFER DIRECTORY ${PROJECT_SOURCE_DIR} CALL reacq_bench_attach_server)
 
+if(NOT REACQ_BUILD_TESTS)
+  return()
+endif()
 add_test(NAME reacq_bench_quick
   COMMAND ${CMAKE_COMMAND} -DBENCH=$<TARGET_FILE:reacq-bench> -DDATA=${REACQ_DATA_DIR}
           -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench-quick.json
