@@ -66,6 +66,9 @@ set(REACQ_DATA_DIR "${REACQ_DEFAULT_DATA_DIR}" CACHE PATH "Directory of the shar
 
 if(REACQ_BUILD_TESTS)
   enable_testing()
+  # Debian's python3 first (its python3-grpcio, python3-pytest), not another on PATH.
+  find_program(REACQ_PYTHON3 NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+  find_program(REACQ_PYTHON3 NAMES python3)
   find_package(GTest REQUIRED)
   include(GoogleTest)
   # reacq_test(NAME SOURCES... DEPS ... [LABELS ...])

@@ -19,6 +19,9 @@
 #include <sstream>
 
 #include "client/common/channel.h"
+#include "client/common/json.h"
+#include "client/common/numbers.h"
+#include "client/common/status.h"
 #include "core/camera/camera.h"
 #include "core/viz/annotate.h"
 #include "grpc/health/v1/health.grpc.pb.h"
@@ -28,6 +31,9 @@ namespace reacq::cli {
 namespace {
 
 using json = nlohmann::json;
+using client::DetectResponseJson;
+using client::ObjectJson;
+using client::ServerInfoJson;
 
 constexpr double kDefaultTimeoutS = 60.0;
 
@@ -107,9 +113,7 @@ void ParseArgs(const std::vector<std::string>& args, Globals* globals, std::stri
       }
       if (client::ApplyChannelFlag(a, value, &globals->channel)) {
       } else if (a == "--timeout") {
-        char* end = nullptr;
-        globals->timeout_s = std::strtod(value.c_str(), &end);
-        if (value.empty() || *end != '\0' || !(globals->timeout_s > 0)) {
+        if (!client::ParseDouble(value, &globals->timeout_s) || !(globals->timeout_s > 0)) {
           throw UsageError("--timeout expects a positive number of seconds, got '" + value + "'");
         }
       } else {
@@ -135,10 +139,8 @@ void ParseArgs(const std::vector<std::string>& args, Globals* globals, std::stri
 }
 
 int64_t ParseId(const std::string& text, const std::string& what) {
-  char* end = nullptr;
-  errno = 0;
-  const long long v = std::strtoll(text.c_str(), &end, 10);
-  if (text.empty() || *end != '\0' || errno == ERANGE || v <= 0) {
+  int64_t v = 0;
+  if (!client::ParseInt64(text, &v) || v <= 0) {
     throw UsageError(what + " must be a positive integer, got '" + text + "'");
   }
   return v;
@@ -188,21 +190,6 @@ std::string PolygonText(const v1::Polygon& polygon) {
   return out;
 }
 
-json PolygonJson(const v1::Polygon& polygon) {
-  json points = json::array();
-  for (const v1::Point2& p : polygon.points()) points.push_back({p.x(), p.y()});
-  return points;
-}
-
-json PoseJson(const v1::Pose& p) {
-  return {{"x_m", p.x_m()},
-          {"y_m", p.y_m()},
-          {"z_m", p.z_m()},
-          {"roll_rad", p.roll_rad()},
-          {"pitch_rad", p.pitch_rad()},
-          {"yaw_rad", p.yaw_rad()}};
-}
-
 // ---- talking to the server -------------------------------------------------------------------
 
 class Client {
@@ -225,61 +212,7 @@ class Client {
 
   // Prints the server's message (after `what`, e.g. the file it concerns); returns kExitFailed.
   int Fail(const grpc::Status& status, const std::string& what = "") const {
-    const std::string code = CodeName(status.error_code());
-    err_ << "reacqctl: " << (what.empty() ? "" : what + ": ");
-    if (status.error_code() == grpc::StatusCode::UNAVAILABLE) {
-      err_ << "cannot reach reacq-server at " << globals_.channel.address << " (" << code << ": "
-           << status.error_message() << ")"
-           << (globals_.channel.tls() ? "" : "; if the server uses TLS, give --tls-ca FILE")
-           << "\n";
-    } else if (status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
-      err_ << code << ": no answer from " << globals_.channel.address << " within "
-           << globals_.timeout_s << " s (--timeout)\n";
-    } else {
-      err_ << code << ": " << status.error_message() << "\n";
-    }
-    return kExitFailed;
-  }
-
-  static std::string CodeName(grpc::StatusCode code) {
-    switch (code) {
-      case grpc::StatusCode::OK:
-        return "OK";
-      case grpc::StatusCode::CANCELLED:
-        return "CANCELLED";
-      case grpc::StatusCode::UNKNOWN:
-        return "UNKNOWN";
-      case grpc::StatusCode::INVALID_ARGUMENT:
-        return "INVALID_ARGUMENT";
-      case grpc::StatusCode::DEADLINE_EXCEEDED:
-        return "DEADLINE_EXCEEDED";
-      case grpc::StatusCode::NOT_FOUND:
-        return "NOT_FOUND";
-      case grpc::StatusCode::ALREADY_EXISTS:
-        return "ALREADY_EXISTS";
-      case grpc::StatusCode::PERMISSION_DENIED:
-        return "PERMISSION_DENIED";
-      case grpc::StatusCode::RESOURCE_EXHAUSTED:
-        return "RESOURCE_EXHAUSTED";
-      case grpc::StatusCode::FAILED_PRECONDITION:
-        return "FAILED_PRECONDITION";
-      case grpc::StatusCode::ABORTED:
-        return "ABORTED";
-      case grpc::StatusCode::OUT_OF_RANGE:
-        return "OUT_OF_RANGE";
-      case grpc::StatusCode::UNIMPLEMENTED:
-        return "UNIMPLEMENTED";
-      case grpc::StatusCode::INTERNAL:
-        return "INTERNAL";
-      case grpc::StatusCode::UNAVAILABLE:
-        return "UNAVAILABLE";
-      case grpc::StatusCode::DATA_LOSS:
-        return "DATA_LOSS";
-      case grpc::StatusCode::UNAUTHENTICATED:
-        return "UNAUTHENTICATED";
-      default:
-        return "CODE_" + std::to_string(static_cast<int>(code));
-    }
+    return client::PrintError(err_, "reacqctl", status, globals_.channel, what, globals_.timeout_s);
   }
 
   void Print(const json& j) const { out_ << j.dump() << "\n"; }
@@ -707,9 +640,7 @@ Options (anywhere on the line):
 )" + client::ChannelFlagsHelp() +
          R"(  -h, --help                this help
 
-Exit status: 0 on success, 1 when the server refused (its message is printed) or a file could
-not be read, 2 for a malformed command line.
-
+)" + client::ExitCodesHelp() + R"(
 Examples:
   reacqctl teach --image box.png --polygon "4,4 320,4 320,219 4,219" --name box
   reacqctl detect --annotate out/ box_in_scene.png
@@ -727,9 +658,8 @@ bool ParsePolygonArg(const std::string& text, std::vector<std::pair<double, doub
   std::vector<double> values;
   std::string token;
   while (in >> token) {
-    char* end = nullptr;
-    const double v = std::strtod(token.c_str(), &end);
-    if (*end != '\0' || !std::isfinite(v)) {
+    double v = 0;
+    if (!client::ParseDouble(token, &v)) {
       *error = "'" + token + "' is not a number";
       return false;
     }
@@ -747,123 +677,6 @@ bool ParsePolygonArg(const std::string& text, std::vector<std::pair<double, doub
   points->clear();
   for (size_t i = 0; i < values.size(); i += 2) points->emplace_back(values[i], values[i + 1]);
   return true;
-}
-
-json ObjectJson(const v1::ObjectInfo& object) {
-  json j = {{"id", object.id()},
-            {"name", object.name()},
-            {"views", object.num_views()},
-            {"num_keypoints", object.num_keypoints()},
-            {"trackable_only", object.trackable_only()},
-            {"created_ns", object.created_ns()}};
-  if (object.has_last_seen()) {
-    const v1::LastSeen& s = object.last_seen();
-    j["last_seen"] = {{"timestamp_ns", s.timestamp_ns()},
-                      {"camera_id", s.camera_id()},
-                      {"polygon", PolygonJson(s.polygon())},
-                      {"confidence", s.confidence()},
-                      {"view_id", s.view_id()}};
-    if (s.has_robot_pose()) j["last_seen"]["robot_pose"] = PoseJson(s.robot_pose());
-  } else {
-    j["last_seen"] = nullptr;
-  }
-  if (object.has_world()) {
-    const v1::WorldEstimate& w = object.world();
-    j["world"] = {
-        {"x_m", w.x_m()}, {"y_m", w.y_m()}, {"z_m", w.z_m()}, {"heading_rad", w.heading_rad()}};
-  } else {
-    j["world"] = nullptr;
-  }
-  if (object.views_size() > 0) {
-    json views = json::array();
-    for (const v1::ViewInfo& v : object.views()) {
-      json view = {{"id", v.id()},
-                   {"timestamp_ns", v.timestamp_ns()},
-                   {"camera_id", v.camera_id()},
-                   {"from_user", v.from_user()},
-                   {"num_keypoints", v.num_keypoints()},
-                   {"scale_to_teach", v.scale_to_teach()},
-                   {"gesture", PolygonJson(v.gesture())},
-                   {"image_width", v.image_width()},
-                   {"image_height", v.image_height()}};
-      if (v.has_robot_pose()) view["robot_pose"] = PoseJson(v.robot_pose());
-      views.push_back(view);
-    }
-    j["view_list"] = views;
-  }
-  return j;
-}
-
-json DetectionJson(const v1::Detection& d) {
-  json h = json::array();
-  for (double m : d.frame_from_teach().m()) h.push_back(m);
-  json hv = json::array();
-  for (double m : d.frame_from_view().m()) hv.push_back(m);
-  return {{"id", d.object_id()},
-          {"object_id", d.object_id()},
-          {"name", d.name()},
-          {"confidence", d.confidence()},
-          {"source", d.source() == v1::TRACKED ? "tracked" : "reacquired"},
-          {"polygon", PolygonJson(d.polygon())},
-          {"homography", h},
-          {"frame_from_view", hv},
-          {"view_id", d.view_id()},
-          {"num_inliers", d.num_inliers()},
-          {"num_matches", d.num_matches()}};
-}
-
-json DetectResponseJson(const v1::DetectResponse& r) {
-  json detections = json::array();
-  for (const v1::Detection& d : r.detections()) detections.push_back(DetectionJson(d));
-  json added = json::array();
-  for (const v1::ViewAdded& v : r.views_added()) {
-    added.push_back({{"object_id", v.object_id()},
-                     {"name", v.name()},
-                     {"view_id", v.view_id()},
-                     {"replaced_view_id", v.replaced_view_id()},
-                     {"scale_to_teach", v.scale_to_teach()},
-                     {"reason", v.reason()}});
-  }
-  return {{"frame_id", r.frame_id()},
-          {"camera_id", r.camera_id()},
-          {"sequence", r.sequence()},
-          {"timestamp_ns", r.timestamp_ns()},
-          {"width", r.image_width()},
-          {"height", r.image_height()},
-          {"num_frame_features", r.num_frame_features()},
-          {"processing_ms", r.processing_ms()},
-          {"frames_dropped", r.frames_dropped()},
-          {"detections", detections},
-          {"views_added", added}};
-}
-
-json ServerInfoJson(const v1::ServerInfo& info) {
-  json parameters = json::object();
-  for (const v1::EngineParameter& p : info.engine_parameters()) {
-    parameters[p.name()] = {
-        {"value", p.value()}, {"default", p.default_value()}, {"description", p.description()}};
-  }
-  const v1::ServerLimits& l = info.limits();
-  return {{"version", info.version()},
-          {"api", info.api()},
-          {"store", info.store()},
-          {"num_objects", info.num_objects()},
-          {"num_views", info.num_views()},
-          {"active_detect_streams", info.active_detect_streams()},
-          {"active_watch_streams", info.active_watch_streams()},
-          {"frames_processed", info.frames_processed()},
-          {"frames_dropped", info.frames_dropped()},
-          {"started_ns", info.started_ns()},
-          {"limits",
-           {{"max_detect_streams", l.max_detect_streams()},
-            {"max_watch_streams", l.max_watch_streams()},
-            {"queue_depth", l.queue_depth()},
-            {"max_image_width", l.max_image_width()},
-            {"max_image_height", l.max_image_height()},
-            {"max_message_bytes", l.max_message_bytes()},
-            {"frame_cache_per_camera", l.frame_cache_per_camera()},
-            {"workers", l.workers()}}},
-          {"engine_parameters", parameters}};
 }
 
 std::string ObjectText(const v1::ObjectInfo& o) {

@@ -16,14 +16,15 @@
 #include <utility>
 #include <vector>
 
+#include "client/common/status.h"
 #include "reacq/v1/reacq.pb.h"
 
 namespace reacq::cli {
 
-// Exit codes.
-inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailed = 1;  // the server refused, or a file could not be read
-inline constexpr int kExitUsage = 2;   // malformed command line
+// Exit codes: those of every client program (client/common/status.h).
+using client::kExitFailed;
+using client::kExitOk;
+using client::kExitUsage;
 
 // Runs one command line (without the program name); output to `out`, errors to `err`.
 int Run(const std::vector<std::string>& args, std::ostream& out, std::ostream& err);
@@ -35,11 +36,7 @@ std::string UsageText();
 bool ParsePolygonArg(const std::string& text, std::vector<std::pair<double, double>>* points,
                      std::string* error);
 
-// JSON shapes (stable: scripts read them).
-nlohmann::json ObjectJson(const v1::ObjectInfo& object);
-nlohmann::json DetectionJson(const v1::Detection& detection);
-nlohmann::json DetectResponseJson(const v1::DetectResponse& response);
-nlohmann::json ServerInfoJson(const v1::ServerInfo& info);
+// The JSON shapes are those of every client program: client/common/json.h.
 
 // Human-readable lines.
 std::string ObjectText(const v1::ObjectInfo& object);

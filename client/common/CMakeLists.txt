@@ -3,4 +3,8 @@
 # the flags that set it (--server, --tls-ca, --tls-cert, --tls-key, --tls-server-name,
 # --token-file; env REACQ_TOKEN).
 find_package(gRPC CONFIG REQUIRED)
-reacq_library(reacq_client_common SOURCES channel.cc DEPS reacq_common gRPC::grpc++)
+# Also the exit codes, status names and error lines (status.h), the JSON form of each message
+# (json.h) and the number parsing of the flags (numbers.h).
+find_package(nlohmann_json 3 REQUIRED)
+reacq_library(reacq_client_common SOURCES channel.cc status.cc json.cc numbers.cc
+  DEPS reacq_common reacq_proto gRPC::grpc++ nlohmann_json::nlohmann_json)

@@ -191,31 +191,6 @@ StatusOr<std::shared_ptr<grpc::Channel>> MakeChannel(const ChannelOptions& optio
       options.address, credentials, arguments, std::move(interceptors));
 }
 
-std::string StatusCodeName(grpc::StatusCode code) {
-  static const char* const kNames[] = {"OK",
-                                       "CANCELLED",
-                                       "UNKNOWN",
-                                       "INVALID_ARGUMENT",
-                                       "DEADLINE_EXCEEDED",
-                                       "NOT_FOUND",
-                                       "ALREADY_EXISTS",
-                                       "PERMISSION_DENIED",
-                                       "RESOURCE_EXHAUSTED",
-                                       "FAILED_PRECONDITION",
-                                       "ABORTED",
-                                       "OUT_OF_RANGE",
-                                       "UNIMPLEMENTED",
-                                       "INTERNAL",
-                                       "UNAVAILABLE",
-                                       "DATA_LOSS",
-                                       "UNAUTHENTICATED"};
-  const int i = static_cast<int>(code);
-  if (i < 0 || i >= static_cast<int>(sizeof(kNames) / sizeof(kNames[0]))) {
-    return "code " + std::to_string(i);
-  }
-  return kNames[i];
-}
-
 std::string DescribeChannel(const ChannelOptions& options) {
   std::string out;
   if (!options.tls()) {

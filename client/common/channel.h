@@ -57,9 +57,6 @@ StatusOr<std::string> ResolveToken(const ChannelOptions& options);
 // options (a certificate without its key, ...).
 StatusOr<std::shared_ptr<grpc::Channel>> MakeChannel(const ChannelOptions& options);
 
-// "UNAUTHENTICATED", "PERMISSION_DENIED", ...: the canonical name of a gRPC status code.
-std::string StatusCodeName(grpc::StatusCode code);
-
 // "plaintext", "TLS (CA FILE)" or "mutual TLS (...)", plus ", token" when one is sent: for the
 // programs' start-up lines (never the token itself).
 std::string DescribeChannel(const ChannelOptions& options);

@@ -27,6 +27,9 @@
 #include <vector>
 
 #include "client/common/channel.h"
+#include "client/common/json.h"
+#include "client/common/numbers.h"
+#include "client/common/status.h"
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
 #include "client/planner/plan.h"
@@ -38,10 +41,14 @@ namespace {
 using nlohmann::json;
 namespace pb = ::reacq::v1;
 
-constexpr int kExitOk = 0;
-constexpr int kExitFailed = 1;       // server unreachable or in error; not seen within --wait
-constexpr int kExitUsage = 2;        // bad options or --context file
-constexpr int kExitNotGrounded = 3;  // not understood, ambiguous, unknown object, or refused
+// Exit codes (client/common/status.h): 1 also when not seen within --wait, 2 also for a bad
+// --context file; 3: not understood, ambiguous, unknown object, or refused.
+using client::kExitFailed;
+using client::kExitNotGrounded;
+using client::kExitOk;
+using client::kExitUsage;
+using client::ObjectJson;
+using client::PolygonJson;
 
 void PrintUsage(std::ostream& out) {
   out << R"(Usage: reacq-plan [options] [COMMAND...]
@@ -60,9 +67,11 @@ Options:
   --json             one JSON object per command: status, message, question, steps[] (action,
                      status, object, destination, landmark, relation, score, candidates[],
                      question), excluded[], refused[]; and, for the step the plan hinges on (the
-                     first not grounded, else the last), action, object (the full object; for
-                     put: where it goes), candidates, carried, destination; plan (the
-                     executive's go_to/reacquire/pick_up/... sequence)
+                     first not grounded, else the last), action, object (the full object, in
+                     the form of reacqctl --json get; for put: where it goes), seen (time,
+                     age_s and image centroid of its last sighting, or null), candidates,
+                     carried, destination; plan (the executive's go_to/reacquire/pick_up/...
+                     sequence)
   --context FILE     a small state file: "it" / "that one" in a command with no earlier object
                      is the last object grounded by a previous command; rewritten after every
                      ok plan (a missing file is an empty context)
@@ -110,16 +119,6 @@ struct Flags {
   std::vector<std::string> command_words;
 };
 
-bool ParseDouble(const std::string& s, double* out) {
-  try {
-    size_t used = 0;
-    *out = std::stod(s, &used);
-    return used == s.size() && std::isfinite(*out);
-  } catch (...) {
-    return false;
-  }
-}
-
 // Returns "" or an error message.
 std::string ParseFlags(int argc, char** argv, Flags* flags, bool* help) {
   for (int i = 1; i < argc; ++i) {
@@ -148,7 +147,7 @@ std::string ParseFlags(int argc, char** argv, Flags* flags, bool* help) {
       } else if (arg == "--context") {
         if (v->empty()) return "--context needs a file name";
         flags->context_file = *v;
-      } else if (!ParseDouble(*v, &d)) {
+      } else if (!client::ParseDouble(*v, &d)) {
         return arg + " needs a number, got \"" + *v + "\"";
       } else if (arg == "--wait") {
         if (d < 0) return "--wait must be >= 0 seconds, got " + *v;
@@ -227,12 +226,6 @@ std::string IsoTime(int64_t ns) {
   return out.str();
 }
 
-json PolygonJson(const pb::Polygon& polygon) {
-  json points = json::array();
-  for (const auto& p : polygon.points()) points.push_back({p.x(), p.y()});
-  return points;
-}
-
 std::pair<double, double> Centroid(const pb::Polygon& polygon) {
   double x = 0, y = 0;
   for (const auto& p : polygon.points()) {
@@ -243,43 +236,20 @@ std::pair<double, double> Centroid(const pb::Polygon& polygon) {
   return {x / n, y / n};
 }
 
-json PoseJson(const pb::Pose& p) {
-  return {{"x_m", p.x_m()},
-          {"y_m", p.y_m()},
-          {"z_m", p.z_m()},
-          {"roll_rad", p.roll_rad()},
-          {"pitch_rad", p.pitch_rad()},
-          {"yaw_rad", p.yaw_rad()}};
+// What the planner adds to the object it prints (next to it, as "seen", so that "object" has
+// the one ObjectInfo form of every client): when and where in the image it was last seen.
+json SeenJson(const pb::ObjectInfo& info) {
+  if (!info.has_last_seen()) return nullptr;
+  const pb::LastSeen& seen = info.last_seen();
+  const auto [cx, cy] = Centroid(seen.polygon());
+  return {{"time", IsoTime(seen.timestamp_ns())},
+          {"age_s", (NowNs() - seen.timestamp_ns()) * 1e-9},
+          {"centroid", {cx, cy}}};
 }
 
-json ObjectJson(const pb::ObjectInfo& info) {
-  json o = {{"id", info.id()},
-            {"name", info.name()},
-            {"num_views", info.num_views()},
-            {"created", IsoTime(info.created_ns())}};
-  if (info.has_last_seen()) {
-    const pb::LastSeen& seen = info.last_seen();
-    const auto [cx, cy] = Centroid(seen.polygon());
-    o["last_seen"] = {{"time_ns", seen.timestamp_ns()},
-                      {"time", IsoTime(seen.timestamp_ns())},
-                      {"age_s", (NowNs() - seen.timestamp_ns()) * 1e-9},
-                      {"camera_id", seen.camera_id()},
-                      {"confidence", seen.confidence()},
-                      {"view_id", seen.view_id()},
-                      {"polygon", PolygonJson(seen.polygon())},
-                      {"centroid", {cx, cy}}};
-    if (seen.has_robot_pose()) o["last_seen"]["robot_pose"] = PoseJson(seen.robot_pose());
-  } else {
-    o["last_seen"] = nullptr;
-  }
-  if (info.has_world()) {
-    const pb::WorldEstimate& w = info.world();
-    o["world"] = {
-        {"x_m", w.x_m()}, {"y_m", w.y_m()}, {"z_m", w.z_m()}, {"heading_rad", w.heading_rad()}};
-  } else {
-    o["world"] = nullptr;
-  }
-  return o;
+void SetObject(const pb::ObjectInfo& info, json* out) {
+  (*out)["object"] = ObjectJson(info);
+  (*out)["seen"] = SeenJson(info);
 }
 
 json CandidatesJson(const std::vector<Candidate>& candidates) {
@@ -288,17 +258,6 @@ json CandidatesJson(const std::vector<Candidate>& candidates) {
     out.push_back({{"id", c.id}, {"name", c.name}, {"score", std::round(c.score * 1000) / 1000}});
   }
   return out;
-}
-
-std::string GrpcError(const grpc::Status& status, const std::string& server) {
-  std::ostringstream out;
-  if (status.error_code() == grpc::StatusCode::UNAVAILABLE ||
-      status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
-    out << "cannot reach reacq-server at " << server << " (" << status.error_message() << ")";
-  } else {
-    out << "server error " << status.error_code() << ": " << status.error_message();
-  }
-  return out.str();
 }
 
 json CandidateRef(const Candidate& c) {
@@ -383,8 +342,9 @@ class Planner {
     std::string answer;
     if (!std::getline(std::cin, answer) || answer.empty()) return false;
     std::optional<Candidate> chosen;
-    double index = 0;
-    if (ParseDouble(answer, &index) && index >= 1 && index <= step->candidates.size()) {
+    int64_t index = 0;
+    if (client::ParseInt64(answer, &index) && index >= 1 &&
+        static_cast<size_t>(index) <= step->candidates.size()) {
       chosen = step->candidates[static_cast<size_t>(index) - 1];
     } else {
       std::vector<NamedObject> among;
@@ -416,7 +376,7 @@ class Planner {
     auto ctx = Context();
     const grpc::Status s = stub_->GetObject(ctx.get(), request, &info);
     if (!s.ok()) {
-      *error = GrpcError(s, flags_.channel.address);
+      *error = client::DescribeError(s, flags_.channel, flags_.timeout_s);
       return nullptr;
     }
     return &(infos_[id] = info);
@@ -428,7 +388,7 @@ class Planner {
     {
       auto ctx = Context();
       const grpc::Status s = stub_->ListObjects(ctx.get(), pb::ListObjectsRequest(), &list);
-      if (!s.ok()) return Fail(out, "error", GrpcError(s, flags_.channel.address), kExitFailed);
+      if (!s.ok()) return Fail(out, "error", client::DescribeError(s, flags_.channel, flags_.timeout_s), kExitFailed);
     }
     std::vector<WorldObject> objects;
     for (const auto& o : list.objects()) objects.push_back(ToWorldObject(o));
@@ -514,7 +474,7 @@ class Planner {
     }
     // The old single-command shape: object = what the step is about (for put: where it goes).
     const int64_t target = step.action == Action::kPut ? step.destination.id : step.object.id;
-    if (target != 0) (*out)["object"] = ObjectJson(*Info(target, &error));
+    if (target != 0) SetObject(*Info(target, &error), out);
     if (step.action == Action::kPut) {
       (*out)["carried"] = {{"expression", step.expression},
                            {"status", "ok"},
@@ -690,7 +650,7 @@ class Planner {
     request.set_id(info.id());
     pb::ObjectInfo now;
     auto ctx = Context();
-    if (stub_->GetObject(ctx.get(), request, &now).ok()) (*out)["object"] = ObjectJson(now);
+    if (stub_->GetObject(ctx.get(), request, &now).ok()) SetObject(now, out);
     if (!sighting) {
       (*out)["message"] = "not seen within " + std::to_string(flags_.wait_s) + " s";
       return kExitFailed;
@@ -746,18 +706,19 @@ class Planner {
     }
     const json& o = out["object"];
     if (!o.is_null()) {
-      std::cout << "  " << o["name"].get<std::string>() << ": " << o["num_views"]
-                << (o["num_views"].get<int>() == 1 ? " view" : " views");
-      if (o["last_seen"].is_null()) {
+      std::cout << "  " << o["name"].get<std::string>() << ": " << o["views"]
+                << (o["views"].get<int>() == 1 ? " view" : " views");
+      if (o["last_seen"].is_null() || out["seen"].is_null()) {
         std::cout << ", never seen since it was taught\n";
       } else {
         const json& s = o["last_seen"];
-        std::cout << ", last seen " << s["time"].get<std::string>() << " (" << std::fixed
-                  << std::setprecision(1) << s["age_s"].get<double>() << " s ago) by camera \""
+        const json& seen = out["seen"];
+        std::cout << ", last seen " << seen["time"].get<std::string>() << " (" << std::fixed
+                  << std::setprecision(1) << seen["age_s"].get<double>() << " s ago) by camera \""
                   << s["camera_id"].get<std::string>() << "\", confidence " << std::setprecision(2)
                   << s["confidence"].get<double>() << ", centred at (" << std::setprecision(0)
-                  << s["centroid"][0].get<double>() << ", " << s["centroid"][1].get<double>()
-                  << ") px\n";
+                  << seen["centroid"][0].get<double>() << ", "
+                  << seen["centroid"][1].get<double>() << ") px\n";
       }
       if (!o["world"].is_null()) {
         const json& w = o["world"];

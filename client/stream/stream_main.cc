@@ -24,6 +24,9 @@
 #include <thread>
 
 #include "client/common/channel.h"
+#include "client/common/json.h"
+#include "client/common/numbers.h"
+#include "client/common/status.h"
 #include "client/stream/source.h"
 #include "core/camera/camera.h"
 #include "core/viz/annotate.h"
@@ -71,7 +74,8 @@ Options:
   --calibration FILE   camera calibration, OpenCV YAML/XML with camera_matrix and
                        distortion_coefficients; registered for the camera before streaming
   --jpeg-quality Q     1..100 (default 90)
-  --json               one JSON object per processed frame on standard output
+  --json               one JSON object per processed frame on standard output (the form of
+                       reacqctl detect --json, plus source_frame and source_name)
   --quiet              print only the summary
   --annotate OUT       write the processed frames with the detections drawn and named: a video
                        when OUT ends in .mp4/.avi/.mkv, else a folder of JPEG files (named
@@ -80,6 +84,7 @@ Options:
 )" << client::ChannelFlagsHelp()
       << R"(  -h, --help           this help
 
+)" << client::ExitCodesHelp() << R"(
 Examples:
   reacq-stream --camera-id front --fps 2 /dev/video0
   reacq-stream --json --annotate out.mp4 recording.mp4
@@ -107,16 +112,6 @@ struct Flags {
   double timeout_s = 10;
 };
 
-bool ToNumber(const std::string& s, double* out) {
-  try {
-    size_t used = 0;
-    *out = std::stod(s, &used);
-    return used == s.size() && std::isfinite(*out);
-  } catch (...) {
-    return false;
-  }
-}
-
 std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -140,7 +135,7 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
       if (i + 1 >= argc) return arg + " needs a value";
       const std::string v = argv[++i];
       double d = 0;
-      const bool numeric = ToNumber(v, &d);
+      const bool numeric = client::ParseDouble(v, &d);
       auto need_int = [&](double lo, const char* what) -> std::string {
         if (!numeric || d != std::floor(d) || d < lo) {
           return arg + " needs " + what + ", got \"" + v + "\"";
@@ -278,12 +273,6 @@ class Annotator {
   int written_ = 0;
 };
 
-json PolygonJson(const pb::Polygon& polygon) {
-  json pts = json::array();
-  for (const auto& p : polygon.points()) pts.push_back({p.x(), p.y()});
-  return pts;
-}
-
 struct Pending {
   cv::Mat image;
   int number = 0;
@@ -345,7 +334,7 @@ class Streamer {
       ctx.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
       pb::RegisterCameraResponse response;
       const grpc::Status s = stub_->RegisterCamera(&ctx, request, &response);
-      if (!s.ok()) return Error("RegisterCamera: " + s.error_message());
+      if (!s.ok()) return Error("RegisterCamera: " + client::DescribeError(s, flags_.channel));
     }
 
     if (!flags_.quiet) {
@@ -365,8 +354,8 @@ class Streamer {
     const grpc::Status status = stream_->Finish();
     PrintSummary();
     if (!status.ok()) {
-      return Error("the server ended the stream: " + CodeName(status.error_code()) + ": " +
-                   status.error_message());
+      return Error("the server ended the stream: " +
+                   client::DescribeError(status, flags_.channel));
     }
     if (!send_error.empty()) return Error(send_error);
     if (stats_.sent == 0 && !g_stop) {
@@ -374,15 +363,13 @@ class Streamer {
                    (flags_.start > 1 ? " (is --start past its end?)" : ""));
     }
     if (!annotate_error_.empty()) return Error(annotate_error_);
-    return 0;
+    return client::kExitOk;
   }
 
  private:
-  static std::string CodeName(grpc::StatusCode code) { return client::StatusCodeName(code); }
-
   int Error(const std::string& message) {
     std::cerr << "reacq-stream: " << message << "\n";
-    return 1;
+    return client::kExitFailed;
   }
 
   std::string SendFrames() {
@@ -480,32 +467,10 @@ class Streamer {
     for (const auto& d : r.detections()) ++stats_.detections_by_name[d.name()];
     stats_.views_added += r.views_added_size();
     if (flags_.json) {
-      json out = {{"camera_id", r.camera_id()},         {"frame_id", r.frame_id()},
-                  {"sequence", r.sequence()},           {"source_frame", pending.number},
-                  {"source_name", pending.name},        {"timestamp_ns", r.timestamp_ns()},
-                  {"image_width", r.image_width()},     {"image_height", r.image_height()},
-                  {"processing_ms", r.processing_ms()}, {"frames_dropped", r.frames_dropped()}};
-      json dets = json::array();
-      for (const auto& d : r.detections()) {
-        dets.push_back({{"object_id", d.object_id()},
-                        {"name", d.name()},
-                        {"confidence", d.confidence()},
-                        {"polygon", PolygonJson(d.polygon())},
-                        {"view_id", d.view_id()},
-                        {"num_inliers", d.num_inliers()},
-                        {"num_matches", d.num_matches()}});
-      }
-      out["detections"] = dets;
-      json views = json::array();
-      for (const auto& v : r.views_added()) {
-        views.push_back({{"object_id", v.object_id()},
-                         {"name", v.name()},
-                         {"view_id", v.view_id()},
-                         {"replaced_view_id", v.replaced_view_id()},
-                         {"scale_to_teach", v.scale_to_teach()},
-                         {"reason", v.reason()}});
-      }
-      out["views_added"] = views;
+      // The shared DetectResponse form, plus which frame of the source it was.
+      json out = client::DetectResponseJson(r);
+      out["source_frame"] = pending.number;
+      out["source_name"] = pending.name;
       std::cout << out.dump() << std::endl;
     } else if (!flags_.quiet) {
       std::ostringstream line;
@@ -590,11 +555,11 @@ int main(int argc, char** argv) {
   const std::string err = reacq::stream::ParseFlags(argc, argv, &flags, &help);
   if (help) {
     reacq::stream::PrintUsage(std::cout);
-    return 0;
+    return reacq::client::kExitOk;
   }
   if (!err.empty()) {
     std::cerr << "reacq-stream: " << err << "\n";
-    return 1;
+    return reacq::client::kExitUsage;
   }
   return reacq::stream::Streamer(flags).Run();
 }

@@ -47,6 +47,9 @@
 #include <thread>
 
 #include "client/common/channel.h"
+#include "client/common/json.h"
+#include "client/common/numbers.h"
+#include "client/common/status.h"
 #include "client/tablet/page.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 
@@ -84,8 +87,10 @@ Options:
       << R"(  (--token-file is the gateway's own token for the server: it needs the admin scope)
   -h, --help         this help
 
-Then open http(s)://HOST:PORT/ on the tablet and type the login token once.
-)";
+Then open http(s)://HOST:PORT/ on the tablet and type the login token once. Objects in the
+API's JSON have the form of reacqctl --json.
+
+)" << client::ExitCodesHelp();
 }
 
 struct Flags {
@@ -134,9 +139,8 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
         }
         f->allowed_origins.push_back(v);
       } else if (arg == "--max-body-bytes") {
-        size_t used = 0;
-        const long long n = std::stoll(v, &used);
-        if (used != v.size() || n < 1024 || n > (1LL << 31)) {
+        int64_t n = 0;
+        if (!client::ParseInt64(v, &n) || n < 1024 || n > (int64_t{1} << 31)) {
           return "--max-body-bytes needs an integer in [1024, 2^31], got " + v;
         }
         f->max_body_bytes = static_cast<size_t>(n);
@@ -147,16 +151,16 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
         const auto colon = v.rfind(':');
         if (colon == std::string::npos) return "--listen needs HOST:PORT, got \"" + v + "\"";
         f->host = v.substr(0, colon);
-        size_t used = 0;
-        const std::string port = v.substr(colon + 1);
-        f->port = std::stoi(port, &used);
-        if (used != port.size() || f->port < 0 || f->port > 65535 || f->host.empty()) {
+        int64_t port = -1;
+        if (!client::ParseInt64(v.substr(colon + 1), &port) || port < 0 || port > 65535 ||
+            f->host.empty()) {
           return "--listen needs HOST:PORT with a port in 0..65535, got \"" + v + "\"";
         }
+        f->port = static_cast<int>(port);
       } else {
-        size_t used = 0;
-        f->timeout_s = std::stod(v, &used);
-        if (used != v.size() || !(f->timeout_s > 0)) return "--timeout needs seconds > 0, got " + v;
+        if (!client::ParseDouble(v, &f->timeout_s) || !(f->timeout_s > 0)) {
+          return "--timeout needs seconds > 0, got " + v;
+        }
       }
     } catch (const std::exception&) {
       return arg + ": bad value \"" + v + "\"";
@@ -166,45 +170,6 @@ std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
     return "--https-cert and --https-key go together";
   }
   return "";
-}
-
-std::string CodeName(grpc::StatusCode code) {
-  switch (code) {
-    case grpc::StatusCode::OK:
-      return "OK";
-    case grpc::StatusCode::CANCELLED:
-      return "CANCELLED";
-    case grpc::StatusCode::INVALID_ARGUMENT:
-      return "INVALID_ARGUMENT";
-    case grpc::StatusCode::DEADLINE_EXCEEDED:
-      return "DEADLINE_EXCEEDED";
-    case grpc::StatusCode::NOT_FOUND:
-      return "NOT_FOUND";
-    case grpc::StatusCode::ALREADY_EXISTS:
-      return "ALREADY_EXISTS";
-    case grpc::StatusCode::PERMISSION_DENIED:
-      return "PERMISSION_DENIED";
-    case grpc::StatusCode::RESOURCE_EXHAUSTED:
-      return "RESOURCE_EXHAUSTED";
-    case grpc::StatusCode::FAILED_PRECONDITION:
-      return "FAILED_PRECONDITION";
-    case grpc::StatusCode::ABORTED:
-      return "ABORTED";
-    case grpc::StatusCode::OUT_OF_RANGE:
-      return "OUT_OF_RANGE";
-    case grpc::StatusCode::UNIMPLEMENTED:
-      return "UNIMPLEMENTED";
-    case grpc::StatusCode::INTERNAL:
-      return "INTERNAL";
-    case grpc::StatusCode::UNAVAILABLE:
-      return "UNAVAILABLE";
-    case grpc::StatusCode::DATA_LOSS:
-      return "DATA_LOSS";
-    case grpc::StatusCode::UNAUTHENTICATED:
-      return "UNAUTHENTICATED";
-    default:
-      return "UNKNOWN";
-  }
 }
 
 int HttpStatus(grpc::StatusCode code) {
@@ -275,7 +240,7 @@ void SendError(httplib::Response& res, int http_status, const std::string& code,
 }
 
 void SendGrpcError(httplib::Response& res, const grpc::Status& s) {
-  SendError(res, HttpStatus(s.error_code()), CodeName(s.error_code()), s.error_message(),
+  SendError(res, HttpStatus(s.error_code()), client::StatusCodeName(s.error_code()), s.error_message(),
             Hint(s.error_code(), s.error_message()));
 }
 
@@ -284,54 +249,10 @@ void SendJson(httplib::Response& res, const json& body) {
   res.set_content(body.dump(), "application/json");
 }
 
-json PolygonJson(const pb::Polygon& polygon) {
-  json pts = json::array();
-  for (const auto& p : polygon.points()) pts.push_back({p.x(), p.y()});
-  return pts;
-}
-
-json ObjectJson(const pb::ObjectInfo& o) {
-  json j = {{"id", o.id()},
-            {"name", o.name()},
-            {"num_views", o.num_views()},
-            {"num_keypoints", o.num_keypoints()},
-            {"trackable_only", o.trackable_only()},
-            {"created_ns", o.created_ns()}};
-  if (o.has_last_seen()) {
-    j["last_seen"] = {{"timestamp_ns", o.last_seen().timestamp_ns()},
-                      {"camera_id", o.last_seen().camera_id()},
-                      {"confidence", o.last_seen().confidence()},
-                      {"polygon", PolygonJson(o.last_seen().polygon())}};
-  } else {
-    j["last_seen"] = nullptr;
-  }
-  return j;
-}
-
-json ResultJson(const pb::DetectResponse& r) {
-  json dets = json::array();
-  for (const auto& d : r.detections()) {
-    dets.push_back({{"object_id", d.object_id()},
-                    {"name", d.name()},
-                    {"confidence", d.confidence()},
-                    {"polygon", PolygonJson(d.polygon())},
-                    {"num_inliers", d.num_inliers()},
-                    {"source", d.source() == pb::TRACKED ? "tracked" : "reacquired"}});
-  }
-  json views = json::array();
-  for (const auto& v : r.views_added()) {
-    views.push_back({{"object_id", v.object_id()}, {"name", v.name()}, {"view_id", v.view_id()}});
-  }
-  return {{"frame_id", r.frame_id()},
-          {"camera_id", r.camera_id()},
-          {"sequence", r.sequence()},
-          {"timestamp_ns", r.timestamp_ns()},
-          {"width", r.image_width()},
-          {"height", r.image_height()},
-          {"processing_ms", r.processing_ms()},
-          {"detections", dets},
-          {"views_added", views}};
-}
+using client::ObjectJson;
+using client::PolygonJson;
+// The frame metadata the page reads: the shared DetectResponse form.
+json ResultJson(const pb::DetectResponse& r) { return client::DetectResponseJson(r); }
 
 // The camera's latest frames from the server's Watch stream. Keeps the last few JPEGs, so the
 // page can fetch exactly the frame whose detections it shows, and teach on it.
@@ -411,7 +332,7 @@ class FrameFeed {
       {
         std::lock_guard<std::mutex> lock(mutex_);
         if (stop_) return;
-        watch_state_ = "watch stream ended: " + CodeName(s.error_code()) + ": " + s.error_message();
+        watch_state_ = "watch stream ended: " + client::StatusCodeName(s.error_code()) + ": " + s.error_message();
       }
       ++failures;
       std::unique_lock<std::mutex> lock(mutex_);
@@ -564,7 +485,7 @@ class Gateway {
  private:
   static int Fail(const std::string& message) {
     std::cerr << "reacq-tablet: " << message << "\n";
-    return 1;
+    return client::kExitFailed;
   }
 
   std::unique_ptr<grpc::ClientContext> Context() const {
@@ -748,7 +669,7 @@ class Gateway {
         out["server_reachable"] = true;
       } else {
         out["server_reachable"] = false;
-        out["server_error"] = CodeName(s.error_code()) + ": " + s.error_message();
+        out["server_error"] = client::StatusCodeName(s.error_code()) + ": " + s.error_message();
       }
       SendJson(res, out);
     });
@@ -921,11 +842,11 @@ int main(int argc, char** argv) {
   const std::string err = reacq::tablet::ParseFlags(argc, argv, &flags, &help);
   if (help) {
     reacq::tablet::PrintUsage(std::cout);
-    return 0;
+    return reacq::client::kExitOk;
   }
   if (!err.empty()) {
     std::cerr << "reacq-tablet: " << err << "\n";
-    return 1;
+    return reacq::client::kExitUsage;
   }
   if (flags.https_cert.empty() && !flags.allow_insecure_network &&
       !reacq::tablet::IsLoopbackHost(flags.host)) {
@@ -933,14 +854,14 @@ int main(int argc, char** argv) {
               << " without HTTPS: the login token and the session would cross the network in "
                  "clear text. Give --https-cert/--https-key (scripts/make-dev-certs.sh), listen "
                  "on 127.0.0.1, or pass --allow-insecure-network on a network you trust\n";
-    return 1;
+    return reacq::client::kExitFailed;
   }
   std::string login_token;
   if (!flags.login_token_file.empty()) {
     auto token = reacq::client::ReadTokenFile(flags.login_token_file);
     if (!token.ok()) {
       std::cerr << "reacq-tablet: --login-token-file: " << token.status().message() << "\n";
-      return 1;
+      return reacq::client::kExitFailed;
     }
     login_token = *token;
   } else {
@@ -951,7 +872,7 @@ int main(int argc, char** argv) {
   auto channel = reacq::client::MakeChannel(flags.channel);
   if (!channel.ok()) {
     std::cerr << "reacq-tablet: " << channel.status().message() << "\n";
-    return 1;
+    return reacq::client::kExitFailed;
   }
   return reacq::tablet::Gateway(flags, *channel, login_token).Run();
 }

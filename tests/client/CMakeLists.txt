@@ -5,6 +5,7 @@ if(NOT EXISTS ${PROJECT_SOURCE_DIR}/client/CMakeLists.txt)
   return()
 endif()
 
+reacq_test(client_common_test SOURCES client_common_test.cc DEPS reacq_client_common LABELS unit)
 reacq_test(planner_test SOURCES planner_test.cc DEPS reacq_planner LABELS client)
 reacq_test(planner_corpus_test SOURCES planner_corpus_test.cc DEPS reacq_planner LABELS client)
 reacq_test(stream_source_test SOURCES stream_source_test.cc
@@ -22,3 +23,14 @@ add_test(NAME tablet_browser_test
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/browser_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR}
           ${REACQ_DATA_DIR})
 set_tests_properties(tablet_browser_test PROPERTIES LABELS browser SKIP_RETURN_CODE 77 TIMEOUT 600)
+
+# client/common: one JSON form of each message across reacqctl, reacq-plan, reacq-stream and the
+# tablet's API, against a real reacq-server; one set of exit codes, documented in every --help.
+add_test(NAME client_json_shape_test
+  COMMAND ${REACQ_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/json_shape_test.py ${PROJECT_BINARY_DIR}
+          ${PROJECT_SOURCE_DIR})
+add_test(NAME client_exit_codes_test
+  COMMAND ${REACQ_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/exit_codes_test.py ${PROJECT_BINARY_DIR}
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(client_json_shape_test client_exit_codes_test PROPERTIES LABELS client
+  TIMEOUT 300)

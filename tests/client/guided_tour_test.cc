@@ -334,13 +334,13 @@ TEST_F(GuidedTour, TeachStreamAndCommandByName) {
     EXPECT_EQ(last.at("camera_id"), c.camera) << c.text;
     // Where it was last seen is the last detection the streamers printed for it.
     const Sighting& expected = seen[c.object].back();
-    EXPECT_EQ(last.at("time_ns").get<int64_t>(), expected.time_ns) << c.text;
+    EXPECT_EQ(last.at("timestamp_ns").get<int64_t>(), expected.time_ns) << c.text;
     EXPECT_GT(HullIoU(ToPolygon(last.at("polygon")), expected.polygon), 0.99) << c.text;
     EXPECT_TRUE(correct(c.object, expected)) << c.text;
     std::cout << "command \"" << c.text << "\" -> " << plan.at("action").get<std::string>() << " "
               << c.object << ", last seen by " << c.camera << " on frame " << expected.frame
-              << " at centroid (" << last.at("centroid")[0].get<double>() << ", "
-              << last.at("centroid")[1].get<double>() << ")\n";
+              << " at centroid (" << plan.at("seen").at("centroid")[0].get<double>() << ", "
+              << plan.at("seen").at("centroid")[1].get<double>() << ")\n";
   }
 
   {

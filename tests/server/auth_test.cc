@@ -14,6 +14,7 @@
 #include <map>
 
 #include "client/common/channel.h"
+#include "client/common/status.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/config.h"
 #include "server/server.h"

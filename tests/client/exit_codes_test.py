@@ -1,0 +1,60 @@
+#!/usr/bin/env python3
+"""Every client program exits 0 ok, 1 failed, 2 usage (and reacq-plan 3 not grounded), and
+says so in its --help (client/common/status.h).
+  usage: exit_codes_test.py BUILD_DIR SOURCE_DIR
+"""
+import socket
+import subprocess
+import sys
+
+BUILD, SOURCE = sys.argv[1], sys.argv[2]
+PROGRAMS = {
+    "reacqctl": f"{BUILD}/client/cli/reacqctl",
+    "reacq-stream": f"{BUILD}/client/stream/reacq-stream",
+    "reacq-plan": f"{BUILD}/client/planner/reacq-plan",
+    "reacq-tablet": f"{BUILD}/client/tablet/reacq-tablet",
+}
+failures = []
+
+
+def check(condition, what):
+    print(("ok   " if condition else "FAIL ") + what)
+    if not condition:
+        failures.append(what)
+
+
+def run(args):
+    return subprocess.run(args, capture_output=True, text=True, timeout=60)
+
+
+# A loopback port nobody listens on (bound, then closed).
+s = socket.socket()
+s.bind(("127.0.0.1", 0))
+dead = f"127.0.0.1:{s.getsockname()[1]}"
+s.close()
+
+for name, path in PROGRAMS.items():
+    h = run([path, "--help"])
+    check(h.returncode == 0, f"{name} --help exits 0")
+    text = " ".join(h.stdout.split())
+    check("Exit status: 0 ok; 1" in text and "2 usage error" in text,
+          f"{name} --help documents the exit codes")
+    r = run([path, "--no-such-flag"])
+    check(r.returncode == 2, f"{name} --no-such-flag exits 2 (got {r.returncode})")
+    check(f"{name}: " in r.stderr, f"{name}: the usage error names the program: {r.stderr!r}")
+
+check("3 not grounded" in " ".join(run([PROGRAMS["reacq-plan"], "--help"]).stdout.split()),
+      "reacq-plan --help documents 3")
+r = run([PROGRAMS["reacqctl"], "--server", dead, "--timeout", "5", "list"])
+check(r.returncode == 1 and "cannot reach reacq-server at " + dead in r.stderr,
+      f"reacqctl, no server: exit 1, says so ({r.returncode}, {r.stderr.strip()!r})")
+r = run([PROGRAMS["reacq-plan"], "--server", dead, "--timeout", "5", "go to the box"])
+check(r.returncode == 1 and "cannot reach reacq-server at " + dead in r.stderr,
+      f"reacq-plan, no server: exit 1, says so ({r.returncode}, {r.stderr.strip()!r})")
+r = run([PROGRAMS["reacq-stream"], "--server", dead, "--timeout", "2",
+         f"{SOURCE}/samples/box.png"])
+check(r.returncode == 1, f"reacq-stream, no server: exit 1 ({r.returncode})")
+
+if failures:
+    sys.exit(f"{len(failures)} check(s) failed: {failures}")
+print("exit_codes_test: all checks passed")
