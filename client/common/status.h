@@ -14,9 +14,9 @@ namespace reacq::client {
 
 // Exit codes of every client program (reacqctl, reacq-stream, reacq-plan, reacq-tablet).
 inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailed = 1;        // the operation failed (server, file, network)
-inline constexpr int kExitUsage = 2;         // malformed command line
-inline constexpr int kExitNotGrounded = 3;   // reacq-plan: the command was not grounded
+inline constexpr int kExitFailed = 1;       // the operation failed (server, file, network)
+inline constexpr int kExitUsage = 2;        // malformed command line
+inline constexpr int kExitNotGrounded = 3;  // reacq-plan: the command was not grounded
 
 // The "Exit status" paragraph of a program's --help. `not_grounded` adds the planner's 3.
 std::string ExitCodesHelp(bool not_grounded = false);
