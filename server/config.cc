@@ -8,6 +8,7 @@
 #include <map>
 #include <sstream>
 
+#include "server/metrics_http.h"
 #include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
 
@@ -163,6 +164,14 @@ Status ApplyKey(const std::string& section, const std::string& key_raw, const st
       }
     } else if (key == "auth_tokens") {
       config->auth_tokens_path = value;
+    } else if (key == "metrics_listen") {
+      if (!value.empty()) {
+        std::string host;
+        int port = 0;
+        Status valid = ParseMetricsListen(value, &host, &port);
+        if (!valid.ok()) return InvalidArgument(where + ": " + valid.message());
+      }
+      config->metrics_listen = value;
     } else if (key == "allow_insecure_network") {
       if (value == "true" || value == "1" || value == "yes") {
         config->allow_insecure_network = true;
@@ -176,7 +185,7 @@ Status ApplyKey(const std::string& section, const std::string& key_raw, const st
       return InvalidArgument(where + ": unknown key '" + key_raw +
                              "' in [server] (listen, db, log_level, shutdown_grace_s, tls_cert, "
                              "tls_key, tls_client_ca, tls_reload_interval_s, auth_tokens, "
-                             "allow_insecure_network)");
+                             "allow_insecure_network, metrics_listen)");
     }
     return Status::Ok();
   }
@@ -305,6 +314,10 @@ Options (flags override the configuration file, which overrides the defaults):
                             Rename, Delete, RegisterCamera need admin; the other reacq.v1
                             calls detect or admin; health and reflection stay open)
   --allow-insecure-network  allow a non-loopback --listen without TLS (trusted networks only)
+  --metrics-listen HOST:PORT
+                            serve Prometheus metrics at http://HOST:PORT/metrics (off by
+                            default; ":PORT" or "PORT" = 127.0.0.1; plain HTTP without
+                            authentication: counts, timings and camera ids, no images)
   --db PATH                 SQLite object database (default $XDG_DATA_HOME/reacq/objects.db or
                             ~/.local/share/reacq/objects.db; created with its directory);
                             ':memory:' = no persistence;
@@ -368,7 +381,9 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
                                      "--tls-key",
                                      "--tls-client-ca",
                                      "--tls-reload-interval",
-                                     "--auth-tokens"};
+                                     "--auth-tokens",
+                                     "--metrics-listen",
+                                     "--port-file"};
   static const char* kWithoutValue[] = {
       "--help", "-h", "--version", "--print-config", "--list-options", "--allow-insecure-network"};
   std::vector<Flag> flags;
@@ -438,6 +453,11 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
       REACQ_RETURN_IF_ERROR(ApplyKey("server", "tls_reload_interval_s", v, what, &c));
     } else if (f.name == "--auth-tokens") {
       REACQ_RETURN_IF_ERROR(ApplyKey("server", "auth_tokens", v, what, &c));
+    } else if (f.name == "--metrics-listen") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "metrics_listen", v, what, &c));
+    } else if (f.name == "--port-file") {
+      if (v.empty()) return InvalidArgument("--port-file needs a file name");
+      result.port_file = v;
     } else if (f.name == "--allow-insecure-network") {
       c.allow_insecure_network = true;
     } else if (f.name == "--preset") {
@@ -492,7 +512,9 @@ std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine
       << "tls_reload_interval_s = " << config.tls.reload_interval_s << "\n"
       << (config.auth_tokens_path.empty() ? "# " : "")
       << "auth_tokens = " << config.auth_tokens_path << "\n"
-      << "allow_insecure_network = " << (config.allow_insecure_network ? "true" : "false") << "\n\n"
+      << "allow_insecure_network = " << (config.allow_insecure_network ? "true" : "false") << "\n"
+      << (config.metrics_listen.empty() ? "# " : "") << "metrics_listen = " << config.metrics_listen
+      << "\n\n"
       << "[limits]\n"
       << "max_detect_streams = " << l.max_detect_streams << "\n"
       << "max_watch_streams = " << l.max_watch_streams << "\n"

@@ -3,7 +3,7 @@
 //
 //   # comment
 //   [server]   listen, db, log_level, shutdown_grace_s, tls_cert, tls_key, tls_client_ca,
-//              tls_reload_interval_s, auth_tokens, allow_insecure_network
+//              tls_reload_interval_s, auth_tokens, allow_insecure_network, metrics_listen
 //   [limits]   the fields of ServerLimits (max_detect_streams, queue_depth, ...)
 //   [engine]   preset ("default" or "paper"), then any engine option by name (s_min, t_d, ...)
 //
@@ -32,6 +32,7 @@ struct ServerConfig {
   TlsOptions tls;
   std::string auth_tokens_path;  // "" = no authentication
   bool allow_insecure_network = false;
+  std::string metrics_listen;  // "" = no metrics endpoint (ServerOptions::metrics_listen)
   std::string preset = "default";
   // Engine options by name, applied in order on top of the preset.
   std::vector<std::pair<std::string, std::string>> engine_settings;
@@ -54,6 +55,7 @@ enum class ServerAction { kRun, kHelp, kVersion, kPrintConfig, kListOptions };
 struct CommandLine {
   ServerAction action = ServerAction::kRun;
   ServerConfig config;
+  std::string port_file;  // --port-file: where to write the port once listening (scripts)
 };
 
 // `args` without the program name. --config is applied first wherever it appears, then the

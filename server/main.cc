@@ -63,6 +63,7 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
   options.shutdown_grace_s = config.shutdown_grace_s;
   options.tls = config.tls;
   options.allow_insecure_network = config.allow_insecure_network;
+  options.metrics_listen = config.metrics_listen;
   if (!config.auth_tokens_path.empty()) {
     auto tokens = reacq::server::TokenTable::Load(config.auth_tokens_path);
     if (!tokens.ok()) {
@@ -223,15 +224,6 @@ int main(int argc, char** argv) {
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
   std::vector<std::string> args(argv + 1, argv + argc);
-  // --port-file is for scripts and tests only: where to write the port once listening.
-  std::string port_file;
-  for (size_t i = 0; i < args.size(); ++i) {
-    if (args[i] == "--port-file" && i + 1 < args.size()) {
-      port_file = args[i + 1];
-      args.erase(args.begin() + static_cast<long>(i), args.begin() + static_cast<long>(i) + 2);
-      break;
-    }
-  }
   auto command_line = reacq::server::ParseCommandLine(args);
   if (!command_line.ok()) {
     std::fprintf(stderr, "reacq-server: %s\n", command_line.status().message().c_str());
@@ -260,5 +252,5 @@ int main(int argc, char** argv) {
     case ServerAction::kRun:
       break;
   }
-  return Run(*command_line, signals, port_file);
+  return Run(*command_line, signals, command_line->port_file);
 }

@@ -7,6 +7,7 @@
 #include <grpcpp/security/server_credentials.h>
 #include <grpcpp/security/tls_certificate_provider.h>
 #include <grpcpp/security/tls_credentials_options.h>
+#include <grpcpp/support/server_interceptor.h>
 #include <openssl/bio.h>
 #include <openssl/err.h>
 #include <openssl/pem.h>
@@ -24,6 +25,8 @@
 
 #include "core/engine/reacquirer.h"
 #include "grpc/health/v1/health.pb.h"
+#include "server/metrics_http.h"
+#include "server/server_metrics.h"
 #include "server/service.h"
 
 #ifndef REACQ_VERSION
@@ -185,8 +188,149 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
   return static_cast<int64_t>(total);
 }
 
+namespace {
+
+// The engine's store, with every write timed into reacq_store_write_seconds{op}.
+class TimedStore final : public ObjectStore {
+ public:
+  TimedStore(ObjectStore* store, Metrics* metrics) : store_(store), metrics_(metrics) {}
+
+  StatusOr<std::vector<Object>> LoadAll() override { return store_->LoadAll(); }
+  StatusOr<int64_t> NewObjectId(int64_t proposed) override {
+    return Timed("new_object_id", [&] { return store_->NewObjectId(proposed); });
+  }
+  Status InsertObject(const Object& object) override {
+    return Timed("insert_object", [&] { return store_->InsertObject(object); });
+  }
+  Status InsertView(int64_t object_id, const View& view) override {
+    return Timed("insert_view", [&] { return store_->InsertView(object_id, view); });
+  }
+  Status DeleteView(int64_t object_id, int64_t view_id) override {
+    return Timed("delete_view", [&] { return store_->DeleteView(object_id, view_id); });
+  }
+  Status ReplaceView(int64_t object_id, const View& view, int64_t replaced_view_id) override {
+    return Timed("replace_view",
+                 [&] { return store_->ReplaceView(object_id, view, replaced_view_id); });
+  }
+  StatusOr<int64_t> NextObjectId() override { return store_->NextObjectId(); }
+  Status DeleteObject(int64_t object_id) override {
+    return Timed("delete_object", [&] { return store_->DeleteObject(object_id); });
+  }
+  Status RenameObject(int64_t object_id, const std::string& new_name) override {
+    return Timed("rename_object", [&] { return store_->RenameObject(object_id, new_name); });
+  }
+  Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
+                        const std::optional<WorldEstimate>& world) override {
+    return Timed("update_last_seen",
+                 [&] { return store_->UpdateLastSeen(object_id, last_seen, world); });
+  }
+  Status UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
+                             std::vector<int64_t>* not_found) override {
+    return Timed("update_last_seen",
+                 [&] { return store_->UpdateLastSeenBatch(updates, not_found); });
+  }
+
+ private:
+  static bool Ok(const Status& s) { return s.ok(); }
+  template <typename T>
+  static bool Ok(const StatusOr<T>& s) {
+    return s.ok();
+  }
+  template <typename Fn>
+  auto Timed(const char* op, Fn fn) -> decltype(fn()) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto result = fn();
+    metrics_->Observe(kStoreWriteSeconds, {{"op", op}},
+                      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    if (!Ok(result)) metrics_->Add(kStoreErrors, {{"op", op}});
+    return result;
+  }
+
+  ObjectStore* const store_;
+  Metrics* const metrics_;
+};
+
+// Counts every finished call by service, method and status code (reacq_rpc_total), and times
+// unary ones (reacq_rpc_seconds).
+class RpcMetricsInterceptor final : public grpc::experimental::Interceptor {
+ public:
+  RpcMetricsInterceptor(grpc::experimental::ServerRpcInfo* info, Metrics* metrics)
+      : metrics_(metrics),
+        unary_(info->type() == grpc::experimental::ServerRpcInfo::Type::UNARY),
+        start_(std::chrono::steady_clock::now()) {
+    const std::string full = info->method() != nullptr ? info->method() : "";
+    const size_t slash = full.rfind('/');
+    service_ = slash == std::string::npos
+                   ? ""
+                   : full.substr(full[0] == '/' ? 1 : 0, slash - (full[0] == '/' ? 1 : 0));
+    method_ = slash == std::string::npos ? full : full.substr(slash + 1);
+  }
+
+  void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
+    if (methods->QueryInterceptionHookPoint(
+            grpc::experimental::InterceptionHookPoints::PRE_SEND_STATUS)) {
+      const grpc::Status status = methods->GetSendStatus();
+      metrics_->Add(
+          kRpcTotal,
+          {{"service", service_}, {"method", method_}, {"code", RpcCodeName(status.error_code())}});
+      if (unary_) {
+        metrics_->Observe(
+            kRpcSeconds, {{"method", method_}},
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count());
+      }
+    }
+    methods->Proceed();
+  }
+
+ private:
+  static std::string RpcCodeName(grpc::StatusCode code) {
+    static const char* const kNames[] = {"OK",
+                                         "CANCELLED",
+                                         "UNKNOWN",
+                                         "INVALID_ARGUMENT",
+                                         "DEADLINE_EXCEEDED",
+                                         "NOT_FOUND",
+                                         "ALREADY_EXISTS",
+                                         "PERMISSION_DENIED",
+                                         "RESOURCE_EXHAUSTED",
+                                         "FAILED_PRECONDITION",
+                                         "ABORTED",
+                                         "OUT_OF_RANGE",
+                                         "UNIMPLEMENTED",
+                                         "INTERNAL",
+                                         "UNAVAILABLE",
+                                         "DATA_LOSS",
+                                         "UNAUTHENTICATED"};
+    const int i = static_cast<int>(code);
+    return i >= 0 && i < 17 ? kNames[i] : "CODE_" + std::to_string(i);
+  }
+
+  Metrics* const metrics_;
+  const bool unary_;
+  const std::chrono::steady_clock::time_point start_;
+  std::string service_, method_;
+};
+
+class RpcMetricsFactory final : public grpc::experimental::ServerInterceptorFactoryInterface {
+ public:
+  explicit RpcMetricsFactory(Metrics* metrics) : metrics_(metrics) {}
+  grpc::experimental::Interceptor* CreateServerInterceptor(
+      grpc::experimental::ServerRpcInfo* info) override {
+    return new RpcMetricsInterceptor(info, metrics_);
+  }
+
+ private:
+  Metrics* const metrics_;
+};
+
+}  // namespace
+
+// Members are destroyed in reverse order: the metrics endpoint first (its scrapes read the
+// service and the engine), the metrics last.
 struct ReacqServer::Impl {
   ServerOptions options;
+  Metrics metrics;
+  std::unique_ptr<TimedStore> timed_store;
   std::unique_ptr<Reacquirer> engine;
   std::unique_ptr<ReacquisitionService> service;
   std::unique_ptr<grpc::Server> server;
@@ -198,6 +342,7 @@ struct ReacqServer::Impl {
   std::condition_variable done_cv;
   bool shutdown_started = false;
   bool shutdown_done = false;
+  std::unique_ptr<MetricsHttpServer> metrics_http;  // --metrics-listen; last: stopped first
 };
 
 ReacqServer::ReacqServer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -212,12 +357,23 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   REACQ_RETURN_IF_ERROR(options.limits.Check());
   if (options.listen_address.empty()) return InvalidArgument("listen address is empty");
   REACQ_RETURN_IF_ERROR(CheckSecurity(options));
+  if (!options.metrics_listen.empty()) {
+    std::string host;
+    int metrics_port = 0;
+    REACQ_RETURN_IF_ERROR(ParseMetricsListen(options.metrics_listen, &host, &metrics_port));
+  }
   auto impl = std::make_unique<Impl>();
   impl->options = options;
+  DeclareServerMetrics(&impl->metrics);
+  if (store != nullptr) {
+    impl->timed_store = std::make_unique<TimedStore>(store, &impl->metrics);
+    store = impl->timed_store.get();
+  }
   StatusOr<std::unique_ptr<Reacquirer>> engine = Reacquirer::Create(options.engine, store);
   if (!engine.ok()) return engine.status();
   impl->engine = std::move(*engine);
-  impl->service = std::make_unique<ReacquisitionService>(impl->engine.get(), options);
+  impl->service =
+      std::make_unique<ReacquisitionService>(impl->engine.get(), options, &impl->metrics);
 
   // Process-wide switches; they apply to servers built after them.
   grpc::EnableDefaultHealthCheckService(true);
@@ -246,6 +402,11 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   grpc::ServerBuilder builder;
   builder.AddListeningPort(options.listen_address, credentials, &impl->port);
   builder.RegisterService(impl->service.get());
+  {
+    std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> creators;
+    creators.push_back(std::make_unique<RpcMetricsFactory>(&impl->metrics));
+    builder.experimental().SetInterceptorCreators(std::move(creators));
+  }
   builder.SetMaxReceiveMessageSize(static_cast<int>(options.limits.max_message_bytes));
   // Find dead peers (a robot that drove out of Wi-Fi) so that their streams end and free their
   // slots: ping after 60 s of silence, give up 20 s later.
@@ -284,6 +445,18 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   if (!options.tls.enabled() && !IsLoopbackAddress(options.listen_address)) {
     spdlog::warn("serving {} without TLS (--allow-insecure-network)", impl->address);
   }
+  if (!options.metrics_listen.empty()) {
+    Metrics* metrics = &impl->metrics;
+    StatusOr<std::unique_ptr<MetricsHttpServer>> http =
+        MetricsHttpServer::Start(options.metrics_listen, [metrics] { return metrics->Render(); });
+    if (!http.ok()) {
+      impl->server->Shutdown();
+      impl->service->FinishShutdown();
+      return http.status();
+    }
+    impl->metrics_http = std::move(*http);
+    spdlog::info("metrics: serving {} (Prometheus text format)", impl->metrics_http->url());
+  }
   if (options.tokens == nullptr && !IsLoopbackAddress(options.listen_address)) {
     spdlog::warn(
         "serving {} without --auth-tokens: anyone who reaches it can teach, rename "
@@ -297,6 +470,10 @@ int ReacqServer::port() const { return impl_->port; }
 std::string ReacqServer::address() const { return impl_->address; }
 int ReacqServer::num_objects() const { return impl_->engine->num_objects(); }
 ServerStats ReacqServer::stats() const { return impl_->service->stats(); }
+std::string ReacqServer::RenderMetrics() const { return impl_->metrics.Render(); }
+int ReacqServer::metrics_port() const {
+  return impl_->metrics_http ? impl_->metrics_http->port() : 0;
+}
 Reacquirer* ReacqServer::engine() const { return impl_->engine.get(); }
 
 struct StartingUpServer::Impl {

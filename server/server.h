@@ -84,6 +84,9 @@ struct ServerOptions {
   // Start() refuses a non-loopback listen address without TLS unless this is set: tokens and
   // images would cross the network in clear text.
   bool allow_insecure_network = false;
+  // "" = no metrics endpoint; else HOST:PORT (":PORT" or "PORT" = 127.0.0.1:PORT; port 0 = any
+  // free port) serving GET /metrics in the Prometheus text format (server/server_metrics.h).
+  std::string metrics_listen;
   // nullptr = no authentication; else every reacq.v1 call needs a token (server/auth.h).
   std::shared_ptr<const TokenTable> tokens;
 
@@ -128,6 +131,10 @@ class ReacqServer {
   std::string address() const;
   int num_objects() const;
   ServerStats stats() const;
+  // What GET /metrics serves (also without --metrics-listen).
+  std::string RenderMetrics() const;
+  // The metrics endpoint's port; 0 when there is none.
+  int metrics_port() const;
   // The engine the service runs on (e.g. to apply other servers' changes to a shared store).
   Reacquirer* engine() const;
 

@@ -18,6 +18,7 @@
 #include "server/auth.h"
 #include "server/convert.h"
 #include "server/frame_cache.h"
+#include "server/server_metrics.h"
 #include "server/status_mapping.h"
 #include "server/worker_pool.h"
 
@@ -68,9 +69,10 @@ class WatchHub {
 
 // Everything the handlers and reactors share.
 struct ServiceState {
-  ServiceState(Reacquirer* engine_in, const ServerOptions& options_in)
+  ServiceState(Reacquirer* engine_in, const ServerOptions& options_in, Metrics* metrics_in)
       : engine(engine_in),
         options(options_in),
+        metrics(metrics_in),
         frame_limits{options_in.limits.max_image_width_px, options_in.limits.max_image_height_px},
         cache(options_in.limits.frame_cache_per_camera, options_in.limits.frame_cache_bytes),
         pool(options_in.limits.workers),
@@ -95,6 +97,7 @@ struct ServiceState {
 
   Reacquirer* const engine;
   const ServerOptions options;
+  Metrics* const metrics;  // the server's (server/metrics_series.h names the series)
   const FrameLimits frame_limits;
   FrameCache cache;
   WorkerPool pool;
@@ -104,8 +107,9 @@ struct ServiceState {
   // with std::atomic_load.
   std::shared_ptr<const TokenTable> tokens;
   std::atomic<uint64_t> next_frame_id{1};
-  std::atomic<int64_t> queued_bytes{0};  // all Detect streams' waiting frames, request bytes
-  std::atomic<int> teaching{0};          // Teach calls admitted (running or waiting)
+  std::atomic<int64_t> queued_bytes{0};   // all Detect streams' waiting frames, request bytes
+  std::atomic<int64_t> queued_frames{0};  // all Detect streams' waiting frames
+  std::atomic<int> teaching{0};           // Teach calls admitted (running or waiting)
   std::atomic<uint64_t> next_stream_id{1};
 
   mutable std::mutex stats_mutex;
@@ -162,14 +166,18 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
         while (!queue_.empty() &&
                (static_cast<int>(queue_.size()) >= state_->options.limits.queue_depth ||
                 state_->queued_bytes.load() + bytes > budget)) {
+          const std::string camera = CameraLabel(queue_.front().frame.camera_id());
           PopFrontLocked();
-          CountDropLocked();
+          CountDropLocked(camera);
         }
         ++received_;
+        const std::string camera = CameraLabel(request_.frame().camera_id());
+        state_->metrics->Add(kFramesReceived, {{"camera", camera}});
         if (state_->queued_bytes.load() + bytes > budget) {
-          CountDropLocked();  // other streams hold the budget: this frame is the one dropped
+          CountDropLocked(camera);  // other streams hold the budget: this frame is the one dropped
         } else {
           state_->queued_bytes += bytes;
+          ++state_->queued_frames;
           queue_.push_back(Pending{std::move(*request_.mutable_frame()), NowNs(), bytes});
         }
         request_.Clear();
@@ -227,15 +235,17 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
 
   void PopFrontLocked() {
     state_->queued_bytes -= queue_.front().bytes;
+    --state_->queued_frames;
     queue_.pop_front();
   }
   void ClearQueueLocked() {
     while (!queue_.empty()) PopFrontLocked();
   }
-  void CountDropLocked() {
+  void CountDropLocked(const std::string& camera) {
     ++dropped_since_response_;
     ++dropped_total_;
     state_->UpdateStats([](ServerStats& s) { ++s.frames_dropped; });
+    state_->metrics->Add(kFramesDropped, {{"camera", camera}});
   }
   struct Actions {
     bool post = false;
@@ -307,9 +317,18 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
     }
     v1::DetectResponse response;
     bool failed = false;
+    const auto t0 = std::chrono::steady_clock::now();
     Status status = CatchFaults("frame", [&] {
       return state_->ProcessFrame(pending.frame, pending.receive_ns, id_, &response);
     });
+    {
+      const std::string camera = CameraLabel(pending.frame.camera_id());
+      const bool ok = status.ok();
+      state_->metrics->Add(ok ? kFramesProcessed : kFramesFailed, {{"camera", camera}});
+      state_->metrics->Observe(kDetectProcessing, {}, MsSince(t0) / 1000.0);
+      // Arrival at the server to the response being ready to write: queueing included.
+      state_->metrics->Observe(kDetectLatency, {}, (NowNs() - pending.receive_ns) * 1e-9);
+    }
     if (status.code() == StatusCode::kResourceExhausted || status.code() == StatusCode::kInternal) {
       // The server's failure, not the frame's: this frame is answered with the error and the
       // stream goes on.
@@ -683,8 +702,29 @@ void ServiceState::StreamDone(bool detect) {
 
 // ---------------------------------------------------------------------------------------------
 
-ReacquisitionService::ReacquisitionService(Reacquirer* engine, const ServerOptions& options)
-    : state_(std::make_unique<ServiceState>(engine, options)) {}
+ReacquisitionService::ReacquisitionService(Reacquirer* engine, const ServerOptions& options,
+                                           Metrics* metrics)
+    : state_(std::make_unique<ServiceState>(engine, options, metrics)) {
+  metrics->AddCollector([state = state_.get()](Metrics& m) {
+    const ServerStats s = [state] {
+      std::lock_guard<std::mutex> lock(state->stats_mutex);
+      return state->stats;
+    }();
+    m.Set("reacq_active_streams", {{"kind", "detect"}}, s.active_detect_streams);
+    m.Set("reacq_active_streams", {{"kind", "watch"}}, s.active_watch_streams);
+    m.Set("reacq_queued_frames", {}, static_cast<double>(state->queued_frames.load()));
+    m.Set("reacq_queued_bytes", {}, static_cast<double>(state->queued_bytes.load()));
+    m.Set("reacq_objects", {}, state->engine->num_objects());
+    m.Set("reacq_views", {}, state->engine->num_views());
+    const int64_t keypoints = state->engine->num_keypoints();
+    m.Set("reacq_index_keypoints", {}, static_cast<double>(keypoints));
+    m.Set("reacq_memory_bound_bytes", {},
+          static_cast<double>(WorstCaseRssBytes(state->options.limits, state->engine->options(),
+                                                state->pool.num_threads(), keypoints)));
+    m.Set("process_resident_memory_bytes", {}, ProcessResidentBytes());
+    m.Set("reacq_build_info", {{"version", ServerVersion()}}, 1);
+  });
+}
 
 ReacquisitionService::~ReacquisitionService() { FinishShutdown(); }
 
@@ -806,7 +846,8 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
     response->set_num_keypoints(result->num_keypoints);
     StatusOr<Object> object = state_->engine->GetObject(result->object_id);
     if (object.ok()) {
-      ObjectToProto(*object, response->mutable_object(), state_->engine->options().min_model_keypoints);
+      ObjectToProto(*object, response->mutable_object(),
+                    state_->engine->options().min_model_keypoints);
     } else {  // removed meanwhile by another client: report what was taught
       response->mutable_object()->set_id(result->object_id);
       response->mutable_object()->set_name(result->name);

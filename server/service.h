@@ -15,14 +15,16 @@
 namespace reacq::server {
 
 struct ServiceState;
+class Metrics;
 
 using ServiceBase = v1::Reacquisition::WithCallbackMethod_Detect<
     v1::Reacquisition::WithCallbackMethod_Watch<v1::Reacquisition::Service>>;
 
 class ReacquisitionService final : public ServiceBase {
  public:
-  // `engine` must outlive the service.
-  ReacquisitionService(Reacquirer* engine, const ServerOptions& options);
+  // `engine` and `metrics` (whose series it declares: server/server_metrics.h) must outlive the
+  // service.
+  ReacquisitionService(Reacquirer* engine, const ServerOptions& options, Metrics* metrics);
   ~ReacquisitionService() override;
 
   grpc::Status Teach(grpc::ServerContext* context, const v1::TeachRequest* request,

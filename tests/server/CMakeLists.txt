@@ -25,3 +25,11 @@ reacq_test(reacqctl_test SOURCES reacqctl_test.cc
 # a real server with no / detect / admin tokens.
 reacq_test(reacq_auth_test SOURCES auth_test.cc
   DEPS reacq_server_testutil reacq_client_common LABELS server)
+
+# Metrics: the exposition writer's rules (unit), and a scrape of a running reacq-server parsed
+# with an independent parser (Debian's python3-prometheus-client) plus the format's line grammar.
+reacq_test(reacq_metrics_test SOURCES metrics_test.cc DEPS reacq_server LABELS unit)
+add_test(NAME reacq_metrics_scrape_test
+  COMMAND ${REACQ_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/metrics_scrape_test.py ${PROJECT_BINARY_DIR}
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(reacq_metrics_scrape_test PROPERTIES LABELS server TIMEOUT 300)
