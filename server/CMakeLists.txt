@@ -20,6 +20,8 @@ pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 reacq_library(reacq_server
   SOURCES auth.cc status_mapping.cc convert.cc config.cc frame_cache.cc worker_pool.cc service.cc
+          service_state.cc watch_hub.cc watch_reactor.cc detect_reactor.cc frame_processing.cc
+          unary_handlers.cc
           server.cc store_sync.cc metrics.cc server_metrics.cc metrics_http.cc
   DEPS reacq_engine reacq_sqlite_store reacq_pg_store reacq_proto gRPC::grpc++ Threads::Threads
   PRIVATE_DEPS gRPC::grpc++_reflection OpenSSL::Crypto spdlog::spdlog opencv_imgproc opencv_imgcodecs

@@ -29,6 +29,9 @@ reacq_test(reacq_auth_test SOURCES auth_test.cc
 # Metrics: the exposition writer's rules (unit), and a scrape of a running reacq-server parsed
 # with an independent parser (Debian's python3-prometheus-client) plus the format's line grammar.
 reacq_test(reacq_metrics_test SOURCES metrics_test.cc DEPS reacq_server LABELS unit)
+# The service's parts that had no tests of their own: the worker pool and the watch hub.
+reacq_test(reacq_service_parts_test SOURCES worker_pool_test.cc watch_hub_test.cc
+  DEPS reacq_server LABELS unit)
 add_test(NAME reacq_metrics_scrape_test
   COMMAND ${REACQ_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/metrics_scrape_test.py ${PROJECT_BINARY_DIR}
           ${PROJECT_SOURCE_DIR})
