@@ -14,7 +14,7 @@ packages=(
   libsqlite3-dev sqlite3 libcpp-httplib-dev nlohmann-json3-dev
   libssl-dev openssl
   libpqxx-dev postgresql python3-yaml
-  python3-grpcio python3-grpc-tools python3-pytest python3-prometheus-client
+  python3-grpcio python3-grpc-tools python3-pytest python3-prometheus-client libcli11-dev
   zlib1g-dev clang-14 libclang-rt-14-dev
 )
 if [[ "${1:-}" == "--browser" ]]; then

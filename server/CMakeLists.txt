@@ -25,7 +25,7 @@ reacq_library(reacq_server
           server.cc store_sync.cc metrics.cc server_metrics.cc metrics_http.cc
   DEPS reacq_engine reacq_sqlite_store reacq_pg_store reacq_proto gRPC::grpc++ Threads::Threads
   PRIVATE_DEPS gRPC::grpc++_reflection OpenSSL::Crypto spdlog::spdlog opencv_imgproc opencv_imgcodecs
-               PkgConfig::CPP_HTTPLIB)
+               PkgConfig::CPP_HTTPLIB reacq_flags)
 target_compile_definitions(reacq_server PRIVATE REACQ_VERSION="${PROJECT_VERSION}")
 # The reflection plugin registers itself from a static initialiser: keep the library linked.
 target_link_options(reacq_server INTERFACE "LINKER:--no-as-needed")

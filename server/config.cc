@@ -8,6 +8,7 @@
 #include <map>
 #include <sstream>
 
+#include "core/common/flags.h"
 #include "server/metrics_http.h"
 #include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
@@ -357,69 +358,59 @@ Examples:
 
 StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
   CommandLine result;
-  // Split "--flag=value" and collect (flag, value) pairs; find --config first.
+  // The flags layer (core/common/flags.h): --flag VALUE or --flag=VALUE. The values are applied
+  // with the configuration file's keys (ApplyKey), so that a flag and its key are checked alike:
+  // --config first, then every other flag in the order below (repeated: the last wins; --set
+  // accumulates in order).
+  static const char* const kWithValue[] = {"--listen",
+                                           "--db",
+                                           "--config",
+                                           "--preset",
+                                           "--set",
+                                           "--max-detect-streams",
+                                           "--max-watch-streams",
+                                           "--queue-depth",
+                                           "--max-image-size",
+                                           "--max-message-bytes",
+                                           "--frame-cache",
+                                           "--workers",
+                                           "--log-level",
+                                           "--shutdown-grace",
+                                           "--tls-cert",
+                                           "--tls-key",
+                                           "--tls-client-ca",
+                                           "--tls-reload-interval",
+                                           "--auth-tokens",
+                                           "--metrics-listen",
+                                           "--port-file"};
+  static const char* const kWithoutValue[] = {"--version", "--print-config", "--list-options",
+                                              "--allow-insecure-network"};
+  flags::Parser parser("reacq-server", UsageText());
+  CLI::App& app = parser.app();
+  std::map<std::string, std::vector<std::string>> values;
+  for (const char* name : kWithValue) {
+    app.add_option(name, values[name])
+        ->allow_extra_args(false)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  }
+  std::map<std::string, CLI::Option*> switches;
+  for (const char* name : kWithoutValue) switches[name] = app.add_flag(name);
+  const std::string problem = parser.ParseQuietly(args);
+  if (parser.help()) {
+    result.action = ServerAction::kHelp;
+    return result;
+  }
+  if (!problem.empty()) return InvalidArgument(problem + " (reacq-server --help)");
   struct Flag {
     std::string name;
     std::string value;
-    bool has_value = false;
   };
-  static const char* kWithValue[] = {"--listen",
-                                     "--db",
-                                     "--config",
-                                     "--preset",
-                                     "--set",
-                                     "--max-detect-streams",
-                                     "--max-watch-streams",
-                                     "--queue-depth",
-                                     "--max-image-size",
-                                     "--max-message-bytes",
-                                     "--frame-cache",
-                                     "--workers",
-                                     "--log-level",
-                                     "--shutdown-grace",
-                                     "--tls-cert",
-                                     "--tls-key",
-                                     "--tls-client-ca",
-                                     "--tls-reload-interval",
-                                     "--auth-tokens",
-                                     "--metrics-listen",
-                                     "--port-file"};
-  static const char* kWithoutValue[] = {
-      "--help", "-h", "--version", "--print-config", "--list-options", "--allow-insecure-network"};
   std::vector<Flag> flags;
-  for (size_t i = 0; i < args.size(); ++i) {
-    Flag f;
-    f.name = args[i];
-    const size_t eq = f.name.find('=');
-    if (f.name.rfind("--", 0) == 0 && eq != std::string::npos) {
-      f.value = f.name.substr(eq + 1);
-      f.name = f.name.substr(0, eq);
-      f.has_value = true;
-    }
-    bool needs_value = false, known = false;
-    for (const char* n : kWithValue) {
-      if (f.name == n) needs_value = known = true;
-    }
-    for (const char* n : kWithoutValue) {
-      if (f.name == n) known = true;
-    }
-    if (!known) {
-      return InvalidArgument("unknown argument '" + args[i] + "' (reacq-server --help)");
-    }
-    if (needs_value && !f.has_value) {
-      if (i + 1 >= args.size()) return InvalidArgument(f.name + " needs a value");
-      f.value = args[++i];
-      f.has_value = true;
-    } else if (!needs_value && f.has_value) {
-      return InvalidArgument(f.name + " takes no value");
-    }
-    flags.push_back(f);
+  for (const char* name : kWithValue) {
+    for (const std::string& value : values[name]) flags.push_back({name, value});
   }
-  for (const Flag& f : flags) {
-    if (f.name == "--help" || f.name == "-h") {
-      result.action = ServerAction::kHelp;
-      return result;
-    }
+  for (const char* name : kWithoutValue) {
+    if (switches[name]->count() > 0) flags.push_back({name, ""});
   }
   for (const Flag& f : flags) {
     if (f.name == "--config") REACQ_RETURN_IF_ERROR(ApplyConfigFile(f.value, &result.config));

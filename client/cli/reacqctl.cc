@@ -13,6 +13,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <optional>
@@ -23,6 +24,7 @@
 #include "client/common/numbers.h"
 #include "client/common/status.h"
 #include "core/camera/camera.h"
+#include "core/common/flags.h"
 #include "core/viz/annotate.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "reacq/v1/reacq.grpc.pb.h"
@@ -71,71 +73,40 @@ struct Args {
   }
 };
 
-// Splits `args` into globals, the command and its arguments. Flags that take a value are
-// listed; --flag=value works for every one.
-void ParseArgs(const std::vector<std::string>& args, Globals* globals, std::string* command,
-               Args* rest, bool* help) {
-  static const std::vector<std::string> kValued = {
-      "--server",   "--timeout",  "--image",           "--polygon",     "--name",  "--camera",
-      "--annotate", "--frame-id", "--sequence",        "--calibration", "--count", "--tls-ca",
-      "--tls-cert", "--tls-key",  "--tls-server-name", "--token-file"};
-  static const std::vector<std::string> kSwitches = {"--json",     "--add-view", "--latest",
-                                                     "--no-image", "--help",     "-h"};
-  for (size_t i = 0; i < args.size(); ++i) {
-    std::string a = args[i];
-    std::optional<std::string> inline_value;
-    if (a.rfind("--", 0) == 0) {
-      const size_t eq = a.find('=');
-      if (eq != std::string::npos) {
-        inline_value = a.substr(eq + 1);
-        a = a.substr(0, eq);
-      }
-    }
-    const bool valued = std::find(kValued.begin(), kValued.end(), a) != kValued.end();
-    const bool is_switch = std::find(kSwitches.begin(), kSwitches.end(), a) != kSwitches.end();
-    if (a == "--") {  // everything after is positional (e.g. a name starting with '-')
-      for (++i; i < args.size(); ++i) {
-        if (command->empty()) {
-          *command = args[i];
-        } else {
-          rest->positional.push_back(args[i]);
-        }
-      }
-      break;
-    }
-    if (valued) {
-      std::string value;
-      if (inline_value) {
-        value = *inline_value;
-      } else {
-        if (i + 1 >= args.size()) throw UsageError(a + " needs a value");
-        value = args[++i];
-      }
-      if (client::ApplyChannelFlag(a, value, &globals->channel)) {
-      } else if (a == "--timeout") {
-        if (!client::ParseDouble(value, &globals->timeout_s) || !(globals->timeout_s > 0)) {
-          throw UsageError("--timeout expects a positive number of seconds, got '" + value + "'");
-        }
-      } else {
-        rest->flags.emplace_back(a, value);
-      }
-    } else if (is_switch) {
-      if (inline_value) throw UsageError(a + " takes no value");
-      if (a == "--json") {
-        globals->json = true;
-      } else if (a == "--help" || a == "-h") {
-        *help = true;
-      } else {
-        rest->switches.push_back(a);
-      }
-    } else if (a.size() > 1 && a[0] == '-' && !std::isdigit(static_cast<unsigned char>(a[1]))) {
-      throw UsageError("unknown option '" + args[i] + "'");
-    } else if (command->empty()) {
-      *command = a;
-    } else {
-      rest->positional.push_back(args[i]);
-    }
+// Splits `args` into globals, the command and its arguments (core/common/flags.h: --flag VALUE
+// or --flag=VALUE, anywhere on the line; after "--" everything is positional, e.g. a name
+// starting with '-'). std::nullopt to go on, else the exit code (help or a usage error printed).
+std::optional<int> ParseArgs(const std::vector<std::string>& args, Globals* globals,
+                             std::string* command, Args* rest, std::ostream& out,
+                             std::ostream& err) {
+  flags::Parser parser("reacqctl", UsageText());
+  CLI::App& app = parser.app();
+  client::AddChannelFlags(&app, &globals->channel);
+  app.add_option("--timeout", globals->timeout_s)->check(flags::NumberAbove(0));
+  app.add_flag("--json", globals->json);
+  // The commands' own flags: each command checks which it takes.
+  static const char* const kValued[] = {"--image",    "--polygon",     "--name",
+                                        "--camera",   "--annotate",    "--frame-id",
+                                        "--sequence", "--calibration", "--count"};
+  static const char* const kSwitches[] = {"--add-view", "--latest", "--no-image"};
+  std::map<std::string, std::string> values;
+  std::vector<std::pair<std::string, CLI::Option*>> valued, switches;
+  for (const char* name : kValued) valued.emplace_back(name, app.add_option(name, values[name]));
+  for (const char* name : kSwitches) switches.emplace_back(name, app.add_flag(name));
+  std::vector<std::string> positional;
+  app.add_option("COMMAND", positional);
+  if (const std::optional<int> exit = parser.Parse(args, out, err)) return exit;
+  for (const auto& [name, option] : valued) {
+    if (option->count() > 0) rest->flags.emplace_back(name, values[name]);
   }
+  for (const auto& [name, option] : switches) {
+    if (option->count() > 0) rest->switches.push_back(name);
+  }
+  if (!positional.empty()) {
+    *command = positional[0];
+    rest->positional.assign(positional.begin() + 1, positional.end());
+  }
+  return std::nullopt;
 }
 
 int64_t ParseId(const std::string& text, const std::string& what) {
@@ -735,10 +706,11 @@ int Run(const std::vector<std::string>& args, std::ostream& out, std::ostream& e
   Globals globals;
   std::string command;
   Args rest;
-  bool help = false;
   try {
-    ParseArgs(args, &globals, &command, &rest, &help);
-    if (help || command == "help") {
+    if (const std::optional<int> exit = ParseArgs(args, &globals, &command, &rest, out, err)) {
+      return *exit;
+    }
+    if (command == "help") {
       out << UsageText();
       return kExitOk;
     }

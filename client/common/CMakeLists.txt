@@ -7,4 +7,4 @@ find_package(gRPC CONFIG REQUIRED)
 # (json.h) and the number parsing of the flags (numbers.h).
 find_package(nlohmann_json 3 REQUIRED)
 reacq_library(reacq_client_common SOURCES channel.cc status.cc json.cc numbers.cc
-  DEPS reacq_common reacq_proto gRPC::grpc++ nlohmann_json::nlohmann_json)
+  DEPS reacq_common reacq_flags reacq_proto gRPC::grpc++ nlohmann_json::nlohmann_json)

@@ -69,28 +69,13 @@ class TokenInterceptorFactory final : public grpc::experimental::ClientIntercept
 
 }  // namespace
 
-bool IsChannelFlag(const std::string& flag) {
-  return flag == "--server" || flag == "--tls-ca" || flag == "--tls-cert" || flag == "--tls-key" ||
-         flag == "--tls-server-name" || flag == "--token-file";
-}
-
-bool ApplyChannelFlag(const std::string& flag, const std::string& value, ChannelOptions* options) {
-  if (flag == "--server") {
-    options->address = value;
-  } else if (flag == "--tls-ca") {
-    options->tls_ca_file = value;
-  } else if (flag == "--tls-cert") {
-    options->tls_cert_file = value;
-  } else if (flag == "--tls-key") {
-    options->tls_key_file = value;
-  } else if (flag == "--tls-server-name") {
-    options->tls_server_name = value;
-  } else if (flag == "--token-file") {
-    options->token_file = value;
-  } else {
-    return false;
-  }
-  return true;
+void AddChannelFlags(CLI::App* app, ChannelOptions* options) {
+  app->add_option("--server", options->address, "the server");
+  app->add_option("--tls-ca", options->tls_ca_file, "CA of the server's certificate");
+  app->add_option("--tls-cert", options->tls_cert_file, "client certificate");
+  app->add_option("--tls-key", options->tls_key_file, "client key");
+  app->add_option("--tls-server-name", options->tls_server_name, "name in the certificate");
+  app->add_option("--token-file", options->token_file, "token file");
 }
 
 std::string ChannelFlagsHelp() {

@@ -10,6 +10,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <CLI/CLI.hpp>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -36,12 +37,10 @@ struct ChannelOptions {
   bool tls() const { return !tls_ca_file.empty() || !tls_cert_file.empty(); }
 };
 
-// Consumes one of the shared flags (--server, --tls-ca, --tls-cert, --tls-key,
-// --tls-server-name, --token-file) with its value. Returns false when `flag` is not one of
-// them (nothing changed).
-bool ApplyChannelFlag(const std::string& flag, const std::string& value, ChannelOptions* options);
-// True for the flags ApplyChannelFlag takes (all take a value).
-bool IsChannelFlag(const std::string& flag);
+// Adds the shared flags (--server, --tls-ca, --tls-cert, --tls-key, --tls-server-name,
+// --token-file) to a program's flags (core/common/flags.h), writing into `options`.
+void AddChannelFlags(CLI::App* app, ChannelOptions* options);
+
 // The flags' help lines, indented for a usage text.
 std::string ChannelFlagsHelp();
 

@@ -33,6 +33,7 @@
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
 #include "client/planner/plan.h"
+#include "core/common/flags.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 
 namespace reacq::planner {
@@ -119,58 +120,29 @@ struct Flags {
   std::vector<std::string> command_words;
 };
 
-// Returns "" or an error message.
-std::string ParseFlags(int argc, char** argv, Flags* flags, bool* help) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&](const char* name) -> std::optional<std::string> {
-      if (i + 1 >= argc) return std::nullopt;
-      (void)name;
-      return std::string(argv[++i]);
-    };
-    if (arg == "-h" || arg == "--help") {
-      *help = true;
-      return "";
-    } else if (arg == "--json") {
-      flags->json = true;
-    } else if (client::IsChannelFlag(arg)) {
-      const auto v = value(arg.c_str());
-      if (!v) return arg + " needs a value";
-      client::ApplyChannelFlag(arg, *v, &flags->channel);
-    } else if (arg == "--wait" || arg == "--camera" || arg == "--timeout" || arg == "--min-score" ||
-               arg == "--context") {
-      const auto v = value(arg.c_str());
-      if (!v) return arg + " needs a value";
-      double d = 0;
-      if (arg == "--camera") {
-        flags->cameras.push_back(*v);
-      } else if (arg == "--context") {
-        if (v->empty()) return "--context needs a file name";
-        flags->context_file = *v;
-      } else if (!client::ParseDouble(*v, &d)) {
-        return arg + " needs a number, got \"" + *v + "\"";
-      } else if (arg == "--wait") {
-        if (d < 0) return "--wait must be >= 0 seconds, got " + *v;
-        flags->wait_s = d;
-      } else if (arg == "--timeout") {
-        if (d <= 0) return "--timeout must be > 0 seconds, got " + *v;
-        flags->timeout_s = d;
-      } else {
-        flags->min_score = d;
-      }
-    } else if (arg == "--") {
-      for (++i; i < argc; ++i) flags->command_words.push_back(argv[i]);
-    } else if (arg.size() > 1 && arg[0] == '-') {
-      return "unknown option " + arg + " (see --help)";
-    } else {
-      flags->command_words.push_back(arg);
-    }
-  }
-  GroundingOptions options;
-  options.min_score = flags->min_score;
-  const std::string err = options.Check();
-  if (!err.empty()) return "--min-score: " + err;
-  return "";
+// The flags (core/common/flags.h); std::nullopt to go on, else the exit code.
+std::optional<int> ParseFlags(int argc, char** argv, Flags* flags) {
+  std::ostringstream usage;
+  PrintUsage(usage);
+  reacq::flags::Parser parser("reacq-plan", usage.str());
+  CLI::App& app = parser.app();
+  client::AddChannelFlags(&app, &flags->channel);
+  app.add_flag("--json", flags->json);
+  app.add_option("--wait", flags->wait_s)->check(reacq::flags::NumberAtLeast(0));
+  app.add_option("--camera", flags->cameras)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  app.add_option("--timeout", flags->timeout_s)->check(reacq::flags::NumberAbove(0));
+  app.add_option("--min-score", flags->min_score)->check(reacq::flags::AnyNumber());
+  app.add_option("--context", flags->context_file)->check(reacq::flags::NonEmpty());
+  app.add_option("COMMAND", flags->command_words);
+  parser.AddCheck([flags] {
+    GroundingOptions options;
+    options.min_score = flags->min_score;
+    const std::string err = options.Check();
+    return err.empty() ? "" : "--min-score: " + err;
+  });
+  return parser.Parse(argc, argv, std::cout, std::cerr);
 }
 
 // The --context file: {"last_object_id": N, "name": "..."}. Missing = no context.
@@ -760,16 +732,7 @@ class Planner {
 
 int Main(int argc, char** argv) {
   Flags flags;
-  bool help = false;
-  const std::string err = ParseFlags(argc, argv, &flags, &help);
-  if (help) {
-    PrintUsage(std::cout);
-    return kExitOk;
-  }
-  if (!err.empty()) {
-    std::cerr << "reacq-plan: " << err << "\n";
-    return kExitUsage;
-  }
+  if (const std::optional<int> exit = ParseFlags(argc, argv, &flags)) return *exit;
   auto channel = client::MakeChannel(flags.channel);
   if (!channel.ok()) {
     std::cerr << "reacq-plan: " << channel.status().message() << "\n";

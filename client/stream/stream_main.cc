@@ -25,9 +25,9 @@
 
 #include "client/common/channel.h"
 #include "client/common/json.h"
-#include "client/common/numbers.h"
 #include "client/common/status.h"
 #include "client/stream/source.h"
+#include "core/common/flags.h"
 #include "core/camera/camera.h"
 #include "core/viz/annotate.h"
 #include "reacq/v1/reacq.grpc.pb.h"
@@ -112,84 +112,31 @@ struct Flags {
   double timeout_s = 10;
 };
 
-std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (arg == "-h" || arg == "--help") {
-      *help = true;
-      return "";
-    }
-    if (arg == "--loop") {
-      f->loop = true;
-      continue;
-    }
-    if (arg == "--json") {
-      f->json = true;
-      continue;
-    }
-    if (arg == "--quiet") {
-      f->quiet = true;
-      continue;
-    }
-    if (arg.size() > 2 && arg.rfind("--", 0) == 0) {
-      if (i + 1 >= argc) return arg + " needs a value";
-      const std::string v = argv[++i];
-      double d = 0;
-      const bool numeric = client::ParseDouble(v, &d);
-      auto need_int = [&](double lo, const char* what) -> std::string {
-        if (!numeric || d != std::floor(d) || d < lo) {
-          return arg + " needs " + what + ", got \"" + v + "\"";
-        }
-        return "";
-      };
-      std::string err;
-      if (client::ApplyChannelFlag(arg, v, &f->channel)) {
-      } else if (arg == "--camera-id") {
-        if (v.empty()) return "--camera-id must not be empty";
-        f->camera_id = v;
-      } else if (arg == "--fps") {
-        if (!numeric || d < 0) return "--fps needs a number >= 0, got \"" + v + "\"";
-        f->fps = d;
-      } else if (arg == "--start") {
-        err = need_int(1, "an integer >= 1");
-        f->start = static_cast<int>(d);
-      } else if (arg == "--step") {
-        err = need_int(1, "an integer >= 1");
-        f->step = static_cast<int>(d);
-      } else if (arg == "--max-frames") {
-        err = need_int(1, "an integer >= 1");
-        f->max_frames = static_cast<long>(d);
-      } else if (arg == "--in-flight") {
-        err = need_int(1, "an integer >= 1");
-        f->in_flight = static_cast<int>(d);
-      } else if (arg == "--pose-csv") {
-        f->pose_csv = v;
-      } else if (arg == "--pose-max-gap") {
-        if (!numeric || d < 0) return "--pose-max-gap needs seconds >= 0, got \"" + v + "\"";
-        f->pose_max_gap_s = d;
-      } else if (arg == "--calibration") {
-        f->calibration = v;
-      } else if (arg == "--jpeg-quality") {
-        err = need_int(1, "an integer in 1..100");
-        if (err.empty() && d > 100) err = "--jpeg-quality needs an integer in 1..100, got " + v;
-        f->jpeg_quality = static_cast<int>(d);
-      } else if (arg == "--annotate") {
-        f->annotate = v;
-      } else if (arg == "--timeout") {
-        if (!numeric || d <= 0) return "--timeout needs seconds > 0, got \"" + v + "\"";
-        f->timeout_s = d;
-      } else {
-        return "unknown option " + arg + " (see --help)";
-      }
-      if (!err.empty()) return err;
-      continue;
-    }
-    if (!f->source.empty())
-      return "more than one SOURCE: \"" + f->source + "\" and \"" + arg + "\"";
-    f->source = arg;
-  }
-  if (f->source.empty()) return "no SOURCE given (see --help)";
-  return "";
+// The flags (core/common/flags.h); std::nullopt to go on, else the exit code.
+std::optional<int> ParseFlags(int argc, char** argv, Flags* f) {
+  std::ostringstream usage;
+  PrintUsage(usage);
+  flags::Parser parser("reacq-stream", usage.str());
+  CLI::App& app = parser.app();
+  client::AddChannelFlags(&app, &f->channel);
+  app.add_option("--camera-id", f->camera_id)->check(flags::NonEmpty());
+  app.add_option("--fps", f->fps)->check(flags::NumberAtLeast(0));
+  app.add_flag("--loop", f->loop);
+  app.add_option("--start", f->start)->check(flags::IntAtLeast(1));
+  app.add_option("--step", f->step)->check(flags::IntAtLeast(1));
+  app.add_option("--max-frames", f->max_frames)->check(flags::IntAtLeast(1));
+  app.add_option("--in-flight", f->in_flight)->check(flags::IntAtLeast(1));
+  app.add_option("--pose-csv", f->pose_csv);
+  app.add_option("--pose-max-gap", f->pose_max_gap_s)->check(flags::NumberAtLeast(0));
+  app.add_option("--calibration", f->calibration);
+  app.add_option("--jpeg-quality", f->jpeg_quality)->check(flags::IntInRange(1, 100));
+  app.add_flag("--json", f->json);
+  app.add_flag("--quiet", f->quiet);
+  app.add_option("--annotate", f->annotate);
+  app.add_option("--timeout", f->timeout_s)->check(flags::NumberAbove(0));
+  app.add_option("SOURCE", f->source);
+  parser.AddCheck([f] { return f->source.empty() ? "no SOURCE given" : ""; });
+  return parser.Parse(argc, argv, std::cout, std::cerr);
 }
 
 int64_t NowNs() {
@@ -551,15 +498,6 @@ class Streamer {
 
 int main(int argc, char** argv) {
   reacq::stream::Flags flags;
-  bool help = false;
-  const std::string err = reacq::stream::ParseFlags(argc, argv, &flags, &help);
-  if (help) {
-    reacq::stream::PrintUsage(std::cout);
-    return reacq::client::kExitOk;
-  }
-  if (!err.empty()) {
-    std::cerr << "reacq-stream: " << err << "\n";
-    return reacq::client::kExitUsage;
-  }
+  if (const std::optional<int> exit = reacq::stream::ParseFlags(argc, argv, &flags)) return *exit;
   return reacq::stream::Streamer(flags).Run();
 }

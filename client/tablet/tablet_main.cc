@@ -51,6 +51,7 @@
 #include "client/common/numbers.h"
 #include "client/common/status.h"
 #include "client/tablet/page.h"
+#include "core/common/flags.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 
 namespace reacq::tablet {
@@ -107,69 +108,57 @@ struct Flags {
   bool allow_insecure_network = false;
 };
 
-std::string ParseFlags(int argc, char** argv, Flags* f, bool* help) {
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    if (arg == "-h" || arg == "--help") {
-      *help = true;
-      return "";
-    }
-    if (arg == "--allow-insecure-network") {
-      f->allow_insecure_network = true;
-      continue;
-    }
-    if (!client::IsChannelFlag(arg) && arg != "--listen" && arg != "--camera-id" &&
-        arg != "--timeout" && arg != "--https-cert" && arg != "--https-key" &&
-        arg != "--login-token-file" && arg != "--max-body-bytes" && arg != "--allowed-origin") {
-      return "unknown argument " + arg + " (see --help)";
-    }
-    if (i + 1 >= argc) return arg + " needs a value";
-    const std::string v = argv[++i];
-    try {
-      if (client::ApplyChannelFlag(arg, v, &f->channel)) {
-      } else if (arg == "--https-cert") {
-        f->https_cert = v;
-      } else if (arg == "--https-key") {
-        f->https_key = v;
-      } else if (arg == "--login-token-file") {
-        f->login_token_file = v;
-      } else if (arg == "--allowed-origin") {
-        if (v.rfind("http://", 0) != 0 && v.rfind("https://", 0) != 0) {
-          return "--allowed-origin needs http(s)://HOST[:PORT], got \"" + v + "\"";
-        }
-        f->allowed_origins.push_back(v);
-      } else if (arg == "--max-body-bytes") {
-        int64_t n = 0;
-        if (!client::ParseInt64(v, &n) || n < 1024 || n > (int64_t{1} << 31)) {
-          return "--max-body-bytes needs an integer in [1024, 2^31], got " + v;
-        }
-        f->max_body_bytes = static_cast<size_t>(n);
-      } else if (arg == "--camera-id") {
-        if (v.empty()) return "--camera-id must not be empty";
-        f->camera_id = v;
-      } else if (arg == "--listen") {
-        const auto colon = v.rfind(':');
-        if (colon == std::string::npos) return "--listen needs HOST:PORT, got \"" + v + "\"";
-        f->host = v.substr(0, colon);
-        int64_t port = -1;
-        if (!client::ParseInt64(v.substr(colon + 1), &port) || port < 0 || port > 65535 ||
-            f->host.empty()) {
-          return "--listen needs HOST:PORT with a port in 0..65535, got \"" + v + "\"";
-        }
-        f->port = static_cast<int>(port);
-      } else {
-        if (!client::ParseDouble(v, &f->timeout_s) || !(f->timeout_s > 0)) {
-          return "--timeout needs seconds > 0, got " + v;
-        }
-      }
-    } catch (const std::exception&) {
-      return arg + ": bad value \"" + v + "\"";
-    }
+// --listen HOST:PORT: "" or the error.
+std::string ParseListen(const std::string& v, Flags* f) {
+  const auto colon = v.rfind(':');
+  if (colon == std::string::npos) return "--listen needs HOST:PORT, got \"" + v + "\"";
+  int64_t port = -1;
+  const std::string host = v.substr(0, colon);
+  if (!client::ParseInt64(v.substr(colon + 1), &port) || port < 0 || port > 65535 || host.empty()) {
+    return "--listen needs HOST:PORT with a port in 0..65535, got \"" + v + "\"";
   }
-  if (f->https_cert.empty() != f->https_key.empty()) {
-    return "--https-cert and --https-key go together";
-  }
+  f->host = host;
+  f->port = static_cast<int>(port);
   return "";
+}
+
+// The flags (core/common/flags.h); std::nullopt to go on, else the exit code.
+std::optional<int> ParseFlags(int argc, char** argv, Flags* f) {
+  std::ostringstream usage;
+  PrintUsage(usage);
+  flags::Parser parser("reacq-tablet", usage.str());
+  CLI::App& app = parser.app();
+  client::AddChannelFlags(&app, &f->channel);
+  app.add_option("--https-cert", f->https_cert);
+  app.add_option("--https-key", f->https_key);
+  app.add_option("--login-token-file", f->login_token_file);
+  app.add_option("--allowed-origin", f->allowed_origins)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
+      ->check(CLI::Validator(
+          [](std::string& v) -> std::string {
+            if (v.rfind("http://", 0) == 0 || v.rfind("https://", 0) == 0) return "";
+            return "needs http(s)://HOST[:PORT], got \"" + v + "\"";
+          },
+          "ORIGIN"));
+  app.add_option("--max-body-bytes", f->max_body_bytes)
+      ->check(flags::IntInRange(1024, int64_t{1} << 31));
+  app.add_option("--camera-id", f->camera_id)->check(flags::NonEmpty());
+  std::string listen;
+  app.add_option("--listen", listen);
+  app.add_option("--timeout", f->timeout_s)->check(flags::NumberAbove(0));
+  app.add_flag("--allow-insecure-network", f->allow_insecure_network);
+  parser.AddCheck([f, &listen]() -> std::string {
+    if (!listen.empty()) {
+      const std::string err = ParseListen(listen, f);
+      if (!err.empty()) return err;
+    }
+    if (f->https_cert.empty() != f->https_key.empty()) {
+      return "--https-cert and --https-key go together";
+    }
+    return "";
+  });
+  return parser.Parse(argc, argv, std::cout, std::cerr);
 }
 
 int HttpStatus(grpc::StatusCode code) {
@@ -838,16 +827,7 @@ class Gateway {
 
 int main(int argc, char** argv) {
   reacq::tablet::Flags flags;
-  bool help = false;
-  const std::string err = reacq::tablet::ParseFlags(argc, argv, &flags, &help);
-  if (help) {
-    reacq::tablet::PrintUsage(std::cout);
-    return reacq::client::kExitOk;
-  }
-  if (!err.empty()) {
-    std::cerr << "reacq-tablet: " << err << "\n";
-    return reacq::client::kExitUsage;
-  }
+  if (const std::optional<int> exit = reacq::tablet::ParseFlags(argc, argv, &flags)) return *exit;
   if (flags.https_cert.empty() && !flags.allow_insecure_network &&
       !reacq::tablet::IsLoopbackHost(flags.host)) {
     std::cerr << "reacq-tablet: refusing to serve " << flags.host

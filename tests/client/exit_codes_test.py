@@ -55,6 +55,23 @@ r = run([PROGRAMS["reacq-stream"], "--server", dead, "--timeout", "2",
          f"{SOURCE}/samples/box.png"])
 check(r.returncode == 1, f"reacq-stream, no server: exit 1 ({r.returncode})")
 
+# The flags layer (core/common/flags.h): --flag=VALUE works for every flag of every program.
+r = run([PROGRAMS["reacqctl"], f"--server={dead}", "--timeout=5", "--json", "list"])
+check(r.returncode == 1 and dead in r.stderr, f"reacqctl --server=ADDR --timeout=S ({r.stderr!r})")
+r = run([PROGRAMS["reacq-plan"], f"--server={dead}", "--timeout=5", "--camera=front",
+         "--camera", "back", "go", "to", "the", "box"])
+check(r.returncode == 1 and dead in r.stderr, f"reacq-plan --server=ADDR --camera=ID ({r.stderr!r})")
+r = run([PROGRAMS["reacq-stream"], f"--server={dead}", "--timeout=1", "--camera-id=front",
+         f"{SOURCE}/samples/box.png"])
+check(r.returncode == 1 and dead in r.stderr, f"reacq-stream --server=ADDR ({r.stderr!r})")
+r = run([PROGRAMS["reacq-tablet"], "--listen=127.0.0.1:99999"])
+check(r.returncode == 2 and "0..65535" in r.stderr, f"reacq-tablet --listen=BAD ({r.stderr!r})")
+for name, args in (("reacq-stream", ["--fps=x", "a.png"]), ("reacq-plan", ["--wait=-1", "x"]),
+                   ("reacqctl", ["--timeout=0", "list"]), ("reacq-tablet", ["--timeout=nan"])):
+    r = run([PROGRAMS[name], *args])
+    check(r.returncode == 2 and args[0].split("=")[0] + ":" in r.stderr,
+          f"{name} {args[0]}: exit 2 naming the flag ({r.stderr.strip()!r})")
+
 if failures:
     sys.exit(f"{len(failures)} check(s) failed: {failures}")
 print("exit_codes_test: all checks passed")

@@ -1,5 +1,6 @@
 # Unit tests, one file per core unit, on seeded synthetic scenes (tests/testlib) with a known
 # ground truth; real_images_test runs on the shared Oxford sequences when they are present.
+reacq_test(flags_test SOURCES flags_test.cc DEPS reacq_flags LABELS unit)
 reacq_test(camera_test SOURCES camera_test.cc
   DEPS reacq_camera reacq_testlib opencv_calib3d LABELS unit)
 reacq_test(polygon_test SOURCES polygon_test.cc DEPS reacq_geometry reacq_testlib LABELS unit)
