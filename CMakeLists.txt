@@ -22,6 +22,21 @@ if(REACQ_WERROR)
   list(APPEND REACQ_WARNINGS -Werror)
 endif()
 
+# Sanitizers (scripts/sanitize.sh asan|tsan): REACQ_SANITIZE=address,undefined or thread, in a
+# build directory of its own. UBSan does not recover: any undefined behaviour fails the test.
+set(REACQ_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined | thread | empty")
+if(REACQ_SANITIZE)
+  if(NOT REACQ_SANITIZE MATCHES "^(address|undefined|thread)(,(address|undefined|thread))*$")
+    message(FATAL_ERROR "REACQ_SANITIZE: expected a list of address, undefined, thread")
+  endif()
+  if(REACQ_SANITIZE MATCHES "thread" AND REACQ_SANITIZE MATCHES "address")
+    message(FATAL_ERROR "REACQ_SANITIZE: thread and address cannot be combined")
+  endif()
+  add_compile_options(-fsanitize=${REACQ_SANITIZE} -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=${REACQ_SANITIZE})
+endif()
+
 # libFuzzer harnesses (tests/fuzz, scripts/fuzz.sh): everything built with ASan + UBSan and
 # coverage instrumentation; clang only.
 option(REACQ_FUZZ "Build the libFuzzer harnesses (clang) with ASan+UBSan" OFF)
@@ -76,6 +91,13 @@ if(REACQ_BUILD_TESTS)
                                                REACQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
     target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gmock GTest::gtest_main)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+    # reacq_tests_<label>: builds just the tests of one label (the sanitizer builds use it).
+    foreach(label ${ARG_LABELS})
+      if(NOT TARGET reacq_tests_${label})
+        add_custom_target(reacq_tests_${label})
+      endif()
+      add_dependencies(reacq_tests_${label} ${name})
+    endforeach()
   endfunction()
 endif()
 

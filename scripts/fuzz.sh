@@ -12,6 +12,7 @@ export CCACHE_BASEDIR="$PWD"
 BUILD_DIR=${REACQ_FUZZ_BUILD_DIR:-build-fuzz}
 JOBS=${REACQ_JOBS:-$(nproc)}
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -gline-tables-only" \
   -DCMAKE_CXX_COMPILER=clang++-14 -DREACQ_FUZZ=ON -DREACQ_BUILD_TESTS=OFF \
   -DREACQ_FUZZ_SECONDS="${REACQ_FUZZ_SECONDS:-5}" >/dev/null
 cmake --build "$BUILD_DIR" -j "$JOBS" --target fuzz_all

@@ -2,8 +2,9 @@
 # The README's test command: installs what is needed (Debian 12 packages, and Chromium + Node for
 # the tablet's browser test), builds everything warning-free, and runs every test with ctest:
 # unit tests, server tests through a real stub, end-to-end tests with the real binaries, the
-# evaluation on a small real subset (label `eval`), the planner corpus, the browser test, and
-# (with REACQ_FUZZ=1) a short run of every fuzz harness (scripts/fuzz.sh, label `fuzz`).
+# evaluation on a small real subset (label `eval`), the planner corpus, the browser test, the
+# 1-minute soak (label `soak`), and, in builds of their own, the server's stream and watch tests
+# under TSan and a short run of every fuzz harness (label `fuzz`); see the end.
 #   scripts/test.sh [ctest args...]      e.g. scripts/test.sh -L unit
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -33,8 +34,15 @@ fi
 LONG_ARGS=(-LE '^long$')
 if [ "${REACQ_LONG:-0}" = 1 ]; then LONG_ARGS=(); fi
 ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 "${LONG_ARGS[@]}" "$@"
-# The fuzz harnesses (label `fuzz`) live in their own clang build (scripts/fuzz.sh): a few
-# seconds each, with REACQ_FUZZ=1 (opt-in until their build has been timed in CI).
-if [ "${REACQ_FUZZ:-0}" = 1 ]; then
-  REACQ_JOBS="$JOBS" scripts/fuzz.sh
+# With no ctest arguments (CI's full run), also:
+# - the server's stream and watch tests under ThreadSanitizer, in their own build (build-tsan,
+#   only that test binary): scripts/sanitize.sh tsan. REACQ_TSAN=0 skips it.
+# - the unit and server tests under ASan + UBSan (build-asan): scripts/sanitize.sh asan, with
+#   REACQ_ASAN=1 only (a second full build of core and server).
+# - a short run of every fuzz harness (label `fuzz`, a few seconds each) in their clang-14 build
+#   (build-fuzz): scripts/fuzz.sh. REACQ_FUZZ=0 skips it.
+if [ $# -eq 0 ]; then
+  if [ "${REACQ_TSAN:-1}" = 1 ]; then REACQ_JOBS="$JOBS" scripts/sanitize.sh tsan; fi
+  if [ "${REACQ_ASAN:-0}" = 1 ]; then REACQ_JOBS="$JOBS" scripts/sanitize.sh asan; fi
+  if [ "${REACQ_FUZZ:-1}" = 1 ]; then REACQ_JOBS="$JOBS" scripts/fuzz.sh; fi
 fi

@@ -29,8 +29,13 @@ function(reacq_bench_attach_server)
   endforeach()
   if(server_lib AND TARGET reacq_proto)
     message(STATUS "reacq-bench: server figures through ${server_lib} (store: ${store_lib})")
-    target_sources(reacq-bench PRIVATE ${REACQ_BENCH_DIR}/bench_server.cc)
+    target_sources(reacq-bench PRIVATE ${REACQ_BENCH_DIR}/bench_server.cc
+                                       ${REACQ_BENCH_DIR}/bench_soak.cc)
     target_link_libraries(reacq-bench PRIVATE ${server_lib} ${store_lib} reacq_proto)
+    if(TARGET reacq-server)
+      target_compile_definitions(reacq-bench PRIVATE
+        REACQ_SERVER_BIN="$<TARGET_FILE:reacq-server>")
+    endif()
   else()
     message(STATUS "reacq-bench: no server library in this build; server figures unavailable")
     target_sources(reacq-bench PRIVATE ${REACQ_BENCH_DIR}/bench_server_stub.cc)
@@ -43,4 +48,12 @@ add_test(NAME reacq_bench_quick
           -DOUT=${CMAKE_CURRENT_BINARY_DIR}/bench-quick.json
           -P ${CMAKE_CURRENT_SOURCE_DIR}/check_quick.cmake)
 set_tests_properties(reacq_bench_quick PROPERTIES LABELS bench TIMEOUT 300 PROCESSORS 2
+  SKIP_REGULAR_EXPRESSION "reacq-bench: skipped")
+
+# The sustained-load soak (issue 12): `reacq-bench --soak 1` against a real reacq-server process,
+# 8 streams x 2 Hz for one minute; fails when a frame is unaccounted for or the server's RSS
+# leaves +-10% of its value at second 20 (bench_soak.cc). Both cores: it runs alone.
+add_test(NAME reacq_soak_1min
+  COMMAND reacq-bench --soak 1 --data ${REACQ_DATA_DIR})
+set_tests_properties(reacq_soak_1min PROPERTIES LABELS soak TIMEOUT 600 PROCESSORS 2
   SKIP_REGULAR_EXPRESSION "reacq-bench: skipped")

@@ -31,6 +31,7 @@
 #include "core/reasoning/reasoning.h"
 #include "tests/bench/bench_data.h"
 #include "tests/bench/bench_server.h"
+#include "tests/bench/bench_soak.h"
 
 #ifndef REACQ_DATA_DIR
 #define REACQ_DATA_DIR "../shared/data"
@@ -168,6 +169,8 @@ Usage: reacq-bench [flags]
   --perf-ctl FIFO          write enable/disable to perf's control FIFO around one phase
   --perf-phase P           detect (the timed Detect runs, default), load (Reacquirer::Create),
                            inprocess or server (the frames/s runs)
+  --soak MINUTES           instead: sustained load through a real reacq-server process
+                           (reacq-bench --soak 1 --help)
   --data DIR               shared data directory (default )" REACQ_DATA_DIR R"()
   --help                   this text
 )";
@@ -1029,4 +1032,8 @@ int Main(int argc, char** argv) {
 
 }  // namespace reacq::bench
 
-int main(int argc, char** argv) { return reacq::bench::Main(argc, argv); }
+int main(int argc, char** argv) {
+  // --soak MINUTES: sustained load through a real reacq-server (bench_soak.cc, its own flags).
+  if (reacq::bench::WantsSoak(argc, argv)) return reacq::bench::SoakMain(argc, argv);
+  return reacq::bench::Main(argc, argv);
+}

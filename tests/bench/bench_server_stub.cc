@@ -1,5 +1,8 @@
 // Built when the server library is not part of this build: the server figures are unavailable.
+#include <iostream>
+
 #include "tests/bench/bench_server.h"
+#include "tests/bench/bench_soak.h"
 
 namespace reacq::bench {
 
@@ -17,6 +20,18 @@ StatusOr<std::unique_ptr<ObjectStore>> OpenSqliteStore(const std::string&) {
 
 StatusOr<std::unique_ptr<ObjectStore>> OpenPostgresStore(const std::string&) {
   return Unavailable("reacq-bench was built without the server's PostgreSQL store");
+}
+
+bool WantsSoak(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    if (std::string(argv[i]) == "--soak") return true;
+  }
+  return false;
+}
+
+int SoakMain(int, char**) {
+  std::cerr << "reacq-bench --soak: this build has no server library\n";
+  return 1;
 }
 
 }  // namespace reacq::bench

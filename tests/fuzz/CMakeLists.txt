@@ -9,7 +9,7 @@ set(REACQ_FUZZ_SECONDS 5 CACHE STRING "Seconds per harness in the ctest fuzz ent
 add_library(reacq_fuzz_server STATIC ${PROJECT_SOURCE_DIR}/server/convert.cc
                                      ${PROJECT_SOURCE_DIR}/server/config.cc)
 target_include_directories(reacq_fuzz_server PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
-target_link_libraries(reacq_fuzz_server PUBLIC reacq_engine reacq_proto reacq_sqlite_store
+target_link_libraries(reacq_fuzz_server PUBLIC reacq_engine reacq_proto reacq_sqlite_store reacq_pg_store
                                                opencv_imgcodecs opencv_imgproc spdlog::spdlog)
 
 set(REACQ_FUZZ_HARNESSES request image polygon model config)

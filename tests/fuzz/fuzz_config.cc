@@ -1,5 +1,7 @@
 // libFuzzer harness: the server's configuration file parser (server/config.h), then the engine
 // options it yields (validated by EngineOptions::Check).
+#include <spdlog/spdlog.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -8,6 +10,12 @@
 
 using namespace reacq;
 using namespace reacq::server;
+
+// spdlog logs refusals: quiet for speed.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  spdlog::set_level(spdlog::level::off);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string text(reinterpret_cast<const char*>(data), size);

@@ -1,5 +1,7 @@
 // libFuzzer harness: the encoded-image header reader and the decode path (only JPEG and PNG,
 // header checked against the limits before decoding, decoded size checked against the header).
+#include <spdlog/spdlog.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -8,6 +10,12 @@
 
 using namespace reacq;
 using namespace reacq::server;
+
+// spdlog logs refusals: quiet for speed.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  spdlog::set_level(spdlog::level::off);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   const std::string bytes(reinterpret_cast<const char*>(data), size);

@@ -1,5 +1,8 @@
 // libFuzzer harness: gesture polygons, from the wire (v1::Polygon -> PolygonFromProto) and as
 // raw coordinates, validated against an image (ValidateGesture) and, when valid, measured.
+#include <google/protobuf/stubs/logging.h>
+#include <spdlog/spdlog.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
@@ -9,6 +12,13 @@
 #include "server/convert.h"
 
 using namespace reacq;
+
+// Protobuf logs every invalid UTF-8 string it parses, spdlog every refusal: quiet for speed.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  google::protobuf::SetLogHandler(nullptr);
+  spdlog::set_level(spdlog::level::off);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 5) return 0;

@@ -1,6 +1,9 @@
 // libFuzzer harness: request conversion and validation (server/convert.h) on serialized
 // TeachRequest, DetectRequest and Frame messages, as a client would send them. The first byte
 // picks the message type. Limits are small so that a decodable image stays cheap.
+#include <google/protobuf/stubs/logging.h>
+#include <spdlog/spdlog.h>
+
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -9,6 +12,13 @@
 
 using namespace reacq;
 using namespace reacq::server;
+
+// Protobuf logs every invalid UTF-8 string it parses, spdlog every refusal: quiet for speed.
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  google::protobuf::SetLogHandler(nullptr);
+  spdlog::set_level(spdlog::level::off);
+  return 0;
+}
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;

@@ -53,7 +53,6 @@ int main(int argc, char** argv) {
 
   // image
   const std::string jpeg = Encode(".jpg", small, {cv::IMWRITE_JPEG_QUALITY, 80});
-  Write(out + "/image", "seed-box.png", Read(src + "/samples/box.png"));
   Write(out + "/image", "seed-small.jpg", jpeg);
   Write(out + "/image", "seed-progressive.jpg",
         Encode(".jpg", small, {cv::IMWRITE_JPEG_PROGRESSIVE, 1}));

@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <new>
 #include <opencv2/imgcodecs.hpp>
 #include <stdexcept>
@@ -31,6 +32,13 @@ using testing::TeachRequestFor;
 using testing::WarpedBox;
 
 using DetectStream = grpc::ClientReaderWriter<v1::DetectRequest, v1::DetectResponse>;
+
+// CPU time of every thread of this process (the client and the in-process server), ms.
+double ProcessCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) * 1e3 + static_cast<double>(ts.tv_nsec) / 1e6;
+}
 
 const std::string& BoxPng() {
   static const std::string* bytes =
@@ -329,32 +337,48 @@ TEST_F(ServerTest, DecompressionBombsAndLyingHeadersAreRefusedBeforeDecoding) {
     SCOPED_TRACE(bomb.name);
     const int64_t rss_before = testing::CurrentRssBytes();
     testing::ResetPeakRss();
-    // The best of 3 round trips: the cost of the refusal, robust to a busy machine's scheduling
-    // (before issue 12 each of these cost seconds and gigabytes).
-    double teach_ms = 1e9, detect_ms = 1e9;
-    for (int attempt = 0; attempt < 3; ++attempt) {
+    // Two measures of each refusal, as Teach and as a Detect frame:
+    // - the CPU time of this whole process (client and in-process server, every thread) during
+    //   the round trip: what the refusal cost, blind to other programs sharing the cores (before
+    //   issue 12 each bomb cost seconds of CPU decoding it);
+    // - the wall time of the round trip, the best of up to 10 attempts (at least 3): on a loaded
+    //   machine one attempt can wait for a core longer than the whole refusal takes.
+    // Both must be < 100 ms; the CPU figure is the minimum over the attempts too (a gRPC poller
+    // waking in another thread can add to one of them).
+    double teach_ms = 1e9, detect_ms = 1e9, teach_cpu_ms = 1e9, detect_cpu_ms = 1e9;
+    for (int attempt = 0; attempt < 10 && (attempt < 3 || teach_ms >= 100 || detect_ms >= 100);
+         ++attempt) {
       auto t0 = std::chrono::steady_clock::now();
+      double c0 = ProcessCpuMs();
       const grpc::Status taught =
           Teach(TeachRequestFor(bomb.bytes, testing::BoxGesture(), "bomb " + bomb.name));
+      teach_cpu_ms = std::min(teach_cpu_ms, ProcessCpuMs() - c0);
       teach_ms = std::min(
           teach_ms,
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       ExpectStatus(taught, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
       t0 = std::chrono::steady_clock::now();
+      c0 = ProcessCpuMs();
       auto context = ContextWithDeadline();
       std::unique_ptr<DetectStream> stream = stub().Detect(context.get());
       v1::DetectResponse response;
       ASSERT_TRUE(stream->Write(DetectRequestFor(bomb.bytes, 1)));
       EXPECT_FALSE(stream->Read(&response));
       const grpc::Status detected = stream->Finish();
+      detect_cpu_ms = std::min(detect_cpu_ms, ProcessCpuMs() - c0);
       detect_ms = std::min(
           detect_ms,
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       ExpectStatus(detected, grpc::StatusCode::INVALID_ARGUMENT, bomb.fragment);
     }
     const double growth_mb = static_cast<double>(testing::PeakRssBytes() - rss_before) / 1e6;
-    std::printf("%-48s %7zu bytes: teach %.1f ms, detect %.1f ms, peak RSS growth %.1f MB\n",
-                bomb.name.c_str(), bomb.bytes.size(), teach_ms, detect_ms, growth_mb);
+    std::printf(
+        "%-48s %7zu bytes: teach %.1f ms (CPU %.1f ms), detect %.1f ms (CPU %.1f ms), peak RSS "
+        "growth %.1f MB\n",
+        bomb.name.c_str(), bomb.bytes.size(), teach_ms, teach_cpu_ms, detect_ms, detect_cpu_ms,
+        growth_mb);
+    EXPECT_LT(teach_cpu_ms, 100.0);
+    EXPECT_LT(detect_cpu_ms, 100.0);
     EXPECT_LT(teach_ms, 100.0);
     EXPECT_LT(detect_ms, 100.0);
     EXPECT_LT(growth_mb, 50.0);
