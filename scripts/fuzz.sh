@@ -4,6 +4,8 @@
 # directory (only the fuzz targets and what they need), then run:
 #   scripts/fuzz.sh                  each harness for REACQ_FUZZ_SECONDS (5) on its seeds: ctest -L fuzz
 #   scripts/fuzz.sh --runs N         each harness until N executions (the long run: 1000000)
+#   scripts/fuzz.sh --seeds          rewrite the seed corpora (reacq-make-fuzz-seeds; checked in)
+# scripts/test.sh runs the first (REACQ_FUZZ=0 skips it).
 # A crash leaves crash-* in the working directory: add it to tests/fuzz/corpus/<harness>/ as a
 # regression input once fixed.
 set -euo pipefail
@@ -15,6 +17,10 @@ cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O2 -gline-tables-only" \
   -DCMAKE_CXX_COMPILER=clang++-14 -DREACQ_FUZZ=ON -DREACQ_BUILD_TESTS=OFF \
   -DREACQ_FUZZ_SECONDS="${REACQ_FUZZ_SECONDS:-5}" >/dev/null
+if [ "${1:-}" = "--seeds" ]; then
+  cmake --build "$BUILD_DIR" -j "$JOBS" --target reacq-make-fuzz-seeds
+  exec "$BUILD_DIR/tests/fuzz/reacq-make-fuzz-seeds" . tests/fuzz/corpus
+fi
 cmake --build "$BUILD_DIR" -j "$JOBS" --target fuzz_all
 if [ "${1:-}" = "--runs" ]; then
   RUNS=${2:?--runs needs a number}

@@ -19,6 +19,7 @@ case "$MODE" in
     SANITIZE=address,undefined
     TARGETS=(reacq_tests_unit reacq_tests_server)
     SELECT=(-L '^(unit|server)$')
+    export REACQ_TEST_DEADLINE_SCALE=${REACQ_TEST_DEADLINE_SCALE:-3}
     export ASAN_OPTIONS="detect_leaks=1:detect_stack_use_after_return=1:strict_init_order=1:check_initialization_order=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
     export LSAN_OPTIONS="suppressions=$SUPP/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
     export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$SUPP/ubsan.supp${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
@@ -28,7 +29,8 @@ case "$MODE" in
     SANITIZE=thread
     TARGETS=(reacq_server_test)
     SELECT=(-R '^ServerTest\..*(Stream|Watch)')
-    export TSAN_OPTIONS="suppressions=$SUPP/tsan.supp:second_deadlock_stack=1:history_size=4${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
+    export REACQ_TEST_DEADLINE_SCALE=${REACQ_TEST_DEADLINE_SCALE:-5}
+    export TSAN_OPTIONS="suppressions=$SUPP/tsan.supp:second_deadlock_stack=1:history_size=7${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
     ;;
   *)
     echo "usage: scripts/sanitize.sh asan|tsan [ctest args...]" >&2

@@ -385,7 +385,9 @@ TEST_F(EngineBadInputTest, EmptyImage) {
 
 TEST_F(EngineBadInputTest, UndecodableBytes) {
   // The engine takes decoded frames; the server and tools decode with DecodeImage.
-  EXPECT_THAT(DecodeImage(std::string("\x89PNG\r\n\x1a\n garbage after a PNG signature", 40)),
+  // (The literal is 38 bytes; this used to read 40, past its end: found by ASan.)
+  static const char kBytes[] = "\x89PNG\r\n\x1a\n garbage after a PNG signature";
+  EXPECT_THAT(DecodeImage(std::string(kBytes, sizeof kBytes - 1)),
               StatusIs(StatusCode::kInvalidArgument, HasSubstrNoCase("decode")));
 }
 

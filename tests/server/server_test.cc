@@ -782,7 +782,9 @@ TEST_F(ServerTest, SlowWatcherSkipsToTheLatestResult) {
       grpc::CreateCustomChannel(server_->address, grpc::InsecureChannelCredentials(), arguments);
   auto slow_stub = v1::Reacquisition::NewStub(channel);
   grpc::ClientContext watch_context;
-  watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  watch_context.set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::milliseconds(static_cast<int64_t>(60000 * testing::DeadlineScale())));
   v1::WatchRequest watch_request;
   watch_request.set_camera_id("w");
   auto watch = slow_stub->Watch(&watch_context, watch_request);
@@ -941,12 +943,16 @@ TEST_F(ServerTest, WatchGetsTheLatestProcessedFrameOfItsCamera) {
   StartServer();
   TeachBox();
   grpc::ClientContext watch_context;
-  watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  watch_context.set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::milliseconds(static_cast<int64_t>(30000 * testing::DeadlineScale())));
   v1::WatchRequest watch_request;
   watch_request.set_camera_id("arm");
   auto watch = stub().Watch(&watch_context, watch_request);
   grpc::ClientContext results_only_context;
-  results_only_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+  results_only_context.set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::milliseconds(static_cast<int64_t>(30000 * testing::DeadlineScale())));
   watch_request.set_omit_image(true);
   auto results_only = stub().Watch(&results_only_context, watch_request);
   ASSERT_TRUE(testing::WaitFor([&] { return stats().active_watch_streams == 2; }));

@@ -314,7 +314,17 @@ std::unique_ptr<TestServer> TestServer::Start(const server::ServerOptions& optio
   return t;
 }
 
+double DeadlineScale() {
+  static const double scale = [] {
+    const char* s = std::getenv("REACQ_TEST_DEADLINE_SCALE");
+    const double v = s ? std::atof(s) : 1.0;
+    return v >= 1.0 ? v : 1.0;
+  }();
+  return scale;
+}
+
 std::unique_ptr<grpc::ClientContext> ContextWithDeadline(double seconds) {
+  seconds *= DeadlineScale();
   auto context = std::make_unique<grpc::ClientContext>();
   context->set_deadline(std::chrono::system_clock::now() +
                         std::chrono::milliseconds(static_cast<int64_t>(seconds * 1000)));
@@ -356,6 +366,7 @@ Polygon FromProto(const v1::Polygon& polygon) {
 }
 
 bool WaitFor(const std::function<bool()>& predicate, double timeout_s) {
+  timeout_s *= DeadlineScale();
   const auto deadline = std::chrono::steady_clock::now() +
                         std::chrono::milliseconds(static_cast<int64_t>(timeout_s * 1000));
   while (std::chrono::steady_clock::now() < deadline) {

@@ -110,6 +110,11 @@ struct TestServer {
   std::string address;
 };
 
+// The factor on the tests' time bounds (deadlines, WaitFor): $REACQ_TEST_DEADLINE_SCALE, >= 1,
+// which scripts/sanitize.sh sets (everything is several times slower under a sanitizer). These
+// bound a hung test; they are not what the tests check.
+double DeadlineScale();
+// A context whose deadline is `seconds` x DeadlineScale() from now.
 std::unique_ptr<grpc::ClientContext> ContextWithDeadline(double seconds = 60.0);
 
 // Request builders.
@@ -127,6 +132,7 @@ std::string ReflectionCall(const std::shared_ptr<grpc::Channel>& channel,
                            const std::string& request);
 
 // Waits (up to `timeout_s`) until `predicate` holds; returns whether it did.
+// (timeout_s x DeadlineScale())
 bool WaitFor(const std::function<bool()>& predicate, double timeout_s = 10.0);
 
 }  // namespace reacq::testing
