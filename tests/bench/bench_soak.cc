@@ -6,9 +6,11 @@
 // - a frame is unaccounted for: on every stream, frames sent == responses + the server's
 //   frames_dropped_total in the last response, no sequence answered twice or never sent, and
 //   every stream ended OK;
-// - RSS after the reference time leaves +-10% of its value at the reference time. The
-//   reference is minute 1 (or a third of the run when it is shorter than 3 minutes, so that the
-//   1-minute ctest checks its last 40 s against second 20);
+// - RSS after the reference time leaves +-10% of its value at the reference time. MINUTES
+//   count from the end of a warm-up (every stream has had 10 frames answered: the server's
+//   frame cache, 8 frames per camera, is full and tracks have started; at most 180 s, else it
+//   fails); the reference is minute 1 after it (or a third of the run when it is shorter than 3
+//   minutes, so that the 1-minute ctest checks its last 40 s against second 20);
 // - the server exits with anything but 0 after SIGTERM.
 #include "tests/bench/bench_soak.h"
 
@@ -29,6 +31,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
@@ -65,9 +68,10 @@ const char* kSoakHelp =
 Builds a database of --soak-objects objects (1 view each, real frames, see README.md) into a
 SQLite file, starts reacq-server on it (127.0.0.1, a free port), and runs --soak-streams Detect
 streams sending JPEG frames at --soak-hz each for MINUTES (fractions allowed). Prints a table
-per minute: frames sent / answered / dropped, p50 / p99 latency, server RSS. Exits 1 when a frame
-is unaccounted for, when RSS after the reference time (minute 1, or a third of a shorter run)
-leaves +-10% of its value then, or when the server does not exit cleanly.
+per minute: frames sent / answered / dropped, p50 / p99 latency, server RSS. MINUTES start after
+a warm-up (every stream has had 10 frames answered, at most 180 s). Exits 1 when a frame is
+unaccounted for, when RSS after the reference time (minute 1 after the warm-up, or a third of a
+shorter run) leaves +-10% of its value then, or when the server does not exit cleanly.
 
   --soak-streams N     concurrent Detect streams (default 8)
   --soak-hz F          frames per second per stream (default 2)
@@ -104,6 +108,12 @@ struct StreamResult {
   uint64_t dropped_total = 0;        // frames_dropped_total of the last response
   uint64_t dropped_sum = 0;          // sum of frames_dropped over the responses
   std::string status;                // "" = OK
+  std::atomic<int64_t> answered{0};  // for the warm-up monitor
+};
+
+// Until the warm-up ends, end_s is infinite; then warm-up end + the soak's duration.
+struct Schedule {
+  std::atomic<double> end_s{std::numeric_limits<double>::infinity()};
 };
 
 int64_t ReadVmRssKb(pid_t pid) {
@@ -224,7 +234,7 @@ class ServerProcess {
 // frame whose slot has passed by more than one period is sent late, not skipped, and counted
 // as sent), and this thread reading the responses.
 void RunStream(const std::string& address, int index, const std::vector<std::string>& jpegs,
-               double hz, double seconds, Clock::time_point start, StreamResult* out) {
+               double hz, const Schedule* schedule, Clock::time_point start, StreamResult* out) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(-1);
   args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);  // a connection of its own per stream
@@ -232,13 +242,14 @@ void RunStream(const std::string& address, int index, const std::vector<std::str
   auto stub = v1::Reacquisition::NewStub(channel);
   grpc::ClientContext context;
   auto stream = stub->Detect(&context);
-  const int frames = static_cast<int>(std::floor(seconds * hz));
   std::mutex mutex;
-  out->frames.reserve(static_cast<size_t>(frames));
   std::thread writer([&] {
-    for (int i = 0; i < frames; ++i) {
-      std::this_thread::sleep_until(start + std::chrono::duration_cast<Clock::duration>(
-                                                std::chrono::duration<double>(i / hz)));
+    for (int i = 0;; ++i) {
+      const double t = i / hz;
+      if (t >= schedule->end_s.load()) break;
+      std::this_thread::sleep_until(
+          start + std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(t)));
+      if (t >= schedule->end_s.load()) break;
       v1::DetectRequest request;
       v1::Frame* frame = request.mutable_frame();
       frame->set_camera_id("soak-" + std::to_string(index));
@@ -272,6 +283,7 @@ void RunStream(const std::string& address, int index, const std::vector<std::str
     FrameRecord& r = out->frames[seq];
     r.latency_ms = 1000.0 * (now - r.sent_s);
     r.error = response.error_code() != 0;
+    ++out->answered;
   }
   writer.join();
   const grpc::Status status = stream->Finish();
@@ -354,7 +366,6 @@ int SoakMain(int argc, char** argv) {
     return 0;
   }
   const double seconds = flags.minutes * 60.0;
-  const double reference_s = std::min(60.0, seconds / 3.0);
 
   // The database: N objects x 1 view, into a SQLite file the server then opens.
   char dir_template[] = "/tmp/reacq-soak-XXXXXX";
@@ -448,11 +459,30 @@ int SoakMain(int argc, char** argv) {
   });
   const int64_t rss_before_kb = ReadVmRssKb(server.pid());
   std::vector<StreamResult> results(static_cast<size_t>(flags.streams));
+  Schedule schedule;
   std::vector<std::thread> streams;
   for (int s = 0; s < flags.streams; ++s) {
-    streams.emplace_back(RunStream, server.address(), s, std::cref(jpegs), flags.hz, seconds, start,
-                         &results[static_cast<size_t>(s)]);
+    streams.emplace_back(RunStream, server.address(), s, std::cref(jpegs), flags.hz, &schedule,
+                         start, &results[static_cast<size_t>(s)]);
   }
+  // Warm-up: until every stream has had kWarmAnswers frames answered (the server's frame cache
+  // holds frame_cache_per_camera = 8 frames per camera and fills while it processes them; tracks
+  // start), at most kMaxWarmS. The soak's MINUTES and its reference time count from its end.
+  constexpr int64_t kWarmAnswers = 10;
+  constexpr double kMaxWarmS = 180;
+  double warm_s = 0;
+  for (;;) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    bool all = true;
+    for (const StreamResult& r : results) all = all && r.answered.load() >= kWarmAnswers;
+    warm_s = SecondsSince(start);
+    if (all || warm_s >= kMaxWarmS) break;
+  }
+  schedule.end_s = warm_s + seconds;
+  const bool warmed = warm_s < kMaxWarmS;
+  const double reference_s = warm_s + std::min(60.0, seconds / 3.0);
+  Say("warm-up " + std::string(warmed ? "done" : "NOT done (a stream had fewer answers)") +
+      " after " + Fmt(warm_s, 1) + " s; the soak runs " + Fmt(seconds, 0) + " s from there");
   for (auto& t : streams) t.join();
   const double streams_s = SecondsSince(start);
   done = true;
@@ -517,7 +547,7 @@ int SoakMain(int argc, char** argv) {
   }
 
   // --- Table per minute ----------------------------------------------------------------------
-  const int minutes = static_cast<int>(std::ceil(streams_s / 60.0 - 1e-9));
+  const int minutes = static_cast<int>(std::ceil((streams_s - warm_s) / 60.0 - 1e-9));
   std::printf(
       "\nreacq-bench --soak %s: %d streams x %.1f Hz, %d objects, reacq-server pid %d\n"
       "  %-9s %7s %8s %7s %7s %8s %8s %9s %9s %9s\n",
@@ -525,12 +555,14 @@ int SoakMain(int argc, char** argv) {
       static_cast<int>(server_pid), "minute", "sent", "answered", "errors", "dropped", "p50 ms",
       "p99 ms", "RSS MB", "RSS min", "RSS max");
   int64_t per_minute_answered_total = 0;
-  for (int m = 0; m < std::max(minutes, 1); ++m) {
+  for (int m = -1; m < std::max(minutes, 1); ++m) {  // -1: the warm-up
+    const double t0 = m < 0 ? 0 : warm_s + 60.0 * m;
+    const double t1 = m < 0 ? warm_s : warm_s + 60.0 * (m + 1);
     int64_t m_sent = 0, m_answered = 0, m_errors = 0;
     std::vector<double> latencies;
     for (const StreamResult& r : results) {
       for (const FrameRecord& f : r.frames) {
-        if (f.sent_s < 60.0 * m || f.sent_s >= 60.0 * (m + 1)) continue;
+        if (f.sent_s < t0 || f.sent_s >= t1) continue;
         ++m_sent;
         if (f.latency_ms >= 0) {
           ++m_answered;
@@ -542,12 +574,13 @@ int SoakMain(int argc, char** argv) {
     per_minute_answered_total += m_answered;
     int64_t lo = -1, hi = -1, last = -1;
     for (const auto& [t, kb] : rss) {
-      if (t < 60.0 * m || t >= 60.0 * (m + 1)) continue;
+      if (t < t0 || t >= t1) continue;
       lo = lo < 0 ? kb : std::min(lo, kb);
       hi = std::max(hi, kb);
       last = kb;
     }
-    std::printf("  %-9d %7lld %8lld %7lld %7lld %8s %8s %9s %9s %9s\n", m + 1,
+    const std::string row = m < 0 ? "warm-up" : std::to_string(m + 1);
+    std::printf("  %-9s %7lld %8lld %7lld %7lld %8s %8s %9s %9s %9s\n", row.c_str(),
                 static_cast<long long>(m_sent), static_cast<long long>(m_answered),
                 static_cast<long long>(m_errors), static_cast<long long>(m_sent - m_answered),
                 Fmt(Percentile(latencies, 0.5)).c_str(), Fmt(Percentile(latencies, 0.99)).c_str(),
@@ -622,6 +655,7 @@ int SoakMain(int argc, char** argv) {
     }
   }
   if (answered == 0) failures.push_back("no frame was answered");
+  if (!warmed) failures.push_back("the warm-up did not end within " + Fmt(kMaxWarmS, 0) + " s");
   std::printf(
       "  every frame sent is answered or reported dropped: %s; the server: %lld "
       "processed, %lld dropped, %d objects, %d views at the end\n",
