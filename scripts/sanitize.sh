@@ -41,4 +41,5 @@ esac
 cmake -S . -B "$BUILD_DIR" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
   -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" -DREACQ_WERROR=ON -DREACQ_SANITIZE="$SANITIZE" >/dev/null
 cmake --build "$BUILD_DIR" -j "$JOBS" --target "${TARGETS[@]}"
-ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 900 "${SELECT[@]}" "$@"
+# Long engine tests (augmentation approaches) take several times longer under ASan.
+ctest --test-dir "$BUILD_DIR" --output-on-failure -j "$JOBS" --timeout 2700 "${SELECT[@]}" "$@"
