@@ -379,8 +379,13 @@ TEST_F(ServerTest, DecompressionBombsAndLyingHeadersAreRefusedBeforeDecoding) {
         growth_mb);
     EXPECT_LT(teach_cpu_ms, 100.0);
     EXPECT_LT(detect_cpu_ms, 100.0);
-    EXPECT_LT(teach_ms, 100.0);
-    EXPECT_LT(detect_ms, 100.0);
+    // Under a sanitizer (scripts/sanitize.sh sets the deadline scale) the wall time is not
+    // meaningful: ASan alone made the 4000x4000-header PNG's refusal 415 ms of wall time for
+    // 46 ms of CPU on a loaded machine. The CPU bound above still holds there.
+    if (testing::DeadlineScale() == 1.0) {
+      EXPECT_LT(teach_ms, 100.0);
+      EXPECT_LT(detect_ms, 100.0);
+    }
     EXPECT_LT(growth_mb, 50.0);
   }
   // Still serving, and nothing of the bombs was stored.
