@@ -8,6 +8,8 @@
 #include <map>
 #include <sstream>
 
+#include "core/common/flags.h"
+#include "server/metrics_http.h"
 #include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
 
@@ -163,6 +165,14 @@ Status ApplyKey(const std::string& section, const std::string& key_raw, const st
       }
     } else if (key == "auth_tokens") {
       config->auth_tokens_path = value;
+    } else if (key == "metrics_listen") {
+      if (!value.empty()) {
+        std::string host;
+        int port = 0;
+        Status valid = ParseMetricsListen(value, &host, &port);
+        if (!valid.ok()) return InvalidArgument(where + ": " + valid.message());
+      }
+      config->metrics_listen = value;
     } else if (key == "allow_insecure_network") {
       if (value == "true" || value == "1" || value == "yes") {
         config->allow_insecure_network = true;
@@ -176,7 +186,7 @@ Status ApplyKey(const std::string& section, const std::string& key_raw, const st
       return InvalidArgument(where + ": unknown key '" + key_raw +
                              "' in [server] (listen, db, log_level, shutdown_grace_s, tls_cert, "
                              "tls_key, tls_client_ca, tls_reload_interval_s, auth_tokens, "
-                             "allow_insecure_network)");
+                             "allow_insecure_network, metrics_listen)");
     }
     return Status::Ok();
   }
@@ -305,6 +315,10 @@ Options (flags override the configuration file, which overrides the defaults):
                             Rename, Delete, RegisterCamera need admin; the other reacq.v1
                             calls detect or admin; health and reflection stay open)
   --allow-insecure-network  allow a non-loopback --listen without TLS (trusted networks only)
+  --metrics-listen HOST:PORT
+                            serve Prometheus metrics at http://HOST:PORT/metrics (off by
+                            default; ":PORT" or "PORT" = 127.0.0.1; plain HTTP without
+                            authentication: counts, timings and camera ids, no images)
   --db PATH                 SQLite object database (default $XDG_DATA_HOME/reacq/objects.db or
                             ~/.local/share/reacq/objects.db; created with its directory);
                             ':memory:' = no persistence;
@@ -344,67 +358,59 @@ Examples:
 
 StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
   CommandLine result;
-  // Split "--flag=value" and collect (flag, value) pairs; find --config first.
+  // The flags layer (core/common/flags.h): --flag VALUE or --flag=VALUE. The values are applied
+  // with the configuration file's keys (ApplyKey), so that a flag and its key are checked alike:
+  // --config first, then every other flag in the order below (repeated: the last wins; --set
+  // accumulates in order).
+  static const char* const kWithValue[] = {"--listen",
+                                           "--db",
+                                           "--config",
+                                           "--preset",
+                                           "--set",
+                                           "--max-detect-streams",
+                                           "--max-watch-streams",
+                                           "--queue-depth",
+                                           "--max-image-size",
+                                           "--max-message-bytes",
+                                           "--frame-cache",
+                                           "--workers",
+                                           "--log-level",
+                                           "--shutdown-grace",
+                                           "--tls-cert",
+                                           "--tls-key",
+                                           "--tls-client-ca",
+                                           "--tls-reload-interval",
+                                           "--auth-tokens",
+                                           "--metrics-listen",
+                                           "--port-file"};
+  static const char* const kWithoutValue[] = {"--version", "--print-config", "--list-options",
+                                              "--allow-insecure-network"};
+  flags::Parser parser("reacq-server", UsageText());
+  CLI::App& app = parser.app();
+  std::map<std::string, std::vector<std::string>> values;
+  for (const char* name : kWithValue) {
+    app.add_option(name, values[name])
+        ->allow_extra_args(false)
+        ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  }
+  std::map<std::string, CLI::Option*> switches;
+  for (const char* name : kWithoutValue) switches[name] = app.add_flag(name);
+  const std::string problem = parser.ParseQuietly(args);
+  if (parser.help()) {
+    result.action = ServerAction::kHelp;
+    return result;
+  }
+  if (!problem.empty()) return InvalidArgument(problem + " (reacq-server --help)");
   struct Flag {
     std::string name;
     std::string value;
-    bool has_value = false;
   };
-  static const char* kWithValue[] = {"--listen",
-                                     "--db",
-                                     "--config",
-                                     "--preset",
-                                     "--set",
-                                     "--max-detect-streams",
-                                     "--max-watch-streams",
-                                     "--queue-depth",
-                                     "--max-image-size",
-                                     "--max-message-bytes",
-                                     "--frame-cache",
-                                     "--workers",
-                                     "--log-level",
-                                     "--shutdown-grace",
-                                     "--tls-cert",
-                                     "--tls-key",
-                                     "--tls-client-ca",
-                                     "--tls-reload-interval",
-                                     "--auth-tokens"};
-  static const char* kWithoutValue[] = {
-      "--help", "-h", "--version", "--print-config", "--list-options", "--allow-insecure-network"};
   std::vector<Flag> flags;
-  for (size_t i = 0; i < args.size(); ++i) {
-    Flag f;
-    f.name = args[i];
-    const size_t eq = f.name.find('=');
-    if (f.name.rfind("--", 0) == 0 && eq != std::string::npos) {
-      f.value = f.name.substr(eq + 1);
-      f.name = f.name.substr(0, eq);
-      f.has_value = true;
-    }
-    bool needs_value = false, known = false;
-    for (const char* n : kWithValue) {
-      if (f.name == n) needs_value = known = true;
-    }
-    for (const char* n : kWithoutValue) {
-      if (f.name == n) known = true;
-    }
-    if (!known) {
-      return InvalidArgument("unknown argument '" + args[i] + "' (reacq-server --help)");
-    }
-    if (needs_value && !f.has_value) {
-      if (i + 1 >= args.size()) return InvalidArgument(f.name + " needs a value");
-      f.value = args[++i];
-      f.has_value = true;
-    } else if (!needs_value && f.has_value) {
-      return InvalidArgument(f.name + " takes no value");
-    }
-    flags.push_back(f);
+  for (const char* name : kWithValue) {
+    for (const std::string& value : values[name]) flags.push_back({name, value});
   }
-  for (const Flag& f : flags) {
-    if (f.name == "--help" || f.name == "-h") {
-      result.action = ServerAction::kHelp;
-      return result;
-    }
+  for (const char* name : kWithoutValue) {
+    if (switches[name]->count() > 0) flags.push_back({name, ""});
   }
   for (const Flag& f : flags) {
     if (f.name == "--config") REACQ_RETURN_IF_ERROR(ApplyConfigFile(f.value, &result.config));
@@ -438,6 +444,11 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
       REACQ_RETURN_IF_ERROR(ApplyKey("server", "tls_reload_interval_s", v, what, &c));
     } else if (f.name == "--auth-tokens") {
       REACQ_RETURN_IF_ERROR(ApplyKey("server", "auth_tokens", v, what, &c));
+    } else if (f.name == "--metrics-listen") {
+      REACQ_RETURN_IF_ERROR(ApplyKey("server", "metrics_listen", v, what, &c));
+    } else if (f.name == "--port-file") {
+      if (v.empty()) return InvalidArgument("--port-file needs a file name");
+      result.port_file = v;
     } else if (f.name == "--allow-insecure-network") {
       c.allow_insecure_network = true;
     } else if (f.name == "--preset") {
@@ -492,7 +503,9 @@ std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine
       << "tls_reload_interval_s = " << config.tls.reload_interval_s << "\n"
       << (config.auth_tokens_path.empty() ? "# " : "")
       << "auth_tokens = " << config.auth_tokens_path << "\n"
-      << "allow_insecure_network = " << (config.allow_insecure_network ? "true" : "false") << "\n\n"
+      << "allow_insecure_network = " << (config.allow_insecure_network ? "true" : "false") << "\n"
+      << (config.metrics_listen.empty() ? "# " : "") << "metrics_listen = " << config.metrics_listen
+      << "\n\n"
       << "[limits]\n"
       << "max_detect_streams = " << l.max_detect_streams << "\n"
       << "max_watch_streams = " << l.max_watch_streams << "\n"
