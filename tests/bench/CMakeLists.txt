@@ -55,7 +55,7 @@ set_tests_properties(reacq_bench_quick PROPERTIES LABELS bench TIMEOUT 300 PROCE
 
 # The sustained-load soak (issue 12): `reacq-bench --soak 1` against a real reacq-server process,
 # 8 streams x 2 Hz for one minute; fails when a frame is unaccounted for or the server's RSS
-# leaves +-10% of its value at second 20 (bench_soak.cc). Both cores: it runs alone.
+# leaves +-10% of its value 20 s after a warm-up (bench_soak.cc). Both cores: it runs alone.
 add_test(NAME reacq_soak_1min
   COMMAND reacq-bench --soak 1 --data ${REACQ_DATA_DIR})
 set_tests_properties(reacq_soak_1min PROPERTIES LABELS soak TIMEOUT 600 PROCESSORS 2
