@@ -1,9 +1,10 @@
 # core/: the vision library. Layers, each depending only on the ones above it in this file.
 # No gRPC, Protobuf or SQL here.
-reacq_library(reacq_common SOURCES common/status.cc common/allocator.cc)
+reacq_library(reacq_common SOURCES common/status.cc common/allocator.cc common/clock.cc
+  common/rpc_codes.cc common/numbers.cc)
 # The flags layer of every program (core/common/flags.h): CLI11, header-only (libcli11-dev).
 find_package(CLI11 CONFIG REQUIRED)
-reacq_library(reacq_flags SOURCES common/flags.cc DEPS CLI11::CLI11)
+reacq_library(reacq_flags SOURCES common/flags.cc DEPS reacq_common CLI11::CLI11)
 reacq_library(reacq_camera SOURCES camera/camera.cc DEPS reacq_common opencv_core PRIVATE_DEPS opencv_calib3d)
 reacq_library(reacq_geometry SOURCES geometry/polygon.cc geometry/homography.cc
   DEPS reacq_camera opencv_core PRIVATE_DEPS Eigen3::Eigen opencv_imgproc)

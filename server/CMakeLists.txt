@@ -15,9 +15,6 @@ pkg_check_modules(PQXX REQUIRED IMPORTED_TARGET libpqxx)
 reacq_library(reacq_pg_store SOURCES store/postgres_object_store.cc
   DEPS reacq_store reacq_model PRIVATE_DEPS PkgConfig::PQXX spdlog::spdlog)
 
-# --metrics-listen: Debian's libcpp-httplib-dev (compiled flavour, via pkg-config).
-pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-
 reacq_library(reacq_server
   SOURCES auth.cc status_mapping.cc convert.cc config.cc frame_cache.cc worker_pool.cc service.cc
           service_state.cc watch_hub.cc watch_reactor.cc detect_reactor.cc frame_processing.cc
@@ -25,7 +22,7 @@ reacq_library(reacq_server
           server.cc store_sync.cc metrics.cc server_metrics.cc metrics_http.cc
   DEPS reacq_engine reacq_sqlite_store reacq_pg_store reacq_proto gRPC::grpc++ Threads::Threads
   PRIVATE_DEPS gRPC::grpc++_reflection OpenSSL::Crypto spdlog::spdlog opencv_imgproc opencv_imgcodecs
-               PkgConfig::CPP_HTTPLIB reacq_flags)
+               reacq_flags)
 target_compile_definitions(reacq_server PRIVATE REACQ_VERSION="${PROJECT_VERSION}")
 # The reflection plugin registers itself from a static initialiser: keep the library linked.
 target_link_options(reacq_server INTERFACE "LINKER:--no-as-needed")

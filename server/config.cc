@@ -1,7 +1,5 @@
 #include "server/config.h"
 
-#include <cerrno>
-#include <cstdlib>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -9,6 +7,7 @@
 #include <sstream>
 
 #include "core/common/flags.h"
+#include "core/common/numbers.h"
 #include "server/metrics_http.h"
 #include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
@@ -31,20 +30,14 @@ std::string Normalise(std::string key) {
 }
 
 StatusOr<int64_t> ParseInt(const std::string& text, const std::string& what) {
-  errno = 0;
-  char* end = nullptr;
-  const long long v = std::strtoll(text.c_str(), &end, 10);
-  if (text.empty() || *end != '\0' || errno == ERANGE) {
-    return InvalidArgument(what + ": '" + text + "' is not an integer");
-  }
-  return static_cast<int64_t>(v);
+  int64_t v = 0;
+  if (!ParseInt64(text, &v)) return InvalidArgument(what + ": '" + text + "' is not an integer");
+  return v;
 }
 
 StatusOr<double> ParseDouble(const std::string& text, const std::string& what) {
-  errno = 0;
-  char* end = nullptr;
-  const double v = std::strtod(text.c_str(), &end);
-  if (text.empty() || *end != '\0' || errno == ERANGE) {
+  double v = 0;
+  if (!reacq::ParseDouble(text, &v)) {
     return InvalidArgument(what + ": '" + text + "' is not a number");
   }
   return v;
@@ -353,6 +346,10 @@ Examples:
   reacq-server --listen 0.0.0.0:50051 --db postgresql://reacq@db.example/reacq \
                --tls-cert server.crt --tls-key server.key --auth-tokens tokens.txt
   reacq-server --config /etc/reacq/reacq-server.conf --log-level debug
+
+Exit status: 0 ok (stopped by SIGINT/SIGTERM; --help, --version, --print-config); 1 the server
+failed (the database cannot be opened, the address cannot be bound); 2 usage error (malformed
+command line, a bad configuration file or value, an unsafe network setting).
 )";
 }
 

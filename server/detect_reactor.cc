@@ -64,7 +64,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
         } else {
           state_->queued_bytes += bytes;
           ++state_->queued_frames;
-          queue_.push_back(Pending{std::move(*request_.mutable_frame()), NowNs(), bytes});
+          queue_.push_back(Pending{std::move(*request_.mutable_frame()), WallClockNs(), bytes});
         }
         request_.Clear();
         const int queued = static_cast<int>(queue_.size());
@@ -213,7 +213,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
       state_->metrics->Add(ok ? kFramesProcessed : kFramesFailed, {{"camera", camera}});
       state_->metrics->Observe(kDetectProcessing, {}, MsSince(t0) / 1000.0);
       // Arrival at the server to the response being ready to write: queueing included.
-      state_->metrics->Observe(kDetectLatency, {}, (NowNs() - pending.receive_ns) * 1e-9);
+      state_->metrics->Observe(kDetectLatency, {}, (WallClockNs() - pending.receive_ns) * 1e-9);
     }
     if (status.code() == StatusCode::kResourceExhausted || status.code() == StatusCode::kInternal) {
       // The server's failure, not the frame's: this frame is answered with the error and the

@@ -1,6 +1,7 @@
-// --metrics-listen: serves GET /metrics (Prometheus text exposition 0.0.4) over HTTP with
-// cpp-httplib (Debian's libcpp-httplib-dev), on its own thread. Plaintext and without
-// authentication: the metrics hold counts, timings and camera ids, never images or tokens.
+// --metrics-listen: serves GET /metrics (Prometheus text exposition 0.0.4) over HTTP/1.1 with a
+// small bounded responder of its own (server/metrics_http.cc says why not cpp-httplib), on its
+// own threads. Plaintext and without authentication: the metrics hold counts, timings and
+// camera ids, never images or tokens.
 #pragma once
 
 #include <functional>

@@ -23,6 +23,7 @@
 #include <sstream>
 #include <utility>
 
+#include "core/common/rpc_codes.h"
 #include "core/engine/reacquirer.h"
 #include "grpc/health/v1/health.pb.h"
 #include "server/metrics_http.h"
@@ -270,9 +271,9 @@ class RpcMetricsInterceptor final : public grpc::experimental::Interceptor {
     if (methods->QueryInterceptionHookPoint(
             grpc::experimental::InterceptionHookPoints::PRE_SEND_STATUS)) {
       const grpc::Status status = methods->GetSendStatus();
-      metrics_->Add(
-          kRpcTotal,
-          {{"service", service_}, {"method", method_}, {"code", RpcCodeName(status.error_code())}});
+      metrics_->Add(kRpcTotal, {{"service", service_},
+                                {"method", method_},
+                                {"code", RpcCodeName(static_cast<int>(status.error_code()))}});
       if (unary_) {
         metrics_->Observe(
             kRpcSeconds, {{"method", method_}},
@@ -283,28 +284,6 @@ class RpcMetricsInterceptor final : public grpc::experimental::Interceptor {
   }
 
  private:
-  static std::string RpcCodeName(grpc::StatusCode code) {
-    static const char* const kNames[] = {"OK",
-                                         "CANCELLED",
-                                         "UNKNOWN",
-                                         "INVALID_ARGUMENT",
-                                         "DEADLINE_EXCEEDED",
-                                         "NOT_FOUND",
-                                         "ALREADY_EXISTS",
-                                         "PERMISSION_DENIED",
-                                         "RESOURCE_EXHAUSTED",
-                                         "FAILED_PRECONDITION",
-                                         "ABORTED",
-                                         "OUT_OF_RANGE",
-                                         "UNIMPLEMENTED",
-                                         "INTERNAL",
-                                         "UNAVAILABLE",
-                                         "DATA_LOSS",
-                                         "UNAUTHENTICATED"};
-    const int i = static_cast<int>(code);
-    return i >= 0 && i < 17 ? kNames[i] : "CODE_" + std::to_string(i);
-  }
-
   Metrics* const metrics_;
   const bool unary_;
   const std::chrono::steady_clock::time_point start_;

@@ -17,6 +17,7 @@
 #include "core/engine/reacquirer.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 #include "server/auth.h"
+#include "core/common/clock.h"
 #include "server/convert.h"
 #include "server/frame_cache.h"
 #include "server/metrics.h"
@@ -26,7 +27,6 @@
 
 namespace reacq::server {
 
-int64_t NowNs();
 double MsSince(std::chrono::steady_clock::time_point t0);
 // A client's string as it may appear in a log line: control characters (a refused name may
 // hold some) become '?', and it is cut at 80 bytes.
@@ -41,7 +41,7 @@ struct ServiceState {
         frame_limits{options_in.limits.max_image_width_px, options_in.limits.max_image_height_px},
         cache(options_in.limits.frame_cache_per_camera, options_in.limits.frame_cache_bytes),
         pool(options_in.limits.workers),
-        started_ns(NowNs()),
+        started_ns(WallClockNs()),
         tokens(options_in.tokens) {}
 
   // Decodes, validates and detects one frame; fills everything of `out` but the drop counts.

@@ -23,7 +23,7 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
     std::shared_ptr<const Frame> frame;
     switch (request->source_case()) {
       case v1::TeachRequest::kFrame: {
-        StatusOr<Frame> decoded = FrameFromProto(request->frame(), state_->frame_limits, NowNs());
+        StatusOr<Frame> decoded = FrameFromProto(request->frame(), state_->frame_limits, WallClockNs());
         if (!decoded.ok()) return decoded.status();
         frame = std::make_shared<const Frame>(std::move(*decoded));
         break;

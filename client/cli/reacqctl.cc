@@ -21,10 +21,11 @@
 
 #include "client/common/channel.h"
 #include "client/common/json.h"
-#include "client/common/numbers.h"
 #include "client/common/status.h"
 #include "core/camera/camera.h"
+#include "core/common/clock.h"
 #include "core/common/flags.h"
+#include "core/common/numbers.h"
 #include "core/viz/annotate.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "reacq/v1/reacq.grpc.pb.h"
@@ -111,7 +112,7 @@ std::optional<int> ParseArgs(const std::vector<std::string>& args, Globals* glob
 
 int64_t ParseId(const std::string& text, const std::string& what) {
   int64_t v = 0;
-  if (!client::ParseInt64(text, &v) || v <= 0) {
+  if (!ParseInt64(text, &v) || v <= 0) {
     throw UsageError(what + " must be a positive integer, got '" + text + "'");
   }
   return v;
@@ -129,21 +130,9 @@ bool ReadFile(const std::string& path, std::string* bytes, std::string* error) {
   return true;
 }
 
-int64_t NowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
 std::string TimeText(int64_t ns) {
   if (ns <= 0) return "unknown";
-  const std::time_t t = static_cast<std::time_t>(ns / 1000000000);
-  std::tm tm{};
-  gmtime_r(&t, &tm);
-  std::ostringstream out;
-  out << std::put_time(&tm, "%Y-%m-%dT%H:%M:%S") << "." << std::setw(3) << std::setfill('0')
-      << (ns / 1000000) % 1000 << "Z";
-  return out.str();
+  return IsoTimeUtc(ns);
 }
 
 std::string Fixed(double v, int digits) {
@@ -226,7 +215,7 @@ class Client {
       }
       v1::Frame* frame = request.mutable_frame();
       frame->set_camera_id(camera);
-      frame->set_timestamp_ns(NowNs());
+      frame->set_timestamp_ns(WallClockNs());
       frame->mutable_image()->set_encoded(std::move(bytes));
     } else {
       v1::FrameRef* ref = request.mutable_frame_ref();
@@ -287,7 +276,7 @@ class Client {
       v1::DetectRequest request;
       v1::Frame* frame = request.mutable_frame();
       frame->set_camera_id(camera);
-      frame->set_timestamp_ns(NowNs());
+      frame->set_timestamp_ns(WallClockNs());
       frame->set_sequence(++sequence);
       frame->mutable_image()->set_encoded(bytes);
       v1::DetectResponse response;
@@ -630,7 +619,7 @@ bool ParsePolygonArg(const std::string& text, std::vector<std::pair<double, doub
   std::string token;
   while (in >> token) {
     double v = 0;
-    if (!client::ParseDouble(token, &v)) {
+    if (!ParseDouble(token, &v)) {
       *error = "'" + token + "' is not a number";
       return false;
     }

@@ -4,7 +4,7 @@
 # --token-file; env REACQ_TOKEN).
 find_package(gRPC CONFIG REQUIRED)
 # Also the exit codes, status names and error lines (status.h), the JSON form of each message
-# (json.h) and the number parsing of the flags (numbers.h).
+# (json.h); number parsing is core/common/numbers.h.
 find_package(nlohmann_json 3 REQUIRED)
-reacq_library(reacq_client_common SOURCES channel.cc status.cc json.cc numbers.cc
+reacq_library(reacq_client_common SOURCES channel.cc status.cc json.cc
   DEPS reacq_common reacq_flags reacq_proto gRPC::grpc++ nlohmann_json::nlohmann_json)

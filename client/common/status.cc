@@ -3,6 +3,8 @@
 #include <ostream>
 #include <sstream>
 
+#include "core/common/rpc_codes.h"
+
 namespace reacq::client {
 
 std::string ExitCodesHelp(bool not_grounded) {
@@ -13,30 +15,7 @@ std::string ExitCodesHelp(bool not_grounded) {
   return out + ".\n";
 }
 
-std::string StatusCodeName(grpc::StatusCode code) {
-  static const char* const kNames[] = {"OK",
-                                       "CANCELLED",
-                                       "UNKNOWN",
-                                       "INVALID_ARGUMENT",
-                                       "DEADLINE_EXCEEDED",
-                                       "NOT_FOUND",
-                                       "ALREADY_EXISTS",
-                                       "PERMISSION_DENIED",
-                                       "RESOURCE_EXHAUSTED",
-                                       "FAILED_PRECONDITION",
-                                       "ABORTED",
-                                       "OUT_OF_RANGE",
-                                       "UNIMPLEMENTED",
-                                       "INTERNAL",
-                                       "UNAVAILABLE",
-                                       "DATA_LOSS",
-                                       "UNAUTHENTICATED"};
-  const int i = static_cast<int>(code);
-  if (i < 0 || i >= static_cast<int>(sizeof(kNames) / sizeof(kNames[0]))) {
-    return "CODE_" + std::to_string(i);
-  }
-  return kNames[i];
-}
+std::string StatusCodeName(grpc::StatusCode code) { return RpcCodeName(static_cast<int>(code)); }
 
 std::string DescribeError(const grpc::Status& status, const ChannelOptions& channel,
                           double timeout_s) {

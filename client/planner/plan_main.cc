@@ -28,12 +28,13 @@
 
 #include "client/common/channel.h"
 #include "client/common/json.h"
-#include "client/common/numbers.h"
 #include "client/common/status.h"
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
 #include "client/planner/plan.h"
+#include "core/common/clock.h"
 #include "core/common/flags.h"
+#include "core/common/numbers.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 
 namespace reacq::planner {
@@ -181,23 +182,6 @@ bool WriteContext(const std::string& path, const ContextFile& context) {
   return std::rename(tmp.c_str(), path.c_str()) == 0;
 }
 
-int64_t NowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::system_clock::now().time_since_epoch())
-      .count();
-}
-
-std::string IsoTime(int64_t ns) {
-  const std::time_t s = static_cast<std::time_t>(ns / 1000000000);
-  std::tm tm{};
-  gmtime_r(&s, &tm);
-  char buf[64];
-  std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%S", &tm);
-  std::ostringstream out;
-  out << buf << "." << std::setw(3) << std::setfill('0') << (ns % 1000000000) / 1000000 << "Z";
-  return out.str();
-}
-
 std::pair<double, double> Centroid(const pb::Polygon& polygon) {
   double x = 0, y = 0;
   for (const auto& p : polygon.points()) {
@@ -214,8 +198,8 @@ json SeenJson(const pb::ObjectInfo& info) {
   if (!info.has_last_seen()) return nullptr;
   const pb::LastSeen& seen = info.last_seen();
   const auto [cx, cy] = Centroid(seen.polygon());
-  return {{"time", IsoTime(seen.timestamp_ns())},
-          {"age_s", (NowNs() - seen.timestamp_ns()) * 1e-9},
+  return {{"time", IsoTimeUtc(seen.timestamp_ns())},
+          {"age_s", (WallClockNs() - seen.timestamp_ns()) * 1e-9},
           {"centroid", {cx, cy}}};
 }
 
@@ -315,7 +299,7 @@ class Planner {
     if (!std::getline(std::cin, answer) || answer.empty()) return false;
     std::optional<Candidate> chosen;
     int64_t index = 0;
-    if (client::ParseInt64(answer, &index) && index >= 1 &&
+    if (ParseInt64(answer, &index) && index >= 1 &&
         static_cast<size_t>(index) <= step->candidates.size()) {
       chosen = step->candidates[static_cast<size_t>(index) - 1];
     } else {
@@ -571,7 +555,7 @@ class Planner {
             if (!sighting) {
               sighting = json{{"camera_id", response.result().camera_id()},
                               {"time_ns", response.result().timestamp_ns()},
-                              {"time", IsoTime(response.result().timestamp_ns())},
+                              {"time", IsoTimeUtc(response.result().timestamp_ns())},
                               {"frame_id", response.result().frame_id()},
                               {"confidence", d.confidence()},
                               {"polygon", PolygonJson(d.polygon())},
@@ -603,7 +587,7 @@ class Planner {
         if (!sighting) {
           sighting = json{{"camera_id", now.last_seen().camera_id()},
                           {"time_ns", now.last_seen().timestamp_ns()},
-                          {"time", IsoTime(now.last_seen().timestamp_ns())},
+                          {"time", IsoTimeUtc(now.last_seen().timestamp_ns())},
                           {"confidence", now.last_seen().confidence()},
                           {"polygon", PolygonJson(now.last_seen().polygon())},
                           {"via", "last_seen"}};

@@ -29,6 +29,7 @@
 #include "client/stream/source.h"
 #include "core/common/flags.h"
 #include "core/camera/camera.h"
+#include "core/common/clock.h"
 #include "core/viz/annotate.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 
@@ -137,12 +138,6 @@ std::optional<int> ParseFlags(int argc, char** argv, Flags* f) {
   app.add_option("SOURCE", f->source);
   parser.AddCheck([f] { return f->source.empty() ? "no SOURCE given" : ""; });
   return parser.Parse(argc, argv, std::cout, std::cerr);
-}
-
-int64_t NowNs() {
-  return std::chrono::duration_cast<std::chrono::nanoseconds>(
-             std::chrono::system_clock::now().time_since_epoch())
-      .count();
 }
 
 // Writes annotated frames to a video (opened on the first frame, at its size) or a folder.
@@ -356,7 +351,7 @@ class Streamer {
       } catch (const cv::Exception& e) {
         return "cannot JPEG-encode frame " + std::to_string(frame.number) + ": " + e.what();
       }
-      const int64_t now_ns = NowNs();
+      const int64_t now_ns = WallClockNs();
       pb::DetectRequest request;
       pb::Frame* f = request.mutable_frame();
       f->set_camera_id(flags_.camera_id);

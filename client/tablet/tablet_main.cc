@@ -48,10 +48,10 @@
 
 #include "client/common/channel.h"
 #include "client/common/json.h"
-#include "client/common/numbers.h"
 #include "client/common/status.h"
 #include "client/tablet/page.h"
 #include "core/common/flags.h"
+#include "core/common/numbers.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 
 namespace reacq::tablet {
@@ -114,7 +114,7 @@ std::string ParseListen(const std::string& v, Flags* f) {
   if (colon == std::string::npos) return "--listen needs HOST:PORT, got \"" + v + "\"";
   int64_t port = -1;
   const std::string host = v.substr(0, colon);
-  if (!client::ParseInt64(v.substr(colon + 1), &port) || port < 0 || port > 65535 || host.empty()) {
+  if (!ParseInt64(v.substr(colon + 1), &port) || port < 0 || port > 65535 || host.empty()) {
     return "--listen needs HOST:PORT with a port in 0..65535, got \"" + v + "\"";
   }
   f->host = host;

@@ -1,34 +1,14 @@
 #include "core/common/flags.h"
 
 #include <algorithm>
-#include <cerrno>
-#include <cmath>
-#include <cstdlib>
+#include <cstdint>
 #include <iostream>
 #include <sstream>
 
+#include "core/common/numbers.h"
+
 namespace reacq::flags {
 namespace {
-
-bool WholeDouble(const std::string& text, double* out) {
-  if (text.empty() || std::isspace(static_cast<unsigned char>(text[0]))) return false;
-  char* end = nullptr;
-  errno = 0;
-  const double v = std::strtod(text.c_str(), &end);
-  if (*end != '\0' || errno == ERANGE || !std::isfinite(v)) return false;
-  *out = v;
-  return true;
-}
-
-bool WholeInt(const std::string& text, long long* out) {
-  if (text.empty() || std::isspace(static_cast<unsigned char>(text[0]))) return false;
-  char* end = nullptr;
-  errno = 0;
-  const long long v = std::strtoll(text.c_str(), &end, 10);
-  if (*end != '\0' || errno == ERANGE) return false;
-  *out = v;
-  return true;
-}
 
 std::string Text(double v) {
   std::ostringstream out;
@@ -103,8 +83,8 @@ std::optional<int> Parser::Parse(int argc, char** argv, std::ostream& out, std::
 CLI::Validator IntAtLeast(long long low) {
   return CLI::Validator(
       [low](std::string& v) -> std::string {
-        long long n = 0;
-        if (!WholeInt(v, &n) || n < low) {
+        int64_t n = 0;
+        if (!ParseInt64(v, &n) || n < low) {
           return "needs an integer >= " + std::to_string(low) + ", got \"" + v + "\"";
         }
         return "";
@@ -115,8 +95,8 @@ CLI::Validator IntAtLeast(long long low) {
 CLI::Validator IntInRange(long long low, long long high) {
   return CLI::Validator(
       [low, high](std::string& v) -> std::string {
-        long long n = 0;
-        if (!WholeInt(v, &n) || n < low || n > high) {
+        int64_t n = 0;
+        if (!ParseInt64(v, &n) || n < low || n > high) {
           return "needs an integer in " + std::to_string(low) + ".." + std::to_string(high) +
                  ", got \"" + v + "\"";
         }
@@ -129,7 +109,7 @@ CLI::Validator NumberAtLeast(double low) {
   return CLI::Validator(
       [low](std::string& v) -> std::string {
         double d = 0;
-        if (!WholeDouble(v, &d) || d < low) {
+        if (!ParseDouble(v, &d) || d < low) {
           return "needs a number >= " + Text(low) + ", got \"" + v + "\"";
         }
         return "";
@@ -141,7 +121,7 @@ CLI::Validator NumberAbove(double low) {
   return CLI::Validator(
       [low](std::string& v) -> std::string {
         double d = 0;
-        if (!WholeDouble(v, &d) || !(d > low)) {
+        if (!ParseDouble(v, &d) || !(d > low)) {
           return "needs a number > " + Text(low) + ", got \"" + v + "\"";
         }
         return "";
@@ -149,11 +129,23 @@ CLI::Validator NumberAbove(double low) {
       "NUMBER>" + Text(low));
 }
 
+CLI::Validator NumberInRange(double low, double high) {
+  return CLI::Validator(
+      [low, high](std::string& v) -> std::string {
+        double d = 0;
+        if (!ParseDouble(v, &d) || d < low || d > high) {
+          return "needs a number in " + Text(low) + ".." + Text(high) + ", got \"" + v + "\"";
+        }
+        return "";
+      },
+      "NUMBER in [" + Text(low) + ", " + Text(high) + "]");
+}
+
 CLI::Validator AnyNumber() {
   return CLI::Validator(
       [](std::string& v) -> std::string {
         double d = 0;
-        if (!WholeDouble(v, &d)) return "needs a number, got \"" + v + "\"";
+        if (!ParseDouble(v, &d)) return "needs a number, got \"" + v + "\"";
         return "";
       },
       "NUMBER");

@@ -56,6 +56,7 @@ CLI::Validator IntAtLeast(long long low);
 CLI::Validator IntInRange(long long low, long long high);
 CLI::Validator NumberAtLeast(double low);  // >= low
 CLI::Validator NumberAbove(double low);    // > low
+CLI::Validator NumberInRange(double low, double high);  // low <= v <= high
 CLI::Validator AnyNumber();                // finite
 CLI::Validator NonEmpty();
 

@@ -6,6 +6,8 @@
 #include <functional>
 #include <sstream>
 
+#include "core/common/numbers.h"
+
 namespace reacq {
 
 Status EngineOptions::Check() const {
@@ -82,7 +84,7 @@ std::string Fmt(double v) {
   return s.str();
 }
 
-bool ParseDouble(const std::string& text, double* out) {
+bool ParseNumber(const std::string& text, double* out) {
   // Accept fractions like "1/12" (alpha is given that way in the spec).
   const size_t slash = text.find('/');
   if (slash != std::string::npos) {
@@ -94,27 +96,14 @@ bool ParseDouble(const std::string& text, double* out) {
     *out = a / b;
     return true;
   }
-  try {
-    size_t used = 0;
-    const double v = std::stod(text, &used);
-    if (used != text.size()) return false;
-    *out = v;
-    return true;
-  } catch (...) {
-    return false;
-  }
+  return ParseDouble(text, out);
 }
 
 bool ParseInt(const std::string& text, long long* out) {
-  try {
-    size_t used = 0;
-    const long long v = std::stoll(text, &used);
-    if (used != text.size()) return false;
-    *out = v;
-    return true;
-  } catch (...) {
-    return false;
-  }
+  int64_t v = 0;
+  if (!ParseInt64(text, &v)) return false;
+  *out = v;
+  return true;
 }
 
 bool ParseBool(std::string text, bool* out) {
@@ -144,7 +133,7 @@ Entry DoubleEntry(const char* name, const char* description, T EngineOptions::*g
           [=](const EngineOptions& o) { return Fmt(o.*group.*field); },
           [=](EngineOptions* o, const std::string& v) {
             double d;
-            if (!ParseDouble(v, &d)) return false;
+            if (!ParseNumber(v, &d)) return false;
             (o->*group).*field = d;
             return true;
           }};
@@ -218,23 +207,23 @@ const std::vector<Entry>& Table() {
       {"min_area_ratio", "minimum projected/view area ratio of a sane homography",
        [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.min_area_ratio); },
        [](EngineOptions* o, const std::string& v) {
-         return ParseDouble(v, &o->reasoning.sanity.min_area_ratio);
+         return ParseNumber(v, &o->reasoning.sanity.min_area_ratio);
        }},
       {"max_area_ratio", "maximum projected/view area ratio of a sane homography",
        [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.max_area_ratio); },
        [](EngineOptions* o, const std::string& v) {
-         return ParseDouble(v, &o->reasoning.sanity.max_area_ratio);
+         return ParseNumber(v, &o->reasoning.sanity.max_area_ratio);
        }},
       {"min_inside_fraction", "minimum fraction of the projected gesture inside the frame",
        [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.min_inside_fraction); },
        [](EngineOptions* o, const std::string& v) {
-         return ParseDouble(v, &o->reasoning.sanity.min_inside_fraction);
+         return ParseNumber(v, &o->reasoning.sanity.min_inside_fraction);
        }},
       {"max_depth_ratio",
        "maximum far/near depth ratio across the gesture of a sane homography (0 = no limit)",
        [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.max_depth_ratio); },
        [](EngineOptions* o, const std::string& v) {
-         return ParseDouble(v, &o->reasoning.sanity.max_depth_ratio);
+         return ParseNumber(v, &o->reasoning.sanity.max_depth_ratio);
        }},
       {"augmentation", "grow models with new views (false = single view, the paper's ablation)",
        [](const EngineOptions& o) {

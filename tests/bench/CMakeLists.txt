@@ -6,7 +6,8 @@ find_package(nlohmann_json 3 REQUIRED)
 
 reacq_program(reacq-bench
   SOURCES bench_main.cc bench_data.cc bench_fps.cc
-  DEPS reacq_engine reacq_store opencv_imgcodecs opencv_imgproc nlohmann_json::nlohmann_json
+  DEPS reacq_engine reacq_store reacq_flags opencv_imgcodecs opencv_imgproc
+       nlohmann_json::nlohmann_json
        spdlog::spdlog Threads::Threads)
 target_compile_definitions(reacq-bench PRIVATE REACQ_DATA_DIR="${REACQ_DATA_DIR}"
                                                REACQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

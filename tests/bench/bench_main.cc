@@ -19,12 +19,14 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
 #include "core/common/allocator.h"
+#include "core/common/flags.h"
 #include "core/engine/reacquirer.h"
 #include "core/geometry/homography.h"
 #include "core/matching/index.h"
@@ -173,6 +175,9 @@ Usage: reacq-bench [flags]
                            (reacq-bench --soak 1 --help)
   --data DIR               shared data directory (default )" REACQ_DATA_DIR R"()
   --help                   this text
+
+Exit status: 0 ok; 1 a measurement could not be made (missing data, a failed call); 2 usage
+error (malformed command line).
 )";
 
 struct Flags {
@@ -200,126 +205,90 @@ struct Flags {
   std::string perf_phase = "detect";
 };
 
-std::vector<DatabaseSpec> ParseSizes(const std::string& s) {
-  std::vector<DatabaseSpec> out;
+// "1x1,10x10" -> the databases; "" when well-formed, else what is wrong.
+std::string ParseSizes(const std::string& s, std::vector<DatabaseSpec>* out) {
+  out->clear();
   std::stringstream in(s);
   std::string item;
   while (std::getline(in, item, ',')) {
     DatabaseSpec spec;
     char x = 0;
     std::stringstream is(item);
-    if (!(is >> spec.objects >> x >> spec.views) || x != 'x' || spec.objects < 1 ||
+    if (!(is >> spec.objects >> x >> spec.views) || x != 'x' || !is.eof() || spec.objects < 1 ||
         spec.views < 1 || spec.views > 10) {
-      Die("bad --sizes item '" + item + "' (want NxM, M in 1..10)");
+      return "--sizes: bad item '" + item + "' (want NxM, M in 1..10)";
     }
-    out.push_back(spec);
+    out->push_back(spec);
   }
-  return out;
+  return out->empty() ? "--sizes: no database given" : "";
 }
 
-Flags ParseFlags(int argc, char** argv) {
-  Flags f;
-  bool repeats_set = false, queries_set = false, frames_set = false, sizes_set = false;
-  bool exh_set = false;
-  auto value = [&](int& i) -> std::string {
-    if (i + 1 >= argc) Die(std::string("flag ") + argv[i] + " needs a value");
-    return argv[++i];
-  };
-  auto int_value = [&](int& i, int lo) {
-    const std::string flag = argv[i];
-    const std::string v = value(i);
-    char* end = nullptr;
-    const long n = std::strtol(v.c_str(), &end, 10);
-    if (end == v.c_str() || *end != '\0' || n < lo)
-      Die(flag + " " + v + ": want an integer >= " + std::to_string(lo));
-    return static_cast<int>(n);
-  };
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    if (a == "--help" || a == "-h") {
-      std::cout << kHelp;
-      std::exit(0);
-    } else if (a == "--quick") {
-      f.quick = true;
-    } else if (a == "--json") {
-      f.json = true;
-    } else if (a == "--matcher") {
-      f.matcher = value(i);
-      if (f.matcher != "index" && f.matcher != "exhaustive" && f.matcher != "both") {
-        Die("--matcher " + f.matcher + ": want index, exhaustive or both");
-      }
-    } else if (a == "--sizes") {
-      f.sizes = ParseSizes(value(i));
-      sizes_set = true;
-    } else if (a == "--repeats") {
-      f.repeats = int_value(i, 1);
-      repeats_set = true;
-    } else if (a == "--queries") {
-      f.queries = std::min(3, int_value(i, 1));
-      queries_set = true;
-    } else if (a == "--stream-frames") {
-      f.stream_frames = int_value(i, 2);
-      frames_set = true;
-    } else if (a == "--window") {
-      f.window = int_value(i, 1);
-    } else if (a == "--exhaustive-max-views") {
-      f.exhaustive_max_views = int_value(i, 1);
-      exh_set = true;
-    } else if (a == "--fps-db") {
-      f.fps_db = value(i);
-    } else if (a == "--threads") {
-      f.threads = int_value(i, 1);
-    } else if (a == "--detect-only") {
-      f.detect_only = true;
-    } else if (a == "--index-stats") {
-      f.index_stats = true;
-    } else if (a == "--no-server") {
-      f.server = false;
-    } else if (a == "--tls-cert") {
-      f.tls.cert_file = value(i);
-    } else if (a == "--tls-key") {
-      f.tls.key_file = value(i);
-    } else if (a == "--tls-ca") {
-      f.tls.ca_file = value(i);
-    } else if (a == "--no-sqlite") {
-      f.sqlite = false;
-    } else if (a == "--pg") {
-      f.pg_uri = value(i);
-    } else if (a == "--option") {
-      const std::string kv = value(i);
+// The command line, through the programs' one flags layer (core/common/flags.h): std::nullopt
+// to run, else the exit code (0 after --help, 2 for a usage error).
+std::optional<int> ParseFlags(int argc, char** argv, Flags* out) {
+  Flags& f = *out;
+  flags::Parser parser("reacq-bench", kHelp);
+  CLI::App& app = parser.app();
+  std::string sizes;
+  app.add_flag("--quick", f.quick);
+  app.add_flag("--json", f.json);
+  app.add_option("--matcher", f.matcher)->check(CLI::IsMember({"index", "exhaustive", "both"}));
+  app.add_option("--sizes", sizes);
+  CLI::Option* repeats = app.add_option("--repeats", f.repeats)->check(flags::IntAtLeast(1));
+  CLI::Option* queries = app.add_option("--queries", f.queries)->check(flags::IntInRange(1, 3));
+  CLI::Option* frames =
+      app.add_option("--stream-frames", f.stream_frames)->check(flags::IntAtLeast(2));
+  app.add_option("--window", f.window)->check(flags::IntAtLeast(1));
+  CLI::Option* exhaustive = app.add_option("--exhaustive-max-views", f.exhaustive_max_views)
+                                ->check(flags::IntAtLeast(1));
+  app.add_option("--fps-db", f.fps_db);
+  app.add_option("--threads", f.threads)->check(flags::IntAtLeast(1));
+  app.add_flag("--detect-only", f.detect_only);
+  app.add_flag("--index-stats", f.index_stats);
+  app.add_flag("--no-server", [&f](int64_t) { f.server = false; });
+  app.add_option("--tls-cert", f.tls.cert_file);
+  app.add_option("--tls-key", f.tls.key_file);
+  app.add_option("--tls-ca", f.tls.ca_file);
+  app.add_flag("--no-sqlite", [&f](int64_t) { f.sqlite = false; });
+  app.add_option("--pg", f.pg_uri);
+  std::vector<std::string> options;
+  app.add_option("--option", options)->expected(1)->multi_option_policy(
+      CLI::MultiOptionPolicy::TakeAll);
+  app.add_flag("--default-malloc", f.default_malloc);
+  app.add_option("--perf-ctl", f.perf_ctl);
+  app.add_option("--perf-phase", f.perf_phase)
+      ->check(CLI::IsMember({"detect", "load", "inprocess", "server"}));
+  app.add_option("--data", f.data_dir);
+  parser.AddCheck([&] {
+    if (!sizes.empty()) return ParseSizes(sizes, &f.sizes);
+    return std::string();
+  });
+  parser.AddCheck([&] {
+    for (const std::string& kv : options) {
       const size_t eq = kv.find('=');
-      if (eq == std::string::npos) Die("--option " + kv + ": want NAME=VALUE");
+      if (eq == std::string::npos || eq == 0) return "--option " + kv + ": want NAME=VALUE";
       f.options.emplace_back(kv.substr(0, eq), kv.substr(eq + 1));
-    } else if (a == "--default-malloc") {
-      f.default_malloc = true;
-    } else if (a == "--perf-ctl") {
-      f.perf_ctl = value(i);
-    } else if (a == "--perf-phase") {
-      f.perf_phase = value(i);
-      if (f.perf_phase != "detect" && f.perf_phase != "load" && f.perf_phase != "server" &&
-          f.perf_phase != "inprocess") {
-        Die("--perf-phase: detect, load, inprocess or server");
-      }
-    } else if (a == "--data") {
-      f.data_dir = value(i);
-    } else {
-      Die("unknown flag '" + a + "' (see --help)");
     }
-  }
+    return std::string();
+  });
+  parser.AddCheck([&f] {
+    const bool cert = !f.tls.cert_file.empty(), key = !f.tls.key_file.empty(),
+               ca = !f.tls.ca_file.empty();
+    return cert == key && cert == ca ? "" : "--tls-cert, --tls-key and --tls-ca go together";
+  });
+  if (const std::optional<int> rc = parser.Parse(argc, argv, std::cout, std::cerr)) return rc;
   if (f.quick) {
-    if (!repeats_set) f.repeats = 1;
-    if (!queries_set) f.queries = 1;
-    if (!frames_set) f.stream_frames = 3;
+    if (repeats->count() == 0) f.repeats = 1;
+    if (queries->count() == 0) f.queries = 1;
+    if (frames->count() == 0) f.stream_frames = 3;
     if (f.fps_db.empty()) f.fps_db = "1x1";
-    if (!sizes_set) f.sizes = ParseSizes("1x1,10x10");
-    if (!exh_set) f.exhaustive_max_views = 1;
+    if (sizes.empty()) (void)ParseSizes("1x1,10x10", &f.sizes);
+    if (exhaustive->count() == 0) f.exhaustive_max_views = 1;
   }
-  if (f.tls.cert_file.empty() != f.tls.key_file.empty() ||
-      f.tls.cert_file.empty() != f.tls.ca_file.empty()) {
-    Die("--tls-cert, --tls-key and --tls-ca go together");
+  if (f.sizes.empty()) {
+    (void)ParseSizes("1x1,1x4,1x10,10x1,10x4,10x10,100x1,100x4,100x10", &f.sizes);
   }
-  if (f.sizes.empty()) f.sizes = ParseSizes("1x1,1x4,1x10,10x1,10x4,10x10,100x1,100x4,100x10");
-  return f;
+  return std::nullopt;
 }
 
 std::vector<std::pair<std::string, std::string>> g_engine_options;  // from --option
@@ -376,7 +345,8 @@ std::string Fmt(double v, int decimals = 1) {
 }  // namespace
 
 int Main(int argc, char** argv) {
-  const Flags flags = ParseFlags(argc, argv);
+  Flags flags;
+  if (const std::optional<int> rc = ParseFlags(argc, argv, &flags)) return *rc;
   if (!flags.default_malloc) ConfigureAllocatorForFrames();
   g_engine_options = flags.options;  // as reacq-server does
   spdlog::set_level(spdlog::level::warn);  // the engine logs each teach at info

@@ -36,12 +36,14 @@
 #include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <string>
 #include <thread>
 #include <vector>
 
+#include "core/common/flags.h"
 #include "core/engine/options.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 #include "tests/bench/bench_data.h"
@@ -81,6 +83,9 @@ shorter run) leaves +-10% of its value then, or when the server does not exit cl
   --soak-rss-tolerance F  allowed relative RSS change after the reference (default 0.10)
   --server PATH        the reacq-server binary (default: next to reacq-bench's build, see --help)
   --data DIR           shared data directory
+
+Exit status: 0 ok (or skipped: the shared data is absent); 1 a check failed (see above); 2 usage
+error (malformed command line).
 )";
 
 struct SoakFlags {
@@ -292,61 +297,31 @@ void RunStream(const std::string& address, int index, const std::vector<std::str
   }
 }
 
-SoakFlags ParseSoakFlags(int argc, char** argv) {
-  SoakFlags f;
-  bool have_minutes = false;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= argc) {
-        Say("error: " + a + " needs a value");
-        std::exit(2);
-      }
-      return argv[++i];
-    };
-    auto number = [&](double lo, double hi) {
-      const std::string v = value();
-      char* end = nullptr;
-      const double d = std::strtod(v.c_str(), &end);
-      if (end == v.c_str() || *end != '\0' || !(d >= lo && d <= hi)) {
-        Say("error: " + a + " expects a number in [" + Fmt(lo, 2) + ", " + Fmt(hi, 2) + "], got '" +
-            v + "'");
-        std::exit(2);
-      }
-      return d;
-    };
-    if (a == "--soak") {
-      f.minutes = number(0.05, 24 * 60);
-      have_minutes = true;
-    } else if (a == "--soak-streams") {
-      f.streams = static_cast<int>(number(1, 64));
-    } else if (a == "--soak-hz") {
-      f.hz = number(0.1, 100);
-    } else if (a == "--soak-objects") {
-      f.objects = static_cast<int>(number(1, 1000));
-    } else if (a == "--soak-rss-tolerance") {
-      f.rss_tolerance = number(0.001, 10);
-    } else if (a == "--soak-size") {
-      const std::string v = value();
-      if (std::sscanf(v.c_str(), "%dx%d", &f.width, &f.height) != 2 || f.width < 16 ||
-          f.height < 16 || f.width > 4096 || f.height > 4096) {
-        Say("error: --soak-size expects WIDTHxHEIGHT within 16..4096, got '" + v + "'");
-        std::exit(2);
-      }
-    } else if (a == "--server") {
-      f.server_bin = value();
-    } else if (a == "--data") {
-      f.data_dir = value();
-    } else if (a == "--help" || a == "-h") {
-      std::cout << kSoakHelp;
-      std::exit(0);
-    } else {
-      Say("error: unknown flag with --soak: '" + a + "'");
-      std::exit(2);
+// The command line, through the programs' one flags layer (core/common/flags.h): std::nullopt
+// to run, else the exit code (0 after --help, 2 for a usage error).
+std::optional<int> ParseSoakFlags(int argc, char** argv, SoakFlags* out) {
+  SoakFlags& f = *out;
+  flags::Parser parser("reacq-bench --soak", kSoakHelp);
+  CLI::App& app = parser.app();
+  app.add_option("--soak", f.minutes)->required()->check(flags::NumberInRange(0.05, 24 * 60));
+  app.add_option("--soak-streams", f.streams)->check(flags::IntInRange(1, 64));
+  app.add_option("--soak-hz", f.hz)->check(flags::NumberInRange(0.1, 100));
+  app.add_option("--soak-objects", f.objects)->check(flags::IntInRange(1, 1000));
+  app.add_option("--soak-rss-tolerance", f.rss_tolerance)->check(flags::NumberInRange(0.001, 10));
+  std::string size;
+  app.add_option("--soak-size", size);
+  app.add_option("--server", f.server_bin);
+  app.add_option("--data", f.data_dir);
+  parser.AddCheck([&] {
+    if (size.empty()) return std::string();
+    char x = 0, rest = 0;
+    if (std::sscanf(size.c_str(), "%d%c%d%c", &f.width, &x, &f.height, &rest) != 3 || x != 'x' ||
+        f.width < 16 || f.height < 16 || f.width > 4096 || f.height > 4096) {
+      return "--soak-size: needs WIDTHxHEIGHT within 16..4096, got \"" + size + "\"";
     }
-  }
-  if (!have_minutes) std::exit(2);
-  return f;
+    return std::string();
+  });
+  return parser.Parse(argc, argv, std::cout, std::cerr);
 }
 
 }  // namespace
@@ -359,7 +334,8 @@ bool WantsSoak(int argc, char** argv) {
 }
 
 int SoakMain(int argc, char** argv) {
-  const SoakFlags flags = ParseSoakFlags(argc, argv);
+  SoakFlags flags;
+  if (const std::optional<int> rc = ParseSoakFlags(argc, argv, &flags)) return *rc;
   if (!std::filesystem::exists(flags.data_dir + "/sequences")) {
     std::cout << "reacq-bench: skipped: the shared data (" << flags.data_dir
               << "/sequences) is absent\n";

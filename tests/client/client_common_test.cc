@@ -4,8 +4,8 @@
 #include <limits>
 #include <sstream>
 
-#include "client/common/numbers.h"
 #include "client/common/status.h"
+#include "core/common/numbers.h"
 
 namespace reacq::client {
 namespace {

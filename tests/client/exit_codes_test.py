@@ -1,8 +1,10 @@
 #!/usr/bin/env python3
-"""Every client program exits 0 ok, 1 failed, 2 usage (and reacq-plan 3 not grounded), and
-says so in its --help (client/common/status.h).
+"""Every program exits 0 ok, 1 failed, 2 usage (reacq-plan 3 not grounded, reacq-eval 3 a
+threshold missed), and says so in its --help (client/common/status.h; the server, reacq-eval and
+reacq-bench parse through the same flags layer, core/common/flags.h).
   usage: exit_codes_test.py BUILD_DIR SOURCE_DIR
 """
+import re
 import socket
 import subprocess
 import sys
@@ -13,6 +15,9 @@ PROGRAMS = {
     "reacq-stream": f"{BUILD}/client/stream/reacq-stream",
     "reacq-plan": f"{BUILD}/client/planner/reacq-plan",
     "reacq-tablet": f"{BUILD}/client/tablet/reacq-tablet",
+    "reacq-server": f"{BUILD}/server/reacq-server",
+    "reacq-eval": f"{BUILD}/tests/eval/reacq-eval",
+    "reacq-bench": f"{BUILD}/tests/bench/reacq-bench",
 }
 failures = []
 
@@ -37,7 +42,8 @@ for name, path in PROGRAMS.items():
     h = run([path, "--help"])
     check(h.returncode == 0, f"{name} --help exits 0")
     text = " ".join(h.stdout.split())
-    check("Exit status: 0 ok; 1" in text and "2 usage error" in text,
+    check(re.search(r"Exit status: 0 ok( \([^)]*\))?; 1", text) is not None and
+          "2 usage error" in text,
           f"{name} --help documents the exit codes")
     r = run([path, "--no-such-flag"])
     check(r.returncode == 2, f"{name} --no-such-flag exits 2 (got {r.returncode})")
@@ -71,6 +77,24 @@ for name, args in (("reacq-stream", ["--fps=x", "a.png"]), ("reacq-plan", ["--wa
     r = run([PROGRAMS[name], *args])
     check(r.returncode == 2 and args[0].split("=")[0] + ":" in r.stderr,
           f"{name} {args[0]}: exit 2 naming the flag ({r.stderr.strip()!r})")
+
+# reacq-eval and reacq-bench (measurement programs) answer bad values like the others: exit 2,
+# "PROGRAM: the flag and what is wrong (PROGRAM --help)".
+for name, args, needle in (
+        ("reacq-eval", ["--jobs=0", "seq"], "--jobs"),
+        ("reacq-eval", ["--stride", "1,x", "seq"], "--stride"),
+        ("reacq-eval", ["--s_mni", "0.8", "seq"], "did you mean --s_min"),
+        ("reacq-bench", ["--repeats=0"], "--repeats"),
+        ("reacq-bench", ["--sizes", "10y10"], "--sizes"),
+        ("reacq-bench", ["--soak", "1", "--soak-hz=0"], "--soak-hz"),
+        ("reacq-bench", ["--soak"], "--soak needs a value")):
+    r = run([PROGRAMS[name], *args])
+    hint = f"({name} --soak --help)" if "--soak" in args else f"({name} --help)"
+    check(r.returncode == 2 and needle in r.stderr and hint in r.stderr,
+          f"{name} {' '.join(args)}: exit 2 naming the flag ({r.stderr.strip()!r})")
+h = run([PROGRAMS["reacq-bench"], "--soak", "1", "--help"])
+check(h.returncode == 0 and "2 usage" in " ".join(h.stdout.split()),
+      "reacq-bench --soak 1 --help: the soak's help with the exit codes")
 
 if failures:
     sys.exit(f"{len(failures)} check(s) failed: {failures}")

@@ -20,6 +20,7 @@ reacq_test(real_images_test SOURCES real_images_test.cc
   DEPS reacq_engine reacq_testlib opencv_imgcodecs LABELS real_data)
 reacq_test(index_test SOURCES index_test.cc DEPS reacq_matching reacq_testlib LABELS unit)
 reacq_test(allocator_test SOURCES allocator_test.cc DEPS reacq_common LABELS unit)
+reacq_test(clock_test SOURCES clock_test.cc DEPS reacq_common LABELS unit)
 reacq_test(engine_external_test SOURCES engine_external_test.cc
   DEPS reacq_engine reacq_testlib LABELS unit)
 reacq_test(track_test SOURCES track_test.cc

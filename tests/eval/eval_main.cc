@@ -180,8 +180,10 @@ int Main(int argc, char** argv) {
   std::vector<std::string> args(argv, argv + argc);
   auto parsed = ParseFlags(args);
   if (!parsed.ok()) {
-    std::cerr << "reacq-eval: " << parsed.status().message() << "\n";
-    return 1;
+    // A malformed command line is a usage error (2), as for every program; an unavailable
+    // method (FAILED_PRECONDITION) is not the user's typing but this build: 1.
+    std::cerr << "reacq-eval: " << parsed.status().message() << " (reacq-eval --help)\n";
+    return parsed.status().code() == StatusCode::kInvalidArgument ? 2 : 1;
   }
   EvalConfig config = std::move(parsed).value();
   if (config.help) {
@@ -378,7 +380,7 @@ int Main(int argc, char** argv) {
   for (const std::string& e : write_errors) {
     if (e.empty()) continue;
     std::cerr << "reacq-eval: " << e << "\n";
-    exit_code = 2;
+    exit_code = 1;
   }
   // The revisit passes are runs of their own (method <label>@revisit, stride 10) in every output.
   EvalConfig out_config = config;
@@ -411,7 +413,7 @@ int Main(int argc, char** argv) {
     SiteRun& site = sites[k];
     site_summaries.push_back({SiteLabel(tasks[k].method->label), tasks[k].stride, site.stats,
                               site.error});
-    if (!site.error.empty()) exit_code = 2;
+    if (!site.error.empty()) exit_code = 1;
     for (SequenceRun& r : site.runs) results.push_back(std::move(r));
   }
   const std::vector<RunGroup> groups = GroupRuns(out_config, results);
@@ -423,7 +425,7 @@ int Main(int argc, char** argv) {
     out << summary.dump(1) << "\n";
     if (!out) {
       std::cerr << "reacq-eval: cannot write " << path << "\n";
-      exit_code = 2;
+      exit_code = 1;
     }
   }
   PrintTable(groups, std::cout);
@@ -439,7 +441,7 @@ int Main(int argc, char** argv) {
     const Status s = WriteReport(path, out_config, groups, sequences, wall_s, site_table);
     if (!s.ok()) {
       std::cerr << "reacq-eval: " << s.message() << "\n";
-      exit_code = 2;
+      exit_code = 1;
     }
   }
   std::cout << "\nwall time " << Duration(wall_s) << " (" << wall_s << " s), " << total_frames
@@ -455,7 +457,7 @@ int Main(int argc, char** argv) {
                 << "); scored with no detections\n";
     }
     for (const std::string& e : run.errors) std::cerr << "error: " << what << ": " << e << "\n";
-    if (!run.errors.empty() || run.detect_errors > 0 || run.aborted) exit_code = 2;
+    if (!run.errors.empty() || run.detect_errors > 0 || run.aborted) exit_code = 1;
   }
   if (g_cancel) {
     std::cerr << "reacq-eval: interrupted; the outputs hold the frames done so far\n";

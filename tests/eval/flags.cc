@@ -1,9 +1,11 @@
 #include "tests/eval/flags.h"
 
 #include <algorithm>
-#include <cstdlib>
 #include <set>
 #include <sstream>
+
+#include "core/common/flags.h"
+#include "core/common/numbers.h"
 
 namespace reacq::eval {
 namespace {
@@ -20,15 +22,6 @@ std::vector<std::string> Split(const std::string& s, char sep) {
   while (std::getline(in, cur, sep)) out.push_back(cur);
   if (!s.empty() && s.back() == sep) out.push_back("");
   return out;
-}
-
-bool ParseInt(const std::string& s, int* value) {
-  if (s.empty()) return false;
-  char* end = nullptr;
-  const long v = std::strtol(s.c_str(), &end, 10);
-  if (end != s.c_str() + s.size() || v < -1000000000L || v > 1000000000L) return false;
-  *value = static_cast<int>(v);
-  return true;
 }
 
 size_t EditDistance(const std::string& a, const std::string& b) {
@@ -123,137 +116,107 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
     config.command_line += (config.command_line.empty() ? "" : " ") + a;
   std::string method_list = "reacq";
   std::string stride_list = "1";
-  const std::vector<std::string> engine_names = EngineFlagNames();
-  bool positional_only = false;
 
-  for (size_t i = 1; i < args.size(); ++i) {
-    const std::string& arg = args[i];
-    if (positional_only || arg.size() < 2 || arg[0] != '-') {
-      config.sequence_dirs.push_back(arg);
+  // The command line through the programs' one flags layer (core/common/flags.h, CLI11): every
+  // flag as --name-with-dashes and --name_with_underscores, "--flag V" or "--flag=V"; the tool's
+  // own flags, then one flag per engine option (DescribeOptions), kept as text and set, in the
+  // order given, after the preset (SetOption checks each value).
+  flags::Parser parser("reacq-eval", "");
+  CLI::App& app = parser.app();
+  // "max_frames" -> "--max-frames,--max_frames": the first is the name messages use (the tool's
+  // flags are documented with dashes, the engine options with their own names).
+  auto names = [](const std::string& name, bool dashes_first = true) {
+    std::string dashed = name;
+    std::replace(dashed.begin(), dashed.end(), '_', '-');
+    if (dashed == name) return "--" + name;
+    return dashes_first ? "--" + dashed + ",--" + name : "--" + name + ",--" + dashed;
+  };
+  app.add_option(names("method"), method_list);
+  app.add_option(names("stride"), stride_list);
+  app.add_option(names("max_frames"), config.max_frames)->check(flags::IntAtLeast(0));
+  app.add_option(names("out"), config.out_dir)->check(flags::NonEmpty());
+  app.add_option(names("preset"), config.preset);
+  app.add_option(names("jobs"), config.jobs)->check(flags::IntInRange(1, 256));
+  app.add_option(names("strip"), config.strip_frames)->check(flags::IntInRange(0, 200));
+  app.add_flag(names("no_report"), [&config](int64_t) { config.write_report = false; });
+  app.add_flag(names("no_progress"), [&config](int64_t) { config.progress = false; });
+  app.add_flag(names("revisit"), config.revisit);
+  app.add_flag(names("site"), config.site);
+  app.add_option(names("distractors"), config.distractors)->check(flags::IntInRange(0, 100000));
+  app.add_option(names("distractor_seed"), config.distractor_seed)
+      ->check(flags::IntAtLeast(0));
+  // One value per occurrence (A or A,B), repeatable; "--distractor-pool A B --out ..." (every
+  // following argument up to the next flag) is rewritten into that form below.
+  app.add_option(names("distractor_pool"), config.distractor_pool)
+      ->delimiter(',')
+      ->expected(1)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
+  app.add_option(names("log_level"), config.log_level)
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  app.add_option(names("check"), config.check_file);
+  app.add_option(names("check_set"), config.check_set)->check(flags::NonEmpty());
+  std::vector<std::pair<CLI::Option*, std::string>> engine_flags;
+  for (const OptionInfo& info : DescribeOptions()) {
+    const std::string name = Normalize(info.name);
+    CLI::Option* option = app.add_option(names(name, /*dashes_first=*/false));
+    option->type_size(1)->expected(1)->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+    engine_flags.emplace_back(option, name);
+  }
+  app.add_option("SEQ_DIR", config.sequence_dirs);
+
+  std::vector<std::string> rest;
+  for (size_t i = args.empty() ? 0 : 1; i < args.size(); ++i) {
+    if (args[i] == "--") {
+      rest.insert(rest.end(), args.begin() + static_cast<std::ptrdiff_t>(i), args.end());
+      break;
+    }
+    if (args[i] != "--distractor-pool" && args[i] != "--distractor_pool") {
+      rest.push_back(args[i]);
       continue;
     }
-    if (arg == "--") {
-      positional_only = true;
-      continue;
+    size_t taken = 0;
+    while (i + 1 < args.size() && args[i + 1].rfind("-", 0) != 0) {
+      rest.push_back("--distractor-pool=" + args[++i]);
+      ++taken;
     }
-    if (arg == "-h") {
-      config.help = true;
-      continue;
-    }
-    if (arg.rfind("--", 0) != 0) {
-      return InvalidArgument("unknown flag " + arg + " (flags start with --; see --help)");
-    }
-    std::string name = arg.substr(2), value;
-    bool has_value = false;
-    const size_t eq = name.find('=');
-    if (eq != std::string::npos) {
-      value = name.substr(eq + 1);
-      name = name.substr(0, eq);
-      has_value = true;
-    }
-    name = Normalize(name);
-    const bool is_switch = name == "help" || name == "no_report" || name == "no_progress" ||
-                           name == "revisit" || name == "site";
-    const bool is_tool =
-        std::find(ToolFlags().begin(), ToolFlags().end(), name) != ToolFlags().end();
-    const bool is_engine =
-        std::find(engine_names.begin(), engine_names.end(), name) != engine_names.end();
-    if (!is_tool && !is_engine) {
-      return InvalidArgument("unknown flag --" + name + Suggest(name) +
+    if (taken == 0) rest.push_back(args[i]);  // CLI11 then says it needs a value
+  }
+  const std::string problem = parser.ParseQuietly(rest);
+  if (parser.help()) {
+    config.help = true;
+    return config;
+  }
+  if (!problem.empty()) {
+    // "unknown argument '--s_mni'": with the closest names.
+    const std::string unknown = "unknown argument '--";
+    if (problem.rfind(unknown, 0) == 0) {
+      const std::string name = Normalize(problem.substr(unknown.size(), problem.size() -
+                                                                            unknown.size() - 1));
+      return InvalidArgument(problem + Suggest(name) +
                              "; --help lists the flags and every engine option");
     }
-    if (is_switch) {
-      if (has_value) return InvalidArgument("--" + name + " takes no value");
-    } else if (!has_value) {
-      if (i + 1 >= args.size()) return InvalidArgument("--" + name + " needs a value");
-      value = args[++i];
-    }
-
-    int n = 0;
-    if (name == "help") {
-      config.help = true;
-    } else if (name == "no_report") {
-      config.write_report = false;
-    } else if (name == "no_progress") {
-      config.progress = false;
-    } else if (name == "revisit") {
-      config.revisit = true;
-    } else if (name == "site") {
-      config.site = true;
-    } else if (name == "distractors") {
-      if (!ParseInt(value, &n) || n < 0 || n > 100000) {
-        return InvalidArgument("--distractors " + value + ": expected an integer in [0, 100000]");
-      }
-      config.distractors = n;
-    } else if (name == "distractor_seed") {
-      char* end = nullptr;
-      const unsigned long long seed = std::strtoull(value.c_str(), &end, 10);
-      if (value.empty() || value[0] == '-' || end != value.c_str() + value.size()) {
-        return InvalidArgument("--distractor-seed " + value + ": expected an integer >= 0");
-      }
-      config.distractor_seed = seed;
-    } else if (name == "distractor_pool") {
-      // Every following argument up to the next flag (--distractor-pool A B --out ...), or a
-      // comma-separated list; the flag may be repeated.
-      for (const std::string& v : Split(value, ',')) {
-        if (!v.empty()) config.distractor_pool.push_back(v);
-      }
-      while (!has_value && i + 1 < args.size() && args[i + 1].rfind("-", 0) != 0) {
-        config.distractor_pool.push_back(args[++i]);
-      }
-    } else if (name == "method") {
-      method_list = value;
-    } else if (name == "stride") {
-      stride_list = value;
-    } else if (name == "max_frames") {
-      if (!ParseInt(value, &n) || n < 0) {
-        return InvalidArgument("--max-frames " + value + ": expected an integer >= 0 (0 = all)");
-      }
-      config.max_frames = n;
-    } else if (name == "out") {
-      if (value.empty()) return InvalidArgument("--out needs a folder");
-      config.out_dir = value;
-    } else if (name == "preset") {
-      config.preset = value;
-    } else if (name == "jobs") {
-      if (!ParseInt(value, &n) || n < 1 || n > 256) {
-        return InvalidArgument("--jobs " + value + ": expected an integer >= 1");
-      }
-      config.jobs = n;
-    } else if (name == "strip") {
-      if (!ParseInt(value, &n) || n < 0 || n > 200) {
-        return InvalidArgument("--strip " + value + ": expected an integer in [0, 200]");
-      }
-      config.strip_frames = n;
-    } else if (name == "log_level") {
-      static const std::vector<std::string> kLevels = {"trace", "debug", "info",
-                                                       "warn",  "error", "off"};
-      if (std::find(kLevels.begin(), kLevels.end(), value) == kLevels.end()) {
-        return InvalidArgument("--log-level " + value +
-                               ": expected trace, debug, info, warn, error or off");
-      }
-      config.log_level = value;
-    } else if (name == "check") {
-      config.check_file = value;
-    } else if (name == "check_set") {
-      if (value.empty()) return InvalidArgument("--check-set needs the name of an array");
-      config.check_set = value;
-    } else {
-      config.overrides.push_back({name, value});
+    return InvalidArgument(problem);
+  }
+  // Engine options in the order given (the last value of one given twice).
+  std::set<const CLI::Option*> seen;
+  for (const CLI::Option* option : app.parse_order()) {
+    if (!seen.insert(option).second) continue;
+    for (const auto& [engine_option, name] : engine_flags) {
+      if (engine_option == option) config.overrides.push_back({name, option->results().back()});
     }
   }
-  if (config.help) return config;
 
   // Strides.
   config.strides.clear();
   for (const std::string& s : Split(stride_list, ',')) {
-    int k = 0;
-    if (!ParseInt(s, &k) || k < 1) {
+    int64_t k = 0;
+    if (!ParseInt64(s, &k) || k < 1 || k > 1000000) {
       return InvalidArgument("--stride " + stride_list + ": '" + s +
                              "' is not an integer >= 1 (e.g. --stride 1,10)");
     }
     if (std::find(config.strides.begin(), config.strides.end(), k) == config.strides.end()) {
-      config.strides.push_back(k);
+      config.strides.push_back(static_cast<int>(k));
     }
   }
   if (config.revisit &&
@@ -387,8 +350,9 @@ std::string HelpText() {
       out << " [paper " << *paper_value << "]";
     out << ")\n";
   }
-  out << "\nexit status: 0 ok; 1 bad input; 2 errors during the runs (unreadable frame, engine\n"
-         "error); 3 a --check threshold was missed.\n";
+  out << "\nExit status: 0 ok; 1 the runs failed (a sequence that cannot be read, an unreadable\n"
+         "frame, an engine error); 2 usage error (malformed command line); 3 a --check threshold\n"
+         "was missed.\n";
   return out.str();
 }
 

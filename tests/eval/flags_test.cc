@@ -6,6 +6,7 @@
 namespace reacq::eval {
 namespace {
 
+using ::testing::AllOf;
 using ::testing::HasSubstr;
 
 StatusOr<EvalConfig> Parse(std::vector<std::string> args) {
@@ -112,12 +113,33 @@ TEST(FlagsTest, SiteProtocolFlags) {
   EXPECT_EQ(listed->distractor_pool, (std::vector<std::string>{"a", "b"}));
   EXPECT_EQ(listed->distractors, 100);  // the default
   EXPECT_THAT(Parse({"--distractors", "-1", "--site", "s"}).status().message(),
-              HasSubstr("--distractors -1"));
+              AllOf(HasSubstr("--distractors"), HasSubstr("\"-1\"")));
   EXPECT_THAT(Parse({"--distractor-seed", "x", "--site", "s"}).status().message(),
-              HasSubstr("--distractor-seed x"));
+              AllOf(HasSubstr("--distractor-seed"), HasSubstr("\"x\"")));
   EXPECT_THAT(Parse({"--distractor-pool", "p", "--out", "o", "s"}).status().message(),
               HasSubstr("add --site"));
-  EXPECT_THAT(Parse({"--site=1", "s"}).status().message(), HasSubstr("takes no value"));
+  EXPECT_THAT(Parse({"--site=maybe", "s"}).status().message(), HasSubstr("--site"));
+}
+
+// The command line goes through the programs' one flags layer (core/common/flags.h, CLI11).
+TEST(FlagsTest, SharesTheFlagsLayerConventions) {
+  auto c = Parse({"--max_frames=20", "--jobs", "2", "--log-level", "error", "--", "--odd-dir"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_EQ(c->max_frames, 20);
+  EXPECT_EQ(c->jobs, 2);
+  EXPECT_EQ(c->log_level, "error");
+  EXPECT_EQ(c->sequence_dirs, std::vector<std::string>{"--odd-dir"});  // after --: positional
+  EXPECT_TRUE(Parse({"-h"})->help);
+  EXPECT_THAT(Parse({"--jobs", "0", "s"}).status().message(),
+              AllOf(HasSubstr("--jobs"), HasSubstr("1..256")));
+  EXPECT_THAT(Parse({"--jobs", "2x", "s"}).status().message(), HasSubstr("\"2x\""));
+  EXPECT_THAT(Parse({"--log-level", "loud", "s"}).status().message(), HasSubstr("loud"));
+  EXPECT_THAT(Parse({"--mehtod", "reacq", "s"}).status().message(),
+              AllOf(HasSubstr("unknown argument '--mehtod'"), HasSubstr("did you mean --method")));
+  // An engine option given twice: the last value, as for every other flag.
+  auto twice = Parse({"--s_min", "0.7", "--s-min=0.9", "s"});
+  ASSERT_TRUE(twice.ok()) << twice.status().ToString();
+  EXPECT_DOUBLE_EQ(twice->methods[0].engine.matching.min_similarity, 0.9);
 }
 
 }  // namespace

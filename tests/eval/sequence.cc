@@ -10,6 +10,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "core/common/numbers.h"
+
 namespace reacq::eval {
 namespace {
 
@@ -40,13 +42,6 @@ bool IsNan(const std::string& token) {
   std::transform(lower.begin(), lower.end(), lower.begin(),
                  [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return lower == "nan" || lower == "-nan" || lower == "+nan";
-}
-
-bool ParseDouble(const std::string& token, double* value) {
-  if (token.empty()) return false;
-  char* end = nullptr;
-  *value = std::strtod(token.c_str(), &end);
-  return end == token.c_str() + token.size() && std::isfinite(*value);
 }
 
 // The lines of a text file, without a trailing empty line; NOT_FOUND when missing.

@@ -6,15 +6,13 @@
 find_package(SQLite3 REQUIRED)
 set(REACQ_FUZZ_SECONDS 5 CACHE STRING "Seconds per harness in the ctest fuzz entries")
 
-# config.cc parses `metrics_listen` with server/metrics_http.cc (cpp-httplib).
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+# config.cc parses `metrics_listen` with server/metrics_http.cc.
 add_library(reacq_fuzz_server STATIC ${PROJECT_SOURCE_DIR}/server/convert.cc
                                      ${PROJECT_SOURCE_DIR}/server/config.cc
                                      ${PROJECT_SOURCE_DIR}/server/metrics_http.cc)
 target_include_directories(reacq_fuzz_server PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR})
-target_link_libraries(reacq_fuzz_server PUBLIC reacq_engine reacq_proto reacq_sqlite_store reacq_pg_store reacq_flags
-                                               PkgConfig::CPP_HTTPLIB
+target_link_libraries(reacq_fuzz_server PUBLIC reacq_engine reacq_proto reacq_sqlite_store
+                                               reacq_pg_store reacq_flags Threads::Threads
                                                opencv_imgcodecs opencv_imgproc spdlog::spdlog)
 
 set(REACQ_FUZZ_HARNESSES request image polygon model config)

@@ -36,3 +36,7 @@ add_test(NAME reacq_metrics_scrape_test
   COMMAND ${REACQ_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/metrics_scrape_test.py ${PROJECT_BINARY_DIR}
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(reacq_metrics_scrape_test PROPERTIES LABELS server TIMEOUT 300)
+add_test(NAME reacq_metrics_hostile_test
+  COMMAND ${REACQ_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/metrics_hostile_test.py ${PROJECT_BINARY_DIR}
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(reacq_metrics_hostile_test PROPERTIES LABELS server TIMEOUT 300)

@@ -1,10 +1,10 @@
-#include "client/common/numbers.h"
+#include "core/common/numbers.h"
 
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
 
-namespace reacq::client {
+namespace reacq {
 
 bool ParseDouble(const std::string& text, double* out) {
   if (text.empty() || std::isspace(static_cast<unsigned char>(text[0]))) return false;
@@ -26,4 +26,4 @@ bool ParseInt64(const std::string& text, int64_t* out) {
   return true;
 }
 
-}  // namespace reacq::client
+}  // namespace reacq
