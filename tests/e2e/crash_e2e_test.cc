@@ -370,7 +370,15 @@ TEST_F(CrashTest, KillNineAtRandomMomentsLosesNothingAcknowledged) {
   }
   int total_views = 0, total_replaced = 0, total_teaches = 0, total_renames = 0,
       total_deletes = 0, unacked_teaches_kept = 0;
-  for (int trial = 0; trial < trials && !HasFailure(); ++trial) {
+  // Under load (a shared CI machine) a trial's few hundred ms may hold no view replacement:
+  // past `trials`, trials go on (up to 4x) until every kind of change has been exercised, so
+  // that the coverage checks at the end depend on the work done, not on the machine's speed.
+  const auto covered = [&] {
+    return total_teaches > 0 && total_renames + total_deletes > 0 && total_replaced > 0;
+  };
+  int trials_run = 0;
+  for (int trial = 0; (trial < trials || (!covered() && trial < 4 * trials)) && !HasFailure();
+       ++trial, ++trials_run) {
     SCOPED_TRACE("trial " + std::to_string(trial));
     std::atomic<bool> stop{false};
     const int delay = kill_after_ms(rng);
@@ -439,9 +447,9 @@ TEST_F(CrashTest, KillNineAtRandomMomentsLosesNothingAcknowledged) {
     ledger.views_added = ledger.replaced = 0;
   }
   std::printf(
-      "%d trials: acknowledged %d teaches, %d renames, %d deletes, %d views added of which %d "
-      "replaced a view; %d unacknowledged teaches found committed whole\n",
-      trials, total_teaches, total_renames, total_deletes, total_views, total_replaced,
+      "%d trials (%d asked): acknowledged %d teaches, %d renames, %d deletes, %d views added of "
+      "which %d replaced a view; %d unacknowledged teaches found committed whole\n",
+      trials_run, trials, total_teaches, total_renames, total_deletes, total_views, total_replaced,
       unacked_teaches_kept);
   // The trials did exercise every kind of change, replacements with the model full included.
   EXPECT_GT(total_teaches, 0);
