@@ -33,6 +33,15 @@ std::string Parser::ParseQuietly(std::vector<std::string> args) {
       return "";
     }
   }
+  // "--name=" with nothing after '=': CLI11 would take the NEXT argument as the value (so
+  // "--server= list" would connect to "list"); an empty value is a missing one.
+  for (const std::string& a : args) {
+    if (a == "--") break;
+    if (a.size() > 3 && a.rfind("--", 0) == 0 && a.back() == '=' &&
+        a.find('=') == a.size() - 1) {
+      return a.substr(0, a.size() - 1) + " needs a value";
+    }
+  }
   std::reverse(args.begin(), args.end());  // CLI11 takes them in reverse
   try {
     app_.parse(args);

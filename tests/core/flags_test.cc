@@ -61,6 +61,16 @@ TEST(Flags, RepeatableOptionTakesOneValueEach) {
   EXPECT_EQ(v.words, (std::vector<std::string>{"go", "-x"}));  // after --: positional
 }
 
+TEST(Flags, NegativeNumbersAreValues) {
+  Values v;
+  const Result r = RunProg({"--fps", "-1"}, &v);  // a value (then refused by its check)
+  ASSERT_TRUE(r.exit.has_value());
+  EXPECT_EQ(r.err, "prog: --fps: needs a number >= 0, got \"-1\" (prog --help)\n");
+  Values w;
+  EXPECT_FALSE(RunProg({"--", "--name=", "-2"}, &w).exit.has_value());  // words after --
+  EXPECT_EQ(w.words, (std::vector<std::string>{"--name=", "-2"}));
+}
+
 TEST(Flags, HelpPrintsTheUsageAndExitsZero) {
   Values v;
   const Result r = RunProg({"--count", "x", "-h"}, &v);
@@ -81,6 +91,8 @@ TEST(Flags, UsageErrorsExitTwoNamingTheFlag) {
       {{"--fps=inf"}, "prog: --fps: needs a number >= 0, got \"inf\" (prog --help)\n"},
       {{"--fps=1x"}, "prog: --fps: needs a number >= 0, got \"1x\" (prog --help)\n"},
       {{"--name", "bad"}, "prog: --name may not be bad (prog --help)\n"},
+      // An empty "=" value is a missing value, never the next argument taken instead.
+      {{"--name=", "go"}, "prog: --name needs a value (prog --help)\n"},
   };
   for (const auto& [args, message] : cases) {
     Values v;
