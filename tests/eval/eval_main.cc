@@ -339,6 +339,7 @@ int Main(int argc, char** argv) {
             const std::string base = RunDir(config, run.method, run.stride) + "/" + run.sequence;
             Status st = WriteDetectionsCsv(run, base + ".detections.csv");
             if (st.ok()) st = WriteFramesCsv(run, sequences[i], base + ".frames.csv");
+            if (st.ok()) st = WriteCrossCsv(run, sequences[i], base + ".cross.csv");
             if (!st.ok()) write_errors[order[k]] = st.message();
             progress.Report(what + " " + run.sequence, run);
           }

@@ -74,10 +74,6 @@ class EngineMethod : public Method {
     if (!result.ok()) return result.status();
     step.overlaps_resolved = result->overlaps_resolved;
     for (const Detection& d : result->detections) {
-      if (d.object_id != object_id_) {
-        ++step.cross_detections;
-        continue;
-      }
       MethodDetection out;
       out.confidence = d.confidence;
       out.num_inliers = d.num_inliers;
@@ -86,6 +82,12 @@ class EngineMethod : public Method {
       out.source = d.source == DetectionSource::kTracked ? "tracked" : "reacquired";
       if (d.source == DetectionSource::kTracked) out.num_inliers = -1;
       for (const cv::Point2d& p : d.polygon) out.polygon.push_back({p.x, p.y});
+      if (d.object_id != object_id_) {
+        ++step.cross_detections;
+        out.object = d.name.empty() ? "#" + std::to_string(d.object_id) : d.name;
+        step.cross.push_back(std::move(out));
+        continue;
+      }
       step.detections.push_back(std::move(out));
     }
     for (const ViewAdded& v : result->views_added) {

@@ -49,6 +49,7 @@ struct MethodDetection {
   int view_index = -1;  // the engine's matched view (0 = the teach view)
   // The engine's source: "reacquired" (verified) or "tracked"; empty for other methods.
   std::string source;
+  std::string object;  // site runs' cross-detections: the other object's name
 };
 
 // A view the engine added on a frame, with the region it was cut from.
@@ -67,6 +68,7 @@ struct MethodStep {
   double track_ms = -1;
   std::vector<AddedView> views_added;
   int cross_detections = 0;   // detections of other objects (site runs); 0 for other methods
+  std::vector<MethodDetection> cross;  // those detections, with MethodDetection::object set
   int overlaps_resolved = 0;  // DetectResult::overlaps_resolved (engine methods)
 };
 

@@ -116,6 +116,7 @@ SequenceRun Run(Method* shared, const Sequence& sequence, const MethodSpec& meth
         record.track_ms = step->track_ms;
         record.views_added = std::move(step->views_added);
         record.cross_detections = step->cross_detections;
+        record.cross = std::move(step->cross);
         record.overlaps_resolved = step->overlaps_resolved;
         target.cross_detections += step->cross_detections;
         target.overlaps_resolved += step->overlaps_resolved;
@@ -215,6 +216,37 @@ Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
         out << buf;
       }
       out << "," << d.source << "\n";
+    }
+  }
+  out.flush();
+  if (!out) return Internal("error while writing " + path);
+  return Status::Ok();
+}
+
+Status WriteCrossCsv(const SequenceRun& run, const Sequence& sequence, const std::string& path) {
+  std::ofstream out(path);
+  if (!out) return InvalidArgument("cannot write " + path);
+  out << "frame,object,confidence,x,y,w,h,polygon,source,inliers,matches,view,truth_iou\n";
+  char buf[256];
+  for (const FrameRecord& record : run.frames) {
+    const std::optional<Box>& truth = sequence.truth[record.frame - 1];
+    for (const MethodDetection& d : record.cross) {
+      const Box b = BoundingBoxOf(d.polygon);
+      std::snprintf(buf, sizeof(buf), "%d,%s,%.6g,%.2f,%.2f,%.2f,%.2f,", record.frame,
+                    d.object.c_str(), d.confidence, b.x, b.y, b.w, b.h);
+      out << buf;
+      for (size_t k = 0; k < d.polygon.size(); ++k) {
+        std::snprintf(buf, sizeof(buf), "%s%.2f %.2f", k ? " " : "", d.polygon[k].x,
+                      d.polygon[k].y);
+        out << buf;
+      }
+      out << "," << d.source << "," << d.num_inliers << "," << d.num_matches << ","
+          << d.view_index << ",";
+      if (truth) {
+        std::snprintf(buf, sizeof(buf), "%.4f", BoxIoU(b, *truth));
+        out << buf;
+      }
+      out << "\n";
     }
   }
   out.flush();

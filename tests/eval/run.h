@@ -27,6 +27,7 @@ struct FrameRecord {
   std::vector<AddedView> views_added;
   std::vector<double> views_added_iou;  // box IoU of each added view's region with the truth
   int cross_detections = 0;   // site runs: detections of other objects on this frame
+  std::vector<MethodDetection> cross;  // those detections (MethodDetection::object: whose)
   int overlaps_resolved = 0;  // detections the exclusivity rule dropped on this frame
 };
 
@@ -114,5 +115,12 @@ Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path);
 // when none; views_added: views added on the frame, `g` marking a guided one, `!` one whose
 // region misses the truth).
 Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const std::string& path);
+
+// Site runs: OUT/<seq>.cross.csv, one row per detection of ANOTHER object on the sequence's
+// frames (false by construction): `frame,object,confidence,x,y,w,h,polygon,source,inliers,
+// matches,view,truth_iou` (object: the other object's name; truth_iou: its box against the
+// sequence's own object, empty where absent: near 1 means a look-alike took the object's place,
+// near 0 a false match elsewhere in the frame).
+Status WriteCrossCsv(const SequenceRun& run, const Sequence& sequence, const std::string& path);
 
 }  // namespace reacq::eval

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/eval/eval_test_util.h"
@@ -103,6 +104,38 @@ TEST_F(SiteTest, TheSameObjectTaughtTwiceIsACrossDetection) {
   EXPECT_GE(cross, 3);
   EXPECT_GE(own + cross, 8);  // each frame with the object: one of the two twins
   EXPECT_GE(excl, 8);         // both matched the same region on each such frame: the rule chose
+  // Every counted cross-detection is recorded, named, and written to <seq>.cross.csv with its
+  // overlap with the sequence's own object (a twin in its place: high).
+  for (size_t i = 0; i < site.runs.size(); ++i) {
+    const SequenceRun& run = site.runs[i];
+    int64_t recorded = 0;
+    for (const FrameRecord& f : run.frames) {
+      recorded += static_cast<int64_t>(f.cross.size());
+      for (const MethodDetection& d : f.cross) {
+        EXPECT_EQ(d.object, i == 0 ? "twin" : "a") << run.sequence << " frame " << f.frame;
+      }
+    }
+    EXPECT_EQ(recorded, run.cross_detections) << run.sequence;
+    const std::string path = (std::filesystem::temp_directory_path() /
+                              ("reacq_site_test_" + run.sequence + ".cross.csv"))
+                                 .string();
+    ASSERT_TRUE(WriteCrossCsv(run, seqs[i], path).ok());
+    std::ifstream in(path);
+    std::string line;
+    std::getline(in, line);
+    EXPECT_EQ(line,
+              "frame,object,confidence,x,y,w,h,polygon,source,inliers,matches,view,truth_iou");
+    int64_t rows = 0;
+    while (std::getline(in, line)) {
+      ++rows;
+      const std::string iou = line.substr(line.rfind(',') + 1);
+      if (!iou.empty()) {
+        EXPECT_GT(std::stod(iou), 0.5) << line;  // the twin sits on the object
+      }
+    }
+    EXPECT_EQ(rows, run.cross_detections) << run.sequence;
+    std::filesystem::remove(path);
+  }
 }
 
 TEST_F(SiteTest, TheDrawIsReproducibleFromItsSeed) {
