@@ -198,6 +198,21 @@ SequenceRun RunSequenceWith(Method* method, const Sequence& sequence, const Meth
 
 std::string RevisitLabel(const std::string& method_label) { return method_label + "@revisit"; }
 
+namespace {
+
+// "x1 y1 x2 y2 ...", 2 decimals: the polygon column of the CSVs.
+std::string PolygonText(const std::vector<Point>& polygon) {
+  std::string text;
+  char buf[64];
+  for (size_t k = 0; k < polygon.size(); ++k) {
+    std::snprintf(buf, sizeof(buf), "%s%.2f %.2f", k ? " " : "", polygon[k].x, polygon[k].y);
+    text += buf;
+  }
+  return text;
+}
+
+}  // namespace
+
 Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
   std::ofstream out(path);
   if (!out) return InvalidArgument("cannot write " + path);
@@ -210,11 +225,7 @@ Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
       std::snprintf(buf, sizeof(buf), "%d,%s,%.6g,%.2f,%.2f,%.2f,%.2f,", record.frame,
                     run.sequence.c_str(), d.confidence, b.x, b.y, b.w, b.h);
       out << buf;
-      for (size_t k = 0; k < d.polygon.size(); ++k) {
-        std::snprintf(buf, sizeof(buf), "%s%.2f %.2f", k ? " " : "", d.polygon[k].x,
-                      d.polygon[k].y);
-        out << buf;
-      }
+      out << PolygonText(d.polygon);
       out << "," << d.source << "\n";
     }
   }
@@ -235,11 +246,7 @@ Status WriteCrossCsv(const SequenceRun& run, const Sequence& sequence, const std
       std::snprintf(buf, sizeof(buf), "%d,%s,%.6g,%.2f,%.2f,%.2f,%.2f,", record.frame,
                     d.object.c_str(), d.confidence, b.x, b.y, b.w, b.h);
       out << buf;
-      for (size_t k = 0; k < d.polygon.size(); ++k) {
-        std::snprintf(buf, sizeof(buf), "%s%.2f %.2f", k ? " " : "", d.polygon[k].x,
-                      d.polygon[k].y);
-        out << buf;
-      }
+      out << PolygonText(d.polygon);
       out << "," << d.source << "," << d.num_inliers << "," << d.num_matches << ","
           << d.view_index << ",";
       if (truth) {

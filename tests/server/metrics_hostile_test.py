@@ -17,7 +17,6 @@ server exits 0 on SIGTERM.
 What it cannot show: behaviour under a real network's packet loss, or a flood from many hosts.
   usage: metrics_hostile_test.py BUILD_DIR SOURCE_DIR
 """
-import os
 import re
 import signal
 import socket
@@ -27,6 +26,8 @@ import tempfile
 import threading
 import time
 import urllib.request
+
+import metrics_server  # tests/server/metrics_server.py
 
 BUILD, SOURCE = sys.argv[1], sys.argv[2]
 SERVER = f"{BUILD}/server/reacq-server"
@@ -76,19 +77,8 @@ def scrape(url, timeout=30):
 
 
 with tempfile.TemporaryDirectory(prefix="reacq-metrics-hostile-") as tmp:
-    port_file, log_path = f"{tmp}/port", f"{tmp}/server.log"
-    server = subprocess.Popen([SERVER, "--listen", "127.0.0.1:0", f"--port-file={port_file}",
-                               "--db", f"{tmp}/objects.db", "--metrics-listen", "127.0.0.1:0"],
-                              stdout=subprocess.DEVNULL, stderr=open(log_path, "w"))
+    server, addr, url, _ = metrics_server.start(SERVER, tmp)
     try:
-        for _ in range(600):
-            if os.path.exists(port_file) or server.poll() is not None:
-                break
-            time.sleep(0.05)
-        if not os.path.exists(port_file):
-            sys.exit("reacq-server did not start: " + open(log_path).read())
-        addr = "127.0.0.1:" + open(port_file).read().strip()
-        url = re.search(r"metrics: serving (http://\S+/metrics)", open(log_path).read()).group(1)
         mport = int(re.search(r":(\d+)/metrics", url).group(1))
         status, _ = scrape(url)
         check(status == 200, "a first scrape answers 200")

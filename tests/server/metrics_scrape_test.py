@@ -24,6 +24,8 @@ import urllib.request
 
 from prometheus_client.parser import text_string_to_metric_families
 
+import metrics_server  # tests/server/metrics_server.py
+
 BUILD, SOURCE = sys.argv[1], sys.argv[2]
 SERVER = f"{BUILD}/server/reacq-server"
 CTL = f"{BUILD}/client/cli/reacqctl"
@@ -82,20 +84,8 @@ def labels_of(sample):
 
 
 with tempfile.TemporaryDirectory(prefix="reacq-metrics-") as tmp:
-    port_file = f"{tmp}/port"
-    log_path = f"{tmp}/server.log"
-    server = subprocess.Popen([SERVER, "--listen", "127.0.0.1:0", f"--port-file={port_file}",
-                               "--db", f"{tmp}/objects.db", "--metrics-listen", "127.0.0.1:0"],
-                              stdout=subprocess.DEVNULL, stderr=open(log_path, "w"))
+    server, addr, url, log_path = metrics_server.start(SERVER, tmp)
     try:
-        for _ in range(300):
-            if os.path.exists(port_file) or server.poll() is not None:
-                break
-            time.sleep(0.05)
-        if not os.path.exists(port_file):
-            sys.exit("reacq-server did not start: " + open(log_path).read())
-        addr = "127.0.0.1:" + open(port_file).read().strip()
-        url = re.search(r"metrics: serving (http://\S+/metrics)", open(log_path).read()).group(1)
         check(url.startswith("http://127.0.0.1:"), "metrics on loopback: " + url)
 
         def ctl(*args, expect=0):
