@@ -17,7 +17,9 @@ case "$MODE" in
   asan)
     BUILD_DIR=${REACQ_ASAN_BUILD_DIR:-build-asan}
     SANITIZE=address,undefined
-    TARGETS=(reacq_tests_unit reacq_tests_server)
+    # The programs too: the server label's Python tests (metrics scrape, hostile HTTP clients)
+    # run the real reacq-server, reacqctl and reacq-stream, here with ASan in them.
+    TARGETS=(reacq_tests_unit reacq_tests_server reacq-server reacqctl reacq-stream)
     SELECT=(-L '^(unit|server)$')
     export REACQ_TEST_DEADLINE_SCALE=${REACQ_TEST_DEADLINE_SCALE:-3}
     export ASAN_OPTIONS="detect_leaks=1:detect_stack_use_after_return=1:strict_init_order=1:check_initialization_order=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"

@@ -25,6 +25,9 @@ TEST(AllocatorTest, AFramesBuffersAreNotFaultedInAgainInAWorkerThread) {
 #if !defined(__GLIBC__)
   GTEST_SKIP() << "the settings are glibc's";
 #endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "a sanitizer's allocator stands in for glibc's: its settings do not apply";
+#endif
   ASSERT_TRUE(ConfigureAllocatorForFrames());
   // Ten 20 MB buffers alive at once: the doubled 1296x964 float image and its pyramid levels.
   constexpr int kBuffers = 10;
