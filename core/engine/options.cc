@@ -360,6 +360,10 @@ const std::vector<Entry>& Table() {
       DoubleEntry("guided_augment_min_iou",
                   "guided: a new view's region must overlap the track's prediction this much",
                   &EngineOptions::track, &TrackOptions::guided_augment_min_iou),
+      IntEntry("guided_min_inliers",
+               "guided: inliers a guided hypothesis needs to count as verified (0 = the global "
+               "rule's bar)",
+               &EngineOptions::track, &TrackOptions::guided_min_inliers),
       IntEntry("guided_min_inliers_for_new_view", "guided: drift guard, inliers of the source",
                &EngineOptions::track, &TrackOptions::guided_min_inliers_for_new_view),
       DoubleEntry("guided_t_c_augment", "guided: drift guard, confidence of the source",

@@ -551,6 +551,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
                                 h = std::move(refined);
                               }
                             }
+                            if (h->num_inliers < topt.guided_min_inliers) continue;
                             guided_results[gi] = std::move(h);
                           }
                         });

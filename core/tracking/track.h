@@ -67,6 +67,11 @@ struct TrackOptions {
   // A guided hypothesis confirms the prediction: its region must overlap the predicted one by
   // at least this IoU (convex hulls), else it is not taken as a verification.
   double guided_min_iou = 0.7;
+  // Inliers a guided hypothesis needs to count as a verification (0 = the global rule's own
+  // bar, RANSAC's and t_c). A guided match sees only the neighbourhood of a prediction, so a
+  // drifting track can be "confirmed" there by a few chance matches (tld_car, csrt: 8-9
+  // inliers at confidence 0.11-0.15 renewed a box sliding over the empty road; issue 10).
+  int guided_min_inliers = 0;
   // Guided RANSAC reports a similarity/affine when it explains this fraction of the homography's
   // tight inliers (RansacOptions::simpler_model_fraction; a few inliers on a small object do not
   // pin down a perspective).

@@ -162,6 +162,47 @@ TEST_F(EngineTrackTest, TheTrackFromTheTeachCarriesTheNextFrame) {
   EXPECT_EQ(d->source, DetectionSource::kTracked);
 }
 
+// guided_min_inliers: a guided hypothesis below it is no verification; the global match still
+// is. On consecutive sharp frames the guided match (looser bar, near the prediction) finds
+// more inliers than the global one and wins; with the bar out of reach it never does.
+TEST_F(EngineTrackTest, GuidedMinInliersKeepsFewInlierGuidedMatchesFromVerifying) {
+  Init(EngineOptions::Defaults());  // for teach_
+  auto guided_frames = [&](const EngineOptions& options) {
+    auto engine = Reacquirer::Create(options);
+    EXPECT_TRUE(engine.ok());
+    if (!engine.ok()) return -1;
+    Frame tf;
+    tf.image = teach_.image;
+    tf.camera_id = "front";
+    auto taught = (*engine)->Teach(tf, teach_.gesture_teach, "poster");
+    EXPECT_TRUE(taught.ok());
+    if (!taught.ok()) return -1;
+    int guided = 0, found = 0;
+    for (int i = 1; i <= 4; ++i) {
+      auto r = (*engine)->Detect(FrameOf(SceneAt(4.0 * i, 0), i));
+      EXPECT_TRUE(r.ok());
+      if (!r.ok()) continue;
+      const Detection* d = nullptr;
+      for (const Detection& x : r->detections) {
+        if (x.object_id == taught->object_id) d = &x;
+      }
+      if (d == nullptr) continue;
+      ++found;
+      EXPECT_EQ(d->source, DetectionSource::kReacquired) << "frame " << i;
+      if (d->guided) ++guided;
+    }
+    EXPECT_EQ(found, 4);
+    return guided;
+  };
+  EXPECT_GT(guided_frames(EngineOptions::Defaults()), 0);
+  EngineOptions barred = EngineOptions::Defaults();
+  barred.track.guided_min_inliers = 100000;
+  EXPECT_EQ(guided_frames(barred), 0);
+  barred.track.guided_min_inliers = -1;
+  EXPECT_THAT(barred.Check(),
+              StatusIs(StatusCode::kInvalidArgument, HasSubstr("guided_min_inliers")));
+}
+
 TEST(EngineTrackableOnlyTest, AGesturePoorInKeypointsIsTaughtTrackableOnly) {
   testing::TeachFrameOptions t;
   t.scale = 0.4;
