@@ -305,7 +305,8 @@ std::string HelpText() {
          "  --max-frames N    only frames 1..N of each sequence (default 0 = all)\n"
          "  --out DIR         output folder (default results): DIR/summary.json, DIR/report.html\n"
          "                    and the detections: DIR/<seq>.detections.csv for one method at one\n"
-         "                    stride, else DIR/<method>/stride<K>/<seq>.detections.csv\n"
+         "                    stride (without --site or --revisit), else\n"
+         "                    DIR/<method>/stride<K>/<seq>.detections.csv\n"
          "  --preset NAME     engine options to start from: default | paper (Table 2)\n"
          "  --jobs N          run N (method, stride, sequence) runs in parallel threads (default "
          "1;\n"
@@ -357,7 +358,10 @@ std::string HelpText() {
 }
 
 std::string RunDir(const EvalConfig& config, const std::string& method_label, int stride) {
-  if (config.methods.size() == 1 && config.strides.size() == 1 && !config.revisit) {
+  // --site and --revisit add runs of their own (<label>@site, <label>@revisit): then every run
+  // has its folder, or the one-object run's files would be overwritten.
+  if (config.methods.size() == 1 && config.strides.size() == 1 && !config.revisit &&
+      !config.site) {
     return config.out_dir;
   }
   return config.out_dir + "/" + method_label + "/stride" + std::to_string(stride);

@@ -47,7 +47,8 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args);
 std::string HelpText();
 
 // Output folder of a (method, stride): OUT itself when the run has one method and one stride
-// (OUT/<seq>.detections.csv, as the issue specifies), else OUT/<method>/stride<K>.
+// and no site or revisit runs (OUT/<seq>.detections.csv, as the issue specifies), else
+// OUT/<method>/stride<K>.
 std::string RunDir(const EvalConfig& config, const std::string& method_label, int stride);
 
 }  // namespace reacq::eval

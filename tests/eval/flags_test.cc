@@ -112,6 +112,10 @@ TEST(FlagsTest, SiteProtocolFlags) {
   ASSERT_TRUE(listed.ok());
   EXPECT_EQ(listed->distractor_pool, (std::vector<std::string>{"a", "b"}));
   EXPECT_EQ(listed->distractors, 100);  // the default
+  // One method at one stride, but --site adds <label>@site: each run in its own folder, or the
+  // site run's CSVs would overwrite the one-object run's.
+  EXPECT_EQ(RunDir(*listed, "reacq", 1), "results/reacq/stride1");
+  EXPECT_EQ(RunDir(*listed, "reacq@site", 1), "results/reacq@site/stride1");
   EXPECT_THAT(Parse({"--distractors", "-1", "--site", "s"}).status().message(),
               AllOf(HasSubstr("--distractors"), HasSubstr("\"-1\"")));
   EXPECT_THAT(Parse({"--distractor-seed", "x", "--site", "s"}).status().message(),
