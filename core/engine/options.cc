@@ -225,6 +225,13 @@ const std::vector<Entry>& Table() {
        [](EngineOptions* o, const std::string& v) {
          return ParseNumber(v, &o->reasoning.sanity.max_depth_ratio);
        }},
+      {"max_anisotropy",
+       "maximum stretch ratio (largest / smallest singular value of the homography's Jacobian) "
+       "across the gesture of a sane homography (0 = no limit)",
+       [](const EngineOptions& o) { return Fmt(o.reasoning.sanity.max_anisotropy); },
+       [](EngineOptions* o, const std::string& v) {
+         return ParseNumber(v, &o->reasoning.sanity.max_anisotropy);
+       }},
       {"augmentation", "grow models with new views (false = single view, the paper's ablation)",
        [](const EngineOptions& o) {
          return std::string(o.augmentation.enabled ? "true" : "false");

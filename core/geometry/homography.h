@@ -89,8 +89,20 @@ struct HomographySanityOptions {
   // far as its near side: a gesture as large as its distance seen at 60 degrees). 0 = no limit
   // (ALGORITHM.md's checks; the default preset sets 2.5, docs/TUNING.md).
   double max_depth_ratio = 0.0;
+  // Affine limit: the ratio of the homography's local stretch in two directions (the singular
+  // values of its Jacobian) at the centroid of the gesture hull (perspective, which makes it vary
+  // across the gesture, is the depth ratio's business). A plane turned by theta
+  // between view and frame is stretched 1/cos(theta) across the turn: 2 at Oxford graf's 60
+  // degrees, 4 at 75 degrees, past where SIFT descriptors still match (they are not affine
+  // invariant). A fit on chance correspondences in a crowded database shears the gesture into a
+  // sliver with corner angles of 7-36 degrees (issue 11's cross-detections). 0 = no limit.
+  double max_anisotropy = 0.0;
   Status Check() const;
 };
+
+// The anisotropy (ratio of the singular values of the 2x2 Jacobian) of `frame_from_view` at a
+// view point, or +inf where the Jacobian is singular or the point maps to infinity.
+double Anisotropy(const Homography& frame_from_view, const cv::Point2d& p);
 
 // Rejects degenerate hypotheses: the projection of the view gesture's convex hull must stay
 // convex with the same orientation (no fold, no reflection, nothing behind the camera), its area

@@ -1,5 +1,6 @@
 #include "core/matching/index.h"
 
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -420,11 +421,10 @@ std::vector<ViewMatches> DescriptorIndex::MatchExhaustiveAll(const cv::Mat& fram
                                                              const MatchOptions& options,
                                                              int min_matches) const {
   std::vector<ViewMatches> out;
-  const cv::Mat frame_normalized = NormalizeDescriptors(frame_u8);
+  const ExactFrame frame(frame_u8);
   for (const auto& s : slots_) {
     if (!s->alive) continue;
-    ViewMatches vm{s->object_id, s->view_id,
-                   MatchExhaustive(NormalizeDescriptors(s->descriptors), frame_normalized, options)};
+    ViewMatches vm{s->object_id, s->view_id, MatchExhaustiveU8(s->descriptors, frame, options)};
     if (static_cast<int>(vm.correspondences.size()) >= min_matches) out.push_back(std::move(vm));
   }
   return out;
@@ -608,15 +608,14 @@ std::vector<ViewMatches> DescriptorIndex::Rematch(std::vector<ViewMatches> short
     }
   }
   if (exact_list.empty()) return out;
-  const cv::Mat frame_normalized = NormalizeDescriptors(frame_u8);
+  const ExactFrame frame(frame_u8);
   std::vector<ViewMatches> exact(exact_list.size());
   cv::parallel_for_(cv::Range(0, static_cast<int>(exact_list.size())), [&](const cv::Range& r) {
     for (int k = r.start; k < r.end; ++k) {
       const Slot& slot = *slots[exact_list[k]];
       exact[k].object_id = slot.object_id;
       exact[k].view_id = slot.view_id;
-      exact[k].correspondences =
-          MatchExhaustive(NormalizeDescriptors(slot.descriptors), frame_normalized, options);
+      exact[k].correspondences = MatchExhaustiveU8(slot.descriptors, frame, options);
     }
   });
   for (ViewMatches& vm : exact) {

@@ -13,8 +13,9 @@
 // block plus 8 bytes (inverse norm and id): 136 bytes per feature.
 //
 // With `rematch` (the default) the index only shortlists views: each shortlisted view is matched
-// again exhaustively (MatchExhaustive against every frame feature), so the correspondences of a
-// kept view are exactly the rule's, whatever else the database holds.
+// again exhaustively (MatchExhaustiveU8, the rule on the 8-bit descriptors, against every frame
+// feature), so the correspondences of a kept view are exactly the rule's, whatever else the
+// database holds. The exhaustive search below `min_descriptors` is the same MatchExhaustiveU8.
 //
 // Matching a frame: each frame feature descends the tree to its `leaves_checked` nearest leaves;
 // the frame features are bucketed by leaf; then each leaf's block is scanned once against its
@@ -49,7 +50,7 @@ struct IndexOptions {
   // Views past the budget keep the index's own correspondences (and need min_matches of them).
   bool rematch = true;
   int shortlist_min_matches = 1;
-  int64_t rematch_budget_pairs = 4000000;
+  int64_t rematch_budget_pairs = 10000000;
   int training_sample = 50000;   // descriptors sampled to train the tree
   int kmeans_iterations = 8;
   uint64_t seed = 0;

@@ -1,9 +1,17 @@
 #include "core/matching/matcher.h"
 
 #include <algorithm>
+#include <cmath>
 #include <sstream>
 
 #include <Eigen/Core>
+
+#include "core/matching/simd.h"
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define REACQ_HAVE_AVX2_KERNEL 1
+#endif
 
 namespace reacq {
 
@@ -66,6 +74,121 @@ std::vector<Correspondence> MatchExhaustive(const cv::Mat& view_normalized,
       }
       out.push_back({start + r, best, s1});
     }
+  }
+  return out;
+}
+
+namespace {
+
+constexpr int kDims = 128;  // SIFT
+
+// Dot products of one widened view row with every widened frame row.
+void DotsGeneric(const int16_t* v, const int16_t* frame, int n, int32_t* out) {
+  for (int f = 0; f < n; ++f) {
+    const int16_t* p = frame + static_cast<size_t>(f) * kDims;
+    int32_t s = 0;
+    for (int k = 0; k < kDims; ++k) s += static_cast<int32_t>(v[k]) * p[k];
+    out[f] = s;
+  }
+}
+
+#if defined(REACQ_HAVE_AVX2_KERNEL)
+// The view row stays in eight registers; each frame row is eight 16-lane multiply-adds.
+__attribute__((target("avx2"))) void DotsAvx2(const int16_t* v, const int16_t* frame, int n,
+                                               int32_t* out) {
+  __m256i a[8];
+  for (int k = 0; k < 8; ++k) {
+    a[k] = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(v + 16 * k));
+  }
+  for (int f = 0; f < n; ++f) {
+    const __m256i* p = reinterpret_cast<const __m256i*>(frame + static_cast<size_t>(f) * kDims);
+    __m256i s0 = _mm256_madd_epi16(a[0], _mm256_loadu_si256(p));
+    __m256i s1 = _mm256_madd_epi16(a[1], _mm256_loadu_si256(p + 1));
+    s0 = _mm256_add_epi32(s0, _mm256_madd_epi16(a[2], _mm256_loadu_si256(p + 2)));
+    s1 = _mm256_add_epi32(s1, _mm256_madd_epi16(a[3], _mm256_loadu_si256(p + 3)));
+    s0 = _mm256_add_epi32(s0, _mm256_madd_epi16(a[4], _mm256_loadu_si256(p + 4)));
+    s1 = _mm256_add_epi32(s1, _mm256_madd_epi16(a[5], _mm256_loadu_si256(p + 5)));
+    s0 = _mm256_add_epi32(s0, _mm256_madd_epi16(a[6], _mm256_loadu_si256(p + 6)));
+    s1 = _mm256_add_epi32(s1, _mm256_madd_epi16(a[7], _mm256_loadu_si256(p + 7)));
+    s0 = _mm256_add_epi32(s0, s1);
+    __m128i x = _mm_add_epi32(_mm256_castsi256_si128(s0), _mm256_extracti128_si256(s0, 1));
+    x = _mm_add_epi32(x, _mm_shuffle_epi32(x, _MM_SHUFFLE(1, 0, 3, 2)));
+    x = _mm_add_epi32(x, _mm_shuffle_epi32(x, _MM_SHUFFLE(2, 3, 0, 1)));
+    out[f] = _mm_cvtsi128_si32(x);
+  }
+}
+
+bool CpuHasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+}
+#endif
+
+void Dots(const int16_t* v, const int16_t* frame, int n, int32_t* out) {
+#if defined(REACQ_HAVE_AVX2_KERNEL)
+  if (CpuHasAvx2()) {
+    DotsAvx2(v, frame, n, out);
+    return;
+  }
+#endif
+  DotsGeneric(v, frame, n, out);
+}
+
+float InverseNormU8(const uint8_t* p) {
+  const int n2 = simd::DotU8(p, p, kDims);
+  return n2 > 0 ? static_cast<float>(1.0 / std::sqrt(static_cast<double>(n2))) : 0.f;
+}
+
+}  // namespace
+
+ExactFrame::ExactFrame(const cv::Mat& frame_u8) : rows_(frame_u8.rows) {
+  CV_Assert(frame_u8.rows == 0 || (frame_u8.type() == CV_8U && frame_u8.cols == kDims));
+  widened_.resize(static_cast<size_t>(rows_) * kDims);
+  inv_norm_.resize(static_cast<size_t>(rows_));
+  for (int r = 0; r < rows_; ++r) {
+    const uint8_t* p = frame_u8.ptr<uint8_t>(r);
+    std::copy(p, p + kDims, widened_.begin() + static_cast<ptrdiff_t>(r) * kDims);
+    inv_norm_[r] = InverseNormU8(p);
+  }
+}
+
+std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const ExactFrame& frame,
+                                              const MatchOptions& options) {
+  std::vector<Correspondence> out;
+  const int m = view_u8.rows;
+  const int n = frame.rows_;
+  if (m == 0 || n == 0) return out;
+  CV_Assert(view_u8.type() == CV_8U && view_u8.cols == kDims);
+  const bool ratio_test = options.max_distance_ratio < 1.0;
+  const double r2 = options.max_distance_ratio * options.max_distance_ratio;
+  const float s_min = static_cast<float>(options.min_similarity);
+  std::vector<int32_t> dots(static_cast<size_t>(n));
+  int16_t v[kDims];
+  for (int r = 0; r < m; ++r) {
+    const uint8_t* p = view_u8.ptr<uint8_t>(r);
+    const float vin = InverseNormU8(p);
+    std::copy(p, p + kDims, v);
+    Dots(v, frame.widened_.data(), n, dots.data());
+    // As MatchExhaustive: the first of equal bests wins.
+    int best = -1;
+    float s1 = -2.f, s2 = -2.f;
+    for (int j = 0; j < n; ++j) {
+      const float sim = static_cast<float>(dots[j]) * vin * frame.inv_norm_[j];
+      if (sim > s1) {
+        s2 = s1;
+        s1 = sim;
+        best = j;
+      } else if (sim > s2) {
+        s2 = sim;
+      }
+    }
+    if (best < 0 || s1 < s_min) continue;
+    if (ratio_test && n > 1) {
+      const double d1 = std::max(0.0, 2.0 - 2.0 * s1);
+      const double d2 = std::max(0.0, 2.0 - 2.0 * s2);
+      if (d1 > r2 * d2) continue;
+    }
+    out.push_back({r, best, s1});
   }
   return out;
 }

@@ -3,6 +3,7 @@
 // distinctiveness test is on, when it is clearly better than the second-best frame feature.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include <opencv2/core.hpp>
@@ -30,5 +31,27 @@ struct Correspondence {
 std::vector<Correspondence> MatchExhaustive(const cv::Mat& view_normalized,
                                             const cv::Mat& frame_normalized,
                                             const MatchOptions& options);
+
+// A frame's 8-bit descriptors prepared once for MatchExhaustiveU8: widened to 16 bits, with the
+// inverse norm of each row (0 for a zero row).
+class ExactFrame {
+ public:
+  explicit ExactFrame(const cv::Mat& frame_u8);  // N x 128 CV_8U
+  int rows() const { return rows_; }
+
+ private:
+  friend std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat&, const ExactFrame&,
+                                                       const MatchOptions&);
+  int rows_ = 0;
+  std::vector<int16_t> widened_;
+  std::vector<float> inv_norm_;
+};
+
+// The same rule as MatchExhaustive on the 8-bit descriptors (N x 128 CV_8U), with exact integer
+// dot products scaled by the rows' inverse norms: the same correspondences as MatchExhaustive on
+// the normalised rows except where two similarities differ by float rounding (about 1e-7), at
+// about a third of its cost (AVX2 where the CPU has it, checked at run time; SSE2 otherwise).
+std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const ExactFrame& frame,
+                                              const MatchOptions& options);
 
 }  // namespace reacq

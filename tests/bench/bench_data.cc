@@ -2,6 +2,8 @@
 
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <set>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -17,11 +19,14 @@ StatusOr<cv::Mat> LoadFrame(const std::string& path) {
 }
 
 std::vector<cv::Point2d> CellPolygon(int cell) {
-  const double w = static_cast<double>(kFrameWidth) / kGridCols;
-  const double h = static_cast<double>(kFrameHeight) / kGridRows;
-  const int cx = cell % kGridCols;
-  const int cy = cell / kGridCols;
-  const double inset = 16.0;
+  return GridCellPolygon(cell, kGridCols, kGridRows, 16.0);
+}
+
+std::vector<cv::Point2d> GridCellPolygon(int cell, int cols, int rows, double inset) {
+  const double w = static_cast<double>(kFrameWidth) / cols;
+  const double h = static_cast<double>(kFrameHeight) / rows;
+  const int cx = cell % cols;
+  const int cy = cell / cols;
   const double x0 = cx * w + inset, x1 = (cx + 1) * w - inset;
   const double y0 = cy * h + inset, y1 = (cy + 1) * h - inset;
   return {{x0, y0}, {x1, y0}, {x1, y1}, {x0, y1}};
@@ -49,10 +54,14 @@ StatusOr<const SourceFrame*> FramePool::GetPath(const std::string& path) {
   return raw;
 }
 
-StatusOr<const SourceFrame*> FramePool::Get(const Segment& segment, int index) {
+std::string FramePool::PathOf(const Segment& segment, int index) const {
   char name[32];
-  std::snprintf(name, sizeof(name), "%06d.jpg", segment.start + index * segment.step);
-  return GetPath(data_dir_ + "/sequences/" + segment.sequence + "/frames/" + name);
+  std::snprintf(name, sizeof(name), "%06d.jpg", segment.File(index));
+  return data_dir_ + "/sequences/" + segment.sequence + "/frames/" + name;
+}
+
+StatusOr<const SourceFrame*> FramePool::Get(const Segment& segment, int index) {
+  return GetPath(PathOf(segment, index));
 }
 
 std::vector<Segment> DefaultSegments() {
@@ -68,8 +77,59 @@ std::vector<Segment> DefaultSegments() {
   std::vector<Segment> out;
   for (int k = 0; k < 11; ++k) {
     for (const Sequence& s : sequences) {
-      if (k < s.segments) out.push_back({s.name, 1 + k * 10 * s.step, s.step});
+      if (k < s.segments) out.push_back({s.name, 1 + k * 10 * s.step, s.step, {}});
     }
+  }
+  return out;
+}
+
+std::vector<Segment> FineSegments(const std::string& data_dir, int views,
+                                  const std::vector<std::string>& reserved) {
+  // Frames a few apart (a view every 0.1-0.2 s of video), so that a segment's views differ as
+  // augmentation's would; tld_car and otb_car4 are 320-360 px wide, so few cells of their
+  // scaled frames hold enough keypoints, but some do.
+  struct Sequence {
+    const char* name;
+    int step;
+  };
+  const Sequence sequences[] = {{"otb_liquor", 4}, {"vot_book", 2}, {"tld_david", 4},
+                                {"otb_car4", 4},   {"tld_car", 4}};
+  std::set<std::string> used(reserved.begin(), reserved.end());
+  FramePool paths(data_dir, FeatureOptions{});
+  for (const Segment& s : DefaultSegments()) {
+    for (int m = 0; m < views; ++m) used.insert(paths.PathOf(s, m));
+  }
+  // Per sequence, its segments in order; then round-robin.
+  std::vector<std::vector<Segment>> per_sequence;
+  for (const Sequence& q : sequences) {
+    per_sequence.emplace_back();
+    const std::string dir = data_dir + "/sequences/" + q.name + "/frames";
+    int file = 2;
+    for (;;) {
+      Segment seg{q.name, 0, q.step, {}};
+      while (static_cast<int>(seg.files.size()) < views) {
+        Segment probe{q.name, file, 1, {}};
+        const std::string path = paths.PathOf(probe, 0);
+        if (!std::filesystem::exists(path)) break;
+        if (used.count(path) == 0) seg.files.push_back(file);
+        file += q.step;
+      }
+      if (static_cast<int>(seg.files.size()) < views) break;
+      seg.start = seg.files.front();
+      for (int f : seg.files) used.insert(paths.PathOf(Segment{q.name, f, 1, {}}, 0));
+      per_sequence.back().push_back(std::move(seg));
+    }
+  }
+  std::vector<Segment> out;
+  for (size_t k = 0;; ++k) {
+    bool any = false;
+    for (const auto& list : per_sequence) {
+      if (k < list.size()) {
+        out.push_back(list[k]);
+        any = true;
+      }
+    }
+    if (!any) break;
   }
   return out;
 }
@@ -95,20 +155,30 @@ View MakeView(const SourceFrame& frame, const std::vector<cv::Point2d>& polygon,
 }
 
 StatusOr<Database> BuildDatabase(const DatabaseSpec& spec, FramePool* pool,
-                                 int min_teach_keypoints) {
+                                 int min_teach_keypoints,
+                                 const std::vector<std::string>& reserved) {
   Database db;
   db.spec = spec;
-  const std::vector<Segment> segments = DefaultSegments();
-  const int cells = kGridCols * kGridRows;
+  // The 4 x 3 objects, then (for a larger database) the 8 x 6 ones.
+  std::vector<Segment> segments = DefaultSegments();
+  const size_t num_default = segments.size();
+  for (Segment& s : FineSegments(pool->data_dir(), spec.views, reserved)) {
+    segments.push_back(std::move(s));
+  }
   for (size_t s = 0; s < segments.size() && static_cast<int>(db.objects.size()) < spec.objects;
        ++s) {
+    const bool fine = s >= num_default;
+    const int cells = fine ? kFineGridCols * kFineGridRows : kGridCols * kGridRows;
+    auto polygon_of = [fine](int c) {
+      return fine ? GridCellPolygon(c, kFineGridCols, kFineGridRows, 8.0) : CellPolygon(c);
+    };
     // The cells of this segment's first frame that hold enough keypoints; then its other
     // frames, loaded once for all its cells.
     StatusOr<const SourceFrame*> first = pool->Get(segments[s], 0);
     if (!first.ok()) return first.status();
     std::vector<int> usable;
     for (int c = 0; c < cells; ++c) {
-      if (static_cast<int>(KeypointsInPolygon((*first)->features, CellPolygon(c)).size()) >=
+      if (static_cast<int>(KeypointsInPolygon((*first)->features, polygon_of(c)).size()) >=
           min_teach_keypoints) {
         usable.push_back(c);
       }
@@ -123,11 +193,11 @@ StatusOr<Database> BuildDatabase(const DatabaseSpec& spec, FramePool* pool,
     const size_t objects_before = db.objects.size();
     for (int c : usable) {
       if (static_cast<int>(db.objects.size()) >= spec.objects) break;
-      const std::vector<cv::Point2d> polygon = CellPolygon(c);
+      const std::vector<cv::Point2d> polygon = polygon_of(c);
       Object o;
       o.id = static_cast<int64_t>(db.objects.size()) + 1;
       o.name = "bench " + segments[s].sequence + "@" + std::to_string(segments[s].start) +
-               " cell " + std::to_string(c);
+               (fine ? " fine cell " : " cell ") + std::to_string(c);
       o.created_ns = 1;
       for (int m = 0; m < spec.views; ++m) {
         o.views.push_back(MakeView(*frames[m], polygon, m + 1, 1 + m));
@@ -138,12 +208,12 @@ StatusOr<Database> BuildDatabase(const DatabaseSpec& spec, FramePool* pool,
       db.objects.push_back(std::move(o));
     }
     db.sources.push_back(segments[s].sequence + "@" + std::to_string(segments[s].start) + " step " +
-                         std::to_string(segments[s].step) + ": " +
+                         std::to_string(segments[s].step) + (fine ? " (8x6)" : "") + ": " +
                          std::to_string(db.objects.size() - objects_before) + " objects");
   }
   if (static_cast<int>(db.objects.size()) < spec.objects) {
     return FailedPrecondition("only " + std::to_string(db.objects.size()) +
-                              " objects could be cut from the shared sequences; " +
+                              " objects could be cut from the shared sequences (4x3 and 8x6 cells); " +
                               std::to_string(spec.objects) + " asked");
   }
   return db;

@@ -408,7 +408,7 @@ int Main(int argc, char** argv) {
   std::vector<std::unique_ptr<Database>> databases;
   for (const DatabaseSpec& spec : flags.sizes) {
     databases.push_back(
-        std::make_unique<Database>(OrDie(BuildDatabase(spec, &pool), "database " + spec.Key())));
+        std::make_unique<Database>(OrDie(BuildDatabase(spec, &pool, 50, query_paths), "database " + spec.Key())));
     const Database& db = *databases.back();
     if (largest == nullptr || db.total_views > largest->total_views) largest = &db;
     for (const std::string& matcher : matchers) {

@@ -496,6 +496,42 @@ TEST(DegeneracyTest, DepthRatioLimitRejectsASliverAndKeepsRealPerspective) {
             "");
 }
 
+TEST(DegeneracyTest, AnisotropyLimitRejectsAShearedSliverAndKeepsRealViewpointChange) {
+  // A similarity stretches equally in every direction; an affine map diag(3, 1) by 3 against 1.
+  EXPECT_NEAR(Anisotropy(testing::SimilarityAbout(1.5, 30, {120, 90}, {320, 240}), {30, 40}),
+              1.0, 1e-9);
+  Homography stretch = Homography::eye();
+  stretch(0, 0) = 3.0;
+  EXPECT_NEAR(Anisotropy(stretch, {30, 40}), 3.0, 1e-9);
+  // A singular map (everything onto a line) is infinitely anisotropic.
+  Homography flat = Homography::eye();
+  flat(1, 1) = 0.0;
+  EXPECT_TRUE(std::isinf(Anisotropy(flat, {30, 40})));
+
+  HomographySanityOptions o;
+  o.max_anisotropy = 4.0;
+  // Oxford graf 1 -> 6 (60 degrees, the published homography on the central half): 3.65
+  // at the centre (4.0 at the corners, where perspective adds to it).
+  const Polygon graf_gesture = {{200, 160}, {600, 160}, {600, 480}, {200, 480}};
+  const Homography graf6 = FromCorners(
+      graf_gesture, {{395.50, 186.78}, {463.85, 292.78}, {304.23, 553.21}, {203.18, 495.41}});
+  EXPECT_GT(Anisotropy(graf6, {400, 320}), 1.5);
+  EXPECT_LT(Anisotropy(graf6, {400, 320}), 4.0);
+  EXPECT_EQ(HomographyDegeneracy(graf6, graf_gesture, 800, 640, o), "");
+  // A 240x180 gesture sheared into a parallelogram with 20-degree corners (the shape of a
+  // cross-detection among 1,000 distractors, otb_liquor frame 831): no perspective at all, so the
+  // depth ratio passes it; the anisotropy limit does not.
+  const double shear = 1.0 / std::tan(20.0 * M_PI / 180.0);
+  Polygon sheared;
+  for (const auto& p : kViewBox) sheared.push_back({100 + p.x + shear * p.y * 0.5, 50 + p.y * 0.5});
+  const Homography sliver = FromCorners(kViewBox, sheared);
+  HomographySanityOptions no_limit = o;
+  no_limit.max_anisotropy = 0.0;
+  no_limit.max_depth_ratio = 2.5;
+  EXPECT_EQ(HomographyDegeneracy(sliver, kViewBox, 2000, 1000, no_limit), "");
+  EXPECT_THAT(HomographyDegeneracy(sliver, kViewBox, 2000, 1000, o), HasSubstr("anisotropy"));
+}
+
 TEST(DegeneracyTest, NonFiniteHomographyIsRejected) {
   Homography h = Homography::eye();
   h(0, 2) = std::numeric_limits<double>::quiet_NaN();
@@ -517,6 +553,13 @@ TEST(SanityOptionsTest, CheckRejectsBadRanges) {
   EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
                                   AllOf(HasSubstr("max_depth_ratio"), HasSubstr("0.5"))));
   o.max_depth_ratio = 1.0;
+  EXPECT_OK(o.Check());
+  o = HomographySanityOptions();
+  EXPECT_DOUBLE_EQ(o.max_anisotropy, 0.0);  // ALGORITHM.md's checks only
+  o.max_anisotropy = 0.9;
+  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
+                                  AllOf(HasSubstr("max_anisotropy"), HasSubstr("0.9"))));
+  o.max_anisotropy = 1.0;
   EXPECT_OK(o.Check());
 }
 

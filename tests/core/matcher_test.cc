@@ -145,6 +145,50 @@ TEST(MatchExhaustiveTest, SiftMatchesAreGeometricallyRight) {
   EXPECT_GT(good, 0.9 * static_cast<double>(m.size())) << good << " of " << m.size();
 }
 
+// The 8-bit rule gives MatchExhaustive's correspondences on real SIFT descriptors, with and
+// without the ratio test, including a zero descriptor row on either side (never matched).
+TEST(MatchExhaustiveU8Test, SameCorrespondencesAsTheFloatRuleOnRealSift) {
+  const cv::Mat texture = testing::MakeTexture(600, 450, 3);
+  const Polygon gesture = testing::DefaultGesture(600, 450);
+  const testing::TeachFrame tf = testing::MakeTeachFrame(texture, gesture, {});
+  testing::SceneOptions so;
+  so.frame_from_texture = testing::SimilarityAbout(0.7, 20, {300, 225}, {330, 250});
+  so.photometric.noise_sigma = 3.0;
+  const testing::Scene scene = testing::MakeScene(texture, gesture, so);
+  StatusOr<FeatureSet> teach = ExtractFeatures(tf.image, {});
+  StatusOr<FeatureSet> frame = ExtractFeatures(scene.image, {});
+  ASSERT_OK(teach);
+  ASSERT_OK(frame);
+  cv::Mat view_u8 = teach->descriptors.clone();
+  cv::Mat frame_u8 = frame->descriptors.clone();
+  ASSERT_GT(view_u8.rows, 200);
+  ASSERT_GT(frame_u8.rows, 200);
+  view_u8.row(5).setTo(0);
+  frame_u8.row(7).setTo(0);
+  const ExactFrame exact(frame_u8);
+  EXPECT_EQ(exact.rows(), frame_u8.rows);
+  MatchOptions ratio;
+  ratio.max_distance_ratio = 0.8;
+  MatchOptions loose;
+  loose.min_similarity = 0.6;
+  for (const MatchOptions& o : {MatchOptions{}, ratio, loose}) {
+    const std::vector<Correspondence> f =
+        MatchExhaustive(NormalizeDescriptors(view_u8), NormalizeDescriptors(frame_u8), o);
+    const std::vector<Correspondence> u = MatchExhaustiveU8(view_u8, exact, o);
+    ASSERT_GT(f.size(), 20u);
+    ASSERT_EQ(u.size(), f.size());
+    for (size_t i = 0; i < f.size(); ++i) {
+      EXPECT_EQ(u[i].view_index, f[i].view_index);
+      EXPECT_EQ(u[i].frame_index, f[i].frame_index);
+      EXPECT_NEAR(u[i].similarity, f[i].similarity, 1e-5);
+      EXPECT_NE(u[i].view_index, 5);
+      EXPECT_NE(u[i].frame_index, 7);
+    }
+  }
+  EXPECT_TRUE(MatchExhaustiveU8(cv::Mat(0, kDescriptorSize, CV_8U), exact, {}).empty());
+  EXPECT_TRUE(MatchExhaustiveU8(view_u8, ExactFrame(cv::Mat(0, kDescriptorSize, CV_8U)), {}).empty());
+}
+
 TEST(MatchOptionsTest, CheckNamesTheFieldAndTheValue) {
   EXPECT_OK(MatchOptions().Check());
   MatchOptions o;
