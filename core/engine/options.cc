@@ -25,6 +25,10 @@ Status EngineOptions::Check() const {
     return InvalidArgument("min_correspondences = " + std::to_string(min_correspondences) +
                            " must be >= 4");
   }
+  if (min_inliers < 0) {
+    return InvalidArgument("min_inliers = " + std::to_string(min_inliers) +
+                           " must be >= 0 (0 = no bar beyond t_c)");
+  }
   REACQ_RETURN_IF_ERROR(index.Check());
   REACQ_RETURN_IF_ERROR(track.Check());
   if (matcher != "exhaustive" && matcher != "index") {
@@ -279,6 +283,8 @@ const std::vector<Entry>& Table() {
                   &EngineOptions::min_model_keypoints),
       TopIntEntry("min_correspondences", "correspondences a view needs before RANSAC",
                   &EngineOptions::min_correspondences),
+      TopIntEntry("min_inliers", "RANSAC inliers a hypothesis needs to be verified (0 = t_c only)",
+                  &EngineOptions::min_inliers),
       IntEntry("index_leaves_checked", "index: tree leaves visited per frame feature",
                &EngineOptions::index, &IndexOptions::leaves_checked),
       IntEntry("index_min_descriptors",

@@ -28,6 +28,10 @@ struct EngineOptions {
   int min_model_keypoints = 12;
   // RANSAC runs only on views with at least this many correspondences (>= 4).
   int min_correspondences = 8;
+  // A hypothesis is verified only with at least this many RANSAC inliers (0 = no bar beyond
+  // t_c): a homography has 4 points of freedom, and a small view reaches t_c with 5 inliers,
+  // which a crowded database gives by chance (issue 11's cross-detections).
+  int min_inliers = 0;
   // Matcher: "index" (shared approximate index, sub-linear in views) or "exhaustive" (every view
   // feature against every frame feature: the definition the index must agree with).
   std::string matcher = "index";

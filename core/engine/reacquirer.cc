@@ -449,7 +449,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       }
       RansacReport rep =
           EstimateHomographyRansac(vp, fu, fd, camera, guided ? guided_ransac : options_.ransac);
-      if (!rep.success) return std::nullopt;
+      if (!rep.success || rep.num_inliers < options_.min_inliers) return std::nullopt;
       const double c = Confidence(rep.num_inliers, view.num_keypoints(), options_.confidence.alpha,
                                   options_.confidence.max_view_size);
       if (c < options_.confidence.t_c) return std::nullopt;

@@ -256,7 +256,9 @@ class CrashTest : public ::testing::Test {
       while (!*stop) {
         auto context = ContextWithDeadline(30);
         auto stream = stub_->Detect(context.get());
-        for (uint64_t seq = 1; !*stop; ++seq) {
+        // Each trial's stream starts at another scale of the cycle: a trial cut short by a slow
+        // machine still shows the anchor a scale its full model lacks (a replacement).
+        for (uint64_t seq = 1 + static_cast<uint64_t>(trial); !*stop; ++seq) {
           reacq::v1::DetectResponse response;
           if (!stream->Write(reacq::testing::DetectRequestFor(frames_[seq % frames_.size()], seq)) ||
               !stream->Read(&response)) {
@@ -371,13 +373,13 @@ TEST_F(CrashTest, KillNineAtRandomMomentsLosesNothingAcknowledged) {
   int total_views = 0, total_replaced = 0, total_teaches = 0, total_renames = 0,
       total_deletes = 0, unacked_teaches_kept = 0;
   // Under load (a shared CI machine) a trial's few hundred ms may hold no view replacement:
-  // past `trials`, trials go on (up to 4x) until every kind of change has been exercised, so
+  // past `trials`, trials go on (up to 8x) until every kind of change has been exercised, so
   // that the coverage checks at the end depend on the work done, not on the machine's speed.
   const auto covered = [&] {
     return total_teaches > 0 && total_renames + total_deletes > 0 && total_replaced > 0;
   };
   int trials_run = 0;
-  for (int trial = 0; (trial < trials || (!covered() && trial < 4 * trials)) && !HasFailure();
+  for (int trial = 0; (trial < trials || (!covered() && trial < 8 * trials)) && !HasFailure();
        ++trial, ++trials_run) {
     SCOPED_TRACE("trial " + std::to_string(trial));
     std::atomic<bool> stop{false};
