@@ -62,23 +62,21 @@ Status HomographySanityOptions::Check() const {
 }
 
 double Anisotropy(const Homography& h, const cv::Point2d& p) {
-  {
-    const double w = h(2, 0) * p.x + h(2, 1) * p.y + h(2, 2);
-    if (!(std::abs(w) > 1e-12)) return std::numeric_limits<double>::infinity();
-    const double x = (h(0, 0) * p.x + h(0, 1) * p.y + h(0, 2)) / w;
-    const double y = (h(1, 0) * p.x + h(1, 1) * p.y + h(1, 2)) / w;
-    // Jacobian of (x, y) with respect to the view point.
-    const double a = (h(0, 0) - x * h(2, 0)) / w, b = (h(0, 1) - x * h(2, 1)) / w;
-    const double c = (h(1, 0) - y * h(2, 0)) / w, d = (h(1, 1) - y * h(2, 1)) / w;
-    // Singular values of [[a, b], [c, d]]: q + r and |q - r|.
-    const double q = std::hypot((a + d) / 2, (c - b) / 2);
-    const double r = std::hypot((a - d) / 2, (c + b) / 2);
-    const double s_max = q + r, s_min = std::abs(q - r);
-    if (!(s_min > 1e-12 * s_max) || !std::isfinite(s_max)) {
-      return std::numeric_limits<double>::infinity();
-    }
-    return s_max / s_min;
+  const double w = h(2, 0) * p.x + h(2, 1) * p.y + h(2, 2);
+  if (!(std::abs(w) > 1e-12)) return std::numeric_limits<double>::infinity();
+  const double x = (h(0, 0) * p.x + h(0, 1) * p.y + h(0, 2)) / w;
+  const double y = (h(1, 0) * p.x + h(1, 1) * p.y + h(1, 2)) / w;
+  // Jacobian of (x, y) with respect to the view point.
+  const double a = (h(0, 0) - x * h(2, 0)) / w, b = (h(0, 1) - x * h(2, 1)) / w;
+  const double c = (h(1, 0) - y * h(2, 0)) / w, d = (h(1, 1) - y * h(2, 1)) / w;
+  // Singular values of [[a, b], [c, d]]: q + r and |q - r|.
+  const double q = std::hypot((a + d) / 2, (c - b) / 2);
+  const double r = std::hypot((a - d) / 2, (c + b) / 2);
+  const double s_max = q + r, s_min = std::abs(q - r);
+  if (!(s_min > 1e-12 * s_max) || !std::isfinite(s_max)) {
+    return std::numeric_limits<double>::infinity();
   }
+  return s_max / s_min;
 }
 
 cv::Point2d Apply(const Homography& h, const cv::Point2d& p) {

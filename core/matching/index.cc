@@ -1,6 +1,5 @@
 #include "core/matching/index.h"
 
-
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -72,10 +71,7 @@ inline int DotU8(const uint8_t* a, const uint8_t* b) {
   return simd::DotU8(a, b, kDescriptorSize);
 }
 
-float InverseNorm(const uint8_t* p) {
-  const int n2 = DotU8(p, p);
-  return n2 > 0 ? static_cast<float>(1.0 / std::sqrt(static_cast<double>(n2))) : 0.f;
-}
+float InverseNorm(const uint8_t* p) { return InverseNormU8(p); }
 
 std::vector<float> InverseNorms(const cv::Mat& d) {
   std::vector<float> out(d.rows);

@@ -30,6 +30,24 @@ Status MatchOptions::Check() const {
   return Status::Ok();
 }
 
+namespace {
+
+// The rule's decision for one view feature, given its best frame feature (-1: none) and the best
+// and second-best similarities among `n` frame features: s1 >= s_min and, with the ratio test
+// on, dist(best) <= ratio * dist(second best) in L2 of unit descriptors.
+bool Keeps(int best, float s1, float s2, int n, const MatchOptions& options) {
+  if (best < 0 || s1 < static_cast<float>(options.min_similarity)) return false;
+  if (options.max_distance_ratio < 1.0 && n > 1) {
+    const double r2 = options.max_distance_ratio * options.max_distance_ratio;
+    const double d1 = std::max(0.0, 2.0 - 2.0 * s1);
+    const double d2 = std::max(0.0, 2.0 - 2.0 * s2);
+    if (d1 > r2 * d2) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
 std::vector<Correspondence> MatchExhaustive(const cv::Mat& view_normalized,
                                             const cv::Mat& frame_normalized,
                                             const MatchOptions& options) {
@@ -43,9 +61,6 @@ std::vector<Correspondence> MatchExhaustive(const cv::Mat& view_normalized,
   using RowMatrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   const int d = view_normalized.cols;
   Eigen::Map<const RowMatrix> frame(frame_normalized.ptr<float>(), n, d);
-  const bool ratio_test = options.max_distance_ratio < 1.0;
-  const double r2 = options.max_distance_ratio * options.max_distance_ratio;
-  const float s_min = static_cast<float>(options.min_similarity);
   // Blocks of view rows keep the similarity matrix small (kBlock x n floats).
   constexpr int kBlock = 128;
   RowMatrix scores;
@@ -66,12 +81,7 @@ std::vector<Correspondence> MatchExhaustive(const cv::Mat& view_normalized,
           s2 = s[j];
         }
       }
-      if (best < 0 || s1 < s_min) continue;
-      if (ratio_test && n > 1) {
-        const double d1 = std::max(0.0, 2.0 - 2.0 * s1);
-        const double d2 = std::max(0.0, 2.0 - 2.0 * s2);
-        if (d1 > r2 * d2) continue;
-      }
+      if (!Keeps(best, s1, s2, n, options)) continue;
       out.push_back({start + r, best, s1});
     }
   }
@@ -134,12 +144,12 @@ void Dots(const int16_t* v, const int16_t* frame, int n, int32_t* out) {
   DotsGeneric(v, frame, n, out);
 }
 
+}  // namespace
+
 float InverseNormU8(const uint8_t* p) {
   const int n2 = simd::DotU8(p, p, kDims);
   return n2 > 0 ? static_cast<float>(1.0 / std::sqrt(static_cast<double>(n2))) : 0.f;
 }
-
-}  // namespace
 
 ExactFrame::ExactFrame(const cv::Mat& frame_u8) : rows_(frame_u8.rows) {
   CV_Assert(frame_u8.rows == 0 || (frame_u8.type() == CV_8U && frame_u8.cols == kDims));
@@ -159,9 +169,6 @@ std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const Exac
   const int n = frame.rows_;
   if (m == 0 || n == 0) return out;
   CV_Assert(view_u8.type() == CV_8U && view_u8.cols == kDims);
-  const bool ratio_test = options.max_distance_ratio < 1.0;
-  const double r2 = options.max_distance_ratio * options.max_distance_ratio;
-  const float s_min = static_cast<float>(options.min_similarity);
   std::vector<int32_t> dots(static_cast<size_t>(n));
   int16_t v[kDims];
   for (int r = 0; r < m; ++r) {
@@ -182,12 +189,7 @@ std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const Exac
         s2 = sim;
       }
     }
-    if (best < 0 || s1 < s_min) continue;
-    if (ratio_test && n > 1) {
-      const double d1 = std::max(0.0, 2.0 - 2.0 * s1);
-      const double d2 = std::max(0.0, 2.0 - 2.0 * s2);
-      if (d1 > r2 * d2) continue;
-    }
+    if (!Keeps(best, s1, s2, n, options)) continue;
     out.push_back({r, best, s1});
   }
   return out;

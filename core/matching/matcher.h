@@ -32,6 +32,9 @@ std::vector<Correspondence> MatchExhaustive(const cv::Mat& view_normalized,
                                             const cv::Mat& frame_normalized,
                                             const MatchOptions& options);
 
+// 1 / ||d|| of a 128-byte SIFT row (exact integer sum of squares), 0 for a zero row.
+float InverseNormU8(const uint8_t* descriptor);
+
 // A frame's 8-bit descriptors prepared once for MatchExhaustiveU8: widened to 16 bits, with the
 // inverse norm of each row (0 for a zero row).
 class ExactFrame {
@@ -50,7 +53,8 @@ class ExactFrame {
 // The same rule as MatchExhaustive on the 8-bit descriptors (N x 128 CV_8U), with exact integer
 // dot products scaled by the rows' inverse norms: the same correspondences as MatchExhaustive on
 // the normalised rows except where two similarities differ by float rounding (about 1e-7), at
-// about a third of its cost (AVX2 where the CPU has it, checked at run time; SSE2 otherwise).
+// less than half its cost (AVX2 where the CPU has it, checked at run time; a plain loop
+// otherwise).
 std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const ExactFrame& frame,
                                               const MatchOptions& options);
 
