@@ -285,11 +285,21 @@ async function main() {
     await page.waitForSelector('#objects li[data-name="left wall"]', { timeout: 10000 })
       .catch(() => fail('rename did not show in the list'));
     pass('rename from the list');
-    await page.click('#objects li[data-name="left wall"] .delete-btn');
-    await page.click('#objects li[data-name="left wall"] .delete-btn');
+    const delSel = '#objects li[data-name="left wall"] .delete-btn';
+    await page.click(delSel);
+    // The list is rebuilt every 3 s: the armed first click must survive a rebuild between the two
+    // clicks (it once did not, and a loaded CI machine caught it).
+    await page.$eval(delSel, (b) => { b.dataset.beforeRefresh = '1'; });
+    await page.evaluate(() => window.reacqRefreshObjects());
+    if (await page.$eval(delSel, (b) => b.dataset.beforeRefresh === '1')) {
+      fail('the object list was not rebuilt by a refresh');
+    }
+    const armedText = await page.$eval(delSel, (b) => b.textContent);
+    if (armedText !== 'Really delete?') fail(`after a list refresh the armed delete button reads "${armedText}"`);
+    await page.click(delSel);
     await page.waitForFunction(() => !document.querySelector('#objects li[data-name="left wall"]'),
                                null, { timeout: 10000 }).catch(() => fail('delete did not remove it from the list'));
-    pass('delete from the list');
+    pass('delete from the list (two clicks, a list refresh between them keeps the first)');
     if (consoleErrors.length) fail(`errors in the page console: ${consoleErrors.join(' | ')}`);
     pass('no errors in the page console');
   } catch (e) {
