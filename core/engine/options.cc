@@ -52,6 +52,7 @@ EngineOptions EngineOptions::Paper() {
   o.augmentation.d_min_m = 0.5;
   o.confidence.alpha = 1.0 / 12.0;
   o.ransac.seed = 0;
+  o.ransac.stop_confidence = 0.0;  // the paper draws N hypotheses
   o.track.enabled = false;  // the paper has no tracking
   return o;
 }
@@ -191,6 +192,10 @@ const std::vector<Entry>& Table() {
                   "report a similarity/affine when it explains this fraction of the homography's "
                   "tight inliers (0 = always the homography)",
                   &EngineOptions::ransac, &RansacOptions::simpler_model_fraction),
+      DoubleEntry("ransac_stop_confidence",
+                  "RANSAC adaptive stop: end sampling once an all-inlier sample would have been "
+                  "drawn with this probability (0 = always N trials)",
+                  &EngineOptions::ransac, &RansacOptions::stop_confidence),
       IntEntry("seed", "RANSAC random seed", &EngineOptions::ransac, &RansacOptions::seed),
       DoubleEntry("alpha", "inlier-count discount of the confidence (full weight at 1/alpha)",
                   &EngineOptions::confidence, &ConfidenceOptions::alpha),

@@ -1,11 +1,17 @@
 #include "core/geometry/homography.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <sstream>
 
 #include <Eigen/Dense>
+
+#if defined(__x86_64__)
+#include <immintrin.h>
+#define REACQ_HAVE_AVX512_SCORING 1
+#endif
 
 namespace reacq {
 
@@ -27,6 +33,11 @@ Status RansacOptions::Check() const {
   if (!(simpler_model_fraction >= 0.0 && simpler_model_fraction <= 1.0)) {
     std::ostringstream m;
     m << "ransac.simpler_model_fraction = " << simpler_model_fraction << " must be in [0, 1]";
+    return InvalidArgument(m.str());
+  }
+  if (!(stop_confidence >= 0.0 && stop_confidence < 1.0)) {
+    std::ostringstream m;
+    m << "ransac.stop_confidence = " << stop_confidence << " must be in [0, 1) (0 = off)";
     return InvalidArgument(m.str());
   }
   if (refit_rounds < 0) {
@@ -320,6 +331,86 @@ struct Score {
   }
 };
 
+std::atomic<bool> vector_scoring_allowed{true};
+static_assert(sizeof(cv::Point2d) == 2 * sizeof(double), "Point2d is read as x, y pairs");
+
+#if defined(REACQ_HAVE_AVX512_SCORING)
+bool CpuHasAvx512f() {
+  static const bool has = __builtin_cpu_supports("avx512f");
+  return has;
+}
+
+// ScoreHomography's loop for an ideal frame camera and no mask, eight correspondences at a time,
+// with the same IEEE operations in the same order per correspondence (fp-contract off: GCC would
+// otherwise fuse the multiply-adds, which AVX-512 machines have and the scalar build does not) and
+// the errors summed in index order: the same Score bit for bit (homography_test). The early stop is checked every eight correspondences; once the bound fails it
+// fails for good (inliers + remaining never grows), so a stopped score is still below the best.
+// GCC 12's 512-bit intrinsics trip -Wmaybe-uninitialized on their own internals.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+__attribute__((target("avx512f"), optimize("fp-contract=off"))) Score ScoreIdealAvx512(
+    const double hv[9], const std::vector<cv::Point2d>& view_points,
+    const std::vector<cv::Point2d>& frame_points, double t2, int must_reach) {
+  Score s;
+  const size_t n = view_points.size();
+  const double* vp = reinterpret_cast<const double*>(view_points.data());
+  const double* fp = reinterpret_cast<const double*>(frame_points.data());
+  const __m512i even = _mm512_setr_epi64(0, 2, 4, 6, 8, 10, 12, 14);
+  const __m512i odd = _mm512_setr_epi64(1, 3, 5, 7, 9, 11, 13, 15);
+  const __m512d h00 = _mm512_set1_pd(hv[0]), h01 = _mm512_set1_pd(hv[1]),
+                h02 = _mm512_set1_pd(hv[2]), h10 = _mm512_set1_pd(hv[3]),
+                h11 = _mm512_set1_pd(hv[4]), h12 = _mm512_set1_pd(hv[5]),
+                h20 = _mm512_set1_pd(hv[6]), h21 = _mm512_set1_pd(hv[7]),
+                h22 = _mm512_set1_pd(hv[8]);
+  const __m512d eps = _mm512_set1_pd(1e-12), tt = _mm512_set1_pd(t2);
+  size_t i = 0;
+  alignas(64) double err[8];
+  for (; i + 8 <= n; i += 8) {
+    if (s.inliers + static_cast<int>(n - i) < must_reach) return s;
+    const __m512d va = _mm512_loadu_pd(vp + 2 * i), vb = _mm512_loadu_pd(vp + 2 * i + 8);
+    const __m512d fa = _mm512_loadu_pd(fp + 2 * i), fb = _mm512_loadu_pd(fp + 2 * i + 8);
+    const __m512d x = _mm512_permutex2var_pd(va, even, vb);
+    const __m512d y = _mm512_permutex2var_pd(va, odd, vb);
+    const __m512d w =
+        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(h20, x), _mm512_mul_pd(h21, y)), h22);
+    const __mmask8 front = _mm512_cmp_pd_mask(w, eps, _CMP_GT_OQ);  // not behind the camera
+    const __m512d qx = _mm512_div_pd(
+        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(h00, x), _mm512_mul_pd(h01, y)), h02), w);
+    const __m512d qy = _mm512_div_pd(
+        _mm512_add_pd(_mm512_add_pd(_mm512_mul_pd(h10, x), _mm512_mul_pd(h11, y)), h12), w);
+    const __m512d dx = _mm512_sub_pd(qx, _mm512_permutex2var_pd(fa, even, fb));
+    const __m512d dy = _mm512_sub_pd(qy, _mm512_permutex2var_pd(fa, odd, fb));
+    const __m512d d2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+    const __mmask8 in = front & _mm512_cmp_pd_mask(d2, tt, _CMP_LE_OQ);
+    if (in == 0) continue;
+    _mm512_store_pd(err, _mm512_sqrt_pd(d2));
+    for (int k = 0; k < 8; ++k) {
+      if (in & (1u << k)) {
+        ++s.inliers;
+        s.error += err[k];
+      }
+    }
+  }
+  for (; i < n; ++i) {
+    if (s.inliers + static_cast<int>(n - i) < must_reach) break;
+    const cv::Point2d& p = view_points[i];
+    const double w = hv[6] * p.x + hv[7] * p.y + hv[8];
+    if (w <= 1e-12) continue;
+    const double qx = (hv[0] * p.x + hv[1] * p.y + hv[2]) / w;
+    const double qy = (hv[3] * p.x + hv[4] * p.y + hv[5]) / w;
+    const double dx = qx - frame_points[i].x;
+    const double dy = qy - frame_points[i].y;
+    const double d2 = dx * dx + dy * dy;
+    if (d2 <= t2) {
+      ++s.inliers;
+      s.error += std::sqrt(d2);
+    }
+  }
+  return s;
+}
+#pragma GCC diagnostic pop
+#endif
+
 // Scores h; stops early once it cannot reach `best.inliers` (it could still tie, so the bound is
 // strict). `mask`, when given, receives the inlier flags of a complete scoring.
 Score ScoreHomography(const Homography& h, const std::vector<cv::Point2d>& view_points,
@@ -333,6 +424,13 @@ Score ScoreHomography(const Homography& h, const std::vector<cv::Point2d>& view_
   // H unrolled into nine scalars: the scoring loop is the hot path of RANSAC.
   const double h00 = h(0, 0), h01 = h(0, 1), h02 = h(0, 2), h10 = h(1, 0), h11 = h(1, 1),
                h12 = h(1, 2), h20 = h(2, 0), h21 = h(2, 1), h22 = h(2, 2);
+#if defined(REACQ_HAVE_AVX512_SCORING)
+  if (!distort && !mask && CpuHasAvx512f() &&
+      vector_scoring_allowed.load(std::memory_order_relaxed)) {
+    const double hv[9] = {h00, h01, h02, h10, h11, h12, h20, h21, h22};
+    return ScoreIdealAvx512(hv, view_points, frame_points, t2, must_reach);
+  }
+#endif
   if (mask) mask->assign(n, 0);
   for (size_t i = 0; i < n; ++i) {
     if (s.inliers + static_cast<int>(n - i) < must_reach) break;
@@ -355,6 +453,15 @@ Score ScoreHomography(const Homography& h, const std::vector<cv::Point2d>& view_
 
 }  // namespace
 
+bool AllowVectorRansacScoringForTesting(bool allowed) {
+  vector_scoring_allowed.store(allowed, std::memory_order_relaxed);
+#if defined(REACQ_HAVE_AVX512_SCORING)
+  return CpuHasAvx512f();
+#else
+  return false;
+#endif
+}
+
 RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_points,
                                       const std::vector<cv::Point2d>& frame_points_undistorted,
                                       const std::vector<cv::Point2d>& frame_points,
@@ -376,8 +483,11 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
   const double subsets = static_cast<double>(n) * (n - 1) * (n - 2) * (n - 3) / 24.0;
   const bool enumerate = subsets <= options.num_iterations;
   const int trials = enumerate ? static_cast<int>(subsets) : options.num_iterations;
+  const bool adaptive = !enumerate && options.stop_confidence > 0.0;
+  const double log_miss = adaptive ? std::log(1.0 - options.stop_confidence) : 0.0;
+  int enough = trials;  // the adaptive stop, updated when the best hypothesis improves
   size_t idx[4] = {0, 1, 2, 3};
-  for (int trial = 0; trial < trials; ++trial) {
+  for (int trial = 0; trial < trials && trial < enough; ++trial) {
     ++report.num_trials;
     if (enumerate) {
       if (trial > 0) {  // next combination in lexicographic order
@@ -413,6 +523,17 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
       best = s;
       best_h = h;
       have = true;
+      if (adaptive) {
+        const double w = static_cast<double>(best.inliers) / static_cast<double>(n);
+        const double w4 = w * w * w * w;
+        if (w4 >= 1.0) {
+          enough = RansacOptions::kMinAdaptiveTrials;
+        } else if (w4 > 0.0) {
+          const double need = std::ceil(log_miss / std::log(1.0 - w4));
+          enough = static_cast<int>(
+              std::max<double>(RansacOptions::kMinAdaptiveTrials, std::min<double>(trials, need)));
+        }
+      }
     }
   }
   if (!have || best.inliers < 4) return report;

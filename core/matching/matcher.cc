@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <atomic>
 #include <sstream>
 
 #include <Eigen/Core>
@@ -128,23 +129,86 @@ __attribute__((target("avx2"))) void DotsAvx2(const int16_t* v, const int16_t* f
   }
 }
 
+// GCC 12's 512-bit unpack intrinsics trip -Wmaybe-uninitialized on their own internals.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+// The same with AVX-512 VNNI (a fused 16-bit multiply-add into 32 bits): the four view rows stay
+// in sixteen registers, a frame row is four loads and sixteen fused multiply-adds, and the four
+// sums are reduced together by a transpose.
+__attribute__((target("avx512f,avx512bw,avx512vnni"))) void Dots4Vnni(const int16_t* v,
+                                                                        const int16_t* frame,
+                                                                        int n, int32_t* out) {
+  __m512i a[4][4];
+  for (int r = 0; r < 4; ++r) {
+    for (int k = 0; k < 4; ++k) a[r][k] = _mm512_loadu_si512(v + r * kDims + 32 * k);
+  }
+  for (int f = 0; f < n; ++f) {
+    const int16_t* p = frame + static_cast<size_t>(f) * kDims;
+    __m512i s[4] = {_mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512(),
+                    _mm512_setzero_si512()};
+    for (int k = 0; k < 4; ++k) {
+      const __m512i x = _mm512_loadu_si512(p + 32 * k);
+      for (int r = 0; r < 4; ++r) s[r] = _mm512_dpwssd_epi32(s[r], x, a[r][k]);
+    }
+    // Interleave and add: each 128-bit lane ends up holding partial sums of rows 0..3.
+    const __m512i s01 = _mm512_add_epi32(_mm512_unpacklo_epi32(s[0], s[1]),
+                                         _mm512_unpackhi_epi32(s[0], s[1]));
+    const __m512i s23 = _mm512_add_epi32(_mm512_unpacklo_epi32(s[2], s[3]),
+                                         _mm512_unpackhi_epi32(s[2], s[3]));
+    const __m512i q = _mm512_add_epi32(_mm512_unpacklo_epi64(s01, s23),
+                                       _mm512_unpackhi_epi64(s01, s23));
+    const __m256i h = _mm256_add_epi32(_mm512_castsi512_si256(q), _mm512_extracti64x4_epi64(q, 1));
+    const __m128i sum = _mm_add_epi32(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 4 * static_cast<size_t>(f)), sum);
+  }
+}
+
+#pragma GCC diagnostic pop
+
+bool CpuHasVnni() {
+  static const bool has = __builtin_cpu_supports("avx512f") &&
+                          __builtin_cpu_supports("avx512bw") &&
+                          __builtin_cpu_supports("avx512vnni");
+  return has;
+}
+
 bool CpuHasAvx2() {
   static const bool has = __builtin_cpu_supports("avx2");
   return has;
 }
 #endif
 
-void Dots(const int16_t* v, const int16_t* frame, int n, int32_t* out) {
-#if defined(REACQ_HAVE_AVX2_KERNEL)
-  if (CpuHasAvx2()) {
-    DotsAvx2(v, frame, n, out);
-    return;
-  }
-#endif
-  DotsGeneric(v, frame, n, out);
+std::atomic<int> forced_kernel{static_cast<int>(U8Kernel::kBest)};
+
+// The kernel MatchExhaustiveU8 runs: the best this CPU has, or the one a test forced (when the
+// CPU has it).
+U8Kernel ChosenKernel() {
+  const U8Kernel forced = static_cast<U8Kernel>(forced_kernel.load(std::memory_order_relaxed));
+  if (forced != U8Kernel::kBest) return forced;
+  return BestU8Kernel();
 }
 
 }  // namespace
+
+U8Kernel BestU8Kernel() {
+#if defined(REACQ_HAVE_AVX2_KERNEL)
+  if (CpuHasVnni()) return U8Kernel::kVnni;
+  if (CpuHasAvx2()) return U8Kernel::kAvx2;
+#endif
+  return U8Kernel::kGeneric;
+}
+
+bool ForceU8KernelForTesting(U8Kernel kernel) {
+  bool has = true;
+#if defined(REACQ_HAVE_AVX2_KERNEL)
+  if (kernel == U8Kernel::kVnni) has = CpuHasVnni();
+  if (kernel == U8Kernel::kAvx2) has = CpuHasAvx2();
+#else
+  if (kernel == U8Kernel::kVnni || kernel == U8Kernel::kAvx2) has = false;
+#endif
+  if (has) forced_kernel.store(static_cast<int>(kernel), std::memory_order_relaxed);
+  return has;
+}
 
 float InverseNormU8(const uint8_t* p) {
   const int n2 = simd::DotU8(p, p, kDims);
@@ -169,18 +233,16 @@ std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const Exac
   const int n = frame.rows_;
   if (m == 0 || n == 0) return out;
   CV_Assert(view_u8.type() == CV_8U && view_u8.cols == kDims);
-  std::vector<int32_t> dots(static_cast<size_t>(n));
-  int16_t v[kDims];
-  for (int r = 0; r < m; ++r) {
-    const uint8_t* p = view_u8.ptr<uint8_t>(r);
-    const float vin = InverseNormU8(p);
-    std::copy(p, p + kDims, v);
-    Dots(v, frame.widened_.data(), n, dots.data());
-    // As MatchExhaustive: the first of equal bests wins.
+  std::vector<int32_t> dots(static_cast<size_t>(n) * 4);
+  int16_t v[4 * kDims];
+  // View row `row`'s dot products with frame row j at dots[j * stride]: its best and second-best
+  // similarities, and the correspondence if the rule keeps it (as MatchExhaustive: the first of
+  // equal bests wins).
+  auto keep = [&](int row, const int32_t* d, size_t stride, float vin) {
     int best = -1;
     float s1 = -2.f, s2 = -2.f;
     for (int j = 0; j < n; ++j) {
-      const float sim = static_cast<float>(dots[j]) * vin * frame.inv_norm_[j];
+      const float sim = static_cast<float>(d[j * stride]) * vin * frame.inv_norm_[j];
       if (sim > s1) {
         s2 = s1;
         s1 = sim;
@@ -189,8 +251,40 @@ std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const Exac
         s2 = sim;
       }
     }
-    if (!Keeps(best, s1, s2, n, options)) continue;
-    out.push_back({r, best, s1});
+    if (Keeps(best, s1, s2, n, options)) out.push_back({row, best, s1});
+  };
+  const U8Kernel kernel = ChosenKernel();
+  int r = 0;
+#if defined(REACQ_HAVE_AVX2_KERNEL)
+  // With VNNI, four view rows at a time (each frame row is read once for the four); the rest, and
+  // every row on other CPUs, one by one.
+  if (kernel == U8Kernel::kVnni) {
+    for (; r + 4 <= m; r += 4) {
+      float vin[4];
+      for (int q = 0; q < 4; ++q) {
+        const uint8_t* p = view_u8.ptr<uint8_t>(r + q);
+        vin[q] = InverseNormU8(p);
+        std::copy(p, p + kDims, v + q * kDims);
+      }
+      Dots4Vnni(v, frame.widened_.data(), n, dots.data());
+      for (int q = 0; q < 4; ++q) keep(r + q, dots.data() + q, 4, vin[q]);
+    }
+  }
+#endif
+  for (; r < m; ++r) {
+    const uint8_t* p = view_u8.ptr<uint8_t>(r);
+    const float vin = InverseNormU8(p);
+    std::copy(p, p + kDims, v);
+#if defined(REACQ_HAVE_AVX2_KERNEL)
+    if (kernel != U8Kernel::kGeneric) {
+      DotsAvx2(v, frame.widened_.data(), n, dots.data());
+    } else {
+      DotsGeneric(v, frame.widened_.data(), n, dots.data());
+    }
+#else
+    DotsGeneric(v, frame.widened_.data(), n, dots.data());
+#endif
+    keep(r, dots.data(), 1, vin);
   }
   return out;
 }

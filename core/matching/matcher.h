@@ -53,9 +53,17 @@ class ExactFrame {
 // The same rule as MatchExhaustive on the 8-bit descriptors (N x 128 CV_8U), with exact integer
 // dot products scaled by the rows' inverse norms: the same correspondences as MatchExhaustive on
 // the normalised rows except where two similarities differ by float rounding (about 1e-7), at
-// less than half its cost (AVX2 where the CPU has it, checked at run time; a plain loop
+// less than half its cost (AVX-512 VNNI or AVX2 where the CPU has it, checked at run time; a plain loop
 // otherwise).
 std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const ExactFrame& frame,
                                               const MatchOptions& options);
+
+// The integer kernels behind MatchExhaustiveU8, all exact: AVX-512 VNNI (four view rows at a
+// time), AVX2, and a plain loop. The best one the CPU has is chosen at run time.
+enum class U8Kernel { kBest, kVnni, kAvx2, kGeneric };
+U8Kernel BestU8Kernel();
+// For tests: run `kernel` from now on (kBest: the CPU's best again). False, and no change, when the
+// CPU does not have it.
+bool ForceU8KernelForTesting(U8Kernel kernel);
 
 }  // namespace reacq

@@ -922,10 +922,15 @@ int Main(int argc, char** argv) {
   target("server fps 1 stream / in-process fps", server_fps_1 / inprocess_fps, 0.85, false);
   target("server fps 2 streams / 1 stream", server_fps_2 / server_fps_1, 1.6, false);
   target("KB per view (RSS delta, 1 KB = 1000 B)", bytes_per_view / kb, 80.0, true);
-  target("load 1,000 views (memory store), s",
-         largest->total_views >= 1000 ? load_memory_ms / 1000.0 : std::nan(""), 2.0, true);
-  target("load 1,000 views (SQLite store), s",
-         largest->total_views >= 1000 ? load_sqlite_ms / 1000.0 : std::nan(""), 2.0, true);
+  // Load of the largest database: issue 6's 2 s for 1,000 views, issue 11's aim of 5 s for the
+  // 10,000 views of 1000x10; smaller databases are not judged.
+  const int load_views = largest->total_views;
+  const double load_limit = load_views >= 10000 ? 5.0 : 2.0;
+  const std::string load_label = "load " + std::to_string(load_views) + " views";
+  target(load_label + " (memory store), s",
+         load_views >= 1000 ? load_memory_ms / 1000.0 : std::nan(""), load_limit, true);
+  target(load_label + " (SQLite store), s",
+         load_views >= 1000 ? load_sqlite_ms / 1000.0 : std::nan(""), load_limit, true);
   table << "  (run took " << Fmt(MsSince(run_start) / 1000.0) << " s)\n";
 
   if (flags.json) {

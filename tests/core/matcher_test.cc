@@ -3,6 +3,7 @@
 #include "core/matching/matcher.h"
 
 #include <cmath>
+#include <cstdio>
 #include <vector>
 
 #include <gmock/gmock.h>
@@ -171,20 +172,39 @@ TEST(MatchExhaustiveU8Test, SameCorrespondencesAsTheFloatRuleOnRealSift) {
   ratio.max_distance_ratio = 0.8;
   MatchOptions loose;
   loose.min_similarity = 0.6;
-  for (const MatchOptions& o : {MatchOptions{}, ratio, loose}) {
-    const std::vector<Correspondence> f =
-        MatchExhaustive(NormalizeDescriptors(view_u8), NormalizeDescriptors(frame_u8), o);
-    const std::vector<Correspondence> u = MatchExhaustiveU8(view_u8, exact, o);
-    ASSERT_GT(f.size(), 20u);
-    ASSERT_EQ(u.size(), f.size());
-    for (size_t i = 0; i < f.size(); ++i) {
-      EXPECT_EQ(u[i].view_index, f[i].view_index);
-      EXPECT_EQ(u[i].frame_index, f[i].frame_index);
-      EXPECT_NEAR(u[i].similarity, f[i].similarity, 1e-5);
-      EXPECT_NE(u[i].view_index, 5);
-      EXPECT_NE(u[i].frame_index, 7);
+  // Every kernel this CPU has; view row counts that leave 0-3 rows past the VNNI kernel's groups
+  // of four, and fewer than four.
+  int kernels_run = 0;
+  for (const U8Kernel kernel : {U8Kernel::kVnni, U8Kernel::kAvx2, U8Kernel::kGeneric}) {
+    if (!ForceU8KernelForTesting(kernel)) {
+      std::printf("the CPU has no kernel %d: not tested here\n", static_cast<int>(kernel));
+      continue;
+    }
+    ++kernels_run;
+    for (const int rows : {view_u8.rows, view_u8.rows - 1, view_u8.rows - 2, view_u8.rows - 3, 3}) {
+      const cv::Mat view = view_u8.rowRange(0, rows);
+      for (const MatchOptions& o : {MatchOptions{}, ratio, loose}) {
+        SCOPED_TRACE(::testing::Message() << "kernel " << static_cast<int>(kernel) << ", " << rows
+                                        << " view rows, s_min " << o.min_similarity);
+        const std::vector<Correspondence> f =
+            MatchExhaustive(NormalizeDescriptors(view), NormalizeDescriptors(frame_u8), o);
+        const std::vector<Correspondence> u = MatchExhaustiveU8(view, exact, o);
+        if (rows > 20) {
+          ASSERT_GT(f.size(), 20u);
+        }
+        ASSERT_EQ(u.size(), f.size());
+        for (size_t i = 0; i < f.size(); ++i) {
+          EXPECT_EQ(u[i].view_index, f[i].view_index);
+          EXPECT_EQ(u[i].frame_index, f[i].frame_index);
+          EXPECT_NEAR(u[i].similarity, f[i].similarity, 1e-5);
+          EXPECT_NE(u[i].view_index, 5);
+          EXPECT_NE(u[i].frame_index, 7);
+        }
+      }
     }
   }
+  ForceU8KernelForTesting(U8Kernel::kBest);
+  EXPECT_GE(kernels_run, 1);
   EXPECT_TRUE(MatchExhaustiveU8(cv::Mat(0, kDescriptorSize, CV_8U), exact, {}).empty());
   EXPECT_TRUE(MatchExhaustiveU8(view_u8, ExactFrame(cv::Mat(0, kDescriptorSize, CV_8U)), {}).empty());
 }

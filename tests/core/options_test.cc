@@ -122,6 +122,8 @@ INSTANTIATE_TEST_SUITE_P(
                   "min_inliers", "-1"},
         BadOption{"max_anisotropy", [](EngineOptions* o) { o->reasoning.sanity.max_anisotropy = 0.5; },
                   "max_anisotropy", "0.5"},
+        BadOption{"ransac_stop_confidence", [](EngineOptions* o) { o->ransac.stop_confidence = 1.0; },
+                  "stop_confidence", "1"},
         BadOption{"matcher", [](EngineOptions* o) { o->matcher = "brute"; }, "matcher", "brute"},
         BadOption{"min_inside", [](EngineOptions* o) { o->reasoning.sanity.min_inside_fraction = 1.5; },
                   "min_inside_fraction", "1.5"}),
