@@ -7,7 +7,17 @@ namespace {
 
 template <typename Vec>
 auto FindId(Vec& objects, int64_t id) {
-  return std::find_if(objects.begin(), objects.end(), [id](const auto& e) { return e.first == id; });
+  return std::find_if(objects.begin(), objects.end(), [id](const auto& e) { return e.id == id; });
+}
+
+// The stored object with its newer last-seen fields applied.
+template <typename EntryT>
+StatusOr<Object> Materialise(const EntryT& e) {
+  StatusOr<Object> o = DeserializeObject(e.bytes);
+  if (!o.ok()) return o.status();
+  if (e.last_seen) o->last_seen = e.last_seen;
+  if (e.world) o->world = e.world;
+  return o;
 }
 
 }  // namespace
@@ -15,8 +25,8 @@ auto FindId(Vec& objects, int64_t id) {
 StatusOr<std::vector<Object>> MemoryObjectStore::LoadAll() {
   std::lock_guard<std::mutex> lock(mutex_);
   std::vector<Object> out;
-  for (const auto& [id, bytes] : objects_) {
-    StatusOr<Object> o = DeserializeObject(bytes);
+  for (const auto& e : objects_) {
+    StatusOr<Object> o = Materialise(e);
     if (!o.ok()) return o.status();
     out.push_back(std::move(*o));
   }
@@ -29,7 +39,10 @@ Status MemoryObjectStore::InsertObject(const Object& object) {
   if (FindId(objects_, object.id) != objects_.end()) {
     return AlreadyExists("object id " + std::to_string(object.id) + " already stored");
   }
-  objects_.emplace_back(object.id, SerializeObject(object));
+  Entry e;
+  e.id = object.id;
+  e.bytes = SerializeObject(object);
+  objects_.push_back(std::move(e));
   next_object_id_ = std::max(next_object_id_, object.id + 1);
   return Status::Ok();
 }
@@ -40,10 +53,12 @@ template <typename Vec, typename Fn>
 Status Modify(Vec& objects, int64_t id, Fn fn) {
   auto it = FindId(objects, id);
   if (it == objects.end()) return NotFound("object " + std::to_string(id) + " is not stored");
-  StatusOr<Object> o = DeserializeObject(it->second);
+  StatusOr<Object> o = Materialise(*it);
   if (!o.ok()) return o.status();
   REACQ_RETURN_IF_ERROR(fn(*o));
-  it->second = SerializeObject(*o);
+  it->bytes = SerializeObject(*o);
+  it->last_seen.reset();  // now in the bytes
+  it->world.reset();
   return Status::Ok();
 }
 
@@ -128,11 +143,13 @@ Status ObjectStore::UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updat
 Status MemoryObjectStore::UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
                                          const std::optional<WorldEstimate>& world) {
   std::lock_guard<std::mutex> lock(mutex_);
-  return Modify(objects_, object_id, [&](Object& o) {
-    o.last_seen = last_seen;
-    if (world) o.world = world;
-    return Status::Ok();
-  });
+  auto it = FindId(objects_, object_id);
+  if (it == objects_.end()) {
+    return NotFound("object " + std::to_string(object_id) + " is not stored");
+  }
+  it->last_seen = last_seen;
+  if (world) it->world = world;
+  return Status::Ok();
 }
 
 }  // namespace reacq

@@ -74,7 +74,16 @@ class MemoryObjectStore : public ObjectStore {
  private:
   std::mutex mutex_;
   int64_t next_object_id_ = 1;                            // ids below were handed out
-  std::vector<std::pair<int64_t, std::string>> objects_;  // id -> serialised object
+  // An object as stored: serialised, except where it was last seen, which changes on every
+  // detection and is kept beside it (re-serialising every view for it cost a frame with 35
+  // objects in view of 10 views each about 4% of its Detect time).
+  struct Entry {
+    int64_t id = 0;
+    std::string bytes;
+    std::optional<LastSeen> last_seen;     // newer than the one in `bytes` when set
+    std::optional<WorldEstimate> world;    // likewise
+  };
+  std::vector<Entry> objects_;
 };
 
 }  // namespace reacq
