@@ -343,9 +343,10 @@ bool CpuHasAvx512f() {
 // ScoreHomography's loop for an ideal frame camera and no mask, eight correspondences at a time,
 // with the same IEEE operations in the same order per correspondence (fp-contract off: GCC would
 // otherwise fuse the multiply-adds, which AVX-512 machines have and the scalar build does not) and
-// the errors summed in index order: the same Score bit for bit (homography_test). The early stop is checked every eight correspondences; once the bound fails it
-// fails for good (inliers + remaining never grows), so a stopped score is still below the best.
-// GCC 12's 512-bit intrinsics trip -Wmaybe-uninitialized on their own internals.
+// the errors summed in index order: the same Score bit for bit (homography_test). The early stop
+// is checked every eight correspondences; once the bound fails it fails for good (inliers +
+// remaining never grows), so a stopped score is still below the best. (GCC 12's 512-bit
+// intrinsics trip -Wmaybe-uninitialized on their own internals.)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
 __attribute__((target("avx512f"), optimize("fp-contract=off"))) Score ScoreIdealAvx512(
