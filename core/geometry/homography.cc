@@ -341,6 +341,7 @@ bool CpuHasAvx512f() {
 }
 
 // ScoreHomography's loop for an ideal frame camera and no mask, eight correspondences at a time,
+// into `score`; returns where the scalar loop goes on (the last n % 8, or where it stopped),
 // with the same IEEE operations in the same order per correspondence (fp-contract off: GCC would
 // otherwise fuse the multiply-adds, which AVX-512 machines have and the scalar build does not) and
 // the errors summed in index order: the same Score bit for bit (homography_test). The early stop
@@ -349,10 +350,10 @@ bool CpuHasAvx512f() {
 // intrinsics trip -Wmaybe-uninitialized on their own internals.)
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-__attribute__((target("avx512f"), optimize("fp-contract=off"))) Score ScoreIdealAvx512(
+__attribute__((target("avx512f"), optimize("fp-contract=off"))) size_t ScoreIdealAvx512(
     const double hv[9], const std::vector<cv::Point2d>& view_points,
-    const std::vector<cv::Point2d>& frame_points, double t2, int must_reach) {
-  Score s;
+    const std::vector<cv::Point2d>& frame_points, double t2, int must_reach, Score* score) {
+  Score& s = *score;
   const size_t n = view_points.size();
   const double* vp = reinterpret_cast<const double*>(view_points.data());
   const double* fp = reinterpret_cast<const double*>(frame_points.data());
@@ -367,7 +368,7 @@ __attribute__((target("avx512f"), optimize("fp-contract=off"))) Score ScoreIdeal
   size_t i = 0;
   alignas(64) double err[8];
   for (; i + 8 <= n; i += 8) {
-    if (s.inliers + static_cast<int>(n - i) < must_reach) return s;
+    if (s.inliers + static_cast<int>(n - i) < must_reach) return i;
     const __m512d va = _mm512_loadu_pd(vp + 2 * i), vb = _mm512_loadu_pd(vp + 2 * i + 8);
     const __m512d fa = _mm512_loadu_pd(fp + 2 * i), fb = _mm512_loadu_pd(fp + 2 * i + 8);
     const __m512d x = _mm512_permutex2var_pd(va, even, vb);
@@ -392,22 +393,7 @@ __attribute__((target("avx512f"), optimize("fp-contract=off"))) Score ScoreIdeal
       }
     }
   }
-  for (; i < n; ++i) {
-    if (s.inliers + static_cast<int>(n - i) < must_reach) break;
-    const cv::Point2d& p = view_points[i];
-    const double w = hv[6] * p.x + hv[7] * p.y + hv[8];
-    if (w <= 1e-12) continue;
-    const double qx = (hv[0] * p.x + hv[1] * p.y + hv[2]) / w;
-    const double qy = (hv[3] * p.x + hv[4] * p.y + hv[5]) / w;
-    const double dx = qx - frame_points[i].x;
-    const double dy = qy - frame_points[i].y;
-    const double d2 = dx * dx + dy * dy;
-    if (d2 <= t2) {
-      ++s.inliers;
-      s.error += std::sqrt(d2);
-    }
-  }
-  return s;
+  return i;  // the last n % 8, if any, are the scalar loop's
 }
 #pragma GCC diagnostic pop
 #endif
@@ -425,15 +411,16 @@ Score ScoreHomography(const Homography& h, const std::vector<cv::Point2d>& view_
   // H unrolled into nine scalars: the scoring loop is the hot path of RANSAC.
   const double h00 = h(0, 0), h01 = h(0, 1), h02 = h(0, 2), h10 = h(1, 0), h11 = h(1, 1),
                h12 = h(1, 2), h20 = h(2, 0), h21 = h(2, 1), h22 = h(2, 2);
+  size_t start = 0;  // correspondences already scored by the vector loop
 #if defined(REACQ_HAVE_AVX512_SCORING)
   if (!distort && !mask && CpuHasAvx512f() &&
       vector_scoring_allowed.load(std::memory_order_relaxed)) {
     const double hv[9] = {h00, h01, h02, h10, h11, h12, h20, h21, h22};
-    return ScoreIdealAvx512(hv, view_points, frame_points, t2, must_reach);
+    start = ScoreIdealAvx512(hv, view_points, frame_points, t2, must_reach, &s);
   }
 #endif
   if (mask) mask->assign(n, 0);
-  for (size_t i = 0; i < n; ++i) {
+  for (size_t i = start; i < n; ++i) {
     if (s.inliers + static_cast<int>(n - i) < must_reach) break;
     const cv::Point2d& p = view_points[i];
     const double w = h20 * p.x + h21 * p.y + h22;
