@@ -316,6 +316,11 @@ const std::vector<Entry>& Table() {
                 "index: shortlisted views are matched again by the exact rule (every frame "
                 "feature)",
                 &EngineOptions::index, &IndexOptions::rematch),
+      BoolEntry("index_rematch_followed",
+                "index: every view of an object followed on the frame's camera (a track, or a "
+                "verified detection within track_max_gap_s) is matched by the exact rule first, "
+                "within the budget",
+                &EngineOptions::index, &IndexOptions::rematch_followed),
       IntEntry("index_shortlist_min_matches",
                "index: index correspondences that shortlist a view for the exact rule",
                &EngineOptions::index, &IndexOptions::shortlist_min_matches),

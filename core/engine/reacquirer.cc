@@ -507,8 +507,18 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
 
     // 2a. Global matching: one pass over the shared index gives every view's correspondences;
     // RANSAC runs only on views with enough of them, in parallel, each with the same seed.
-    std::vector<ViewMatches> candidates =
-        index_->Match(features.descriptors, options_.matching, options_.min_correspondences);
+    // The objects followed on this camera have every view matched by the exact rule first
+    // (IndexOptions::rematch_followed).
+    std::vector<int64_t> followed_ids;
+    if (ct) {
+      for (const auto& [id, t] : ct->tracks) followed_ids.push_back(id);
+      for (const auto& [id, f] : ct->followed) {
+        const double age_s = (frame.timestamp_ns - f.ns) * 1e-9;
+        if (age_s >= 0 && age_s <= topt.max_gap_s) followed_ids.push_back(id);
+      }
+    }
+    std::vector<ViewMatches> candidates = index_->Match(
+        features.descriptors, options_.matching, options_.min_correspondences, followed_ids);
     std::vector<std::optional<ViewHypothesis>> results(candidates.size());
     cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& r) {
       for (int ci = r.start; ci < r.end; ++ci) {

@@ -437,8 +437,8 @@ struct Found {
 }  // namespace
 
 std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
-                                                const MatchOptions& options,
-                                                int min_matches) const {
+                                                const MatchOptions& options, int min_matches,
+                                                const std::vector<int64_t>& first) const {
   std::vector<ViewMatches> out;
   if (frame_u8.rows == 0) return out;
   if (options_.exhaustive || !trained()) {
@@ -558,7 +558,9 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
       }
       i = j;
     }
-    if (options_.rematch) out = Rematch(std::move(out), out_slots, frame_u8, options, min_matches);
+    if (options_.rematch) {
+      out = Rematch(std::move(out), std::move(out_slots), frame_u8, options, min_matches, first);
+    }
   }
   std::sort(out.begin(), out.end(), [](const ViewMatches& a, const ViewMatches& b) {
     return a.object_id != b.object_id ? a.object_id < b.object_id : a.view_id < b.view_id;
@@ -567,14 +569,39 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
 }
 
 std::vector<ViewMatches> DescriptorIndex::Rematch(std::vector<ViewMatches> shortlist,
-                                                  const std::vector<const Slot*>& slots,
+                                                  std::vector<const Slot*> slots,
                                                   const cv::Mat& frame_u8,
-                                                  const MatchOptions& options,
-                                                  int min_matches) const {
-  // The views whose features found the largest share of index correspondences first (a share,
-  // as the confidence is: a large view collects more chance matches than a small one, and the
-  // index's ratio test, blind to the frame features outside a leaf, lets many through); ties by
-  // (object, view) so that the cut does not depend on the order of the leaves.
+                                                  const MatchOptions& options, int min_matches,
+                                                  const std::vector<int64_t>& first) const {
+  // The views of the objects named first (every live one: a view the index did not shortlist
+  // joins with no correspondences of its own), then the views whose features found the largest
+  // share of index correspondences (a share, as the confidence is: a large view collects more
+  // chance matches than a small one, and the index's ratio test, blind to the frame features
+  // outside a leaf, lets many through); ties by (object, view) so that the cut does not depend on
+  // the order of the leaves.
+  std::vector<char> is_first(shortlist.size(), 0);
+  if (options_.rematch_followed && !first.empty()) {
+    std::vector<int64_t> ids(first);
+    std::sort(ids.begin(), ids.end());
+    auto named = [&](int64_t id) { return std::binary_search(ids.begin(), ids.end(), id); };
+    std::vector<const Slot*> listed;
+    for (size_t i = 0; i < shortlist.size(); ++i) {
+      if (named(shortlist[i].object_id)) {
+        is_first[i] = 1;
+        listed.push_back(slots[i]);
+      }
+    }
+    std::sort(listed.begin(), listed.end());
+    for (const auto& s : slots_) {
+      if (!s->alive || !named(s->object_id) ||
+          std::binary_search(listed.begin(), listed.end(), s.get())) {
+        continue;
+      }
+      shortlist.push_back({s->object_id, s->view_id, {}});
+      slots.push_back(s.get());
+      is_first.push_back(1);
+    }
+  }
   std::vector<size_t> order(shortlist.size());
   std::vector<double> score(shortlist.size());
   for (size_t i = 0; i < shortlist.size(); ++i) {
@@ -583,6 +610,7 @@ std::vector<ViewMatches> DescriptorIndex::Rematch(std::vector<ViewMatches> short
   }
   std::iota(order.begin(), order.end(), size_t{0});
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    if (is_first[a] != is_first[b]) return is_first[a] > is_first[b];
     if (score[a] != score[b]) return score[a] > score[b];
     const ViewMatches& x = shortlist[a];
     const ViewMatches& y = shortlist[b];

@@ -49,6 +49,11 @@ struct IndexOptions {
   // `rematch_budget_pairs`; so a kept view gets exactly the correspondences it would get alone.
   // Views past the budget keep the index's own correspondences (and need min_matches of them).
   bool rematch = true;
+  // Views of the objects the caller names first (Match's `first`: the engine names the objects
+  // followed on the frame's camera, a track or a verified detection within track_max_gap_s) are
+  // matched by the exact rule before the ranked shortlist, every view of them, within the same
+  // budget: a weak true view of an object seen a moment ago is not ranked out by a crowd.
+  bool rematch_followed = true;
   int shortlist_min_matches = 1;
   int64_t rematch_budget_pairs = 10000000;
   int training_sample = 50000;   // descriptors sampled to train the tree
@@ -80,8 +85,9 @@ class DescriptorIndex {
   // Correspondences of every view with at least `min_matches` of them, ordered by (object, view).
   // `frame_u8` are the frame's 8-bit descriptors. Safe to call from several threads at once (not
   // concurrently with Add/Remove, which the engine serialises).
+  // `first`: object ids (any order) whose views are rematched first (IndexOptions::rematch_followed).
   std::vector<ViewMatches> Match(const cv::Mat& frame_u8, const MatchOptions& options,
-                                 int min_matches) const;
+                                 int min_matches, const std::vector<int64_t>& first = {}) const;
 
   size_t num_views() const { return slots_.size() - free_slots_; }
   size_t num_descriptors() const { return num_descriptors_; }
@@ -110,10 +116,11 @@ class DescriptorIndex {
   void NearestLeaves(const float* unit_descriptor, int count, std::vector<int>* leaves) const;
   int NearestLeaf(const float* unit_descriptor) const;
   // The exact rule on a shortlist of views (see IndexOptions::rematch); `slots[i]` is the slot of
-  // `shortlist[i]`.
+  // `shortlist[i]`; the live views of the objects in `first` go first, shortlisted or not.
   std::vector<ViewMatches> Rematch(std::vector<ViewMatches> shortlist,
-                                   const std::vector<const Slot*>& slots, const cv::Mat& frame_u8,
-                                   const MatchOptions& options, int min_matches) const;
+                                   std::vector<const Slot*> slots, const cv::Mat& frame_u8,
+                                   const MatchOptions& options, int min_matches,
+                                   const std::vector<int64_t>& first) const;
   std::vector<ViewMatches> MatchExhaustiveAll(const cv::Mat& frame_u8, const MatchOptions& options,
                                               int min_matches) const;
 

@@ -213,6 +213,49 @@ TEST(DescriptorIndexTest, PastTheRematchBudgetViewsKeepTheIndexCorrespondences) 
   EXPECT_EQ(z.at({1, 1}).size(), want.at({1, 1}).size());
 }
 
+TEST(DescriptorIndexTest, ViewsOfObjectsNamedFirstAreRematchedFirst) {
+  // Two objects with the same true view, and a budget for one view's exact work: the tie goes to
+  // the lower id (object 1) unless the caller names object 50 first (the engine names the objects
+  // followed on the frame's camera), and then object 50 gets the rule's correspondences and
+  // object 1 keeps the index's own, which differ.
+  const Database& db = TestDatabase();
+  IndexOptions one = Trained();
+  one.rematch_budget_pairs =
+      static_cast<int64_t>(db.views[0].descriptors.rows) * db.frame.descriptors.rows;
+  IndexOptions off = one;
+  off.rematch_followed = false;
+  DescriptorIndex index(one), ignoring(off);
+  for (DescriptorIndex* x : {&index, &ignoring}) {
+    x->AddView(1, 1, db.views[0].descriptors);
+    x->AddView(50, 1, db.views[0].descriptors);
+    for (size_t k = 1; k < db.views.size(); ++k) {
+      x->AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+    }
+    ASSERT_TRUE(x->trained());
+  }
+  IndexOptions reference;
+  reference.exhaustive = true;
+  DescriptorIndex exhaustive(reference);
+  exhaustive.AddView(1, 1, db.views[0].descriptors);
+  const size_t exact = ByView(exhaustive.Match(db.frame.descriptors, Rule(), 4)).at({1, 1}).size();
+
+  const auto plain = ByView(index.Match(db.frame.descriptors, Rule(), 4));
+  ASSERT_TRUE(plain.count({1, 1}) && plain.count({50, 1}));
+  EXPECT_EQ(plain.at({1, 1}).size(), exact);
+  const size_t approximate = plain.at({50, 1}).size();
+  ASSERT_NE(approximate, exact);  // else the test shows nothing
+
+  const auto named = ByView(index.Match(db.frame.descriptors, Rule(), 4, {50}));
+  ASSERT_TRUE(named.count({1, 1}) && named.count({50, 1}));
+  EXPECT_EQ(named.at({50, 1}).size(), exact);
+  EXPECT_EQ(named.at({1, 1}).size(), approximate);
+  // An unknown id named first changes nothing; with the option off the names are ignored.
+  EXPECT_EQ(ByView(index.Match(db.frame.descriptors, Rule(), 4, {777})).at({1, 1}).size(), exact);
+  const auto ignored = ByView(ignoring.Match(db.frame.descriptors, Rule(), 4, {50}));
+  EXPECT_EQ(ignored.at({1, 1}).size(), exact);
+  EXPECT_EQ(ignored.at({50, 1}).size(), approximate);
+}
+
 TEST(DescriptorIndexTest, SmallDatabasesAreSearchedExhaustively) {
   const Database& db = TestDatabase();
   IndexOptions o;
