@@ -299,28 +299,54 @@ class SplitMix64 {
   uint64_t state_;
 };
 
-bool Collinear(const cv::Point2d& a, const cv::Point2d& b, const cv::Point2d& c) {
-  const double cross = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
-  const double scale = std::max({std::abs(b.x - a.x), std::abs(b.y - a.y), std::abs(c.x - a.x),
-                                 std::abs(c.y - a.y), 1e-9});
-  return std::abs(cross) < 1e-3 * scale * scale;
+// A sample's four triangles (0,1,2), (0,1,3), (0,2,3), (1,2,3) and their cross products.
+constexpr int kTriangle[4][3] = {{0, 1, 2}, {0, 1, 3}, {0, 2, 3}, {1, 2, 3}};
+
+struct SampleTriangles {
+  double cross[4];
+};
+
+SampleTriangles Triangles(const cv::Point2d* p[4]) {
+  SampleTriangles t;
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d& a = *p[kTriangle[k][0]];
+    const cv::Point2d& b = *p[kTriangle[k][1]];
+    const cv::Point2d& c = *p[kTriangle[k][2]];
+    t.cross[k] = (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x);
+  }
+  return t;
 }
 
-bool DegenerateSample(const cv::Point2d* p[4]) {
-  return Collinear(*p[0], *p[1], *p[2]) || Collinear(*p[0], *p[1], *p[3]) ||
-         Collinear(*p[0], *p[2], *p[3]) || Collinear(*p[1], *p[2], *p[3]);
+// Three points are collinear when their triangle's cross product is below a thousandth of the
+// square of the largest coordinate difference it is built from.
+bool Degenerate(const cv::Point2d* p[4], const SampleTriangles& t) {
+  for (int k = 0; k < 4; ++k) {
+    const cv::Point2d& a = *p[kTriangle[k][0]];
+    const cv::Point2d& b = *p[kTriangle[k][1]];
+    const cv::Point2d& c = *p[kTriangle[k][2]];
+    const double scale = std::max({std::abs(b.x - a.x), std::abs(b.y - a.y), std::abs(c.x - a.x),
+                                   std::abs(c.y - a.y), 1e-9});
+    if (std::abs(t.cross[k]) < 1e-3 * scale * scale) return true;
+  }
+  return false;
 }
 
 // The oriented quadrilaterals of a valid sample keep their turn directions under a
 // homography that does not fold the plane (a cheap rejection of impossible samples).
-bool SameOrientation(const cv::Point2d* a[4], const cv::Point2d* b[4]) {
-  auto sign = [](const cv::Point2d& o, const cv::Point2d& p, const cv::Point2d& q) {
-    return ((p.x - o.x) * (q.y - o.y) - (p.y - o.y) * (q.x - o.x)) > 0;
-  };
-  return sign(*a[0], *a[1], *a[2]) == sign(*b[0], *b[1], *b[2]) &&
-         sign(*a[0], *a[1], *a[3]) == sign(*b[0], *b[1], *b[3]) &&
-         sign(*a[0], *a[2], *a[3]) == sign(*b[0], *b[2], *b[3]) &&
-         sign(*a[1], *a[2], *a[3]) == sign(*b[1], *b[2], *b[3]);
+bool SameOrientation(const SampleTriangles& a, const SampleTriangles& b) {
+  for (int k = 0; k < 4; ++k) {
+    if ((a.cross[k] > 0) != (b.cross[k] > 0)) return false;
+  }
+  return true;
+}
+
+// A sample is tried when neither side has three collinear points and both turn the same way.
+// The orientation test goes first: it rejects most samples of chance correspondences (the bulk
+// of the views of a large database), and the outcome is the same in either order.
+bool UsableSample(const cv::Point2d* a[4], const cv::Point2d* b[4]) {
+  const SampleTriangles ta = Triangles(a);
+  const SampleTriangles tb = Triangles(b);
+  return SameOrientation(ta, tb) && !Degenerate(a, ta) && !Degenerate(b, tb);
 }
 
 struct Score {
@@ -500,7 +526,7 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
       a[k] = &view_points[idx[k]];
       b[k] = &frame_points_undistorted[idx[k]];
     }
-    if (DegenerateSample(a) || DegenerateSample(b) || !SameOrientation(a, b)) continue;
+    if (!UsableSample(a, b)) continue;
     const cv::Point2d sample_from[4] = {*a[0], *a[1], *a[2], *a[3]};
     const cv::Point2d sample_to[4] = {*b[0], *b[1], *b[2], *b[3]};
     Homography h;

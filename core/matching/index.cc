@@ -67,10 +67,6 @@ class SplitMix64 {
   uint64_t state_;
 };
 
-inline int DotU8(const uint8_t* a, const uint8_t* b) {
-  return simd::DotU8(a, b, kDescriptorSize);
-}
-
 float InverseNorm(const uint8_t* p) { return InverseNormU8(p); }
 
 std::vector<float> InverseNorms(const cv::Mat& d) {
@@ -488,6 +484,8 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
     constexpr int kChunks = 64;
     std::vector<std::vector<Found>> found(kChunks);
     cv::parallel_for_(cv::Range(0, kChunks), [&](const cv::Range& r) {
+      std::vector<int16_t> bucket_rows;  // the bucket's frame rows, widened
+      std::vector<int32_t> dots;         // leaf row i's dot with bucket row b at i * nb + b
       for (int c = r.start; c < r.end; ++c) {
         const size_t l0 = num_leaves * c / kChunks;
         const size_t l1 = num_leaves * (c + 1) / kChunks;
@@ -495,15 +493,23 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
           const int b0 = start[l], b1 = start[l + 1];
           const Leaf& leaf = leaves_[l];
           if (b0 == b1 || leaf.size() == 0) continue;
+          const int nb = b1 - b0;
+          bucket_rows.resize(static_cast<size_t>(nb) * kDescriptorSize);
+          for (int b = 0; b < nb; ++b) {
+            const uint8_t* p = frame_u8.ptr<uint8_t>(bucket[b0 + b]);
+            std::copy(p, p + kDescriptorSize, bucket_rows.begin() + b * kDescriptorSize);
+          }
+          dots.resize(leaf.size() * nb);
+          DotsU8(leaf.descriptors.data(), static_cast<int>(leaf.size()), bucket_rows.data(), nb,
+                 dots.data());
           for (size_t i = 0; i < leaf.size(); ++i) {
-            const uint8_t* v = &leaf.descriptors[i * kDescriptorSize];
             const float vin = leaf.inv_norm[i];
+            const int32_t* d = dots.data() + i * nb;
             float s1 = -2.f, s2 = -2.f;
             int best = -1;
             for (int b = b0; b < b1; ++b) {
               const int f = bucket[b];
-              const float sim =
-                  static_cast<float>(DotU8(frame_u8.ptr<uint8_t>(f), v)) * frame_inv[f] * vin;
+              const float sim = static_cast<float>(d[b - b0]) * frame_inv[f] * vin;
               if (sim > s1) {
                 s2 = s1;
                 s1 = sim;

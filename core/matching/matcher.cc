@@ -135,9 +135,11 @@ __attribute__((target("avx2"))) void DotsAvx2(const int16_t* v, const int16_t* f
 // The same with AVX-512 VNNI (a fused 16-bit multiply-add into 32 bits): the four view rows stay
 // in sixteen registers, a frame row is four loads and sixteen fused multiply-adds, and the four
 // sums are reduced together by a transpose.
+// Row q's dot with frame row f goes to out[4 * f + q] (`by_row` false) or out[q * n + f].
 __attribute__((target("avx512f,avx512bw,avx512vnni"))) void Dots4Vnni(const int16_t* v,
                                                                         const int16_t* frame,
-                                                                        int n, int32_t* out) {
+                                                                        int n, int32_t* out,
+                                                                        bool by_row = false) {
   __m512i a[4][4];
   for (int r = 0; r < 4; ++r) {
     for (int k = 0; k < 4; ++k) a[r][k] = _mm512_loadu_si512(v + r * kDims + 32 * k);
@@ -159,7 +161,14 @@ __attribute__((target("avx512f,avx512bw,avx512vnni"))) void Dots4Vnni(const int1
                                        _mm512_unpackhi_epi64(s01, s23));
     const __m256i h = _mm256_add_epi32(_mm512_castsi512_si256(q), _mm512_extracti64x4_epi64(q, 1));
     const __m128i sum = _mm_add_epi32(_mm256_castsi256_si128(h), _mm256_extracti128_si256(h, 1));
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 4 * static_cast<size_t>(f)), sum);
+    if (!by_row) {
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 4 * static_cast<size_t>(f)), sum);
+    } else {
+      out[f] = _mm_cvtsi128_si32(sum);
+      out[n + f] = _mm_extract_epi32(sum, 1);
+      out[2 * n + f] = _mm_extract_epi32(sum, 2);
+      out[3 * n + f] = _mm_extract_epi32(sum, 3);
+    }
   }
 }
 
@@ -208,6 +217,36 @@ bool ForceU8KernelForTesting(U8Kernel kernel) {
 #endif
   if (has) forced_kernel.store(static_cast<int>(kernel), std::memory_order_relaxed);
   return has;
+}
+
+void DotsU8(const uint8_t* view_rows, int m, const int16_t* frame_rows, int n, int32_t* out) {
+  if (m <= 0 || n <= 0) return;
+  const U8Kernel kernel = ChosenKernel();
+  int16_t v[4 * kDims];
+  int r = 0;
+#if defined(REACQ_HAVE_AVX2_KERNEL)
+  if (kernel == U8Kernel::kVnni) {
+    for (; r + 4 <= m; r += 4) {
+      const uint8_t* p = view_rows + static_cast<size_t>(r) * kDims;
+      std::copy(p, p + 4 * kDims, v);
+      Dots4Vnni(v, frame_rows, n, out + static_cast<size_t>(r) * n, /*by_row=*/true);
+    }
+  }
+#endif
+  for (; r < m; ++r) {
+    const uint8_t* p = view_rows + static_cast<size_t>(r) * kDims;
+    std::copy(p, p + kDims, v);
+    int32_t* o = out + static_cast<size_t>(r) * n;
+#if defined(REACQ_HAVE_AVX2_KERNEL)
+    if (kernel != U8Kernel::kGeneric) {
+      DotsAvx2(v, frame_rows, n, o);
+    } else {
+      DotsGeneric(v, frame_rows, n, o);
+    }
+#else
+    DotsGeneric(v, frame_rows, n, o);
+#endif
+  }
 }
 
 float InverseNormU8(const uint8_t* p) {

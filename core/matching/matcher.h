@@ -58,6 +58,11 @@ class ExactFrame {
 std::vector<Correspondence> MatchExhaustiveU8(const cv::Mat& view_u8, const ExactFrame& frame,
                                               const MatchOptions& options);
 
+// Exact dot products of `m` 8-bit rows (m x 128 bytes, contiguous) with `n` rows widened to 16
+// bits (n x 128, contiguous): row r's with frame row j at out[r * n + j], by the kernel
+// MatchExhaustiveU8 runs (the index's leaf scan uses it).
+void DotsU8(const uint8_t* view_rows, int m, const int16_t* frame_rows, int n, int32_t* out);
+
 // The integer kernels behind MatchExhaustiveU8, all exact: AVX-512 VNNI (four view rows at a
 // time), AVX2, and a plain loop. The best one the CPU has is chosen at run time.
 enum class U8Kernel { kBest, kVnni, kAvx2, kGeneric };

@@ -209,6 +209,43 @@ TEST(MatchExhaustiveU8Test, SameCorrespondencesAsTheFloatRuleOnRealSift) {
   EXPECT_TRUE(MatchExhaustiveU8(view_u8, ExactFrame(cv::Mat(0, kDescriptorSize, CV_8U)), {}).empty());
 }
 
+TEST(DotsU8Test, EveryKernelGivesThePlainIntegerDotProducts) {
+  // The index's leaf scan: m 8-bit rows against n widened rows, row-major out. Values up to 255
+  // (the extremes of the 16-bit products), row counts that leave 0-3 rows past the VNNI groups.
+  cv::RNG rng(11);
+  cv::Mat view(13, kDescriptorSize, CV_8U), frame(9, kDescriptorSize, CV_8U);
+  rng.fill(view, cv::RNG::UNIFORM, 0, 256);
+  rng.fill(frame, cv::RNG::UNIFORM, 0, 256);
+  view.row(2).setTo(255);
+  frame.row(4).setTo(255);
+  std::vector<int16_t> widened(frame.total());
+  std::copy(frame.data, frame.data + frame.total(), widened.begin());
+  int kernels_run = 0;
+  for (const U8Kernel kernel : {U8Kernel::kVnni, U8Kernel::kAvx2, U8Kernel::kGeneric}) {
+    if (!ForceU8KernelForTesting(kernel)) continue;
+    ++kernels_run;
+    for (const int m : {1, 3, 4, 5, 8, 13}) {
+      for (const int n : {1, 2, 9}) {
+        std::vector<int32_t> out(static_cast<size_t>(m) * n, -1);
+        DotsU8(view.data, m, widened.data(), n, out.data());
+        for (int r = 0; r < m; ++r) {
+          for (int j = 0; j < n; ++j) {
+            int32_t want = 0;
+            for (int k = 0; k < kDescriptorSize; ++k) {
+              want += static_cast<int32_t>(view.at<uint8_t>(r, k)) * frame.at<uint8_t>(j, k);
+            }
+            ASSERT_EQ(out[static_cast<size_t>(r) * n + j], want)
+                << "kernel " << static_cast<int>(kernel) << ", m " << m << ", n " << n << ", row "
+                << r << ", frame row " << j;
+          }
+        }
+      }
+    }
+  }
+  ForceU8KernelForTesting(U8Kernel::kBest);
+  EXPECT_GE(kernels_run, 1);
+}
+
 TEST(MatchOptionsTest, CheckNamesTheFieldAndTheValue) {
   EXPECT_OK(MatchOptions().Check());
   MatchOptions o;
