@@ -22,6 +22,12 @@ namespace reacq {
 struct Reacquirer::Entry {
   Object object;
   int64_t last_view_counter = 0;    // detect_counter_ when a view was last added
+  // The camera whose frame gave the last view, and its frame count then: when that camera sees
+  // the object again, the frame gap counts its frames only (other cameras' traffic is no sign
+  // that this one moved); seen by another camera, or after a view from another server (none),
+  // every frame counts.
+  std::optional<std::string> last_view_camera;
+  int64_t last_view_camera_frames = 0;
 };
 
 // The short-term tracks of one camera's objects.
@@ -262,7 +268,7 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
     o.next_view_id = view.id + 1;
     index_->AddView(o.id, view.id, view.descriptors);
     o.views.push_back(std::move(view));
-    existing->last_view_counter = detect_counter_;
+    MarkViewAdded(existing, frame.camera_id);
     result.object_id = o.id;
     result.view_id = o.views.back().id;
     result.num_views = static_cast<int>(o.views.size());
@@ -299,7 +305,7 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
   if (store_) REACQ_RETURN_IF_ERROR(store_->InsertObject(o));
   next_object_id_ = std::max(next_object_id_, o.id + 1);
   index_->AddView(o.id, o.views[0].id, o.views[0].descriptors);
-  entry->last_view_counter = detect_counter_;
+  MarkViewAdded(entry.get(), frame.camera_id);
   result.object_id = o.id;
   result.view_id = o.views[0].id;
   result.num_views = 1;
@@ -315,6 +321,21 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
   lock.unlock();
   SeedTeachTrack(frame, camera, result.object_id, teach_gesture, trackable_only);
   return result;
+}
+
+void Reacquirer::MarkViewAdded(Entry* entry, const std::string& camera_id) {
+  entry->last_view_counter = detect_counter_;
+  entry->last_view_camera = camera_id;
+  const auto it = camera_frames_.find(camera_id);
+  entry->last_view_camera_frames = it == camera_frames_.end() ? 0 : it->second;
+}
+
+int64_t Reacquirer::FramesSinceLastView(const Entry& entry, const std::string& camera_id) const {
+  if (entry.last_view_camera && camera_id == *entry.last_view_camera) {
+    const auto it = camera_frames_.find(camera_id);
+    return (it == camera_frames_.end() ? 0 : it->second) - entry.last_view_camera_frames;
+  }
+  return detect_counter_ - entry.last_view_counter;
 }
 
 Reacquirer::CameraTracks* Reacquirer::TracksFor(const std::string& camera_id) {
@@ -774,6 +795,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   // are reported only: they neither update last-seen nor add views.
   std::unique_lock lock(mutex_);
   ++detect_counter_;
+  ++camera_frames_[frame.camera_id];
   // The frame's last-seen records are written together (one commit) after the loop.
   std::vector<LastSeenUpdate> last_seen_updates;
   for (const Detection& d : detections) {
@@ -846,7 +868,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     }
     const AugmentationDecision decision =
         DecideAugmentation(o, matching, *best, frame.robot_pose,
-                           detect_counter_ - entry.last_view_counter, guards);
+                           FramesSinceLastView(entry, frame.camera_id), guards);
     if (!decision.add) {
       spdlog::debug("augment: object {} not augmented: {}", o.id, decision.reason);
       continue;
@@ -898,7 +920,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     spdlog::info("augment: object {} '{}' +view {} ({} keypoints, scale {:.2f} to teach; {})", o.id,
                  o.name, view.id, view.num_keypoints(), view.scale_to_teach, decision.reason);
     o.views.push_back(std::move(view));
-    entry.last_view_counter = detect_counter_;
+    MarkViewAdded(&entry, frame.camera_id);
     result.views_added.push_back(added);
   }
   if (store_ && !last_seen_updates.empty()) {
@@ -1025,7 +1047,7 @@ void Reacquirer::ApplyExternalObject(Object object) {
     }
   }
   auto entry = std::make_unique<Entry>();
-  entry->last_view_counter = detect_counter_;
+  entry->last_view_counter = detect_counter_;  // no camera of this server gave it
   for (const View& v : object.views) index_->AddView(id, v.id, v.descriptors);
   for (const View& v : object.views) object.next_view_id = std::max(object.next_view_id, v.id + 1);
   next_object_id_ = std::max(next_object_id_, id + 1);
@@ -1058,6 +1080,7 @@ Status Reacquirer::ApplyExternalView(int64_t object_id, View view, int64_t repla
   index_->AddView(object_id, view.id, view.descriptors);
   o.views.push_back(std::move(view));
   it->second->last_view_counter = detect_counter_;
+  it->second->last_view_camera.reset();  // no camera of this server gave it
   return Status::Ok();
 }
 

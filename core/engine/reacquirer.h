@@ -139,6 +139,11 @@ class Reacquirer {
   void SeedTeachTrack(const Frame& frame, const CameraCalibration& camera, int64_t object_id,
                       const Polygon& teach_gesture_undistorted, bool trackable_only);
 
+  // The augmentation's frame gap (AugmentationOptions::min_frame_gap): see Entry. mutex_ held
+  // exclusively.
+  void MarkViewAdded(Entry* entry, const std::string& camera_id);
+  int64_t FramesSinceLastView(const Entry& entry, const std::string& camera_id) const;
+
   EngineOptions options_;
   ObjectStore* store_;
   mutable std::shared_mutex mutex_;  // guards everything below
@@ -146,6 +151,7 @@ class Reacquirer {
   std::map<std::string, CameraCalibration> cameras_;
   int64_t next_object_id_ = 1;
   int64_t detect_counter_ = 0;
+  std::map<std::string, int64_t> camera_frames_;  // Detect calls per camera
   std::unique_ptr<DescriptorIndex> index_;  // over every view of every object
   // Short-term tracks per camera. Lock order: a camera's tracks, then mutex_.
   std::mutex tracks_mutex_;  // guards the map, not the cameras' tracks

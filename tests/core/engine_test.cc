@@ -680,6 +680,49 @@ std::vector<int64_t> ViewIds(const Object& o) {
   return ids;
 }
 
+// Issue 11: the frame gap before a new view (min_frame_gap, pose unknown) counted every Detect
+// of the engine, so on a site where other cameras stream, an object seen again by its own camera
+// got a view on its second frame. It now counts the frames of the camera that gave the last view;
+// another camera's frames count all.
+TEST(EngineAugmentationTest, TheFrameGapCountsTheFramesOfTheCameraThatGaveTheLastView) {
+  EngineOptions options = EngineOptions::Defaults();
+  options.track.enabled = false;  // each frame a reacquisition: the gap alone decides
+  ASSERT_EQ(options.augmentation.min_frame_gap, 5);
+  auto engine = NewEngine(options);
+  Frame teach = MakeFrame(Teach().image, 1);
+  teach.camera_id = "dock";
+  ASSERT_OK(engine->Teach(teach, Teach().gesture_teach, "tire pallet"));
+  const cv::Mat empty = testing::MakeFlatImage(640, 480);
+  for (int i = 0; i < 10; ++i) {  // another camera's traffic
+    Frame f = MakeFrame(empty, 2 + i);
+    f.camera_id = "aisle";
+    ASSERT_OK(engine->Detect(f));
+  }
+  const testing::Scene near = testing::MakeScene(Texture(), Gesture(), ObjectAt(1.6, 0));
+  int first_view_at = -1;  // the dock camera's frame (1-based since the teach) with a new view
+  for (int i = 1; i <= 8 && first_view_at < 0; ++i) {
+    Frame f = MakeFrame(near.image, 100 + i);
+    f.camera_id = "dock";
+    StatusOr<DetectResult> r = engine->Detect(f);
+    ASSERT_OK(r);
+    ASSERT_EQ(r->detections.size(), 1u) << "frame " << i;
+    if (!r->views_added.empty()) first_view_at = i;
+  }
+  EXPECT_EQ(first_view_at, 5);  // 1 with the engine-wide count (11 frames since the teach)
+  // Seen by the other camera right after that view: every frame since it counts (the engine's
+  // count, as before), so the gap holds there too and passes on the fifth.
+  const testing::Scene nearer = testing::MakeScene(Texture(), Gesture(), ObjectAt(2.6, 0));
+  int aisle_view_at = -1;
+  for (int i = 1; i <= 8 && aisle_view_at < 0; ++i) {
+    Frame f = MakeFrame(nearer.image, 200 + i);
+    f.camera_id = "aisle";
+    StatusOr<DetectResult> r = engine->Detect(f);
+    ASSERT_OK(r);
+    if (!r->views_added.empty()) aisle_view_at = i;
+  }
+  EXPECT_EQ(aisle_view_at, 5);
+}
+
 // Issue 12: a replacement was InsertView then DeleteView; a failed DeleteView was only logged,
 // leaving max_views + 1 views on disk and memory diverged from it.
 TEST(EngineStoreTest, AFailedViewReplacementLeavesMemoryAndStoreAlike) {
