@@ -14,6 +14,7 @@ reacq_test(reasoning_test SOURCES reasoning_test.cc DEPS reacq_reasoning reacq_t
 reacq_test(augmentation_test SOURCES augmentation_test.cc
   DEPS reacq_augmentation reacq_testlib LABELS unit)
 reacq_test(options_test SOURCES options_test.cc DEPS reacq_engine reacq_testlib LABELS unit)
+target_compile_definitions(options_test PRIVATE REACQ_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 reacq_test(engine_test SOURCES engine_test.cc DEPS reacq_engine reacq_testlib LABELS unit)
 reacq_test(engine_augmentation_test SOURCES engine_augmentation_test.cc
   DEPS reacq_engine reacq_testlib LABELS unit)

@@ -3,6 +3,8 @@
 #include "core/engine/options.h"
 
 #include <cmath>
+#include <fstream>
+#include <regex>
 #include <limits>
 #include <set>
 #include <string>
@@ -236,6 +238,35 @@ TEST(DescribeOptionsTest, GetAfterSetRoundTrips) {
   ASSERT_OK(SetOption(&o, "N", "123"));
   EXPECT_EQ(*GetOption(o, "N"), "123");
   EXPECT_EQ(*GetOption(o, "alpha"), *GetOption(o, "alpha"));
+}
+
+// deploy/reacq-server.conf lists engine options commented out "with its value in the default
+// preset": each such line must name a known option and show its default (an example value shown
+// there was once taken for the default).
+TEST(DeployConfigTest, CommentedEngineOptionsShowTheirDefaults) {
+  std::ifstream in(std::string(REACQ_SOURCE_DIR) + "/deploy/reacq-server.conf");
+  ASSERT_TRUE(in.good());
+  const EngineOptions defaults = EngineOptions::Defaults();
+  const std::regex line_re(R"(^# ([A-Za-z_][A-Za-z0-9_]*) = (\S+)(\s.*)?$)");
+  bool in_engine = false;
+  int checked = 0;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (!line.empty() && line[0] == '[') in_engine = line == "[engine]";
+    std::smatch m;
+    if (!in_engine || !std::regex_match(line, m, line_re)) continue;
+    const std::string name = m[1], value = m[2];
+    SCOPED_TRACE(line);
+    StatusOr<std::string> want = GetOption(defaults, name);
+    ASSERT_OK(want);
+    EngineOptions shown = defaults;
+    ASSERT_OK(SetOption(&shown, name, value));
+    StatusOr<std::string> got = GetOption(shown, name);
+    ASSERT_OK(got);
+    EXPECT_EQ(*got, *want) << name << " is shown as " << value;
+    ++checked;
+  }
+  EXPECT_GT(checked, 20);
 }
 
 }  // namespace
