@@ -354,9 +354,22 @@ int DescriptorIndex::NearestLeaf(const float* q) const {
   return leaf_of_node_[node];
 }
 
-void DescriptorIndex::NearestLeaves(const float* q, int count, std::vector<int>* leaves) const {
+namespace {
+
+// The tree as NearestLeaves reads it.
+struct TreeView {
+  const cv::Mat& centres;
+  const std::vector<int>& first_child;
+  const std::vector<int>& num_children;
+  const std::vector<int>& leaf_of_node;
+};
+
+// Best-bin-first: branches not taken wait in a heap ordered by their centre's similarity. `Dot`
+// is simd::DotF32 or its bit-identical AVX form, so the leaves are the same either way.
+template <float (*Dot)(const float*, const float*, int)>
+inline __attribute__((always_inline)) void NearestLeavesOf(const TreeView& tree, const float* q,
+                                                           int count, std::vector<int>* leaves) {
   leaves->clear();
-  // Best-bin-first: branches not taken wait in a heap ordered by their centre's similarity.
   thread_local std::vector<std::pair<float, int>> pending;
   pending.clear();
   pending.push_back({2.f, 0});
@@ -364,11 +377,12 @@ void DescriptorIndex::NearestLeaves(const float* q, int count, std::vector<int>*
     std::pop_heap(pending.begin(), pending.end());
     int node = pending.back().second;
     pending.pop_back();
-    while (first_child_[node] >= 0) {
+    while (tree.first_child[node] >= 0) {
       int best = -1;
       float best_dot = -2.f;
-      for (int c = first_child_[node]; c < first_child_[node] + num_children_[node]; ++c) {
-        const float d = simd::DotF32(centres_.ptr<float>(c), q, kDescriptorSize);
+      for (int c = tree.first_child[node]; c < tree.first_child[node] + tree.num_children[node];
+           ++c) {
+        const float d = Dot(tree.centres.ptr<float>(c), q, kDescriptorSize);
         if (d > best_dot) {
           if (best >= 0) {
             pending.push_back({best_dot, best});
@@ -383,8 +397,32 @@ void DescriptorIndex::NearestLeaves(const float* q, int count, std::vector<int>*
       }
       node = best;
     }
-    leaves->push_back(leaf_of_node_[node]);
+    leaves->push_back(tree.leaf_of_node[node]);
   }
+}
+
+void NearestLeavesSse(const TreeView& tree, const float* q, int count, std::vector<int>* leaves) {
+  NearestLeavesOf<simd::DotF32>(tree, q, count, leaves);
+}
+
+#if defined(__x86_64__)
+__attribute__((target("avx"))) void NearestLeavesAvx(const TreeView& tree, const float* q,
+                                                     int count, std::vector<int>* leaves) {
+  NearestLeavesOf<simd::DotF32Avx>(tree, q, count, leaves);
+}
+#endif
+
+}  // namespace
+
+void DescriptorIndex::NearestLeaves(const float* q, int count, std::vector<int>* leaves) const {
+  const TreeView tree{centres_, first_child_, num_children_, leaf_of_node_};
+#if defined(__x86_64__)
+  if (simd::CpuHasAvx()) {
+    NearestLeavesAvx(tree, q, count, leaves);
+    return;
+  }
+#endif
+  NearestLeavesSse(tree, q, count, leaves);
 }
 
 std::vector<int> DescriptorIndex::LeavesOfRows(const cv::Mat& descriptors_u8) const {

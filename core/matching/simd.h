@@ -9,6 +9,9 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 namespace reacq {
 namespace simd {
@@ -58,6 +61,28 @@ inline float DotF32(const float* a, const float* b, int n) {
   return ((s[0] + s[1]) + (s[2] + s[3])) + ((s[4] + s[5]) + (s[6] + s[7]));
 #endif
 }
+
+#if defined(__x86_64__)
+// DotF32 with AVX, bit for bit: lane j < 4 of the one 8-lane accumulator is lane j of DotF32's
+// first 4-lane accumulator, lane 4 + j of its second, each added to in the same order; the
+// reduction adds the halves and then does what DotF32 does. No FMA (the target is "avx" only),
+// so every product and sum is rounded as there. The caller checks the CPU (CpuHasAvx).
+__attribute__((target("avx"))) inline float DotF32Avx(const float* a, const float* b, int n) {
+  __m256 s = _mm256_setzero_ps();
+  for (int k = 0; k < n; k += 8) {
+    s = _mm256_add_ps(s, _mm256_mul_ps(_mm256_loadu_ps(a + k), _mm256_loadu_ps(b + k)));
+  }
+  __m128 s0 = _mm_add_ps(_mm256_castps256_ps128(s), _mm256_extractf128_ps(s, 1));
+  s0 = _mm_add_ps(s0, _mm_movehl_ps(s0, s0));
+  s0 = _mm_add_ss(s0, _mm_shuffle_ps(s0, s0, 1));
+  return _mm_cvtss_f32(s0);
+}
+
+inline bool CpuHasAvx() {
+  static const bool has = __builtin_cpu_supports("avx");
+  return has;
+}
+#endif
 
 }  // namespace simd
 }  // namespace reacq

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <vector>
 
 #include <gmock/gmock.h>
@@ -11,6 +12,7 @@
 
 #include "core/features/features.h"
 #include "core/geometry/homography.h"
+#include "core/matching/simd.h"
 #include "tests/testlib/status_matchers.h"
 #include "tests/testlib/synthetic_scene.h"
 
@@ -245,6 +247,30 @@ TEST(DotsU8Test, EveryKernelGivesThePlainIntegerDotProducts) {
   ForceU8KernelForTesting(U8Kernel::kBest);
   EXPECT_GE(kernels_run, 1);
 }
+
+#if defined(__x86_64__)
+TEST(SimdTest, TheAvxFloatDotIsTheSse2OneBitForBit) {
+  // The index's tree descent uses DotF32Avx where the CPU has AVX: the same leaves only if every
+  // dot product is the same float. Unit rows, rows of mixed signs and magnitudes, and the tree's
+  // centre-like rows.
+  if (!simd::CpuHasAvx()) GTEST_SKIP() << "no AVX on this CPU";
+  cv::RNG rng(5);
+  int compared = 0;
+  for (int t = 0; t < 2000; ++t) {
+    float a[kDescriptorSize], b[kDescriptorSize];
+    for (int k = 0; k < kDescriptorSize; ++k) {
+      const double scale = t % 3 == 0 ? 1.0 : std::pow(10.0, rng.uniform(-6.0, 6.0));
+      a[k] = static_cast<float>(rng.uniform(-1.0, 1.0) * scale);
+      b[k] = static_cast<float>(t % 2 ? rng.uniform(0.0, 1.0) : rng.uniform(-1.0, 1.0) * scale);
+    }
+    const float x = simd::DotF32(a, b, kDescriptorSize);
+    const float y = simd::DotF32Avx(a, b, kDescriptorSize);
+    ASSERT_EQ(std::memcmp(&x, &y, sizeof x), 0) << "trial " << t << ": " << x << " vs " << y;
+    ++compared;
+  }
+  EXPECT_EQ(compared, 2000);
+}
+#endif
 
 TEST(MatchOptionsTest, CheckNamesTheFieldAndTheValue) {
   EXPECT_OK(MatchOptions().Check());
