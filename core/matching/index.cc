@@ -661,14 +661,17 @@ std::vector<ViewMatches> DescriptorIndex::Rematch(std::vector<ViewMatches> short
     return x.object_id != y.object_id ? x.object_id < y.object_id : x.view_id < y.view_id;
   });
   // In rank order, while the exact work fits the budget (a view that does not fit is skipped and
-  // the next, smaller one may still fit).
+  // the next, smaller one may still fit); the first-ranked view always gets the rule, however
+  // large (a view of 5,000 features against a frame of 6,500 is three budgets on its own, and it
+  // is the one most likely to be in the frame).
   const int64_t frame_rows = frame_u8.rows;
   int64_t spent = 0;
   std::vector<size_t> exact_list;
   std::vector<ViewMatches> out;
   for (size_t i : order) {
     const int64_t cost = static_cast<int64_t>(slots[i]->descriptors.rows) * frame_rows;
-    if (spent + cost <= options_.rematch_budget_pairs) {
+    if (spent + cost <= options_.rematch_budget_pairs ||
+        (exact_list.empty() && options_.rematch_budget_pairs > 0)) {
       spent += cost;
       exact_list.push_back(i);
     } else if (static_cast<int>(shortlist[i].correspondences.size()) >= min_matches) {

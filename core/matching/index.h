@@ -46,8 +46,9 @@ struct IndexOptions {
   // `shortlist_min_matches` index correspondences are ranked by the share of their features that
   // found one, and matched again by the exact rule against every frame feature, in that order,
   // while the exact work (view features x frame features, summed) stays within
-  // `rematch_budget_pairs`; so a kept view gets exactly the correspondences it would get alone.
-  // Views past the budget keep the index's own correspondences (and need min_matches of them).
+  // `rematch_budget_pairs` (the first-ranked view is rematched even when it alone exceeds the
+  // budget; 0 = no rematch at all); so a kept view gets exactly the correspondences it would get
+  // alone. Views past the budget keep the index's own correspondences (and need min_matches).
   bool rematch = true;
   // Views of the objects the caller names first (Match's `first`: the engine names the objects
   // followed on the frame's camera, a track or a verified detection within track_max_gap_s) are

@@ -211,6 +211,23 @@ TEST(DescriptorIndexTest, PastTheRematchBudgetViewsKeepTheIndexCorrespondences) 
   const auto want = ByView(exhaustive.Match(db.frame.descriptors, Rule(), 4));
   ASSERT_TRUE(z.count({1, 1}));
   EXPECT_EQ(z.at({1, 1}).size(), want.at({1, 1}).size());
+  // A budget smaller than any view: the first-ranked view still gets the rule, the rest keep the
+  // index's correspondences (as with no budget at all).
+  IndexOptions tiny = Trained();
+  tiny.rematch_budget_pairs = 1;
+  DescriptorIndex d(tiny);
+  for (size_t k = 0; k < db.views.size(); ++k) {
+    d.AddView(1 + static_cast<int64_t>(k), 1, db.views[k].descriptors);
+  }
+  const auto w = ByView(d.Match(db.frame.descriptors, Rule(), 4));
+  ASSERT_TRUE(w.count({1, 1}));
+  EXPECT_EQ(w.at({1, 1}).size(), want.at({1, 1}).size());
+  ASSERT_NE(x.at({1, 1}).size(), want.at({1, 1}).size());  // else this shows nothing
+  for (const auto& [key, corr] : w) {
+    if (key.first != 1) {
+      EXPECT_EQ(corr.size(), y.at(key).size()) << "object " << key.first;
+    }
+  }
 }
 
 TEST(DescriptorIndexTest, ViewsOfObjectsNamedFirstAreRematchedFirst) {
