@@ -8,6 +8,8 @@
 
 #include <Eigen/Dense>
 
+#include "core/common/remainder.h"
+
 #if defined(__x86_64__)
 #include <immintrin.h>
 #define REACQ_HAVE_AVX512_SCORING 1
@@ -292,8 +294,6 @@ class SplitMix64 {
     z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
     return z ^ (z >> 31);
   }
-  // Uniform in [0, n) (the modulo bias is negligible for n << 2^64).
-  size_t Below(size_t n) { return static_cast<size_t>(Next() % n); }
 
  private:
   uint64_t state_;
@@ -501,6 +501,8 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
   const double log_miss = adaptive ? std::log(1.0 - options.stop_confidence) : 0.0;
   int enough = trials;  // the adaptive stop, updated when the best hypothesis improves
   size_t idx[4] = {0, 1, 2, 3};
+  // Uniform in [0, n): Next() % n (the modulo bias is negligible for n << 2^64).
+  const ExactRemainder below_n(n);
   for (int trial = 0; trial < trials && trial < enough; ++trial) {
     ++report.num_trials;
     if (enumerate) {
@@ -514,7 +516,7 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
       for (int k = 0; k < 4; ++k) {
         bool fresh;
         do {
-          idx[k] = rng.Below(n);
+          idx[k] = below_n(rng.Next());
           fresh = true;
           for (int j = 0; j < k; ++j) fresh = fresh && idx[j] != idx[k];
         } while (!fresh);

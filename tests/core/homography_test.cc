@@ -3,6 +3,8 @@
 // known homography.
 #include "core/geometry/homography.h"
 
+#include "core/common/remainder.h"
+
 #include <cmath>
 #include <cstring>
 #include <iostream>
@@ -624,6 +626,32 @@ TEST(SanityOptionsTest, CheckRejectsBadRanges) {
                                   AllOf(HasSubstr("max_anisotropy"), HasSubstr("0.9"))));
   o.max_anisotropy = 1.0;
   EXPECT_OK(o.Check());
+}
+
+TEST(ExactRemainderTest, EqualsTheModuloOperator) {
+  // RANSAC's sample indices: the same values as %, so the same hypotheses.
+  uint64_t state = 12345;
+  auto next = [&] {
+    uint64_t z = (state += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  };
+  const uint64_t kMax = ~static_cast<uint64_t>(0);
+  std::vector<uint64_t> divisors = {1, 2, 3, 4, 5, 7, 12, 13, 600, 1023, 1024, 1025, 65535,
+                                    65536, 1000003, uint64_t{1} << 32, (uint64_t{1} << 32) + 1,
+                                    kMax / 3, kMax - 1, kMax};
+  for (int i = 0; i < 200; ++i) divisors.push_back(1 + next() % 100000);
+  for (const uint64_t d : divisors) {
+    const ExactRemainder mod(d);
+    for (const uint64_t x : {uint64_t{0}, uint64_t{1}, d - 1, d, d + 1, kMax - 1, kMax}) {
+      ASSERT_EQ(mod(x), x % d) << x << " % " << d;
+    }
+    for (int k = 0; k < 2000; ++k) {
+      const uint64_t x = next();
+      ASSERT_EQ(mod(x), x % d) << x << " % " << d;
+    }
+  }
 }
 
 }  // namespace
