@@ -66,11 +66,12 @@ EngineOptions EngineOptions::Defaults() {
   o.confidence.max_view_size = 150;      // large views keep their confidence under zoom/blur
   o.reasoning.sanity.max_depth_ratio = 2.5;  // no slivers from a few inliers (tld_car)
   // Weak evidence in a crowded database (issue 11, docs/TUNING.md): no verification on fewer than
-  // 8 inliers, no plane turned past a stretch of 4.5; below the drift guards' confidence, at
-  // least 30% of the correspondences inliers and a stretch of at most 2 (a 60-degree turn).
+  // 8 inliers, no plane turned past a stretch of 4.5; below 0.3 (a margin over the drift guards'
+  // 0.2: evidence that can add a view or start a track), at least 30% of the correspondences
+  // inliers and a stretch of at most 2 (a 60-degree turn).
   o.min_inliers = 8;
   o.reasoning.sanity.max_anisotropy = 4.5;
-  o.reasoning.weak_confidence = 0.2;
+  o.reasoning.weak_confidence = 0.3;
   o.reasoning.weak_min_inlier_ratio = 0.3;
   o.reasoning.weak_max_anisotropy = 2.0;
   o.track.enabled = true;  // follow objects between reacquisitions (issue 10, docs/TUNING.md)
