@@ -29,6 +29,10 @@ Status EngineOptions::Check() const {
     return InvalidArgument("min_inliers = " + std::to_string(min_inliers) +
                            " must be >= 0 (0 = no bar beyond t_c)");
   }
+  if (min_distinct_inliers < 0) {
+    return InvalidArgument("min_distinct_inliers = " + std::to_string(min_distinct_inliers) +
+                           " must be >= 0 (0 = no bar)");
+  }
   REACQ_RETURN_IF_ERROR(index.Check());
   REACQ_RETURN_IF_ERROR(track.Check());
   if (matcher != "exhaustive" && matcher != "index") {
@@ -70,6 +74,7 @@ EngineOptions EngineOptions::Defaults() {
   // 0.2: evidence that can add a view or start a track), at least 30% of the correspondences
   // inliers and a stretch of at most 2 (a 60-degree turn).
   o.min_inliers = 8;
+  o.min_distinct_inliers = 7;
   o.reasoning.sanity.max_anisotropy = 4.5;
   o.reasoning.weak_confidence = 0.3;
   o.reasoning.weak_min_inlier_ratio = 0.3;
@@ -308,6 +313,9 @@ const std::vector<Entry>& Table() {
                   &EngineOptions::min_correspondences),
       TopIntEntry("min_inliers", "RANSAC inliers a hypothesis needs to be verified (0 = t_c only)",
                   &EngineOptions::min_inliers),
+      TopIntEntry("min_distinct_inliers",
+                  "of them at distinct view and frame locations, within 1 px (0 = no bar)",
+                  &EngineOptions::min_distinct_inliers),
       IntEntry("index_leaves_checked", "index: tree leaves visited per frame feature",
                &EngineOptions::index, &IndexOptions::leaves_checked),
       IntEntry("index_min_descriptors",

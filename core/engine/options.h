@@ -32,6 +32,12 @@ struct EngineOptions {
   // t_c): a homography has 4 points of freedom, and a small view reaches t_c with 5 inliers,
   // which a crowded database gives by chance (issue 11's cross-detections).
   int min_inliers = 0;
+  // ... and at least this many of them at distinct locations, both in the view and in the frame
+  // (within 1 px; 0 = no bar). A homography through 4 frame keypoints fits any 4 view keypoints
+  // exactly, and SIFT's repeated keypoints (one per orientation) and many view keypoints sharing
+  // one frame keypoint as nearest neighbour can make 8-21 inliers of 4-6 locations: the chance
+  // fits of a crowded database (issue 11, 1,000 distractors) had at most 6, true ones at least 7.
+  int min_distinct_inliers = 0;
   // Matcher: "index" (shared approximate index, sub-linear in views) or "exhaustive" (every view
   // feature against every frame feature: the definition the index must agree with).
   std::string matcher = "index";

@@ -66,6 +66,10 @@ struct Reacquirer::CameraTracks {
 
 namespace {
 
+// Two keypoints this close (px) are one location for min_distinct_inliers: SIFT repeats a
+// keypoint at the same sub-pixel position for each dominant orientation.
+constexpr double kSameLocationPx = 1.0;
+
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -490,6 +494,20 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       RansacReport rep =
           EstimateHomographyRansac(vp, fu, fd, camera, guided ? guided_ransac : options_.ransac);
       if (!rep.success || rep.num_inliers < options_.min_inliers) return std::nullopt;
+      if (options_.min_distinct_inliers > 0) {
+        const int bar = options_.min_distinct_inliers;
+        const int in_frame = CountDistinctPoints(fd, rep.inlier_mask, kSameLocationPx, bar);
+        const int in_view =
+            in_frame < bar ? in_frame : CountDistinctPoints(vp, rep.inlier_mask, kSameLocationPx, bar);
+        if (std::min(in_frame, in_view) < bar) {
+          spdlog::debug("detect: object {} view {} rejected{}: {} inliers at {} distinct {} ({} "
+                        "needed)",
+                        o.id, view.id, guided ? " (guided)" : "", rep.num_inliers,
+                        std::min(in_frame, in_view), in_frame < bar ? "frame locations" : "view locations",
+                        bar);
+          return std::nullopt;
+        }
+      }
       const double c = Confidence(rep.num_inliers, view.num_keypoints(), options_.confidence.alpha,
                                   options_.confidence.max_view_size);
       if (c < options_.confidence.t_c) return std::nullopt;

@@ -74,6 +74,24 @@ Status HomographySanityOptions::Check() const {
   return Status::Ok();
 }
 
+int CountDistinctPoints(const std::vector<cv::Point2d>& points, const std::vector<char>& mask,
+                        double tolerance_px, int stop_at) {
+  const double t2 = tolerance_px * tolerance_px;
+  std::vector<cv::Point2d> seen;
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (!mask.empty() && (i >= mask.size() || !mask[i])) continue;
+    const cv::Point2d& p = points[i];
+    const bool repeated = std::any_of(seen.begin(), seen.end(), [&](const cv::Point2d& q) {
+      const cv::Point2d d = p - q;
+      return d.x * d.x + d.y * d.y <= t2;
+    });
+    if (repeated) continue;
+    seen.push_back(p);
+    if (stop_at > 0 && static_cast<int>(seen.size()) >= stop_at) break;
+  }
+  return static_cast<int>(seen.size());
+}
+
 double Anisotropy(const Homography& h, const cv::Point2d& p) {
   const double w = h(2, 0) * p.x + h(2, 1) * p.y + h(2, 2);
   if (!(std::abs(w) > 1e-12)) return std::numeric_limits<double>::infinity();

@@ -115,6 +115,14 @@ struct HomographySanityOptions {
 // view point, or +inf where the Jacobian is singular or the point maps to infinity.
 double Anisotropy(const Homography& frame_from_view, const cv::Point2d& p);
 
+// The number of distinct locations among the points selected by `mask` (all when empty): a
+// point within `tolerance_px` of one already counted is the same location. Counting stops at
+// `stop_at` (> 0) since callers only compare with a bar. SIFT gives one location several
+// keypoints (one per dominant orientation), and several view keypoints may share a frame
+// keypoint as their nearest neighbour: inliers at one location are one piece of evidence.
+int CountDistinctPoints(const std::vector<cv::Point2d>& points, const std::vector<char>& mask,
+                        double tolerance_px, int stop_at);
+
 // Rejects degenerate hypotheses: the projection of the view gesture's convex hull must stay
 // convex with the same orientation (no fold, no reflection, nothing behind the camera), its area
 // ratio to the view's must be within limits, its depth ratio (perspective) below the limit, and

@@ -203,6 +203,39 @@ TEST(EngineTest, ConfidenceIsAProportionAtMostOne) {
       << "-keypoint view";
 }
 
+TEST(EngineTest, MinDistinctInliersIsABarOnTheVerifiedHypothesis) {
+  // min_distinct_inliers refuses a hypothesis whose inliers are at fewer distinct locations than
+  // the bar (a chance fit of a crowded database puts 8-21 inliers on 4-6 frame keypoints). A
+  // synthetic scene cannot stage that collapse reliably: this checks that the bar is applied to
+  // every verified hypothesis and that the default keeps a true detection. Which locations count
+  // as one is CountDistinctPointsTest's.
+  const testing::Scene scene = testing::MakeScene(Texture(), Gesture(), ObjectAt(0.8, 20));
+  auto engine = NewEngine();
+  TeachDefault(engine.get());
+  StatusOr<DetectResult> r = engine->Detect(MakeFrame(scene.image));
+  ASSERT_OK(r);
+  ASSERT_EQ(r->detections.size(), 1u);
+  const int inliers = r->detections[0].num_inliers;
+  ASSERT_GT(inliers, EngineOptions::Defaults().min_distinct_inliers);
+
+  EngineOptions barred = EngineOptions::Defaults();
+  barred.min_inliers = 0;
+  barred.min_distinct_inliers = inliers + 1;  // more distinct inliers than there are inliers
+  barred.track.enabled = false;
+  auto strict = NewEngine(barred);
+  TeachDefault(strict.get());
+  r = strict->Detect(MakeFrame(scene.image));
+  ASSERT_OK(r);
+  EXPECT_TRUE(r->detections.empty()) << r->detections[0].num_inliers << " inliers";
+
+  barred.min_distinct_inliers = 0;  // off: the same engine finds it
+  auto off = NewEngine(barred);
+  TeachDefault(off.get());
+  r = off->Detect(MakeFrame(scene.image));
+  ASSERT_OK(r);
+  EXPECT_EQ(r->detections.size(), 1u);
+}
+
 TEST(EngineTest, PerspectiveTiltIsRecovered) {
   auto engine = NewEngine();
   TeachDefault(engine.get());

@@ -628,6 +628,21 @@ TEST(SanityOptionsTest, CheckRejectsBadRanges) {
   EXPECT_OK(o.Check());
 }
 
+TEST(CountDistinctPointsTest, PointsAtOneLocationCountOnce) {
+  // SIFT's repeated keypoints (one per orientation) sit at the same position; keypoints a pixel
+  // apart are the same evidence too; points 1.5 px apart are two locations.
+  const std::vector<cv::Point2d> p = {{10, 10}, {10, 10}, {10.6, 10.6}, {40, 10},
+                                      {41.5, 10}, {40, 40}, {10, 10}};
+  EXPECT_EQ(CountDistinctPoints(p, {}, 1.0, 0), 4);  // (10,10) x4, (40,10), (41.5,10), (40,40)
+  EXPECT_EQ(CountDistinctPoints(p, {}, 0.0, 0), 5);  // exact repeats only
+  EXPECT_EQ(CountDistinctPoints(p, {}, 2.0, 0), 3);  // 40 and 41.5 merge
+  // The mask selects the inliers; the count stops at the bar.
+  EXPECT_EQ(CountDistinctPoints(p, {1, 1, 1, 0, 0, 0, 1}, 1.0, 0), 1);
+  EXPECT_EQ(CountDistinctPoints(p, {0, 0, 0, 1, 1, 1, 0}, 1.0, 0), 3);
+  EXPECT_EQ(CountDistinctPoints(p, {}, 1.0, 2), 2);
+  EXPECT_EQ(CountDistinctPoints({}, {}, 1.0, 0), 0);
+}
+
 TEST(ExactRemainderTest, EqualsTheModuloOperator) {
   // RANSAC's sample indices: the same values as %, so the same hypotheses.
   uint64_t state = 12345;
