@@ -464,6 +464,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
 
   std::vector<ViewHypothesis> hypotheses;
   std::vector<Detection> detections;
+  // Per tracked object: the most guided correspondences of one of its views (where the track
+  // puts it), when guided matching ran this frame.
+  std::map<int64_t, int> guided_support;
   std::map<int64_t, Polygon> teach_gestures;  // of the objects whose tracks are (re)seeded
   if (!skip) {
     std::shared_lock lock(mutex_);
@@ -590,6 +593,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       }
     }
     std::vector<std::optional<ViewHypothesis>> guided_results(guided_jobs.size());
+    std::vector<int> guided_counts(guided_jobs.size(), 0);
     if (!guided_jobs.empty()) {
       const FrameGrid grid(frame_undistorted, features.descriptors, topt.guided_radius_px);
       GuidedMatchOptions gopt;
@@ -606,9 +610,10 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
                                 predictions.at(id).frame_from_teach * view.teach_from_view;
                             const std::vector<cv::Point2d> predicted =
                                 Apply(frame_from_view, view.points_undistorted);
-                            std::optional<ViewHypothesis> h =
-                                verify(o, vi, MatchGuided(view.descriptors, predicted, grid, gopt),
-                                       true);
+                            const std::vector<Correspondence> near =
+                                MatchGuided(view.descriptors, predicted, grid, gopt);
+                            guided_counts[gi] = static_cast<int>(near.size());
+                            std::optional<ViewHypothesis> h = verify(o, vi, near, true);
                             // A confirmation of the prediction, or nothing.
                             if (!h || HullIoU(h->polygon, predictions.at(id).polygon) <
                                           topt.guided_min_iou) {
@@ -634,6 +639,10 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
                             guided_results[gi] = std::move(h);
                           }
                         });
+    }
+    for (size_t gi = 0; gi < guided_jobs.size(); ++gi) {
+      int& best = guided_support[guided_jobs[gi].first];
+      best = std::max(best, guided_counts[gi]);
     }
     // One hypothesis per view: the global one unless the guided one has more inliers.
     std::map<std::pair<int64_t, int64_t>, ViewHypothesis> per_view;
@@ -700,6 +709,16 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       auto it = ct->tracks.find(id);
       if (it == ct->tracks.end()) continue;
       bool ok = p.ok;
+      if (ok && topt.min_guided_support > 0) {
+        // What the track reports must still show some of the object's features where it says.
+        auto support = guided_support.find(id);
+        if (support != guided_support.end() && support->second < topt.min_guided_support) {
+          ok = false;
+          p.reason = std::to_string(support->second) +
+                     " guided correspondence(s) where the track puts the object (< " +
+                     std::to_string(topt.min_guided_support) + ")";
+        }
+      }
       if (ok) {
         for (const Detection& d : detections) {
           if (HullIoU(d.polygon, p.polygon) >= options_.reasoning.overlap_iou) {

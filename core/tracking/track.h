@@ -44,6 +44,10 @@ struct TrackOptions {
   double max_fb_error_px = 1.0;
   // Share of the surviving points the per-frame motion must explain (within 2 px).
   double min_inlier_fraction = 0.6;
+  // A prediction is reported only while guided matching finds at least this many of the
+  // object's view features near where it puts them (0 = no test; frames where guided matching
+  // did not run are not tested).
+  int min_guided_support = 0;
   // Motion model of the per-frame update: "similarity", "affine" or "homography".
   std::string motion = "similarity";
   // Per-frame scale change allowed (symmetric: 1.15 = 15% per frame).

@@ -144,6 +144,34 @@ TEST_F(EngineTrackTest, ReportsTheTrackWhereReacquisitionFailsAndMarksIt) {
   EXPECT_EQ(engine_->GetSummary(id_)->last_seen->timestamp_ns, seen_ns);
 }
 
+TEST_F(EngineTrackTest, MinGuidedSupportEndsATrackWhoseRegionNoLongerShowsTheObject) {
+  // track_min_guided_support: a prediction is reported only while guided matching finds that
+  // many of the object's view features near where the track puts them. On the blurred frame the
+  // track carries the poster (previous test); guided matching there finds a handful of
+  // correspondences at most, so a bar far above the view's size must end the track, and 0 (the
+  // default: no test) must keep the report.
+  EngineOptions options = EngineOptions::Defaults();
+  Init(options);
+  const testing::Scene blurred = SceneAt(8, kHeavyBlur);
+  for (const int bar : {0, 100000}) {
+    options.track.min_guided_support = bar;
+    auto engine = TaughtEngine(options);
+    ASSERT_NE(engine, nullptr);
+    auto r1 = engine->Detect(FrameOf(SceneAt(4, 0), 1));
+    ASSERT_TRUE(r1.ok());
+    ASSERT_NE(Find(*r1), nullptr);
+    auto r2 = engine->Detect(FrameOf(blurred, 2));
+    ASSERT_TRUE(r2.ok());
+    if (bar == 0) {
+      ASSERT_NE(Find(*r2), nullptr);
+      EXPECT_EQ(Find(*r2)->source, DetectionSource::kTracked);
+    } else {
+      EXPECT_EQ(Find(*r2), nullptr) << "a track-only report with fewer guided correspondences "
+                                       "than the bar";
+    }
+  }
+}
+
 TEST_F(EngineTrackTest, ACutInTimeEndsTheTrack) {
   Init(EngineOptions::Defaults());
   ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);
