@@ -412,6 +412,9 @@ const std::vector<Entry>& Table() {
       DoubleEntry("guided_augment_min_iou",
                   "guided: a new view's region must overlap the track's prediction this much",
                   &EngineOptions::track, &TrackOptions::guided_augment_min_iou),
+      DoubleEntry("guided_augment_max_anisotropy",
+                  "guided: a new view's homography must stretch at most this (0 = no test)",
+                  &EngineOptions::track, &TrackOptions::guided_augment_max_anisotropy),
       IntEntry("guided_min_inliers",
                "guided: inliers a guided hypothesis needs to count as verified (0 = the global "
                "rule's bar)",

@@ -885,6 +885,12 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
                       o.id, agree);
         continue;
       }
+      if (topt.guided_augment_max_anisotropy > 0.0 &&
+          !(best->anisotropy <= topt.guided_augment_max_anisotropy)) {
+        spdlog::debug("augment: object {} not augmented: guided, anisotropy {:.3f} above {}", o.id,
+                      best->anisotropy, topt.guided_augment_max_anisotropy);
+        continue;
+      }
       if (topt.guided_augment_needs_identity) {
         const CameraTracks::PendingSeed* seed = nullptr;
         if (ct) {

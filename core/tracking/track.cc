@@ -46,6 +46,9 @@ Status TrackOptions::Check() const {
     return bad("track_min_points must be in [4, track_max_points]");
   }
   if (!(max_fb_error_px > 0.0)) return bad("track_max_fb_error_px must be > 0");
+  if (!(guided_augment_max_anisotropy == 0.0 || guided_augment_max_anisotropy >= 1.0)) {
+    return bad("guided_augment_max_anisotropy must be 0 (no test) or >= 1");
+  }
   if (min_guided_support < 0) return bad("track_min_guided_support must be >= 0 (0 = no test)");
   if (!(seed_inset > 0.0 && seed_inset <= 1.0)) return bad("track_seed_inset must be in (0, 1]");
   if (!(min_inlier_fraction >= 0.0 && min_inlier_fraction <= 1.0)) {

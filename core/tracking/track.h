@@ -89,6 +89,12 @@ struct TrackOptions {
   // ... and the new view's region must agree this closely with the track's prediction (IoU):
   // a view inherits its region's error for good, so it is cut only where two estimates agree.
   double guided_augment_min_iou = 0.8;
+  // ... and the verified homography must be close to a similarity of the matched view: its
+  // anisotropy (ratio of the singular values of its linear part at the gesture's centroid) at
+  // most this (0 = no test). A few inliers on a small or curved object pin a stretch down badly,
+  // and a view cut from a stretched region matches its own error from then on (otb_liquor,
+  // csrt: a view at 1.61 that gave 83 FPs and begat one at 1.27 that gave 224; issue 10).
+  double guided_augment_max_anisotropy = 0.0;
   int guided_min_inliers_for_new_view = 12;
   double guided_t_c_augment = 0.12;
   // A guided verification is sought only near the track's prediction, so its geometry confirms

@@ -319,6 +319,48 @@ TEST_F(EngineTrackTest, GuidedViewsNeedATrackVerifiedGloballyAtTheDriftGuards) {
   EXPECT_GT(guided_views(true, 1), 0);
 }
 
+// guided_augment_max_anisotropy: a guided verification adds a view only when its homography is
+// close to a similarity of the matched view. The same approach as above (global guards out of
+// reach, so every view is a guided one), seen square-on or turned 40 degrees about the vertical
+// (foreshortened about 1.3 : 1): with a cap of 1.15 the square-on approach still grows the
+// model and the turned one does not; without the cap (0) both grow it.
+TEST_F(EngineTrackTest, GuidedViewsNeedAHomographyCloseToASimilarityWhenCapped) {
+  Init(EngineOptions::Defaults());  // for teach_
+  auto guided_views = [&](double yaw_deg, double cap) {
+    EngineOptions options = EngineOptions::Defaults();
+    options.augmentation.min_inliers_for_new_view = 100000;
+    options.track.guided_h_min = 1.1;
+    options.track.guided_augment_needs_identity = false;
+    options.track.guided_augment_max_anisotropy = cap;
+    std::unique_ptr<Reacquirer> engine = TaughtEngine(options);
+    if (!engine) return -1;
+    int views = 0;
+    for (int i = 0; i < 12; ++i) {
+      testing::SceneOptions o;
+      const double scale = 0.4 * std::pow(1.03, i);
+      const cv::Point2d at(320.0 + i, 240.0);
+      o.frame_from_texture =
+          testing::TiltAbout(yaw_deg, 0.0, 800.0, at) *
+          testing::SimilarityAbout(scale, 0.0, {kTexW / 2.0, kTexH / 2.0}, at);
+      o.photometric.noise_sigma = 2.0;
+      auto r = engine->Detect(FrameOf(testing::MakeScene(Texture(), Gesture(), o), 300 + i));
+      EXPECT_TRUE(r.ok());
+      if (!r.ok()) continue;
+      for (const ViewAdded& v : r->views_added) {
+        EXPECT_TRUE(v.guided) << "the global guards are out of reach";
+        ++views;
+      }
+    }
+    return views;
+  };
+  EXPECT_GT(guided_views(40.0, 0.0), 0) << "the turned approach must grow the model uncapped";
+  EXPECT_EQ(guided_views(40.0, 1.15), 0) << "a view from a stretched guided homography";
+  EXPECT_GT(guided_views(0.0, 1.15), 0) << "the cap must not stop a square-on approach";
+  EngineOptions bad = EngineOptions::Defaults();
+  bad.track.guided_augment_max_anisotropy = 0.5;
+  EXPECT_THAT(bad.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("anisotropy")));
+}
+
 // The weak-evidence tests are applied to the engine's hypotheses: with weak_confidence above
 // any confidence and every correspondence required to be an inlier (a noisy frame always has a
 // few outliers among its correspondences), the object is no longer found; with the defaults it
