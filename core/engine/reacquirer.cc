@@ -33,6 +33,7 @@ struct Reacquirer::Entry {
 // The short-term tracks of one camera's objects.
 struct Reacquirer::CameraTracks {
   std::mutex mutex;  // held for a whole Detect of this camera's frame
+  int64_t last_use = 0;  // Reacquirer::tracks_uses_ at the camera's last TracksFor (tracks_mutex_)
   std::map<int64_t, Track> tracks;  // by object id
   int64_t frames = 0;
   // The verified detections of this camera's last frame, whose tracks are seeded only when the
@@ -342,18 +343,34 @@ int64_t Reacquirer::FramesSinceLastView(const Entry& entry, const std::string& c
   return detect_counter_ - entry.last_view_counter;
 }
 
-Reacquirer::CameraTracks* Reacquirer::TracksFor(const std::string& camera_id) {
+std::shared_ptr<Reacquirer::CameraTracks> Reacquirer::TracksFor(const std::string& camera_id) {
   std::lock_guard<std::mutex> lock(tracks_mutex_);
-  auto& slot = tracks_[camera_id];
-  if (!slot) slot = std::make_unique<CameraTracks>();
-  return slot.get();
+  std::shared_ptr<CameraTracks>& slot = tracks_[camera_id];
+  if (!slot) slot = std::make_shared<CameraTracks>();
+  slot->last_use = ++tracks_uses_;
+  std::shared_ptr<CameraTracks> mine = slot;
+  const size_t cap = static_cast<size_t>(std::max(1, options_.track.max_cameras));
+  while (tracks_.size() > cap) {
+    auto oldest = tracks_.end();
+    for (auto it = tracks_.begin(); it != tracks_.end(); ++it) {
+      if (it->first != camera_id && (oldest == tracks_.end() ||
+                                     it->second->last_use < oldest->second->last_use)) {
+        oldest = it;
+      }
+    }
+    if (oldest == tracks_.end()) break;
+    spdlog::debug("track: camera '{}' dropped its tracks: more than {} cameras", oldest->first,
+                  cap);
+    tracks_.erase(oldest);
+  }
+  return mine;
 }
 
 void Reacquirer::SeedTeachTrack(const Frame& frame, const CameraCalibration& camera,
                                 int64_t object_id, const Polygon& teach_gesture_undistorted,
                                 bool trackable_only) {
   if (!options_.track.enabled || !Trackable(frame.image, options_)) return;
-  CameraTracks* ct = TracksFor(frame.camera_id);
+  const std::shared_ptr<CameraTracks> ct = TracksFor(frame.camera_id);
   std::lock_guard<std::mutex> lock(ct->mutex);
   Track t;
   t.object_id = object_id;
@@ -376,7 +393,8 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   const TrackOptions& topt = options_.track;
 
   // The camera's tracks are held for the whole frame: frames of one camera are taken in turn.
-  CameraTracks* ct = topt.enabled ? TracksFor(frame.camera_id) : nullptr;
+  const std::shared_ptr<CameraTracks> ct_ref = topt.enabled ? TracksFor(frame.camera_id) : nullptr;
+  CameraTracks* ct = ct_ref.get();
   std::unique_lock<std::mutex> ct_lock;
   if (ct) ct_lock = std::unique_lock<std::mutex>(ct->mutex);
   if (ct && !Trackable(frame.image, options_)) {

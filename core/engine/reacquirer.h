@@ -135,7 +135,11 @@ class Reacquirer {
   struct CameraTracks;
   explicit Reacquirer(const EngineOptions& options, ObjectStore* store);
   Status Load();
-  CameraTracks* TracksFor(const std::string& camera_id);
+  // The camera's tracks, created on first use. At most TrackOptions::max_cameras cameras keep
+  // tracks: a new one drops the least recently used camera's (as after a cut there), so a
+  // client that cycles through camera ids cannot make the engine keep a frame per id. The
+  // caller's reference keeps a dropped camera's state alive until its Detect is over.
+  std::shared_ptr<CameraTracks> TracksFor(const std::string& camera_id);
   void SeedTeachTrack(const Frame& frame, const CameraCalibration& camera, int64_t object_id,
                       const Polygon& teach_gesture_undistorted, bool trackable_only);
 
@@ -155,7 +159,8 @@ class Reacquirer {
   std::unique_ptr<DescriptorIndex> index_;  // over every view of every object
   // Short-term tracks per camera. Lock order: a camera's tracks, then mutex_.
   std::mutex tracks_mutex_;  // guards the map, not the cameras' tracks
-  std::map<std::string, std::unique_ptr<CameraTracks>> tracks_;
+  std::map<std::string, std::shared_ptr<CameraTracks>> tracks_;
+  int64_t tracks_uses_ = 0;  // TracksFor calls, for the least recently used camera
   // What each camera's last frame reported (the incumbents of ResolveOverlaps).
   std::mutex reported_mutex_;
   std::map<std::string, std::vector<ReportedRegion>> last_reported_;

@@ -49,6 +49,7 @@ Status TrackOptions::Check() const {
   if (!(guided_augment_max_anisotropy == 0.0 || guided_augment_max_anisotropy >= 1.0)) {
     return bad("guided_augment_max_anisotropy must be 0 (no test) or >= 1");
   }
+  if (max_cameras < 1) return bad("track_max_cameras must be >= 1");
   if (min_guided_support < 0) return bad("track_min_guided_support must be >= 0 (0 = no test)");
   if (!(seed_inset > 0.0 && seed_inset <= 1.0)) return bad("track_seed_inset must be in (0, 1]");
   if (!(min_inlier_fraction >= 0.0 && min_inlier_fraction <= 1.0)) {

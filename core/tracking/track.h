@@ -27,6 +27,9 @@ struct TrackOptions {
   double max_gap_s = 6.0;
   // A frame more than this after the camera's previous frame breaks the track (a cut).
   double max_step_s = 0.25;
+  // Cameras whose tracks are kept (each keeps a frame and its pyramid): past it, the least
+  // recently seen camera's tracks are dropped, as after a cut there.
+  int max_cameras = 64;
   // How a track predicts the region: "lk" (pyramidal Lucas-Kanade on corners inside the region,
   // forward-backward checked, robust similarity/affine/homography update) or "csrt" (OpenCV's
   // discriminative correlation filter tracker on the region's box: translation and scale).

@@ -172,6 +172,39 @@ TEST_F(EngineTrackTest, MinGuidedSupportEndsATrackWhoseRegionNoLongerShowsTheObj
   }
 }
 
+// track_max_cameras: at most that many cameras keep tracks; a new camera past it drops the least
+// recently seen camera's, as after a cut there (so a client cycling through camera ids cannot
+// make the engine keep a frame and a pyramid per id). The poster is found on "front", then two
+// other cameras send a frame each, then "front" sends the blurred frame the track carries: with
+// room for 3 cameras it is TRACKED, with room for 2 "front" was dropped and it is not found.
+TEST_F(EngineTrackTest, CamerasPastTheCapDropTheLeastRecentlySeenCamerasTracks) {
+  Init(EngineOptions::Defaults());  // for teach_
+  const testing::Scene blurred = SceneAt(8, kHeavyBlur);
+  for (const int cap : {3, 2}) {
+    EngineOptions options = EngineOptions::Defaults();
+    options.track.max_cameras = cap;
+    auto engine = TaughtEngine(options);
+    ASSERT_NE(engine, nullptr);
+    ASSERT_NE(Find(*engine->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);
+    for (const char* other : {"left", "right"}) {
+      Frame f = FrameOf(SceneAt(4, 0), 1);
+      f.camera_id = other;
+      ASSERT_TRUE(engine->Detect(f).ok());
+    }
+    auto r = engine->Detect(FrameOf(blurred, 2));
+    ASSERT_TRUE(r.ok());
+    if (cap == 3) {
+      ASSERT_NE(Find(*r), nullptr);
+      EXPECT_EQ(Find(*r)->source, DetectionSource::kTracked);
+    } else {
+      EXPECT_EQ(Find(*r), nullptr) << "camera 'front' kept its tracks past the cap";
+    }
+  }
+  EngineOptions bad = EngineOptions::Defaults();
+  bad.track.max_cameras = 0;
+  EXPECT_THAT(bad.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("max_cameras")));
+}
+
 TEST_F(EngineTrackTest, ACutInTimeEndsTheTrack) {
   Init(EngineOptions::Defaults());
   ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);
