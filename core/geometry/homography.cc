@@ -393,10 +393,21 @@ bool CpuHasAvx512f() {
 // remaining never grows), so a stopped score is still below the best. (GCC 12's 512-bit
 // intrinsics trip -Wmaybe-uninitialized on their own internals.)
 #pragma GCC diagnostic push
+#if !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
-__attribute__((target("avx512f"), optimize("fp-contract=off"))) size_t ScoreIdealAvx512(
-    const double hv[9], const std::vector<cv::Point2d>& view_points,
-    const std::vector<cv::Point2d>& frame_points, double t2, int must_reach, Score* score) {
+#endif
+// Clang has no optimize attribute: the same contract is its fp pragma at the top of the body.
+#if defined(__clang__)
+__attribute__((target("avx512f")))
+#else
+__attribute__((target("avx512f"), optimize("fp-contract=off")))
+#endif
+size_t ScoreIdealAvx512(const double hv[9], const std::vector<cv::Point2d>& view_points,
+                        const std::vector<cv::Point2d>& frame_points, double t2, int must_reach,
+                        Score* score) {
+#if defined(__clang__)
+#pragma clang fp contract(off)
+#endif
   Score& s = *score;
   const size_t n = view_points.size();
   const double* vp = reinterpret_cast<const double*>(view_points.data());

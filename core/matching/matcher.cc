@@ -131,7 +131,9 @@ __attribute__((target("avx2"))) void DotsAvx2(const int16_t* v, const int16_t* f
 
 // GCC 12's 512-bit unpack intrinsics trip -Wmaybe-uninitialized on their own internals.
 #pragma GCC diagnostic push
+#if !defined(__clang__)
 #pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#endif
 // The same with AVX-512 VNNI (a fused 16-bit multiply-add into 32 bits): the four view rows stay
 // in sixteen registers, a frame row is four loads and sixteen fused multiply-adds, and the four
 // sums are reduced together by a transpose.
