@@ -518,14 +518,16 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       if (options_.min_distinct_inliers > 0) {
         const int bar = options_.min_distinct_inliers;
         const int in_frame = CountDistinctPoints(fd, rep.inlier_mask, kSameLocationPx, bar);
-        const int in_view =
-            in_frame < bar ? in_frame : CountDistinctPoints(vp, rep.inlier_mask, kSameLocationPx, bar);
+        const int in_view = in_frame < bar
+                                ? in_frame
+                                : CountDistinctPoints(vp, rep.inlier_mask, kSameLocationPx, bar);
         if (std::min(in_frame, in_view) < bar) {
-          spdlog::debug("detect: object {} view {} rejected{}: {} inliers at {} distinct {} ({} "
-                        "needed)",
-                        o.id, view.id, guided ? " (guided)" : "", rep.num_inliers,
-                        std::min(in_frame, in_view), in_frame < bar ? "frame locations" : "view locations",
-                        bar);
+          spdlog::debug(
+              "detect: object {} view {} rejected{}: {} inliers at {} distinct {} ({} "
+              "needed)",
+              o.id, view.id, guided ? " (guided)" : "", rep.num_inliers,
+              std::min(in_frame, in_view), in_frame < bar ? "frame locations" : "view locations",
+              bar);
           return std::nullopt;
         }
       }
