@@ -88,6 +88,37 @@ class EngineTrackTest : public ::testing::Test {
     return std::move(engine).value();
   }
 
+  // The poster approached over 12 frames from `first_frame` on (scale 0.4 growing 3% a frame,
+  // turned `yaw_deg` about the vertical), taught into an engine with `options` whose global drift
+  // guards are out of reach (100,000 inliers) and whose guided scale step is 1.1: the views
+  // added, each expected guided; -1 when the engine could not be made.
+  int GuidedViewsOnApproach(EngineOptions options, int first_frame, double yaw_deg = 0.0) {
+    options.augmentation.min_inliers_for_new_view = 100000;
+    options.track.guided_h_min = 1.1;
+    std::unique_ptr<Reacquirer> engine = TaughtEngine(options);
+    if (!engine) return -1;
+    int views = 0;
+    for (int i = 0; i < 12; ++i) {
+      testing::SceneOptions o;
+      const double scale = 0.4 * std::pow(1.03, i);
+      const cv::Point2d at(320.0 + i, 240.0);
+      o.frame_from_texture = testing::SimilarityAbout(scale, 0.0, {kTexW / 2.0, kTexH / 2.0}, at);
+      if (yaw_deg != 0.0) {
+        o.frame_from_texture = testing::TiltAbout(yaw_deg, 0.0, 800.0, at) * o.frame_from_texture;
+      }
+      o.photometric.noise_sigma = 2.0;
+      auto r =
+          engine->Detect(FrameOf(testing::MakeScene(Texture(), Gesture(), o), first_frame + i));
+      EXPECT_TRUE(r.ok());
+      if (!r.ok()) continue;
+      for (const ViewAdded& v : r->views_added) {
+        EXPECT_TRUE(v.guided) << "the global guards are out of reach";
+        ++views;
+      }
+    }
+    return views;
+  }
+
   const Detection* Find(const DetectResult& r) {
     for (const Detection& d : r.detections) {
       if (d.object_id == id_) return &d;
@@ -325,27 +356,8 @@ TEST_F(EngineTrackTest, GuidedViewsNeedATrackVerifiedGloballyAtTheDriftGuards) {
   Init(EngineOptions::Defaults());  // for teach_
   auto guided_views = [&](bool needs_identity, int first_frame) {
     EngineOptions options = EngineOptions::Defaults();
-    options.augmentation.min_inliers_for_new_view = 100000;
-    options.track.guided_h_min = 1.1;
     options.track.guided_augment_needs_identity = needs_identity;
-    std::unique_ptr<Reacquirer> engine = TaughtEngine(options);
-    if (!engine) return -1;
-    int views = 0;
-    for (int i = 0; i < 12; ++i) {
-      testing::SceneOptions o;
-      const double scale = 0.4 * std::pow(1.03, i);
-      o.frame_from_texture = testing::SimilarityAbout(scale, 0.0, {kTexW / 2.0, kTexH / 2.0},
-                                                      {320.0 + i, 240.0});
-      o.photometric.noise_sigma = 2.0;
-      auto r = engine->Detect(FrameOf(testing::MakeScene(Texture(), Gesture(), o), first_frame + i));
-      EXPECT_TRUE(r.ok());
-      if (!r.ok()) continue;
-      for (const ViewAdded& v : r->views_added) {
-        EXPECT_TRUE(v.guided) << "the global guards are out of reach";
-        ++views;
-      }
-    }
-    return views;
+    return GuidedViewsOnApproach(options, first_frame);
   };
   EXPECT_GT(guided_views(false, 300), 0) << "the scene must grow the model from guided matches";
   EXPECT_EQ(guided_views(true, 300), 0);
@@ -361,30 +373,9 @@ TEST_F(EngineTrackTest, GuidedViewsNeedAHomographyCloseToASimilarityWhenCapped) 
   Init(EngineOptions::Defaults());  // for teach_
   auto guided_views = [&](double yaw_deg, double cap) {
     EngineOptions options = EngineOptions::Defaults();
-    options.augmentation.min_inliers_for_new_view = 100000;
-    options.track.guided_h_min = 1.1;
     options.track.guided_augment_needs_identity = false;
     options.track.guided_augment_max_anisotropy = cap;
-    std::unique_ptr<Reacquirer> engine = TaughtEngine(options);
-    if (!engine) return -1;
-    int views = 0;
-    for (int i = 0; i < 12; ++i) {
-      testing::SceneOptions o;
-      const double scale = 0.4 * std::pow(1.03, i);
-      const cv::Point2d at(320.0 + i, 240.0);
-      o.frame_from_texture =
-          testing::TiltAbout(yaw_deg, 0.0, 800.0, at) *
-          testing::SimilarityAbout(scale, 0.0, {kTexW / 2.0, kTexH / 2.0}, at);
-      o.photometric.noise_sigma = 2.0;
-      auto r = engine->Detect(FrameOf(testing::MakeScene(Texture(), Gesture(), o), 300 + i));
-      EXPECT_TRUE(r.ok());
-      if (!r.ok()) continue;
-      for (const ViewAdded& v : r->views_added) {
-        EXPECT_TRUE(v.guided) << "the global guards are out of reach";
-        ++views;
-      }
-    }
-    return views;
+    return GuidedViewsOnApproach(options, 300, yaw_deg);
   };
   EXPECT_GT(guided_views(40.0, 0.0), 0) << "the turned approach must grow the model uncapped";
   EXPECT_EQ(guided_views(40.0, 1.15), 0) << "a view from a stretched guided homography";
