@@ -283,6 +283,10 @@ const std::vector<Entry>& Table() {
                   &EngineOptions::augmentation, &AugmentationOptions::t_c_augment),
       IntEntry("max_views", "views per model (when full the most scale-redundant is replaced)",
                &EngineOptions::augmentation, &AugmentationOptions::max_views),
+      DoubleEntry("new_view_inlier_hull_scale",
+                  "drift guard: a new view keeps the keypoints inside its inliers' hull scaled by "
+                  "this (0 = the whole region)",
+                  &EngineOptions::augmentation, &AugmentationOptions::new_view_inlier_hull_scale),
       IntEntry("max_features", "SIFT keypoints kept per frame, the strongest (0 = all)",
                &EngineOptions::features, &FeatureOptions::max_features),
       IntEntry("max_view_keypoints", "keypoints kept per view, the strongest (0 = all)",

@@ -564,6 +564,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       h.polygon = DistortPoints(camera, Apply(rep.frame_from_view, view.teach_gesture_undistorted));
       h.guided = guided;
       h.anisotropy = anisotropy;
+      for (size_t i = 0; i < fd.size(); ++i) {
+        if (rep.inlier_mask[i]) h.inlier_points.push_back(fd[i]);
+      }
       return h;
     };
 
@@ -937,8 +940,21 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       continue;
     }
     // The virtual gesture is the reconstituted polygon; its keypoints are this frame's features
-    // inside it.
-    const std::vector<int> inside = KeypointsInPolygon(features, d.polygon);
+    // inside it, and, with new_view_inlier_hull_scale, inside the part the inliers verified.
+    std::vector<int> inside = KeypointsInPolygon(features, d.polygon);
+    if (const double hull_scale = options_.augmentation.new_view_inlier_hull_scale;
+        hull_scale > 0.0) {
+      const Polygon support = ScaledAboutCentroid(ConvexHull(best->inlier_points), hull_scale);
+      const size_t before = inside.size();
+      inside.erase(std::remove_if(inside.begin(), inside.end(),
+                                  [&](int i) {
+                                    return support.size() < 3 ||
+                                           !PointInPolygon(support, features.points[i]);
+                                  }),
+                   inside.end());
+      spdlog::debug("augment: object {}: {} of the region's {} keypoints inside the inliers' hull",
+                    o.id, inside.size(), before);
+    }
     if (static_cast<int>(inside.size()) < options_.min_model_keypoints) continue;
     const FeatureSet selected = SelectFeatures(features, inside);
     const View& source = o.views[d.view_index];

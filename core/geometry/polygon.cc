@@ -142,6 +142,14 @@ cv::Point2d Centroid(const Polygon& polygon) {
   return {cx / (6.0 * a), cy / (6.0 * a)};
 }
 
+Polygon ScaledAboutCentroid(const Polygon& polygon, double factor) {
+  const cv::Point2d c = Centroid(polygon);
+  Polygon out;
+  out.reserve(polygon.size());
+  for (const cv::Point2d& p : polygon) out.push_back(c + factor * (p - c));
+  return out;
+}
+
 Polygon ConvexHull(const Polygon& polygon) {
   if (polygon.size() < 3) return polygon;
   std::vector<cv::Point2f> in(polygon.begin(), polygon.end());

@@ -22,6 +22,8 @@ bool PointInPolygon(const Polygon& polygon, const cv::Point2d& p);
 cv::Rect2d BoundingBox(const Polygon& polygon);
 cv::Point2d Centroid(const Polygon& polygon);
 Polygon ConvexHull(const Polygon& polygon);
+// The polygon scaled by `factor` about its Centroid (grown when factor > 1).
+Polygon ScaledAboutCentroid(const Polygon& polygon, double factor);
 // Area of intersection of two convex polygons, px^2.
 double ConvexIntersectionArea(const Polygon& a, const Polygon& b);
 // IoU of the convex hulls of two polygons (exact for convex input).

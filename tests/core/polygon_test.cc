@@ -91,6 +91,20 @@ TEST(PolygonTest, ConvexHullDropsInteriorPoints) {
   EXPECT_TRUE(IsConvex(hull));
 }
 
+TEST(PolygonTest, ScaledAboutCentroid) {
+  const Polygon square = {{10, 10}, {30, 10}, {30, 30}, {10, 30}};
+  const Polygon grown = ScaledAboutCentroid(square, 1.5);
+  ASSERT_EQ(grown.size(), 4u);
+  EXPECT_NEAR(grown[0].x, 5, 1e-12);
+  EXPECT_NEAR(grown[0].y, 5, 1e-12);
+  EXPECT_NEAR(grown[2].x, 35, 1e-12);
+  EXPECT_NEAR(Area(grown), 2.25 * Area(square), 1e-9);
+  EXPECT_NEAR(Centroid(grown).x, 20, 1e-12);
+  const Polygon same = ScaledAboutCentroid(square, 1.0);
+  ASSERT_EQ(same.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) EXPECT_NEAR(cv::norm(same[i] - square[i]), 0.0, 1e-12);
+}
+
 TEST(PolygonTest, ConvexIntersectionArea) {
   const Polygon shifted = {{5, 5}, {15, 5}, {15, 15}, {5, 15}};
   EXPECT_NEAR(ConvexIntersectionArea(kSquare, shifted), 25.0, 1e-6);
