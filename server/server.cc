@@ -186,7 +186,14 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
       kBaseBytes + workers * per_worker + static_cast<double>(limits.max_queued_bytes) +
       (limits.max_detect_streams + limits.max_concurrent_teach) * request +
       static_cast<double>(limits.frame_cache_bytes) + 450.0 * static_cast<double>(stored_keypoints);
-  return static_cast<int64_t>(total);
+  // Tracked frames are at most max_working_side_px on their longer side (a larger frame ends
+  // its camera's tracks) and at most W x H.
+  const double tracked_pixels =
+      side > 0 ? std::min<double>(w, side) * std::min<double>(h, side) : w * h;
+  const double tracks = engine.track.enabled ? static_cast<double>(engine.track.max_cameras) *
+                                                   kTrackBytesPerPixel * tracked_pixels
+                                             : 0.0;
+  return static_cast<int64_t>(total + tracks);
 }
 
 namespace {

@@ -98,6 +98,25 @@ void ExpectStatus(const grpc::Status& status, grpc::StatusCode code, const std::
 
 // ---- Teach, Detect, QueryByName ----------------------------------------------------------------
 
+TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
+  // docs/MEMORY.md: with tracks on, each of at most track_max_cameras cameras keeps one frame
+  // copy or pyramid of a frame within max_working_side_px (and within the largest image).
+  server::ServerLimits limits;
+  EngineOptions engine = EngineOptions::Defaults();
+  ASSERT_TRUE(engine.track.enabled);
+  engine.track.enabled = false;
+  const int64_t untracked = server::WorstCaseRssBytes(limits, engine, 2, 0);
+  engine.track.enabled = true;
+  const int64_t side = engine.features.max_working_side_px;
+  const int64_t px = std::min<int64_t>(limits.max_image_width_px, side) *
+                     std::min<int64_t>(limits.max_image_height_px, side);
+  EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
+              static_cast<double>(engine.track.max_cameras * server::kTrackBytesPerPixel * px), 2);
+  engine.track.max_cameras = 1;
+  EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
+              static_cast<double>(server::kTrackBytesPerPixel * px), 2);
+}
+
 TEST_F(ServerTest, TeachReturnsTheObjectStoredBeforeTheAcknowledgement) {
   StartServer();
   const v1::TeachResponse r = TeachBox();
