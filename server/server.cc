@@ -193,7 +193,15 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
   const double tracks = engine.track.enabled ? static_cast<double>(engine.track.max_cameras) *
                                                    kTrackBytesPerPixel * tracked_pixels
                                              : 0.0;
-  return static_cast<int64_t>(total + tracks);
+  const int keyframes = engine.augmentation.new_view_static_keyframes;
+  const double keypoints_per_frame = engine.features.max_features > 0
+                                         ? static_cast<double>(engine.features.max_features)
+                                         : tracked_pixels / 4.0;
+  const double scene = engine.track.enabled && keyframes > 0
+                           ? static_cast<double>(engine.track.max_cameras) * keyframes *
+                                 keypoints_per_frame * kKeyframeBytesPerKeypoint
+                           : 0.0;
+  return static_cast<int64_t>(total + tracks + scene);
 }
 
 namespace {

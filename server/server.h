@@ -71,12 +71,18 @@ struct TlsOptions {
 // + tracks (engine.track.enabled)               track_max_cameras x kTrackBytesPerPixel x
 //                                               working pixels: each camera's last frame copy
 //                                               or its tracks' grey image and pyramid
+// + static-scene keyframes (engine.track.enabled, new_view_static_keyframes K > 0)
+//                                               track_max_cameras x K x max_features x
+//                                               kKeyframeBytesPerKeypoint (max_features 0:
+//                                               a keypoint per 4 working pixels)
 // `typical_request_bytes` = 0 counts every request at max_message_bytes (the true worst case).
 inline constexpr int64_t kBaseBytes = 160LL * 1024 * 1024;
 inline constexpr int64_t kSiftBytesPerWorkingPixel = 240;  // measured: 384 MB at 1600x1200
 // The larger of a BGR frame copy (3 B/px) and a grey image + Lucas-Kanade pyramid (2.6 MB +
 // 3.5 MB at 1600x1200, 3.2 B/px), rounded up. CSRT models are per tracked object, not counted.
 inline constexpr int64_t kTrackBytesPerPixel = 4;
+// A kept frame keypoint: position (16 B), size and response (8 B), descriptor (128 B).
+inline constexpr int64_t kKeyframeBytesPerKeypoint = 152;
 int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engine, int workers,
                           int64_t stored_keypoints, int64_t typical_request_bytes = 0);
 

@@ -37,6 +37,23 @@ Status AugmentationOptions::Check() const {
       << " must be 0 (the whole region) or >= 1";
     return InvalidArgument(m.str());
   }
+  if (new_view_static_keyframes < 0 || new_view_static_keyframes > kMaxStaticKeyframes) {
+    return InvalidArgument("augmentation.new_view_static_keyframes = " +
+                           std::to_string(new_view_static_keyframes) + " must be in [0, " +
+                           std::to_string(kMaxStaticKeyframes) + "]");
+  }
+  if (!(new_view_static_spacing_s > 0.0) || !std::isfinite(new_view_static_spacing_s)) {
+    std::ostringstream m;
+    m << "augmentation.new_view_static_spacing_s = " << new_view_static_spacing_s
+      << " must be > 0";
+    return InvalidArgument(m.str());
+  }
+  if (!(new_view_static_radius_px > 0.0 && new_view_static_radius_px <= 8.0)) {
+    std::ostringstream m;
+    m << "augmentation.new_view_static_radius_px = " << new_view_static_radius_px
+      << " must be in (0, 8]";
+    return InvalidArgument(m.str());
+  }
   if (max_views < 1) {
     return InvalidArgument("augmentation.max_views = " + std::to_string(max_views) +
                            " must be >= 1");

@@ -12,6 +12,9 @@
 
 namespace reacq {
 
+// The most earlier frames AugmentationOptions::new_view_static_keyframes may keep per camera.
+inline constexpr int kMaxStaticKeyframes = 16;
+
 struct AugmentationOptions {
   bool enabled = true;
   double h_min = 1.2;      // minimum symmetric scale change to every matching view
@@ -27,6 +30,16 @@ struct AugmentationOptions {
   // extrapolation of the homography, e.g. a neighbouring object) was never verified. 0 = every
   // keypoint of the region (the paper).
   double new_view_inlier_hull_scale = 0.0;
+  // Drift guard against learning a static camera's scene: the engine keeps, per camera with
+  // tracks, this many earlier frames' keypoints with where each object was verified in them (one
+  // frame every new_view_static_spacing_s). A new view drops the keypoints that one of those
+  // frames, taken while the object was verified elsewhere (bounding boxes apart), shows at the
+  // same place (within new_view_static_radius_px, similar size and descriptor): they belong to
+  // the scene behind, not to the object, which has moved since. A moving camera rarely sees a
+  // keypoint at the same pixel again, so there it drops next to nothing. 0 = off.
+  int new_view_static_keyframes = 0;
+  double new_view_static_spacing_s = 1.0;
+  double new_view_static_radius_px = 1.5;
   Status Check() const;
 };
 

@@ -287,6 +287,15 @@ const std::vector<Entry>& Table() {
                   "drift guard: a new view keeps the keypoints inside its inliers' hull scaled by "
                   "this (0 = the whole region)",
                   &EngineOptions::augmentation, &AugmentationOptions::new_view_inlier_hull_scale),
+      IntEntry("new_view_static_keyframes",
+               "drift guard: earlier frames kept per camera; a new view drops the keypoints one "
+               "shows at the same place while the object was elsewhere (0 = off)",
+               &EngineOptions::augmentation, &AugmentationOptions::new_view_static_keyframes),
+      DoubleEntry("new_view_static_spacing_s", "seconds between those earlier frames",
+                  &EngineOptions::augmentation, &AugmentationOptions::new_view_static_spacing_s),
+      DoubleEntry("new_view_static_radius_px",
+                  "px within which an earlier frame's keypoint is at the same place",
+                  &EngineOptions::augmentation, &AugmentationOptions::new_view_static_radius_px),
       IntEntry("max_features", "SIFT keypoints kept per frame, the strongest (0 = all)",
                &EngineOptions::features, &FeatureOptions::max_features),
       IntEntry("max_view_keypoints", "keypoints kept per view, the strongest (0 = all)",

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <deque>
 #include <limits>
 #include <sstream>
 
@@ -58,6 +59,15 @@ struct Reacquirer::CameraTracks {
   cv::Mat pending_image;                   // a copy of the frame, when pending_frame is empty
   int64_t pending_ns = 0;
   CameraCalibration pending_camera;
+  // Earlier frames' keypoints, with where each object was verified in them, for the static-scene
+  // drift guard (AugmentationOptions::new_view_static_keyframes): oldest first, one frame every
+  // new_view_static_spacing_s that had a verified detection, at most new_view_static_keyframes.
+  struct Keyframe {
+    int64_t ns = 0;
+    FeatureSet features;
+    std::map<int64_t, Polygon> verified;  // by object id
+  };
+  std::deque<Keyframe> keyframes;
   void ClearPending() {
     pending.clear();
     pending_frame = TrackFrame();
@@ -955,6 +965,36 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       spdlog::debug("augment: object {}: {} of the region's {} keypoints inside the inliers' hull",
                     o.id, inside.size(), before);
     }
+    if (ct && options_.augmentation.new_view_static_keyframes > 0 && !inside.empty()) {
+      // The static-scene guard: the region's keypoints an earlier frame showed at the same
+      // place while the object was verified elsewhere are the scene's.
+      const cv::Rect2d box = BoundingBox(d.polygon);
+      std::vector<bool> scene(inside.size(), false);
+      int frames_used = 0;
+      for (const CameraTracks::Keyframe& k : ct->keyframes) {
+        if (k.features.image_width != features.image_width ||
+            k.features.image_height != features.image_height || k.ns >= frame.timestamp_ns) {
+          continue;
+        }
+        auto there = k.verified.find(o.id);
+        if (there == k.verified.end() || (BoundingBox(there->second) & box).area() > 0.0) {
+          continue;
+        }
+        ++frames_used;
+        const std::vector<bool> there_then = SeenAtTheSamePlace(
+            features, inside, k.features, options_.augmentation.new_view_static_radius_px);
+        for (size_t i = 0; i < scene.size(); ++i) scene[i] = scene[i] || there_then[i];
+      }
+      std::vector<int> kept;
+      for (size_t i = 0; i < inside.size(); ++i) {
+        if (!scene[i]) kept.push_back(inside[i]);
+      }
+      spdlog::debug(
+          "augment: object {}: {} of the region's {} keypoints were the scene's in {} earlier "
+          "frame(s) with the object elsewhere",
+          o.id, inside.size() - kept.size(), inside.size(), frames_used);
+      inside = std::move(kept);
+    }
     if (static_cast<int>(inside.size()) < options_.min_model_keypoints) continue;
     const FeatureSet selected = SelectFeatures(features, inside);
     const View& source = o.views[d.view_index];
@@ -1007,6 +1047,25 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     if (!s.ok()) {
       spdlog::warn("store: last-seen of {} object(s) not saved: {}", last_seen_updates.size(),
                    s.ToString());
+    }
+  }
+  if (const int keep = options_.augmentation.new_view_static_keyframes;
+      ct && keep > 0 && !skip) {
+    // This frame becomes an earlier frame of the static-scene guard when it verified an object
+    // and the last one is new_view_static_spacing_s old (a clock that went back starts afresh).
+    std::map<int64_t, Polygon> verified;
+    for (const Detection& d : detections) {
+      if (d.source == DetectionSource::kReacquired) verified[d.object_id] = d.polygon;
+    }
+    if (!ct->keyframes.empty() && ct->keyframes.back().ns > frame.timestamp_ns) {
+      ct->keyframes.clear();
+    }
+    const double spacing_ns = options_.augmentation.new_view_static_spacing_s * 1e9;
+    if (!verified.empty() &&
+        (ct->keyframes.empty() ||
+         static_cast<double>(frame.timestamp_ns - ct->keyframes.back().ns) >= spacing_ns)) {
+      ct->keyframes.push_back({frame.timestamp_ns, features, std::move(verified)});
+      while (static_cast<int>(ct->keyframes.size()) > keep) ct->keyframes.pop_front();
     }
   }
   {

@@ -194,6 +194,60 @@ FeatureSet SelectFeatures(const FeatureSet& features, const std::vector<int>& in
   return out;
 }
 
+std::vector<bool> SeenAtTheSamePlace(const FeatureSet& current, const std::vector<int>& candidates,
+                                     const FeatureSet& earlier, double radius_px) {
+  constexpr double kMaxSizeRatio = 1.25;
+  constexpr double kMinSimilarity = 0.9;
+  std::vector<bool> seen(candidates.size(), false);
+  if (earlier.size() == 0 || !(radius_px > 0.0) || !std::isfinite(radius_px)) return seen;
+  // The earlier keypoints by grid cell of side radius_px: a neighbour is in the 3 x 3 cells.
+  const auto cell_of = [&](const cv::Point2d& p) {
+    return std::make_pair(static_cast<int64_t>(std::floor(p.x / radius_px)),
+                          static_cast<int64_t>(std::floor(p.y / radius_px)));
+  };
+  std::vector<std::pair<std::pair<int64_t, int64_t>, int>> cells;
+  cells.reserve(static_cast<size_t>(earlier.size()));
+  for (int j = 0; j < earlier.size(); ++j) cells.emplace_back(cell_of(earlier.points[j]), j);
+  std::sort(cells.begin(), cells.end());
+  const auto norm = [](const cv::Mat& d, int row) {
+    const uint8_t* p = d.ptr<uint8_t>(row);
+    int64_t s = 0;
+    for (int k = 0; k < kDescriptorSize; ++k) s += int64_t{p[k]} * p[k];
+    return std::sqrt(static_cast<double>(s));
+  };
+  for (size_t c = 0; c < candidates.size() && !seen.empty(); ++c) {
+    const int i = candidates[c];
+    if (i < 0 || i >= current.size()) continue;
+    const cv::Point2d& p = current.points[i];
+    const float size = current.scales.empty() ? 0.f : current.scales[i];
+    const auto [cx, cy] = cell_of(p);
+    const uint8_t* a = current.descriptors.ptr<uint8_t>(i);
+    const double na = norm(current.descriptors, i);
+    for (int64_t dx = -1; dx <= 1 && !seen[c]; ++dx) {
+      for (int64_t dy = -1; dy <= 1 && !seen[c]; ++dy) {
+        const std::pair<int64_t, int64_t> key{cx + dx, cy + dy};
+        auto it = std::lower_bound(cells.begin(), cells.end(), std::make_pair(key, -1));
+        for (; it != cells.end() && it->first == key && !seen[c]; ++it) {
+          const int j = it->second;
+          const cv::Point2d& q = earlier.points[j];
+          if (std::hypot(p.x - q.x, p.y - q.y) > radius_px) continue;
+          const float other = earlier.scales.empty() ? 0.f : earlier.scales[j];
+          if (size > 0.f && other > 0.f &&
+              std::max(size, other) > kMaxSizeRatio * std::min(size, other)) {
+            continue;
+          }
+          const uint8_t* b = earlier.descriptors.ptr<uint8_t>(j);
+          int64_t dot = 0;
+          for (int k = 0; k < kDescriptorSize; ++k) dot += int64_t{a[k]} * b[k];
+          const double nb = norm(earlier.descriptors, j);
+          if (na > 0.0 && nb > 0.0 && dot / (na * nb) >= kMinSimilarity) seen[c] = true;
+        }
+      }
+    }
+  }
+  return seen;
+}
+
 cv::Mat NormalizeDescriptors(const cv::Mat& descriptors_u8) {
   cv::Mat out;
   descriptors_u8.convertTo(out, CV_32F);

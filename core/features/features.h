@@ -59,6 +59,14 @@ std::vector<int> KeypointsInPolygon(const FeatureSet& features, const Polygon& p
 // The subset of `features` at `indices`, in that order.
 FeatureSet SelectFeatures(const FeatureSet& features, const std::vector<int>& indices);
 
+// For each of `candidates` (indices into `current`): whether `earlier`, another frame of the
+// same camera at the same size, has a keypoint at the same place: within radius_px, of a size
+// within 25% and with a descriptor of cosine similarity >= 0.9. On a camera that stood still
+// these are the scene's keypoints, not those of an object that was elsewhere in `earlier`
+// (AugmentationOptions::new_view_static_keyframes).
+std::vector<bool> SeenAtTheSamePlace(const FeatureSet& current, const std::vector<int>& candidates,
+                                     const FeatureSet& earlier, double radius_px);
+
 // N x 128 float rows of unit L2 norm (a zero row stays zero).
 cv::Mat NormalizeDescriptors(const cv::Mat& descriptors_u8);
 

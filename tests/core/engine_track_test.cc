@@ -6,6 +6,8 @@
 // first sight starts no track, a guided verification adds a view only on a track verified
 // globally at the drift guards, and the weak-evidence tests apply to the engine's hypotheses.
 #include <cmath>
+#include <iostream>
+#include <optional>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -173,6 +175,89 @@ TEST_F(EngineTrackTest, ReportsTheTrackWhereReacquisitionFailsAndMarksIt) {
   // A tracked result is reported only: no view, no last-seen update.
   EXPECT_TRUE(r2->views_added.empty());
   EXPECT_EQ(engine_->GetSummary(id_)->last_seen->timestamp_ns, seen_ns);
+}
+
+TEST(EngineStaticSceneTest, NewViewDropsTheSceneAStaticCameraShowedWhileTheObjectWasElsewhere) {
+  // A static camera over one cluttered scene. The poster is taught at the left with a gesture
+  // that takes in 40 px of the scene around it, verified there on frames 1-3, then seen at the
+  // right at 1.3x (a new view). Its region there holds the poster and the scene around it; the
+  // frames of the left, with the poster's box apart from that region, show that scene at the
+  // same place, so the guard (new_view_static_keyframes) keeps it out of the new view.
+  const cv::Mat scene = testing::MakeClutter(800, 600, 3);
+  const cv::Point2d texture_centre(kTexW / 2.0, kTexH / 2.0);
+  auto frame_at = [&](double scale, const cv::Point2d& at, int index) {
+    Frame f;
+    f.image = scene.clone();
+    testing::RenderPlane(Texture(), testing::SimilarityAbout(scale, 0.0, texture_centre, at),
+                         &f.image);
+    testing::PhotometricOptions p;
+    p.noise_sigma = 1.0;
+    testing::ApplyPhotometric(p, 100 + static_cast<uint64_t>(index), &f.image);
+    f.timestamp_ns = index * kFrameNs;
+    f.camera_id = "front";
+    return f;
+  };
+  const cv::Point2d left(180.0, 300.0), right(560.0, 300.0);
+  const Homography right_from_texture = testing::SimilarityAbout(0.4 * 1.3, 0.0, texture_centre,
+                                                                 right);
+  const double hw = 0.2 * kTexW + 40, hh = 0.2 * kTexH + 40;  // the poster's half size + 40
+  const Polygon gesture = {{left.x - hw, left.y - hh},
+                           {left.x + hw, left.y - hh},
+                           {left.x + hw, left.y + hh},
+                           {left.x - hw, left.y + hh}};
+  struct Split {
+    int poster = 0;  // keypoints of the new view on the poster, clear of its edge
+    int scene = 0;   // on the scene around it, clear of the edge
+  };
+  auto new_view = [&](int keyframes) -> std::optional<Split> {
+    EngineOptions options = EngineOptions::Defaults();
+    options.augmentation.min_frame_gap = 0;
+    options.augmentation.new_view_static_keyframes = keyframes;
+    options.augmentation.new_view_static_spacing_s = 0.05;
+    auto engine = Reacquirer::Create(options);
+    EXPECT_OK(engine);
+    if (!engine.ok()) return std::nullopt;
+    StatusOr<TeachResult> t = (*engine)->Teach(frame_at(0.4, left, 0), gesture, "poster");
+    EXPECT_OK(t);
+    if (!t.ok()) return std::nullopt;
+    for (int i = 1; i <= 3; ++i) {
+      StatusOr<DetectResult> r = (*engine)->Detect(frame_at(0.4, left, i));
+      EXPECT_OK(r);
+      if (!r.ok() || r->detections.size() != 1u) return std::nullopt;
+      EXPECT_TRUE(r->views_added.empty()) << "no scale change at the left";
+    }
+    StatusOr<DetectResult> r = (*engine)->Detect(frame_at(0.4 * 1.3, right, 4));
+    EXPECT_OK(r);
+    if (!r.ok() || r->views_added.size() != 1u) return std::nullopt;
+    StatusOr<Object> o = (*engine)->GetObject(t->object_id);
+    EXPECT_OK(o);
+    if (!o.ok() || o->views.size() != 2u) return std::nullopt;
+    const Homography texture_from_frame = right_from_texture.inv();
+    Split split;
+    for (const cv::Point2d& p : o->views[1].points) {
+      const cv::Point2d q = Apply(texture_from_frame, p);  // texture px; 1 frame px = 1.9 here
+      const bool inside = q.x > 0 && q.x < kTexW && q.y > 0 && q.y < kTexH;
+      if (q.x > 20 && q.x < kTexW - 20 && q.y > 20 && q.y < kTexH - 20) ++split.poster;
+      if (!inside && (q.x < -20 || q.x > kTexW + 20 || q.y < -20 || q.y > kTexH + 20)) {
+        ++split.scene;
+      }
+    }
+    return split;
+  };
+  const std::optional<Split> off = new_view(0);
+  const std::optional<Split> on = new_view(4);
+  ASSERT_TRUE(off.has_value()) << "no new view with the guard off";
+  ASSERT_TRUE(on.has_value()) << "no new view with the guard on";
+  std::cout << "[static scene] off: " << off->poster << " poster / " << off->scene
+            << " scene keypoints; on: " << on->poster << " / " << on->scene << "\n";
+  EXPECT_GT(off->scene, 30);
+  EXPECT_LT(on->scene, off->scene / 4);  // most of it
+  EXPECT_GT(on->poster, 0.9 * off->poster);
+
+  EngineOptions bad = EngineOptions::Defaults();
+  bad.augmentation.new_view_static_keyframes = kMaxStaticKeyframes + 1;
+  EXPECT_THAT(Reacquirer::Create(bad).status(),
+              StatusIs(StatusCode::kInvalidArgument, HasSubstr("new_view_static_keyframes")));
 }
 
 TEST_F(EngineTrackTest, MinGuidedSupportEndsATrackWhoseRegionNoLongerShowsTheObject) {

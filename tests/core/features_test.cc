@@ -332,6 +332,74 @@ TEST(KeypointsInPolygonTest, SelectFeaturesKeepsOrderAndRows) {
   EXPECT_EQ(SelectFeatures(f, {}).size(), 0);
 }
 
+TEST(SeenAtTheSamePlaceTest, NeedsTheSamePlaceSizeAndDescriptor) {
+  FeatureSet earlier;
+  earlier.points = {{10, 10}};
+  earlier.scales = {4.f};
+  earlier.descriptors = cv::Mat(1, kDescriptorSize, CV_8U, cv::Scalar(0));
+  for (int k = 0; k < kDescriptorSize; k += 2) earlier.descriptors.at<uint8_t>(0, k) = 100;
+  FeatureSet now;
+  // 0: same; 1: 2 px away; 2: twice the size; 3: another descriptor; 4: 1 px away, same.
+  now.points = {{10, 10}, {12, 10}, {10, 10}, {10, 10}, {10.6, 10.8}};
+  now.scales = {4.f, 4.f, 8.f, 4.f, 4.5f};
+  now.descriptors = cv::Mat(5, kDescriptorSize, CV_8U, cv::Scalar(0));
+  for (int r = 0; r < 5; ++r) earlier.descriptors.row(0).copyTo(now.descriptors.row(r));
+  for (int k = 0; k < kDescriptorSize; k += 2) now.descriptors.at<uint8_t>(3, k + 1) = 100;
+  EXPECT_EQ(SeenAtTheSamePlace(now, {0, 1, 2, 3, 4}, earlier, 1.5),
+            (std::vector<bool>{true, false, false, false, true}));
+  EXPECT_EQ(SeenAtTheSamePlace(now, {1, 4}, earlier, 2.5), (std::vector<bool>{true, true}));
+  EXPECT_EQ(SeenAtTheSamePlace(now, {0}, FeatureSet(), 1.5), (std::vector<bool>{false}));
+}
+
+TEST(SeenAtTheSamePlaceTest, SeparatesAStaticCamerasSceneFromAnObjectThatMoved) {
+  // One static scene, an object pasted at x = 40 in the earlier frame and at x = 300 now. The
+  // keypoints of the now-frame's region around the object at 300 (object plus scene around it)
+  // that the earlier frame shows at the same place are the scene's.
+  const cv::Mat scene = testing::MakeClutter(640, 360, 5);
+  const cv::Mat object = testing::MakeTexture(160, 160, 7);
+  auto frame_with_object_at = [&](int x) {
+    cv::Mat f = scene.clone();
+    object.copyTo(f(cv::Rect(x, 100, 160, 160)));
+    return f;
+  };
+  StatusOr<FeatureSet> earlier = ExtractFeatures(frame_with_object_at(40), FeatureOptions());
+  StatusOr<FeatureSet> now = ExtractFeatures(frame_with_object_at(300), FeatureOptions());
+  ASSERT_OK(earlier);
+  ASSERT_OK(now);
+  const Polygon region = {{260, 60}, {500, 60}, {500, 300}, {260, 300}};  // object + a margin
+  const std::vector<int> inside = KeypointsInPolygon(*now, region);
+  const std::vector<bool> seen = SeenAtTheSamePlace(*now, inside, *earlier, 1.5);
+  int object_seen = 0, object_total = 0, scene_seen = 0, scene_total = 0;
+  for (size_t i = 0; i < inside.size(); ++i) {
+    const cv::Point2d& p = now->points[static_cast<size_t>(inside[i])];
+    const bool on_object = p.x > 308 && p.x < 452 && p.y > 108 && p.y < 252;
+    const bool on_scene = p.x < 280 || p.x > 480 || p.y < 80 || p.y > 280;  // clear of the edge
+    if (on_object) {
+      ++object_total;
+      object_seen += seen[i] ? 1 : 0;
+    } else if (on_scene) {
+      ++scene_total;
+      scene_seen += seen[i] ? 1 : 0;
+    }
+  }
+  ASSERT_GT(object_total, 50);
+  ASSERT_GT(scene_total, 50);
+  EXPECT_EQ(object_seen, 0) << "of " << object_total;
+  EXPECT_GT(scene_seen, 0.9 * scene_total) << scene_seen << " of " << scene_total;
+  // The same frame taken again shows every keypoint at its place; a shifted camera none.
+  const std::vector<bool> itself = SeenAtTheSamePlace(*now, inside, *now, 1.5);
+  EXPECT_EQ(std::count(itself.begin(), itself.end(), true), static_cast<long>(inside.size()));
+  cv::Mat moved;
+  const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, 7, 0, 1, 5);
+  cv::warpAffine(frame_with_object_at(40), moved, shift, scene.size(), cv::INTER_LINEAR,
+                 cv::BORDER_REFLECT);
+  StatusOr<FeatureSet> shifted = ExtractFeatures(moved, FeatureOptions());
+  ASSERT_OK(shifted);
+  const std::vector<bool> after_shift = SeenAtTheSamePlace(*now, inside, *shifted, 1.5);
+  EXPECT_LT(std::count(after_shift.begin(), after_shift.end(), true),
+            static_cast<long>(inside.size() / 50));
+}
+
 TEST(KeypointsInPolygonTest, TeachGestureCollectsTheTexturesKeypoints) {
   // Geometry of the selection on a real frame: every selected keypoint lies inside the gesture,
   // and keypoints far inside it are all selected.

@@ -96,6 +96,24 @@ void ExpectStatus(const grpc::Status& status, grpc::StatusCode code, const std::
   EXPECT_THAT(status.error_message(), HasSubstr(fragment));
 }
 
+TEST(WorstCaseRssBytesTest, CountsTheStaticSceneKeyframes) {
+  // docs/MEMORY.md: new_view_static_keyframes K keeps, per tracked camera, K frames' keypoints.
+  server::ServerLimits limits;
+  EngineOptions engine = EngineOptions::Defaults();
+  ASSERT_EQ(engine.augmentation.new_view_static_keyframes, 0);
+  const int64_t off = server::WorstCaseRssBytes(limits, engine, 2, 0);
+  engine.augmentation.new_view_static_keyframes = 3;
+  EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - off),
+              static_cast<double>(engine.track.max_cameras) * 3 * engine.features.max_features *
+                  server::kKeyframeBytesPerKeypoint,
+              2);
+  engine.track.enabled = false;  // no camera state, no keyframes
+  engine.augmentation.new_view_static_keyframes = 0;
+  const int64_t untracked = server::WorstCaseRssBytes(limits, engine, 2, 0);
+  engine.augmentation.new_view_static_keyframes = 3;
+  EXPECT_EQ(server::WorstCaseRssBytes(limits, engine, 2, 0), untracked);
+}
+
 // ---- Teach, Detect, QueryByName ----------------------------------------------------------------
 
 TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
