@@ -48,10 +48,10 @@ Status AugmentationOptions::Check() const {
       << " must be > 0";
     return InvalidArgument(m.str());
   }
-  if (!(new_view_static_radius_px > 0.0 && new_view_static_radius_px <= 8.0)) {
+  if (!(new_view_static_radius_px >= 0.1 && new_view_static_radius_px <= 8.0)) {
     std::ostringstream m;
     m << "augmentation.new_view_static_radius_px = " << new_view_static_radius_px
-      << " must be in (0, 8]";
+      << " must be in [0.1, 8]";
     return InvalidArgument(m.str());
   }
   if (max_views < 1) {

@@ -80,6 +80,9 @@ EngineOptions EngineOptions::Defaults() {
   o.reasoning.weak_min_inlier_ratio = 0.3;
   o.reasoning.weak_max_anisotropy = 2.0;
   o.track.enabled = true;  // follow objects between reacquisitions (issue 10, docs/TUNING.md)
+  // A new view keeps none of the scene a static camera showed at its place while the object was
+  // elsewhere (issue 10, session 13: otb_liquor's views learnt the scene behind a bottle at rest).
+  o.augmentation.new_view_static_keyframes = 8;
   return o;
 }
 
@@ -288,8 +291,8 @@ const std::vector<Entry>& Table() {
                   "this (0 = the whole region)",
                   &EngineOptions::augmentation, &AugmentationOptions::new_view_inlier_hull_scale),
       IntEntry("new_view_static_keyframes",
-               "drift guard: earlier frames kept per camera; a new view drops the keypoints one "
-               "shows at the same place while the object was elsewhere (0 = off)",
+               "drift guard: earlier frames kept per camera with tracks; a new view drops the "
+               "keypoints one shows at the same place while the object was elsewhere (0 = off)",
                &EngineOptions::augmentation, &AugmentationOptions::new_view_static_keyframes),
       DoubleEntry("new_view_static_spacing_s", "seconds between those earlier frames",
                   &EngineOptions::augmentation, &AugmentationOptions::new_view_static_spacing_s),
@@ -435,6 +438,9 @@ const std::vector<Entry>& Table() {
                "guided: inliers a guided hypothesis needs to count as verified (0 = the global "
                "rule's bar)",
                &EngineOptions::track, &TrackOptions::guided_min_inliers),
+      IntEntry("guided_min_frame_gap",
+               "guided: frames between views from guided verifications when the pose is unknown",
+               &EngineOptions::track, &TrackOptions::guided_min_frame_gap),
       IntEntry("guided_min_inliers_for_new_view", "guided: drift guard, inliers of the source",
                &EngineOptions::track, &TrackOptions::guided_min_inliers_for_new_view),
       DoubleEntry("guided_t_c_augment", "guided: drift guard, confidence of the source",

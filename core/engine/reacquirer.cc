@@ -939,6 +939,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         }
       }
       guards.h_min = topt.guided_h_min;
+      guards.min_frame_gap = std::max(guards.min_frame_gap, topt.guided_min_frame_gap);
       guards.min_inliers_for_new_view = topt.guided_min_inliers_for_new_view;
       guards.t_c_augment = topt.guided_t_c_augment;
     }
@@ -995,7 +996,11 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
           o.id, inside.size() - kept.size(), inside.size(), frames_used);
       inside = std::move(kept);
     }
-    if (static_cast<int>(inside.size()) < options_.min_model_keypoints) continue;
+    if (static_cast<int>(inside.size()) < options_.min_model_keypoints) {
+      spdlog::debug("augment: object {} not augmented: {} keypoints left in the region (< {})",
+                    o.id, inside.size(), options_.min_model_keypoints);
+      continue;
+    }
     const FeatureSet selected = SelectFeatures(features, inside);
     const View& source = o.views[d.view_index];
     View view;
@@ -1057,14 +1062,17 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     for (const Detection& d : detections) {
       if (d.source == DetectionSource::kReacquired) verified[d.object_id] = d.polygon;
     }
-    if (!ct->keyframes.empty() && ct->keyframes.back().ns > frame.timestamp_ns) {
-      ct->keyframes.clear();
+    // In double: a client's timestamps are not bounded, and their difference could overflow.
+    const double since_ns =
+        ct->keyframes.empty() ? std::numeric_limits<double>::infinity()
+                              : static_cast<double>(frame.timestamp_ns) -
+                                    static_cast<double>(ct->keyframes.back().ns);
+    if (since_ns < -topt.max_gap_s * 1e9) {
+      ct->keyframes.clear();  // the camera's clock went back: its earlier frames are not earlier
     }
     const double spacing_ns = options_.augmentation.new_view_static_spacing_s * 1e9;
-    if (!verified.empty() &&
-        (ct->keyframes.empty() ||
-         static_cast<double>(frame.timestamp_ns - ct->keyframes.back().ns) >= spacing_ns)) {
-      ct->keyframes.push_back({frame.timestamp_ns, features, std::move(verified)});
+    if (!verified.empty() && (ct->keyframes.empty() || since_ns >= spacing_ns)) {
+      ct->keyframes.push_back({frame.timestamp_ns, std::move(features), std::move(verified)});
       while (static_cast<int>(ct->keyframes.size()) > keep) ct->keyframes.pop_front();
     }
   }

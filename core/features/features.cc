@@ -199,7 +199,14 @@ std::vector<bool> SeenAtTheSamePlace(const FeatureSet& current, const std::vecto
   constexpr double kMaxSizeRatio = 1.25;
   constexpr double kMinSimilarity = 0.9;
   std::vector<bool> seen(candidates.size(), false);
-  if (earlier.size() == 0 || !(radius_px > 0.0) || !std::isfinite(radius_px)) return seen;
+  if (earlier.size() == 0 || current.size() == 0 || !(radius_px >= 0.1) ||
+      !std::isfinite(radius_px)) {
+    return seen;
+  }
+  CV_Assert(current.descriptors.type() == CV_8U && current.descriptors.cols == kDescriptorSize &&
+            current.descriptors.rows == current.size());
+  CV_Assert(earlier.descriptors.type() == CV_8U && earlier.descriptors.cols == kDescriptorSize &&
+            earlier.descriptors.rows == earlier.size());
   // The earlier keypoints by grid cell of side radius_px: a neighbour is in the 3 x 3 cells.
   const auto cell_of = [&](const cv::Point2d& p) {
     return std::make_pair(static_cast<int64_t>(std::floor(p.x / radius_px)),
@@ -215,11 +222,11 @@ std::vector<bool> SeenAtTheSamePlace(const FeatureSet& current, const std::vecto
     for (int k = 0; k < kDescriptorSize; ++k) s += int64_t{p[k]} * p[k];
     return std::sqrt(static_cast<double>(s));
   };
-  for (size_t c = 0; c < candidates.size() && !seen.empty(); ++c) {
+  for (size_t c = 0; c < candidates.size(); ++c) {
     const int i = candidates[c];
     if (i < 0 || i >= current.size()) continue;
     const cv::Point2d& p = current.points[i];
-    const float size = current.scales.empty() ? 0.f : current.scales[i];
+    const float size = current.scales.size() == current.points.size() ? current.scales[i] : 0.f;
     const auto [cx, cy] = cell_of(p);
     const uint8_t* a = current.descriptors.ptr<uint8_t>(i);
     const double na = norm(current.descriptors, i);
@@ -231,7 +238,8 @@ std::vector<bool> SeenAtTheSamePlace(const FeatureSet& current, const std::vecto
           const int j = it->second;
           const cv::Point2d& q = earlier.points[j];
           if (std::hypot(p.x - q.x, p.y - q.y) > radius_px) continue;
-          const float other = earlier.scales.empty() ? 0.f : earlier.scales[j];
+          const float other =
+              earlier.scales.size() == earlier.points.size() ? earlier.scales[j] : 0.f;
           if (size > 0.f && other > 0.f &&
               std::max(size, other) > kMaxSizeRatio * std::min(size, other)) {
             continue;

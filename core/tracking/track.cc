@@ -81,6 +81,9 @@ Status TrackOptions::Check() const {
     return bad("guided_augment_min_iou must be in [0, 1]");
   }
   if (guided_min_inliers < 0) return bad("guided_min_inliers must be >= 0 (0 = the global bar)");
+  if (guided_min_frame_gap < 0) {
+    return bad("guided_min_frame_gap = " + std::to_string(guided_min_frame_gap) + " must be >= 0");
+  }
   if (guided_min_inliers_for_new_view < 4) {
     return bad("guided_min_inliers_for_new_view must be >= 4");
   }

@@ -42,8 +42,10 @@ struct TrackOptions {
   int max_points = 120;
   int min_points = 8;
   // Corners are sought in the region shrunk about its centroid to this linear fraction: a
-  // gesture's border holds background, which does not move with the object.
-  double seed_inset = 0.8;
+  // gesture's border holds background, which does not move with the object. 0.6 rather than
+  // 0.8 (session 13): on a small receding car the border's corners (road, shadow) outvote the
+  // car's in the per-frame motion and end the track (otb_car4, docs/TUNING.md, issue 10).
+  double seed_inset = 0.6;
   double max_fb_error_px = 1.0;
   // Share of the surviving points the per-frame motion must explain (within 2 px).
   double min_inlier_fraction = 0.6;
@@ -85,10 +87,17 @@ struct TrackOptions {
   double guided_simpler_model = 0.9;
   // Augmentation from a guided verification: a verified detection that agrees with an
   // independent prediction is two pieces of evidence, so its drift guards are these. A smaller
-  // scale step (1.1) lets the model keep up with an object that changes gradually out of reach
-  // of its views (otb_car4 0.28 -> 0.96 with csrt), but drifts on a curved label (otb_liquor:
-  // views cut from rotated regions); the paper's 1.2 is the default (docs/TUNING.md, issue 10).
-  double guided_h_min = 1.2;
+  // scale step (1.1) than the paper's 1.2 lets the model keep up with an object that changes
+  // gradually out of reach of its views (otb_car4 F1 0.22 -> 0.94). Alone it drifted on a
+  // static camera (otb_liquor 0.82 -> 0.59: views that learnt the scene behind a bottle at
+  // rest); with AugmentationOptions::new_view_static_keyframes and guided_min_frame_gap it
+  // does not (0.84; docs/TUNING.md, issue 10, session 13).
+  double guided_h_min = 1.1;
+  // ... and at least this many frames of the camera since the object's last view (when the
+  // robot pose is unknown; AugmentationOptions::min_frame_gap for the global ones): guided views
+  // grow from each other, so a chain of them cut a few frames apart while a close object moves
+  // fast compounds the homographies' errors (otb_liquor: views every 5 frames at IoU 0.4).
+  int guided_min_frame_gap = 30;
   // ... and the new view's region must agree this closely with the track's prediction (IoU):
   // a view inherits its region's error for good, so it is cut only where two estimates agree.
   double guided_augment_min_iou = 0.8;

@@ -721,7 +721,9 @@ TEST(EngineStoreTest, ObjectsAndAddedViewsSurviveARestart) {
   size_t views_after = 0;
   const testing::Scene near = testing::MakeScene(Texture(), Gesture(), ObjectAt(1.6, 0));
   {
-    auto engine = NewEngine(EngineOptions::Defaults(), &store);
+    EngineOptions options = EngineOptions::Defaults();
+    options.track.guided_min_frame_gap = 0;  // a stream: the guided gap (30) would allow none
+    auto engine = NewEngine(options, &store);
     id = TeachDefault(engine.get());
     // Enough frames past the frame-gap floor at a 1.6x scale change: a view is added.
     for (int i = 0; i < 6; ++i) {
@@ -824,6 +826,7 @@ TEST(EngineStoreTest, AFailedViewReplacementLeavesMemoryAndStoreAlike) {
   FailingReplaceStore store;
   EngineOptions options = EngineOptions::Defaults();
   options.augmentation.max_views = 2;
+  options.track.guided_min_frame_gap = 0;  // a stream: the guided gap (30) would allow no view
   auto engine = NewEngine(options, &store);
   const int64_t id = TeachDefault(engine.get());
   auto stored_ids = [&] {

@@ -94,9 +94,12 @@ class EngineTrackTest : public ::testing::Test {
   // turned `yaw_deg` about the vertical), taught into an engine with `options` whose global drift
   // guards are out of reach (100,000 inliers) and whose guided scale step is 1.1: the views
   // added, each expected guided; -1 when the engine could not be made.
-  int GuidedViewsOnApproach(EngineOptions options, int first_frame, double yaw_deg = 0.0) {
+  // guided_min_frame_gap is `gap` (0: the default 30 would allow none in 12 frames).
+  int GuidedViewsOnApproach(EngineOptions options, int first_frame, double yaw_deg = 0.0,
+                            int gap = 0) {
     options.augmentation.min_inliers_for_new_view = 100000;
     options.track.guided_h_min = 1.1;
+    options.track.guided_min_frame_gap = gap;
     std::unique_ptr<Reacquirer> engine = TaughtEngine(options);
     if (!engine) return -1;
     int views = 0;
@@ -447,6 +450,23 @@ TEST_F(EngineTrackTest, GuidedViewsNeedATrackVerifiedGloballyAtTheDriftGuards) {
   EXPECT_GT(guided_views(false, 300), 0) << "the scene must grow the model from guided matches";
   EXPECT_EQ(guided_views(true, 300), 0);
   EXPECT_GT(guided_views(true, 1), 0);
+}
+
+// guided_min_frame_gap: views from guided verifications at least that many frames apart. The
+// approach above grows the model by 2 guided views in its 12 frames with no gap, and by none at
+// the default 30 (counted from the teach).
+TEST_F(EngineTrackTest, GuidedViewsAreAtLeastGuidedMinFrameGapFramesApart) {
+  Init(EngineOptions::Defaults());  // for teach_
+  auto guided_views = [&](int gap) {
+    EngineOptions options = EngineOptions::Defaults();
+    options.track.guided_augment_needs_identity = false;
+    return GuidedViewsOnApproach(options, 300, 0.0, gap);
+  };
+  const int none = guided_views(0), thirty = guided_views(30);
+  std::cout << "[guided gap] views in 12 frames: gap 0 " << none << ", gap 30 " << thirty << "\n";
+  EXPECT_GE(none, 2);
+  EXPECT_EQ(thirty, 0);
+  EXPECT_EQ(EngineOptions::Defaults().track.guided_min_frame_gap, 30);
 }
 
 // guided_augment_max_anisotropy: a guided verification adds a view only when its homography is

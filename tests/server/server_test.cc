@@ -100,7 +100,8 @@ TEST(WorstCaseRssBytesTest, CountsTheStaticSceneKeyframes) {
   // docs/MEMORY.md: new_view_static_keyframes K keeps, per tracked camera, K frames' keypoints.
   server::ServerLimits limits;
   EngineOptions engine = EngineOptions::Defaults();
-  ASSERT_EQ(engine.augmentation.new_view_static_keyframes, 0);
+  ASSERT_EQ(engine.augmentation.new_view_static_keyframes, 8);
+  engine.augmentation.new_view_static_keyframes = 0;
   const int64_t off = server::WorstCaseRssBytes(limits, engine, 2, 0);
   engine.augmentation.new_view_static_keyframes = 3;
   EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - off),
@@ -122,6 +123,7 @@ TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
   server::ServerLimits limits;
   EngineOptions engine = EngineOptions::Defaults();
   ASSERT_TRUE(engine.track.enabled);
+  engine.augmentation.new_view_static_keyframes = 0;  // its own term: the test below
   engine.track.enabled = false;
   const int64_t untracked = server::WorstCaseRssBytes(limits, engine, 2, 0);
   engine.track.enabled = true;
