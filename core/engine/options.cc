@@ -438,6 +438,10 @@ const std::vector<Entry>& Table() {
                "guided: inliers a guided hypothesis needs to count as verified (0 = the global "
                "rule's bar)",
                &EngineOptions::track, &TrackOptions::guided_min_inliers),
+      DoubleEntry("guided_augment_min_track_scale",
+                  "guided: a new view needs the track's own scale change since the object's last "
+                  "view to be at least this (0 = no test)",
+                  &EngineOptions::track, &TrackOptions::guided_augment_min_track_scale),
       IntEntry("guided_min_frame_gap",
                "guided: frames between views from guided verifications when the pose is unknown",
                &EngineOptions::track, &TrackOptions::guided_min_frame_gap),

@@ -68,6 +68,10 @@ struct Reacquirer::CameraTracks {
     std::map<int64_t, Polygon> verified;  // by object id
   };
   std::deque<Keyframe> keyframes;
+  // Per object: the product of its track's own per-frame scale changes (the Lucas-Kanade or
+  // CSRT motion alone, never a verified detection's) since its last view was added on this
+  // camera, for TrackOptions::guided_augment_min_track_scale. By object id.
+  std::map<int64_t, double> motion_scale;
   void ClearPending() {
     pending.clear();
     pending_frame = TrackFrame();
@@ -459,8 +463,18 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         continue;
       }
       if (current.empty()) current = MakeTrackFrame(frame.image, frame.timestamp_ns, topt);
-      predictions[t.object_id] =
-          PredictTrack(t, current, camera, frame.image.cols, frame.image.rows, topt);
+      TrackPrediction& p = predictions[t.object_id];
+      p = PredictTrack(t, current, camera, frame.image.cols, frame.image.rows, topt);
+      if (p.geometry_ok) {
+        // The motion from the track's last frame to this one, at the region's centre.
+        const Homography motion = p.frame_from_teach * Inverse(t.frame_from_teach);
+        const double step = LinearScale(
+            motion, Centroid(Apply(t.frame_from_teach, t.teach_gesture_undistorted)));
+        if (std::isfinite(step) && step > 0.0) {
+          auto [m, inserted] = ct->motion_scale.try_emplace(t.object_id, 1.0);
+          m->second *= step;
+        }
+      }
       ++it;
     }
     result.track_ms = MsSince(tt);
@@ -924,6 +938,20 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
                       best->anisotropy, topt.guided_augment_max_anisotropy);
         continue;
       }
+      if (topt.guided_augment_min_track_scale > 0.0) {
+        double moved = 1.0;
+        if (ct) {
+          if (auto m = ct->motion_scale.find(o.id); m != ct->motion_scale.end()) moved = m->second;
+        }
+        const double change = std::max(moved, 1.0 / moved);
+        if (!(change >= topt.guided_augment_min_track_scale)) {
+          spdlog::debug(
+              "augment: object {} not augmented: guided, and its track's own scale changed by "
+              "{:.3f} since its last view (< {})",
+              o.id, change, topt.guided_augment_min_track_scale);
+          continue;
+        }
+      }
       if (topt.guided_augment_needs_identity) {
         const CameraTracks::PendingSeed* seed = nullptr;
         if (ct) {
@@ -1045,6 +1073,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
                  o.name, view.id, view.num_keypoints(), view.scale_to_teach, decision.reason);
     o.views.push_back(std::move(view));
     MarkViewAdded(&entry, frame.camera_id);
+    if (ct) ct->motion_scale[o.id] = 1.0;
     result.views_added.push_back(added);
   }
   if (store_ && !last_seen_updates.empty()) {

@@ -81,6 +81,11 @@ Status TrackOptions::Check() const {
     return bad("guided_augment_min_iou must be in [0, 1]");
   }
   if (guided_min_inliers < 0) return bad("guided_min_inliers must be >= 0 (0 = the global bar)");
+  if (!(guided_augment_min_track_scale == 0.0 ||
+        (guided_augment_min_track_scale >= 1.0 && std::isfinite(guided_augment_min_track_scale)))) {
+    return bad("guided_augment_min_track_scale = " + std::to_string(guided_augment_min_track_scale) +
+               " must be 0 (no test) or >= 1");
+  }
   if (guided_min_frame_gap < 0) {
     return bad("guided_min_frame_gap = " + std::to_string(guided_min_frame_gap) + " must be >= 0");
   }

@@ -107,6 +107,13 @@ struct TrackOptions {
   // and a view cut from a stretched region matches its own error from then on (otb_liquor,
   // csrt: a view at 1.61 that gave 83 FPs and begat one at 1.27 that gave 224; issue 10).
   double guided_augment_max_anisotropy = 0.0;
+  // ... and the track's own motion (the product of its per-frame scale changes, never a
+  // verified detection's) must have changed the object's scale by at least this factor, either
+  // way, since the object's last view on the camera: a guided homography that puts a car of
+  // constant size 1.16x wider (tld_car, frames 415 and 507) is not a scale change (0 = no test).
+  // 1.05, half the 1.1 step in log scale (session 13): tld_car's absent-frame FPs 6 -> 3 and
+  // otb_liquor's off-truth guided view 1 -> 0, otb_car4 unchanged (docs/TUNING.md, issue 10).
+  double guided_augment_min_track_scale = 1.05;
   int guided_min_inliers_for_new_view = 12;
   double guided_t_c_augment = 0.12;
   // A guided verification is sought only near the track's prediction, so its geometry confirms

@@ -722,7 +722,10 @@ TEST(EngineStoreTest, ObjectsAndAddedViewsSurviveARestart) {
   const testing::Scene near = testing::MakeScene(Texture(), Gesture(), ObjectAt(1.6, 0));
   {
     EngineOptions options = EngineOptions::Defaults();
-    options.track.guided_min_frame_gap = 0;  // a stream: the guided gap (30) would allow none
+    // A stream of the object at 1.6x from its first frame: its track sees no scale change, and
+    // the guided gap (30) would allow no view in 6 frames.
+    options.track.guided_min_frame_gap = 0;
+    options.track.guided_augment_min_track_scale = 0.0;
     auto engine = NewEngine(options, &store);
     id = TeachDefault(engine.get());
     // Enough frames past the frame-gap floor at a 1.6x scale change: a view is added.
@@ -826,7 +829,10 @@ TEST(EngineStoreTest, AFailedViewReplacementLeavesMemoryAndStoreAlike) {
   FailingReplaceStore store;
   EngineOptions options = EngineOptions::Defaults();
   options.augmentation.max_views = 2;
-  options.track.guided_min_frame_gap = 0;  // a stream: the guided gap (30) would allow no view
+  // A stream at a constant scale: its track sees no scale change, and the guided gap (30) would
+  // allow no view in 6 frames.
+  options.track.guided_min_frame_gap = 0;
+  options.track.guided_augment_min_track_scale = 0.0;
   auto engine = NewEngine(options, &store);
   const int64_t id = TeachDefault(engine.get());
   auto stored_ids = [&] {

@@ -469,6 +469,30 @@ TEST_F(EngineTrackTest, GuidedViewsAreAtLeastGuidedMinFrameGapFramesApart) {
   EXPECT_EQ(EngineOptions::Defaults().track.guided_min_frame_gap, 30);
 }
 
+// guided_augment_min_track_scale: a guided view needs the track's own motion to have changed the
+// object's scale by that factor since its last view. The approach above grows the object 1.38x
+// over its 12 frames as the track sees it: views at no bar and at the default 1.05, none at 2.
+TEST_F(EngineTrackTest, GuidedViewsNeedTheTracksOwnScaleChange) {
+  Init(EngineOptions::Defaults());  // for teach_
+  auto guided_views = [&](double bar) {
+    EngineOptions options = EngineOptions::Defaults();
+    options.track.guided_augment_needs_identity = false;
+    options.track.guided_augment_min_track_scale = bar;
+    return GuidedViewsOnApproach(options, 300);
+  };
+  const int none = guided_views(0.0), at_default = guided_views(1.05), at_two = guided_views(2.0);
+  std::cout << "[track scale] guided views in 12 frames: bar 0 " << none << ", 1.05 " << at_default
+            << ", 2 " << at_two << "\n";
+  EXPECT_GT(none, 0);
+  EXPECT_GT(at_default, 0);
+  EXPECT_EQ(at_two, 0);
+  EXPECT_EQ(EngineOptions::Defaults().track.guided_augment_min_track_scale, 1.05);
+  EngineOptions bad = EngineOptions::Defaults();
+  bad.track.guided_augment_min_track_scale = 0.9;
+  EXPECT_THAT(bad.Check(),
+              StatusIs(StatusCode::kInvalidArgument, HasSubstr("guided_augment_min_track_scale")));
+}
+
 // guided_augment_max_anisotropy: a guided verification adds a view only when its homography is
 // close to a similarity of the matched view. The same approach as above (global guards out of
 // reach, so every view is a guided one), seen square-on or turned 40 degrees about the vertical
