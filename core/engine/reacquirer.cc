@@ -465,7 +465,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       if (current.empty()) current = MakeTrackFrame(frame.image, frame.timestamp_ns, topt);
       TrackPrediction& p = predictions[t.object_id];
       p = PredictTrack(t, current, camera, frame.image.cols, frame.image.rows, topt);
-      if (p.geometry_ok) {
+      if (p.geometry_ok && topt.guided_augment_min_track_scale > 0.0) {
         // The motion from the track's last frame to this one, at the region's centre.
         const Homography motion = p.frame_from_teach * Inverse(t.frame_from_teach);
         const double step = LinearScale(

@@ -239,11 +239,8 @@ TEST(EngineStaticSceneTest, NewViewDropsTheSceneAStaticCameraShowedWhileTheObjec
     Split split;
     for (const cv::Point2d& p : o->views[1].points) {
       const cv::Point2d q = Apply(texture_from_frame, p);  // texture px; 1 frame px = 1.9 here
-      const bool inside = q.x > 0 && q.x < kTexW && q.y > 0 && q.y < kTexH;
       if (q.x > 20 && q.x < kTexW - 20 && q.y > 20 && q.y < kTexH - 20) ++split.poster;
-      if (!inside && (q.x < -20 || q.x > kTexW + 20 || q.y < -20 || q.y > kTexH + 20)) {
-        ++split.scene;
-      }
+      if (q.x < -20 || q.x > kTexW + 20 || q.y < -20 || q.y > kTexH + 20) ++split.scene;
     }
     return split;
   };
