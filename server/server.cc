@@ -201,7 +201,14 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
                            ? static_cast<double>(engine.track.max_cameras) * keyframes *
                                  keypoints_per_frame * kKeyframeBytesPerKeypoint
                            : 0.0;
-  return static_cast<int64_t>(total + tracks + scene);
+  const double per_track =
+      static_cast<double>(kTrackStateBytes) + 24.0 * engine.track.max_points +
+      (engine.track.method == "csrt" ? static_cast<double>(kCsrtBytesPerTrack) : 0.0);
+  const double track_state = engine.track.enabled
+                                 ? static_cast<double>(engine.track.max_cameras) *
+                                       engine.track.max_per_camera * per_track
+                                 : 0.0;
+  return static_cast<int64_t>(total + tracks + scene + track_state);
 }
 
 namespace {

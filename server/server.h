@@ -75,12 +75,21 @@ struct TlsOptions {
 //                                               track_max_cameras x K x max_features x
 //                                               kKeyframeBytesPerKeypoint (max_features 0:
 //                                               a keypoint per 4 working pixels)
+// + per-track state (engine.track.enabled)     track_max_cameras x track_max_per_camera x
+//                                               (kTrackStateBytes + 24 B x track_max_points
+//                                               + kCsrtBytesPerTrack with track_method csrt)
 // `typical_request_bytes` = 0 counts every request at max_message_bytes (the true worst case).
 inline constexpr int64_t kBaseBytes = 160LL * 1024 * 1024;
 inline constexpr int64_t kSiftBytesPerWorkingPixel = 240;  // measured: 384 MB at 1600x1200
 // The larger of a BGR frame copy (3 B/px) and a grey image + Lucas-Kanade pyramid (2.6 MB +
-// 3.5 MB at 1600x1200, 3.2 B/px), rounded up. CSRT models are per tracked object, not counted.
+// 3.5 MB at 1600x1200, 3.2 B/px), rounded up.
 inline constexpr int64_t kTrackBytesPerPixel = 4;
+// A track's own state: two 40 px appearance patches (float + mask) and its bookkeeping; its
+// points are counted apart (24 B each: the point and Lucas-Kanade's forward and back copies).
+inline constexpr int64_t kTrackStateBytes = 16 * 1024;
+// An OpenCV CSRT model: measured 1.6-1.8 MB on 640x480 frames (boxes 40 x 40 to 300 x 300) and
+// 6.5 MB for a 1500 x 1100 box on a 1600x1200 frame, rounded up.
+inline constexpr int64_t kCsrtBytesPerTrack = 8LL * 1024 * 1024;
 // A kept frame keypoint: position (16 B), size and response (8 B), descriptor (128 B).
 inline constexpr int64_t kKeyframeBytesPerKeypoint = 152;
 int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engine, int workers,

@@ -380,6 +380,27 @@ std::shared_ptr<Reacquirer::CameraTracks> Reacquirer::TracksFor(const std::strin
   return mine;
 }
 
+namespace {
+
+// TrackOptions::max_per_camera: true when a camera's `tracks` may hold one of `object_id` seeded
+// at `confidence`, after dropping the camera's least confident track if that one is less
+// confident.
+bool RoomForTrack(std::map<int64_t, Track>* tracks, int64_t object_id, double confidence,
+                  int cap) {
+  if (tracks->count(object_id) || static_cast<int>(tracks->size()) < cap) return true;
+  auto weakest = std::min_element(tracks->begin(), tracks->end(), [](const auto& a, const auto& b) {
+    return a.second.verified_confidence < b.second.verified_confidence;
+  });
+  if (weakest->second.verified_confidence >= confidence) return false;
+  spdlog::debug("track: object {} ends: its camera holds {} tracks (track_max_per_camera) and "
+                "object {} is more confident",
+                weakest->first, tracks->size(), object_id);
+  tracks->erase(weakest);
+  return true;
+}
+
+}  // namespace
+
 void Reacquirer::SeedTeachTrack(const Frame& frame, const CameraCalibration& camera,
                                 int64_t object_id, const Polygon& teach_gesture_undistorted,
                                 bool trackable_only) {
@@ -397,6 +418,8 @@ void Reacquirer::SeedTeachTrack(const Frame& frame, const CameraCalibration& cam
   // The teach's chain is followed from now: its renewal window starts here, not when its track
   // is first carried to a frame.
   ct->followed[object_id] = {frame.timestamp_ns, t.identity};
+  RoomForTrack(&ct->tracks, object_id, std::numeric_limits<double>::infinity(),
+               options_.track.max_per_camera);
   ct->tracks[object_id] = std::move(t);
 }
 
@@ -436,7 +459,19 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
             !ct->pending_frame.empty()
                 ? ct->pending_frame
                 : MakeTrackFrame(ct->pending_image, ct->pending_ns, topt);
-        for (const auto& [id, p] : ct->pending) {
+        // The most confident first, for TrackOptions::max_per_camera.
+        std::vector<std::pair<int64_t, const CameraTracks::PendingSeed*>> order;
+        for (const auto& [id, p] : ct->pending) order.emplace_back(id, &p);
+        std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) {
+          return a.second->confidence > b.second->confidence;
+        });
+        for (const auto& [id, seed] : order) {
+          const CameraTracks::PendingSeed& p = *seed;
+          if (!RoomForTrack(&ct->tracks, id, p.confidence, topt.max_per_camera)) {
+            spdlog::debug("track: object {} starts no track: camera '{}' has {} more confident",
+                          id, frame.camera_id, ct->tracks.size());
+            continue;
+          }
           Track& t = ct->tracks[id];
           t = Track();
           t.object_id = id;

@@ -50,6 +50,10 @@ Status TrackOptions::Check() const {
     return bad("guided_augment_max_anisotropy must be 0 (no test) or >= 1");
   }
   if (max_cameras < 1) return bad("track_max_cameras must be >= 1");
+  if (max_per_camera < 1 || max_per_camera > 100000) {
+    return bad("track_max_per_camera = " + std::to_string(max_per_camera) +
+               " must be in [1, 100000]");
+  }
   if (min_guided_support < 0) return bad("track_min_guided_support must be >= 0 (0 = no test)");
   if (!(seed_inset > 0.0 && seed_inset <= 1.0)) return bad("track_seed_inset must be in (0, 1]");
   if (!(min_inlier_fraction >= 0.0 && min_inlier_fraction <= 1.0)) {

@@ -30,6 +30,10 @@ struct TrackOptions {
   // Cameras whose tracks are kept (each keeps a frame and its pyramid): past it, the least
   // recently seen camera's tracks are dropped, as after a cut there.
   int max_cameras = 64;
+  // Tracks kept per camera (each costs a Lucas-Kanade or CSRT update per frame, and a CSRT model
+  // holds 1.6-6.5 MB): past it a new track replaces the camera's least confident one, if that is
+  // less confident than the new one's verification (a teach always gets its track).
+  int max_per_camera = 32;
   // How a track predicts the region: "lk" (pyramidal Lucas-Kanade on corners inside the region,
   // forward-backward checked, robust similarity/affine/homography update) or "csrt" (OpenCV's
   // discriminative correlation filter tracker on the region's box: translation and scale).

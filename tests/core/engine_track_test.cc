@@ -321,6 +321,56 @@ TEST_F(EngineTrackTest, CamerasPastTheCapDropTheLeastRecentlySeenCamerasTracks) 
   EXPECT_THAT(bad.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("max_cameras")));
 }
 
+TEST_F(EngineTrackTest, ACameraKeepsAtMostTrackMaxPerCameraTracksTheMostConfident) {
+  Init(EngineOptions::Defaults());  // for teach_
+  // Two objects: the poster's left four fifths and the strip at its right (fewer keypoints, so a
+  // lower confidence), taught on another camera (a teach seeds its own track there). Both are
+  // found on "front"'s sharp frame 1. On frame 2, blurred, the large part is still reacquired
+  // but the strip only by its track: with one track per camera it goes to the large part.
+  const cv::Rect2d box = BoundingBox(teach_.gesture_teach);
+  const double cut = box.x + box.width * 0.8;
+  const Polygon large{{box.x, box.y}, {cut - 2, box.y}, {cut - 2, box.br().y}, {box.x, box.br().y}};
+  const Polygon strip{{cut + 2, box.y}, {box.br().x, box.y}, {box.br().x, box.br().y},
+                      {cut + 2, box.br().y}};
+  const testing::Scene blurred = SceneAt(8, 3.0);
+  for (const int cap : {2, 1}) {
+    EngineOptions options = EngineOptions::Defaults();
+    options.track.max_per_camera = cap;
+    auto engine = Reacquirer::Create(options);
+    ASSERT_TRUE(engine.ok());
+    Frame tf;
+    tf.image = teach_.image;
+    tf.camera_id = "desk";
+    auto large_id = (*engine)->Teach(tf, large, "large");
+    auto strip_id = (*engine)->Teach(tf, strip, "strip");
+    ASSERT_TRUE(large_id.ok() && strip_id.ok());
+    auto found = [](const DetectResult& r, int64_t id) -> const Detection* {
+      for (const Detection& d : r.detections) {
+        if (d.object_id == id) return &d;
+      }
+      return nullptr;
+    };
+    auto r1 = (*engine)->Detect(FrameOf(SceneAt(4, 0), 1));
+    ASSERT_TRUE(r1.ok());
+    const Detection* l1 = found(*r1, large_id->object_id);
+    const Detection* s1 = found(*r1, strip_id->object_id);
+    ASSERT_TRUE(l1 && s1) << "both parts must be found on the sharp frame for this test";
+    ASSERT_GT(l1->confidence, s1->confidence) << "the strip must be the less confident";
+    auto r2 = (*engine)->Detect(FrameOf(blurred, 2));
+    ASSERT_TRUE(r2.ok());
+    const Detection* s2 = found(*r2, strip_id->object_id);
+    if (cap == 2) {
+      ASSERT_NE(s2, nullptr) << "the strip's track should carry it through the blur";
+      EXPECT_EQ(s2->source, DetectionSource::kTracked) << "the blur must defeat its reacquisition";
+    } else {
+      EXPECT_EQ(s2, nullptr) << "at track_max_per_camera 1 the strip, less confident, has no track";
+    }
+  }
+  EngineOptions bad = EngineOptions::Defaults();
+  bad.track.max_per_camera = 0;
+  EXPECT_THAT(bad.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("max_per_camera")));
+}
+
 TEST_F(EngineTrackTest, ACutInTimeEndsTheTrack) {
   Init(EngineOptions::Defaults());
   ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);

@@ -115,6 +115,33 @@ TEST(WorstCaseRssBytesTest, CountsTheStaticSceneKeyframes) {
   EXPECT_EQ(server::WorstCaseRssBytes(limits, engine, 2, 0), untracked);
 }
 
+TEST(WorstCaseRssBytesTest, CountsEachTracksStateAndTheCsrtModels) {
+  // docs/MEMORY.md: at most track_max_per_camera tracks per tracked camera, each with its
+  // appearance patches and points, and a CSRT model with track_method = csrt.
+  server::ServerLimits limits;
+  EngineOptions engine = EngineOptions::Defaults();
+  ASSERT_EQ(engine.track.method, "lk");
+  const auto bound = [&] { return static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0)); };
+  const double lk = bound();
+  const int per_camera = engine.track.max_per_camera;
+  engine.track.max_per_camera = 1;
+  const double one = bound();
+  EXPECT_NEAR(lk - one,
+              static_cast<double>(engine.track.max_cameras) * (per_camera - 1) *
+                  (server::kTrackStateBytes + 24.0 * engine.track.max_points),
+              2);
+  engine.track.max_per_camera = per_camera;
+  engine.track.method = "csrt";
+  EXPECT_NEAR(bound() - lk,
+              static_cast<double>(engine.track.max_cameras) * per_camera *
+                  server::kCsrtBytesPerTrack,
+              2);
+  engine.track.enabled = false;
+  const double off = bound();
+  engine.track.max_per_camera = 1000;
+  EXPECT_EQ(bound(), off) << "no tracks, no track state";
+}
+
 // ---- Teach, Detect, QueryByName ----------------------------------------------------------------
 
 TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
@@ -130,11 +157,16 @@ TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
   const int64_t side = engine.features.max_working_side_px;
   const int64_t px = std::min<int64_t>(limits.max_image_width_px, side) *
                      std::min<int64_t>(limits.max_image_height_px, side);
+  // Each track's own state: its own term (CountsEachTracksStateAndTheCsrtModels).
+  const double per_camera_tracks =
+      engine.track.max_per_camera * (server::kTrackStateBytes + 24.0 * engine.track.max_points);
   EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
-              static_cast<double>(engine.track.max_cameras * server::kTrackBytesPerPixel * px), 2);
+              engine.track.max_cameras *
+                  (static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks),
+              2);
   engine.track.max_cameras = 1;
   EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
-              static_cast<double>(server::kTrackBytesPerPixel * px), 2);
+              static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks, 2);
 }
 
 TEST_F(ServerTest, TeachReturnsTheObjectStoredBeforeTheAcknowledgement) {
