@@ -190,8 +190,11 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
   // its camera's tracks) and at most W x H.
   const double tracked_pixels =
       side > 0 ? std::min<double>(w, side) * std::min<double>(h, side) : w * h;
+  const double frame_bytes_per_pixel =
+      static_cast<double>(kTrackBytesPerPixel) +
+      (engine.track.method == "csrt" ? static_cast<double>(kCsrtFrameBytesPerPixel) : 0.0);
   const double tracks = engine.track.enabled ? static_cast<double>(engine.track.max_cameras) *
-                                                   kTrackBytesPerPixel * tracked_pixels
+                                                   frame_bytes_per_pixel * tracked_pixels
                                              : 0.0;
   const int keyframes = engine.augmentation.new_view_static_keyframes;
   const double keypoints_per_frame = engine.features.max_features > 0

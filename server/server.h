@@ -70,7 +70,9 @@ struct TlsOptions {
 //                                               points, index copy)
 // + tracks (engine.track.enabled)               track_max_cameras x kTrackBytesPerPixel x
 //                                               working pixels: each camera's last frame copy
-//                                               or its tracks' grey image and pyramid
+//                                               or pyramid and its tracks' frames (at most 2
+//                                               distinct ones), + kCsrtFrameBytesPerPixel with
+//                                               track_method csrt (the last frame's BGR image)
 // + static-scene keyframes (engine.track.enabled, new_view_static_keyframes K > 0)
 //                                               track_max_cameras x K x max_features x
 //                                               kKeyframeBytesPerKeypoint (max_features 0:
@@ -81,12 +83,17 @@ struct TlsOptions {
 // `typical_request_bytes` = 0 counts every request at max_message_bytes (the true worst case).
 inline constexpr int64_t kBaseBytes = 160LL * 1024 * 1024;
 inline constexpr int64_t kSiftBytesPerWorkingPixel = 240;  // measured: 384 MB at 1600x1200
-// The larger of a BGR frame copy (3 B/px) and a grey image + Lucas-Kanade pyramid (2.6 MB +
-// 3.5 MB at 1600x1200, 3.2 B/px), rounded up.
-inline constexpr int64_t kTrackBytesPerPixel = 4;
-// A track's own state: two 40 px appearance patches (float + mask) and its bookkeeping; its
-// points are counted apart (24 B each: the point and Lucas-Kanade's forward and back copies).
-inline constexpr int64_t kTrackStateBytes = 16 * 1024;
+// Three grey images + Lucas-Kanade pyramids (2.6 MB + 3.5 MB at 1600x1200, 3.2 B/px each): the
+// camera's last frame, kept to seed its detections' tracks, and the at most two distinct frames
+// its tracks sit on (a Teach seeds its track on its own frame; LimitTrackFrames in
+// core/engine/reacquirer.cc), rounded up. Session 14: 4 before, which counted one frame.
+inline constexpr int64_t kTrackBytesPerPixel = 10;
+// With track_method csrt the camera's last frame keeps its BGR image too (CSRT seeds from it).
+inline constexpr int64_t kCsrtFrameBytesPerPixel = 3;
+// A track's own state: its appearance patch (40 px, float + mask: 8 KB), its copy of the teach
+// gesture (up to 1,024 vertices: 16 KB) and its bookkeeping, rounded up; its points are counted
+// apart (24 B each: the point and Lucas-Kanade's forward and back copies).
+inline constexpr int64_t kTrackStateBytes = 32 * 1024;
 // An OpenCV CSRT model: measured 1.6-1.8 MB on 640x480 frames (boxes 40 x 40 to 300 x 300) and
 // 6.5 MB for a 1500 x 1100 box on a 1600x1200 frame, rounded up.
 inline constexpr int64_t kCsrtBytesPerTrack = 8LL * 1024 * 1024;

@@ -385,7 +385,8 @@ const std::vector<Entry>& Table() {
                "track: cameras whose tracks are kept; past it the least recently seen drops its",
                &EngineOptions::track, &TrackOptions::max_cameras),
       IntEntry("track_max_per_camera",
-               "track: tracks kept per camera; past it a new one replaces the least confident",
+               "track: tracks kept per camera; past it a new one replaces the least confident if "
+               "more confident (a teach always gets one)",
                &EngineOptions::track, &TrackOptions::max_per_camera),
       IntEntry("track_min_guided_support",
                "track: guided correspondences a reported prediction needs (0 = no test)",

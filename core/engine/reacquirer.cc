@@ -5,6 +5,7 @@
 #include <cmath>
 #include <deque>
 #include <limits>
+#include <set>
 #include <sstream>
 
 #include <opencv2/core/utility.hpp>
@@ -383,20 +384,58 @@ std::shared_ptr<Reacquirer::CameraTracks> Reacquirer::TracksFor(const std::strin
 namespace {
 
 // TrackOptions::max_per_camera: true when a camera's `tracks` may hold one of `object_id` seeded
-// at `confidence`, after dropping the camera's least confident track if that one is less
-// confident.
+// at `confidence` at `now_ns`, after dropping the camera's least confident track if that one is
+// less confident. A track's confidence is the one it would report now: its last verification's,
+// halved every confidence_half_life_s since.
 bool RoomForTrack(std::map<int64_t, Track>* tracks, int64_t object_id, double confidence,
-                  int cap) {
-  if (tracks->count(object_id) || static_cast<int>(tracks->size()) < cap) return true;
-  auto weakest = std::min_element(tracks->begin(), tracks->end(), [](const auto& a, const auto& b) {
-    return a.second.verified_confidence < b.second.verified_confidence;
+                  int64_t now_ns, const TrackOptions& options) {
+  if (tracks->count(object_id) || static_cast<int>(tracks->size()) < options.max_per_camera) {
+    return true;
+  }
+  const auto now = [&](const Track& t) {
+    const double age_s = std::max(0.0, (static_cast<double>(now_ns) - t.verified_ns) * 1e-9);
+    return t.verified_confidence * std::pow(0.5, age_s / options.confidence_half_life_s);
+  };
+  auto weakest = std::min_element(tracks->begin(), tracks->end(), [&](const auto& a, const auto& b) {
+    return now(a.second) < now(b.second);
   });
-  if (weakest->second.verified_confidence >= confidence) return false;
+  if (now(weakest->second) >= confidence) return false;
   spdlog::debug("track: object {} ends: its camera holds {} tracks (track_max_per_camera) and "
                 "object {} is more confident",
                 weakest->first, tracks->size(), object_id);
   tracks->erase(weakest);
   return true;
+}
+
+// The distinct frames (grey image and pyramid) a camera's tracks may hold between Detects: a track
+// carried to a frame shares that frame with the camera's other tracks, but a Teach seeds its track
+// on its own frame, and a track is left on its frame when an older one arrives. Past this, the
+// tracks on the oldest frames end (they could be carried only from a frame that old), which
+// bounds a camera's track memory whatever the order of its Teach and Detect calls
+// (WorstCaseRssBytes, docs/MEMORY.md).
+constexpr size_t kMaxTrackFramesPerCamera = 2;
+
+void LimitTrackFrames(std::map<int64_t, Track>* tracks) {
+  std::map<int64_t, std::set<const uchar*>> frames;  // by timestamp: the distinct images
+  size_t distinct = 0;
+  for (const auto& [id, t] : *tracks) {
+    if (frames[t.frame.timestamp_ns].insert(t.frame.grey.data).second) ++distinct;
+  }
+  while (distinct > kMaxTrackFramesPerCamera && !frames.empty()) {
+    const auto oldest = frames.begin();
+    for (auto it = tracks->begin(); it != tracks->end();) {
+      if (it->second.frame.timestamp_ns == oldest->first &&
+          oldest->second.count(it->second.frame.grey.data)) {
+        spdlog::debug("track: object {} ends: its camera's tracks hold more than {} frames",
+                      it->first, kMaxTrackFramesPerCamera);
+        it = tracks->erase(it);
+      } else {
+        ++it;
+      }
+    }
+    distinct -= oldest->second.size();
+    frames.erase(oldest);
+  }
 }
 
 }  // namespace
@@ -418,9 +457,10 @@ void Reacquirer::SeedTeachTrack(const Frame& frame, const CameraCalibration& cam
   // The teach's chain is followed from now: its renewal window starts here, not when its track
   // is first carried to a frame.
   ct->followed[object_id] = {frame.timestamp_ns, t.identity};
-  RoomForTrack(&ct->tracks, object_id, std::numeric_limits<double>::infinity(),
-               options_.track.max_per_camera);
+  RoomForTrack(&ct->tracks, object_id, std::numeric_limits<double>::infinity(), frame.timestamp_ns,
+               options_.track);
   ct->tracks[object_id] = std::move(t);
+  LimitTrackFrames(&ct->tracks);
 }
 
 StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
@@ -467,8 +507,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         });
         for (const auto& [id, seed] : order) {
           const CameraTracks::PendingSeed& p = *seed;
-          if (!RoomForTrack(&ct->tracks, id, p.confidence, topt.max_per_camera)) {
-            spdlog::debug("track: object {} starts no track: camera '{}' has {} more confident",
+          if (!RoomForTrack(&ct->tracks, id, p.confidence, ct->pending_ns, topt)) {
+            spdlog::debug("track: object {} starts no track: camera '{}' holds {} tracks "
+                          "(track_max_per_camera), none less confident",
                           id, frame.camera_id, ct->tracks.size());
             continue;
           }
@@ -884,11 +925,14 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       it = age_s > topt.max_gap_s || age_s < -topt.max_gap_s ? ct->followed.erase(it)
                                                               : std::next(it);
     }
+    LimitTrackFrames(&ct->tracks);
     if (!ct->pending.empty()) {
       ct->pending_ns = frame.timestamp_ns;
       ct->pending_camera = camera;
       if (!current.empty()) {
         ct->pending_frame = current;
+        // Only the csrt backend seeds from the frame itself; else the request's image is freed.
+        if (topt.method != "csrt") ct->pending_frame.image.release();
       } else {
         ct->pending_image = frame.image.clone();
       }

@@ -371,6 +371,40 @@ TEST_F(EngineTrackTest, ACameraKeepsAtMostTrackMaxPerCameraTracksTheMostConfiden
   EXPECT_THAT(bad.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("max_per_camera")));
 }
 
+TEST_F(EngineTrackTest, ACamerasTracksHoldAtMostTwoFramesTheOldestEnd) {
+  // Each Teach seeds its track on its own frame. Three strips of the poster taught on three
+  // frames of camera "front" (0, 1 and 2 ms): the camera keeps the tracks of the two newest
+  // frames only (docs/MEMORY.md), so on the next, blurred frame the first strip, which only its
+  // track could find, is not found while the other two are.
+  Init(EngineOptions::Defaults());  // for teach_
+  const cv::Rect2d box = BoundingBox(teach_.gesture_teach);
+  const auto strip = [&](double from, double to) {
+    const double x0 = box.x + box.width * from, x1 = box.x + box.width * to;
+    return Polygon{{x0, box.y}, {x1, box.y}, {x1, box.br().y}, {x0, box.br().y}};
+  };
+  auto engine = Reacquirer::Create(EngineOptions::Defaults());
+  ASSERT_TRUE(engine.ok());
+  std::vector<int64_t> ids;
+  for (int k = 0; k < 3; ++k) {
+    Frame tf;
+    tf.image = teach_.image.clone();
+    tf.timestamp_ns = k * 1'000'000;
+    tf.camera_id = "front";
+    auto taught = (*engine)->Teach(tf, strip(0.05 + 0.32 * k, 0.25 + 0.32 * k), "strip" + std::to_string(k));
+    ASSERT_TRUE(taught.ok()) << taught.status().ToString();
+    ids.push_back(taught->object_id);
+  }
+  auto r = (*engine)->Detect(FrameOf(SceneAt(3, 3.0), 1));
+  ASSERT_TRUE(r.ok());
+  std::map<int64_t, const Detection*> found;
+  for (const Detection& d : r->detections) found[d.object_id] = &d;
+  EXPECT_EQ(found.count(ids[0]), 0u) << "the oldest frame's track should have ended";
+  ASSERT_EQ(found.count(ids[1]), 1u);
+  ASSERT_EQ(found.count(ids[2]), 1u);
+  EXPECT_EQ(found[ids[1]]->source, DetectionSource::kTracked);
+  EXPECT_EQ(found[ids[2]]->source, DetectionSource::kTracked);
+}
+
 TEST_F(EngineTrackTest, ACutInTimeEndsTheTrack) {
   Init(EngineOptions::Defaults());
   ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);

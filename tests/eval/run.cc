@@ -24,9 +24,6 @@ double MsSince(Clock::time_point start) {
   return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
 }
 
-// Sequences carry no capture times: a nominal 30 fps clock, so that timestamps increase.
-int64_t TimestampNs(int frame) { return static_cast<int64_t>(frame - 1) * 1000000000LL / 30; }
-
 }  // namespace
 
 namespace {
@@ -68,7 +65,7 @@ SequenceRun Run(Method* shared, const Sequence& sequence, const MethodSpec& meth
     teach.image = &*teach_image;
     teach.polygon = sequence.teach_polygon;
     teach.name = sequence.name;
-    teach.timestamp_ns = TimestampNs(sequence.teach_frame);
+    teach.timestamp_ns = NominalTimestampNs(sequence.teach_frame);
     const auto start = Clock::now();
     const Status taught = impl->Teach(teach);
     run.teach_ms = MsSince(start);
@@ -100,7 +97,7 @@ SequenceRun Run(Method* shared, const Sequence& sequence, const MethodSpec& meth
       FrameInput input;
       input.image = &*image;
       input.frame = f;
-      input.timestamp_ns = TimestampNs(f);
+      input.timestamp_ns = NominalTimestampNs(f);
       input.truth = sequence.truth[f - 1];
       const double cpu_start = ThreadCpuMs();
       const auto start = Clock::now();

@@ -237,6 +237,10 @@ StatusOr<Sequence> LoadSequence(const std::string& dir_arg) {
   return seq;
 }
 
+int64_t NominalTimestampNs(int frame) {
+  return static_cast<int64_t>(frame - 1) * 1000000000LL / 30;
+}
+
 StatusOr<cv::Mat> ReadFrame(const Sequence& sequence, int frame) {
   if (frame < 1 || frame > sequence.num_frames()) {
     return NotFound("frame " + std::to_string(frame) + " is outside " + sequence.dir + " (1.." +

@@ -4,10 +4,12 @@
 // error names the file (and the line) at fault.
 #pragma once
 
-#include <opencv2/core.hpp>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include <opencv2/core.hpp>
 
 #include "core/common/status.h"
 #include "tests/eval/metrics.h"
@@ -34,6 +36,10 @@ StatusOr<Sequence> LoadSequence(const std::string& dir);
 
 // Decodes frame `frame` (1-based) as BGR; INVALID_ARGUMENT naming the file when unreadable.
 StatusOr<cv::Mat> ReadFrame(const Sequence& sequence, int frame);
+
+// Sequences carry no capture times: frame `frame`'s time on a nominal 30 fps clock (frame 1 at
+// 0), so that timestamps increase and consecutive frames are 33 ms apart.
+int64_t NominalTimestampNs(int frame);
 
 // The frames detection runs on: teach + stride, teach + 2 stride, ... up to the last frame, or
 // to frame `max_frames` when > 0 (the teach frame itself is not evaluated).

@@ -17,6 +17,13 @@ std::vector<cv::Rect> FourBoxes() {
   return {{40, 30, 80, 60}, {44, 30, 80, 60}, {0, 0, 0, 0}, {52, 34, 90, 66}};
 }
 
+TEST(NominalTimestampTest, ThirtyFramesASecondFromFrameOne) {
+  EXPECT_EQ(NominalTimestampNs(1), 0);
+  EXPECT_EQ(NominalTimestampNs(2), 33'333'333);
+  EXPECT_EQ(NominalTimestampNs(31), 1'000'000'000);
+  EXPECT_EQ(NominalTimestampNs(1741), 58'000'000'000);
+}
+
 TEST(LoadSequenceTest, LoadsFramesTruthAndTeach) {
   TempDir tmp;
   const std::string dir = tmp.path() + "/toy";

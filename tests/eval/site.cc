@@ -19,9 +19,6 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-// As run.cc: sequences carry no capture times, a nominal 30 fps clock.
-int64_t TimestampNs(int frame) { return static_cast<int64_t>(frame - 1) * 1000000000LL / 30; }
-
 bool IsImageFile(const fs::path& p) {
   std::string ext = p.extension().string();
   std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
@@ -56,7 +53,7 @@ std::vector<int64_t> TeachSequences(Reacquirer* engine, const std::vector<Sequen
     Frame frame;
     frame.image = *image;
     frame.camera_id = s.name;
-    frame.timestamp_ns = TimestampNs(s.teach_frame);
+    frame.timestamp_ns = NominalTimestampNs(s.teach_frame);
     auto taught = engine->Teach(frame, ToPolygon(s.teach_polygon), s.name);
     if (!taught.ok()) {
       (*errors)[i] = taught.status().ToString();

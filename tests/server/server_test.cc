@@ -132,9 +132,12 @@ TEST(WorstCaseRssBytesTest, CountsEachTracksStateAndTheCsrtModels) {
               2);
   engine.track.max_per_camera = per_camera;
   engine.track.method = "csrt";
+  const int64_t side = engine.features.max_working_side_px;
+  const double px = static_cast<double>(std::min<int64_t>(limits.max_image_width_px, side) *
+                                        std::min<int64_t>(limits.max_image_height_px, side));
   EXPECT_NEAR(bound() - lk,
-              static_cast<double>(engine.track.max_cameras) * per_camera *
-                  server::kCsrtBytesPerTrack,
+              static_cast<double>(engine.track.max_cameras) *
+                  (per_camera * server::kCsrtBytesPerTrack + server::kCsrtFrameBytesPerPixel * px),
               2);
   engine.track.enabled = false;
   const double off = bound();
