@@ -415,17 +415,18 @@ bool RoomForTrack(std::map<int64_t, Track>* tracks, int64_t object_id, double co
 // (WorstCaseRssBytes, docs/MEMORY.md).
 constexpr size_t kMaxTrackFramesPerCamera = 2;
 
-void LimitTrackFrames(std::map<int64_t, Track>* tracks) {
-  std::map<int64_t, std::set<const uchar*>> frames;  // by timestamp: the distinct images
-  size_t distinct = 0;
-  for (const auto& [id, t] : *tracks) {
-    if (frames[t.frame.timestamp_ns].insert(t.frame.grey.data).second) ++distinct;
-  }
-  while (distinct > kMaxTrackFramesPerCamera && !frames.empty()) {
-    const auto oldest = frames.begin();
+void LimitTrackFrames(std::map<int64_t, Track>* tracks, const uchar* keep) {
+  std::map<const uchar*, int64_t> frames;  // each distinct grey image, with its timestamp
+  for (const auto& [id, t] : *tracks) frames.emplace(t.frame.grey.data, t.frame.timestamp_ns);
+  while (frames.size() > kMaxTrackFramesPerCamera) {
+    // The oldest frame other than `keep` (the frame just taught on, or the Detect's own).
+    auto oldest = frames.end();
+    for (auto it = frames.begin(); it != frames.end(); ++it) {
+      if (it->first != keep && (oldest == frames.end() || it->second < oldest->second)) oldest = it;
+    }
+    if (oldest == frames.end()) break;
     for (auto it = tracks->begin(); it != tracks->end();) {
-      if (it->second.frame.timestamp_ns == oldest->first &&
-          oldest->second.count(it->second.frame.grey.data)) {
+      if (it->second.frame.grey.data == oldest->first) {
         spdlog::debug("track: object {} ends: its camera's tracks hold more than {} frames",
                       it->first, kMaxTrackFramesPerCamera);
         it = tracks->erase(it);
@@ -433,7 +434,6 @@ void LimitTrackFrames(std::map<int64_t, Track>* tracks) {
         ++it;
       }
     }
-    distinct -= oldest->second.size();
     frames.erase(oldest);
   }
 }
@@ -452,15 +452,29 @@ void Reacquirer::SeedTeachTrack(const Frame& frame, const CameraCalibration& cam
   t.trackable_only = trackable_only;
   t.verified_confidence = 1.0;  // the user's own gesture
   t.identity = {1.0, std::numeric_limits<int>::max()};
-  SeedTrack(&t, MakeTrackFrame(frame.image, frame.timestamp_ns, options_.track), camera,
-            Homography::eye(), options_.track);
+  TrackFrame seed_frame = MakeTrackFrame(frame.image, frame.timestamp_ns, options_.track);
+  // Teaches on one frame share its pyramid (LimitTrackFrames counts frames, not tracks); csrt
+  // seeds from the image, which tracks do not keep.
+  if (options_.track.method != "csrt") {
+    for (const auto& [id, other] : ct->tracks) {
+      if (other.frame.timestamp_ns == frame.timestamp_ns &&
+          other.frame.grey.size() == seed_frame.grey.size() &&
+          other.frame.grey.type() == seed_frame.grey.type() &&
+          cv::norm(other.frame.grey, seed_frame.grey, cv::NORM_INF) == 0.0) {
+        seed_frame = other.frame;
+        break;
+      }
+    }
+  }
+  SeedTrack(&t, seed_frame, camera, Homography::eye(), options_.track);
   // The teach's chain is followed from now: its renewal window starts here, not when its track
   // is first carried to a frame.
   ct->followed[object_id] = {frame.timestamp_ns, t.identity};
   RoomForTrack(&ct->tracks, object_id, std::numeric_limits<double>::infinity(), frame.timestamp_ns,
                options_.track);
+  const uchar* taught_on = t.frame.grey.data;
   ct->tracks[object_id] = std::move(t);
-  LimitTrackFrames(&ct->tracks);
+  LimitTrackFrames(&ct->tracks, taught_on);
 }
 
 StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
@@ -925,7 +939,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       it = age_s > topt.max_gap_s || age_s < -topt.max_gap_s ? ct->followed.erase(it)
                                                               : std::next(it);
     }
-    LimitTrackFrames(&ct->tracks);
+    LimitTrackFrames(&ct->tracks, current.grey.data);
     if (!ct->pending.empty()) {
       ct->pending_ns = frame.timestamp_ns;
       ct->pending_camera = camera;

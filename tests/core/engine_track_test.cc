@@ -372,37 +372,52 @@ TEST_F(EngineTrackTest, ACameraKeepsAtMostTrackMaxPerCameraTracksTheMostConfiden
 }
 
 TEST_F(EngineTrackTest, ACamerasTracksHoldAtMostTwoFramesTheOldestEnd) {
-  // Each Teach seeds its track on its own frame. Three strips of the poster taught on three
-  // frames of camera "front" (0, 1 and 2 ms): the camera keeps the tracks of the two newest
-  // frames only (docs/MEMORY.md), so on the next, blurred frame the first strip, which only its
-  // track could find, is not found while the other two are.
+  // Each Teach seeds its track on its frame. Three strips of the poster taught on camera
+  // "front": on three frames (1 ms apart) the camera keeps the tracks of the two newest frames
+  // only (docs/MEMORY.md), so on the next, blurred frame the strip taught first, which only its
+  // track can find, is not found, whichever it is; all three taught on one frame are found.
   Init(EngineOptions::Defaults());  // for teach_
   const cv::Rect2d box = BoundingBox(teach_.gesture_teach);
-  const auto strip = [&](double from, double to) {
-    const double x0 = box.x + box.width * from, x1 = box.x + box.width * to;
+  const auto strip = [&](int k) {
+    const double x0 = box.x + box.width * (0.05 + 0.32 * k), x1 = x0 + box.width * 0.2;
     return Polygon{{x0, box.y}, {x1, box.y}, {x1, box.br().y}, {x0, box.br().y}};
   };
-  auto engine = Reacquirer::Create(EngineOptions::Defaults());
-  ASSERT_TRUE(engine.ok());
-  std::vector<int64_t> ids;
-  for (int k = 0; k < 3; ++k) {
-    Frame tf;
-    tf.image = teach_.image.clone();
-    tf.timestamp_ns = k * 1'000'000;
-    tf.camera_id = "front";
-    auto taught = (*engine)->Teach(tf, strip(0.05 + 0.32 * k, 0.25 + 0.32 * k), "strip" + std::to_string(k));
-    ASSERT_TRUE(taught.ok()) << taught.status().ToString();
-    ids.push_back(taught->object_id);
+  struct Case {
+    const char* what;
+    std::vector<int64_t> teach_ms;  // of strips 0, 1, 2
+    int ended;                      // the strip whose track ends (-1: none)
+  };
+  for (const Case& c : {Case{"strip 0 on the oldest frame", {0, 1, 2}, 0},
+                        Case{"strip 0 on the newest frame", {2, 1, 0}, 2},
+                        Case{"all on one frame", {0, 0, 0}, -1}}) {
+    SCOPED_TRACE(c.what);
+    auto engine = Reacquirer::Create(EngineOptions::Defaults());
+    ASSERT_TRUE(engine.ok());
+    std::vector<int64_t> ids(3);
+    std::vector<int> order{0, 1, 2};
+    std::sort(order.begin(), order.end(), [&](int a, int b) { return c.teach_ms[a] < c.teach_ms[b]; });
+    for (const int k : order) {  // in time order
+      Frame tf;
+      tf.image = teach_.image.clone();
+      tf.timestamp_ns = c.teach_ms[k] * 1'000'000;
+      tf.camera_id = "front";
+      auto taught = (*engine)->Teach(tf, strip(k), "strip" + std::to_string(k));
+      ASSERT_TRUE(taught.ok()) << taught.status().ToString();
+      ids[k] = taught->object_id;
+    }
+    auto r = (*engine)->Detect(FrameOf(SceneAt(3, 3.0), 1));
+    ASSERT_TRUE(r.ok());
+    std::map<int64_t, const Detection*> found;
+    for (const Detection& d : r->detections) found[d.object_id] = &d;
+    for (int k = 0; k < 3; ++k) {
+      if (k == c.ended) {
+        EXPECT_EQ(found.count(ids[k]), 0u) << "strip " << k << " was taught on the oldest frame";
+        continue;
+      }
+      ASSERT_EQ(found.count(ids[k]), 1u) << "strip " << k;
+      EXPECT_EQ(found[ids[k]]->source, DetectionSource::kTracked) << "strip " << k;
+    }
   }
-  auto r = (*engine)->Detect(FrameOf(SceneAt(3, 3.0), 1));
-  ASSERT_TRUE(r.ok());
-  std::map<int64_t, const Detection*> found;
-  for (const Detection& d : r->detections) found[d.object_id] = &d;
-  EXPECT_EQ(found.count(ids[0]), 0u) << "the oldest frame's track should have ended";
-  ASSERT_EQ(found.count(ids[1]), 1u);
-  ASSERT_EQ(found.count(ids[2]), 1u);
-  EXPECT_EQ(found[ids[1]]->source, DetectionSource::kTracked);
-  EXPECT_EQ(found[ids[2]]->source, DetectionSource::kTracked);
 }
 
 TEST_F(EngineTrackTest, ACutInTimeEndsTheTrack) {
