@@ -371,6 +371,71 @@ TEST_F(EngineTrackTest, ACameraKeepsAtMostTrackMaxPerCameraTracksTheMostConfiden
   EXPECT_THAT(bad.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("max_per_camera")));
 }
 
+TEST_F(EngineTrackTest, AMoreConfidentSeedReplacesATrackWhoseConfidenceDecayed) {
+  // track_max_per_camera 1, the two parts of the previous test. Frame 1, sharp: the large part
+  // (confidence 1) takes the one track. Frames 2-15: the large part is blurred, so only its
+  // track reports it, at a confidence halving every second; the strip stays sharp and verified
+  // (about 0.9). Once the large part's track has decayed below that, the strip's seed replaces
+  // it: on frame 16, the strip blurred too, the strip is tracked and the large part is not found.
+  Init(EngineOptions::Defaults());  // for teach_
+  const cv::Rect2d box = BoundingBox(teach_.gesture_teach);
+  const double cut = box.x + box.width * 0.8;
+  const Polygon large{{box.x, box.y}, {cut - 2, box.y}, {cut - 2, box.br().y}, {box.x, box.br().y}};
+  const Polygon strip{{cut + 2, box.y}, {box.br().x, box.y}, {box.br().x, box.br().y},
+                      {cut + 2, box.br().y}};
+  EngineOptions options = EngineOptions::Defaults();
+  options.track.max_per_camera = 1;
+  auto engine = Reacquirer::Create(options);
+  ASSERT_TRUE(engine.ok());
+  Frame tf;
+  tf.image = teach_.image;
+  tf.camera_id = "desk";
+  auto large_id = (*engine)->Teach(tf, large, "large");
+  auto strip_id = (*engine)->Teach(tf, strip, "strip");
+  ASSERT_TRUE(large_id.ok() && strip_id.ok());
+  auto find = [](const DetectResult& r, int64_t id) -> const Detection* {
+    for (const Detection& d : r.detections) {
+      if (d.object_id == id) return &d;
+    }
+    return nullptr;
+  };
+  const testing::Scene sharp = SceneAt(4, 0);
+  // The large part blurred, the strip (from 4 px left of the cut on) sharp.
+  cv::Mat half = sharp.image.clone();
+  const cv::Rect left(0, 0, static_cast<int>(cut), half.rows);
+  cv::GaussianBlur(half(left), half(left), cv::Size(0, 0), kHeavyBlur);
+  auto r1 = (*engine)->Detect(FrameOf(sharp, 1));
+  ASSERT_TRUE(r1.ok());
+  ASSERT_TRUE(find(*r1, large_id->object_id) && find(*r1, strip_id->object_id));
+  ASSERT_GT(find(*r1, large_id->object_id)->confidence, find(*r1, strip_id->object_id)->confidence);
+  bool large_tracked = false;
+  for (int i = 2; i <= 15; ++i) {
+    testing::Scene s = sharp;
+    s.image = half;
+    auto r = (*engine)->Detect(FrameOf(s, i));
+    ASSERT_TRUE(r.ok());
+    const Detection* l = find(*r, large_id->object_id);
+    if (i == 2) {
+      ASSERT_NE(l, nullptr) << "the large part's track should carry it on frame 2";
+      EXPECT_EQ(l->source, DetectionSource::kTracked);
+      large_tracked = true;
+    }
+    ASSERT_NE(find(*r, strip_id->object_id), nullptr) << "the sharp strip, frame " << i;
+  }
+  ASSERT_TRUE(large_tracked);
+  // Frame 16: the large part as before, the strip blurred too (3 px: only its track finds it).
+  testing::Scene last = sharp;
+  last.image = half.clone();
+  const cv::Rect right(left.width, 0, last.image.cols - left.width, last.image.rows);
+  cv::GaussianBlur(last.image(right), last.image(right), cv::Size(0, 0), 3.0);
+  auto r16 = (*engine)->Detect(FrameOf(last, 16));
+  ASSERT_TRUE(r16.ok());
+  const Detection* s16 = find(*r16, strip_id->object_id);
+  ASSERT_NE(s16, nullptr) << "the strip's seed should have replaced the decayed track";
+  EXPECT_EQ(s16->source, DetectionSource::kTracked);
+  EXPECT_EQ(find(*r16, large_id->object_id), nullptr);
+}
+
 TEST_F(EngineTrackTest, ACamerasTracksHoldAtMostTwoFramesTheOldestEnd) {
   // Each Teach seeds its track on its frame. Three strips of the poster taught on camera
   // "front": on three frames (1 ms apart) the camera keeps the tracks of the two newest frames
