@@ -148,8 +148,9 @@ TEST(WorstCaseRssBytesTest, CountsEachTracksStateAndTheCsrtModels) {
 // ---- Teach, Detect, QueryByName ----------------------------------------------------------------
 
 TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
-  // docs/MEMORY.md: with tracks on, each of at most track_max_cameras cameras keeps one frame
-  // copy or pyramid of a frame within max_working_side_px (and within the largest image).
+  // docs/MEMORY.md: with tracks on, each of at most track_max_cameras cameras keeps its last
+  // frame and the at most 2 frames its tracks sit on (copies or pyramids of frames within
+  // max_working_side_px and within the largest image), counted at kTrackBytesPerPixel.
   server::ServerLimits limits;
   EngineOptions engine = EngineOptions::Defaults();
   ASSERT_TRUE(engine.track.enabled);
