@@ -193,9 +193,13 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
   const double frame_bytes_per_pixel =
       static_cast<double>(kTrackBytesPerPixel) +
       (engine.track.method == "csrt" ? static_cast<double>(kCsrtFrameBytesPerPixel) : 0.0);
-  const double tracks = engine.track.enabled ? static_cast<double>(engine.track.max_cameras) *
-                                                   frame_bytes_per_pixel * tracked_pixels
-                                             : 0.0;
+  // Each worker's Detect also builds its own frame's pyramid while the camera keeps its others.
+  const double tracks = engine.track.enabled
+                            ? (static_cast<double>(engine.track.max_cameras) *
+                                   frame_bytes_per_pixel +
+                               static_cast<double>(workers) * kDetectPyramidBytesPerPixel) *
+                                  tracked_pixels
+                            : 0.0;
   const int keyframes = engine.augmentation.new_view_static_keyframes;
   const double keypoints_per_frame = engine.features.max_features > 0
                                          ? static_cast<double>(engine.features.max_features)

@@ -72,7 +72,9 @@ struct TlsOptions {
 //                                               working pixels: each camera's last frame copy
 //                                               or pyramid and its tracks' frames (at most 2
 //                                               distinct ones), + kCsrtFrameBytesPerPixel with
-//                                               track_method csrt (the last frame's BGR image)
+//                                               track_method csrt (the last frame's BGR image);
+//                                               + workers x kDetectPyramidBytesPerPixel x
+//                                               working pixels (each Detect's own pyramid)
 // + static-scene keyframes (engine.track.enabled, new_view_static_keyframes K > 0)
 //                                               track_max_cameras x K x max_features x
 //                                               kKeyframeBytesPerKeypoint (max_features 0:
@@ -88,6 +90,9 @@ inline constexpr int64_t kSiftBytesPerWorkingPixel = 240;  // measured: 384 MB a
 // its tracks sit on (a Teach seeds its track on its own frame; LimitTrackFrames in
 // core/engine/reacquirer.cc), rounded up. Session 14: 4 before, which counted one frame.
 inline constexpr int64_t kTrackBytesPerPixel = 10;
+// A worker's Detect builds its frame's grey image + pyramid (3.2 B/px) before it replaces the
+// camera's: per worker, rounded up.
+inline constexpr int64_t kDetectPyramidBytesPerPixel = 4;
 // With track_method csrt the camera's last frame keeps its BGR image too (CSRT seeds from it).
 inline constexpr int64_t kCsrtFrameBytesPerPixel = 3;
 // A track's own state: its appearance patch (40 px, float + mask: 8 KB), its copy of the teach

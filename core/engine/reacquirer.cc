@@ -537,7 +537,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
           SeedTrack(&t, seed_frame, ct->pending_camera, p.frame_from_teach, topt);
         }
       }
-      if (step_ns > 0) ct->ClearPending();  // an older frame leaves them for the next one
+      // An older frame seeds none of them; either way this frame's own verified detections
+      // replace them below.
+      if (step_ns > 0) ct->ClearPending();
     }
     for (auto it = ct->tracks.begin(); it != ct->tracks.end();) {
       Track& t = it->second;

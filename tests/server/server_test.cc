@@ -164,13 +164,18 @@ TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
   // Each track's own state: its own term (CountsEachTracksStateAndTheCsrtModels).
   const double per_camera_tracks =
       engine.track.max_per_camera * (server::kTrackStateBytes + 24.0 * engine.track.max_points);
+  // And each of the 2 workers' Detects its own frame's pyramid.
+  const double workers_pyramids = 2.0 * server::kDetectPyramidBytesPerPixel * px;
   EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
               engine.track.max_cameras *
-                  (static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks),
+                      (static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks) +
+                  workers_pyramids,
               2);
   engine.track.max_cameras = 1;
   EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
-              static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks, 2);
+              static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks +
+                  workers_pyramids,
+              2);
 }
 
 TEST_F(ServerTest, TeachReturnsTheObjectStoredBeforeTheAcknowledgement) {
