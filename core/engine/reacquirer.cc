@@ -5,7 +5,6 @@
 #include <cmath>
 #include <deque>
 #include <limits>
-#include <set>
 #include <sstream>
 
 #include <opencv2/core/utility.hpp>
@@ -385,17 +384,13 @@ namespace {
 
 // TrackOptions::max_per_camera: true when a camera's `tracks` may hold one of `object_id` seeded
 // at `confidence` at `now_ns`, after dropping the camera's least confident track if that one is
-// less confident. A track's confidence is the one it would report now: its last verification's,
-// halved every confidence_half_life_s since.
+// less confident. A track's confidence is the one it would report now (DecayedConfidence).
 bool RoomForTrack(std::map<int64_t, Track>* tracks, int64_t object_id, double confidence,
                   int64_t now_ns, const TrackOptions& options) {
   if (tracks->count(object_id) || static_cast<int>(tracks->size()) < options.max_per_camera) {
     return true;
   }
-  const auto now = [&](const Track& t) {
-    const double age_s = std::max(0.0, (static_cast<double>(now_ns) - t.verified_ns) * 1e-9);
-    return t.verified_confidence * std::pow(0.5, age_s / options.confidence_half_life_s);
-  };
+  const auto now = [&](const Track& t) { return DecayedConfidence(t, now_ns, options); };
   auto weakest = std::min_element(tracks->begin(), tracks->end(), [&](const auto& a, const auto& b) {
     return now(a.second) < now(b.second);
   });

@@ -272,6 +272,12 @@ void AdvanceTrack(Track* track, const TrackPrediction& prediction, const TrackFr
   }
 }
 
+double DecayedConfidence(const Track& track, int64_t now_ns, const TrackOptions& options) {
+  const double age_s = (static_cast<double>(now_ns) - static_cast<double>(track.verified_ns)) * 1e-9;
+  return track.verified_confidence *
+         std::pow(0.5, std::max(0.0, age_s) / options.confidence_half_life_s);
+}
+
 TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const CameraCalibration& camera,
                              int frame_width, int frame_height, const TrackOptions& options) {
   TrackPrediction p;
@@ -415,8 +421,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
     p.reason = why.str();
     return p;
   }
-  p.confidence =
-      track.verified_confidence * std::pow(0.5, std::max(0.0, gap_s) / options.confidence_half_life_s);
+  p.confidence = DecayedConfidence(track, current.timestamp_ns, options);
   p.ok = true;
   return p;
 }

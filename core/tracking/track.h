@@ -205,6 +205,10 @@ struct TrackPrediction {
 void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& camera,
                const Homography& frame_from_teach, const TrackOptions& options);
 
+// The confidence `track` reports at `now_ns`: its last verification's, halved every
+// confidence_half_life_s since.
+double DecayedConfidence(const Track& track, int64_t now_ns, const TrackOptions& options);
+
 // Predicts `track` from its last frame to `current` and applies the failure test. The csrt
 // backend's tracker state moves to `current` (a track whose prediction is not taken is ended or
 // re-seeded by the caller).

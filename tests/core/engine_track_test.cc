@@ -124,11 +124,45 @@ class EngineTrackTest : public ::testing::Test {
     return views;
   }
 
-  const Detection* Find(const DetectResult& r) {
+  const Detection* Find(const DetectResult& r) { return FindObject(r, id_); }
+
+  static const Detection* FindObject(const DetectResult& r, int64_t object_id) {
     for (const Detection& d : r.detections) {
-      if (d.object_id == id_) return &d;
+      if (d.object_id == object_id) return &d;
     }
     return nullptr;
+  }
+
+  // The poster's left four fifths ("large") and the strip at its right ("strip": fewer
+  // keypoints, so a lower confidence), taught into an engine with `options` on camera "desk"
+  // (a teach seeds its track on its own camera). Init must have run (for teach_).
+  struct TwoParts {
+    std::unique_ptr<Reacquirer> engine;  // null when it could not be made (with a failure)
+    int64_t large = 0, strip = 0;
+    double cut_x = 0.0;  // where the parts meet, teach-image px
+  };
+  TwoParts TaughtTwoParts(const EngineOptions& options) {
+    TwoParts out;
+    const cv::Rect2d box = BoundingBox(teach_.gesture_teach);
+    out.cut_x = box.x + box.width * 0.8;
+    const double cut = out.cut_x;
+    const Polygon large{{box.x, box.y}, {cut - 2, box.y}, {cut - 2, box.br().y}, {box.x, box.br().y}};
+    const Polygon strip{{cut + 2, box.y}, {box.br().x, box.y}, {box.br().x, box.br().y},
+                        {cut + 2, box.br().y}};
+    auto engine = Reacquirer::Create(options);
+    EXPECT_TRUE(engine.ok()) << engine.status().ToString();
+    if (!engine.ok()) return out;
+    Frame tf;
+    tf.image = teach_.image;
+    tf.camera_id = "desk";
+    auto large_id = (*engine)->Teach(tf, large, "large");
+    auto strip_id = (*engine)->Teach(tf, strip, "strip");
+    EXPECT_TRUE(large_id.ok() && strip_id.ok());
+    if (!large_id.ok() || !strip_id.ok()) return out;
+    out.large = large_id->object_id;
+    out.strip = strip_id->object_id;
+    out.engine = std::move(engine).value();
+    return out;
   }
 
   MemoryObjectStore store_;
@@ -327,38 +361,22 @@ TEST_F(EngineTrackTest, ACameraKeepsAtMostTrackMaxPerCameraTracksTheMostConfiden
   // lower confidence), taught on another camera (a teach seeds its own track there). Both are
   // found on "front"'s sharp frame 1. On frame 2, blurred, the large part is still reacquired
   // but the strip only by its track: with one track per camera it goes to the large part.
-  const cv::Rect2d box = BoundingBox(teach_.gesture_teach);
-  const double cut = box.x + box.width * 0.8;
-  const Polygon large{{box.x, box.y}, {cut - 2, box.y}, {cut - 2, box.br().y}, {box.x, box.br().y}};
-  const Polygon strip{{cut + 2, box.y}, {box.br().x, box.y}, {box.br().x, box.br().y},
-                      {cut + 2, box.br().y}};
   const testing::Scene blurred = SceneAt(8, 3.0);
   for (const int cap : {2, 1}) {
     EngineOptions options = EngineOptions::Defaults();
     options.track.max_per_camera = cap;
-    auto engine = Reacquirer::Create(options);
-    ASSERT_TRUE(engine.ok());
-    Frame tf;
-    tf.image = teach_.image;
-    tf.camera_id = "desk";
-    auto large_id = (*engine)->Teach(tf, large, "large");
-    auto strip_id = (*engine)->Teach(tf, strip, "strip");
-    ASSERT_TRUE(large_id.ok() && strip_id.ok());
-    auto found = [](const DetectResult& r, int64_t id) -> const Detection* {
-      for (const Detection& d : r.detections) {
-        if (d.object_id == id) return &d;
-      }
-      return nullptr;
-    };
-    auto r1 = (*engine)->Detect(FrameOf(SceneAt(4, 0), 1));
+    const TwoParts parts = TaughtTwoParts(options);
+    ASSERT_NE(parts.engine, nullptr);
+    Reacquirer* engine = parts.engine.get();
+    auto r1 = engine->Detect(FrameOf(SceneAt(4, 0), 1));
     ASSERT_TRUE(r1.ok());
-    const Detection* l1 = found(*r1, large_id->object_id);
-    const Detection* s1 = found(*r1, strip_id->object_id);
+    const Detection* l1 = FindObject(*r1, parts.large);
+    const Detection* s1 = FindObject(*r1, parts.strip);
     ASSERT_TRUE(l1 && s1) << "both parts must be found on the sharp frame for this test";
     ASSERT_GT(l1->confidence, s1->confidence) << "the strip must be the less confident";
-    auto r2 = (*engine)->Detect(FrameOf(blurred, 2));
+    auto r2 = engine->Detect(FrameOf(blurred, 2));
     ASSERT_TRUE(r2.ok());
-    const Detection* s2 = found(*r2, strip_id->object_id);
+    const Detection* s2 = FindObject(*r2, parts.strip);
     if (cap == 2) {
       ASSERT_NE(s2, nullptr) << "the strip's track should carry it through the blur";
       EXPECT_EQ(s2->source, DetectionSource::kTracked) << "the blur must defeat its reacquisition";
@@ -378,49 +396,36 @@ TEST_F(EngineTrackTest, AMoreConfidentSeedReplacesATrackWhoseConfidenceDecayed) 
   // (about 0.9). Once the large part's track has decayed below that, the strip's seed replaces
   // it: on frame 16, the strip blurred too, the strip is tracked and the large part is not found.
   Init(EngineOptions::Defaults());  // for teach_
-  const cv::Rect2d box = BoundingBox(teach_.gesture_teach);
-  const double cut = box.x + box.width * 0.8;
-  const Polygon large{{box.x, box.y}, {cut - 2, box.y}, {cut - 2, box.br().y}, {box.x, box.br().y}};
-  const Polygon strip{{cut + 2, box.y}, {box.br().x, box.y}, {box.br().x, box.br().y},
-                      {cut + 2, box.br().y}};
   EngineOptions options = EngineOptions::Defaults();
   options.track.max_per_camera = 1;
-  auto engine = Reacquirer::Create(options);
-  ASSERT_TRUE(engine.ok());
-  Frame tf;
-  tf.image = teach_.image;
-  tf.camera_id = "desk";
-  auto large_id = (*engine)->Teach(tf, large, "large");
-  auto strip_id = (*engine)->Teach(tf, strip, "strip");
-  ASSERT_TRUE(large_id.ok() && strip_id.ok());
-  auto find = [](const DetectResult& r, int64_t id) -> const Detection* {
-    for (const Detection& d : r.detections) {
-      if (d.object_id == id) return &d;
-    }
-    return nullptr;
-  };
+  const TwoParts parts = TaughtTwoParts(options);
+  ASSERT_NE(parts.engine, nullptr);
+  Reacquirer* engine = parts.engine.get();
+  const double cut = parts.cut_x;
+  const int64_t large_id = parts.large, strip_id = parts.strip;
   const testing::Scene sharp = SceneAt(4, 0);
-  // The large part blurred, the strip (from 4 px left of the cut on) sharp.
+  // The large part blurred up to the cut (in the frame the poster sits 4 px right of the teach),
+  // the strip sharp.
   cv::Mat half = sharp.image.clone();
   const cv::Rect left(0, 0, static_cast<int>(cut), half.rows);
   cv::GaussianBlur(half(left), half(left), cv::Size(0, 0), kHeavyBlur);
-  auto r1 = (*engine)->Detect(FrameOf(sharp, 1));
+  auto r1 = engine->Detect(FrameOf(sharp, 1));
   ASSERT_TRUE(r1.ok());
-  ASSERT_TRUE(find(*r1, large_id->object_id) && find(*r1, strip_id->object_id));
-  ASSERT_GT(find(*r1, large_id->object_id)->confidence, find(*r1, strip_id->object_id)->confidence);
+  ASSERT_TRUE(FindObject(*r1, large_id) && FindObject(*r1, strip_id));
+  ASSERT_GT(FindObject(*r1, large_id)->confidence, FindObject(*r1, strip_id)->confidence);
   bool large_tracked = false;
   for (int i = 2; i <= 15; ++i) {
     testing::Scene s = sharp;
     s.image = half;
-    auto r = (*engine)->Detect(FrameOf(s, i));
+    auto r = engine->Detect(FrameOf(s, i));
     ASSERT_TRUE(r.ok());
-    const Detection* l = find(*r, large_id->object_id);
+    const Detection* l = FindObject(*r, large_id);
     if (i == 2) {
       ASSERT_NE(l, nullptr) << "the large part's track should carry it on frame 2";
       EXPECT_EQ(l->source, DetectionSource::kTracked);
       large_tracked = true;
     }
-    ASSERT_NE(find(*r, strip_id->object_id), nullptr) << "the sharp strip, frame " << i;
+    ASSERT_NE(FindObject(*r, strip_id), nullptr) << "the sharp strip, frame " << i;
   }
   ASSERT_TRUE(large_tracked);
   // Frame 16: the large part as before, the strip blurred too (3 px: only its track finds it).
@@ -428,12 +433,12 @@ TEST_F(EngineTrackTest, AMoreConfidentSeedReplacesATrackWhoseConfidenceDecayed) 
   last.image = half.clone();
   const cv::Rect right(left.width, 0, last.image.cols - left.width, last.image.rows);
   cv::GaussianBlur(last.image(right), last.image(right), cv::Size(0, 0), 3.0);
-  auto r16 = (*engine)->Detect(FrameOf(last, 16));
+  auto r16 = engine->Detect(FrameOf(last, 16));
   ASSERT_TRUE(r16.ok());
-  const Detection* s16 = find(*r16, strip_id->object_id);
+  const Detection* s16 = FindObject(*r16, strip_id);
   ASSERT_NE(s16, nullptr) << "the strip's seed should have replaced the decayed track";
   EXPECT_EQ(s16->source, DetectionSource::kTracked);
-  EXPECT_EQ(find(*r16, large_id->object_id), nullptr);
+  EXPECT_EQ(FindObject(*r16, large_id), nullptr);
 }
 
 TEST_F(EngineTrackTest, ACamerasTracksHoldAtMostTwoFramesTheOldestEnd) {
