@@ -197,7 +197,10 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
   const double tracks = engine.track.enabled
                             ? (static_cast<double>(engine.track.max_cameras) *
                                    frame_bytes_per_pixel +
-                               static_cast<double>(workers) * kDetectPyramidBytesPerPixel) *
+                               static_cast<double>(workers) *
+                                   (kDetectPyramidBytesPerPixel +
+                                    (engine.track.normalise_window_px > 0 ? kNormaliseBytesPerPixel
+                                                                          : 0))) *
                                   tracked_pixels
                             : 0.0;
   const int keyframes = engine.augmentation.new_view_static_keyframes;
@@ -210,6 +213,7 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
                            : 0.0;
   const double per_track =
       static_cast<double>(kTrackStateBytes) + 24.0 * engine.track.max_points +
+      static_cast<double>(kRingPointBytes) * engine.track.ring_max_points +
       (engine.track.method == "csrt" ? static_cast<double>(kCsrtBytesPerTrack) : 0.0);
   const double track_state = engine.track.enabled
                                  ? static_cast<double>(engine.track.max_cameras) *

@@ -73,14 +73,17 @@ struct TlsOptions {
 //                                               or pyramid and its tracks' frames (at most 2
 //                                               distinct ones), + kCsrtFrameBytesPerPixel with
 //                                               track_method csrt (the last frame's BGR image);
-//                                               + workers x kDetectPyramidBytesPerPixel x
-//                                               working pixels (each Detect's own pyramid)
+//                                               + workers x (kDetectPyramidBytesPerPixel
+//                                               [+ kNormaliseBytesPerPixel with
+//                                               track_normalise_window_px > 0]) x working
+//                                               pixels (each Detect's own pyramids)
 // + static-scene keyframes (engine.track.enabled, new_view_static_keyframes K > 0)
 //                                               track_max_cameras x K x max_features x
 //                                               kKeyframeBytesPerKeypoint (max_features 0:
 //                                               a keypoint per 4 working pixels)
 // + per-track state (engine.track.enabled)     track_max_cameras x track_max_per_camera x
 //                                               (kTrackStateBytes + 24 B x track_max_points
+//                                               + kRingPointBytes x track_ring_max_points
 //                                               + kCsrtBytesPerTrack with track_method csrt)
 // `typical_request_bytes` = 0 counts every request at max_message_bytes (the true worst case).
 inline constexpr int64_t kBaseBytes = 160LL * 1024 * 1024;
@@ -95,10 +98,17 @@ inline constexpr int64_t kTrackBytesPerPixel = 10;
 inline constexpr int64_t kDetectPyramidBytesPerPixel = 4;
 // With track_method csrt the camera's last frame keeps its BGR image too (CSRT seeds from it).
 inline constexpr int64_t kCsrtFrameBytesPerPixel = 3;
-// A track's own state: its appearance patch (40 px, float + mask: 8 KB), its copy of the teach
-// gesture (up to 1,024 vertices: 16 KB) and its bookkeeping, rounded up; its points are counted
-// apart (24 B each: the point and Lucas-Kanade's forward and back copies).
-inline constexpr int64_t kTrackStateBytes = 32 * 1024;
+// A track's own state: its two appearance patches (the verified one and its last frame's, 40 px,
+// float + mask: 8 KB each), its copy of the teach gesture (up to 1,024 vertices: 16 KB) and its
+// bookkeeping, rounded up; its points are counted apart (24 B each: the point and Lucas-Kanade's
+// forward and back copies), and so are its ring corners (kRingPointBytes each).
+inline constexpr int64_t kTrackStateBytes = 40 * 1024;
+// A ring corner (TrackOptions::ring_max_points): 32 B in the track and 32 B in its prediction.
+inline constexpr int64_t kRingPointBytes = 64;
+// A Detect whose track falls back to contrast-normalised frames (track_normalise_window_px)
+// builds both frames' normalised images and pyramids (2 x 2.4 B/px) and, for each, two float
+// images (8 B/px): per worker, rounded up.
+inline constexpr int64_t kNormaliseBytesPerPixel = 13;
 // An OpenCV CSRT model: measured 1.6-1.8 MB on 640x480 frames (boxes 40 x 40 to 300 x 300) and
 // 6.5 MB for a 1500 x 1100 box on a 1600x1200 frame, rounded up.
 inline constexpr int64_t kCsrtBytesPerTrack = 8LL * 1024 * 1024;

@@ -46,6 +46,7 @@ struct Reacquirer::CameraTracks {
     Polygon teach_gesture_undistorted;
     double confidence = 0.0;
     TrackIdentity identity;
+    std::vector<RingPoint> ring;  // the track's ring on this frame, when it was tracked here
   };
   std::map<int64_t, PendingSeed> pending;  // by object id
   // Objects followed on this camera (tracked or pending), with the frame's timestamp and the
@@ -529,6 +530,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
           t.trackable_only = false;
           t.verified_confidence = p.confidence;
           t.identity = p.identity;
+          t.ring = p.ring;
           SeedTrack(&t, seed_frame, ct->pending_camera, p.frame_from_teach, topt);
         }
       }
@@ -866,6 +868,11 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         ct->tracks.erase(it);
         continue;
       }
+      if (p.bridged) {
+        spdlog::debug("track: object {} bridged on the frame at {} ns: appearance NCC {:.2f}, {:.2f} "
+                      "against the previous frame, {:.2f} of {} ring corners move with it",
+                      id, frame.timestamp_ns, p.ncc, p.ncc_previous, p.ring_explained, p.ring_aged);
+      }
       AdvanceTrack(&it->second, p, current, topt);
       Detection d;
       d.object_id = id;
@@ -921,6 +928,14 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       p.teach_gesture_undistorted = teach_gestures[d.object_id];
       p.confidence = d.confidence;
       p.identity = identity;
+      p.ring.clear();
+      if (auto pr = predictions.find(d.object_id); pr != predictions.end() && pr->second.geometry_ok) {
+        // Each ring corner keeps its offset from where the predicted motion put it: the
+        // verification's correction of the region is not motion of the ring.
+        const Homography correction = Inverse(d.frame_from_teach) * pr->second.frame_from_teach;
+        p.ring = pr->second.ring;
+        for (RingPoint& r : p.ring) r.teach = Apply(correction, r.teach);
+      }
     }
     // Stamped with the last frame each was carried to (a track left alone on an older frame
     // keeps its own time), never moved back.

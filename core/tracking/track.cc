@@ -104,6 +104,27 @@ Status TrackOptions::Check() const {
   }
   if (min_seed_inliers < 0) return bad("track_min_seed_inliers must be >= 0");
   if (reacquire_every_n < 1) return bad("reacquire_every_n must be >= 1");
+  if (normalise_window_px != 0 && (normalise_window_px < 3 || normalise_window_px > 101)) {
+    return bad("track_normalise_window_px = " + std::to_string(normalise_window_px) +
+               " must be 0 (no fallback) or in [3, 101]");
+  }
+  if (!(bridge_max_s >= 0.0) || !std::isfinite(bridge_max_s)) {
+    return bad("track_bridge_max_s must be >= 0 (0 = no bridge)");
+  }
+  if (!(bridge_min_ncc_previous >= -1.0 && bridge_min_ncc_previous <= 1.0)) {
+    return bad("track_bridge_min_ncc_previous must be in [-1, 1]");
+  }
+  if (bridge_motion_frames < 1) return bad("track_bridge_motion_frames must be >= 1");
+  if (!(bridge_min_ncc_normalised >= -1.0 && bridge_min_ncc_normalised <= 1.0)) {
+    return bad("track_bridge_min_ncc_normalised must be in [-1, 1]");
+  }
+  if (!(bridge_max_ring_explained >= 0.0 && bridge_max_ring_explained <= 1.0)) {
+    return bad("track_bridge_max_ring_explained must be in [0, 1]");
+  }
+  if (bridge_min_ring_points < 1) return bad("track_bridge_min_ring_points must be >= 1");
+  if (ring_max_points < bridge_min_ring_points || ring_max_points > 10000) {
+    return bad("track_ring_max_points must be in [track_bridge_min_ring_points, 10000]");
+  }
   return Status::Ok();
 }
 
@@ -127,7 +148,38 @@ TrackFrame MakeTrackFrame(const cv::Mat& image, int64_t timestamp_ns, const Trac
   return f;
 }
 
+cv::Mat NormaliseLocalContrast(const cv::Mat& grey, int window_px) {
+  CV_Assert(grey.type() == CV_8UC1);
+  // Two float images (the local mean and mean square) besides the result: 9 B per pixel.
+  const cv::Size win(window_px, window_px);
+  cv::Mat mean, sq;
+  cv::boxFilter(grey, mean, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::sqrBoxFilter(grey, sq, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::Mat out(grey.size(), CV_8U);
+  constexpr float kMinVar = static_cast<float>(kNormaliseMinStdDev * kNormaliseMinStdDev);
+  for (int y = 0; y < grey.rows; ++y) {
+    const uchar* g = grey.ptr<uchar>(y);
+    const float* m = mean.ptr<float>(y);
+    const float* q = sq.ptr<float>(y);
+    uchar* o = out.ptr<uchar>(y);
+    for (int x = 0; x < grey.cols; ++x) {
+      const float sd = std::sqrt(std::max(q[x] - m[x] * m[x], kMinVar));
+      // +-3.2 standard deviations span the 8 bits Lucas-Kanade works on.
+      o[x] = cv::saturate_cast<uchar>(128.0f + 40.0f * (static_cast<float>(g[x]) - m[x]) / sd);
+    }
+  }
+  return out;
+}
+
 namespace {
+
+std::vector<cv::Mat> NormalisedPyramid(const cv::Mat& grey, const TrackOptions& options) {
+  std::vector<cv::Mat> pyramid;
+  cv::buildOpticalFlowPyramid(NormaliseLocalContrast(grey, options.normalise_window_px), pyramid,
+                              cv::Size(options.window_px, options.window_px),
+                              options.pyramid_levels, false);
+  return pyramid;
+}
 
 // Canonical patch: the teach gesture's bounding box, its longer side kPatchSide px.
 constexpr int kPatchSide = 40;
@@ -159,6 +211,87 @@ std::vector<cv::Point2f> Corners(const cv::Mat& grey, const Polygon& polygon, in
   if (stddev[0] < 4.0) return corners;
   cv::goodFeaturesToTrack(grey, corners, max_points, 0.005, 3.0, mask, 5);
   return corners;
+}
+
+// Ring corners: inside the region's bounding box grown kRingOuter times about its centroid and
+// outside the region grown kRingInner times.
+constexpr double kRingInner = 1.15;
+constexpr double kRingOuter = 2.0;
+// A ring corner moved with the region when within this of where the region's motion puts it, px.
+constexpr double kRingExplainedPx = 3.0;
+
+// Tops `ring` up to options.ring_max_points with corners around `polygon` (observed px) on
+// `grey`, when fewer than half are left.
+void TopUpRing(std::vector<RingPoint>* ring, const cv::Mat& grey, const Polygon& polygon,
+               const CameraCalibration& camera, const Homography& frame_from_teach,
+               const TrackOptions& options) {
+  if (options.bridge_max_s <= 0.0 || polygon.size() < 3) return;
+  if (static_cast<int>(ring->size()) * 2 >= options.ring_max_points) return;
+  const cv::Point2d c = Centroid(polygon);
+  const cv::Rect2d b = BoundingBox(polygon);
+  const cv::Rect outer =
+      cv::Rect(cvRound(c.x - kRingOuter * b.width / 2), cvRound(c.y - kRingOuter * b.height / 2),
+               cvRound(kRingOuter * b.width), cvRound(kRingOuter * b.height)) &
+      cv::Rect(0, 0, grey.cols, grey.rows);
+  if (outer.area() < 16) return;
+  cv::Mat mask = cv::Mat::zeros(grey.size(), CV_8U);
+  mask(outer).setTo(255);
+  std::vector<cv::Point> px;
+  for (const cv::Point2d& p : polygon) {
+    px.emplace_back(cvRound(c.x + kRingInner * (p.x - c.x)), cvRound(c.y + kRingInner * (p.y - c.y)));
+  }
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(0));
+  for (const RingPoint& r : *ring) cv::circle(mask, r.at, 3, cv::Scalar(0), -1);
+  std::vector<cv::Point2f> corners;
+  const int want = options.ring_max_points - static_cast<int>(ring->size());
+  cv::goodFeaturesToTrack(grey, corners, want, 0.01, 3.0, mask, 5);
+  const Homography teach_from_frame = frame_from_teach.inv();
+  for (const cv::Point2f& q : corners) {
+    RingPoint r;
+    r.at = q;
+    r.teach = Apply(teach_from_frame, UndistortPoint(camera, cv::Point2d(q.x, q.y)));
+    ring->push_back(r);
+  }
+}
+
+// Pyramidal Lucas-Kanade of `points` from `prev` to `cur`, forward-backward checked; kept[i] is
+// where points[index[i]] went.
+struct Flow {
+  std::vector<cv::Point2f> kept;
+  std::vector<size_t> index;
+  double fb_median_px = 0.0;
+};
+Flow FlowPoints(const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cur,
+                const std::vector<cv::Point2f>& points, int frame_width, int frame_height,
+                const TrackOptions& options) {
+  Flow out;
+  if (points.empty()) return out;
+  const cv::Size win(options.window_px, options.window_px);
+  const cv::TermCriteria term(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
+  std::vector<cv::Point2f> fwd, back;
+  std::vector<uchar> st1, st2;
+  std::vector<float> err;
+  cv::calcOpticalFlowPyrLK(prev, cur, points, fwd, st1, err, win, options.pyramid_levels, term);
+  back = points;
+  cv::calcOpticalFlowPyrLK(cur, prev, fwd, back, st2, err, win, options.pyramid_levels, term,
+                           cv::OPTFLOW_USE_INITIAL_FLOW);
+  std::vector<double> fb_all;
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (!st1[i] || !st2[i]) continue;
+    const double fb = cv::norm(points[i] - back[i]);
+    fb_all.push_back(fb);
+    if (fb > options.max_fb_error_px) continue;
+    if (fwd[i].x < 0 || fwd[i].y < 0 || fwd[i].x >= frame_width || fwd[i].y >= frame_height) {
+      continue;
+    }
+    out.kept.push_back(fwd[i]);
+    out.index.push_back(i);
+  }
+  if (!fb_all.empty()) {
+    std::nth_element(fb_all.begin(), fb_all.begin() + fb_all.size() / 2, fb_all.end());
+    out.fb_median_px = fb_all[fb_all.size() / 2];
+  }
+  return out;
 }
 
 }  // namespace
@@ -208,6 +341,39 @@ double PatchNcc(const AppearancePatch& a, const AppearancePatch& b) {
 
 namespace {
 
+// A region's mean grey level over the verified one's at least this factor either way is a
+// photometric change (the appearance bridge).
+constexpr double kPhotometricChange = 1.2;
+
+// Mean grey of `a` over that of `b`, over their common mask (1 when either is empty or dark).
+double PatchMeanRatio(const AppearancePatch& a, const AppearancePatch& b) {
+  if (a.empty() || b.empty() || a.patch.size() != b.patch.size()) return 1.0;
+  cv::Mat mask;
+  cv::bitwise_and(a.mask, b.mask, mask);
+  if (cv::countNonZero(mask) < 16) return 1.0;
+  const double ma = cv::mean(a.patch, mask)[0], mb = cv::mean(b.patch, mask)[0];
+  return ma > 1.0 && mb > 1.0 ? ma / mb : 1.0;
+}
+
+// Local contrast normalisation of a patch (kPatchSide px): each pixel minus the mean of a
+// kPatchNormaliseWindow window, over the window's standard deviation (floored).
+constexpr int kPatchNormaliseWindow = 7;
+AppearancePatch NormalisedPatch(const AppearancePatch& a) {
+  AppearancePatch out;
+  if (a.empty()) return out;
+  const cv::Size win(kPatchNormaliseWindow, kPatchNormaliseWindow);
+  cv::Mat mean, sq;
+  cv::boxFilter(a.patch, mean, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::sqrBoxFilter(a.patch, sq, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::Mat var = sq - mean.mul(mean);
+  cv::max(var, kNormaliseMinStdDev * kNormaliseMinStdDev, var);
+  cv::Mat sd;
+  cv::sqrt(var, sd);
+  out.patch = (a.patch - mean) / sd;
+  out.mask = a.mask;
+  return out;
+}
+
 cv::Rect ClippedBox(const Polygon& polygon, const cv::Size& size) {
   const cv::Rect2d b = BoundingBox(polygon);
   cv::Rect r(cvRound(b.x), cvRound(b.y), cvRound(b.width), cvRound(b.height));
@@ -245,6 +411,11 @@ void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& c
   }
 #endif
   track->appearance = WarpAppearance(frame.grey, frame_from_teach, track->teach_gesture_undistorted);
+  track->previous_appearance = track->appearance;
+  track->appearance_ok_ns = frame.timestamp_ns;
+  if (options.method == "lk") {
+    TopUpRing(&track->ring, frame.grey, polygon, camera, frame_from_teach, options);
+  }
   track->verified_ns = frame.timestamp_ns;
   track->frames_since_verified = 0;
 }
@@ -255,6 +426,9 @@ void AdvanceTrack(Track* track, const TrackPrediction& prediction, const TrackFr
   track->frame.image.release();
   track->frame_from_teach = prediction.frame_from_teach;
   track->points = prediction.points;
+  track->ring = prediction.ring;
+  if (!prediction.appearance.empty()) track->previous_appearance = prediction.appearance;
+  if (!prediction.bridged) track->appearance_ok_ns = current.timestamp_ns;
   ++track->frames_since_verified;
   if (options.method == "lk" && static_cast<int>(track->points.size()) * 2 < options.max_points) {
     std::vector<cv::Point2f> fresh = Corners(current.grey, prediction.polygon, options.max_points, options.seed_inset);
@@ -318,71 +492,90 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
     p.reason = why.str();
     return p;
   }
-  const cv::Size win(options.window_px, options.window_px);
-  const cv::TermCriteria term(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 30, 0.01);
-  std::vector<cv::Point2f> fwd, back;
-  std::vector<uchar> st1, st2;
-  std::vector<float> err;
-  cv::calcOpticalFlowPyrLK(previous.pyramid, current.pyramid, track.points, fwd, st1, err, win,
-                           options.pyramid_levels, term);
-  back = track.points;
-  cv::calcOpticalFlowPyrLK(current.pyramid, previous.pyramid, fwd, back, st2, err, win,
-                           options.pyramid_levels, term, cv::OPTFLOW_USE_INITIAL_FLOW);
-  std::vector<cv::Point2d> from, to;
-  std::vector<cv::Point2f> kept;
-  std::vector<double> fb_all;
-  for (size_t i = 0; i < track.points.size(); ++i) {
-    if (!st1[i] || !st2[i]) continue;
-    const double fb = cv::norm(track.points[i] - back[i]);
-    fb_all.push_back(fb);
-    if (fb > options.max_fb_error_px) continue;
-    if (fwd[i].x < 0 || fwd[i].y < 0 || fwd[i].x >= frame_width || fwd[i].y >= frame_height) {
-      continue;
-    }
-    from.emplace_back(track.points[i].x, track.points[i].y);
-    to.emplace_back(fwd[i].x, fwd[i].y);
-    kept.push_back(fwd[i]);
-  }
-  if (!fb_all.empty()) {
-    std::nth_element(fb_all.begin(), fb_all.begin() + fb_all.size() / 2, fb_all.end());
-    p.fb_error_px = fb_all[fb_all.size() / 2];
-  }
-  p.num_points = static_cast<int>(kept.size());
-  if (p.num_points < options.min_points) {
-    why << p.num_points << " point(s) pass the forward-backward test (< " << options.min_points
+  // The per-frame motion of the region's points on these pyramids, fitted robustly in undistorted
+  // px; false with the reason when it fails the test.
+  auto motion_on = [&](const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cur,
+                       std::string* reason) {
+    std::ostringstream r;
+    const Flow flow = FlowPoints(prev, cur, track.points, frame_width, frame_height, options);
+    p.fb_error_px = flow.fb_median_px;
+    p.num_points = static_cast<int>(flow.kept.size());
+    p.points.clear();
+    if (p.num_points < options.min_points) {
+      r << p.num_points << " point(s) pass the forward-backward test (< " << options.min_points
         << ")";
-    p.reason = why.str();
-    return p;
+      *reason = r.str();
+      return false;
+    }
+    std::vector<cv::Point2d> from, to;
+    for (size_t i = 0; i < flow.kept.size(); ++i) {
+      from.emplace_back(track.points[flow.index[i]].x, track.points[flow.index[i]].y);
+      to.emplace_back(flow.kept[i].x, flow.kept[i].y);
+    }
+    const std::vector<cv::Point2d> fu = UndistortPoints(camera, from);
+    const std::vector<cv::Point2d> tu = UndistortPoints(camera, to);
+    std::vector<cv::Point2f> f32(fu.begin(), fu.end()), t32(tu.begin(), tu.end());
+    cv::Mat inl;
+    cv::Mat m;
+    if (options.motion == "homography" && p.num_points >= 8) {
+      m = cv::findHomography(f32, t32, cv::RANSAC, 2.0, inl, 500, 0.995);
+    } else if (options.motion == "affine") {
+      m = cv::estimateAffine2D(f32, t32, inl, cv::RANSAC, 2.0, 500, 0.995, 10);
+    } else {
+      m = cv::estimateAffinePartial2D(f32, t32, inl, cv::RANSAC, 2.0, 500, 0.995, 10);
+    }
+    if (m.empty()) {
+      *reason = "no motion fits the tracked points";
+      return false;
+    }
+    step = Homography::eye();
+    for (int row = 0; row < m.rows; ++row) {
+      for (int c = 0; c < 3; ++c) step(row, c) = m.at<double>(row, c);
+    }
+    const int inliers = cv::countNonZero(inl);
+    if (inliers < options.min_points ||
+        inliers < options.min_inlier_fraction * static_cast<double>(p.num_points)) {
+      r << "motion explains " << inliers << " of " << p.num_points << " points";
+      *reason = r.str();
+      return false;
+    }
+    for (int i = 0; i < inl.rows; ++i) {
+      if (inl.at<uchar>(i)) p.points.push_back(flow.kept[i]);
+    }
+    return true;
+  };
+  std::string reason;
+  const std::vector<cv::Mat>* prev_pyramid = &previous.pyramid;
+  const std::vector<cv::Mat>* cur_pyramid = &current.pyramid;
+  std::vector<cv::Mat> prev_normalised, cur_normalised;
+  if (!motion_on(previous.pyramid, current.pyramid, &reason)) {
+    if (options.normalise_window_px <= 0) {
+      p.reason = reason;
+      return p;
+    }
+    prev_normalised = NormalisedPyramid(previous.grey, options);
+    cur_normalised = NormalisedPyramid(current.grey, options);
+    std::string normalised_reason;
+    if (!motion_on(prev_normalised, cur_normalised, &normalised_reason)) {
+      p.reason = reason + "; on normalised contrast, " + normalised_reason;
+      return p;
+    }
+    p.normalised = true;
+    prev_pyramid = &prev_normalised;
+    cur_pyramid = &cur_normalised;
   }
-  // The per-frame motion, fitted robustly in undistorted px.
-  const std::vector<cv::Point2d> fu = UndistortPoints(camera, from);
-  const std::vector<cv::Point2d> tu = UndistortPoints(camera, to);
-  std::vector<cv::Point2f> f32(fu.begin(), fu.end()), t32(tu.begin(), tu.end());
-  cv::Mat inl;
-  cv::Mat m;
-  if (options.motion == "homography" && p.num_points >= 8) {
-    m = cv::findHomography(f32, t32, cv::RANSAC, 2.0, inl, 500, 0.995);
-  } else if (options.motion == "affine") {
-    m = cv::estimateAffine2D(f32, t32, inl, cv::RANSAC, 2.0, 500, 0.995, 10);
-  } else {
-    m = cv::estimateAffinePartial2D(f32, t32, inl, cv::RANSAC, 2.0, 500, 0.995, 10);
-  }
-  if (m.empty()) {
-    p.reason = "no motion fits the tracked points";
-    return p;
-  }
-  for (int r = 0; r < m.rows; ++r) {
-    for (int c = 0; c < 3; ++c) step(r, c) = m.at<double>(r, c);
-  }
-  const int inliers = cv::countNonZero(inl);
-  if (inliers < options.min_points ||
-      inliers < options.min_inlier_fraction * static_cast<double>(p.num_points)) {
-    why << "motion explains " << inliers << " of " << p.num_points << " points";
-    p.reason = why.str();
-    return p;
-  }
-  for (int i = 0; i < inl.rows; ++i) {
-    if (inl.at<uchar>(i)) p.points.push_back(kept[i]);
+  // The ring around the region follows on the same pyramids.
+  if (!track.ring.empty()) {
+    std::vector<cv::Point2f> at;
+    at.reserve(track.ring.size());
+    for (const RingPoint& r : track.ring) at.push_back(r.at);
+    const Flow flow = FlowPoints(*prev_pyramid, *cur_pyramid, at, frame_width, frame_height, options);
+    for (size_t i = 0; i < flow.kept.size(); ++i) {
+      RingPoint r = track.ring[flow.index[i]];
+      r.at = flow.kept[i];
+      ++r.age;
+      p.ring.push_back(r);
+    }
   }
   }
   p.frame_from_teach = step * track.frame_from_teach;
@@ -404,15 +597,56 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   }
   p.polygon = DistortPoints(camera, Apply(p.frame_from_teach, track.teach_gesture_undistorted));
   p.geometry_ok = true;
-  // Appearance against the last verified detection.
+  // How much of the ring moved with the region, over bridge_motion_frames or more.
+  int explained = 0;
+  for (const RingPoint& r : p.ring) {
+    if (r.age < options.bridge_motion_frames) continue;
+    ++p.ring_aged;
+    const cv::Point2d with_region = Apply(p.frame_from_teach, r.teach);
+    const cv::Point2d seen = UndistortPoint(camera, cv::Point2d(r.at.x, r.at.y));
+    if (cv::norm(with_region - seen) <= kRingExplainedPx) ++explained;
+  }
+  p.ring_explained = p.ring_aged > 0 ? static_cast<double>(explained) / p.ring_aged : 1.0;
+  if (options.method == "lk") {
+    TopUpRing(&p.ring, current.grey, p.polygon, camera, p.frame_from_teach, options);
+  }
+  // Appearance against the last verified detection, or the bridge.
   if (!track.appearance.empty()) {
-    const AppearancePatch now =
-        WarpAppearance(current.grey, p.frame_from_teach, track.teach_gesture_undistorted);
-    p.ncc = PatchNcc(now, track.appearance);
+    p.appearance = WarpAppearance(current.grey, p.frame_from_teach, track.teach_gesture_undistorted);
+    p.ncc = PatchNcc(p.appearance, track.appearance);
     if (p.ncc < options.min_ncc) {
       why << "appearance NCC " << p.ncc << " < " << options.min_ncc;
-      p.reason = why.str();
-      return p;
+      if (options.bridge_max_s <= 0.0) {
+        p.reason = why.str();
+        return p;
+      }
+      const double since_s = (current.timestamp_ns - track.appearance_ok_ns) * 1e-9;
+      p.ncc_previous = PatchNcc(p.appearance, track.previous_appearance);
+      if (since_s > options.bridge_max_s) {
+        why << ", and " << since_s << " s since it matched (bridge " << options.bridge_max_s << " s)";
+      } else if (!p.normalised &&
+                 std::abs(std::log(PatchMeanRatio(p.appearance, track.appearance))) <
+                     std::log(kPhotometricChange) &&
+                 (p.ncc_normalised = PatchNcc(NormalisedPatch(p.appearance),
+                                              NormalisedPatch(track.appearance))) <
+                     options.bridge_min_ncc_normalised) {
+        why << ", and nothing shows a photometric change (Lucas-Kanade held it on the raw grey, "
+            << "brightness " << PatchMeanRatio(p.appearance, track.appearance)
+            << "x, NCC of the contrast-normalised patches " << p.ncc_normalised << ")";
+      } else if (p.ncc_previous < options.bridge_min_ncc_previous) {
+        why << ", and " << p.ncc_previous << " against the previous frame";
+      } else if (p.ring_aged < options.bridge_min_ring_points) {
+        why << ", and " << p.ring_aged << " ring corner(s) tracked " << options.bridge_motion_frames
+            << " frames";
+      } else if (p.ring_explained > options.bridge_max_ring_explained) {
+        why << ", and " << p.ring_explained << " of the ring moves with the region";
+      } else {
+        p.bridged = true;
+      }
+      if (!p.bridged) {
+        p.reason = why.str();
+        return p;
+      }
     }
   }
   const double gap_s = (current.timestamp_ns - track.verified_ns) * 1e-9;

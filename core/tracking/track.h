@@ -64,6 +64,30 @@ struct TrackOptions {
   // Normalised cross-correlation of the region, warped back to the teach frame, against the
   // appearance at the last verified detection.
   double min_ncc = 0.6;
+  // Lucas-Kanade falls back to the two frames with their local contrast normalised (each pixel
+  // minus the mean of a window of this side, over the window's standard deviation) when it fails
+  // on the raw grey: a shadow or an exposure change across the object breaks brightness
+  // constancy, which the normalised frames keep (0 = no fallback).
+  int normalise_window_px = 15;
+  // The appearance bridge: a prediction whose appearance no longer matches the last verified one
+  // (NCC < min_ncc: a shadow, a turn) is still reported, for at most bridge_max_s since the
+  // appearance last matched (0 = no bridge), while the change is photometric (a shadow, an
+  // exposure change): Lucas-Kanade lost the region on the raw grey and held it on the normalised
+  // frames, or the region's mean grey changed by 1.2x or more, or its patch matches the verified
+  // one with both contrast-normalised (NCC >= bridge_min_ncc_normalised); and while both
+  //  - it matches the track's previous frame (NCC >= bridge_min_ncc_previous: a gradual change),
+  //  - and the region moves apart from its surroundings: of the corners tracked in a ring around
+  //    it for at least bridge_motion_frames frames (at least bridge_min_ring_points of them), at
+  //    most bridge_max_ring_explained move with the region (within 3 px). A region that slipped
+  //    onto the background moves with it, and a still object on a still camera shows nothing
+  //    either: neither is bridged.
+  double bridge_max_s = 2.0;
+  double bridge_min_ncc_previous = 0.8;
+  double bridge_min_ncc_normalised = 0.8;
+  int bridge_motion_frames = 10;
+  double bridge_max_ring_explained = 0.25;
+  int bridge_min_ring_points = 20;
+  int ring_max_points = 100;
   // Confidence of a tracked result: the last verified confidence, halved every this many seconds.
   double confidence_half_life_s = 1.0;
   // Guided reacquisition near a track's prediction: search radius around each view feature's
@@ -152,6 +176,12 @@ struct TrackFrame {
   bool empty() const { return grey.empty(); }
 };
 TrackFrame MakeTrackFrame(const cv::Mat& image, int64_t timestamp_ns, const TrackOptions& options);
+// The floor of the local standard deviation in NormaliseLocalContrast, grey levels: flat regions
+// stay flat instead of amplifying sensor noise.
+inline constexpr double kNormaliseMinStdDev = 4.0;
+// Local contrast normalisation of an 8-bit grey frame (TrackOptions::normalise_window_px), 8-bit:
+// 128 + 40 x (grey - local mean) / max(local standard deviation, kNormaliseMinStdDev).
+cv::Mat NormaliseLocalContrast(const cv::Mat& grey, int window_px);
 
 // The appearance of a region, warped to a canonical patch of the teach frame's gesture box.
 struct AppearancePatch {
@@ -172,6 +202,13 @@ struct TrackIdentity {
   int inliers = 0;
 };
 
+// A corner tracked around a track's region (TrackOptions::bridge_max_s).
+struct RingPoint {
+  cv::Point2f at;      // observed px, in the track's last frame
+  cv::Point2d teach;   // where it would be in the teach view had it moved with the region
+  int age = 0;         // frames tracked
+};
+
 struct Track {
   int64_t object_id = 0;
   std::shared_ptr<BoxTracker> box;  // csrt: the tracker (its state advances with each frame)
@@ -181,6 +218,9 @@ struct Track {
   TrackFrame frame;                   // the last frame the track was updated on
   std::vector<cv::Point2f> points;    // tracked corners, observed px, in that frame
   AppearancePatch appearance;         // at the last verified detection
+  AppearancePatch previous_appearance;  // on the track's last frame
+  std::vector<RingPoint> ring;        // corners around the region (the appearance bridge)
+  int64_t appearance_ok_ns = 0;       // the last frame whose appearance matched `appearance`
   int64_t verified_ns = 0;            // timestamp of the last verified detection (or teach)
   int frames_since_verified = 0;
   double verified_confidence = 1.0;
@@ -196,6 +236,14 @@ struct TrackPrediction {
   Polygon polygon;  // observed px
   std::vector<cv::Point2f> points;
   double ncc = 0.0;
+  AppearancePatch appearance;  // the predicted region's, on the current frame
+  bool normalised = false;     // Lucas-Kanade fell back to the normalised frames
+  bool bridged = false;        // reported by the appearance bridge
+  double ncc_previous = 0.0;   // against the track's previous frame (when the bridge was tried)
+  double ncc_normalised = 0.0;  // of the contrast-normalised patches (when the bridge needed it)
+  std::vector<RingPoint> ring;  // the ring, moved to the current frame
+  int ring_aged = 0;            // ring corners tracked for bridge_motion_frames or more
+  double ring_explained = 1.0;  // ... the share of them that moved with the region
   double fb_error_px = 0.0;  // median
   int num_points = 0;
   double confidence = 0.0;

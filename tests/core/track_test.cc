@@ -152,6 +152,128 @@ TEST_F(TrackTest, ConfidenceDecaysWithTimeSinceVerification) {
   EXPECT_NEAR(p.confidence, 0.4, 1e-6);
 }
 
+// The appearance bridge (TrackOptions::bridge_max_s). The object starts left of centre; a shadow
+// (the frame's grey times `shadow_gain`) covers the frame right of `shadow_x`, fixed in the world
+// or sweeping left over it.
+class TrackBridgeTest : public ::testing::Test {
+ protected:
+  cv::Mat Frame(const cv::Mat& texture, cv::Point2d at, double shadow_x, double shadow_gain,
+                Homography* frame_from_texture) const {
+    cv::Mat image = Scene(texture, background_, 0.5, at, frame_from_texture);
+    // A soft edge: the gain falls linearly over kPenumbra px.
+    for (int x = std::max(0, static_cast<int>(shadow_x)); x < kW; ++x) {
+      const double gain = 1.0 - (1.0 - shadow_gain) * std::min(1.0, (x - shadow_x) / kPenumbra);
+      cv::Mat column = image.col(x);
+      column.convertTo(column, -1, gain);
+    }
+    return image;
+  }
+  void Seed(const cv::Mat& image) {
+    track_.object_id = 1;
+    Homography h;
+    (void)Scene(texture_, background_, 0.5, kStart, &h);
+    track_.teach_gesture_undistorted = Apply(h, Polygon{{20, 20}, {380, 20}, {380, 280}, {20, 280}});
+    SeedTrack(&track_, MakeTrackFrame(image, 0, options_), camera_, Homography::eye(), options_);
+  }
+  // One frame: predicts, advances on success, and returns the prediction.
+  TrackPrediction Step(const cv::Mat& image, int f) {
+    const TrackFrame current = MakeTrackFrame(image, Ns(f), options_);
+    TrackPrediction p = PredictTrack(track_, current, camera_, kW, kH, options_);
+    if (p.ok) AdvanceTrack(&track_, p, current, options_);
+    return p;
+  }
+
+  const cv::Point2d kStart{200, 240};
+  static constexpr double kPenumbra = 40.0;
+  cv::Mat texture_ = MakeTexture(400, 300, 7);
+  cv::Mat background_ = Background(99);
+  TrackOptions options_;
+  CameraCalibration camera_;
+  Track track_;
+};
+
+TEST_F(TrackBridgeTest, CarriesAnObjectMovingIntoAShadowTheNccTestAloneLoses) {
+  // The object drives right, 6 px a frame, into a shadow fixed in the world at x = 330 (a
+  // footbridge's): over 40 frames more and more of it is dark, as otb_car4's car.
+  auto run = [&](int* bridged, std::string* lost) {
+    track_ = Track();
+    Homography h;
+    Seed(Frame(texture_, kStart, 330, 0.25, &h));
+    *bridged = 0;
+    for (int f = 1; f <= 40; ++f) {
+      const cv::Point2d at(kStart.x + 6.0 * f, kStart.y);
+      const TrackPrediction p = Step(Frame(texture_, at, 330, 0.25, &h), f);
+      if (!p.ok) {
+        *lost = "frame " + std::to_string(f) + ": " + p.reason;
+        return;
+      }
+      const Polygon truth = Apply(h, Polygon{{20, 20}, {380, 20}, {380, 280}, {20, 280}});
+      EXPECT_GT(BoxIoU(BoundingBox(p.polygon), BoundingBox(truth)), 0.8) << "frame " << f;
+      *bridged += p.bridged ? 1 : 0;
+    }
+  };
+  int bridged = 0;
+  std::string lost;
+  run(&bridged, &lost);
+  EXPECT_TRUE(lost.empty()) << lost;
+  EXPECT_GT(bridged, 0);
+  options_.bridge_max_s = 0.0;  // without the bridge, the appearance test ends the track
+  run(&bridged, &lost);
+  EXPECT_NE(lost.find("appearance NCC"), std::string::npos) << lost;
+}
+
+TEST_F(TrackBridgeTest, AStillObjectUnderAPassingShadowIsNotBridged) {
+  // The camera and the object are still; a shadow sweeps left over both, 8 px a frame. The
+  // change is photometric, but the ring moves with the region: nothing shows the region is
+  // the object rather than a patch of the scene.
+  Homography h;
+  Seed(Frame(texture_, kStart, kW, 1.0, &h));
+  std::string lost;
+  for (int f = 1; f <= 40 && lost.empty(); ++f) {
+    const TrackPrediction p = Step(Frame(texture_, kStart, 330 - 8.0 * std::max(0, f - 12), 0.25, &h), f);
+    EXPECT_FALSE(p.bridged) << "frame " << f;
+    if (!p.ok) lost = p.reason;
+  }
+  EXPECT_NE(lost.find("of the ring moves with the region"), std::string::npos) << lost;
+}
+
+TEST_F(TrackBridgeTest, AnObjectTurningIntoAnotherWithoutAShadowIsNotBridged) {
+  // The object moves right and, from frame 12, fades into another texture (10% a frame) at
+  // the same brightness: the appearance drifts from frame to frame, but not photometrically.
+  const cv::Mat other = MakeTexture(400, 300, 4242);
+  Homography h;
+  Seed(Frame(texture_, kStart, kW, 1.0, &h));
+  std::string lost;
+  for (int f = 1; f <= 30 && lost.empty(); ++f) {
+    const double w = std::clamp((f - 12) * 0.1, 0.0, 1.0);
+    cv::Mat blend;
+    cv::addWeighted(texture_, 1.0 - w, other, w, 0.0, blend);
+    const TrackPrediction p = Step(Frame(blend, {kStart.x + 6.0 * f, kStart.y}, kW, 1.0, &h), f);
+    EXPECT_FALSE(p.bridged) << "frame " << f;
+    if (!p.ok) lost = p.reason;
+  }
+  EXPECT_NE(lost.find("nothing shows a photometric change"), std::string::npos) << lost;
+}
+
+TEST(NormaliseLocalContrastTest, AGainOnPartOfTheFrameLeavesItAlmostUnchanged) {
+  const cv::Mat g = [] {
+    cv::Mat t = MakeTexture(kW, kH, 5), grey;
+    cv::cvtColor(t, grey, cv::COLOR_BGR2GRAY);
+    return grey;
+  }();
+  cv::Mat shaded = g.clone();
+  shaded(cv::Rect(0, 0, kW / 2, kH)).convertTo(shaded(cv::Rect(0, 0, kW / 2, kH)), -1, 0.3);
+  const cv::Mat a = NormaliseLocalContrast(g, 15), b = NormaliseLocalContrast(shaded, 15);
+  // Away from the shadow's edge (a window either side), the normalised frames agree to within a
+  // few levels where the raw ones differ by 70% of the grey.
+  const cv::Rect left(0, 0, kW / 2 - 16, kH);
+  cv::Mat diff;
+  cv::absdiff(a(left), b(left), diff);
+  EXPECT_LT(cv::mean(diff)[0], 5.0);
+  cv::absdiff(g(left), shaded(left), diff);
+  EXPECT_GT(cv::mean(diff)[0], 30.0);
+}
+
 TEST(TrackOptionsTest, ChecksNameTheBadField) {
   TrackOptions o;
   EXPECT_TRUE(o.Check().ok());
@@ -163,6 +285,18 @@ TEST(TrackOptionsTest, ChecksNameTheBadField) {
   o = TrackOptions();
   o.reacquire_every_n = 0;
   EXPECT_NE(o.Check().message().find("reacquire_every_n"), std::string::npos);
+  o = TrackOptions();
+  o.normalise_window_px = 2;
+  EXPECT_NE(o.Check().message().find("track_normalise_window_px"), std::string::npos);
+  o = TrackOptions();
+  o.bridge_max_s = -1;
+  EXPECT_NE(o.Check().message().find("track_bridge_max_s"), std::string::npos);
+  o = TrackOptions();
+  o.bridge_max_ring_explained = 1.5;
+  EXPECT_NE(o.Check().message().find("track_bridge_max_ring_explained"), std::string::npos);
+  o = TrackOptions();
+  o.ring_max_points = 10;  // below bridge_min_ring_points
+  EXPECT_NE(o.Check().message().find("track_ring_max_points"), std::string::npos);
 }
 
 }  // namespace

@@ -128,7 +128,8 @@ TEST(WorstCaseRssBytesTest, CountsEachTracksStateAndTheCsrtModels) {
   const double one = bound();
   EXPECT_NEAR(lk - one,
               static_cast<double>(engine.track.max_cameras) * (per_camera - 1) *
-                  (server::kTrackStateBytes + 24.0 * engine.track.max_points),
+                  (server::kTrackStateBytes + 24.0 * engine.track.max_points +
+                   static_cast<double>(server::kRingPointBytes) * engine.track.ring_max_points),
               2);
   engine.track.max_per_camera = per_camera;
   engine.track.method = "csrt";
@@ -163,9 +164,14 @@ TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
                      std::min<int64_t>(limits.max_image_height_px, side);
   // Each track's own state: its own term (CountsEachTracksStateAndTheCsrtModels).
   const double per_camera_tracks =
-      engine.track.max_per_camera * (server::kTrackStateBytes + 24.0 * engine.track.max_points);
-  // And each of the 2 workers' Detects its own frame's pyramid.
-  const double workers_pyramids = 2.0 * server::kDetectPyramidBytesPerPixel * px;
+      engine.track.max_per_camera *
+      (server::kTrackStateBytes + 24.0 * engine.track.max_points +
+       static_cast<double>(server::kRingPointBytes) * engine.track.ring_max_points);
+  // And each of the 2 workers' Detects its own frame's pyramid, and the normalised pair a track's
+  // fallback builds.
+  ASSERT_GT(engine.track.normalise_window_px, 0);
+  const double workers_pyramids =
+      2.0 * (server::kDetectPyramidBytesPerPixel + server::kNormaliseBytesPerPixel) * px;
   EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
               engine.track.max_cameras *
                       (static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks) +
@@ -175,6 +181,11 @@ TEST(WorstCaseRssBytesTest, CountsTheFrameEachTrackedCameraKeeps) {
   EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
               static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks +
                   workers_pyramids,
+              2);
+  engine.track.normalise_window_px = 0;  // no fallback, no normalised pair
+  EXPECT_NEAR(static_cast<double>(server::WorstCaseRssBytes(limits, engine, 2, 0) - untracked),
+              static_cast<double>(server::kTrackBytesPerPixel * px) + per_camera_tracks +
+                  2.0 * server::kDetectPyramidBytesPerPixel * px,
               2);
 }
 
