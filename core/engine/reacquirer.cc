@@ -573,8 +573,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     ++ct->frames;
     if (topt.reacquire_every_n > 1 && !predictions.empty() &&
         ct->frames % topt.reacquire_every_n != 0) {
+      // Not while a track is bridged: its appearance no longer matches the verified one.
       skip = std::all_of(predictions.begin(), predictions.end(),
-                         [](const auto& p) { return p.second.ok; });
+                         [](const auto& p) { return p.second.ok && !p.second.bridged; });
     }
   }
   result.reacquisition_skipped = skip;
@@ -869,9 +870,10 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         continue;
       }
       if (p.bridged) {
-        spdlog::debug("track: object {} bridged on the frame at {} ns: appearance NCC {:.2f}, {:.2f} "
-                      "against the previous frame, {:.2f} of {} ring corners move with it",
-                      id, frame.timestamp_ns, p.ncc, p.ncc_previous, p.ring_explained, p.ring_aged);
+        spdlog::debug("track: object {} bridged on the frame at {} ns: appearance NCC {:.2f} ({}), "
+                      "{:.2f} against the previous frame, {} of {} ring corners move with it",
+                      id, frame.timestamp_ns, p.ncc, p.photometric, p.ncc_previous,
+                      p.ring_moving_with, p.ring_aged);
       }
       AdvanceTrack(&it->second, p, current, topt);
       Detection d;
@@ -934,7 +936,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         // verification's correction of the region is not motion of the ring.
         const Homography correction = Inverse(d.frame_from_teach) * pr->second.frame_from_teach;
         p.ring = pr->second.ring;
-        for (RingPoint& r : p.ring) r.teach = Apply(correction, r.teach);
+        for (RingPoint& r : p.ring) {
+          for (cv::Point2d& anchor : r.teach) anchor = Apply(correction, anchor);
+        }
       }
     }
     // Stamped with the last frame each was carried to (a track left alone on an older frame

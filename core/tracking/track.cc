@@ -234,22 +234,33 @@ void TopUpRing(std::vector<RingPoint>* ring, const cv::Mat& grey, const Polygon&
                cvRound(kRingOuter * b.width), cvRound(kRingOuter * b.height)) &
       cv::Rect(0, 0, grey.cols, grey.rows);
   if (outer.area() < 16) return;
-  cv::Mat mask = cv::Mat::zeros(grey.size(), CV_8U);
-  mask(outer).setTo(255);
+  // The mask and the search on the outer box only, in its coordinates.
+  cv::Mat mask(outer.size(), CV_8U, cv::Scalar(255));
   std::vector<cv::Point> px;
   for (const cv::Point2d& p : polygon) {
-    px.emplace_back(cvRound(c.x + kRingInner * (p.x - c.x)), cvRound(c.y + kRingInner * (p.y - c.y)));
+    px.emplace_back(cvRound(c.x + kRingInner * (p.x - c.x)) - outer.x,
+                    cvRound(c.y + kRingInner * (p.y - c.y)) - outer.y);
   }
   cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(0));
-  for (const RingPoint& r : *ring) cv::circle(mask, r.at, 3, cv::Scalar(0), -1);
+  const cv::Mat crop = grey(outer);
+  // As in Corners: where the grey levels barely vary, goodFeaturesToTrack's relative quality
+  // would still return noise.
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(crop, mean, stddev, mask);
+  if (stddev[0] < 4.0) return;
+  for (const RingPoint& r : *ring) {
+    cv::circle(mask, cv::Point(cvRound(r.at.x) - outer.x, cvRound(r.at.y) - outer.y), 3,
+               cv::Scalar(0), -1);
+  }
   std::vector<cv::Point2f> corners;
   const int want = options.ring_max_points - static_cast<int>(ring->size());
-  cv::goodFeaturesToTrack(grey, corners, want, 0.01, 3.0, mask, 5);
+  cv::goodFeaturesToTrack(crop, corners, want, 0.01, 3.0, mask, 5);
   const Homography teach_from_frame = frame_from_teach.inv();
   for (const cv::Point2f& q : corners) {
     RingPoint r;
-    r.at = q;
-    r.teach = Apply(teach_from_frame, UndistortPoint(camera, cv::Point2d(q.x, q.y)));
+    r.at = q + cv::Point2f(static_cast<float>(outer.x), static_cast<float>(outer.y));
+    r.teach[0] = r.teach[1] =
+        Apply(teach_from_frame, UndistortPoint(camera, cv::Point2d(r.at.x, r.at.y)));
     ring->push_back(r);
   }
 }
@@ -415,6 +426,8 @@ void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& c
   track->appearance_ok_ns = frame.timestamp_ns;
   if (options.method == "lk") {
     TopUpRing(&track->ring, frame.grey, polygon, camera, frame_from_teach, options);
+  } else {
+    track->ring.clear();
   }
   track->verified_ns = frame.timestamp_ns;
   track->frames_since_verified = 0;
@@ -597,17 +610,32 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   }
   p.polygon = DistortPoints(camera, Apply(p.frame_from_teach, track.teach_gesture_undistorted));
   p.geometry_ok = true;
-  // How much of the ring moved with the region, over bridge_motion_frames or more.
+  // How much of the ring moved with the region over the last K to 2K frames
+  // (K = bridge_motion_frames): each corner keeps two anchors, where it would be in the teach
+  // view had it moved with the region since then, each re-anchored every 2K frames, K apart.
+  // Since the anchors slide, a region that moved and then stopped with its surroundings (a
+  // track slipped onto the scene) shows no contrast after 2K frames.
+  const int k = options.bridge_motion_frames;
   int explained = 0;
   for (const RingPoint& r : p.ring) {
-    if (r.age < options.bridge_motion_frames) continue;
+    if (r.age < k) continue;
     ++p.ring_aged;
-    const cv::Point2d with_region = Apply(p.frame_from_teach, r.teach);
+    const int anchor = r.age % (2 * k) >= k ? 0 : 1;
+    const cv::Point2d with_region = Apply(p.frame_from_teach, r.teach[anchor]);
     const cv::Point2d seen = UndistortPoint(camera, cv::Point2d(r.at.x, r.at.y));
     if (cv::norm(with_region - seen) <= kRingExplainedPx) ++explained;
   }
   p.ring_explained = p.ring_aged > 0 ? static_cast<double>(explained) / p.ring_aged : 1.0;
-  if (options.method == "lk") {
+  p.ring_moving_with = explained;
+  if (options.method == "lk" && options.bridge_max_s > 0.0) {
+    const Homography teach_from_frame = p.frame_from_teach.inv();
+    for (RingPoint& r : p.ring) {
+      for (int i = 0; i < 2; ++i) {
+        if ((r.age + i * k) % (2 * k) == 0) {
+          r.teach[i] = Apply(teach_from_frame, UndistortPoint(camera, cv::Point2d(r.at.x, r.at.y)));
+        }
+      }
+    }
     TopUpRing(&p.ring, current.grey, p.polygon, camera, p.frame_from_teach, options);
   }
   // Appearance against the last verified detection, or the bridge.
@@ -616,30 +644,37 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
     p.ncc = PatchNcc(p.appearance, track.appearance);
     if (p.ncc < options.min_ncc) {
       why << "appearance NCC " << p.ncc << " < " << options.min_ncc;
-      if (options.bridge_max_s <= 0.0) {
+      if (options.bridge_max_s <= 0.0 || options.method != "lk") {
         p.reason = why.str();
         return p;
       }
       const double since_s = (current.timestamp_ns - track.appearance_ok_ns) * 1e-9;
       p.ncc_previous = PatchNcc(p.appearance, track.previous_appearance);
+      const double brightness = PatchMeanRatio(p.appearance, track.appearance);
+      p.ncc_normalised = PatchNcc(NormalisedPatch(p.appearance), NormalisedPatch(track.appearance));
+      std::ostringstream evidence;
+      if (p.normalised) {
+        evidence << "Lucas-Kanade needed the normalised frames";
+      } else if (std::abs(std::log(brightness)) >= std::log(kPhotometricChange)) {
+        evidence << "brightness " << brightness << "x";
+      } else if (p.ncc_normalised >= options.bridge_min_ncc_normalised) {
+        evidence << "contrast-normalised NCC " << p.ncc_normalised;
+      }
+      p.photometric = evidence.str();
       if (since_s > options.bridge_max_s) {
         why << ", and " << since_s << " s since it matched (bridge " << options.bridge_max_s << " s)";
-      } else if (!p.normalised &&
-                 std::abs(std::log(PatchMeanRatio(p.appearance, track.appearance))) <
-                     std::log(kPhotometricChange) &&
-                 (p.ncc_normalised = PatchNcc(NormalisedPatch(p.appearance),
-                                              NormalisedPatch(track.appearance))) <
-                     options.bridge_min_ncc_normalised) {
+      } else if (p.photometric.empty()) {
         why << ", and nothing shows a photometric change (Lucas-Kanade held it on the raw grey, "
-            << "brightness " << PatchMeanRatio(p.appearance, track.appearance)
-            << "x, NCC of the contrast-normalised patches " << p.ncc_normalised << ")";
+            << "brightness " << brightness << "x, NCC of the contrast-normalised patches "
+            << p.ncc_normalised << ")";
       } else if (p.ncc_previous < options.bridge_min_ncc_previous) {
         why << ", and " << p.ncc_previous << " against the previous frame";
       } else if (p.ring_aged < options.bridge_min_ring_points) {
-        why << ", and " << p.ring_aged << " ring corner(s) tracked " << options.bridge_motion_frames
-            << " frames";
+        why << ", and " << p.ring_aged << " ring corner(s) tracked " << k << " frames (< "
+            << options.bridge_min_ring_points << ")";
       } else if (p.ring_explained > options.bridge_max_ring_explained) {
-        why << ", and " << p.ring_explained << " of the ring moves with the region";
+        why << ", and " << p.ring_moving_with << " of " << p.ring_aged
+            << " ring corners move with the region";
       } else {
         p.bridged = true;
       }

@@ -6,6 +6,7 @@
 // the failure test accepts it, and only a verified detection (re)seeds it.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -78,7 +79,8 @@ struct TrackOptions {
   //  - it matches the track's previous frame (NCC >= bridge_min_ncc_previous: a gradual change),
   //  - and the region moves apart from its surroundings: of the corners tracked in a ring around
   //    it for at least bridge_motion_frames frames (at least bridge_min_ring_points of them), at
-  //    most bridge_max_ring_explained move with the region (within 3 px). A region that slipped
+  //    most bridge_max_ring_explained moved with the region (within 3 px) over the last
+  //    bridge_motion_frames to twice that many frames. A region that slipped
   //    onto the background moves with it, and a still object on a still camera shows nothing
   //    either: neither is bridged.
   double bridge_max_s = 2.0;
@@ -204,9 +206,11 @@ struct TrackIdentity {
 
 // A corner tracked around a track's region (TrackOptions::bridge_max_s).
 struct RingPoint {
-  cv::Point2f at;      // observed px, in the track's last frame
-  cv::Point2d teach;   // where it would be in the teach view had it moved with the region
-  int age = 0;         // frames tracked
+  cv::Point2f at;  // observed px, in the track's last frame
+  // Where it would be in the teach view had it moved with the region since its anchor frame:
+  // two anchors, each re-set every 2 x bridge_motion_frames frames, bridge_motion_frames apart.
+  std::array<cv::Point2d, 2> teach;
+  int age = 0;  // frames tracked
 };
 
 struct Track {
@@ -243,13 +247,16 @@ struct TrackPrediction {
   double ncc_normalised = 0.0;  // of the contrast-normalised patches (when the bridge needed it)
   std::vector<RingPoint> ring;  // the ring, moved to the current frame
   int ring_aged = 0;            // ring corners tracked for bridge_motion_frames or more
-  double ring_explained = 1.0;  // ... the share of them that moved with the region
+  int ring_moving_with = 0;     // ... of them, those that moved with the region
+  double ring_explained = 1.0;  // ... their share
+  std::string photometric;      // the evidence of a photometric change (when the bridge was tried)
   double fb_error_px = 0.0;  // median
   int num_points = 0;
   double confidence = 0.0;
 };
 
-// Seeds `track` on `frame` from a verified region: corners inside the polygon, the appearance.
+// Seeds `track` on `frame` from a verified region: corners inside the polygon, the appearance;
+// the ring the caller left in `track` (its corners on this frame) is kept and topped up.
 void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& camera,
                const Homography& frame_from_teach, const TrackOptions& options);
 

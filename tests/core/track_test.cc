@@ -1,7 +1,9 @@
 // The short-term track (core/tracking): it follows a textured plane moving and shrinking over
 // consecutive synthetic frames, and its failure test rejects what it must: a cut to another
 // scene, the object replaced by another texture, a region that folds, and a track left
-// unverified too long.
+// unverified too long. The appearance bridge carries an object moving into a shadow and nothing
+// else it is shown: not a still object under a passing shadow, not one turning into another at
+// constant brightness, not a region that stopped moving apart from the scene, not past its time.
 #include "core/tracking/track.h"
 
 #include <gtest/gtest.h>
@@ -222,6 +224,52 @@ TEST_F(TrackBridgeTest, CarriesAnObjectMovingIntoAShadowTheNccTestAloneLoses) {
   EXPECT_NE(lost.find("appearance NCC"), std::string::npos) << lost;
 }
 
+TEST_F(TrackBridgeTest, EndsAfterBridgeMaxSecondsSinceTheAppearanceMatched) {
+  options_.bridge_max_s = 0.2;  // 6 frames at 30 Hz
+  Homography h;
+  Seed(Frame(texture_, kStart, 330, 0.25, &h));
+  int bridged = 0;
+  std::string lost;
+  for (int f = 1; f <= 40 && lost.empty(); ++f) {
+    const TrackPrediction p =
+        Step(Frame(texture_, {kStart.x + 6.0 * f, kStart.y}, 330, 0.25, &h), f);
+    bridged += p.bridged ? 1 : 0;
+    if (!p.ok) lost = p.reason;
+  }
+  EXPECT_GE(bridged, 5);
+  EXPECT_LE(bridged, 6);
+  EXPECT_NE(lost.find("s since it matched (bridge 0.2 s)"), std::string::npos) << lost;
+}
+
+TEST_F(TrackBridgeTest, EndsOnceTheRegionStopsMovingApartFromItsSurroundings) {
+  // As above, but the object stops under the shadow's edge at frame 25. It has moved 150 px
+  // against the scene, but over the ring's window (the last K to 2K frames, K =
+  // bridge_motion_frames) the ring moves with it again: after at most 2K frames nothing
+  // shows that the region is the object rather than a patch of the scene it slipped onto. A
+  // ring anchored once would show the old motion for good (the bridge's time limit is lifted
+  // here so that only the ring can end it).
+  options_.bridge_max_s = 100.0;
+  const int k = options_.bridge_motion_frames;
+  Homography h;
+  Seed(Frame(texture_, kStart, 330, 0.25, &h));
+  int lost_at = 0;
+  std::string lost;
+  for (int f = 1; f <= 25 + 3 * k && lost.empty(); ++f) {
+    const cv::Point2d at(kStart.x + 6.0 * std::min(f, 25), kStart.y);
+    const TrackPrediction p = Step(Frame(texture_, at, 330, 0.25, &h), f);
+    if (!p.ok) {
+      lost_at = f;
+      lost = p.reason;
+    }
+    if (f == 25) {
+      EXPECT_TRUE(p.bridged) << "moving into the shadow: " << p.reason;
+    }
+  }
+  EXPECT_GT(lost_at, 25);
+  EXPECT_LE(lost_at, 25 + 2 * k);
+  EXPECT_NE(lost.find("ring corners move with the region"), std::string::npos) << lost;
+}
+
 TEST_F(TrackBridgeTest, AStillObjectUnderAPassingShadowIsNotBridged) {
   // The camera and the object are still; a shadow sweeps left over both, 8 px a frame. The
   // change is photometric, but the ring moves with the region: nothing shows the region is
@@ -234,7 +282,7 @@ TEST_F(TrackBridgeTest, AStillObjectUnderAPassingShadowIsNotBridged) {
     EXPECT_FALSE(p.bridged) << "frame " << f;
     if (!p.ok) lost = p.reason;
   }
-  EXPECT_NE(lost.find("of the ring moves with the region"), std::string::npos) << lost;
+  EXPECT_NE(lost.find("ring corners move with the region"), std::string::npos) << lost;
 }
 
 TEST_F(TrackBridgeTest, AnObjectTurningIntoAnotherWithoutAShadowIsNotBridged) {
@@ -294,6 +342,18 @@ TEST(TrackOptionsTest, ChecksNameTheBadField) {
   o = TrackOptions();
   o.bridge_max_ring_explained = 1.5;
   EXPECT_NE(o.Check().message().find("track_bridge_max_ring_explained"), std::string::npos);
+  o = TrackOptions();
+  o.bridge_min_ncc_previous = 2;
+  EXPECT_NE(o.Check().message().find("track_bridge_min_ncc_previous"), std::string::npos);
+  o = TrackOptions();
+  o.bridge_min_ncc_normalised = -2;
+  EXPECT_NE(o.Check().message().find("track_bridge_min_ncc_normalised"), std::string::npos);
+  o = TrackOptions();
+  o.bridge_motion_frames = 0;
+  EXPECT_NE(o.Check().message().find("track_bridge_motion_frames"), std::string::npos);
+  o = TrackOptions();
+  o.bridge_min_ring_points = 0;
+  EXPECT_NE(o.Check().message().find("track_bridge_min_ring_points"), std::string::npos);
   o = TrackOptions();
   o.ring_max_points = 10;  // below bridge_min_ring_points
   EXPECT_NE(o.Check().message().find("track_ring_max_points"), std::string::npos);
