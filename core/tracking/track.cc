@@ -220,6 +220,27 @@ constexpr double kRingOuter = 2.0;
 // A ring corner moved with the region when within this of where the region's motion puts it, px.
 constexpr double kRingExplainedPx = 3.0;
 
+// The ring around `polygon` (observed px): its box (the polygon's bounding box grown kRingOuter
+// times about the centroid, clipped to the frame) and, in the box's coordinates, a mask of the
+// part outside the polygon grown kRingInner times. An empty box when too small.
+cv::Rect RingBox(const Polygon& polygon, const cv::Size& frame, cv::Mat* mask) {
+  const cv::Point2d c = Centroid(polygon);
+  const cv::Rect2d b = BoundingBox(polygon);
+  const cv::Rect outer =
+      cv::Rect(cvRound(c.x - kRingOuter * b.width / 2), cvRound(c.y - kRingOuter * b.height / 2),
+               cvRound(kRingOuter * b.width), cvRound(kRingOuter * b.height)) &
+      cv::Rect(0, 0, frame.width, frame.height);
+  if (outer.area() < 16) return cv::Rect();
+  *mask = cv::Mat(outer.size(), CV_8U, cv::Scalar(255));
+  std::vector<cv::Point> px;
+  for (const cv::Point2d& p : polygon) {
+    px.emplace_back(cvRound(c.x + kRingInner * (p.x - c.x)) - outer.x,
+                    cvRound(c.y + kRingInner * (p.y - c.y)) - outer.y);
+  }
+  cv::fillPoly(*mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(0));
+  return outer;
+}
+
 // Tops `ring` up to options.ring_max_points with corners around `polygon` (observed px) on
 // `grey`, when fewer than half are left.
 void TopUpRing(std::vector<RingPoint>* ring, const cv::Mat& grey, const Polygon& polygon,
@@ -227,21 +248,10 @@ void TopUpRing(std::vector<RingPoint>* ring, const cv::Mat& grey, const Polygon&
                const TrackOptions& options) {
   if (options.bridge_max_s <= 0.0 || polygon.size() < 3) return;
   if (static_cast<int>(ring->size()) * 2 >= options.ring_max_points) return;
-  const cv::Point2d c = Centroid(polygon);
-  const cv::Rect2d b = BoundingBox(polygon);
-  const cv::Rect outer =
-      cv::Rect(cvRound(c.x - kRingOuter * b.width / 2), cvRound(c.y - kRingOuter * b.height / 2),
-               cvRound(kRingOuter * b.width), cvRound(kRingOuter * b.height)) &
-      cv::Rect(0, 0, grey.cols, grey.rows);
-  if (outer.area() < 16) return;
-  // The mask and the search on the outer box only, in its coordinates.
-  cv::Mat mask(outer.size(), CV_8U, cv::Scalar(255));
-  std::vector<cv::Point> px;
-  for (const cv::Point2d& p : polygon) {
-    px.emplace_back(cvRound(c.x + kRingInner * (p.x - c.x)) - outer.x,
-                    cvRound(c.y + kRingInner * (p.y - c.y)) - outer.y);
-  }
-  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(0));
+  // The mask and the search on the ring's box only, in its coordinates.
+  cv::Mat mask;
+  const cv::Rect outer = RingBox(polygon, grey.size(), &mask);
+  if (outer.empty()) return;
   const cv::Mat crop = grey(outer);
   // As in Corners: where the grey levels barely vary, goodFeaturesToTrack's relative quality
   // would still return noise.
@@ -653,9 +663,8 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
       const double brightness = PatchMeanRatio(p.appearance, track.appearance);
       p.ncc_normalised = PatchNcc(NormalisedPatch(p.appearance), NormalisedPatch(track.appearance));
       std::ostringstream evidence;
-      if (p.normalised) {
-        evidence << "Lucas-Kanade needed the normalised frames";
-      } else if (std::abs(std::log(brightness)) >= std::log(kPhotometricChange)) {
+      p.brightness_ratio = brightness;
+      if (std::abs(std::log(brightness)) >= std::log(kPhotometricChange)) {
         evidence << "brightness " << brightness << "x";
       } else if (p.ncc_normalised >= options.bridge_min_ncc_normalised) {
         evidence << "contrast-normalised NCC " << p.ncc_normalised;
@@ -664,9 +673,8 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
       if (since_s > options.bridge_max_s) {
         why << ", and " << since_s << " s since it matched (bridge " << options.bridge_max_s << " s)";
       } else if (p.photometric.empty()) {
-        why << ", and nothing shows a photometric change (Lucas-Kanade held it on the raw grey, "
-            << "brightness " << brightness << "x, NCC of the contrast-normalised patches "
-            << p.ncc_normalised << ")";
+        why << ", and nothing shows a photometric change (brightness " << brightness
+            << "x, NCC of the contrast-normalised patches " << p.ncc_normalised << ")";
       } else if (p.ncc_previous < options.bridge_min_ncc_previous) {
         why << ", and " << p.ncc_previous << " against the previous frame";
       } else if (p.ring_aged < options.bridge_min_ring_points) {

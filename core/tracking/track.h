@@ -73,9 +73,10 @@ struct TrackOptions {
   // The appearance bridge: a prediction whose appearance no longer matches the last verified one
   // (NCC < min_ncc: a shadow, a turn) is still reported, for at most bridge_max_s since the
   // appearance last matched (0 = no bridge), while the change is photometric (a shadow, an
-  // exposure change): Lucas-Kanade lost the region on the raw grey and held it on the normalised
-  // frames, or the region's mean grey changed by 1.2x or more, or its patch matches the verified
-  // one with both contrast-normalised (NCC >= bridge_min_ncc_normalised); and while both
+  // exposure change): the region's mean grey changed by 1.2x or more since the verification, or
+  // its patch matches the verified one with both contrast-normalised (NCC >=
+  // bridge_min_ncc_normalised). Raw Lucas-Kanade failing is not evidence (blur and occlusion
+  // do that too). And while both
   //  - it matches the track's previous frame (NCC >= bridge_min_ncc_previous: a gradual change),
   //  - and the region moves apart from its surroundings: of the corners tracked in a ring around
   //    it for at least bridge_motion_frames frames (at least bridge_min_ring_points of them), at
@@ -85,7 +86,7 @@ struct TrackOptions {
   //    either: neither is bridged.
   double bridge_max_s = 2.0;
   double bridge_min_ncc_previous = 0.8;
-  double bridge_min_ncc_normalised = 0.8;
+  double bridge_min_ncc_normalised = 0.9;
   int bridge_motion_frames = 10;
   double bridge_max_ring_explained = 0.25;
   int bridge_min_ring_points = 20;
@@ -250,6 +251,7 @@ struct TrackPrediction {
   int ring_moving_with = 0;     // ... of them, those that moved with the region
   double ring_explained = 1.0;  // ... their share
   std::string photometric;      // the evidence of a photometric change (when the bridge was tried)
+  double brightness_ratio = 1.0;  // the region's mean grey over that at the verification
   double fb_error_px = 0.0;  // median
   int num_points = 0;
   double confidence = 0.0;
