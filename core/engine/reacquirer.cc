@@ -871,9 +871,10 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       }
       if (p.bridged) {
         spdlog::debug("track: object {} bridged on the frame at {} ns: appearance NCC {:.2f} ({}), "
-                      "{:.2f} against the previous frame, {} of {} ring corners move with it",
+                      "{:.2f} against the previous frame, {} of {} ring corners move with it{}",
                       id, frame.timestamp_ns, p.ncc, p.photometric, p.ncc_previous,
-                      p.ring_moving_with, p.ring_aged);
+                      p.ring_moving_with, p.ring_aged,
+                      p.normalised ? "; tracked on the contrast-normalised frames" : "");
       }
       AdvanceTrack(&it->second, p, current, topt);
       Detection d;

@@ -663,7 +663,6 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
       const double brightness = PatchMeanRatio(p.appearance, track.appearance);
       p.ncc_normalised = PatchNcc(NormalisedPatch(p.appearance), NormalisedPatch(track.appearance));
       std::ostringstream evidence;
-      p.brightness_ratio = brightness;
       if (std::abs(std::log(brightness)) >= std::log(kPhotometricChange)) {
         evidence << "brightness " << brightness << "x";
       } else if (p.ncc_normalised >= options.bridge_min_ncc_normalised) {
