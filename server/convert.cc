@@ -498,6 +498,7 @@ void DetectionToProto(const Detection& detection, v1::Detection* out) {
   out->set_num_inliers(detection.num_inliers);
   out->set_num_matches(detection.num_matches);
   out->set_source(detection.source == DetectionSource::kTracked ? v1::TRACKED : v1::REACQUIRED);
+  out->set_bridged(detection.bridged);
 }
 
 void ViewAddedToProto(const ViewAdded& added, const std::string& name, v1::ViewAdded* out) {

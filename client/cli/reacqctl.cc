@@ -676,7 +676,8 @@ std::string DetectLine(const std::string& label, const v1::DetectResponse& r) {
   bool first = true;
   for (const v1::Detection& d : r.detections()) {
     out << (first ? " " : "; ") << d.name() << " (id " << d.object_id() << ")"
-        << (d.source() == v1::TRACKED ? " tracked" : "") << " confidence "
+        << (d.source() == v1::TRACKED ? (d.bridged() ? " tracked (bridged)" : " tracked") : "")
+        << " confidence "
         << Fixed(d.confidence(), 3) << " view " << d.view_id() << " polygon "
         << PolygonText(d.polygon());
     first = false;

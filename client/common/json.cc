@@ -74,6 +74,7 @@ json DetectionJson(const v1::Detection& d) {
           {"name", d.name()},
           {"confidence", d.confidence()},
           {"source", d.source() == v1::TRACKED ? "tracked" : "reacquired"},
+          {"bridged", d.bridged()},
           {"polygon", PolygonJson(d.polygon())},
           {"homography", h},
           {"frame_from_view", hv},

@@ -550,7 +550,8 @@ class Planner {
         pb::WatchResponse response;
         while (reader->Read(&response)) {
           for (const pb::Detection& d : response.result().detections()) {
-            if (d.object_id() != id) continue;
+            // A bridged result (its appearance no longer matches the object) is not a sighting.
+            if (d.object_id() != id || d.bridged()) continue;
             std::lock_guard<std::mutex> lock(mutex);
             if (!sighting) {
               sighting = json{{"camera_id", response.result().camera_id()},
@@ -559,6 +560,7 @@ class Planner {
                               {"frame_id", response.result().frame_id()},
                               {"confidence", d.confidence()},
                               {"polygon", PolygonJson(d.polygon())},
+                              {"source", d.source() == pb::TRACKED ? "tracked" : "reacquired"},
                               {"via", "watch"}};
             }
             cv.notify_all();

@@ -880,6 +880,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       Detection d;
       d.object_id = id;
       d.source = DetectionSource::kTracked;
+      d.bridged = p.bridged;
       d.confidence = p.confidence;
       d.polygon = p.polygon;
       d.frame_from_teach = p.frame_from_teach;

@@ -75,6 +75,10 @@ struct Detection {
   int64_t object_id = 0;
   DetectionSource source = DetectionSource::kReacquired;
   bool guided = false;  // reacquired from guided correspondences
+  // Tracked only: reported by the appearance bridge (TrackPrediction::bridged). The region no
+  // longer matches the verified appearance; it is reported on its match with its previous frame,
+  // a photometric change and its motion apart from its surroundings.
+  bool bridged = false;
   std::string name;
   double confidence = 0.0;
   Polygon polygon;  // reconstituted teach gesture, observed px

@@ -5,6 +5,7 @@
 // preset has none; a gesture too poor for a model is taught trackable-only. Issue 11: a weak
 // first sight starts no track, a guided verification adds a view only on a track verified
 // globally at the drift guards, and the weak-evidence tests apply to the engine's hypotheses.
+#include <algorithm>
 #include <cmath>
 #include <iostream>
 #include <optional>
@@ -212,6 +213,84 @@ TEST_F(EngineTrackTest, ReportsTheTrackWhereReacquisitionFailsAndMarksIt) {
   // A tracked result is reported only: no view, no last-seen update.
   EXPECT_TRUE(r2->views_added.empty());
   EXPECT_EQ(engine_->GetSummary(id_)->last_seen->timestamp_ns, seen_ns);
+}
+
+// The poster moving right, 6 px a frame from x = 200, into a shadow fixed in the world (gain
+// `gain` past x = 420, a soft edge of 40 px), blurred by `blur` (px), with camera noise on top.
+testing::Scene ShadowedSceneAt(int frame, double gain, double blur) {
+  constexpr double kShadowX = 420.0, kPenumbra = 40.0;
+  testing::SceneOptions o;
+  o.photometric.blur_sigma = blur;
+  o.frame_from_texture = testing::SimilarityAbout(0.4, 0.0, {kTexW / 2.0, kTexH / 2.0},
+                                                  {200.0 + 6.0 * frame, 240.0});
+  testing::Scene s = testing::MakeScene(Texture(), Gesture(), o);
+  for (int x = static_cast<int>(kShadowX); x < s.image.cols; ++x) {
+    const double g = 1.0 - (1.0 - gain) * std::min(1.0, (x - kShadowX) / kPenumbra);
+    cv::Mat column = s.image.col(x);
+    column.convertTo(column, -1, g);
+  }
+  cv::Mat noise(s.image.size(), CV_16SC(s.image.channels()));
+  cv::RNG rng(static_cast<uint64_t>(frame) + 1);
+  rng.fill(noise, cv::RNG::NORMAL, 0.0, 2.0);
+  cv::Mat out;
+  s.image.convertTo(out, CV_16S);
+  out += noise;
+  out.convertTo(s.image, s.image.type());
+  return s;
+}
+
+// The appearance bridge through the engine: the poster moves into a shadow where the camera's
+// exposure lengthens (a blur growing 0.2 px a frame from frame 15, to 4 px). Reacquisition
+// verifies it on the first frames, the track carries it on, and from frame 41 only the bridge
+// does: every result there is TRACKED and marked bridged; every result is on the poster (IoU >
+// 0.7) and a bridged one adds no view. Without the bridge (track_bridge_max_s 0) nothing is
+// reported on frames 41-50. The bridge needs ring corners tracked for
+// track_bridge_motion_frames while each verification re-seeded the track, so this also shows
+// the ring carried through re-seeds (without that, checked by mutation, nothing is bridged).
+// (Measured when written: reacquired to frame 31, the appearance test holds to 39; with the
+// blur capped at 3.6 or 4.5 px the bridge also lasts to frame 50, at 5 px the blur takes its
+// ring corners and it ends at frame 44.)
+TEST_F(EngineTrackTest, TheAppearanceBridgeCarriesAnObjectIntoAShadowAndMarksItBridged) {
+  Init(EngineOptions::Defaults());  // for teach_
+  auto run = [&](double bridge_max_s, int* bridged, int* reported_last_10) {
+    EngineOptions options = EngineOptions::Defaults();
+    options.track.bridge_max_s = bridge_max_s;
+    *bridged = 0;
+    *reported_last_10 = 0;
+    std::unique_ptr<Reacquirer> engine = TaughtEngine(options);
+    ASSERT_NE(engine, nullptr);
+    for (int f = 1; f <= 50; ++f) {
+      const testing::Scene s = ShadowedSceneAt(f, 0.25, std::clamp((f - 15) * 0.2, 0.0, 4.0));
+      auto r = engine->Detect(FrameOf(s, f));
+      ASSERT_TRUE(r.ok()) << r.status().ToString();
+      const Detection* d = r->detections.empty() ? nullptr : &r->detections[0];
+      if (f > 40 && d != nullptr) {
+        ++*reported_last_10;
+        EXPECT_TRUE(d->bridged) << "frame " << f;
+      }
+      if (d == nullptr) continue;
+      if (f <= 10) {
+        EXPECT_EQ(d->source, DetectionSource::kReacquired) << "frame " << f;
+      }
+      const double iou = BoxIoU(BoundingBox(d->polygon), BoundingBox(s.true_polygon));
+      EXPECT_GT(iou, 0.7) << "frame " << f;
+      if (d->bridged) {
+        ++*bridged;
+        EXPECT_EQ(d->source, DetectionSource::kTracked) << "frame " << f;
+        EXPECT_LT(d->confidence, 1.0) << "frame " << f;
+        EXPECT_TRUE(r->views_added.empty()) << "frame " << f;
+      }
+    }
+  };
+  int bridged = 0, last_10 = 0;
+  run(EngineOptions::Defaults().track.bridge_max_s, &bridged, &last_10);
+  std::cout << "[bridge] bridged frames " << bridged << ", frames 41-50 reported " << last_10
+            << "\n";
+  EXPECT_GE(bridged, 5);
+  EXPECT_EQ(last_10, 10);
+  run(0.0, &bridged, &last_10);
+  EXPECT_EQ(bridged, 0);
+  EXPECT_EQ(last_10, 0) << "without the bridge the object must be lost in the shadow";
 }
 
 TEST(EngineStaticSceneTest, NewViewDropsTheSceneAStaticCameraShowedWhileTheObjectWasElsewhere) {

@@ -82,6 +82,7 @@ class EngineMethod : public Method {
       out.source = d.source == DetectionSource::kTracked ? "tracked" : "reacquired";
       if (d.source == DetectionSource::kTracked) out.num_inliers = -1;
       out.guided = d.guided;
+      out.bridged = d.bridged;
       if (d.source != DetectionSource::kTracked) out.anisotropy = d.anisotropy;
       for (const cv::Point2d& p : d.polygon) out.polygon.push_back({p.x, p.y});
       if (d.object_id != object_id_) {

@@ -51,6 +51,7 @@ struct MethodDetection {
   std::string source;
   double anisotropy = -1.0;  // the engine's ViewHypothesis::anisotropy; -1 where unknown
   bool guided = false;  // reacquired from correspondences sought near the track's prediction
+  bool bridged = false;  // tracked, by the appearance bridge (Detection::bridged)
   std::string object;  // site runs' cross-detections: the other object's name
 };
 

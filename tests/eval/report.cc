@@ -467,13 +467,16 @@ std::string ViewPlots(const EvalConfig& config, const std::vector<RunGroup>& gro
 }
 
 // Per frame, where each engine run's result came from: one strip per run, a cell per evaluated
-// frame (reacquired = verified, tracked = reported from the track only), ticks where a view was
+// frame (reacquired = verified, tracked = reported from the track only, bridged = tracked by the
+// appearance bridge), ticks where a view was
 // added (red tick: its region missed the truth).
 std::string SourceStrips(const std::vector<RunGroup>& groups, const std::vector<Sequence>& sequences) {
   std::ostringstream s;
   s << "<div class=\"legend\">" << LegendItem("#2ca02c", false, "reacquired, correct")
     << LegendItem("#1f77b4", false, "tracked, correct") << LegendItem("#d62728", false, "reacquired, false")
-    << LegendItem("#ff7f0e", false, "tracked, false") << LegendItem("#cccccc", false, "missed")
+    << LegendItem("#ff7f0e", false, "tracked, false")
+    << LegendItem("#9467bd", false, "bridged, correct")
+    << LegendItem("#8c564b", false, "bridged, false") << LegendItem("#cccccc", false, "missed")
     << LegendItem("#000000", false, "tick: view added") << "</div>";
   for (const std::string& name : SequenceNames(groups)) {
     const Sequence* seq = FindSequence(sequences, name);
@@ -504,7 +507,11 @@ std::string SourceStrips(const std::vector<RunGroup>& groups, const std::vector<
             f.outcome == FrameOutcome::kHit || f.outcome == FrameOutcome::kHitAndFalse;
         if (!f.detections.empty()) {
           const bool tracked = f.detections[0].source == "tracked";
-          colour = hit ? (tracked ? "#1f77b4" : "#2ca02c") : (tracked ? "#ff7f0e" : "#d62728");
+          if (tracked && f.detections[0].bridged) {
+            colour = hit ? "#9467bd" : "#8c564b";
+          } else {
+            colour = hit ? (tracked ? "#1f77b4" : "#2ca02c") : (tracked ? "#ff7f0e" : "#d62728");
+          }
         } else if (f.outcome == FrameOutcome::kMiss) {
           colour = "#cccccc";
         }
@@ -849,7 +856,8 @@ std::string RenderReport(const EvalConfig& config, const std::vector<RunGroup>& 
        << ViewPlots(config, groups, sequences);
   html << "<h2 id=\"sources\">Reacquired or tracked, per frame</h2>"
           "<p class=\"note\">Each evaluated frame of each engine run: verified by reacquisition "
-          "(global or guided matching) or reported from the short-term track only; ticks mark "
+          "(global or guided matching) or reported from the short-term track only (bridged: by "
+          "the track's appearance bridge, its appearance no longer matching); ticks mark "
           "the frames where a view was added.</p>"
        << SourceStrips(groups, sequences);
   if (config.strip_frames > 0) {

@@ -140,6 +140,9 @@ SequenceRun Run(Method* shared, const Sequence& sequence, const MethodSpec& meth
                        record.outcome == FrameOutcome::kHitAndFalse;
       (tracked ? (hit ? target.sources.tracked_tp : target.sources.tracked_fp)
                : (hit ? target.sources.reacquired_tp : target.sources.reacquired_fp))++;
+      if (tracked && record.detections[0].bridged) {
+        (hit ? target.sources.bridged_tp : target.sources.bridged_fp)++;
+      }
     }
     for (const AddedView& v : record.views_added) {
       const double iou = truth ? BoxIoU(BoundingBoxOf(v.polygon), *truth) : 0.0;
@@ -234,7 +237,8 @@ Status WriteDetectionsCsv(const SequenceRun& run, const std::string& path) {
 Status WriteCrossCsv(const SequenceRun& run, const Sequence& sequence, const std::string& path) {
   std::ofstream out(path);
   if (!out) return InvalidArgument("cannot write " + path);
-  out << "frame,object,confidence,x,y,w,h,polygon,source,inliers,matches,view,truth_iou,guided,anisotropy\n";
+  out << "frame,object,confidence,x,y,w,h,polygon,source,inliers,matches,view,truth_iou,guided,"
+         "anisotropy,bridged\n";
   char buf[256];
   for (const FrameRecord& record : run.frames) {
     const std::optional<Box>& truth = sequence.truth[record.frame - 1];
@@ -255,7 +259,7 @@ Status WriteCrossCsv(const SequenceRun& run, const Sequence& sequence, const std
         std::snprintf(buf, sizeof(buf), "%.3f", d.anisotropy);
         out << buf;
       }
-      out << "\n";
+      out << "," << (d.source == "tracked" ? (d.bridged ? "1" : "0") : "") << "\n";
     }
   }
   out.flush();
@@ -267,7 +271,8 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
   std::ofstream out(path);
   if (!out) return InvalidArgument("cannot write " + path);
   out << "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms,"
-         "inliers,matches,view,features,extract_ms,match_ms,source,track_ms,views_added,guided,anisotropy\n";
+         "inliers,matches,view,features,extract_ms,match_ms,source,track_ms,views_added,guided,anisotropy,"
+         "bridged\n";
   char buf[256];
   for (const FrameRecord& record : run.frames) {
     const std::optional<Box>& truth = sequence.truth[record.frame - 1];
@@ -316,7 +321,7 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
       std::snprintf(buf, sizeof(buf), "%.3f", best->anisotropy);
       out << buf;
     }
-    out << "\n";
+    out << "," << (best && best->source == "tracked" ? (best->bridged ? "1" : "0") : "") << "\n";
   }
   out.flush();
   if (!out) return Internal("error while writing " + path);

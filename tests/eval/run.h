@@ -37,6 +37,7 @@ struct FrameRecord {
 struct SourceCounts {
   int64_t reacquired_tp = 0, reacquired_fp = 0;
   int64_t tracked_tp = 0, tracked_fp = 0;
+  int64_t bridged_tp = 0, bridged_fp = 0;  // of the tracked ones, those the bridge reported
   int64_t views_added = 0, views_added_guided = 0;
   int64_t views_added_off = 0, views_added_off_guided = 0;  // IoU < 0.5 with the truth
   void Add(const SourceCounts& o) {
@@ -44,6 +45,8 @@ struct SourceCounts {
     reacquired_fp += o.reacquired_fp;
     tracked_tp += o.tracked_tp;
     tracked_fp += o.tracked_fp;
+    bridged_tp += o.bridged_tp;
+    bridged_fp += o.bridged_fp;
     views_added += o.views_added;
     views_added_guided += o.views_added_guided;
     views_added_off += o.views_added_off;

@@ -5,6 +5,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
 #include <opencv2/imgcodecs.hpp>
 
 #include "tests/eval/eval_test_util.h"
@@ -125,11 +128,16 @@ TEST_F(SiteTest, TheSameObjectTaughtTwiceIsACrossDetection) {
     std::getline(in, line);
     EXPECT_EQ(line,
               "frame,object,confidence,x,y,w,h,polygon,source,inliers,matches,view,truth_iou,"
-              "guided,anisotropy");
+              "guided,anisotropy,bridged");
     int64_t rows = 0;
     while (std::getline(in, line)) {
       ++rows;
-      const std::string iou = line.substr(line.rfind(',') + 1);
+      std::vector<std::string> fields;
+      std::istringstream row(line);
+      for (std::string field; std::getline(row, field, ',');) fields.push_back(field);
+      if (line.back() == ',') fields.emplace_back();
+      ASSERT_EQ(fields.size(), 16u) << line;
+      const std::string& iou = fields[12];  // truth_iou
       if (!iou.empty()) {
         EXPECT_GT(std::stod(iou), 0.5) << line;  // the twin sits on the object
       }

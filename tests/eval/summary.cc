@@ -101,6 +101,8 @@ json SourcesJson(const SourceCounts& c) {
   j["reacquired_fp"] = c.reacquired_fp;
   j["tracked_tp"] = c.tracked_tp;
   j["tracked_fp"] = c.tracked_fp;
+  j["bridged_tp"] = c.bridged_tp;
+  j["bridged_fp"] = c.bridged_fp;
   j["views_added"] = c.views_added;
   j["views_added_guided"] = c.views_added_guided;
   j["views_added_off_truth"] = c.views_added_off;
@@ -274,17 +276,21 @@ void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out) {
     }
   }
   if (any_engine) {
-    out << "\nEngine results by source (TP/FP of reacquired = verified, tracked = track only) and "
+    out << "\nEngine results by source (TP/FP of reacquired = verified, tracked = track only; "
+           "brdg: of the tracked ones, those the appearance bridge reported) and "
            "views added (guided: from a guided match; off: region IoU < 0.5 with the truth)\n";
     header(out);
     out << Pad("reacq TP", 9) << Pad("reacq FP", 9) << Pad("track TP", 9) << Pad("track FP", 9)
-        << Pad("+views", 7) << Pad("guided", 7) << Pad("off", 5) << Pad("off(g)", 7) << "\n";
+        << Pad("brdg TP", 9) << Pad("brdg FP", 9) << Pad("+views", 7) << Pad("guided", 7)
+        << Pad("off", 5) << Pad("off(g)", 7) << "\n";
     auto source_row = [&](const std::string& method, int stride, const std::string& seq,
                           const SourceCounts& c) {
       out << Pad(method, mw, true) << " " << Pad(std::to_string(stride), 6) << "  "
           << Pad(seq, sw, true) << Pad(std::to_string(c.reacquired_tp), 9)
           << Pad(std::to_string(c.reacquired_fp), 9) << Pad(std::to_string(c.tracked_tp), 9)
-          << Pad(std::to_string(c.tracked_fp), 9) << Pad(std::to_string(c.views_added), 7)
+          << Pad(std::to_string(c.tracked_fp), 9)
+          << Pad(std::to_string(c.bridged_tp), 9) << Pad(std::to_string(c.bridged_fp), 9)
+          << Pad(std::to_string(c.views_added), 7)
           << Pad(std::to_string(c.views_added_guided), 7)
           << Pad(std::to_string(c.views_added_off), 5)
           << Pad(std::to_string(c.views_added_off_guided), 7) << "\n";

@@ -434,6 +434,13 @@ TEST(ToProto, DetectionAndObjectCarryEveryField) {
   EXPECT_EQ(pd.frame_from_teach().m(0), 1);  // identity by default
   EXPECT_EQ(pd.view_id(), 2);
   EXPECT_EQ(pd.num_inliers(), 30);
+  EXPECT_EQ(pd.source(), v1::REACQUIRED);
+  EXPECT_FALSE(pd.bridged());
+  d.source = DetectionSource::kTracked;
+  d.bridged = true;
+  DetectionToProto(d, &pd);
+  EXPECT_EQ(pd.source(), v1::TRACKED);
+  EXPECT_TRUE(pd.bridged());
 
   Object o;
   o.id = 9;
