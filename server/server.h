@@ -105,10 +105,12 @@ inline constexpr int64_t kCsrtFrameBytesPerPixel = 3;
 inline constexpr int64_t kTrackStateBytes = 40 * 1024;
 // A ring corner (TrackOptions::ring_max_points): 32 B in the track and 32 B in its prediction.
 inline constexpr int64_t kRingPointBytes = 64;
-// A Detect whose track falls back to contrast-normalised frames (track_normalise_window_px)
-// builds both frames' normalised images and pyramids (2 x 2.4 B/px) and, for each, two float
-// images (8 B/px): per worker, rounded up.
-inline constexpr int64_t kNormaliseBytesPerPixel = 13;
+// A Detect whose tracks fall back to contrast-normalised frames (track_normalise_window_px)
+// keeps the normalised pyramid of each frame they use, built once for all of them
+// (NormalisedFrames: up to the two frames the camera's tracks sit on and this one, 3 x 2.4
+// B/px), and while it builds one, that frame's normalised image and two float images (9 B/px):
+// per worker, rounded up.
+inline constexpr int64_t kNormaliseBytesPerPixel = 17;
 // An OpenCV CSRT model: measured 1.6-1.8 MB on 640x480 frames (boxes 40 x 40 to 300 x 300) and
 // 6.5 MB for a 1500 x 1100 box on a 1600x1200 frame, rounded up.
 inline constexpr int64_t kCsrtBytesPerTrack = 8LL * 1024 * 1024;

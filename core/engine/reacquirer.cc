@@ -538,6 +538,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       // replace them below.
       if (step_ns > 0) ct->ClearPending();
     }
+    // The Lucas-Kanade fallback's normalised pyramids, built once per frame for all the tracks
+    // (at most the two frames the tracks sit on and this one; freed with this block).
+    NormalisedFrames normalised;
     for (auto it = ct->tracks.begin(); it != ct->tracks.end();) {
       Track& t = it->second;
       const int64_t step_ns = frame.timestamp_ns - t.frame.timestamp_ns;
@@ -553,7 +556,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       }
       if (current.empty()) current = MakeTrackFrame(frame.image, frame.timestamp_ns, topt);
       TrackPrediction& p = predictions[t.object_id];
-      p = PredictTrack(t, current, camera, frame.image.cols, frame.image.rows, topt);
+      p = PredictTrack(t, current, camera, frame.image.cols, frame.image.rows, topt, &normalised);
       if (p.geometry_ok && topt.guided_augment_min_track_scale > 0.0) {
         // The motion from the track's last frame to this one, at the region's centre.
         const Homography motion = p.frame_from_teach * Inverse(t.frame_from_teach);

@@ -173,13 +173,23 @@ cv::Mat NormaliseLocalContrast(const cv::Mat& grey, int window_px) {
 
 namespace {
 
-std::vector<cv::Mat> NormalisedPyramid(const cv::Mat& grey, const TrackOptions& options) {
-  std::vector<cv::Mat> pyramid;
-  cv::buildOpticalFlowPyramid(NormaliseLocalContrast(grey, options.normalise_window_px), pyramid,
+}  // namespace
+
+const std::vector<cv::Mat>& NormalisedFrames::For(const cv::Mat& grey, const TrackOptions& options) {
+  for (const Entry& e : entries_) {
+    if (e.grey.data == grey.data && e.grey.size() == grey.size()) return e.pyramid;
+  }
+  Entry e;
+  e.grey = grey;
+  cv::buildOpticalFlowPyramid(NormaliseLocalContrast(grey, options.normalise_window_px), e.pyramid,
                               cv::Size(options.window_px, options.window_px),
                               options.pyramid_levels, false);
-  return pyramid;
+  ++built_;
+  entries_.push_back(std::move(e));
+  return entries_.back().pyramid;
 }
+
+namespace {
 
 // Canonical patch: the teach gesture's bounding box, its longer side kPatchSide px.
 constexpr int kPatchSide = 40;
@@ -476,7 +486,8 @@ double DecayedConfidence(const Track& track, int64_t now_ns, const TrackOptions&
 }
 
 TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const CameraCalibration& camera,
-                             int frame_width, int frame_height, const TrackOptions& options) {
+                             int frame_width, int frame_height, const TrackOptions& options,
+                             NormalisedFrames* normalised) {
   TrackPrediction p;
   std::ostringstream why;
   const TrackFrame& previous = track.frame;
@@ -570,22 +581,21 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   std::string reason;
   const std::vector<cv::Mat>* prev_pyramid = &previous.pyramid;
   const std::vector<cv::Mat>* cur_pyramid = &current.pyramid;
-  std::vector<cv::Mat> prev_normalised, cur_normalised;
+  NormalisedFrames own;  // for this call alone, when the caller keeps none
   if (!motion_on(previous.pyramid, current.pyramid, &reason)) {
     if (options.normalise_window_px <= 0) {
       p.reason = reason;
       return p;
     }
-    prev_normalised = NormalisedPyramid(previous.grey, options);
-    cur_normalised = NormalisedPyramid(current.grey, options);
+    NormalisedFrames& cache = normalised != nullptr ? *normalised : own;
+    prev_pyramid = &cache.For(previous.grey, options);
+    cur_pyramid = &cache.For(current.grey, options);
     std::string normalised_reason;
-    if (!motion_on(prev_normalised, cur_normalised, &normalised_reason)) {
+    if (!motion_on(*prev_pyramid, *cur_pyramid, &normalised_reason)) {
       p.reason = reason + "; on normalised contrast, " + normalised_reason;
       return p;
     }
     p.normalised = true;
-    prev_pyramid = &prev_normalised;
-    cur_pyramid = &cur_normalised;
   }
   // The ring around the region follows on the same pyramids.
   if (!track.ring.empty()) {

@@ -8,6 +8,7 @@
 
 #include <array>
 #include <cstdint>
+#include <deque>
 #include <memory>
 #include <string>
 #include <vector>
@@ -265,11 +266,32 @@ void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& c
 // confidence_half_life_s since.
 double DecayedConfidence(const Track& track, int64_t now_ns, const TrackOptions& options);
 
+// The contrast-normalised pyramids (TrackOptions::normalise_window_px) of the frames the tracks
+// of one camera use on one frame: each is built once however many tracks fall back to it (a
+// change of light makes every track of the camera fall back on the same frame pair). It holds
+// the frames' pixels by reference: keep it no longer than the frames, one Detect call.
+class NormalisedFrames {
+ public:
+  // The pyramid of `grey` (built on first use; frames are told apart by their pixel buffer).
+  const std::vector<cv::Mat>& For(const cv::Mat& grey, const TrackOptions& options);
+  int built() const { return built_; }  // pyramids built so far
+
+ private:
+  struct Entry {
+    cv::Mat grey;  // keeps the buffer (and so the key) alive
+    std::vector<cv::Mat> pyramid;
+  };
+  std::deque<Entry> entries_;  // a deque: references handed out stay valid as it grows
+  int built_ = 0;
+};
+
 // Predicts `track` from its last frame to `current` and applies the failure test. The csrt
 // backend's tracker state moves to `current` (a track whose prediction is not taken is ended or
-// re-seeded by the caller).
+// re-seeded by the caller). `normalised`, when given, supplies (and keeps) the normalised
+// pyramids of the Lucas-Kanade fallback; without it they are built for this call alone.
 TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const CameraCalibration& camera,
-                             int frame_width, int frame_height, const TrackOptions& options);
+                             int frame_width, int frame_height, const TrackOptions& options,
+                             NormalisedFrames* normalised = nullptr);
 
 // Moves `track` to the accepted (geometry_ok) prediction on `current`: its points are the motion's
 // inliers, topped up with new corners inside the region when fewer than half are left.

@@ -322,6 +322,35 @@ TEST(NormaliseLocalContrastTest, AGainOnPartOfTheFrameLeavesItAlmostUnchanged) {
   EXPECT_GT(cv::mean(diff)[0], 30.0);
 }
 
+// NormalisedFrames: the Lucas-Kanade fallback's pyramids are built once per frame for every
+// track that needs them. Two tracks of one object, seeded on one frame, predicted on the next
+// under a gain of 0.3 (raw Lucas-Kanade fails, both fall back): with a shared cache two pyramids
+// are built (the two frames) and the predictions are those each gets with a cache of its own.
+TEST_F(TrackTest, TheFallbacksNormalisedPyramidsAreBuiltOncePerFrameForAllTracks) {
+  Homography h;
+  cv::Mat next = Scene(texture_, background_, 0.5, {326, 240}, &h);
+  next.convertTo(next, -1, 0.3);
+  const TrackFrame current = MakeTrackFrame(next, Ns(1), options_);
+  Track second = track_;
+  NormalisedFrames shared;
+  const TrackPrediction a = PredictTrack(track_, current, camera_, kW, kH, options_, &shared);
+  const TrackPrediction b = PredictTrack(second, current, camera_, kW, kH, options_, &shared);
+  ASSERT_TRUE(a.normalised) << a.reason << " (raw Lucas-Kanade must fail for this test)";
+  ASSERT_TRUE(b.normalised) << b.reason;
+  EXPECT_EQ(shared.built(), 2);
+  NormalisedFrames own;
+  Track third = second;
+  third.frame = track_.frame;
+  const TrackPrediction c = PredictTrack(third, current, camera_, kW, kH, options_, &own);
+  EXPECT_EQ(own.built(), 2);
+  ASSERT_EQ(c.polygon.size(), b.polygon.size());
+  for (size_t i = 0; i < c.polygon.size(); ++i) {
+    EXPECT_DOUBLE_EQ(c.polygon[i].x, b.polygon[i].x);
+    EXPECT_DOUBLE_EQ(c.polygon[i].y, b.polygon[i].y);
+  }
+  EXPECT_EQ(a.ok, b.ok);
+}
+
 TEST(TrackOptionsTest, ChecksNameTheBadField) {
   TrackOptions o;
   EXPECT_TRUE(o.Check().ok());
