@@ -171,10 +171,6 @@ cv::Mat NormaliseLocalContrast(const cv::Mat& grey, int window_px) {
   return out;
 }
 
-namespace {
-
-}  // namespace
-
 const std::vector<cv::Mat>& NormalisedFrames::For(const cv::Mat& grey, const TrackOptions& options) {
   for (const Entry& e : entries_) {
     if (e.grey.data == grey.data && e.grey.size() == grey.size()) return e.pyramid;

@@ -8,6 +8,10 @@
 
 #include <gtest/gtest.h>
 
+#include <string>
+#include <utility>
+#include <vector>
+
 #include <opencv2/imgproc.hpp>
 
 #include "tests/testlib/synthetic_scene.h"
@@ -352,40 +356,29 @@ TEST_F(TrackTest, TheFallbacksNormalisedPyramidsAreBuiltOncePerFrameForAllTracks
 }
 
 TEST(TrackOptionsTest, ChecksNameTheBadField) {
-  TrackOptions o;
-  EXPECT_TRUE(o.Check().ok());
-  o.motion = "rigid";
-  EXPECT_NE(o.Check().message().find("track_motion"), std::string::npos);
-  o = TrackOptions();
-  o.min_points = 2;
-  EXPECT_NE(o.Check().message().find("track_min_points"), std::string::npos);
-  o = TrackOptions();
-  o.reacquire_every_n = 0;
-  EXPECT_NE(o.Check().message().find("reacquire_every_n"), std::string::npos);
-  o = TrackOptions();
-  o.normalise_window_px = 2;
-  EXPECT_NE(o.Check().message().find("track_normalise_window_px"), std::string::npos);
-  o = TrackOptions();
-  o.bridge_max_s = -1;
-  EXPECT_NE(o.Check().message().find("track_bridge_max_s"), std::string::npos);
-  o = TrackOptions();
-  o.bridge_max_ring_explained = 1.5;
-  EXPECT_NE(o.Check().message().find("track_bridge_max_ring_explained"), std::string::npos);
-  o = TrackOptions();
-  o.bridge_min_ncc_previous = 2;
-  EXPECT_NE(o.Check().message().find("track_bridge_min_ncc_previous"), std::string::npos);
-  o = TrackOptions();
-  o.bridge_min_ncc_normalised = -2;
-  EXPECT_NE(o.Check().message().find("track_bridge_min_ncc_normalised"), std::string::npos);
-  o = TrackOptions();
-  o.bridge_motion_frames = 0;
-  EXPECT_NE(o.Check().message().find("track_bridge_motion_frames"), std::string::npos);
-  o = TrackOptions();
-  o.bridge_min_ring_points = 0;
-  EXPECT_NE(o.Check().message().find("track_bridge_min_ring_points"), std::string::npos);
-  o = TrackOptions();
-  o.ring_max_points = 10;  // below bridge_min_ring_points
-  EXPECT_NE(o.Check().message().find("track_ring_max_points"), std::string::npos);
+  EXPECT_TRUE(TrackOptions().Check().ok());
+  // Each bad value, set alone on the defaults, and the field the error must name.
+  const std::vector<std::pair<void (*)(TrackOptions*), std::string>> cases = {
+      {[](TrackOptions* o) { o->motion = "rigid"; }, "track_motion"},
+      {[](TrackOptions* o) { o->min_points = 2; }, "track_min_points"},
+      {[](TrackOptions* o) { o->reacquire_every_n = 0; }, "reacquire_every_n"},
+      {[](TrackOptions* o) { o->normalise_window_px = 2; }, "track_normalise_window_px"},
+      {[](TrackOptions* o) { o->bridge_max_s = -1; }, "track_bridge_max_s"},
+      {[](TrackOptions* o) { o->bridge_max_ring_explained = 1.5; },
+       "track_bridge_max_ring_explained"},
+      {[](TrackOptions* o) { o->bridge_min_ncc_previous = 2; }, "track_bridge_min_ncc_previous"},
+      {[](TrackOptions* o) { o->bridge_min_ncc_normalised = -2; },
+       "track_bridge_min_ncc_normalised"},
+      {[](TrackOptions* o) { o->bridge_motion_frames = 0; }, "track_bridge_motion_frames"},
+      {[](TrackOptions* o) { o->bridge_min_ring_points = 0; }, "track_bridge_min_ring_points"},
+      // below bridge_min_ring_points
+      {[](TrackOptions* o) { o->ring_max_points = 10; }, "track_ring_max_points"},
+  };
+  for (const auto& [make_bad, field] : cases) {
+    TrackOptions o;
+    make_bad(&o);
+    EXPECT_NE(o.Check().message().find(field), std::string::npos) << field;
+  }
 }
 
 }  // namespace
