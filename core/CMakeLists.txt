@@ -24,7 +24,9 @@ if(OpenCV_tracking_FOUND AND TARGET opencv_tracking)
   target_compile_definitions(reacq_tracking PRIVATE REACQ_HAVE_CV_TRACKING=1)
 endif()
 reacq_library(reacq_store SOURCES store/memory_store.cc DEPS reacq_model)
-reacq_library(reacq_engine SOURCES engine/options.cc engine/reacquirer.cc
+reacq_library(reacq_engine SOURCES engine/options.cc engine/reacquirer.cc engine/verification.cc
+  engine/global_matching.cc engine/guided_matching.cc engine/multiple_view.cc
+  engine/track_manager.cc engine/growth_policy.cc engine/object_registry.cc
   DEPS reacq_features reacq_matching reacq_augmentation reacq_tracking reacq_store Threads::Threads
   PRIVATE_DEPS spdlog::spdlog)
 

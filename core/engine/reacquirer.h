@@ -18,7 +18,10 @@
 
 #include "core/camera/camera.h"
 #include "core/common/status.h"
+#include "core/engine/frame.h"
+#include "core/engine/object_registry.h"
 #include "core/engine/options.h"
+#include "core/engine/track_manager.h"
 #include "core/matching/index.h"
 #include "core/model/model.h"
 #include "core/reasoning/reasoning.h"
@@ -26,14 +29,6 @@
 
 namespace reacq {
 
-struct Frame {
-  cv::Mat image;  // BGR or grey, 8-bit
-  std::string camera_id = "default";
-  int64_t timestamp_ns = 0;
-  std::optional<Pose6D> robot_pose;
-  // When set, registered for camera_id (replacing an earlier one) before the frame is used.
-  std::optional<CameraCalibration> calibration;
-};
 
 struct TeachOptions {
   // Add the gesture as a new view of the existing object `name` instead of creating one.
@@ -131,36 +126,16 @@ class Reacquirer {
   void ApplyExternalDelete(int64_t object_id);
 
  private:
-  struct Entry;
-  struct CameraTracks;
   explicit Reacquirer(const EngineOptions& options, ObjectStore* store);
   Status Load();
-  // The camera's tracks, created on first use. At most TrackOptions::max_cameras cameras keep
-  // tracks: a new one drops the least recently used camera's (as after a cut there), so a
-  // client that cycles through camera ids cannot make the engine keep a frame per id. The
-  // caller's reference keeps a dropped camera's state alive until its Detect is over.
-  std::shared_ptr<CameraTracks> TracksFor(const std::string& camera_id);
-  void SeedTeachTrack(const Frame& frame, const CameraCalibration& camera, int64_t object_id,
-                      const Polygon& teach_gesture_undistorted, bool trackable_only);
-
-  // The augmentation's frame gap (AugmentationOptions::min_frame_gap): see Entry. mutex_ held
-  // exclusively.
-  void MarkViewAdded(Entry* entry, const std::string& camera_id);
-  int64_t FramesSinceLastView(const Entry& entry, const std::string& camera_id) const;
 
   EngineOptions options_;
   ObjectStore* store_;
-  mutable std::shared_mutex mutex_;  // guards everything below
-  std::map<int64_t, std::unique_ptr<Entry>> objects_;
+  mutable std::shared_mutex mutex_;  // guards registry_ and cameras_
+  ObjectRegistry registry_;
   std::map<std::string, CameraCalibration> cameras_;
-  int64_t next_object_id_ = 1;
-  int64_t detect_counter_ = 0;
-  std::map<std::string, int64_t> camera_frames_;  // Detect calls per camera
-  std::unique_ptr<DescriptorIndex> index_;  // over every view of every object
-  // Short-term tracks per camera. Lock order: a camera's tracks, then mutex_.
-  std::mutex tracks_mutex_;  // guards the map, not the cameras' tracks
-  std::map<std::string, std::shared_ptr<CameraTracks>> tracks_;
-  int64_t tracks_uses_ = 0;  // TracksFor calls, for the least recently used camera
+  // Per-camera state (tracks, seeds, keyframes). Lock order: a camera's state, then mutex_.
+  TrackManager tracks_;
   // What each camera's last frame reported (the incumbents of ResolveOverlaps).
   std::mutex reported_mutex_;
   std::map<std::string, std::vector<ReportedRegion>> last_reported_;

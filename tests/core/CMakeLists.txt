@@ -30,3 +30,4 @@ reacq_test(track_test SOURCES track_test.cc
 reacq_test(engine_track_test SOURCES engine_track_test.cc
   DEPS reacq_engine reacq_testlib opencv_imgproc LABELS unit)
 reacq_test(guided_test SOURCES guided_test.cc DEPS reacq_matching LABELS unit)
+reacq_test(engine_stages_test SOURCES engine_stages_test.cc DEPS reacq_engine reacq_testlib LABELS unit)
