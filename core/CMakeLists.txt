@@ -1,6 +1,6 @@
 # core/: the vision library. Layers, each depending only on the ones above it in this file.
 # No gRPC, Protobuf or SQL here.
-reacq_library(reacq_common SOURCES common/status.cc common/allocator.cc common/clock.cc
+reacq_library(reacq_common SOURCES common/status.cc common/allocator.cc common/clock.cc common/text.cc
   common/rpc_codes.cc common/numbers.cc)
 # The flags layer of every program (core/common/flags.h): CLI11, header-only (libcli11-dev).
 find_package(CLI11 CONFIG REQUIRED)

@@ -1,4 +1,5 @@
 #include "server/auth.h"
+#include "core/common/text.h"
 
 #include <cerrno>
 #include <cstring>
@@ -28,13 +29,6 @@ constexpr MethodScope kMethodScopes[] = {
     {"/reacq.v1.Reacquisition/GetObject", Scope::kDetect},
     {"/reacq.v1.Reacquisition/GetServerInfo", Scope::kDetect},
 };
-
-std::string Trim(const std::string& s) {
-  const size_t a = s.find_first_not_of(" \t\r\n");
-  if (a == std::string::npos) return "";
-  const size_t b = s.find_last_not_of(" \t\r\n");
-  return s.substr(a, b - a + 1);
-}
 
 bool Satisfies(Scope have, Scope need) {
   if (need == Scope::kOpen) return true;

@@ -11,16 +11,10 @@
 #include "server/metrics_http.h"
 #include "server/store/postgres_object_store.h"
 #include "server/store/sqlite_object_store.h"
+#include "core/common/text.h"
 
 namespace reacq::server {
 namespace {
-
-std::string Trim(const std::string& s) {
-  const size_t a = s.find_first_not_of(" \t\r\n");
-  if (a == std::string::npos) return "";
-  const size_t b = s.find_last_not_of(" \t\r\n");
-  return s.substr(a, b - a + 1);
-}
 
 std::string Normalise(std::string key) {
   for (char& c : key) {

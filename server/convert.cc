@@ -7,16 +7,10 @@
 #include <sstream>
 
 #include "core/features/features.h"
+#include "core/common/text.h"
 
 namespace reacq::server {
 namespace {
-
-std::string Trim(const std::string& s) {
-  const size_t a = s.find_first_not_of(" \t\r\n");
-  if (a == std::string::npos) return "";
-  const size_t b = s.find_last_not_of(" \t\r\n");
-  return s.substr(a, b - a + 1);
-}
 
 bool HasControlCharacter(const std::string& s) {
   for (unsigned char c : s) {

@@ -1,4 +1,5 @@
 #include "client/common/channel.h"
+#include "core/common/text.h"
 
 #include <grpcpp/create_channel.h>
 #include <grpcpp/security/credentials.h>
@@ -21,13 +22,6 @@ StatusOr<std::string> ReadWholeFile(const std::string& path, const std::string& 
   s << in.rdbuf();
   if (s.str().empty()) return InvalidArgument(what + " " + path + " is empty");
   return s.str();
-}
-
-std::string Trim(const std::string& s) {
-  const size_t a = s.find_first_not_of(" \t\r\n");
-  if (a == std::string::npos) return "";
-  const size_t b = s.find_last_not_of(" \t\r\n");
-  return s.substr(a, b - a + 1);
 }
 
 // A token is sent in an HTTP/2 header: visible ASCII only.

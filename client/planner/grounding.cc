@@ -1,4 +1,5 @@
 #include "client/planner/grounding.h"
+#include "core/common/text.h"
 
 #include <algorithm>
 #include <cctype>
@@ -210,7 +211,7 @@ double WordSimilarity(const std::string& a, const std::string& b) {
   if (a == b) return 1.0;
   const int allowed = AllowedEdits(a, b);
   if (allowed == 0) return 0.0;
-  const int d = EditDistance(a, b);
+  const int d = EditDistance(a, b, /*transpositions=*/true);
   return d <= allowed ? 1.0 - 0.15 * d : 0.0;
 }
 
@@ -345,23 +346,6 @@ const char* GroundingStatusName(GroundingStatus status) {
       return "unknown";
   }
   return "unknown";
-}
-
-int EditDistance(std::string_view a, std::string_view b) {
-  const size_t n = a.size(), m = b.size();
-  std::vector<std::vector<int>> d(n + 1, std::vector<int>(m + 1, 0));
-  for (size_t i = 0; i <= n; ++i) d[i][0] = static_cast<int>(i);
-  for (size_t j = 0; j <= m; ++j) d[0][j] = static_cast<int>(j);
-  for (size_t i = 1; i <= n; ++i) {
-    for (size_t j = 1; j <= m; ++j) {
-      const int cost = a[i - 1] == b[j - 1] ? 0 : 1;
-      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
-      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) {
-        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
-      }
-    }
-  }
-  return d[n][m];
 }
 
 std::vector<std::string> NormalizeWords(std::string_view text) {

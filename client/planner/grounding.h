@@ -59,9 +59,6 @@ struct GroundingResult {
 // The normalised words of an expression or a name, in order.
 std::vector<std::string> NormalizeWords(std::string_view text);
 
-// Optimal string alignment distance (Levenshtein plus adjacent transpositions).
-int EditDistance(std::string_view a, std::string_view b);
-
 // How well `expression` refers to `name`, in [0, 1].
 double GroundingScore(std::string_view expression, std::string_view name);
 

@@ -111,6 +111,19 @@ std::vector<int> WithoutStaticScene(const Object& o, const Detection& d, std::ve
 
 }  // namespace
 
+View CutView(const Frame& frame, const FeatureSet& selected, const CameraCalibration& camera) {
+  View view;
+  view.timestamp_ns = frame.timestamp_ns;
+  view.camera_id = frame.camera_id;
+  view.robot_pose = frame.robot_pose;
+  view.image_width = selected.image_width;
+  view.image_height = selected.image_height;
+  view.points = selected.points;
+  view.points_undistorted = UndistortPoints(camera, selected.points);
+  view.descriptors = selected.descriptors;
+  return view;
+}
+
 std::optional<ProposedView> ProposeView(const Object& o, const Detection& d,
                                         int64_t frames_since_last_view, const GrowthContext& ctx,
                                         const EngineOptions& options) {
@@ -165,19 +178,12 @@ std::optional<ProposedView> ProposeView(const Object& o, const Detection& d,
   const View& source = o.views[d.view_index];
   ProposedView out;
   View& view = out.view;
+  view = CutView(*ctx.frame, selected, *ctx.camera);
   view.id = o.next_view_id;
-  view.timestamp_ns = ctx.frame->timestamp_ns;
-  view.camera_id = ctx.frame->camera_id;
   view.from_user = false;
   view.gesture = d.polygon;
   view.teach_gesture_undistorted = Apply(d.frame_from_view, source.teach_gesture_undistorted);
   view.teach_from_view = source.teach_from_view * d.frame_from_view.inv();
-  view.robot_pose = ctx.frame->robot_pose;
-  view.image_width = features.image_width;
-  view.image_height = features.image_height;
-  view.points = selected.points;
-  view.points_undistorted = UndistortPoints(*ctx.camera, selected.points);
-  view.descriptors = selected.descriptors;
   const Homography view_from_teach = view.teach_from_view.inv();
   view.scale_to_teach =
       LinearScale(view_from_teach, Centroid(o.views[0].teach_gesture_undistorted));

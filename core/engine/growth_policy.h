@@ -29,6 +29,11 @@
 
 namespace reacq {
 
+// A view of the frame's `selected` features (observed px; their undistorted copies through
+// `camera`), stamped with the frame's time, camera and pose, with no id and no gesture: Teach and
+// the growth policy set those (the user's gesture, or the reconstituted polygon).
+View CutView(const Frame& frame, const FeatureSet& selected, const CameraCalibration& camera);
+
 // A view to add to an object, and the one it replaces (index >= 1; -1 for none).
 struct ProposedView {
   View view;  // id set to the object's next view id

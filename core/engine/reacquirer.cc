@@ -8,6 +8,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "core/common/text.h"
 #include "core/engine/growth_policy.h"
 #include "core/engine/matching_stages.h"
 #include "core/engine/verification.h"
@@ -21,31 +22,6 @@ namespace {
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-std::string Lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return std::tolower(c); });
-  return s;
-}
-
-std::string Trim(const std::string& s) {
-  const size_t a = s.find_first_not_of(" \t\r\n");
-  if (a == std::string::npos) return "";
-  const size_t b = s.find_last_not_of(" \t\r\n");
-  return s.substr(a, b - a + 1);
-}
-
-int EditDistance(const std::string& a, const std::string& b) {
-  std::vector<int> prev(b.size() + 1), cur(b.size() + 1);
-  for (size_t j = 0; j <= b.size(); ++j) prev[j] = static_cast<int>(j);
-  for (size_t i = 1; i <= a.size(); ++i) {
-    cur[0] = static_cast<int>(i);
-    for (size_t j = 1; j <= b.size(); ++j) {
-      cur[j] = std::min({prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (a[i - 1] != b[j - 1])});
-    }
-    std::swap(prev, cur);
-  }
-  return prev[b.size()];
 }
 
 Status CheckFrame(const Frame& frame) {
@@ -167,18 +143,10 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
   CameraCalibration camera;
   if (auto it = cameras_.find(frame.camera_id); it != cameras_.end()) camera = it->second;
 
-  View view;
-  view.timestamp_ns = frame.timestamp_ns;
-  view.camera_id = frame.camera_id;
+  View view = CutView(frame, selected, camera);
   view.from_user = true;
   view.gesture = gesture;
   view.teach_gesture_undistorted = UndistortPoints(camera, gesture);
-  view.robot_pose = frame.robot_pose;
-  view.image_width = frame.image.cols;
-  view.image_height = frame.image.rows;
-  view.points = selected.points;
-  view.points_undistorted = UndistortPoints(camera, selected.points);
-  view.descriptors = selected.descriptors;
 
   const std::string lower = Lower(name);
   ObjectRegistry::Entry* existing = nullptr;

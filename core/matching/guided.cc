@@ -1,16 +1,15 @@
 #include "core/matching/guided.h"
 
+#include "core/matching/simd.h"
+
 #include <algorithm>
 #include <cmath>
 
 namespace reacq {
 namespace {
 
-float DotU8(const uchar* a, const uchar* b, int n) {
-  int s = 0;
-  for (int i = 0; i < n; ++i) s += static_cast<int>(a[i]) * static_cast<int>(b[i]);
-  return static_cast<float>(s);
-}
+// Exact integer dot products.
+float DotU8(const uchar* a, const uchar* b, int n) { return static_cast<float>(simd::DotU8(a, b, n)); }
 
 float NormU8(const uchar* a, int n) { return std::sqrt(DotU8(a, a, n)); }
 
@@ -89,12 +88,7 @@ std::vector<Correspondence> MatchGuided(const cv::Mat& view_descriptors_u8,
       }
     }
     if (best_j < 0 || best < options.min_similarity) continue;
-    if (options.max_distance_ratio < 1.0 && second > 0.f) {
-      // Unit vectors: |a-b|^2 = 2 - 2 s.
-      const double d1 = std::sqrt(std::max(0.0, 2.0 - 2.0 * best));
-      const double d2 = std::sqrt(std::max(0.0, 2.0 - 2.0 * second));
-      if (d1 > options.max_distance_ratio * d2) continue;
-    }
+    if (!PassesRatioTest(best, second, second > -1.f, options.max_distance_ratio)) continue;
     out.push_back({i, best_j, best});
   }
   return out;

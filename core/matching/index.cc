@@ -516,8 +516,6 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
 
     // 3. Scan each leaf once against its bucket: the view features' best and second best frame
     // features, with the exhaustive rule's thresholds. Fixed chunks of leaves, merged in order.
-    const bool ratio_test = options.max_distance_ratio < 1.0;
-    const double r2 = options.max_distance_ratio * options.max_distance_ratio;
     const float s_min = static_cast<float>(options.min_similarity);
     constexpr int kChunks = 64;
     std::vector<std::vector<Found>> found(kChunks);
@@ -557,11 +555,7 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
               }
             }
             if (best < 0 || s1 < s_min) continue;
-            if (ratio_test && s2 > -2.f) {
-              const double d1 = std::max(0.0, 2.0 - 2.0 * s1);
-              const double d2 = std::max(0.0, 2.0 - 2.0 * s2);
-              if (d1 > r2 * d2) continue;
-            }
+            if (!PassesRatioTest(s1, s2, s2 > -2.f, options.max_distance_ratio)) continue;
             found[c].push_back({leaf.id[i], best, s1});
           }
         }

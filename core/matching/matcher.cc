@@ -38,13 +38,7 @@ namespace {
 // on, dist(best) <= ratio * dist(second best) in L2 of unit descriptors.
 bool Keeps(int best, float s1, float s2, int n, const MatchOptions& options) {
   if (best < 0 || s1 < static_cast<float>(options.min_similarity)) return false;
-  if (options.max_distance_ratio < 1.0 && n > 1) {
-    const double r2 = options.max_distance_ratio * options.max_distance_ratio;
-    const double d1 = std::max(0.0, 2.0 - 2.0 * s1);
-    const double d2 = std::max(0.0, 2.0 - 2.0 * s2);
-    if (d1 > r2 * d2) return false;
-  }
-  return true;
+  return PassesRatioTest(s1, s2, n > 1, options.max_distance_ratio);
 }
 
 }  // namespace

@@ -26,6 +26,17 @@ struct Correspondence {
   float similarity = 0.f;
 };
 
+// Lowe's distinctiveness test on unit descriptors, from the best and second-best similarities
+// (|a - b|^2 = 2 - 2 s): dist(best) <= ratio * dist(second best), compared squared. Every matcher
+// (exhaustive, index, guided) uses it, with one rule for a view feature that had a single
+// candidate: `has_second` false passes. A ratio of 1 or more is the test off.
+inline bool PassesRatioTest(float best, float second, bool has_second, double ratio) {
+  if (ratio >= 1.0 || !has_second) return true;
+  const double d1 = 2.0 - 2.0 * best;
+  const double d2 = 2.0 - 2.0 * second;
+  return !((d1 > 0.0 ? d1 : 0.0) > ratio * ratio * (d2 > 0.0 ? d2 : 0.0));
+}
+
 // Exhaustive matcher: `view_normalized` and `frame_normalized` are float rows of unit norm
 // (see NormalizeDescriptors). At most one correspondence per view feature, in view order.
 std::vector<Correspondence> MatchExhaustive(const cv::Mat& view_normalized,

@@ -16,12 +16,13 @@
 namespace reacq {
 namespace simd {
 
-// Sum of a[k] * b[k] over n bytes; n a multiple of 16 (128 for SIFT).
+// Sum of a[k] * b[k] over n bytes (128 for SIFT; 16 at a time, the rest one by one).
 inline int DotU8(const uint8_t* a, const uint8_t* b, int n) {
 #if defined(__SSE2__)
   const __m128i zero = _mm_setzero_si128();
   __m128i acc = _mm_setzero_si128();
-  for (int k = 0; k < n; k += 16) {
+  int k = 0;
+  for (; k + 16 <= n; k += 16) {
     const __m128i va = _mm_loadu_si128(reinterpret_cast<const __m128i*>(a + k));
     const __m128i vb = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b + k));
     // Widen to 16 bits; madd multiplies and adds pairs into 32 bits (255 * 255 * 2 fits).
@@ -32,7 +33,9 @@ inline int DotU8(const uint8_t* a, const uint8_t* b, int n) {
   }
   acc = _mm_add_epi32(acc, _mm_shuffle_epi32(acc, _MM_SHUFFLE(1, 0, 3, 2)));
   acc = _mm_add_epi32(acc, _mm_shuffle_epi32(acc, _MM_SHUFFLE(2, 3, 0, 1)));
-  return _mm_cvtsi128_si32(acc);
+  int s = _mm_cvtsi128_si32(acc);
+  for (; k < n; ++k) s += static_cast<int>(a[k]) * static_cast<int>(b[k]);
+  return s;
 #else
   int s = 0;
   for (int k = 0; k < n; ++k) s += static_cast<int>(a[k]) * static_cast<int>(b[k]);

@@ -286,7 +286,6 @@ void TopUpRing(std::vector<RingPoint>* ring, const cv::Mat& grey, const Polygon&
 struct Flow {
   std::vector<cv::Point2f> kept;
   std::vector<size_t> index;
-  double fb_median_px = 0.0;
 };
 Flow FlowPoints(const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cur,
                 const std::vector<cv::Point2f>& points, int frame_width, int frame_height,
@@ -302,21 +301,14 @@ Flow FlowPoints(const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cu
   back = points;
   cv::calcOpticalFlowPyrLK(cur, prev, fwd, back, st2, err, win, options.pyramid_levels, term,
                            cv::OPTFLOW_USE_INITIAL_FLOW);
-  std::vector<double> fb_all;
   for (size_t i = 0; i < points.size(); ++i) {
     if (!st1[i] || !st2[i]) continue;
-    const double fb = cv::norm(points[i] - back[i]);
-    fb_all.push_back(fb);
-    if (fb > options.max_fb_error_px) continue;
+    if (cv::norm(points[i] - back[i]) > options.max_fb_error_px) continue;
     if (fwd[i].x < 0 || fwd[i].y < 0 || fwd[i].x >= frame_width || fwd[i].y >= frame_height) {
       continue;
     }
     out.kept.push_back(fwd[i]);
     out.index.push_back(i);
-  }
-  if (!fb_all.empty()) {
-    std::nth_element(fb_all.begin(), fb_all.begin() + fb_all.size() / 2, fb_all.end());
-    out.fb_median_px = fb_all[fb_all.size() / 2];
   }
   return out;
 }
@@ -528,7 +520,6 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
                        std::string* reason) {
     std::ostringstream r;
     const Flow flow = FlowPoints(prev, cur, track.points, frame_width, frame_height, options);
-    p.fb_error_px = flow.fb_median_px;
     p.num_points = static_cast<int>(flow.kept.size());
     p.points.clear();
     if (p.num_points < options.min_points) {

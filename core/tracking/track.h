@@ -252,7 +252,6 @@ struct TrackPrediction {
   int ring_moving_with = 0;     // ... of them, those that moved with the region
   double ring_explained = 1.0;  // ... their share
   std::string photometric;      // the evidence of a photometric change (when the bridge was tried)
-  double fb_error_px = 0.0;  // median
   int num_points = 0;
   double confidence = 0.0;
 };

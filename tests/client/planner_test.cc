@@ -9,16 +9,22 @@
 #include "client/planner/grounding.h"
 #include "client/planner/language.h"
 #include "client/planner/plan.h"
+#include "core/common/text.h"
 
 namespace reacq::planner {
 namespace {
 
+// The planner's word similarity counts a transposition as one edit (core/common/text.h).
 TEST(EditDistance, CountsInsertionsDeletionsSubstitutionsAndTranspositions) {
-  EXPECT_EQ(EditDistance("pallet", "pallet"), 0);
-  EXPECT_EQ(EditDistance("pallet", "palet"), 1);
-  EXPECT_EQ(EditDistance("forklift", "forklfit"), 1);  // transposition
+  EXPECT_EQ(EditDistance("pallet", "pallet", true), 0);
+  EXPECT_EQ(EditDistance("pallet", "palet", true), 1);
+  EXPECT_EQ(EditDistance("forklift", "forklfit", true), 1);  // transposition
+  EXPECT_EQ(EditDistance("forklift", "forklfit"), 2);          // without: two substitutions
+  EXPECT_EQ(EditDistance("kitten", "sitting", true), 3);
   EXPECT_EQ(EditDistance("kitten", "sitting"), 3);
-  EXPECT_EQ(EditDistance("", "abc"), 3);
+  EXPECT_EQ(EditDistance("", "abc", true), 3);
+  EXPECT_EQ(EditDistance("abc", ""), 3);
+  EXPECT_EQ(EditDistance("ca", "abc", true), 3);  // OSA, not unrestricted Damerau (2)
 }
 
 TEST(NormalizeWords, LowercasesSingularisesDropsFillerAndAppliesSynonyms) {

@@ -707,11 +707,13 @@ TEST_F(EngineTrackTest, GuidedViewsAreAtLeastGuidedMinFrameGapFramesApart) {
     options.track.guided_augment_needs_identity = false;
     return GuidedViewsOnApproach(options, 300, 0.0, gap);
   };
-  const int none = guided_views(0), thirty = guided_views(30);
-  std::cout << "[guided gap] views in 12 frames: gap 0 " << none << ", gap 30 " << thirty << "\n";
+  // Measured at the default itself, whatever it is (a default below 12 frames fails here).
+  const int gap = EngineOptions::Defaults().track.guided_min_frame_gap;
+  const int none = guided_views(0), at_default = guided_views(gap);
+  std::cout << "[guided gap] views in 12 frames: gap 0 " << none << ", gap " << gap << " "
+            << at_default << "\n";
   EXPECT_GE(none, 2);
-  EXPECT_EQ(thirty, 0);
-  EXPECT_EQ(EngineOptions::Defaults().track.guided_min_frame_gap, 30);
+  EXPECT_EQ(at_default, 0);
 }
 
 // guided_augment_min_track_scale: a guided view needs the track's own motion to have changed the
@@ -725,13 +727,15 @@ TEST_F(EngineTrackTest, GuidedViewsNeedTheTracksOwnScaleChange) {
     options.track.guided_augment_min_track_scale = bar;
     return GuidedViewsOnApproach(options, 300);
   };
-  const int none = guided_views(0.0), at_default = guided_views(1.05), at_two = guided_views(2.0);
-  std::cout << "[track scale] guided views in 12 frames: bar 0 " << none << ", 1.05 " << at_default
-            << ", 2 " << at_two << "\n";
+  // Measured at the default itself: a default the 1.38x approach cannot pass fails here.
+  const double bar = EngineOptions::Defaults().track.guided_augment_min_track_scale;
+  ASSERT_GT(bar, 1.0);  // off (0) would not be the guard this test is about
+  const int none = guided_views(0.0), at_default = guided_views(bar), at_two = guided_views(2.0);
+  std::cout << "[track scale] guided views in 12 frames: bar 0 " << none << ", " << bar << " "
+            << at_default << ", 2 " << at_two << "\n";
   EXPECT_GT(none, 0);
   EXPECT_GT(at_default, 0);
   EXPECT_EQ(at_two, 0);
-  EXPECT_EQ(EngineOptions::Defaults().track.guided_augment_min_track_scale, 1.05);
   EngineOptions bad = EngineOptions::Defaults();
   bad.track.guided_augment_min_track_scale = 0.9;
   EXPECT_THAT(bad.Check(),

@@ -12,6 +12,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "core/common/numbers.h"
 #include "core/engine/reacquirer.h"
 #include "tests/testlib/status_matchers.h"
 
@@ -239,12 +240,18 @@ TEST(DescribeOptionsTest, ListsEveryParameterOfTableTwoWithItsDefault) {
   for (const OptionInfo& info : all) {
     EXPECT_TRUE(names.insert(info.name).second) << "duplicate " << info.name;
     EXPECT_FALSE(info.description.empty()) << info.name;
-    StatusOr<std::string> v = GetOption(defaults, info.name);
-    ASSERT_OK(v) << info.name;
-    EXPECT_EQ(*v, info.default_value) << info.name;
+    ASSERT_OK(GetOption(defaults, info.name)) << info.name;
     // Every described option can be set to its own default.
     EngineOptions o = defaults;
     EXPECT_OK(SetOption(&o, info.name, info.default_value)) << info.name;
+  }
+  // Each described default round-trips: set by name on the paper's preset, it reads back as
+  // Defaults() reads (a default printed with too few digits, or parsed into another field, fails).
+  const EngineOptions paper = EngineOptions::Paper();
+  for (const OptionInfo& info : all) {
+    EngineOptions o = paper;
+    ASSERT_OK(SetOption(&o, info.name, info.default_value)) << info.name;
+    EXPECT_EQ(*GetOption(o, info.name), *GetOption(defaults, info.name)) << info.name;
   }
   for (const char* required : {"N", "s_min", "t_d", "t_c", "t_c_match", "h_min", "d_min", "alpha",
                                "seed", "augmentation", "min_model_keypoints"}) {
@@ -258,7 +265,41 @@ TEST(DescribeOptionsTest, GetAfterSetRoundTrips) {
   EXPECT_EQ(*GetOption(o, "t_d"), "7.25");
   ASSERT_OK(SetOption(&o, "N", "123"));
   EXPECT_EQ(*GetOption(o, "N"), "123");
-  EXPECT_EQ(*GetOption(o, "alpha"), *GetOption(o, "alpha"));
+  ASSERT_OK(SetOption(&o, "alpha", "1/20"));
+  EXPECT_EQ(*GetOption(o, "alpha"), "0.05");
+}
+
+// Each option's setter and getter reach its own field and no other: set to a value other than its
+// default, it reads back changed while every other option reads as before.
+TEST(DescribeOptionsTest, EachOptionSetsItsOwnFieldOnly) {
+  const std::vector<OptionInfo> all = DescribeOptions();
+  const EngineOptions defaults = EngineOptions::Defaults();
+  int checked = 0;
+  for (const OptionInfo& info : all) {
+    const std::string& d = info.default_value;
+    std::string other;
+    int64_t i = 0;
+    double x = 0;
+    if (d == "true" || d == "false") {
+      other = d == "true" ? "false" : "true";
+    } else if (ParseInt64(d, &i)) {
+      other = std::to_string(i + 1);
+    } else if (ParseDouble(d, &x)) {
+      other = std::to_string(x + 0.5);
+    } else {
+      continue;  // the string options (matcher, track_method, ...)
+    }
+    EngineOptions o = defaults;
+    ASSERT_OK(SetOption(&o, info.name, other)) << info.name << " = " << other;
+    EXPECT_NE(*GetOption(o, info.name), d) << info.name;
+    for (const OptionInfo& rest : all) {
+      if (rest.name == info.name) continue;
+      EXPECT_EQ(*GetOption(o, rest.name), rest.default_value)
+          << "setting " << info.name << " changed " << rest.name;
+    }
+    ++checked;
+  }
+  EXPECT_GT(checked, 90);
 }
 
 // deploy/reacq-server.conf lists engine options commented out "with its value in the default

@@ -6,6 +6,7 @@
 
 #include "core/common/flags.h"
 #include "core/common/numbers.h"
+#include "core/common/text.h"
 
 namespace reacq::eval {
 namespace {
@@ -22,21 +23,6 @@ std::vector<std::string> Split(const std::string& s, char sep) {
   while (std::getline(in, cur, sep)) out.push_back(cur);
   if (!s.empty() && s.back() == sep) out.push_back("");
   return out;
-}
-
-size_t EditDistance(const std::string& a, const std::string& b) {
-  std::vector<size_t> row(b.size() + 1);
-  for (size_t j = 0; j <= b.size(); ++j) row[j] = j;
-  for (size_t i = 1; i <= a.size(); ++i) {
-    size_t diag = row[0];
-    row[0] = i;
-    for (size_t j = 1; j <= b.size(); ++j) {
-      const size_t up = row[j];
-      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diag + (a[i - 1] == b[j - 1] ? 0 : 1)});
-      diag = up;
-    }
-  }
-  return row[b.size()];
 }
 
 const std::vector<std::string>& ToolFlags() {
@@ -58,7 +44,7 @@ std::string Suggest(const std::string& name) {
   std::vector<std::string> all = ToolFlags();
   for (const std::string& n : EngineFlagNames()) all.push_back(n);
   for (const std::string& n : all) {
-    size_t d = EditDistance(name, n);
+    size_t d = static_cast<size_t>(EditDistance(name, n));
     if (n.find(name) != std::string::npos || name.find(n) != std::string::npos)
       d = std::min(d, size_t{2});
     scored.push_back({d, n});
