@@ -1,5 +1,6 @@
 #include "server/config.h"
 
+#include <algorithm>
 #include <fstream>
 #include <functional>
 #include <limits>
@@ -281,6 +282,23 @@ std::string ResolveDatabasePath(const ServerConfig& config) {
   return config.db_path;
 }
 
+// The engine's settings (OptionTier::kSetting), generated from the option table: the only engine
+// options a deployment is meant to change. The tuning parameters and experiments are listed by
+// --list-options and documented with their figures in docs/TUNING.md.
+std::string EngineSettingsHelp() {
+  std::ostringstream out;
+  out << "\nEngine settings ([engine] in the configuration file, or --set NAME=VALUE; default in\n"
+         "brackets). The other engine options are tuning parameters chosen by measurement\n"
+         "(docs/TUNING.md; reacq-server --list-options lists them all):\n";
+  for (const OptionInfo& info : DescribeOptions()) {
+    if (info.tier != OptionTier::kSetting) continue;
+    std::string line = "  " + info.name;
+    line.resize(std::max<size_t>(line.size() + 1, 32), ' ');
+    out << line << info.description << " [" << info.default_value << "]\n";
+  }
+  return out.str();
+}
+
 std::string UsageText() {
   return R"(Usage: reacq-server [--listen HOST:PORT] [--db PATH] [--config FILE] [options]
 
@@ -344,7 +362,7 @@ Examples:
 Exit status: 0 ok (stopped by SIGINT/SIGTERM; --help, --version, --print-config); 1 the server
 failed (the database cannot be opened, the address cannot be bound); 2 usage error (malformed
 command line, a bad configuration file or value, an unsafe network setting).
-)";
+)" + EngineSettingsHelp();
 }
 
 StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
@@ -512,10 +530,19 @@ std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine
       << "max_queued_bytes = " << l.max_queued_bytes << "\n\n"
       << "[engine]\n"
       << "preset = " << config.preset << "\n";
-  for (const OptionInfo& info : DescribeOptions()) {
-    StatusOr<std::string> value = GetOption(engine, info.name);
-    out << "# " << info.description << "\n"
-        << info.name << " = " << (value.ok() ? *value : "?") << "\n";
+  // The settings first, then the tuning parameters and the experiments, each group headed.
+  for (const OptionTier tier : {OptionTier::kSetting, OptionTier::kTuning, OptionTier::kExperiment}) {
+    out << "\n# --- " << TierName(tier) << "s"
+        << (tier == OptionTier::kSetting ? " (what a deployment may change)"
+            : tier == OptionTier::kTuning ? " (chosen by measurement: docs/TUNING.md)"
+                                          : " (alternatives under measurement)")
+        << "\n";
+    for (const OptionInfo& info : DescribeOptions()) {
+      if (info.tier != tier) continue;
+      StatusOr<std::string> value = GetOption(engine, info.name);
+      out << "# " << info.description << "\n"
+          << info.name << " = " << (value.ok() ? *value : "?") << "\n";
+    }
   }
   return out.str();
 }

@@ -34,10 +34,15 @@ void SetUpLogging(const std::string& level) {
 }
 
 void PrintOptions() {
-  std::printf("%-24s %-12s %s\n", "NAME", "DEFAULT", "DESCRIPTION");
-  for (const reacq::OptionInfo& info : reacq::DescribeOptions()) {
-    std::printf("%-24s %-12s %s\n", info.name.c_str(), info.default_value.c_str(),
-                info.description.c_str());
+  // Settings first (what a deployment may change), then tuning parameters, then experiments.
+  std::printf("%-32s %-10s %-12s %s\n", "NAME", "TIER", "DEFAULT", "DESCRIPTION");
+  for (const reacq::OptionTier tier : {reacq::OptionTier::kSetting, reacq::OptionTier::kTuning,
+                                       reacq::OptionTier::kExperiment}) {
+    for (const reacq::OptionInfo& info : reacq::DescribeOptions()) {
+      if (info.tier != tier) continue;
+      std::printf("%-32s %-10s %-12s %s\n", info.name.c_str(), reacq::TierName(info.tier),
+                  info.default_value.c_str(), info.description.c_str());
+    }
   }
 }
 

@@ -30,13 +30,6 @@ Status AugmentationOptions::Check() const {
     m << "augmentation.t_c_augment = " << t_c_augment << " must be in [0, 1]";
     return InvalidArgument(m.str());
   }
-  if (!(new_view_inlier_hull_scale == 0.0 ||
-        (new_view_inlier_hull_scale >= 1.0 && std::isfinite(new_view_inlier_hull_scale)))) {
-    std::ostringstream m;
-    m << "augmentation.new_view_inlier_hull_scale = " << new_view_inlier_hull_scale
-      << " must be 0 (the whole region) or >= 1";
-    return InvalidArgument(m.str());
-  }
   if (new_view_static_keyframes < 0 || new_view_static_keyframes > kMaxStaticKeyframes) {
     return InvalidArgument("augmentation.new_view_static_keyframes = " +
                            std::to_string(new_view_static_keyframes) + " must be in [0, " +

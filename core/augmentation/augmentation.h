@@ -25,11 +25,6 @@ struct AugmentationOptions {
   int min_inliers_for_new_view = 20;  // drift guard: inliers of the source hypothesis
   double t_c_augment = 0.2;           // drift guard: confidence of the source hypothesis
   int max_views = 32;                 // per model; when full, the most scale-redundant is replaced
-  // Drift guard: a new view keeps only the region's keypoints inside the convex hull of the
-  // source hypothesis's inliers, scaled by this about its centroid; the rest of the region (an
-  // extrapolation of the homography, e.g. a neighbouring object) was never verified. 0 = every
-  // keypoint of the region (the paper).
-  double new_view_inlier_hull_scale = 0.0;
   // Drift guard against learning a static camera's scene: the engine keeps, per camera with
   // tracks, this many earlier frames' keypoints with where each object was verified in them (one
   // frame every new_view_static_spacing_s). A new view drops the keypoints that one of those

@@ -18,7 +18,6 @@ namespace {
 // grows the model only on a track that agrees with it and was once verified globally; it then
 // meets the guided guards in place of the global ones. nullopt when it may not grow the model.
 std::optional<AugmentationOptions> GuidedGuards(const Object& o, const Detection& d,
-                                                const ViewHypothesis& best,
                                                 const GrowthContext& ctx,
                                                 const EngineOptions& options) {
   const TrackOptions& topt = options.track;
@@ -29,12 +28,6 @@ std::optional<AugmentationOptions> GuidedGuards(const Object& o, const Detection
   if (agree < topt.guided_augment_min_iou) {
     spdlog::debug("augment: object {} not augmented: guided region overlaps the track's by {}",
                   o.id, agree);
-    return std::nullopt;
-  }
-  if (topt.guided_augment_max_anisotropy > 0.0 &&
-      !(best.anisotropy <= topt.guided_augment_max_anisotropy)) {
-    spdlog::debug("augment: object {} not augmented: guided, anisotropy {:.3f} above {}", o.id,
-                  best.anisotropy, topt.guided_augment_max_anisotropy);
     return std::nullopt;
   }
   if (topt.guided_augment_min_track_scale > 0.0) {
@@ -139,7 +132,7 @@ std::optional<ProposedView> ProposeView(const Object& o, const Detection& d,
   if (best == nullptr) return std::nullopt;
   AugmentationOptions guards = options.augmentation;
   if (best->guided) {
-    std::optional<AugmentationOptions> guided = GuidedGuards(o, d, *best, ctx, options);
+    std::optional<AugmentationOptions> guided = GuidedGuards(o, d, ctx, options);
     if (!guided) return std::nullopt;
     guards = *guided;
   }
@@ -150,21 +143,8 @@ std::optional<ProposedView> ProposeView(const Object& o, const Detection& d,
     return std::nullopt;
   }
   // The virtual gesture is the reconstituted polygon; its keypoints are this frame's features
-  // inside it, and, with new_view_inlier_hull_scale, inside the part the inliers verified.
+  // inside it.
   std::vector<int> inside = KeypointsInPolygon(features, d.polygon);
-  if (const double hull_scale = options.augmentation.new_view_inlier_hull_scale;
-      hull_scale > 0.0) {
-    const Polygon support = ScaledAboutCentroid(ConvexHull(best->inlier_points), hull_scale);
-    const size_t before = inside.size();
-    inside.erase(std::remove_if(inside.begin(), inside.end(),
-                                [&](int i) {
-                                  return support.size() < 3 ||
-                                         !PointInPolygon(support, features.points[i]);
-                                }),
-                 inside.end());
-    spdlog::debug("augment: object {}: {} of the region's {} keypoints inside the inliers' hull",
-                  o.id, inside.size(), before);
-  }
   // Without tracking the camera keeps no keyframes, and the static-scene guard is off.
   if (ctx.tracks && options.augmentation.new_view_static_keyframes > 0 && !inside.empty()) {
     inside = WithoutStaticScene(o, d, std::move(inside), ctx, options);

@@ -3,13 +3,13 @@
 // augmentation"), and keeps the static-scene keyframes it reads.
 //
 // Which rule lives here, in the order it runs: the guided guards (the region agrees with the
-// track's, anisotropy, the track's own scale change, the chain's identity at the drift guards,
-// and the guided h_min, frame gap, inliers and t_c that replace the global ones), then
+// track's, the track's own scale change, the chain's identity at the drift guards, and the
+// guided h_min, frame gap, inliers and t_c that replace the global ones), then
 // DecideAugmentation (the drift guards, h_min against every matching view, d_min or the frame
 // gap, the view cap and which view a full model replaces), then the cut: the region's keypoints,
-// less those outside the inliers' hull (new_view_inlier_hull_scale) and those the static-scene
-// keyframes showed at the same place while the object was elsewhere, at least
-// min_model_keypoints of them; and the new view's geometry (its gesture, teach_from_view, scale).
+// less those the static-scene keyframes showed at the same place while the object was elsewhere,
+// at least min_model_keypoints of them; and the new view's geometry (its gesture,
+// teach_from_view, scale).
 // A tracked result never reaches it: only reacquired detections grow a model.
 #pragma once
 

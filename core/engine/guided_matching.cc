@@ -8,13 +8,13 @@
 
 namespace reacq {
 
-GuidedMatches MatchNearTracks(const ObjectRegistry& registry,
+std::vector<std::optional<ViewHypothesis>> MatchNearTracks(const ObjectRegistry& registry,
                               const std::map<int64_t, TrackPrediction>& predictions,
                               const FeatureSet& features,
                               const std::vector<cv::Point2d>& frame_undistorted,
                               const Verifier& verify, const EngineOptions& options) {
   const TrackOptions& topt = options.track;
-  GuidedMatches out;
+  std::vector<std::optional<ViewHypothesis>> out;
   std::vector<std::pair<int64_t, int>> jobs;  // (object, view index)
   if (topt.guided) {
     for (const auto& [id, p] : predictions) {
@@ -26,8 +26,7 @@ GuidedMatches MatchNearTracks(const ObjectRegistry& registry,
       }
     }
   }
-  out.hypotheses.resize(jobs.size());
-  std::vector<int> counts(jobs.size(), 0);
+  out.resize(jobs.size());
   if (!jobs.empty()) {
     const FrameGrid grid(frame_undistorted, features.descriptors, topt.guided_radius_px);
     GuidedMatchOptions gopt;
@@ -44,7 +43,6 @@ GuidedMatches MatchNearTracks(const ObjectRegistry& registry,
         const std::vector<Correspondence> near =
             MatchGuided(view.descriptors, Apply(frame_from_view, view.points_undistorted), grid,
                         gopt);
-        counts[gi] = static_cast<int>(near.size());
         std::optional<ViewHypothesis> h = verify(o, vi, near, true);
         // A confirmation of the prediction, or nothing.
         if (!h || HullIoU(h->polygon, prediction.polygon) < topt.guided_min_iou) continue;
@@ -62,14 +60,9 @@ GuidedMatches MatchNearTracks(const ObjectRegistry& registry,
             h = std::move(refined);
           }
         }
-        if (h->num_inliers < topt.guided_min_inliers) continue;
-        out.hypotheses[gi] = std::move(h);
+        out[gi] = std::move(h);
       }
     });
-  }
-  for (size_t gi = 0; gi < jobs.size(); ++gi) {
-    int& best = out.support[jobs[gi].first];
-    best = std::max(best, counts[gi]);
   }
   return out;
 }

@@ -7,7 +7,7 @@
 // min_correspondences; every view of a followed object rematched first; for guided matching,
 // every view of an object whose track's geometry held, with at least min_correspondences
 // keypoints), the guided confirmation rules (guided_min_iou with the prediction, the refinement
-// at guided_refine_radius_px kept when it has more inliers, guided_min_inliers), one hypothesis
+// at guided_refine_radius_px kept when it has more inliers), one hypothesis
 // per view (the guided one when it has more inliers), and BestPerModel (t_c_match).
 #pragma once
 
@@ -35,16 +35,10 @@ std::vector<std::optional<ViewHypothesis>> MatchGlobally(const ObjectRegistry& r
                                                          const Verifier& verify,
                                                          const EngineOptions& options);
 
-struct GuidedMatches {
-  std::vector<std::optional<ViewHypothesis>> hypotheses;  // one per (object, view) tried
-  // Per tracked object: the most guided correspondences of one of its views (where the track
-  // puts it); objects whose track's geometry failed are absent.
-  std::map<int64_t, int> support;
-};
-
 // Guided matching: each view of a tracked object, near where its prediction puts it; a
 // verification that does not confirm the prediction is dropped. Off with TrackOptions::guided.
-GuidedMatches MatchNearTracks(const ObjectRegistry& registry,
+// One entry per (object, view) tried.
+std::vector<std::optional<ViewHypothesis>> MatchNearTracks(const ObjectRegistry& registry,
                               const std::map<int64_t, TrackPrediction>& predictions,
                               const FeatureSet& features,
                               const std::vector<cv::Point2d>& frame_undistorted,

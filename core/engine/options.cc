@@ -56,7 +56,6 @@ EngineOptions EngineOptions::Paper() {
   o.augmentation.d_min_m = 0.5;
   o.confidence.alpha = 1.0 / 12.0;
   o.ransac.seed = 0;
-  o.ransac.stop_confidence = 0.0;  // the paper draws N hypotheses
   o.track.enabled = false;  // the paper has no tracking
   return o;
 }
@@ -205,14 +204,6 @@ const std::vector<Entry>& Table() {
                &RansacOptions::refit_rounds),
       DoubleEntry("refit_threshold_px", "RANSAC refit: fit only inliers this close, px",
                   &EngineOptions::ransac, &RansacOptions::refit_threshold_px),
-      DoubleEntry("simpler_model",
-                  "report a similarity/affine when it explains this fraction of the homography's "
-                  "tight inliers (0 = always the homography)",
-                  &EngineOptions::ransac, &RansacOptions::simpler_model_fraction),
-      DoubleEntry("ransac_stop_confidence",
-                  "RANSAC adaptive stop: end sampling once an all-inlier sample would have been "
-                  "drawn with this probability (0 = always N trials)",
-                  &EngineOptions::ransac, &RansacOptions::stop_confidence),
       IntEntry("seed", "RANSAC random seed", &EngineOptions::ransac, &RansacOptions::seed),
       DoubleEntry("alpha", "inlier-count discount of the confidence (full weight at 1/alpha)",
                   &EngineOptions::confidence, &ConfidenceOptions::alpha),
@@ -286,10 +277,6 @@ const std::vector<Entry>& Table() {
                   &EngineOptions::augmentation, &AugmentationOptions::t_c_augment),
       IntEntry("max_views", "views per model (when full the most scale-redundant is replaced)",
                &EngineOptions::augmentation, &AugmentationOptions::max_views),
-      DoubleEntry("new_view_inlier_hull_scale",
-                  "drift guard: a new view keeps the keypoints inside its inliers' hull scaled by "
-                  "this (0 = the whole region)",
-                  &EngineOptions::augmentation, &AugmentationOptions::new_view_inlier_hull_scale),
       IntEntry("new_view_static_keyframes",
                "drift guard: earlier frames kept per camera with tracks; a new view drops the "
                "keypoints one shows at the same place while the object was elsewhere (0 = off)",
@@ -314,15 +301,6 @@ const std::vector<Entry>& Table() {
       DoubleEntry("edge_threshold", "SIFT edge threshold", &EngineOptions::features,
                   &FeatureOptions::edge_threshold),
       DoubleEntry("sigma", "SIFT base blur", &EngineOptions::features, &FeatureOptions::sigma),
-      IntEntry("upsample_below_px", "upsample frames whose longer side is below this, px (0 = off)",
-               &EngineOptions::features, &FeatureOptions::upsample_below_px),
-      {"normalize_contrast", "stretch grey levels (0.5..99.5 percentiles to 0..255) before SIFT",
-       [](const EngineOptions& o) {
-         return std::string(o.features.normalize_contrast ? "true" : "false");
-       },
-       [](EngineOptions* o, const std::string& v) {
-         return ParseBool(v, &o->features.normalize_contrast);
-       }},
       TopIntEntry("min_model_keypoints", "keypoints a gesture needs to become a model",
                   &EngineOptions::min_model_keypoints),
       TopIntEntry("min_correspondences", "correspondences a view needs before RANSAC",
@@ -388,9 +366,6 @@ const std::vector<Entry>& Table() {
                "track: tracks kept per camera; past it a new one replaces the least confident if "
                "more confident (a teach always gets one)",
                &EngineOptions::track, &TrackOptions::max_per_camera),
-      IntEntry("track_min_guided_support",
-               "track: guided correspondences a reported prediction needs (0 = no test)",
-               &EngineOptions::track, &TrackOptions::min_guided_support),
       DoubleEntry("track_max_fb_error_px", "track: forward-backward error of a kept point, px",
                   &EngineOptions::track, &TrackOptions::max_fb_error_px),
       DoubleEntry("track_min_inlier_fraction",
@@ -458,13 +433,6 @@ const std::vector<Entry>& Table() {
       DoubleEntry("guided_augment_min_iou",
                   "guided: a new view's region must overlap the track's prediction this much",
                   &EngineOptions::track, &TrackOptions::guided_augment_min_iou),
-      DoubleEntry("guided_augment_max_anisotropy",
-                  "guided: a new view's homography must stretch at most this (0 = no test)",
-                  &EngineOptions::track, &TrackOptions::guided_augment_max_anisotropy),
-      IntEntry("guided_min_inliers",
-               "guided: inliers a guided hypothesis needs to count as verified (0 = the global "
-               "rule's bar)",
-               &EngineOptions::track, &TrackOptions::guided_min_inliers),
       DoubleEntry("guided_augment_min_track_scale",
                   "guided: a new view needs the track's own scale change since the object's last "
                   "view to be at least this (0 = no test)",
@@ -502,12 +470,66 @@ const std::vector<Entry>& Table() {
   return table;
 }
 
+// The deployer's settings: what a site changes for its robots, cameras and memory, not for
+// accuracy (at most 20; docs/TUNING.md has the rest).
+constexpr const char* kSettings[] = {
+    "augmentation",          // grow models, or keep the taught view only
+    "max_views",             // views per object (memory, docs/MEMORY.md)
+    "d_min",                 // the robot's displacement between views, m (the site's scale)
+    "t_c_match",             // the confidence a reported detection needs
+    "min_model_keypoints",   // how textured a gesture must be to teach
+    "trackable_only",        // teach a gesture too poor for a model as trackable only
+    "max_features",          // SIFT keypoints per frame (CPU)
+    "max_view_keypoints",    // keypoints per view (memory per view)
+    "max_working_side_px",   // frames downscaled for extraction (CPU and memory)
+    "track",                 // follow objects between reacquisitions
+    "track_max_gap_s",       // how long a track reports without a verification
+    "track_confidence_half_life_s",  // how fast a tracked result's confidence decays
+    "track_max_cameras",     // cameras that keep tracks (memory)
+    "track_max_per_camera",  // tracks per camera (memory)
+    "reacquire_every_n",     // full reacquisition every n-th tracked frame (CPU)
+};
+
+// Alternatives under measurement, not on the product's path.
+constexpr const char* kExperiments[] = {
+    "matcher",       // the exhaustive rule: the reference the index is measured against
+    "track_method",  // csrt: the other backend (issue 30 chooses by measurement)
+    "track_motion",  // affine / homography per-frame motion (similarity measured best)
+};
+
+OptionTier TierOf(const std::string& name) {
+  for (const char* s : kSettings) {
+    if (name == s) return OptionTier::kSetting;
+  }
+  for (const char* s : kExperiments) {
+    if (name == s) return OptionTier::kExperiment;
+  }
+  return OptionTier::kTuning;
+}
+
 }  // namespace
+
+std::vector<std::string> TieredOptionNames() {
+  std::vector<std::string> out(std::begin(kSettings), std::end(kSettings));
+  out.insert(out.end(), std::begin(kExperiments), std::end(kExperiments));
+  return out;
+}
+
+const char* TierName(OptionTier tier) {
+  switch (tier) {
+    case OptionTier::kSetting: return "setting";
+    case OptionTier::kTuning: return "tuning";
+    case OptionTier::kExperiment: return "experiment";
+  }
+  return "tuning";
+}
 
 std::vector<OptionInfo> DescribeOptions() {
   const EngineOptions defaults = EngineOptions::Defaults();
   std::vector<OptionInfo> out;
-  for (const Entry& e : Table()) out.push_back({e.name, e.description, e.get(defaults)});
+  for (const Entry& e : Table()) {
+    out.push_back({e.name, e.description, e.get(defaults), TierOf(e.name)});
+  }
   return out;
 }
 

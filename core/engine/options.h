@@ -56,10 +56,20 @@ struct EngineOptions {
 // "paper" or "default"; INVALID_ARGUMENT naming the preset otherwise.
 StatusOr<EngineOptions> PresetOptions(const std::string& name);
 
+// Who an option is for. Settings are what a deployer may change (documented in reacq-server
+// --help and deploy/reacq-server.conf); tuning parameters are the values measurement chose, each
+// with its provenance in docs/TUNING.md (settable for measurement, not for a deployment);
+// experiments are alternatives under measurement, off the product's path.
+enum class OptionTier { kSetting, kTuning, kExperiment };
+const char* TierName(OptionTier tier);  // "setting", "tuning", "experiment"
+// The names the setting and experiment tiers list (every other option is a tuning parameter).
+std::vector<std::string> TieredOptionNames();
+
 struct OptionInfo {
   std::string name;         // e.g. "s_min"
   std::string description;  // with unit
   std::string default_value;
+  OptionTier tier = OptionTier::kTuning;
 };
 
 // The settable options, in a stable order, with the defaults of EngineOptions::Defaults().

@@ -275,7 +275,6 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   // 3-5. Global and guided matching, verified, reasoned over into one detection per object.
   std::vector<ViewHypothesis> hypotheses;
   std::vector<Detection> detections;
-  GuidedMatches guided;
   std::map<int64_t, Polygon> teach_gestures;  // of the objects whose tracks are (re)seeded
   if (!skip) {
     std::shared_lock lock(mutex_);
@@ -285,9 +284,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         ct ? tracks_.FollowedIds(*ct, frame.timestamp_ns) : std::vector<int64_t>();
     std::vector<std::optional<ViewHypothesis>> global =
         MatchGlobally(registry_, features, followed, verify, options_);
-    guided = MatchNearTracks(registry_, predictions.by_object, features, frame_undistorted, verify,
-                             options_);
-    detections = ReasonOverViews(registry_, std::move(global), std::move(guided.hypotheses),
+    std::vector<std::optional<ViewHypothesis>> guided = MatchNearTracks(
+        registry_, predictions.by_object, features, frame_undistorted, verify, options_);
+    detections = ReasonOverViews(registry_, std::move(global), std::move(guided),
                                  options_.reasoning, &hypotheses);
     if (ct) {
       for (const Detection& d : detections) {
@@ -313,8 +312,8 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   // 6. Tracks: a verified detection re-seeds its object's track; an object not reacquired is
   // reported from its track while the failure test accepts it.
   if (ct) {
-    std::vector<Detection> tracked = tracks_.Update(*ct, frame, camera, detections, predictions,
-                                                    guided.support, teach_gestures);
+    std::vector<Detection> tracked =
+        tracks_.Update(*ct, frame, camera, detections, predictions, teach_gestures);
     if (!tracked.empty()) {
       std::shared_lock lock(mutex_);
       for (Detection& d : tracked) {

@@ -257,7 +257,6 @@ std::vector<Detection> TrackManager::Update(CameraTracks& ct, const Frame& frame
                                             const CameraCalibration& camera,
                                             const std::vector<Detection>& detections,
                                             TrackPredictions& predictions,
-                                            const std::map<int64_t, int>& guided_support,
                                             const std::map<int64_t, Polygon>& teach_gestures) const {
   const TrackOptions& topt = options_.track;
   // An object not reacquired is reported from its track while the failure test accepts it,
@@ -271,16 +270,6 @@ std::vector<Detection> TrackManager::Update(CameraTracks& ct, const Frame& frame
     auto it = ct.tracks.find(id);
     if (it == ct.tracks.end()) continue;
     bool ok = p.ok;
-    if (ok && topt.min_guided_support > 0) {
-      // What the track reports must still show some of the object's features where it says.
-      auto support = guided_support.find(id);
-      if (support != guided_support.end() && support->second < topt.min_guided_support) {
-        ok = false;
-        p.reason = std::to_string(support->second) +
-                   " guided correspondence(s) where the track puts the object (< " +
-                   std::to_string(topt.min_guided_support) + ")";
-      }
-    }
     if (ok) {
       for (const Detection& d : detections) {
         if (HullIoU(d.polygon, p.polygon) >= options_.reasoning.overlap_iou) {

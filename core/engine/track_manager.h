@@ -4,8 +4,8 @@
 //
 // Which rule lives here: when a track starts (a verified detection seeds one on the camera's next
 // frame when it follows within max_step_s; a first sight needs min_seed_confidence and
-// min_seed_inliers), when it ends (the step limit, its failure test in core/tracking, the guided
-// support, another object's verified region, track_max_per_camera, the frame limit, the camera
+// min_seed_inliers), when it ends (the step limit, its failure test in core/tracking, another
+// object's verified region, track_max_per_camera, the frame limit, the camera
 // cap), what it reports (TRACKED, never a view nor last-seen), when reacquisition is skipped
 // (reacquire_every_n), and a chain's identity (its best verification at the drift guards).
 #pragma once
@@ -113,14 +113,12 @@ class TrackManager {
   std::vector<int64_t> FollowedIds(const CameraTracks& ct, int64_t now_ns) const;
 
   // Stage 6. `verified` are this frame's reacquired detections (after the exclusivity rule),
-  // `guided_support` the most guided correspondences of each tracked object's views,
   // `teach_gestures` each verified object's teach gesture. Reports each object that was not
   // reacquired from its track while the failure test accepts it (TRACKED; names left empty),
   // ends every other track, and leaves each verified detection as a seed for the next frame.
   std::vector<Detection> Update(CameraTracks& ct, const Frame& frame, const CameraCalibration& camera,
                                 const std::vector<Detection>& verified,
                                 TrackPredictions& predictions,
-                                const std::map<int64_t, int>& guided_support,
                                 const std::map<int64_t, Polygon>& teach_gestures) const;
 
   // The most distinct frames a camera's tracks may hold (LimitTrackFrames).

@@ -128,9 +128,6 @@ Verdict Verifier::Verify(const Object& o, int vi, const std::vector<Corresponden
       DistortPoints(camera_, Apply(e.report.frame_from_view, view.teach_gesture_undistorted));
   h.guided = guided;
   h.anisotropy = e.anisotropy;
-  for (size_t i = 0; i < e.frame_points.size(); ++i) {
-    if (e.report.inlier_mask[i]) h.inlier_points.push_back(e.frame_points[i]);
-  }
   return v;
 }
 

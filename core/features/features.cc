@@ -41,10 +41,6 @@ Status FeatureOptions::Check() const {
     return InvalidArgument("features.max_working_side_px = " + std::to_string(max_working_side_px) +
                            " must be 0 (off) or >= 64");
   }
-  if (upsample_below_px < 0) {
-    return InvalidArgument("features.upsample_below_px = " + std::to_string(upsample_below_px) +
-                           " must be >= 0");
-  }
   return Status::Ok();
 }
 
@@ -84,28 +80,10 @@ StatusOr<FeatureSet> ExtractFeatures(const cv::Mat& image, const FeatureOptions&
   out.image_height = gray.rows;
   try {
     cv::Mat input = gray;
-    if (options.normalize_contrast) {
-      int hist[256] = {0};
-      for (int r = 0; r < gray.rows; ++r) {
-        const uint8_t* p = gray.ptr<uint8_t>(r);
-        for (int c = 0; c < gray.cols; ++c) ++hist[p[c]];
-      }
-      const double total = static_cast<double>(gray.total());
-      int lo = 0, hi = 255;
-      for (double acc = 0; lo < 255 && (acc += hist[lo]) < 0.005 * total;) ++lo;
-      for (double acc = 0; hi > 0 && (acc += hist[hi]) < 0.005 * total;) --hi;
-      if (hi - lo >= 8) {
-        const double gain = 255.0 / (hi - lo);
-        gray.convertTo(input, CV_8U, gain, -gain * lo);
-      }
-    }
     double factor = 1.0;  // working px per frame px (x; y the same but for rounding)
     double factor_y = 1.0;
     const int long_side = std::max(gray.cols, gray.rows);
-    if (options.upsample_below_px > 0 && long_side < options.upsample_below_px) {
-      cv::resize(cv::Mat(input), input, cv::Size(), 2.0, 2.0, cv::INTER_LINEAR);
-      factor = factor_y = 2.0;
-    } else if (options.max_working_side_px > 0 && long_side > options.max_working_side_px) {
+    if (options.max_working_side_px > 0 && long_side > options.max_working_side_px) {
       factor = static_cast<double>(options.max_working_side_px) / long_side;
       const cv::Size working(std::max(1, static_cast<int>(std::lround(gray.cols * factor))),
                              std::max(1, static_cast<int>(std::lround(gray.rows * factor))));

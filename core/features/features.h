@@ -29,13 +29,6 @@ struct FeatureOptions {
   double contrast_threshold = 0.04;  // SIFT DoG contrast threshold (lower = more keypoints)
   double edge_threshold = 10.0;      // SIFT edge response threshold
   double sigma = 1.6;                // SIFT base blur
-  // Frames whose longer side is below this many px are upsampled 2x before SIFT (small frames
-  // hold few stable keypoints); keypoint positions are reported in the original frame. 0 = off.
-  int upsample_below_px = 0;
-  // Stretch the grey levels linearly so that the 0.5th..99.5th percentiles span 0..255 before
-  // SIFT. SIFT's contrast threshold is absolute, so a dark or hazy frame yields few keypoints;
-  // descriptors are normalised, so the stretch changes little else.
-  bool normalize_contrast = false;
   Status Check() const;
 };
 

@@ -37,11 +37,6 @@ Status RansacOptions::Check() const {
     m << "ransac.simpler_model_fraction = " << simpler_model_fraction << " must be in [0, 1]";
     return InvalidArgument(m.str());
   }
-  if (!(stop_confidence >= 0.0 && stop_confidence < 1.0)) {
-    std::ostringstream m;
-    m << "ransac.stop_confidence = " << stop_confidence << " must be in [0, 1) (0 = off)";
-    return InvalidArgument(m.str());
-  }
   if (refit_rounds < 0) {
     return InvalidArgument("ransac.refit_rounds = " + std::to_string(refit_rounds) +
                            " must be >= 0");
@@ -526,13 +521,10 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
   const double subsets = static_cast<double>(n) * (n - 1) * (n - 2) * (n - 3) / 24.0;
   const bool enumerate = subsets <= options.num_iterations;
   const int trials = enumerate ? static_cast<int>(subsets) : options.num_iterations;
-  const bool adaptive = !enumerate && options.stop_confidence > 0.0;
-  const double log_miss = adaptive ? std::log(1.0 - options.stop_confidence) : 0.0;
-  int enough = trials;  // the adaptive stop, updated when the best hypothesis improves
   size_t idx[4] = {0, 1, 2, 3};
   // Uniform in [0, n): Next() % n (the modulo bias is negligible for n << 2^64).
   const ExactRemainder below_n(n);
-  for (int trial = 0; trial < trials && trial < enough; ++trial) {
+  for (int trial = 0; trial < trials; ++trial) {
     ++report.num_trials;
     if (enumerate) {
       if (trial > 0) {  // next combination in lexicographic order
@@ -568,17 +560,6 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
       best = s;
       best_h = h;
       have = true;
-      if (adaptive) {
-        const double w = static_cast<double>(best.inliers) / static_cast<double>(n);
-        const double w4 = w * w * w * w;
-        if (w4 >= 1.0) {
-          enough = RansacOptions::kMinAdaptiveTrials;
-        } else if (w4 > 0.0) {
-          const double need = std::ceil(log_miss / std::log(1.0 - w4));
-          enough = static_cast<int>(
-              std::max<double>(RansacOptions::kMinAdaptiveTrials, std::min<double>(trials, need)));
-        }
-      }
     }
   }
   if (!have || best.inliers < 4) return report;

@@ -30,13 +30,6 @@ struct RansacOptions {
   // gesture badly; a lower-order model does not, and costs nothing where the homography is
   // really needed (a plane seen obliquely). 0 = always the homography (the paper's rule).
   double simpler_model_fraction = 0.0;
-  // Adaptive stop (0 = off: always N trials, the paper's rule). With p in (0, 1), the random
-  // sampling stops once a sample of four inliers would have been drawn with probability p at the
-  // best hypothesis' inlier ratio w: after max(kMinAdaptiveTrials, log(1 - p) / log(1 - w^4))
-  // trials, never more than N. Only views with a high inlier ratio stop early (w = 0.5 at
-  // p = 0.999: 107 trials); at w <= 0.3 it is N anyway.
-  double stop_confidence = 0.0;
-  static constexpr int kMinAdaptiveTrials = 50;
   Status Check() const;
 };
 

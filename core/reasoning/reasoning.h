@@ -40,9 +40,6 @@ struct ViewHypothesis {
   Polygon polygon;  // reconstituted teach gesture in the frame, observed (distorted) px
   bool guided = false;  // from correspondences sought near a track's prediction
   double anisotropy = 1.0;  // of frame_from_view at the gesture's centroid
-  // Frame positions (observed px) of RANSAC's inliers: the part of the region the view's
-  // features verified (AugmentationOptions::new_view_inlier_hull_scale).
-  std::vector<cv::Point2d> inlier_points;
 };
 
 struct ReasoningOptions {

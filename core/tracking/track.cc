@@ -46,15 +46,11 @@ Status TrackOptions::Check() const {
     return bad("track_min_points must be in [4, track_max_points]");
   }
   if (!(max_fb_error_px > 0.0)) return bad("track_max_fb_error_px must be > 0");
-  if (!(guided_augment_max_anisotropy == 0.0 || guided_augment_max_anisotropy >= 1.0)) {
-    return bad("guided_augment_max_anisotropy must be 0 (no test) or >= 1");
-  }
   if (max_cameras < 1) return bad("track_max_cameras must be >= 1");
   if (max_per_camera < 1 || max_per_camera > 100000) {
     return bad("track_max_per_camera = " + std::to_string(max_per_camera) +
                " must be in [1, 100000]");
   }
-  if (min_guided_support < 0) return bad("track_min_guided_support must be >= 0 (0 = no test)");
   if (!(seed_inset > 0.0 && seed_inset <= 1.0)) return bad("track_seed_inset must be in (0, 1]");
   if (!(min_inlier_fraction >= 0.0 && min_inlier_fraction <= 1.0)) {
     return bad("track_min_inlier_fraction must be in [0, 1]");
@@ -84,7 +80,6 @@ Status TrackOptions::Check() const {
   if (!(guided_augment_min_iou >= 0.0 && guided_augment_min_iou <= 1.0)) {
     return bad("guided_augment_min_iou must be in [0, 1]");
   }
-  if (guided_min_inliers < 0) return bad("guided_min_inliers must be >= 0 (0 = the global bar)");
   if (!(guided_augment_min_track_scale == 0.0 ||
         (guided_augment_min_track_scale >= 1.0 && std::isfinite(guided_augment_min_track_scale)))) {
     return bad("guided_augment_min_track_scale = " + std::to_string(guided_augment_min_track_scale) +

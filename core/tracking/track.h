@@ -55,10 +55,6 @@ struct TrackOptions {
   double max_fb_error_px = 1.0;
   // Share of the surviving points the per-frame motion must explain (within 2 px).
   double min_inlier_fraction = 0.6;
-  // A prediction is reported only while guided matching finds at least this many of the
-  // object's view features near where it puts them (0 = no test; frames where guided matching
-  // did not run are not tested).
-  int min_guided_support = 0;
   // Motion model of the per-frame update: "similarity", "affine" or "homography".
   std::string motion = "similarity";
   // Per-frame scale change allowed (symmetric: 1.15 = 15% per frame).
@@ -108,11 +104,6 @@ struct TrackOptions {
   // A guided hypothesis confirms the prediction: its region must overlap the predicted one by
   // at least this IoU (convex hulls), else it is not taken as a verification.
   double guided_min_iou = 0.7;
-  // Inliers a guided hypothesis needs to count as a verification (0 = the global rule's own
-  // bar, RANSAC's and t_c). A guided match sees only the neighbourhood of a prediction, so a
-  // drifting track can be "confirmed" there by a few chance matches (tld_car, csrt: 8-9
-  // inliers at confidence 0.11-0.15 renewed a box sliding over the empty road; issue 10).
-  int guided_min_inliers = 0;
   // Guided RANSAC reports a similarity/affine when it explains this fraction of the homography's
   // tight inliers (RansacOptions::simpler_model_fraction; a few inliers on a small object do not
   // pin down a perspective).
@@ -133,12 +124,6 @@ struct TrackOptions {
   // ... and the new view's region must agree this closely with the track's prediction (IoU):
   // a view inherits its region's error for good, so it is cut only where two estimates agree.
   double guided_augment_min_iou = 0.8;
-  // ... and the verified homography must be close to a similarity of the matched view: its
-  // anisotropy (ratio of the singular values of its linear part at the gesture's centroid) at
-  // most this (0 = no test). A few inliers on a small or curved object pin a stretch down badly,
-  // and a view cut from a stretched region matches its own error from then on (otb_liquor,
-  // csrt: a view at 1.61 that gave 83 FPs and begat one at 1.27 that gave 224; issue 10).
-  double guided_augment_max_anisotropy = 0.0;
   // ... and the track's own motion (the product of its per-frame scale changes, never a
   // verified detection's) must have changed the object's scale by at least this factor, either
   // way, since the object's last view on the camera: a guided homography that puts a car of

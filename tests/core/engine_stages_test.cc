@@ -104,7 +104,6 @@ TEST(VerifierTest, VerifiesTheObjectWhereItIs) {
   EXPECT_GT(HullIoU(v.hypothesis->polygon, m.scene.true_polygon), 0.9);
   EXPECT_EQ(v.hypothesis->object_id, 7);
   EXPECT_EQ(v.hypothesis->num_matches, static_cast<int>(m.correspondences.size()));
-  EXPECT_EQ(static_cast<int>(v.hypothesis->inlier_points.size()), v.hypothesis->num_inliers);
   EXPECT_FALSE(v.hypothesis->guided);
 }
 
@@ -330,7 +329,7 @@ TEST(TrackManagerTest, UpdateReportsTheUnreacquiredTrackAndSeedsTheVerifiedOne) 
   TrackPredictions p = manager.Predict(*s.state, FrameOf(next, 1), CameraCalibration{});
   // Not reacquired: reported from its track, TRACKED, with no view.
   std::vector<Detection> tracked =
-      manager.Update(*s.state, FrameOf(next, 1), CameraCalibration{}, {}, p, {}, {});
+      manager.Update(*s.state, FrameOf(next, 1), CameraCalibration{}, {}, p, {});
   ASSERT_EQ(tracked.size(), 1u);
   EXPECT_EQ(tracked[0].source, DetectionSource::kTracked);
   EXPECT_EQ(tracked[0].view_index, -1);
@@ -343,7 +342,7 @@ TEST(TrackManagerTest, UpdateReportsTheUnreacquiredTrackAndSeedsTheVerifiedOne) 
   verified.confidence = 0.9;
   verified.num_inliers = 100;
   verified.polygon = third.true_polygon;
-  tracked = manager.Update(*s.state, FrameOf(third, 2), CameraCalibration{}, {verified}, p, {},
+  tracked = manager.Update(*s.state, FrameOf(third, 2), CameraCalibration{}, {verified}, p,
                            {{7, teach.true_polygon}});
   EXPECT_TRUE(tracked.empty());
   EXPECT_EQ(s.state->tracks.count(7), 0u);
@@ -362,7 +361,7 @@ TEST(TrackManagerTest, AWeakFirstSightLeavesNoSeed) {
   weak.confidence = options.track.min_seed_confidence / 2;
   weak.num_inliers = options.track.min_seed_inliers;
   weak.polygon = scene.true_polygon;
-  manager.Update(*s.state, FrameOf(scene, 1), CameraCalibration{}, {weak}, p, {}, {});
+  manager.Update(*s.state, FrameOf(scene, 1), CameraCalibration{}, {weak}, p, {});
   EXPECT_TRUE(s.state->pending.empty());
 }
 

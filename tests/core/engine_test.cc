@@ -237,67 +237,6 @@ TEST(EngineTest, MinDistinctInliersIsABarOnTheVerifiedHypothesis) {
   EXPECT_EQ(r->detections.size(), 1u);
 }
 
-TEST(EngineTest, NewViewInlierHullScaleKeepsOnlyTheVerifiedPartOfTheRegion) {
-  // The object's right half is blank when taught; in the detection frame, at 1.3x (a new view),
-  // something else lies there, inside the reconstituted region. Every inlier is on the left half.
-  // The whole region (the paper, scale 0) puts the stranger's keypoints into the new view; the
-  // inliers' hull (scale 1) keeps them out and keeps the verified half.
-  const int half = kTexW / 2;
-  cv::Mat taught = Texture().clone();
-  taught(cv::Rect(half, 0, kTexW - half, kTexH)).setTo(cv::Scalar(128, 128, 128));
-  cv::Mat seen = Texture().clone();
-  OtherTexture()(cv::Rect(half, 0, kTexW - half, kTexH))
-      .copyTo(seen(cv::Rect(half, 0, kTexW - half, kTexH)));
-  testing::TeachFrameOptions to;
-  to.scale = kTeachScale;
-  to.photometric.noise_sigma = 2.0;
-  const testing::TeachFrame teach = testing::MakeTeachFrame(taught, Gesture(), to);
-  const testing::Scene scene = testing::MakeScene(seen, Gesture(), ObjectAt(1.3, 0));
-  const Homography texture_from_frame = scene.frame_from_texture.inv();
-
-  struct Split {
-    int left = 0;   // keypoints of the new view on the taught half
-    int right = 0;  // on the stranger, clear of the seam
-  };
-  auto new_view = [&](double hull_scale) -> std::optional<Split> {
-    EngineOptions options = EngineOptions::Defaults();
-    options.track.enabled = false;
-    options.augmentation.min_frame_gap = 0;  // a view from the first Detect
-    options.augmentation.new_view_inlier_hull_scale = hull_scale;
-    auto engine = NewEngine(options);
-    StatusOr<TeachResult> t = engine->Teach(MakeFrame(teach.image), teach.gesture_teach, "half");
-    EXPECT_OK(t);
-    if (!t.ok()) return std::nullopt;
-    StatusOr<DetectResult> r = engine->Detect(MakeFrame(scene.image));
-    EXPECT_OK(r);
-    if (!r.ok() || r->views_added.size() != 1u) return std::nullopt;
-    StatusOr<Object> o = engine->GetObject(t->object_id);
-    EXPECT_OK(o);
-    if (!o.ok() || o->views.size() != 2u) return std::nullopt;
-    Split split;
-    for (const cv::Point2d& p : o->views[1].points) {
-      const double x = Apply(texture_from_frame, p).x;
-      if (x < half) ++split.left;
-      if (x > half + 30) ++split.right;
-    }
-    return split;
-  };
-  const std::optional<Split> whole = new_view(0.0);
-  const std::optional<Split> hull = new_view(1.0);
-  ASSERT_TRUE(whole.has_value()) << "no new view from the whole region";
-  ASSERT_TRUE(hull.has_value()) << "no new view from the inliers' hull";
-  std::cout << "[inlier hull] whole region: " << whole->left << " taught / " << whole->right
-            << " stranger keypoints; hull: " << hull->left << " / " << hull->right << "\n";
-  EXPECT_GT(whole->right, 20);
-  EXPECT_EQ(hull->right, 0);
-  EXPECT_GT(hull->left, whole->left / 2);
-
-  EngineOptions bad = EngineOptions::Defaults();
-  bad.augmentation.new_view_inlier_hull_scale = 0.5;
-  EXPECT_THAT(Reacquirer::Create(bad, nullptr).status(),
-              StatusIs(StatusCode::kInvalidArgument, HasSubstr("new_view_inlier_hull_scale")));
-}
-
 TEST(EngineTest, PerspectiveTiltIsRecovered) {
   auto engine = NewEngine();
   TeachDefault(engine.get());

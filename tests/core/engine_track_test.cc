@@ -373,34 +373,6 @@ TEST(EngineStaticSceneTest, NewViewDropsTheSceneAStaticCameraShowedWhileTheObjec
               StatusIs(StatusCode::kInvalidArgument, HasSubstr("new_view_static_keyframes")));
 }
 
-TEST_F(EngineTrackTest, MinGuidedSupportEndsATrackWhoseRegionNoLongerShowsTheObject) {
-  // track_min_guided_support: a prediction is reported only while guided matching finds that
-  // many of the object's view features near where the track puts them. On the blurred frame the
-  // track carries the poster (previous test); guided matching there finds a handful of
-  // correspondences at most, so a bar far above the view's size must end the track, and 0 (the
-  // default: no test) must keep the report.
-  EngineOptions options = EngineOptions::Defaults();
-  Init(options);
-  const testing::Scene blurred = SceneAt(8, kHeavyBlur);
-  for (const int bar : {0, 100000}) {
-    options.track.min_guided_support = bar;
-    auto engine = TaughtEngine(options);
-    ASSERT_NE(engine, nullptr);
-    auto r1 = engine->Detect(FrameOf(SceneAt(4, 0), 1));
-    ASSERT_TRUE(r1.ok());
-    ASSERT_NE(Find(*r1), nullptr);
-    auto r2 = engine->Detect(FrameOf(blurred, 2));
-    ASSERT_TRUE(r2.ok());
-    if (bar == 0) {
-      ASSERT_NE(Find(*r2), nullptr);
-      EXPECT_EQ(Find(*r2)->source, DetectionSource::kTracked);
-    } else {
-      EXPECT_EQ(Find(*r2), nullptr) << "a track-only report with fewer guided correspondences "
-                                       "than the bar";
-    }
-  }
-}
-
 // track_max_cameras: at most that many cameras keep tracks; a new camera past it drops the least
 // recently seen camera's, as after a cut there (so a client cycling through camera ids cannot
 // make the engine keep a frame and a pyramid per id). The poster is found on "front", then two
@@ -606,41 +578,6 @@ TEST_F(EngineTrackTest, TheTrackFromTheTeachCarriesTheNextFrame) {
   EXPECT_EQ(d->source, DetectionSource::kTracked);
 }
 
-// guided_min_inliers: a guided hypothesis below it is no verification; the global match still
-// is. On consecutive sharp frames the guided match (looser bar, near the prediction) finds
-// more inliers than the global one and wins; with the bar out of reach it never does.
-TEST_F(EngineTrackTest, GuidedMinInliersKeepsFewInlierGuidedMatchesFromVerifying) {
-  Init(EngineOptions::Defaults());  // for teach_
-  auto guided_frames = [&](const EngineOptions& options) {
-    std::unique_ptr<Reacquirer> engine = TaughtEngine(options);
-    if (!engine) return -1;
-    const int64_t poster = engine->QueryByName("poster")->id;
-    int guided = 0, found = 0;
-    for (int i = 1; i <= 4; ++i) {
-      auto r = engine->Detect(FrameOf(SceneAt(4.0 * i, 0), i));
-      EXPECT_TRUE(r.ok());
-      if (!r.ok()) continue;
-      const Detection* d = nullptr;
-      for (const Detection& x : r->detections) {
-        if (x.object_id == poster) d = &x;
-      }
-      if (d == nullptr) continue;
-      ++found;
-      EXPECT_EQ(d->source, DetectionSource::kReacquired) << "frame " << i;
-      if (d->guided) ++guided;
-    }
-    EXPECT_EQ(found, 4);
-    return guided;
-  };
-  EXPECT_GT(guided_frames(EngineOptions::Defaults()), 0);
-  EngineOptions barred = EngineOptions::Defaults();
-  barred.track.guided_min_inliers = 100000;
-  EXPECT_EQ(guided_frames(barred), 0);
-  barred.track.guided_min_inliers = -1;
-  EXPECT_THAT(barred.Check(),
-              StatusIs(StatusCode::kInvalidArgument, HasSubstr("guided_min_inliers")));
-}
-
 // track_min_seed_inliers / track_min_seed_confidence: a first sight (no track of the object on
 // the camera within track_max_gap_s) below the bar is reported but starts no track, so the next,
 // blurred frame finds nothing; while the teach's chain is recent (its track alive, or ended less
@@ -740,27 +677,6 @@ TEST_F(EngineTrackTest, GuidedViewsNeedTheTracksOwnScaleChange) {
   bad.track.guided_augment_min_track_scale = 0.9;
   EXPECT_THAT(bad.Check(),
               StatusIs(StatusCode::kInvalidArgument, HasSubstr("guided_augment_min_track_scale")));
-}
-
-// guided_augment_max_anisotropy: a guided verification adds a view only when its homography is
-// close to a similarity of the matched view. The same approach as above (global guards out of
-// reach, so every view is a guided one), seen square-on or turned 40 degrees about the vertical
-// (foreshortened about 1.3 : 1): with a cap of 1.15 the square-on approach still grows the
-// model and the turned one does not; without the cap (0) both grow it.
-TEST_F(EngineTrackTest, GuidedViewsNeedAHomographyCloseToASimilarityWhenCapped) {
-  Init(EngineOptions::Defaults());  // for teach_
-  auto guided_views = [&](double yaw_deg, double cap) {
-    EngineOptions options = EngineOptions::Defaults();
-    options.track.guided_augment_needs_identity = false;
-    options.track.guided_augment_max_anisotropy = cap;
-    return GuidedViewsOnApproach(options, 300, yaw_deg);
-  };
-  EXPECT_GT(guided_views(40.0, 0.0), 0) << "the turned approach must grow the model uncapped";
-  EXPECT_EQ(guided_views(40.0, 1.15), 0) << "a view from a stretched guided homography";
-  EXPECT_GT(guided_views(0.0, 1.15), 0) << "the cap must not stop a square-on approach";
-  EngineOptions bad = EngineOptions::Defaults();
-  bad.track.guided_augment_max_anisotropy = 0.5;
-  EXPECT_THAT(bad.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("anisotropy")));
 }
 
 // The weak-evidence tests are applied to the engine's hypotheses: with weak_confidence above

@@ -182,33 +182,6 @@ TEST(KeypointGeometryTest, KeypointsAreUnbiasedInPixelCentreCoordinates) {
   EXPECT_LT(std::abs(r.mean.y), 0.1) << "mean residual " << r.mean << " over " << r.n;
 }
 
-TEST(KeypointGeometryTest, UpsampledSmallFramesReportOriginalPixelCoordinates) {
-  const cv::Mat a = Texture(240, 180, 5);
-  cv::Mat b;
-  cv::rotate(a, b, cv::ROTATE_180);
-  FeatureOptions o;
-  o.upsample_below_px = 320;
-  StatusOr<FeatureSet> plain = ExtractFeatures(a, {});
-  StatusOr<FeatureSet> fa = ExtractFeatures(a, o);
-  StatusOr<FeatureSet> fb = ExtractFeatures(b, o);
-  ASSERT_OK(plain);
-  ASSERT_OK(fa);
-  ASSERT_OK(fb);
-  EXPECT_GT(fa->size(), plain->size());  // upsampling finds more keypoints in a small frame
-  EXPECT_EQ(fa->image_width, 240);
-  EXPECT_EQ(fa->image_height, 180);
-  for (const auto& p : fa->points) {
-    EXPECT_LE(p.x, 239.5);
-    EXPECT_LE(p.y, 179.5);
-  }
-  const Residual r = CompareKeypoints(*fa, *fb, [](const cv::Point2d& p) {
-    return cv::Point2d(239 - p.x, 179 - p.y);
-  });
-  ASSERT_GT(r.n, 50);
-  EXPECT_LT(std::abs(r.mean.x), 0.1) << r.mean;
-  EXPECT_LT(std::abs(r.mean.y), 0.1) << r.mean;
-}
-
 int64_t PeakRssKb() {
   std::ifstream in("/proc/self/status");
   std::string line;
@@ -488,9 +461,6 @@ TEST(FeatureOptionsTest, CheckNamesTheFieldAndTheValue) {
   o.sigma = -1.5;
   EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
                                   AllOf(HasSubstr("sigma"), HasSubstr("-1.5"))));
-  o = FeatureOptions();
-  o.upsample_below_px = -1;
-  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("upsample_below_px")));
 }
 
 }  // namespace

@@ -280,41 +280,15 @@ TEST(RansacTest, AnotherSeedStillFindsTheSameModel) {
   }
 }
 
-// The adaptive stop (off by default): on a clean set it stops after the floor of trials with the
-// same model; with many outliers it draws N as without it.
-TEST(RansacTest, AdaptiveStopEndsEarlyOnlyWhereAnAllInlierSampleWasCertain) {
-  RansacOptions adaptive;
-  adaptive.stop_confidence = 0.999;
-  const Correspondences clean = MakeCorrespondences(200, 0.1, 0.5, 5, TrueHomography(), {});
-  const RansacReport full = RunRansac(clean, {});
-  const RansacReport early = RunRansac(clean, {}, adaptive);
-  ASSERT_TRUE(full.success);
-  ASSERT_TRUE(early.success);
-  EXPECT_EQ(full.num_trials, 600);
-  // w ~ 0.9: log(0.001) / log(1 - 0.9^4) ~ 7 draws, raised to the floor.
-  EXPECT_EQ(early.num_trials, RansacOptions::kMinAdaptiveTrials);
-  EXPECT_EQ(early.num_inliers, full.num_inliers);
-  EXPECT_LT(HomographyCornerError(early.frame_from_view, TrueHomography(), kViewBox), 0.5);
-  // w ~ 0.5: about 107 draws at p = 0.999.
-  const Correspondences half = MakeCorrespondences(200, 0.5, 0.5, 5, TrueHomography(), {});
-  const RansacReport mid = RunRansac(half, {}, adaptive);
-  ASSERT_TRUE(mid.success);
-  EXPECT_GT(mid.num_trials, RansacOptions::kMinAdaptiveTrials);
-  EXPECT_LT(mid.num_trials, 200);
-  // w ~ 0.2: (1 - 0.2^4) needs thousands of draws; capped at N.
-  const Correspondences noisy = MakeCorrespondences(200, 0.8, 0.5, 5, TrueHomography(), {});
-  EXPECT_EQ(RunRansac(noisy, {}, adaptive).num_trials, 600);
-}
-
 // The AVX-512 scoring (where the CPU has it) gives what the scalar loop gives, bit for bit: the
 // same hypotheses win, so the same model, inliers and error.
 TEST(RansacTest, VectorScoringIsBitIdenticalToTheScalarLoop) {
-  RansacOptions adaptive;
-  adaptive.stop_confidence = 0.999;
+  RansacOptions fewer;  // and with 60 trials, where a worse hypothesis may win
+  fewer.num_iterations = 60;
   int compared = 0;
   for (const int n : {9, 13, 57, 200, 203}) {
     for (const double outliers : {0.0, 0.5, 0.85}) {
-      for (const RansacOptions& o : {RansacOptions{}, adaptive}) {
+      for (const RansacOptions& o : {RansacOptions{}, fewer}) {
         const Correspondences c =
             MakeCorrespondences(n, outliers, 1.5, 100 + n, TrueHomography(), {});
         AllowVectorRansacScoringForTesting(false);
@@ -410,7 +384,6 @@ TEST(RansacOptionsTest, DefaultsAreThePapers) {
   EXPECT_EQ(o.num_iterations, 600);
   EXPECT_EQ(o.inlier_threshold_px, 10.0);
   EXPECT_EQ(o.seed, 0u);
-  EXPECT_EQ(o.stop_confidence, 0.0);  // always N trials
   EXPECT_OK(o.Check());
 }
 
@@ -427,12 +400,6 @@ TEST(RansacOptionsTest, CheckNamesTheFieldAndTheValue) {
   o.inlier_threshold_px = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
                                   AllOf(HasSubstr("inlier_threshold_px"), HasSubstr("nan"))));
-  o = RansacOptions();
-  o.stop_confidence = 1.0;
-  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
-                                  AllOf(HasSubstr("stop_confidence"), HasSubstr("1"))));
-  o.stop_confidence = -0.5;
-  EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument, HasSubstr("-0.5")));
   o = RansacOptions();
   o.refit_rounds = -1;
   EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,

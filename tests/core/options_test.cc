@@ -138,16 +138,11 @@ INSTANTIATE_TEST_SUITE_P(
         BadOption{"new_view_static_radius_px_above_8",
                   [](EngineOptions* o) { o->augmentation.new_view_static_radius_px = 9.0; },
                   "new_view_static_radius_px", "9"},
-        BadOption{"new_view_inlier_hull_scale_below_one",
-                  [](EngineOptions* o) { o->augmentation.new_view_inlier_hull_scale = 0.9; },
-                  "new_view_inlier_hull_scale", "0.9"},
         BadOption{"min_distinct_inliers_negative",
                   [](EngineOptions* o) { o->min_distinct_inliers = -2; }, "min_distinct_inliers",
                   "-2"},
         BadOption{"max_anisotropy", [](EngineOptions* o) { o->reasoning.sanity.max_anisotropy = 0.5; },
                   "max_anisotropy", "0.5"},
-        BadOption{"ransac_stop_confidence", [](EngineOptions* o) { o->ransac.stop_confidence = 1.0; },
-                  "stop_confidence", "1"},
         BadOption{"matcher", [](EngineOptions* o) { o->matcher = "brute"; }, "matcher", "brute"},
         BadOption{"min_inside", [](EngineOptions* o) { o->reasoning.sanity.min_inside_fraction = 1.5; },
                   "min_inside_fraction", "1.5"}),
@@ -312,6 +307,7 @@ TEST(DeployConfigTest, CommentedEngineOptionsShowTheirDefaults) {
   const std::regex line_re(R"(^# ([A-Za-z_][A-Za-z0-9_]*) = (\S+)(\s.*)?$)");
   bool in_engine = false;
   int checked = 0;
+  std::set<std::string> shown_names;
   std::string line;
   while (std::getline(in, line)) {
     if (!line.empty() && line[0] == '[') in_engine = line == "[engine]";
@@ -327,8 +323,40 @@ TEST(DeployConfigTest, CommentedEngineOptionsShowTheirDefaults) {
     ASSERT_OK(got);
     EXPECT_EQ(*got, *want) << name << " is shown as " << value;
     ++checked;
+    shown_names.insert(name);
   }
-  EXPECT_GT(checked, 20);
+  // The file documents the deployer's settings, all of them and nothing else.
+  std::set<std::string> settings;
+  for (const OptionInfo& info : DescribeOptions()) {
+    if (info.tier == OptionTier::kSetting) settings.insert(info.name);
+  }
+  EXPECT_EQ(shown_names, settings);
+  EXPECT_EQ(checked, static_cast<int>(settings.size()));
+}
+
+// Three tiers: at most 20 settings, a few experiments, the rest tuning parameters; every name the
+// tier lists hold is an option (a renamed option would silently become a tuning parameter).
+TEST(OptionTiersTest, AtMostTwentySettingsAndEveryTieredNameExists) {
+  int settings = 0, experiments = 0, tuning = 0;
+  for (const OptionInfo& info : DescribeOptions()) {
+    switch (info.tier) {
+      case OptionTier::kSetting: ++settings; break;
+      case OptionTier::kExperiment: ++experiments; break;
+      case OptionTier::kTuning: ++tuning; break;
+    }
+  }
+  EXPECT_GT(settings, 0);
+  EXPECT_LE(settings, 20);
+  EXPECT_GT(experiments, 0);
+  EXPECT_GT(tuning, settings);
+  const std::vector<std::string> tiered = TieredOptionNames();
+  EXPECT_EQ(static_cast<int>(tiered.size()), settings + experiments);  // no name listed twice
+  for (const std::string& name : tiered) {
+    EXPECT_OK(GetOption(EngineOptions::Defaults(), name)) << name;
+  }
+  EXPECT_STREQ(TierName(OptionTier::kSetting), "setting");
+  EXPECT_STREQ(TierName(OptionTier::kTuning), "tuning");
+  EXPECT_STREQ(TierName(OptionTier::kExperiment), "experiment");
 }
 
 }  // namespace
