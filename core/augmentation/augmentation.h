@@ -32,7 +32,7 @@ struct AugmentationOptions {
   // same place (within new_view_static_radius_px, similar size and descriptor): they belong to
   // the scene behind, not to the object, which has moved since. A moving camera rarely sees a
   // keypoint at the same pixel again, so there it drops next to nothing. 0 = off.
-  int new_view_static_keyframes = 0;
+  int new_view_static_keyframes = 8;
   double new_view_static_spacing_s = 1.0;
   double new_view_static_radius_px = 1.5;
   Status Check() const;

@@ -41,49 +41,35 @@ Status EngineOptions::Check() const {
   return Status::Ok();
 }
 
+// The structs' initialisers are the product's defaults (what measured best on real frames:
+// docs/TUNING.md); the paper's Table 2 is this one override of them.
 EngineOptions EngineOptions::Paper() {
-  EngineOptions o;  // the struct defaults are the paper's Table 2 (ALGORITHM.md); set explicitly
+  EngineOptions o;
   o.features.contrast_threshold = 0.04;
-  o.ransac.simpler_model_fraction = 0.0;
-  o.confidence.max_view_size = 0;
   o.matching.min_similarity = 0.9;
-  o.matching.max_distance_ratio = 1.0;
+  o.matching.max_distance_ratio = 1.0;  // no distinctiveness test
   o.ransac.num_iterations = 600;
   o.ransac.inlier_threshold_px = 10.0;
+  o.ransac.seed = 0;
+  o.confidence.alpha = 1.0 / 12.0;
   o.confidence.t_c = 0.10;
+  o.confidence.max_view_size = 0;  // |v| uncapped
   o.reasoning.t_c_match = 0.10;
+  o.reasoning.sanity.max_depth_ratio = 0.0;
+  o.reasoning.sanity.max_anisotropy = 0.0;
+  o.reasoning.weak_confidence = 0.0;  // no weak-evidence tests
+  o.reasoning.weak_min_inlier_ratio = 0.0;
+  o.reasoning.weak_max_anisotropy = 0.0;
+  o.min_inliers = 0;
+  o.min_distinct_inliers = 0;
   o.augmentation.h_min = 1.2;
   o.augmentation.d_min_m = 0.5;
-  o.confidence.alpha = 1.0 / 12.0;
-  o.ransac.seed = 0;
+  o.augmentation.new_view_static_keyframes = 0;
   o.track.enabled = false;  // the paper has no tracking
   return o;
 }
 
-EngineOptions EngineOptions::Defaults() {
-  // Each departure from the paper is measured on the shared real sequences: docs/TUNING.md.
-  EngineOptions o = Paper();
-  o.features.contrast_threshold = 0.02;  // more keypoints in small/low-contrast frames (tld_car)
-  o.matching.min_similarity = 0.8;       // with the ratio test below, a looser bar finds more
-  o.matching.max_distance_ratio = 0.85;  // distinctiveness (look-alikes, repeated texture)
-  o.confidence.max_view_size = 150;      // large views keep their confidence under zoom/blur
-  o.reasoning.sanity.max_depth_ratio = 2.5;  // no slivers from a few inliers (tld_car)
-  // Weak evidence in a crowded database (issue 11, docs/TUNING.md): no verification on fewer than
-  // 8 inliers, no plane turned past a stretch of 4.5; below 0.3 (a margin over the drift guards'
-  // 0.2: evidence that can add a view or start a track), at least 30% of the correspondences
-  // inliers and a stretch of at most 2 (a 60-degree turn).
-  o.min_inliers = 8;
-  o.min_distinct_inliers = 7;
-  o.reasoning.sanity.max_anisotropy = 4.5;
-  o.reasoning.weak_confidence = 0.3;
-  o.reasoning.weak_min_inlier_ratio = 0.3;
-  o.reasoning.weak_max_anisotropy = 2.0;
-  o.track.enabled = true;  // follow objects between reacquisitions (issue 10, docs/TUNING.md)
-  // A new view keeps none of the scene a static camera showed at its place while the object was
-  // elsewhere (issue 10, session 13: otb_liquor's views learnt the scene behind a bottle at rest).
-  o.augmentation.new_view_static_keyframes = 8;
-  return o;
-}
+EngineOptions EngineOptions::Defaults() { return EngineOptions(); }
 
 StatusOr<EngineOptions> PresetOptions(const std::string& name) {
   if (name == "paper") return EngineOptions::Paper();

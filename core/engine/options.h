@@ -31,13 +31,13 @@ struct EngineOptions {
   // A hypothesis is verified only with at least this many RANSAC inliers (0 = no bar beyond
   // t_c): a homography has 4 points of freedom, and a small view reaches t_c with 5 inliers,
   // which a crowded database gives by chance (issue 11's cross-detections).
-  int min_inliers = 0;
+  int min_inliers = 8;
   // ... and at least this many of them at distinct locations, both in the view and in the frame
   // (within 1 px; 0 = no bar). A homography through 4 frame keypoints fits any 4 view keypoints
   // exactly, and SIFT's repeated keypoints (one per orientation) and many view keypoints sharing
   // one frame keypoint as nearest neighbour can make 8-21 inliers of 4-6 locations: the chance
   // fits of a crowded database (issue 11, 1,000 distractors) had at most 6, true ones at least 7.
-  int min_distinct_inliers = 0;
+  int min_distinct_inliers = 7;
   // Matcher: "index" (shared approximate index, sub-linear in views) or "exhaustive" (every view
   // feature against every frame feature: the definition the index must agree with).
   std::string matcher = "index";
@@ -47,9 +47,10 @@ struct EngineOptions {
 
   Status Check() const;
 
-  // The paper's Table 2 configuration, literally.
+  // The paper's Table 2 configuration, literally: the one override of the structs' initialisers.
   static EngineOptions Paper();
-  // The product's defaults (what measured best on real frames; see docs/TUNING.md).
+  // The product's defaults (what measured best on real frames; see docs/TUNING.md): the structs'
+  // initialisers, EngineOptions{} itself.
   static EngineOptions Defaults();
 };
 

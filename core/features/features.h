@@ -26,7 +26,8 @@ struct FeatureOptions {
   // working side of 1600 px bounds it to ~0.2 GB per extraction at a 4:3 frame. 0 = off.
   int max_working_side_px = 1600;
   int octave_layers = 3;            // SIFT scales per octave
-  double contrast_threshold = 0.04;  // SIFT DoG contrast threshold (lower = more keypoints)
+  // SIFT DoG contrast threshold (lower = more keypoints; the paper's 0.04 is Paper()'s).
+  double contrast_threshold = 0.02;
   double edge_threshold = 10.0;      // SIFT edge response threshold
   double sigma = 1.6;                // SIFT base blur
   Status Check() const;

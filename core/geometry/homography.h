@@ -92,7 +92,7 @@ struct HomographySanityOptions {
   // patch can blow the gesture up into a sliver (2.5 = the far side of the gesture 2.5 times as
   // far as its near side: a gesture as large as its distance seen at 60 degrees). 0 = no limit
   // (ALGORITHM.md's checks; the default preset sets 2.5, docs/TUNING.md).
-  double max_depth_ratio = 0.0;
+  double max_depth_ratio = 2.5;
   // Affine limit: the ratio of the homography's local stretch in two directions (the singular
   // values of its Jacobian) at the centroid of the gesture hull (perspective, which makes it vary
   // across the gesture, is the depth ratio's business). A plane turned by theta
@@ -100,7 +100,7 @@ struct HomographySanityOptions {
   // degrees, 4 at 75 degrees, past where SIFT descriptors still match (they are not affine
   // invariant). A fit on chance correspondences in a crowded database shears the gesture into a
   // sliver with corner angles of 7-36 degrees (issue 11's cross-detections). 0 = no limit.
-  double max_anisotropy = 0.0;
+  double max_anisotropy = 4.5;
   Status Check() const;
 };
 

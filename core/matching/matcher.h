@@ -13,10 +13,10 @@
 namespace reacq {
 
 struct MatchOptions {
-  double min_similarity = 0.9;  // s_min: minimum normalised dot product
+  double min_similarity = 0.8;  // s_min: minimum normalised dot product (the paper: 0.9)
   // Distinctiveness (Lowe's ratio test in L2 distance of unit descriptors): keep a match when
   // dist(best) <= max_distance_ratio * dist(second best). 1.0 = off (the paper's rule).
-  double max_distance_ratio = 1.0;
+  double max_distance_ratio = 0.85;
   Status Check() const;
 };
 

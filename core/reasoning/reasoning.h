@@ -20,7 +20,7 @@ struct ConfidenceOptions {
   // view (a whole facade) loses most of its keypoints to zoom or blur while its inliers still
   // prove the match; the proportion over a capped size keeps the meaning of "inlier share"
   // for the small views the paper had in mind.
-  int max_view_size = 0;
+  int max_view_size = 150;
   Status Check() const;
 };
 
@@ -57,9 +57,9 @@ struct ReasoningOptions {
   // HomographySanityOptions::max_anisotropy) of at most `weak_max_anisotropy`. A few inliers
   // among many correspondences, fitted into a sheared region, is the signature of a patch of a
   // look-alike texture in a crowded database; 0 = no such test.
-  double weak_confidence = 0.0;
-  double weak_min_inlier_ratio = 0.0;
-  double weak_max_anisotropy = 0.0;
+  double weak_confidence = 0.3;
+  double weak_min_inlier_ratio = 0.3;
+  double weak_max_anisotropy = 2.0;
   HomographySanityOptions sanity;
   Status Check() const;
 };

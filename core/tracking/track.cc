@@ -601,9 +601,13 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
     p.reason = why.str();
     return p;
   }
-  HomographySanityOptions sanity;  // the shape checks of reasoning, on the tracked region
+  // The shape checks of reasoning on the tracked region, looser in area and without the depth and
+  // stretch limits of a verification (a track's motion model is a similarity by default).
+  HomographySanityOptions sanity;
   sanity.min_area_ratio = 1.0 / 64.0;
   sanity.max_area_ratio = 64.0;
+  sanity.max_depth_ratio = 0.0;
+  sanity.max_anisotropy = 0.0;
   const std::string bad = HomographyDegeneracy(p.frame_from_teach, track.teach_gesture_undistorted,
                                                frame_width, frame_height, sanity);
   if (!bad.empty()) {

@@ -7,6 +7,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/engine/options.h"
+
 namespace reacq::bench {
 
 StatusOr<cv::Mat> LoadFrame(const std::string& path) {
@@ -95,7 +97,8 @@ std::vector<Segment> FineSegments(const std::string& data_dir, int views,
   const Sequence sequences[] = {{"otb_liquor", 4}, {"vot_book", 2}, {"tld_david", 4},
                                 {"otb_car4", 4},   {"tld_car", 4}};
   std::set<std::string> used(reserved.begin(), reserved.end());
-  FramePool paths(data_dir, FeatureOptions{});
+  // The paper's SIFT (contrast 0.04) picks the frames, as it did when the segments were chosen.
+  FramePool paths(data_dir, EngineOptions::Paper().features);
   for (const Segment& s : DefaultSegments()) {
     for (int m = 0; m < views; ++m) used.insert(paths.PathOf(s, m));
   }

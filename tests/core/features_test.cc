@@ -138,9 +138,11 @@ TEST(ExtractFeaturesTest, MaxFeaturesKeepsTheStrongest) {
 }
 
 TEST(ExtractFeaturesTest, LowerContrastThresholdGivesMoreKeypoints) {
+  FeatureOptions paper;  // the paper's 0.04 against the product's 0.02
+  paper.contrast_threshold = 0.04;
   FeatureOptions low;
   low.contrast_threshold = 0.02;
-  StatusOr<FeatureSet> a = ExtractFeatures(Texture(), {});
+  StatusOr<FeatureSet> a = ExtractFeatures(Texture(), paper);
   StatusOr<FeatureSet> b = ExtractFeatures(Texture(), low);
   ASSERT_OK(a);
   ASSERT_OK(b);

@@ -580,14 +580,16 @@ TEST(SanityOptionsTest, CheckRejectsBadRanges) {
   EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
                                   AllOf(HasSubstr("min_inside_fraction"), HasSubstr("1.5"))));
   o = HomographySanityOptions();
-  EXPECT_DOUBLE_EQ(o.max_depth_ratio, 0.0);  // ALGORITHM.md's checks only
+  o.max_depth_ratio = 0.0;  // off: ALGORITHM.md's checks only
+  EXPECT_OK(o.Check());
   o.max_depth_ratio = 0.5;
   EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
                                   AllOf(HasSubstr("max_depth_ratio"), HasSubstr("0.5"))));
   o.max_depth_ratio = 1.0;
   EXPECT_OK(o.Check());
   o = HomographySanityOptions();
-  EXPECT_DOUBLE_EQ(o.max_anisotropy, 0.0);  // ALGORITHM.md's checks only
+  o.max_anisotropy = 0.0;  // off: ALGORITHM.md's checks only
+  EXPECT_OK(o.Check());
   o.max_anisotropy = 0.9;
   EXPECT_THAT(o.Check(), StatusIs(StatusCode::kInvalidArgument,
                                   AllOf(HasSubstr("max_anisotropy"), HasSubstr("0.9"))));

@@ -50,13 +50,21 @@ TEST(MatchExhaustiveTest, IdenticalDescriptorsMatchThemselves) {
   }
 }
 
+// The paper's rule (s_min 0.9, no ratio test); the structs hold the product's (0.8, 0.85).
+MatchOptions PaperRule() {
+  MatchOptions o;
+  o.min_similarity = 0.9;
+  o.max_distance_ratio = 1.0;
+  return o;
+}
+
 TEST(MatchExhaustiveTest, SimilarityThresholdSMin) {
   cv::Mat view(2, kDescriptorSize, CV_32F), frame(2, kDescriptorSize, CV_32F);
   SetRow(&view, 0, 0, 1, 0.0);
   SetRow(&view, 1, 10, 11, 0.0);
   SetRow(&frame, 0, 0, 1, std::acos(0.91));   // similarity 0.91 to view 0
   SetRow(&frame, 1, 10, 11, std::acos(0.89));  // similarity 0.89 to view 1
-  const std::vector<Correspondence> m = MatchExhaustive(view, frame, {});
+  const std::vector<Correspondence> m = MatchExhaustive(view, frame, PaperRule());
   ASSERT_EQ(m.size(), 1u);
   EXPECT_EQ(m[0].view_index, 0);
   EXPECT_EQ(m[0].frame_index, 0);
@@ -87,7 +95,8 @@ TEST(MatchExhaustiveTest, RatioTestDropsAmbiguousMatches) {
   SetRow(&frame, 0, 0, 1, std::acos(0.97));
   SetRow(&frame, 1, 0, 2, std::acos(0.965));
   SetRow(&frame, 2, 20, 21, std::acos(0.99));
-  EXPECT_EQ(MatchExhaustive(view, frame, {}).size(), 2u);  // ratio test off by default
+  EXPECT_EQ(MatchExhaustive(view, frame, PaperRule()).size(), 2u);  // the paper: no ratio test
+  EXPECT_EQ(MatchExhaustive(view, frame, {}).size(), 1u);  // the product's 0.85
   MatchOptions ratio;
   ratio.max_distance_ratio = 0.8;
   const std::vector<Correspondence> m = MatchExhaustive(view, frame, ratio);
@@ -131,8 +140,8 @@ TEST(MatchExhaustiveTest, SiftMatchesAreGeometricallyRight) {
   ASSERT_OK(teach);
   ASSERT_OK(frame);
   const FeatureSet view = SelectFeatures(*teach, KeypointsInPolygon(*teach, tf.gesture_teach));
-  const std::vector<Correspondence> m = MatchExhaustive(NormalizeDescriptors(view.descriptors),
-                                                        NormalizeDescriptors(frame->descriptors), {});
+  const std::vector<Correspondence> m = MatchExhaustive(
+      NormalizeDescriptors(view.descriptors), NormalizeDescriptors(frame->descriptors), PaperRule());
   const Homography frame_from_teach = scene.frame_from_texture * tf.teach_from_texture.inv();
   int good = 0;
   for (const Correspondence& c : m) {

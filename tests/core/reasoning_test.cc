@@ -87,11 +87,15 @@ TEST(ConfidenceOptionsTest, DefaultsAndCheck) {
 }
 
 // The weak-evidence tests (issue 11): below weak_confidence a hypothesis needs the inlier ratio
-// and the bounded stretch; at or above it, or with the tests off (the struct's zeros), anything
+// and the bounded stretch; at or above it, or with the tests off (zeros, the paper), anything
 // verified passes.
 TEST(WeakEvidenceTest, OnlyWeakHypothesesAreHeldToTheRatioAndTheStretch) {
   ReasoningOptions o;
-  EXPECT_EQ(WeakEvidenceFailure(0.11, 10, 100, 9.0, o), "") << "off by default in the struct";
+  EXPECT_NE(WeakEvidenceFailure(0.11, 10, 100, 9.0, o), "") << "on in the struct (the product)";
+  o.weak_confidence = 0.0;
+  o.weak_min_inlier_ratio = 0.0;
+  o.weak_max_anisotropy = 0.0;
+  EXPECT_EQ(WeakEvidenceFailure(0.11, 10, 100, 9.0, o), "") << "off";
   o.weak_confidence = 0.2;
   o.weak_min_inlier_ratio = 0.3;
   o.weak_max_anisotropy = 2.0;
