@@ -1,10 +1,10 @@
 #include "core/engine/growth_policy.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
-
-#include <spdlog/spdlog.h>
 
 #include "core/augmentation/augmentation.h"
 #include "core/geometry/homography.h"
@@ -136,8 +136,8 @@ std::optional<ProposedView> ProposeView(const Object& o, const Detection& d,
     if (!guided) return std::nullopt;
     guards = *guided;
   }
-  const AugmentationDecision decision = DecideAugmentation(
-      o, matching, *best, ctx.frame->robot_pose, frames_since_last_view, guards);
+  const AugmentationDecision decision =
+      DecideAugmentation(o, matching, *best, ctx.frame->robot_pose, frames_since_last_view, guards);
   if (!decision.add) {
     spdlog::debug("augment: object {} not augmented: {}", o.id, decision.reason);
     return std::nullopt;
@@ -150,8 +150,8 @@ std::optional<ProposedView> ProposeView(const Object& o, const Detection& d,
     inside = WithoutStaticScene(o, d, std::move(inside), ctx, options);
   }
   if (static_cast<int>(inside.size()) < options.min_model_keypoints) {
-    spdlog::debug("augment: object {} not augmented: {} keypoints left in the region (< {})",
-                  o.id, inside.size(), options.min_model_keypoints);
+    spdlog::debug("augment: object {} not augmented: {} keypoints left in the region (< {})", o.id,
+                  inside.size(), options.min_model_keypoints);
     return std::nullopt;
   }
   const FeatureSet selected = SelectFeatures(features, inside);
@@ -187,10 +187,9 @@ void RecordStaticKeyframe(CameraTracks* ct, const Frame& frame,
     if (d.source == DetectionSource::kReacquired) verified[d.object_id] = d.polygon;
   }
   // In double: a client's timestamps are not bounded, and their difference could overflow.
-  const double since_ns = ct->keyframes.empty()
-                              ? std::numeric_limits<double>::infinity()
-                              : static_cast<double>(frame.timestamp_ns) -
-                                    static_cast<double>(ct->keyframes.back().ns);
+  const double since_ns = ct->keyframes.empty() ? std::numeric_limits<double>::infinity()
+                                                : static_cast<double>(frame.timestamp_ns) -
+                                                      static_cast<double>(ct->keyframes.back().ns);
   if (since_ns < -options.track.max_gap_s * 1e9) {
     ct->keyframes.clear();  // the camera's clock went back: its earlier frames are not earlier
   }

@@ -8,11 +8,10 @@
 
 namespace reacq {
 
-std::vector<std::optional<ViewHypothesis>> MatchNearTracks(const ObjectRegistry& registry,
-                              const std::map<int64_t, TrackPrediction>& predictions,
-                              const FeatureSet& features,
-                              const std::vector<cv::Point2d>& frame_undistorted,
-                              const Verifier& verify, const EngineOptions& options) {
+std::vector<std::optional<ViewHypothesis>> MatchNearTracks(
+    const ObjectRegistry& registry, const std::map<int64_t, TrackPrediction>& predictions,
+    const FeatureSet& features, const std::vector<cv::Point2d>& frame_undistorted,
+    const Verifier& verify, const EngineOptions& options) {
   const TrackOptions& topt = options.track;
   std::vector<std::optional<ViewHypothesis>> out;
   std::vector<std::pair<int64_t, int>> jobs;  // (object, view index)
@@ -40,9 +39,8 @@ std::vector<std::optional<ViewHypothesis>> MatchNearTracks(const ObjectRegistry&
         const View& view = o.views[vi];
         const TrackPrediction& prediction = predictions.at(id);
         const Homography frame_from_view = prediction.frame_from_teach * view.teach_from_view;
-        const std::vector<Correspondence> near =
-            MatchGuided(view.descriptors, Apply(frame_from_view, view.points_undistorted), grid,
-                        gopt);
+        const std::vector<Correspondence> near = MatchGuided(
+            view.descriptors, Apply(frame_from_view, view.points_undistorted), grid, gopt);
         std::optional<ViewHypothesis> h = verify(o, vi, near, true);
         // A confirmation of the prediction, or nothing.
         if (!h || HullIoU(h->polygon, prediction.polygon) < topt.guided_min_iou) continue;
@@ -50,11 +48,11 @@ std::vector<std::optional<ViewHypothesis>> MatchNearTracks(const ObjectRegistry&
           GuidedMatchOptions fine = gopt;
           fine.radius_px = topt.guided_refine_radius_px;
           fine.min_similarity = topt.guided_refine_similarity;
-          std::optional<ViewHypothesis> refined = verify(
-              o, vi,
-              MatchGuided(view.descriptors, Apply(h->frame_from_view, view.points_undistorted),
-                          grid, fine),
-              true);
+          std::optional<ViewHypothesis> refined =
+              verify(o, vi,
+                     MatchGuided(view.descriptors,
+                                 Apply(h->frame_from_view, view.points_undistorted), grid, fine),
+                     true);
           if (refined && refined->num_inliers > h->num_inliers &&
               HullIoU(refined->polygon, prediction.polygon) >= topt.guided_min_iou) {
             h = std::move(refined);

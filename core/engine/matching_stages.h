@@ -38,11 +38,10 @@ std::vector<std::optional<ViewHypothesis>> MatchGlobally(const ObjectRegistry& r
 // Guided matching: each view of a tracked object, near where its prediction puts it; a
 // verification that does not confirm the prediction is dropped. Off with TrackOptions::guided.
 // One entry per (object, view) tried.
-std::vector<std::optional<ViewHypothesis>> MatchNearTracks(const ObjectRegistry& registry,
-                              const std::map<int64_t, TrackPrediction>& predictions,
-                              const FeatureSet& features,
-                              const std::vector<cv::Point2d>& frame_undistorted,
-                              const Verifier& verify, const EngineOptions& options);
+std::vector<std::optional<ViewHypothesis>> MatchNearTracks(
+    const ObjectRegistry& registry, const std::map<int64_t, TrackPrediction>& predictions,
+    const FeatureSet& features, const std::vector<cv::Point2d>& frame_undistorted,
+    const Verifier& verify, const EngineOptions& options);
 
 // Multiple-view reasoning: one hypothesis per view (the global one unless the guided one has
 // more inliers), in (object, view id) order, into `hypotheses`; returns the most confident of

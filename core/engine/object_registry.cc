@@ -1,8 +1,8 @@
 #include "core/engine/object_registry.h"
 
-#include <cmath>
-
 #include <spdlog/spdlog.h>
+
+#include <cmath>
 
 #include "core/geometry/polygon.h"
 

@@ -174,8 +174,8 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
     result.view_id = o.views.back().id;
     result.num_views = static_cast<int>(o.views.size());
     result.name = o.name;
-    spdlog::info("teach: added user view {} to object {} '{}' ({} keypoints)", result.view_id,
-                 o.id, o.name, result.num_keypoints);
+    spdlog::info("teach: added user view {} to object {} '{}' ({} keypoints)", result.view_id, o.id,
+                 o.name, result.num_keypoints);
     return result;
   }
   if (existing != nullptr) {
@@ -326,8 +326,9 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         detections.push_back(std::move(d));
       }
     }
-    std::stable_sort(detections.begin(), detections.end(),
-                     [](const Detection& a, const Detection& b) { return a.confidence > b.confidence; });
+    std::stable_sort(
+        detections.begin(), detections.end(),
+        [](const Detection& a, const Detection& b) { return a.confidence > b.confidence; });
   }
 
   // 7. Bookkeeping and growth change the models: exclusive lock. Objects may have been removed
@@ -345,8 +346,8 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
       continue;
     }
     const Object& o = entry->object;
-    std::optional<ProposedView> proposed = ProposeView(
-        o, d, registry_.FramesSinceLastView(*entry, frame.camera_id), growth, options_);
+    std::optional<ProposedView> proposed =
+        ProposeView(o, d, registry_.FramesSinceLastView(*entry, frame.camera_id), growth, options_);
     if (!proposed) continue;
     const int64_t view_id = proposed->view.id;
     const int num_keypoints = proposed->view.num_keypoints();
@@ -378,7 +379,8 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
 std::vector<ObjectSummary> Reacquirer::ListObjects() const {
   std::shared_lock lock(mutex_);
   std::vector<ObjectSummary> out;
-  for (const auto& [id, e] : registry_.entries()) out.push_back(Summarise(e->object, options_.min_model_keypoints));
+  for (const auto& [id, e] : registry_.entries())
+    out.push_back(Summarise(e->object, options_.min_model_keypoints));
   return out;
 }
 
@@ -495,7 +497,8 @@ void Reacquirer::ApplyExternalObject(Object object) {
 Status Reacquirer::ApplyExternalView(int64_t object_id, View view, int64_t replaced_view_id) {
   std::unique_lock lock(mutex_);
   auto it = registry_.entries().find(object_id);
-  if (it == registry_.entries().end()) return NotFound("no object with id " + std::to_string(object_id));
+  if (it == registry_.entries().end())
+    return NotFound("no object with id " + std::to_string(object_id));
   Object& o = it->second->object;
   if (replaced_view_id > 0) {
     for (size_t k = 1; k < o.views.size(); ++k) {  // never the teach view
@@ -522,7 +525,8 @@ Status Reacquirer::ApplyExternalView(int64_t object_id, View view, int64_t repla
 Status Reacquirer::ApplyExternalRemoveView(int64_t object_id, int64_t view_id) {
   std::unique_lock lock(mutex_);
   auto it = registry_.entries().find(object_id);
-  if (it == registry_.entries().end()) return NotFound("no object with id " + std::to_string(object_id));
+  if (it == registry_.entries().end())
+    return NotFound("no object with id " + std::to_string(object_id));
   Object& o = it->second->object;
   for (size_t k = 1; k < o.views.size(); ++k) {
     if (o.views[k].id == view_id) {
@@ -537,7 +541,8 @@ Status Reacquirer::ApplyExternalRemoveView(int64_t object_id, int64_t view_id) {
 Status Reacquirer::ApplyExternalRename(int64_t object_id, const std::string& new_name) {
   std::unique_lock lock(mutex_);
   auto it = registry_.entries().find(object_id);
-  if (it == registry_.entries().end()) return NotFound("no object with id " + std::to_string(object_id));
+  if (it == registry_.entries().end())
+    return NotFound("no object with id " + std::to_string(object_id));
   if (it->second->object.name != new_name) {
     spdlog::info("sync: object {} '{}' renamed '{}' by another server", object_id,
                  it->second->object.name, new_name);

@@ -1,11 +1,11 @@
 #include "core/engine/track_manager.h"
 
+#include <spdlog/spdlog.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
-
-#include <spdlog/spdlog.h>
 
 #include "core/geometry/homography.h"
 #include "core/geometry/polygon.h"
@@ -36,13 +36,14 @@ bool RoomForTrack(std::map<int64_t, Track>* tracks, int64_t object_id, double co
     return true;
   }
   const auto now = [&](const Track& t) { return DecayedConfidence(t, now_ns, options); };
-  auto weakest = std::min_element(tracks->begin(), tracks->end(), [&](const auto& a, const auto& b) {
-    return now(a.second) < now(b.second);
-  });
+  auto weakest =
+      std::min_element(tracks->begin(), tracks->end(),
+                       [&](const auto& a, const auto& b) { return now(a.second) < now(b.second); });
   if (now(weakest->second) >= confidence) return false;
-  spdlog::debug("track: object {} ends: its camera holds {} tracks (track_max_per_camera) and "
-                "object {} is more confident",
-                weakest->first, tracks->size(), object_id);
+  spdlog::debug(
+      "track: object {} ends: its camera holds {} tracks (track_max_per_camera) and "
+      "object {} is more confident",
+      weakest->first, tracks->size(), object_id);
   tracks->erase(weakest);
   return true;
 }
@@ -91,8 +92,8 @@ std::shared_ptr<CameraTracks> TrackManager::TracksFor(const std::string& camera_
   while (cameras_.size() > cap) {
     auto oldest = cameras_.end();
     for (auto it = cameras_.begin(); it != cameras_.end(); ++it) {
-      if (it->first != camera_id && (oldest == cameras_.end() ||
-                                     it->second->last_use < oldest->second->last_use)) {
+      if (it->first != camera_id &&
+          (oldest == cameras_.end() || it->second->last_use < oldest->second->last_use)) {
         oldest = it;
       }
     }
@@ -118,9 +119,8 @@ TrackManager::Session TrackManager::Open(const std::string& camera_id, const cv:
   return s;
 }
 
-void TrackManager::SeedTeach(const Frame& frame, const CameraCalibration& camera,
-                             int64_t object_id, const Polygon& teach_gesture_undistorted,
-                             bool trackable_only) {
+void TrackManager::SeedTeach(const Frame& frame, const CameraCalibration& camera, int64_t object_id,
+                             const Polygon& teach_gesture_undistorted, bool trackable_only) {
   if (!options_.track.enabled || !Trackable(frame.image, options_)) return;
   const std::shared_ptr<CameraTracks> ct = TracksFor(frame.camera_id);
   std::lock_guard<std::mutex> lock(ct->mutex);
@@ -176,9 +176,10 @@ TrackPredictions TrackManager::Predict(CameraTracks& ct, const Frame& frame,
       for (const auto& [id, seed] : order) {
         const CameraTracks::PendingSeed& p = *seed;
         if (!RoomForTrack(&ct.tracks, id, p.confidence, ct.pending_ns, topt)) {
-          spdlog::debug("track: object {} starts no track: camera '{}' holds {} tracks "
-                        "(track_max_per_camera), none less confident",
-                        id, frame.camera_id, ct.tracks.size());
+          spdlog::debug(
+              "track: object {} starts no track: camera '{}' holds {} tracks "
+              "(track_max_per_camera), none less confident",
+              id, frame.camera_id, ct.tracks.size());
           continue;
         }
         Track& t = ct.tracks[id];
@@ -218,8 +219,8 @@ TrackPredictions TrackManager::Predict(CameraTracks& ct, const Frame& frame,
     if (p.geometry_ok && topt.guided_augment_min_track_scale > 0.0) {
       // The motion from the track's last frame to this one, at the region's centre.
       const Homography motion = p.frame_from_teach * t.frame_from_teach.inv();
-      const double step = LinearScale(
-          motion, Centroid(Apply(t.frame_from_teach, t.teach_gesture_undistorted)));
+      const double step =
+          LinearScale(motion, Centroid(Apply(t.frame_from_teach, t.teach_gesture_undistorted)));
       if (std::isfinite(step) && step > 0.0) {
         auto [m, inserted] = ct.motion_scale.try_emplace(t.object_id, 1.0);
         m->second *= step;
@@ -253,11 +254,10 @@ std::vector<int64_t> TrackManager::FollowedIds(const CameraTracks& ct, int64_t n
   return ids;
 }
 
-std::vector<Detection> TrackManager::Update(CameraTracks& ct, const Frame& frame,
-                                            const CameraCalibration& camera,
-                                            const std::vector<Detection>& detections,
-                                            TrackPredictions& predictions,
-                                            const std::map<int64_t, Polygon>& teach_gestures) const {
+std::vector<Detection> TrackManager::Update(
+    CameraTracks& ct, const Frame& frame, const CameraCalibration& camera,
+    const std::vector<Detection>& detections, TrackPredictions& predictions,
+    const std::map<int64_t, Polygon>& teach_gestures) const {
   const TrackOptions& topt = options_.track;
   // An object not reacquired is reported from its track while the failure test accepts it,
   // unless the region is another object's verified detection; every other track ends.
@@ -284,11 +284,11 @@ std::vector<Detection> TrackManager::Update(CameraTracks& ct, const Frame& frame
       continue;
     }
     if (p.bridged) {
-      spdlog::debug("track: object {} bridged on the frame at {} ns: appearance NCC {:.2f} ({}), "
-                    "{:.2f} against the previous frame, {} of {} ring corners move with it{}",
-                    id, frame.timestamp_ns, p.ncc, p.photometric, p.ncc_previous,
-                    p.ring_moving_with, p.ring_aged,
-                    p.normalised ? "; tracked on the contrast-normalised frames" : "");
+      spdlog::debug(
+          "track: object {} bridged on the frame at {} ns: appearance NCC {:.2f} ({}), "
+          "{:.2f} against the previous frame, {} of {} ring corners move with it{}",
+          id, frame.timestamp_ns, p.ncc, p.photometric, p.ncc_previous, p.ring_moving_with,
+          p.ring_aged, p.normalised ? "; tracked on the contrast-normalised frames" : "");
     }
     AdvanceTrack(&it->second, p, predictions.current, topt);
     Detection d;
@@ -335,17 +335,17 @@ std::vector<Detection> TrackManager::Update(CameraTracks& ct, const Frame& frame
     }
     if (!continuing &&
         (d.confidence < topt.min_seed_confidence || d.num_inliers < topt.min_seed_inliers)) {
-      spdlog::debug("track: object {} not tracked: a first sight of confidence {:.3f} with {} "
-                    "inliers (a track starts at {} and {})",
-                    d.object_id, d.confidence, d.num_inliers, topt.min_seed_confidence,
-                    topt.min_seed_inliers);
+      spdlog::debug(
+          "track: object {} not tracked: a first sight of confidence {:.3f} with {} "
+          "inliers (a track starts at {} and {})",
+          d.object_id, d.confidence, d.num_inliers, topt.min_seed_confidence,
+          topt.min_seed_inliers);
       continue;
     }
     CameraTracks::PendingSeed& p = ct.pending[d.object_id];
     p.frame_from_teach = d.frame_from_teach;
-    p.teach_gesture_undistorted = teach_gestures.count(d.object_id)
-                                      ? teach_gestures.at(d.object_id)
-                                      : Polygon();
+    p.teach_gesture_undistorted =
+        teach_gestures.count(d.object_id) ? teach_gestures.at(d.object_id) : Polygon();
     p.confidence = d.confidence;
     p.identity = identity;
     p.ring.clear();
@@ -371,8 +371,7 @@ std::vector<Detection> TrackManager::Update(CameraTracks& ct, const Frame& frame
   // Pruned past the window, and when far in this frame's future (the camera's clock was reset).
   for (auto it = ct.followed.begin(); it != ct.followed.end();) {
     const double age_s = (frame.timestamp_ns - it->second.ns) * 1e-9;
-    it = age_s > topt.max_gap_s || age_s < -topt.max_gap_s ? ct.followed.erase(it)
-                                                            : std::next(it);
+    it = age_s > topt.max_gap_s || age_s < -topt.max_gap_s ? ct.followed.erase(it) : std::next(it);
   }
   LimitTrackFrames(&ct.tracks, predictions.current.grey.data);
   if (!ct.pending.empty()) {

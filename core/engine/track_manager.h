@@ -29,8 +29,8 @@ namespace reacq {
 
 // The short-term tracks of one camera's objects, and what else the engine keeps per camera.
 struct CameraTracks {
-  std::mutex mutex;  // held for a whole Detect of this camera's frame
-  int64_t last_use = 0;  // TrackManager's use counter at the camera's last Open
+  std::mutex mutex;                 // held for a whole Detect of this camera's frame
+  int64_t last_use = 0;             // TrackManager's use counter at the camera's last Open
   std::map<int64_t, Track> tracks;  // by object id
   int64_t frames = 0;
   // The verified detections of this camera's last frame, whose tracks are seeded only when the
@@ -52,8 +52,8 @@ struct CameraTracks {
     TrackIdentity identity;
   };
   std::map<int64_t, Followed> followed;  // by object id
-  TrackFrame pending_frame;                // built when the frame had tracks, else empty
-  cv::Mat pending_image;                   // a copy of the frame, when pending_frame is empty
+  TrackFrame pending_frame;              // built when the frame had tracks, else empty
+  cv::Mat pending_image;                 // a copy of the frame, when pending_frame is empty
   int64_t pending_ns = 0;
   CameraCalibration pending_camera;
   // Earlier frames' keypoints, with where each object was verified in them, for the static-scene
@@ -116,7 +116,8 @@ class TrackManager {
   // `teach_gestures` each verified object's teach gesture. Reports each object that was not
   // reacquired from its track while the failure test accepts it (TRACKED; names left empty),
   // ends every other track, and leaves each verified detection as a seed for the next frame.
-  std::vector<Detection> Update(CameraTracks& ct, const Frame& frame, const CameraCalibration& camera,
+  std::vector<Detection> Update(CameraTracks& ct, const Frame& frame,
+                                const CameraCalibration& camera,
                                 const std::vector<Detection>& verified,
                                 TrackPredictions& predictions,
                                 const std::map<int64_t, Polygon>& teach_gestures) const;

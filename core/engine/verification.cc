@@ -1,8 +1,8 @@
 #include "core/engine/verification.h"
 
-#include <algorithm>
-
 #include <spdlog/spdlog.h>
+
+#include <algorithm>
 
 #include "core/geometry/homography.h"
 #include "core/geometry/polygon.h"
@@ -81,9 +81,9 @@ Verdict Verifier::Verify(const Object& o, int vi, const std::vector<Corresponden
   if (const int bar = options_.min_distinct_inliers; bar > 0) {
     const int in_frame =
         CountDistinctPoints(e.frame_points, e.report.inlier_mask, kSameLocationPx, bar);
-    const int in_view =
-        in_frame < bar ? in_frame
-                       : CountDistinctPoints(e.view_points, e.report.inlier_mask, kSameLocationPx, bar);
+    const int in_view = in_frame < bar ? in_frame
+                                       : CountDistinctPoints(e.view_points, e.report.inlier_mask,
+                                                             kSameLocationPx, bar);
     if (std::min(in_frame, in_view) < bar) {
       return Refuse("distinct_inliers",
                     std::to_string(e.report.num_inliers) + " inliers at " +
@@ -94,8 +94,8 @@ Verdict Verifier::Verify(const Object& o, int vi, const std::vector<Corresponden
   }
 
   // confidence.
-  e.confidence = Confidence(e.report.num_inliers, view.num_keypoints(), copt.alpha,
-                            copt.max_view_size);
+  e.confidence =
+      Confidence(e.report.num_inliers, view.num_keypoints(), copt.alpha, copt.max_view_size);
   if (e.confidence < copt.t_c) return Refuse("confidence", "below t_c");
 
   // degeneracy.

@@ -33,7 +33,8 @@ struct Verdict {
 
 // The checks, in the order they run. Each name is what Verdict::check reports.
 inline constexpr const char* kVerificationChecks[] = {
-    "view_can_reach_t_c",  // before RANSAC: the view is a model, enough correspondences, t_c reachable
+    "view_can_reach_t_c",  // before RANSAC: the view is a model, enough correspondences, t_c
+                           // reachable
     "estimator",           // RANSAC found a homography
     "min_inliers",         // EngineOptions::min_inliers
     "distinct_inliers",    // EngineOptions::min_distinct_inliers, in the frame and in the view

@@ -1,13 +1,13 @@
 // The stages of Detect, each on its own (core/engine/*.h): verification and its named checks,
 // global matching, multiple-view reasoning, the object registry, the track manager and the
 // growth policy, on a seeded synthetic scene.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
 #include <cmath>
 #include <map>
 #include <optional>
 #include <vector>
-
-#include <gmock/gmock.h>
-#include <gtest/gtest.h>
 
 #include "core/engine/growth_policy.h"
 #include "core/engine/matching_stages.h"
@@ -87,9 +87,9 @@ MatchedFrame MatchFrame(const View& view, double scale, double dx, const EngineO
   m.scene = SceneAt(scale, dx);
   m.features = ExtractFeatures(m.scene.image, options.features).value();
   m.undistorted = m.features.points;
-  m.correspondences = MatchExhaustive(NormalizeDescriptors(view.descriptors),
-                                      NormalizeDescriptors(m.features.descriptors),
-                                      options.matching);
+  m.correspondences =
+      MatchExhaustive(NormalizeDescriptors(view.descriptors),
+                      NormalizeDescriptors(m.features.descriptors), options.matching);
   return m;
 }
 
@@ -142,9 +142,8 @@ TEST(VerifierTest, EachCheckRefusesByName) {
   const Verifier verify(m.features, m.undistorted, CameraCalibration{}, defaults);
   const Verdict v = verify.Verify(o, 0, shuffled, false);
   EXPECT_FALSE(v.hypothesis);
-  EXPECT_THAT(std::string(v.check), ::testing::AnyOf("estimator", "min_inliers",
-                                                     "distinct_inliers", "confidence",
-                                                     "degeneracy", "weak_evidence"));
+  EXPECT_THAT(std::string(v.check), ::testing::AnyOf("estimator", "min_inliers", "distinct_inliers",
+                                                     "confidence", "degeneracy", "weak_evidence"));
 }
 
 TEST(VerifierTest, EveryReportedCheckIsListed) {
@@ -153,8 +152,8 @@ TEST(VerifierTest, EveryReportedCheckIsListed) {
   EXPECT_THAT(names, ::testing::Contains("weak_evidence"));
 }
 
-ViewHypothesis Hyp(int64_t object, int view_index, int64_t view_id, double confidence,
-                   int inliers, bool guided) {
+ViewHypothesis Hyp(int64_t object, int view_index, int64_t view_id, double confidence, int inliers,
+                   bool guided) {
   ViewHypothesis h;
   h.object_id = object;
   h.view_index = view_index;
@@ -177,10 +176,9 @@ TEST(MultipleViewTest, OneHypothesisPerViewTheGuidedOneOnlyWithMoreInliers) {
   entry->object.views[1].id = 5;
   registry.entries()[3] = std::move(entry);
   for (const int guided_inliers : {25, 40}) {
-    std::vector<std::optional<ViewHypothesis>> global = {Hyp(3, 0, 1, 0.3, 30, false),
-                                                         std::nullopt, Hyp(3, 1, 5, 0.2, 20, false)};
-    std::vector<std::optional<ViewHypothesis>> guided = {
-        Hyp(3, 0, 1, 0.35, guided_inliers, true)};
+    std::vector<std::optional<ViewHypothesis>> global = {Hyp(3, 0, 1, 0.3, 30, false), std::nullopt,
+                                                         Hyp(3, 1, 5, 0.2, 20, false)};
+    std::vector<std::optional<ViewHypothesis>> guided = {Hyp(3, 0, 1, 0.35, guided_inliers, true)};
     std::vector<ViewHypothesis> hypotheses;
     const std::vector<Detection> d = ReasonOverViews(registry, std::move(global), std::move(guided),
                                                      ReasoningOptions{}, &hypotheses);
