@@ -25,6 +25,7 @@
 
 #include "core/common/rpc_codes.h"
 #include "core/engine/reacquirer.h"
+#include "core/tracking/backend.h"
 #include "grpc/health/v1/health.pb.h"
 #include "server/metrics_http.h"
 #include "server/server_metrics.h"
@@ -192,7 +193,7 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
       side > 0 ? std::min<double>(w, side) * std::min<double>(h, side) : w * h;
   const double frame_bytes_per_pixel =
       static_cast<double>(kTrackBytesPerPixel) +
-      (engine.track.method == "csrt" ? static_cast<double>(kCsrtFrameBytesPerPixel) : 0.0);
+      static_cast<double>(BackendFor(engine.track.method).FrameBytesPerPixel());
   // Each worker's Detect also builds its own frame's pyramid while the camera keeps its others.
   const double tracks = engine.track.enabled
                             ? (static_cast<double>(engine.track.max_cameras) *
@@ -214,7 +215,7 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
   const double per_track =
       static_cast<double>(kTrackStateBytes) + 24.0 * engine.track.max_points +
       static_cast<double>(kRingPointBytes) * engine.track.ring_max_points +
-      (engine.track.method == "csrt" ? static_cast<double>(kCsrtBytesPerTrack) : 0.0);
+      static_cast<double>(BackendFor(engine.track.method).BytesPerTrack());
   const double track_state = engine.track.enabled
                                  ? static_cast<double>(engine.track.max_cameras) *
                                        engine.track.max_per_camera * per_track

@@ -71,8 +71,9 @@ struct TlsOptions {
 // + tracks (engine.track.enabled)               track_max_cameras x kTrackBytesPerPixel x
 //                                               working pixels: each camera's last frame copy
 //                                               or pyramid and its tracks' frames (at most 2
-//                                               distinct ones), + kCsrtFrameBytesPerPixel with
-//                                               track_method csrt (the last frame's BGR image);
+//                                               distinct ones), + the backend's
+//                                               TrackBackend::FrameBytesPerPixel (csrt: the last
+//                                               frame's BGR image, 3);
 //                                               + workers x (kDetectPyramidBytesPerPixel
 //                                               [+ kNormaliseBytesPerPixel with
 //                                               track_normalise_window_px > 0]) x working
@@ -84,7 +85,8 @@ struct TlsOptions {
 // + per-track state (engine.track.enabled)     track_max_cameras x track_max_per_camera x
 //                                               (kTrackStateBytes + 24 B x track_max_points
 //                                               + kRingPointBytes x track_ring_max_points
-//                                               + kCsrtBytesPerTrack with track_method csrt)
+//                                               + the backend's TrackBackend::BytesPerTrack:
+//                                               csrt's model, 8 MB)
 // `typical_request_bytes` = 0 counts every request at max_message_bytes (the true worst case).
 inline constexpr int64_t kBaseBytes = 160LL * 1024 * 1024;
 inline constexpr int64_t kSiftBytesPerWorkingPixel = 240;  // measured: 384 MB at 1600x1200
@@ -96,8 +98,6 @@ inline constexpr int64_t kTrackBytesPerPixel = 10;
 // A worker's Detect builds its frame's grey image + pyramid (3.2 B/px) before it replaces the
 // camera's: per worker, rounded up.
 inline constexpr int64_t kDetectPyramidBytesPerPixel = 4;
-// With track_method csrt the camera's last frame keeps its BGR image too (CSRT seeds from it).
-inline constexpr int64_t kCsrtFrameBytesPerPixel = 3;
 // A track's own state: its two appearance patches (the verified one and its last frame's, 40 px,
 // float + mask: 8 KB each), its copy of the teach gesture (up to 1,024 vertices: 16 KB) and its
 // bookkeeping, rounded up; its points are counted apart (24 B each: the point and Lucas-Kanade's
@@ -111,9 +111,6 @@ inline constexpr int64_t kRingPointBytes = 64;
 // B/px), and while it builds one, that frame's normalised image and two float images (9 B/px):
 // per worker, rounded up.
 inline constexpr int64_t kNormaliseBytesPerPixel = 17;
-// An OpenCV CSRT model: measured 1.6-1.8 MB on 640x480 frames (boxes 40 x 40 to 300 x 300) and
-// 6.5 MB for a 1500 x 1100 box on a 1600x1200 frame, rounded up.
-inline constexpr int64_t kCsrtBytesPerTrack = 8LL * 1024 * 1024;
 // A kept frame keypoint: position (16 B), size and response (8 B), descriptor (128 B).
 inline constexpr int64_t kKeyframeBytesPerKeypoint = 152;
 int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engine, int workers,

@@ -9,6 +9,7 @@
 
 #include "core/geometry/homography.h"
 #include "core/geometry/polygon.h"
+#include "core/tracking/backend.h"
 
 namespace reacq {
 
@@ -131,9 +132,9 @@ void TrackManager::SeedTeach(const Frame& frame, const CameraCalibration& camera
   t.verified_confidence = 1.0;  // the user's own gesture
   t.identity = {1.0, std::numeric_limits<int>::max()};
   TrackFrame seed_frame = MakeTrackFrame(frame.image, frame.timestamp_ns, options_.track);
-  // Teaches on one frame share its pyramid (LimitTrackFrames counts frames, not tracks); csrt
-  // seeds from the image, which tracks do not keep.
-  if (options_.track.method != "csrt") {
+  // Teaches on one frame share its pyramid (LimitTrackFrames counts frames, not tracks); a
+  // backend that seeds from the image (csrt) needs the frame's own, which tracks do not keep.
+  if (!BackendFor(options_.track.method).SeedsFromImage()) {
     for (const auto& [id, other] : ct->tracks) {
       if (other.frame.timestamp_ns == frame.timestamp_ns &&
           other.frame.grey.size() == seed_frame.grey.size() &&
@@ -379,8 +380,8 @@ std::vector<Detection> TrackManager::Update(
     ct.pending_camera = camera;
     if (!predictions.current.empty()) {
       ct.pending_frame = predictions.current;
-      // Only the csrt backend seeds from the frame itself; else the request's image is freed.
-      if (topt.method != "csrt") ct.pending_frame.image.release();
+      // Only a backend that seeds from the frame itself keeps it; else the request's image is freed.
+      if (!BackendFor(topt.method).SeedsFromImage()) ct.pending_frame.image.release();
     } else {
       ct.pending_image = frame.image.clone();
     }

@@ -7,26 +7,11 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
-#ifdef REACQ_HAVE_CV_TRACKING
-#include <opencv2/tracking.hpp>
-#endif
+
+#include "core/tracking/backend.h"
+#include "core/tracking/track_internal.h"
 
 namespace reacq {
-
-struct BoxTracker {
-#ifdef REACQ_HAVE_CV_TRACKING
-  cv::Ptr<cv::Tracker> tracker;
-#endif
-  cv::Rect box;  // the tracker's box in the track's last frame
-};
-
-bool HaveCsrtBackend() {
-#ifdef REACQ_HAVE_CV_TRACKING
-  return true;
-#else
-  return false;
-#endif
-}
 
 Status TrackOptions::Check() const {
   auto bad = [](const std::string& what) { return InvalidArgument("track option " + what); };
@@ -194,26 +179,6 @@ cv::Matx33d PatchFromTeach(const Polygon& teach_gesture, cv::Size* size) {
   return cv::Matx33d(s, 0, -box.x * s, 0, s, -box.y * s, 0, 0, 1);
 }
 
-std::vector<cv::Point2f> Corners(const cv::Mat& grey, const Polygon& polygon, int max_points,
-                                 double inset) {
-  cv::Mat mask = cv::Mat::zeros(grey.size(), CV_8U);
-  std::vector<cv::Point> px;
-  const cv::Point2d c = Centroid(polygon);
-  for (const cv::Point2d& p : polygon) {
-    px.emplace_back(cvRound(c.x + inset * (p.x - c.x)), cvRound(c.y + inset * (p.y - c.y)));
-  }
-  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(255));
-  std::vector<cv::Point2f> corners;
-  if (cv::countNonZero(mask) < 16) return corners;
-  // goodFeaturesToTrack's quality is relative to the region's strongest corner: a flat region
-  // would still yield "corners". Nothing to track where the grey levels barely vary.
-  cv::Scalar mean, stddev;
-  cv::meanStdDev(grey, mean, stddev, mask);
-  if (stddev[0] < 4.0) return corners;
-  cv::goodFeaturesToTrack(grey, corners, max_points, 0.005, 3.0, mask, 5);
-  return corners;
-}
-
 // Ring corners: inside the region's bounding box grown kRingOuter times about its centroid and
 // outside the region grown kRingInner times.
 constexpr double kRingInner = 1.15;
@@ -242,8 +207,30 @@ cv::Rect RingBox(const Polygon& polygon, const cv::Size& frame, cv::Mat* mask) {
   return outer;
 }
 
-// Tops `ring` up to options.ring_max_points with corners around `polygon` (observed px) on
-// `grey`, when fewer than half are left.
+}  // namespace
+
+namespace tracking_internal {
+
+std::vector<cv::Point2f> Corners(const cv::Mat& grey, const Polygon& polygon, int max_points,
+                                 double inset) {
+  cv::Mat mask = cv::Mat::zeros(grey.size(), CV_8U);
+  std::vector<cv::Point> px;
+  const cv::Point2d c = Centroid(polygon);
+  for (const cv::Point2d& p : polygon) {
+    px.emplace_back(cvRound(c.x + inset * (p.x - c.x)), cvRound(c.y + inset * (p.y - c.y)));
+  }
+  cv::fillPoly(mask, std::vector<std::vector<cv::Point>>{px}, cv::Scalar(255));
+  std::vector<cv::Point2f> corners;
+  if (cv::countNonZero(mask) < 16) return corners;
+  // goodFeaturesToTrack's quality is relative to the region's strongest corner: a flat region
+  // would still yield "corners". Nothing to track where the grey levels barely vary.
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(grey, mean, stddev, mask);
+  if (stddev[0] < 4.0) return corners;
+  cv::goodFeaturesToTrack(grey, corners, max_points, 0.005, 3.0, mask, 5);
+  return corners;
+}
+
 void TopUpRing(std::vector<RingPoint>* ring, const cv::Mat& grey, const Polygon& polygon,
                const CameraCalibration& camera, const Homography& frame_from_teach,
                const TrackOptions& options) {
@@ -276,12 +263,6 @@ void TopUpRing(std::vector<RingPoint>* ring, const cv::Mat& grey, const Polygon&
   }
 }
 
-// Pyramidal Lucas-Kanade of `points` from `prev` to `cur`, forward-backward checked; kept[i] is
-// where points[index[i]] went.
-struct Flow {
-  std::vector<cv::Point2f> kept;
-  std::vector<size_t> index;
-};
 Flow FlowPoints(const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cur,
                 const std::vector<cv::Point2f>& points, int frame_width, int frame_height,
                 const TrackOptions& options) {
@@ -308,7 +289,7 @@ Flow FlowPoints(const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cu
   return out;
 }
 
-}  // namespace
+}  // namespace tracking_internal
 
 AppearancePatch WarpAppearance(const cv::Mat& grey, const Homography& frame_from_teach,
                                const Polygon& teach_gesture_undistorted) {
@@ -388,6 +369,10 @@ AppearancePatch NormalisedPatch(const AppearancePatch& a) {
   return out;
 }
 
+}  // namespace
+
+namespace tracking_internal {
+
 cv::Rect ClippedBox(const Polygon& polygon, const cv::Size& size) {
   const cv::Rect2d b = BoundingBox(polygon);
   cv::Rect r(cvRound(b.x), cvRound(b.y), cvRound(b.width), cvRound(b.height));
@@ -400,7 +385,11 @@ double RectIoU(const cv::Rect& a, const cv::Rect& b) {
   return u > 0 ? i / u : 0.0;
 }
 
-}  // namespace
+}  // namespace tracking_internal
+
+using tracking_internal::Corners;
+using tracking_internal::FlowPoints;
+using tracking_internal::TopUpRing;
 
 void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& camera,
                const Homography& frame_from_teach, const TrackOptions& options) {
@@ -410,28 +399,10 @@ void SeedTrack(Track* track, const TrackFrame& frame, const CameraCalibration& c
   const Polygon polygon =
       DistortPoints(camera, Apply(frame_from_teach, track->teach_gesture_undistorted));
   track->points = Corners(frame.grey, polygon, options.max_points, options.seed_inset);
-#ifdef REACQ_HAVE_CV_TRACKING
-  if (options.method == "csrt" && !frame.image.empty()) {
-    const cv::Rect box = ClippedBox(polygon, frame.image.size());
-    // A tracker already on this region (it was updated on this frame) keeps its model.
-    if (!track->box || !track->box->tracker || RectIoU(track->box->box, box) < 0.7) {
-      track->box = std::make_shared<BoxTracker>();
-      if (box.width >= 8 && box.height >= 8) {
-        track->box->tracker = cv::TrackerCSRT::create();
-        track->box->tracker->init(frame.image, box);
-        track->box->box = box;
-      }
-    }
-  }
-#endif
   track->appearance = WarpAppearance(frame.grey, frame_from_teach, track->teach_gesture_undistorted);
   track->previous_appearance = track->appearance;
   track->appearance_ok_ns = frame.timestamp_ns;
-  if (options.method == "lk") {
-    TopUpRing(&track->ring, frame.grey, polygon, camera, frame_from_teach, options);
-  } else {
-    track->ring.clear();
-  }
+  BackendFor(options.method).Seed(track, frame, polygon, camera, frame_from_teach, options);
   track->verified_ns = frame.timestamp_ns;
   track->frames_since_verified = 0;
 }
@@ -446,20 +417,7 @@ void AdvanceTrack(Track* track, const TrackPrediction& prediction, const TrackFr
   if (!prediction.appearance.empty()) track->previous_appearance = prediction.appearance;
   if (!prediction.bridged) track->appearance_ok_ns = current.timestamp_ns;
   ++track->frames_since_verified;
-  if (options.method == "lk" && static_cast<int>(track->points.size()) * 2 < options.max_points) {
-    std::vector<cv::Point2f> fresh = Corners(current.grey, prediction.polygon, options.max_points, options.seed_inset);
-    for (const cv::Point2f& c : fresh) {
-      if (static_cast<int>(track->points.size()) >= options.max_points) break;
-      bool near = false;
-      for (const cv::Point2f& q : track->points) {
-        if (std::abs(q.x - c.x) < 3 && std::abs(q.y - c.y) < 3) {
-          near = true;
-          break;
-        }
-      }
-      if (!near) track->points.push_back(c);
-    }
-  }
+  BackendFor(options.method).Advance(track, prediction, current, options);
 }
 
 double DecayedConfidence(const Track& track, int64_t now_ns, const TrackOptions& options) {
@@ -478,120 +436,11 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
     p.reason = "no previous frame of this size";
     return p;
   }
+  const TrackBackend& backend = BackendFor(options.method);
   Homography step = Homography::eye();
-  if (options.method == "csrt") {
-#ifdef REACQ_HAVE_CV_TRACKING
-    if (!track.box || !track.box->tracker || current.image.empty()) {
-      p.reason = "no csrt tracker";
-      return p;
-    }
-    cv::Rect r;
-    if (!track.box->tracker->update(current.image, r) || r.area() <= 0) {
-      p.reason = "csrt lost the region";
-      return p;
-    }
-    const cv::Rect before = track.box->box;
-    track.box->box = r;
-    const double s = std::sqrt(static_cast<double>(r.area()) / std::max(1, before.area()));
-    const cv::Point2d c0 = UndistortPoint(
-        camera, {before.x + before.width / 2.0, before.y + before.height / 2.0});
-    const cv::Point2d c1 =
-        UndistortPoint(camera, {r.x + r.width / 2.0, r.y + r.height / 2.0});
-    step = Homography(s, 0, c1.x - s * c0.x, 0, s, c1.y - s * c0.y, 0, 0, 1);
-    p.num_points = 0;
-#else
-    p.reason = "no csrt backend in this build";
+  if (!backend.Move(track, current, camera, frame_width, frame_height, options, normalised, &p,
+                    &step)) {
     return p;
-#endif
-  } else {
-  if (static_cast<int>(track.points.size()) < options.min_points) {
-    why << "only " << track.points.size() << " point(s) to track";
-    p.reason = why.str();
-    return p;
-  }
-  // The per-frame motion of the region's points on these pyramids, fitted robustly in undistorted
-  // px; false with the reason when it fails the test.
-  auto motion_on = [&](const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cur,
-                       std::string* reason) {
-    std::ostringstream r;
-    const Flow flow = FlowPoints(prev, cur, track.points, frame_width, frame_height, options);
-    p.num_points = static_cast<int>(flow.kept.size());
-    p.points.clear();
-    if (p.num_points < options.min_points) {
-      r << p.num_points << " point(s) pass the forward-backward test (< " << options.min_points
-        << ")";
-      *reason = r.str();
-      return false;
-    }
-    std::vector<cv::Point2d> from, to;
-    for (size_t i = 0; i < flow.kept.size(); ++i) {
-      from.emplace_back(track.points[flow.index[i]].x, track.points[flow.index[i]].y);
-      to.emplace_back(flow.kept[i].x, flow.kept[i].y);
-    }
-    const std::vector<cv::Point2d> fu = UndistortPoints(camera, from);
-    const std::vector<cv::Point2d> tu = UndistortPoints(camera, to);
-    std::vector<cv::Point2f> f32(fu.begin(), fu.end()), t32(tu.begin(), tu.end());
-    cv::Mat inl;
-    cv::Mat m;
-    if (options.motion == "homography" && p.num_points >= 8) {
-      m = cv::findHomography(f32, t32, cv::RANSAC, 2.0, inl, 500, 0.995);
-    } else if (options.motion == "affine") {
-      m = cv::estimateAffine2D(f32, t32, inl, cv::RANSAC, 2.0, 500, 0.995, 10);
-    } else {
-      m = cv::estimateAffinePartial2D(f32, t32, inl, cv::RANSAC, 2.0, 500, 0.995, 10);
-    }
-    if (m.empty()) {
-      *reason = "no motion fits the tracked points";
-      return false;
-    }
-    step = Homography::eye();
-    for (int row = 0; row < m.rows; ++row) {
-      for (int c = 0; c < 3; ++c) step(row, c) = m.at<double>(row, c);
-    }
-    const int inliers = cv::countNonZero(inl);
-    if (inliers < options.min_points ||
-        inliers < options.min_inlier_fraction * static_cast<double>(p.num_points)) {
-      r << "motion explains " << inliers << " of " << p.num_points << " points";
-      *reason = r.str();
-      return false;
-    }
-    for (int i = 0; i < inl.rows; ++i) {
-      if (inl.at<uchar>(i)) p.points.push_back(flow.kept[i]);
-    }
-    return true;
-  };
-  std::string reason;
-  const std::vector<cv::Mat>* prev_pyramid = &previous.pyramid;
-  const std::vector<cv::Mat>* cur_pyramid = &current.pyramid;
-  NormalisedFrames own;  // for this call alone, when the caller keeps none
-  if (!motion_on(previous.pyramid, current.pyramid, &reason)) {
-    if (options.normalise_window_px <= 0) {
-      p.reason = reason;
-      return p;
-    }
-    NormalisedFrames& cache = normalised != nullptr ? *normalised : own;
-    prev_pyramid = &cache.For(previous.grey, options);
-    cur_pyramid = &cache.For(current.grey, options);
-    std::string normalised_reason;
-    if (!motion_on(*prev_pyramid, *cur_pyramid, &normalised_reason)) {
-      p.reason = reason + "; on normalised contrast, " + normalised_reason;
-      return p;
-    }
-    p.normalised = true;
-  }
-  // The ring around the region follows on the same pyramids.
-  if (!track.ring.empty()) {
-    std::vector<cv::Point2f> at;
-    at.reserve(track.ring.size());
-    for (const RingPoint& r : track.ring) at.push_back(r.at);
-    const Flow flow = FlowPoints(*prev_pyramid, *cur_pyramid, at, frame_width, frame_height, options);
-    for (size_t i = 0; i < flow.kept.size(); ++i) {
-      RingPoint r = track.ring[flow.index[i]];
-      r.at = flow.kept[i];
-      ++r.age;
-      p.ring.push_back(r);
-    }
-  }
   }
   p.frame_from_teach = step * track.frame_from_teach;
   const double s = SymmetricScale(step, Centroid(Apply(track.frame_from_teach,
@@ -633,7 +482,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   }
   p.ring_explained = p.ring_aged > 0 ? static_cast<double>(explained) / p.ring_aged : 1.0;
   p.ring_moving_with = explained;
-  if (options.method == "lk" && options.bridge_max_s > 0.0) {
+  if (backend.HasBridge() && options.bridge_max_s > 0.0) {
     const Homography teach_from_frame = p.frame_from_teach.inv();
     for (RingPoint& r : p.ring) {
       for (int i = 0; i < 2; ++i) {
@@ -650,7 +499,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
     p.ncc = PatchNcc(p.appearance, track.appearance);
     if (p.ncc < options.min_ncc) {
       why << "appearance NCC " << p.ncc << " < " << options.min_ncc;
-      if (options.bridge_max_s <= 0.0 || options.method != "lk") {
+      if (options.bridge_max_s <= 0.0 || !backend.HasBridge()) {
         p.reason = why.str();
         return p;
       }

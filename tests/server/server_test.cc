@@ -16,6 +16,7 @@
 #include <stdexcept>
 #include <thread>
 
+#include "core/tracking/backend.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/store/sqlite_object_store.h"
 #include "tests/server/test_util.h"
@@ -138,7 +139,8 @@ TEST(WorstCaseRssBytesTest, CountsEachTracksStateAndTheCsrtModels) {
                                         std::min<int64_t>(limits.max_image_height_px, side));
   EXPECT_NEAR(bound() - lk,
               static_cast<double>(engine.track.max_cameras) *
-                  (per_camera * server::kCsrtBytesPerTrack + server::kCsrtFrameBytesPerPixel * px),
+                  (per_camera * BackendFor("csrt").BytesPerTrack() +
+                   BackendFor("csrt").FrameBytesPerPixel() * px),
               2);
   engine.track.enabled = false;
   const double off = bound();
