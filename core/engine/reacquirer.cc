@@ -320,6 +320,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
         const Object* o = registry_.Find(d.object_id);
         if (o == nullptr) {
           ct->tracks.erase(d.object_id);
+          ct->ended.push_back({d.object_id, "object_removed", "the object was deleted"});
           continue;
         }
         d.name = o->name;
@@ -372,6 +373,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     std::lock_guard<std::mutex> reported_lock(reported_mutex_);
     last_reported_[frame.camera_id] = std::move(reported);
   }
+  if (ct) result.tracks_ended = ct->ended;
   result.detections = detections;
   return result;
 }

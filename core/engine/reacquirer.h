@@ -64,6 +64,8 @@ struct DetectResult {
   double match_ms = 0.0;
   double track_ms = 0.0;            // Lucas-Kanade predictions and failure tests
   bool reacquisition_skipped = false;  // reacquire_every_n: tracked only on this frame
+  // The tracks that ended on this frame, each with the check or rule that ended it (TrackEnd).
+  std::vector<TrackEnd> tracks_ended;
   // Detections of one object dropped because another object's more confident detection claimed
   // the same region (the exclusivity rule, ResolveOverlaps).
   int overlaps_resolved = 0;

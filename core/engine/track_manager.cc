@@ -32,7 +32,7 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 // at `confidence` at `now_ns`, after dropping the camera's least confident track if that one is
 // less confident. A track's confidence is the one it would report now (DecayedConfidence).
 bool RoomForTrack(std::map<int64_t, Track>* tracks, int64_t object_id, double confidence,
-                  int64_t now_ns, const TrackOptions& options) {
+                  int64_t now_ns, const TrackOptions& options, std::vector<TrackEnd>* ended) {
   if (tracks->count(object_id) || static_cast<int>(tracks->size()) < options.max_per_camera) {
     return true;
   }
@@ -45,6 +45,8 @@ bool RoomForTrack(std::map<int64_t, Track>* tracks, int64_t object_id, double co
       "track: object {} ends: its camera holds {} tracks (track_max_per_camera) and "
       "object {} is more confident",
       weakest->first, tracks->size(), object_id);
+  ended->push_back({weakest->first, "max_per_camera",
+                    "object " + std::to_string(object_id) + " is more confident"});
   tracks->erase(weakest);
   return true;
 }
@@ -55,7 +57,8 @@ bool RoomForTrack(std::map<int64_t, Track>* tracks, int64_t object_id, double co
 // tracks on the oldest frames end (they could be carried only from a frame that old), which
 // bounds a camera's track memory whatever the order of its Teach and Detect calls
 // (WorstCaseRssBytes, docs/MEMORY.md).
-void LimitTrackFrames(std::map<int64_t, Track>* tracks, const uchar* keep) {
+void LimitTrackFrames(std::map<int64_t, Track>* tracks, const uchar* keep,
+                      std::vector<TrackEnd>* ended) {
   constexpr size_t kMax = TrackManager::kMaxTrackFramesPerCamera;
   std::map<const uchar*, int64_t> frames;  // each distinct grey image, with its timestamp
   for (const auto& [id, t] : *tracks) frames.emplace(t.frame.grey.data, t.frame.timestamp_ns);
@@ -70,6 +73,7 @@ void LimitTrackFrames(std::map<int64_t, Track>* tracks, const uchar* keep) {
       if (it->second.frame.grey.data == oldest->first) {
         spdlog::debug("track: object {} ends: its camera's tracks hold more than {} frames",
                       it->first, kMax);
+        ended->push_back({it->first, "frame_limit", "its camera's tracks hold too many frames"});
         it = tracks->erase(it);
       } else {
         ++it;
@@ -150,10 +154,10 @@ void TrackManager::SeedTeach(const Frame& frame, const CameraCalibration& camera
   // is first carried to a frame.
   ct->followed[object_id] = {frame.timestamp_ns, t.identity};
   RoomForTrack(&ct->tracks, object_id, std::numeric_limits<double>::infinity(), frame.timestamp_ns,
-               options_.track);
+               options_.track, &ct->ended);
   const uchar* taught_on = t.frame.grey.data;
   ct->tracks[object_id] = std::move(t);
-  LimitTrackFrames(&ct->tracks, taught_on);
+  LimitTrackFrames(&ct->tracks, taught_on, &ct->ended);
 }
 
 TrackPredictions TrackManager::Predict(CameraTracks& ct, const Frame& frame,
@@ -161,6 +165,7 @@ TrackPredictions TrackManager::Predict(CameraTracks& ct, const Frame& frame,
   const TrackOptions& topt = options_.track;
   TrackPredictions out;
   const auto tt = std::chrono::steady_clock::now();
+  ct.ended.clear();
   // The last frame's detections become tracks now that a frame follows closely.
   if (!ct.pending.empty()) {
     const int64_t step_ns = frame.timestamp_ns - ct.pending_ns;
@@ -176,7 +181,7 @@ TrackPredictions TrackManager::Predict(CameraTracks& ct, const Frame& frame,
       });
       for (const auto& [id, seed] : order) {
         const CameraTracks::PendingSeed& p = *seed;
-        if (!RoomForTrack(&ct.tracks, id, p.confidence, ct.pending_ns, topt)) {
+        if (!RoomForTrack(&ct.tracks, id, p.confidence, ct.pending_ns, topt, &ct.ended)) {
           spdlog::debug(
               "track: object {} starts no track: camera '{}' holds {} tracks "
               "(track_max_per_camera), none less confident",
@@ -208,6 +213,8 @@ TrackPredictions TrackManager::Predict(CameraTracks& ct, const Frame& frame,
       if (step_ns > 0) {
         spdlog::debug("track: object {} ends: {:.3f} s since its last frame", t.object_id,
                       step_ns * 1e-9);
+        ct.ended.push_back({t.object_id, "step_limit",
+                            std::to_string(step_ns * 1e-9) + " s since its last frame"});
         it = ct.tracks.erase(it);
       } else {
         ++it;  // an older frame than the track's: left alone
@@ -275,12 +282,14 @@ std::vector<Detection> TrackManager::Update(
       for (const Detection& d : detections) {
         if (HullIoU(d.polygon, p.polygon) >= options_.reasoning.overlap_iou) {
           ok = false;
+          p.check = "other_object";
           p.reason = "the region is object " + std::to_string(d.object_id) + "'s detection";
         }
       }
     }
     if (!ok) {
-      spdlog::debug("track: object {} lost: {}", id, p.reason);
+      spdlog::debug("track: object {} lost ({}): {}", id, p.check, p.reason);
+      ct.ended.push_back({id, p.check, p.reason});
       ct.tracks.erase(it);
       continue;
     }
@@ -374,7 +383,7 @@ std::vector<Detection> TrackManager::Update(
     const double age_s = (frame.timestamp_ns - it->second.ns) * 1e-9;
     it = age_s > topt.max_gap_s || age_s < -topt.max_gap_s ? ct.followed.erase(it) : std::next(it);
   }
-  LimitTrackFrames(&ct.tracks, predictions.current.grey.data);
+  LimitTrackFrames(&ct.tracks, predictions.current.grey.data, &ct.ended);
   if (!ct.pending.empty()) {
     ct.pending_ns = frame.timestamp_ns;
     ct.pending_camera = camera;

@@ -27,6 +27,17 @@
 
 namespace reacq {
 
+// A track that ended on a frame, and why: the failure test's check that refused its prediction
+// (kTrackChecks), or one of the manager's own rules: "step_limit" (the frame came more than
+// track_max_step_s after the track's), "other_object" (its region is another object's verified
+// detection), "max_per_camera" (a more confident track took its place), "frame_limit" (the
+// camera's tracks held more than kMaxTrackFramesPerCamera frames), "object_removed".
+struct TrackEnd {
+  int64_t object_id = 0;
+  std::string check;
+  std::string reason;  // for logs
+};
+
 // The short-term tracks of one camera's objects, and what else the engine keeps per camera.
 struct CameraTracks {
   std::mutex mutex;                 // held for a whole Detect of this camera's frame
@@ -70,6 +81,8 @@ struct CameraTracks {
   // CSRT motion alone, never a verified detection's) since its last view was added on this
   // camera, for TrackOptions::guided_augment_min_track_scale. By object id.
   std::map<int64_t, double> motion_scale;
+  // The tracks that ended during the current Detect (cleared when it predicts).
+  std::vector<TrackEnd> ended;
   void ClearPending() {
     pending.clear();
     pending_frame = TrackFrame();

@@ -434,12 +434,14 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   const TrackFrame& previous = track.frame;
   if (previous.empty() || previous.grey.size() != current.grey.size()) {
     p.reason = "no previous frame of this size";
+    p.check = "previous_frame";
     return p;
   }
   const TrackBackend& backend = BackendFor(options.method);
   Homography step = Homography::eye();
   if (!backend.Move(track, current, camera, frame_width, frame_height, options, normalised, &p,
                     &step)) {
+    p.check = "motion";
     return p;
   }
   p.frame_from_teach = step * track.frame_from_teach;
@@ -448,6 +450,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   if (!(s <= options.max_step_scale)) {
     why << "scale changed " << s << "x in one frame";
     p.reason = why.str();
+    p.check = "step_scale";
     return p;
   }
   // The shape checks of reasoning on the tracked region, looser in area and without the depth and
@@ -461,6 +464,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
                                                frame_width, frame_height, sanity);
   if (!bad.empty()) {
     p.reason = "tracked region: " + bad;
+    p.check = "shape";
     return p;
   }
   p.polygon = DistortPoints(camera, Apply(p.frame_from_teach, track.teach_gesture_undistorted));
@@ -501,6 +505,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
       why << "appearance NCC " << p.ncc << " < " << options.min_ncc;
       if (options.bridge_max_s <= 0.0 || !backend.HasBridge()) {
         p.reason = why.str();
+        p.check = "appearance";
         return p;
       }
       const double since_s = (current.timestamp_ns - track.appearance_ok_ns) * 1e-9;
@@ -532,6 +537,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
       }
       if (!p.bridged) {
         p.reason = why.str();
+        p.check = "appearance";
         return p;
       }
     }
@@ -540,6 +546,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   if (track.frames_since_verified + 1 > options.max_frames || gap_s > options.max_gap_s) {
     why << "unverified for " << track.frames_since_verified + 1 << " frame(s), " << gap_s << " s";
     p.reason = why.str();
+    p.check = "unverified";
     return p;
   }
   p.confidence = DecayedConfidence(track, current.timestamp_ns, options);

@@ -219,10 +219,23 @@ struct Track {
   bool trackable_only = false;        // no model to verify with
 };
 
+// The failure test's checks, in the order PredictTrack runs them: a track whose prediction fails
+// one ends, and says which (TrackPrediction::check).
+inline constexpr const char* kTrackChecks[] = {
+    "previous_frame",  // the track has a previous frame of this frame's size
+    "motion",          // the backend followed the region (points, forward-backward, fit; CSRT)
+    "step_scale",      // the region's scale changed at most track_max_step_scale in one step
+    "shape",           // the tracked region passes the shape checks (HomographyDegeneracy)
+    "appearance",      // it still looks like the verified detection (or the bridge carries it)
+    "unverified",      // at most track_max_frames frames and track_max_gap_s since a verification
+};
+
 struct TrackPrediction {
   bool ok = false;           // every test passed: may be reported as TRACKED
   bool geometry_ok = false;  // motion and shape passed (appearance may not): may guide matching
   std::string reason;        // why not, for logs
+  // The failure test's check that refused it, one of kTrackChecks ("" when ok).
+  std::string check;
   Homography frame_from_teach = Homography::eye();
   Polygon polygon;  // observed px
   std::vector<cv::Point2f> points;

@@ -348,6 +348,59 @@ TEST(TrackManagerTest, UpdateReportsTheUnreacquiredTrackAndSeedsTheVerifiedOne) 
   EXPECT_DOUBLE_EQ(s.state->pending.at(7).identity.confidence, 1.0);  // the teach's, kept
 }
 
+// Every track that ends says which check or rule ended it (TrackEnd), on the frame it ended.
+TEST(TrackManagerTest, AnEndedTrackSaysWhichCheckEndedIt) {
+  const EngineOptions options = EngineOptions::Defaults();
+  const testing::Scene teach = SceneAt(0.4, 0.0);
+  auto ended_by = [&](const std::vector<TrackEnd>& ended) {
+    std::vector<std::string> checks;
+    for (const TrackEnd& e : ended) {
+      EXPECT_FALSE(e.reason.empty()) << e.check;
+      if (e.object_id == 7) checks.push_back(e.check);
+    }
+    return checks;
+  };
+  {  // A frame a second later: the step limit.
+    TrackManager manager(options);
+    manager.SeedTeach(FrameOf(teach, 0), CameraCalibration{}, 7, teach.true_polygon, false);
+    TrackManager::Session s = manager.Open("front", teach.image);
+    manager.Predict(*s.state, FrameOf(teach, 31), CameraCalibration{});
+    EXPECT_THAT(ended_by(s.state->ended), ::testing::ElementsAre("step_limit"));
+  }
+  {  // The object is gone from the next frame: its prediction fails a check of the failure test.
+    TrackManager manager(options);
+    manager.SeedTeach(FrameOf(teach, 0), CameraCalibration{}, 7, teach.true_polygon, false);
+    testing::Scene empty = teach;
+    empty.image = testing::MakeFlatImage(teach.image.cols, teach.image.rows, 90);
+    TrackManager::Session s = manager.Open("front", empty.image);
+    TrackPredictions p = manager.Predict(*s.state, FrameOf(empty, 1), CameraCalibration{});
+    ASSERT_EQ(p.by_object.count(7), 1u);
+    EXPECT_FALSE(p.by_object.at(7).ok);
+    const std::string check = p.by_object.at(7).check;
+    EXPECT_THAT(std::vector<std::string>(std::begin(kTrackChecks), std::end(kTrackChecks)),
+                ::testing::Contains(check));
+    manager.Update(*s.state, FrameOf(empty, 1), CameraCalibration{}, {}, p, {});
+    EXPECT_THAT(ended_by(s.state->ended), ::testing::ElementsAre(check));
+    EXPECT_TRUE(s.state->tracks.empty());
+  }
+  {  // Another object's verified detection where the track is.
+    TrackManager manager(options);
+    manager.SeedTeach(FrameOf(teach, 0), CameraCalibration{}, 7, teach.true_polygon, false);
+    const testing::Scene next = SceneAt(0.4, 6.0);
+    TrackManager::Session s = manager.Open("front", next.image);
+    TrackPredictions p = manager.Predict(*s.state, FrameOf(next, 1), CameraCalibration{});
+    ASSERT_TRUE(p.by_object.at(7).ok);
+    Detection other;
+    other.object_id = 9;
+    other.confidence = 0.9;
+    other.num_inliers = 100;
+    other.polygon = next.true_polygon;
+    manager.Update(*s.state, FrameOf(next, 1), CameraCalibration{}, {other}, p,
+                   {{9, next.true_polygon}});
+    EXPECT_THAT(ended_by(s.state->ended), ::testing::ElementsAre("other_object"));
+  }
+}
+
 TEST(TrackManagerTest, AWeakFirstSightLeavesNoSeed) {
   const EngineOptions options = EngineOptions::Defaults();
   TrackManager manager(options);

@@ -109,6 +109,10 @@ class EngineMethod : public Method {
     step.extract_ms = result->extract_ms;
     step.match_ms = result->match_ms;
     step.track_ms = result->track_ms;
+    for (const TrackEnd& e : result->tracks_ended) {
+      if (e.object_id != object_id_) continue;
+      step.track_end += (step.track_end.empty() ? "" : " ") + e.check;
+    }
     return step;
   }
 

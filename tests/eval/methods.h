@@ -73,6 +73,7 @@ struct MethodStep {
   int cross_detections = 0;   // detections of other objects (site runs); 0 for other methods
   std::vector<MethodDetection> cross;  // those detections, with MethodDetection::object set
   int overlaps_resolved = 0;  // DetectResult::overlaps_resolved (engine methods)
+  std::string track_end;  // the taught object's track ended on this frame: why (TrackEnd::check)
 };
 
 struct TeachInput {

@@ -111,6 +111,7 @@ SequenceRun Run(Method* shared, const Sequence& sequence, const MethodSpec& meth
         record.extract_ms = step->extract_ms;
         record.match_ms = step->match_ms;
         record.track_ms = step->track_ms;
+        record.track_end = step->track_end;
         record.views_added = std::move(step->views_added);
         record.cross_detections = step->cross_detections;
         record.cross = std::move(step->cross);
@@ -272,7 +273,7 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
   if (!out) return InvalidArgument("cannot write " + path);
   out << "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms,"
          "inliers,matches,view,features,extract_ms,match_ms,source,track_ms,views_added,guided,anisotropy,"
-         "bridged\n";
+         "bridged,track_end\n";
   char buf[256];
   for (const FrameRecord& record : run.frames) {
     const std::optional<Box>& truth = sequence.truth[record.frame - 1];
@@ -321,7 +322,8 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
       std::snprintf(buf, sizeof(buf), "%.3f", best->anisotropy);
       out << buf;
     }
-    out << "," << (best && best->source == "tracked" ? (best->bridged ? "1" : "0") : "") << "\n";
+    out << "," << (best && best->source == "tracked" ? (best->bridged ? "1" : "0") : "") << ","
+        << record.track_end << "\n";
   }
   out.flush();
   if (!out) return Internal("error while writing " + path);

@@ -29,6 +29,9 @@ struct FrameRecord {
   int cross_detections = 0;   // site runs: detections of other objects on this frame
   std::vector<MethodDetection> cross;  // those detections (MethodDetection::object: whose)
   int overlaps_resolved = 0;  // detections the exclusivity rule dropped on this frame
+  // The engine's track of the sequence's object ended on this frame: the check or rule that ended
+  // it (TrackEnd::check; frames.csv's track_end). Empty otherwise.
+  std::string track_end;
 };
 
 // Sources of the engine's results and the views it added, with the drift check: a view added
