@@ -290,11 +290,24 @@ std::string EngineSettingsHelp() {
   out << "\nEngine settings ([engine] in the configuration file, or --set NAME=VALUE; default in\n"
          "brackets). The other engine options are tuning parameters chosen by measurement\n"
          "(docs/TUNING.md; reacq-server --list-options lists them all):\n";
+  constexpr size_t kIndent = 32, kWidth = 100;
   for (const OptionInfo& info : DescribeOptions()) {
     if (info.tier != OptionTier::kSetting) continue;
     std::string line = "  " + info.name;
-    line.resize(std::max<size_t>(line.size() + 1, 32), ' ');
-    out << line << info.description << " [" << info.default_value << "]\n";
+    line.resize(std::max<size_t>(line.size() + 1, kIndent), ' ');
+    // The description and default, wrapped at kWidth columns under the description's start.
+    std::istringstream words(info.description + " [" + info.default_value + "]");
+    bool first = true;
+    for (std::string word; words >> word;) {
+      if (!first && line.size() + 1 + word.size() > kWidth) {
+        out << line << "\n";
+        line.assign(kIndent, ' ');
+        first = true;
+      }
+      line += (first ? "" : " ") + word;
+      first = false;
+    }
+    out << line << "\n";
   }
   return out.str();
 }

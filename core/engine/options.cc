@@ -346,7 +346,8 @@ const std::vector<Entry>& Table() {
       IntEntry("track_min_points", "track: points that must survive for a prediction",
                &EngineOptions::track, &TrackOptions::min_points),
       IntEntry("track_max_cameras",
-               "track: cameras whose tracks are kept; past it the least recently seen drops its",
+               "track: cameras whose tracks are kept; past it the least recently seen drops its "
+               "tracks",
                &EngineOptions::track, &TrackOptions::max_cameras),
       IntEntry("track_max_per_camera",
                "track: tracks kept per camera; past it a new one replaces the least confident if "
