@@ -294,11 +294,19 @@ Frame FrameOf(const testing::Scene& s, int index) {
   return f;
 }
 
-TEST(TrackManagerTest, ATaughtTrackPredictsTheNextFrameAndEndsPastTheStepLimit) {
-  const EngineOptions options = EngineOptions::Defaults();
-  TrackManager manager(options);
-  const testing::Scene teach = SceneAt(0.4, 0.0);
-  manager.SeedTeach(FrameOf(teach, 0), CameraCalibration{}, 7, teach.true_polygon, false);
+// A track manager on the defaults, with object 7 taught on frame 0 of camera "front".
+class TaughtTrackManagerTest : public ::testing::Test {
+ protected:
+  TaughtTrackManagerTest() : manager_(options_), teach_(SceneAt(0.4, 0.0)) {
+    manager_.SeedTeach(FrameOf(teach_, 0), CameraCalibration{}, 7, teach_.true_polygon, false);
+  }
+  const EngineOptions options_ = EngineOptions::Defaults();
+  TrackManager manager_;
+  const testing::Scene teach_;
+};
+
+TEST_F(TaughtTrackManagerTest, ATaughtTrackPredictsTheNextFrameAndEndsPastTheStepLimit) {
+  TrackManager& manager = manager_;
   const testing::Scene next = SceneAt(0.4, 6.0);
   {
     TrackManager::Session s = manager.Open("front", next.image);
@@ -317,11 +325,9 @@ TEST(TrackManagerTest, ATaughtTrackPredictsTheNextFrameAndEndsPastTheStepLimit) 
   EXPECT_TRUE(s.state->tracks.empty());
 }
 
-TEST(TrackManagerTest, UpdateReportsTheUnreacquiredTrackAndSeedsTheVerifiedOne) {
-  const EngineOptions options = EngineOptions::Defaults();
-  TrackManager manager(options);
-  const testing::Scene teach = SceneAt(0.4, 0.0);
-  manager.SeedTeach(FrameOf(teach, 0), CameraCalibration{}, 7, teach.true_polygon, false);
+TEST_F(TaughtTrackManagerTest, UpdateReportsTheUnreacquiredTrackAndSeedsTheVerifiedOne) {
+  TrackManager& manager = manager_;
+  const testing::Scene& teach = teach_;
   const testing::Scene next = SceneAt(0.4, 6.0);
   TrackManager::Session s = manager.Open("front", next.image);
   TrackPredictions p = manager.Predict(*s.state, FrameOf(next, 1), CameraCalibration{});
