@@ -7,6 +7,8 @@
 #include <map>
 #include <sstream>
 
+#include <spdlog/spdlog.h>
+
 #include "core/common/flags.h"
 #include "core/common/numbers.h"
 #include "server/metrics_http.h"
@@ -192,6 +194,13 @@ Status ApplyKey(const std::string& section, const std::string& key_raw, const st
       StatusOr<EngineOptions> preset = PresetOptions(value);
       if (!preset.ok()) return InvalidArgument(where + ": " + preset.status().message());
       config->preset = value;
+      return Status::Ok();
+    }
+    if (IsRemovedOption(key)) {
+      // A configuration written for an older server still starts; the option no longer exists.
+      spdlog::warn("{}: engine option '{}' was removed (tried and not adopted, docs/TUNING.md); "
+                   "ignored: delete the line",
+                   where, key_raw);
       return Status::Ok();
     }
     if (!IsEngineOption(key)) {

@@ -1,4 +1,4 @@
-// Stage 8 of Detect, and what every other call reads: the object registry. The objects in memory,
+// Stage 7 of Detect (with the growth policy), and what every other call reads: the object registry. The objects in memory,
 // the shared descriptor index over all their views, the counters of the frame-gap guard, and the
 // writes Detect makes to the store (a new view, the frame's last-seen records). Not thread-safe:
 // the engine's mutex guards it (shared for reading, exclusive for a change).

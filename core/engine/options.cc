@@ -520,8 +520,24 @@ std::vector<OptionInfo> DescribeOptions() {
   return out;
 }
 
+bool IsRemovedOption(const std::string& name) {
+  // Removed in issue 29 (session 17): no preset used them, and docs/TUNING-LOG.md records each as
+  // tried and not adopted.
+  static const char* const kRemoved[] = {
+      "upsample_below_px",          "normalize_contrast",       "simpler_model",
+      "ransac_stop_confidence",     "new_view_inlier_hull_scale", "guided_min_inliers",
+      "track_min_guided_support",   "guided_augment_max_anisotropy"};
+  const std::string n = Normalise(name);
+  return std::any_of(std::begin(kRemoved), std::end(kRemoved),
+                     [&](const char* r) { return n == r; });
+}
+
 Status SetOption(EngineOptions* options, const std::string& name, const std::string& value) {
   const std::string n = Normalise(name);
+  if (IsRemovedOption(n)) {
+    return InvalidArgument("engine option '" + name +
+                           "' was removed: tried and not adopted (docs/TUNING.md, \"Removed\")");
+  }
   for (const Entry& e : Table()) {
     if (n == e.name) {
       if (!e.set(options, value)) {

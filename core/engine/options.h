@@ -75,6 +75,10 @@ struct OptionInfo {
 
 // The settable options, in a stable order, with the defaults of EngineOptions::Defaults().
 std::vector<OptionInfo> DescribeOptions();
+// True for the name of an option that was removed (tried and not adopted: docs/TUNING.md,
+// "Removed"): SetOption refuses it saying so; the server's configuration ignores it with a
+// warning, so that a configuration written for an older server still starts.
+bool IsRemovedOption(const std::string& name);
 // Sets one option by name (underscores or dashes); INVALID_ARGUMENT for an unknown name or an
 // unparsable value (naming both). Range checks are left to Check().
 Status SetOption(EngineOptions* options, const std::string& name, const std::string& value);

@@ -153,11 +153,12 @@ void TrackManager::SeedTeach(const Frame& frame, const CameraCalibration& camera
   // The teach's chain is followed from now: its renewal window starts here, not when its track
   // is first carried to a frame.
   ct->followed[object_id] = {frame.timestamp_ns, t.identity};
+  std::vector<TrackEnd> ended;  // a Teach reports no ends (CameraTracks::ended)
   RoomForTrack(&ct->tracks, object_id, std::numeric_limits<double>::infinity(), frame.timestamp_ns,
-               options_.track, &ct->ended);
+               options_.track, &ended);
   const uchar* taught_on = t.frame.grey.data;
   ct->tracks[object_id] = std::move(t);
-  LimitTrackFrames(&ct->tracks, taught_on, &ct->ended);
+  LimitTrackFrames(&ct->tracks, taught_on, &ended);
 }
 
 TrackPredictions TrackManager::Predict(CameraTracks& ct, const Frame& frame,

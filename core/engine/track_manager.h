@@ -5,8 +5,8 @@
 // Which rule lives here: when a track starts (a verified detection seeds one on the camera's next
 // frame when it follows within max_step_s; a first sight needs min_seed_confidence and
 // min_seed_inliers), when it ends (the step limit, its failure test in core/tracking, another
-// object's verified region, track_max_per_camera, the frame limit, the camera
-// cap), what it reports (TRACKED, never a view nor last-seen), when reacquisition is skipped
+// object's verified region, track_max_per_camera, the frame limit, the camera cap: each but the
+// last reported as a TrackEnd on the Detect it happened in), what it reports (TRACKED, never a view nor last-seen), when reacquisition is skipped
 // (reacquire_every_n), and a chain's identity (its best verification at the drift guards).
 #pragma once
 
@@ -81,7 +81,10 @@ struct CameraTracks {
   // CSRT motion alone, never a verified detection's) since its last view was added on this
   // camera, for TrackOptions::guided_augment_min_track_scale. By object id.
   std::map<int64_t, double> motion_scale;
-  // The tracks that ended during the current Detect (cleared when it predicts).
+  // The tracks that ended during the current Detect (cleared when it predicts). A Teach's own
+  // ends (its track taking the place of a less confident one) are not kept: no Detect reports
+  // them. Dropping a whole camera (track_max_cameras) or a frame above the working size reports
+  // none either: the camera's state goes with it.
   std::vector<TrackEnd> ended;
   void ClearPending() {
     pending.clear();

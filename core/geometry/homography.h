@@ -91,7 +91,7 @@ struct HomographySanityOptions {
   // 1.22 across the central half of the image; a homography fitted on a few inliers of a small
   // patch can blow the gesture up into a sliver (2.5 = the far side of the gesture 2.5 times as
   // far as its near side: a gesture as large as its distance seen at 60 degrees). 0 = no limit
-  // (ALGORITHM.md's checks; the default preset sets 2.5, docs/TUNING.md).
+  // (ALGORITHM.md's checks, the paper preset; 2.5 is the product's, docs/TUNING.md).
   double max_depth_ratio = 2.5;
   // Affine limit: the ratio of the homography's local stretch in two directions (the singular
   // values of its Jacobian) at the centroid of the gesture hull (perspective, which makes it vary

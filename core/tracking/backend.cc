@@ -255,9 +255,11 @@ class CsrtBackend final : public TrackBackend {
 
 const TrackBackend* FindBackend(const std::string& method) {
   static const LucasKanadeBackend lk;
+  // In a build without opencv_contrib's tracking module every csrt prediction fails ("no csrt
+  // backend in this build"); TrackOptions::Check refuses the method there.
   static const CsrtBackend csrt;
   if (method == lk.name()) return &lk;
-  if (method == csrt.name()) return HaveCsrtBackend() ? &csrt : nullptr;
+  if (method == csrt.name()) return &csrt;
   return nullptr;
 }
 

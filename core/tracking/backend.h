@@ -52,7 +52,8 @@ class TrackBackend {
 };
 
 // The backend of `method` ("lk" or "csrt"); null for an unknown name (TrackOptions::Check refuses
-// it) or a backend this build lacks (csrt without opencv_contrib's tracking module).
+// it). In a build without opencv_contrib's tracking module (HaveCsrtBackend() false) the csrt
+// backend exists but loses every region.
 const TrackBackend* FindBackend(const std::string& method);
 // FindBackend for a checked method; Lucas-Kanade for anything else.
 const TrackBackend& BackendFor(const std::string& method);

@@ -42,7 +42,7 @@ struct Segment {
 struct SourceFrame {
   std::string path;
   cv::Mat image;        // 1296 x 964 BGR
-  FeatureSet features;  // SIFT of the whole frame (engine's default FeatureOptions)
+  FeatureSet features;  // SIFT of the whole frame (the FramePool's FeatureOptions)
 };
 
 // The gesture of grid cell `cell` (0 .. kGridCols * kGridRows - 1): the cell inset by 16 px.

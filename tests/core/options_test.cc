@@ -254,6 +254,17 @@ TEST(DescribeOptionsTest, ListsEveryParameterOfTableTwoWithItsDefault) {
   }
 }
 
+TEST(SetOptionTest, ARemovedOptionIsRefusedSayingSo) {
+  EngineOptions o = EngineOptions::Defaults();
+  for (const char* name : {"upsample_below_px", "track-min-guided-support", "simpler_model"}) {
+    EXPECT_TRUE(IsRemovedOption(name)) << name;
+    EXPECT_THAT(SetOption(&o, name, "1"),
+                StatusIs(StatusCode::kInvalidArgument, HasSubstr("was removed")));
+  }
+  EXPECT_FALSE(IsRemovedOption("guided_simpler_model"));
+  EXPECT_FALSE(IsRemovedOption("s_min"));
+}
+
 TEST(DescribeOptionsTest, GetAfterSetRoundTrips) {
   EngineOptions o = EngineOptions::Defaults();
   ASSERT_OK(SetOption(&o, "t_d", "7.25"));

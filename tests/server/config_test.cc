@@ -55,6 +55,23 @@ min-frame-gap = 2
   EXPECT_EQ(*GetOption(*engine, "s_min"), *GetOption(*engine, "s-min"));
 }
 
+// A configuration written for an older server, naming an option since removed (issue 29), still
+// starts: the line is ignored with a warning; the option is not applied.
+TEST(ConfigText, ARemovedEngineOptionIsIgnored) {
+  ServerConfig config;
+  ASSERT_TRUE(ApplyConfigText("[engine]\ntrack_min_guided_support = 3\ns_min = 0.85\n"
+                              "guided-augment-max-anisotropy = 1.25\n",
+                              "old.conf", &config)
+                  .ok());
+  ASSERT_EQ(config.engine_settings.size(), 1u);
+  EXPECT_EQ(config.engine_settings[0].first, "s_min");
+  StatusOr<EngineOptions> engine = EngineOptionsFromConfig(config);
+  ASSERT_TRUE(engine.ok()) << engine.status().ToString();
+  EXPECT_EQ(*GetOption(*engine, "s_min"), "0.85");
+  // A name that never existed is still refused.
+  EXPECT_FALSE(ApplyConfigText("[engine]\ntrack_min_guided_supports = 3\n", "x.conf", &config).ok());
+}
+
 TEST(ConfigText, ErrorsNameTheSourceAndLine) {
   ServerConfig config;
   auto error = [&](const std::string& text) { return ApplyConfigText(text, "x.conf", &config); };
