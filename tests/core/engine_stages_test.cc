@@ -132,6 +132,10 @@ TEST(VerifierTest, EachCheckRefusesByName) {
     const Verdict v = verify.Verify(o, 0, m.correspondences, false);
     EXPECT_FALSE(v.hypothesis) << c.check;
     EXPECT_EQ(v.check, c.check);
+    // Every name a refusal reports is one kVerificationChecks lists (what logs and docs name).
+    EXPECT_THAT(
+        std::vector<std::string>(std::begin(kVerificationChecks), std::end(kVerificationChecks)),
+        ::testing::Contains(v.check));
     EXPECT_FALSE(v.reason.empty()) << c.check;
   }
   // Correspondences of the view's features with unrelated frame features: no estimate survives.
@@ -144,12 +148,6 @@ TEST(VerifierTest, EachCheckRefusesByName) {
   EXPECT_FALSE(v.hypothesis);
   EXPECT_THAT(std::string(v.check), ::testing::AnyOf("estimator", "min_inliers", "distinct_inliers",
                                                      "confidence", "degeneracy", "weak_evidence"));
-}
-
-TEST(VerifierTest, EveryReportedCheckIsListed) {
-  std::vector<std::string> names(std::begin(kVerificationChecks), std::end(kVerificationChecks));
-  EXPECT_EQ(names.size(), 7u);
-  EXPECT_THAT(names, ::testing::Contains("weak_evidence"));
 }
 
 ViewHypothesis Hyp(int64_t object, int view_index, int64_t view_id, double confidence, int inliers,
