@@ -25,17 +25,11 @@ namespace {
 
 using ::testing::HasSubstr;
 
-constexpr int kTexW = 600, kTexH = 450;
+constexpr int kTexW = testing::kObjectTextureWidth, kTexH = testing::kObjectTextureHeight;
 constexpr int64_t kFrameNs = 33'333'333;  // 30 fps
 
-const cv::Mat& Texture() {
-  static const cv::Mat t = testing::MakeTexture(kTexW, kTexH, 1);
-  return t;
-}
-const Polygon& Gesture() {
-  static const Polygon g = testing::DefaultGesture(kTexW, kTexH);
-  return g;
-}
+const cv::Mat& Texture() { return testing::ObjectTexture(1); }
+const Polygon& Gesture() { return testing::ObjectGesture(); }
 
 // The object at `scale` of the texture, shifted by `dx` px from the frame's centre.
 testing::Scene SceneAt(double scale, double dx) {

@@ -33,8 +33,8 @@ using ::reacq::testing::StatusIs;
 using ::testing::AllOf;
 using ::testing::HasSubstr;
 
-constexpr int kTexW = 600;
-constexpr int kTexH = 450;
+constexpr int kTexW = testing::kObjectTextureWidth;
+constexpr int kTexH = testing::kObjectTextureHeight;
 constexpr double kTeachScale = 0.4;  // texture -> teach frame: a 240x180 px object
 const cv::Point2d kTexCentre(kTexW / 2.0, kTexH / 2.0);
 
@@ -42,18 +42,9 @@ const cv::Point2d kTexCentre(kTexW / 2.0, kTexH / 2.0);
 constexpr double kMaxCornerErrorPx = 3.0;
 constexpr double kMeanCornerErrorPx = 2.0;
 
-const cv::Mat& Texture() {
-  static const cv::Mat t = testing::MakeTexture(kTexW, kTexH, 1);
-  return t;
-}
-const cv::Mat& OtherTexture() {
-  static const cv::Mat t = testing::MakeTexture(kTexW, kTexH, 2);
-  return t;
-}
-const Polygon& Gesture() {
-  static const Polygon g = testing::DefaultGesture(kTexW, kTexH);
-  return g;
-}
+const cv::Mat& Texture() { return testing::ObjectTexture(1); }
+const cv::Mat& OtherTexture() { return testing::ObjectTexture(2); }
+const Polygon& Gesture() { return testing::ObjectGesture(); }
 const testing::TeachFrame& Teach() {
   static const testing::TeachFrame tf = [] {
     testing::TeachFrameOptions o;

@@ -26,17 +26,11 @@ namespace {
 using ::reacq::testing::StatusIs;
 using ::testing::HasSubstr;
 
-constexpr int kTexW = 600, kTexH = 450;
+constexpr int kTexW = testing::kObjectTextureWidth, kTexH = testing::kObjectTextureHeight;
 constexpr int64_t kFrameNs = 33'333'333;  // 30 fps
 
-const cv::Mat& Texture() {
-  static const cv::Mat t = testing::MakeTexture(kTexW, kTexH, 1);
-  return t;
-}
-const Polygon& Gesture() {
-  static const Polygon g = testing::DefaultGesture(kTexW, kTexH);
-  return g;
-}
+const cv::Mat& Texture() { return testing::ObjectTexture(1); }
+const Polygon& Gesture() { return testing::ObjectGesture(); }
 
 // The object at 0.4 (the teach scale) shifted by `dx` px, optionally blurred.
 testing::Scene SceneAt(double dx, double blur_sigma, double contrast = 1.0) {

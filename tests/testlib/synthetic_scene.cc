@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <map>
+#include <mutex>
 #include <sstream>
 #include <string>
 
@@ -219,6 +221,20 @@ void ApplyPhotometric(const PhotometricOptions& options, uint64_t seed, cv::Mat*
     f32 += noise;
   }
   f32.convertTo(*frame, CV_8U);
+}
+
+const cv::Mat& ObjectTexture(uint64_t seed) {
+  static std::mutex mutex;
+  static std::map<uint64_t, cv::Mat> made;  // references stay valid as it grows
+  std::lock_guard<std::mutex> lock(mutex);
+  cv::Mat& t = made[seed];
+  if (t.empty()) t = MakeTexture(kObjectTextureWidth, kObjectTextureHeight, seed);
+  return t;
+}
+
+const Polygon& ObjectGesture() {
+  static const Polygon g = DefaultGesture(kObjectTextureWidth, kObjectTextureHeight);
+  return g;
 }
 
 Polygon DefaultGesture(int texture_width, int texture_height) {

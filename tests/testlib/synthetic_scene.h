@@ -31,6 +31,12 @@ namespace reacq::testing {
 // large to small (the smallest only resolvable when the texture is seen close up). BGR, 8-bit.
 cv::Mat MakeTexture(int width, int height, uint64_t seed);
 
+// The engine tests' object: the kObjectTextureWidth x kObjectTextureHeight texture of `seed`
+// (MakeTexture) and its default gesture, each made once per process and shared.
+inline constexpr int kObjectTextureWidth = 600, kObjectTextureHeight = 450;
+const cv::Mat& ObjectTexture(uint64_t seed = 1);
+const Polygon& ObjectGesture();
+
 // A flat, featureless image (for "too few keypoints" tests), BGR.
 cv::Mat MakeFlatImage(int width, int height, int grey = 128);
 
