@@ -7,7 +7,7 @@ find_package(SQLite3 REQUIRED)
 find_package(OpenSSL REQUIRED)
 
 reacq_library(reacq_sqlite_store SOURCES store/sqlite_object_store.cc
-  DEPS reacq_store reacq_model PRIVATE_DEPS SQLite::SQLite3)
+  DEPS reacq_store reacq_model PRIVATE_DEPS SQLite::SQLite3 spdlog::spdlog)
 
 # PostgreSQL (a fleet of servers on one database): libpqxx 6 (Debian 12 libpqxx-dev).
 find_package(PkgConfig REQUIRED)

@@ -1,6 +1,7 @@
 #include "server/store/postgres_object_store.h"
 
 #include "server/store/point_blob.h"
+#include "server/store/view_blob.h"
 
 #include <spdlog/spdlog.h>
 #include <unistd.h>
@@ -106,23 +107,6 @@ class Opt {
   bool set_;
 };
 
-// Views are stored in SerializeView's format, which holds n x 128 8-bit descriptors.
-Status CheckStorableView(const std::string& what, const View& view) {
-  const size_t n = view.points.size();
-  if (view.points_undistorted.size() != n) {
-    return InvalidArgument(what + ": " + std::to_string(n) + " points but " +
-                           std::to_string(view.points_undistorted.size()) + " undistorted points");
-  }
-  if (n > 0 && (view.descriptors.rows != static_cast<int>(n) || view.descriptors.cols != 128 ||
-                view.descriptors.type() != CV_8U)) {
-    return InvalidArgument(what + ": " + std::to_string(n) +
-                           " points need as many 128-byte descriptor rows (got " +
-                           std::to_string(view.descriptors.rows) + " x " +
-                           std::to_string(view.descriptors.cols) + ")");
-  }
-  return Status::Ok();
-}
-
 // ---- errors ----------------------------------------------------------------------------------
 
 class Refused : public std::exception {
@@ -172,7 +156,7 @@ int64_t LockObject(pqxx::transaction_base& tx, int64_t object_id) {
 void InsertViewRow(pqxx::transaction_base& tx, int64_t object_id, int64_t next_view_id,
                    const View& view) {
   const std::string what = ObjectLabel(object_id) + " view " + std::to_string(view.id);
-  Status ok = CheckStorableView(what, view);
+  Status ok = view_blob::CheckStorable(what, view);
   if (!ok.ok()) throw Refused(ok);
   if (view.id < next_view_id) {
     // Taken now or before (ids are never reused), e.g. by another server that augmented first.
@@ -253,11 +237,8 @@ StatusOr<std::vector<Object>> ReadObjects(pqxx::transaction_base& tx, std::optio
     const std::string what = ObjectLabel(object_id) + " view " + std::to_string(view_id);
     auto it = index.find(object_id);
     if (it == index.end()) return DataLoss(what + ": the object row is missing");
-    StatusOr<View> view = DeserializeView(ReadBytes(r[2]));
-    if (!view.ok()) return Status(view.status().code(), what + ": " + view.status().message());
-    if (view->id != view_id) {
-      return DataLoss(what + ": the blob holds view " + std::to_string(view->id));
-    }
+    StatusOr<View> view = view_blob::Decode(ReadBytes(r[2]), view_id, what);
+    if (!view.ok()) return view.status();
     Object& o = objects[it->second];
     o.next_view_id = std::max(o.next_view_id, view_id + 1);
     o.views.push_back(std::move(*view));
@@ -504,7 +485,7 @@ Status PostgresObjectStore::InsertObject(const Object& object) {
   if (object.name.empty()) return InvalidArgument(ObjectLabel(object.id) + ": empty name");
   for (const View& v : object.views) {
     REACQ_RETURN_IF_ERROR(
-        CheckStorableView(ObjectLabel(object.id) + " view " + std::to_string(v.id), v));
+        view_blob::CheckStorable(ObjectLabel(object.id) + " view " + std::to_string(v.id), v));
   }
   return Write(what, [&](pqxx::transaction_base& tx) -> Status {
     const pqxx::result existing =

@@ -1,8 +1,10 @@
 #include "server/store/sqlite_object_store.h"
 
 #include "server/store/point_blob.h"
+#include "server/store/view_blob.h"
 
 #include <fcntl.h>
+#include <spdlog/spdlog.h>
 #include <sqlite3.h>
 #include <sys/file.h>
 #include <unistd.h>
@@ -38,27 +40,8 @@ CREATE TABLE objects (
 CREATE TABLE views (
   object_id INTEGER NOT NULL REFERENCES objects(id) ON DELETE CASCADE,
   view_id INTEGER NOT NULL,
-  timestamp_ns INTEGER NOT NULL,
-  camera_id TEXT NOT NULL,
   from_user INTEGER NOT NULL,
-  image_width INTEGER NOT NULL,
-  image_height INTEGER NOT NULL,
-  scale_to_teach REAL NOT NULL,
-  pose_x_m REAL,                             -- robot pose; all NULL = unknown
-  pose_y_m REAL,
-  pose_z_m REAL,
-  pose_roll_rad REAL,
-  pose_pitch_rad REAL,
-  pose_yaw_rad REAL,
-  gesture BLOB NOT NULL,                     -- float64 LE x,y pairs, px
-  teach_gesture_undistorted BLOB NOT NULL,   -- float64 LE x,y pairs, px
-  teach_from_view BLOB NOT NULL,             -- 9 float64 LE, row-major
-  num_keypoints INTEGER NOT NULL,
-  points BLOB NOT NULL,                      -- num_keypoints float64 LE x,y pairs, px
-  points_undistorted BLOB NOT NULL,          -- same
-  descriptor_type INTEGER NOT NULL,          -- OpenCV type (0 = CV_8U)
-  descriptor_cols INTEGER NOT NULL,          -- values per keypoint (128 for SIFT)
-  descriptors BLOB NOT NULL,                 -- num_keypoints rows, row-major
+  data BLOB NOT NULL,                        -- core/model SerializeView ("RQVW", versioned)
   PRIMARY KEY (object_id, view_id)
 );
 CREATE TABLE last_seen (
@@ -211,14 +194,6 @@ using point_blob::EncodePoints;
 using point_blob::GetF64;
 using point_blob::PutF64;
 
-std::string EncodeHomography(const Homography& h) {
-  std::string out;
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) PutF64(&out, h(r, c));
-  }
-  return out;
-}
-
 StatusOr<Homography> DecodeHomography(const std::string& blob, const std::string& what) {
   if (blob.size() != 72) {
     return DataLoss(what + ": homography blob has " + std::to_string(blob.size()) +
@@ -260,6 +235,113 @@ StatusOr<std::optional<Pose6D>> ReadPose(const Stmt& stmt, int first, const std:
 }
 
 std::string ObjectLabel(int64_t id) { return "object " + std::to_string(id); }
+
+// ---- schema 1 -> 2 ---------------------------------------------------------------------------
+
+// Schema 1 (reacq-server up to 2026-12) stored a view as 23 columns of its own format; schema 2
+// stores SerializeView's blob, the PostgreSQL store's format. This reader of the old columns is
+// schema 1's LoadAll, kept for the migration only.
+constexpr const char* kSelectSchema1Views =
+    "SELECT object_id, view_id, timestamp_ns, camera_id, from_user, image_width, image_height, "
+    "scale_to_teach, pose_x_m, pose_y_m, pose_z_m, pose_roll_rad, pose_pitch_rad, pose_yaw_rad, "
+    "gesture, teach_gesture_undistorted, teach_from_view, num_keypoints, points, "
+    "points_undistorted, descriptor_type, descriptor_cols, descriptors FROM views "
+    "ORDER BY object_id, view_id";
+
+StatusOr<View> ReadSchema1View(const Stmt& stmt, const std::string& what) {
+  View v;
+  v.id = stmt.Int(1);
+  v.timestamp_ns = stmt.Int(2);
+  v.camera_id = stmt.Text(3);
+  v.from_user = stmt.Int(4) != 0;
+  v.image_width = static_cast<int>(stmt.Int(5));
+  v.image_height = static_cast<int>(stmt.Int(6));
+  v.scale_to_teach = stmt.Double(7);
+  StatusOr<std::optional<Pose6D>> pose = ReadPose(stmt, 8, what);
+  if (!pose.ok()) return pose.status();
+  v.robot_pose = *pose;
+  StatusOr<std::vector<cv::Point2d>> gesture = DecodePoints(stmt.Blob(14), what + " gesture");
+  if (!gesture.ok()) return gesture.status();
+  v.gesture = std::move(*gesture);
+  StatusOr<std::vector<cv::Point2d>> teach =
+      DecodePoints(stmt.Blob(15), what + " teach_gesture_undistorted");
+  if (!teach.ok()) return teach.status();
+  v.teach_gesture_undistorted = std::move(*teach);
+  StatusOr<Homography> h = DecodeHomography(stmt.Blob(16), what + " teach_from_view");
+  if (!h.ok()) return h.status();
+  v.teach_from_view = *h;
+  const int64_t n = stmt.Int(17);
+  StatusOr<std::vector<cv::Point2d>> points = DecodePoints(stmt.Blob(18), what + " points");
+  if (!points.ok()) return points.status();
+  StatusOr<std::vector<cv::Point2d>> undistorted =
+      DecodePoints(stmt.Blob(19), what + " points_undistorted");
+  if (!undistorted.ok()) return undistorted.status();
+  if (static_cast<int64_t>(points->size()) != n ||
+      static_cast<int64_t>(undistorted->size()) != n) {
+    return DataLoss(what + ": " + std::to_string(n) + " keypoints but " +
+                    std::to_string(points->size()) + " points and " +
+                    std::to_string(undistorted->size()) + " undistorted points");
+  }
+  v.points = std::move(*points);
+  v.points_undistorted = std::move(*undistorted);
+  const int type = static_cast<int>(stmt.Int(20));
+  const int64_t cols = stmt.Int(21);
+  const std::string descriptors = stmt.Blob(22);
+  if (type < 0 || type > CV_64FC4 || cols < 0) return DataLoss(what + ": bad descriptor type/size");
+  const int64_t row_bytes = cols * static_cast<int64_t>(CV_ELEM_SIZE(type));
+  if (static_cast<int64_t>(descriptors.size()) != n * row_bytes) {
+    return DataLoss(what + ": descriptor blob has " + std::to_string(descriptors.size()) +
+                    " bytes, expected " + std::to_string(n * row_bytes));
+  }
+  if (n > 0 && cols > 0) {
+    v.descriptors.create(static_cast<int>(n), static_cast<int>(cols), type);
+    std::memcpy(v.descriptors.data, descriptors.data(), descriptors.size());
+  } else {
+    v.descriptors = cv::Mat(0, static_cast<int>(cols), type);
+  }
+  return v;
+}
+
+// Rewrites every schema-1 view row as a schema-2 row and stamps version 2, inside the caller's
+// transaction: on any error nothing is changed. Views that schema 2 cannot hold (descriptors
+// other than 128 bytes, which no reacq-server wrote) refuse the migration, naming the view.
+Status MigrateSchema1To2(sqlite3* db, const std::string& where, int64_t* num_views) {
+  *num_views = 0;
+  REACQ_RETURN_IF_ERROR(Exec(db,
+                             "CREATE TABLE views_v2 ("
+                             "  object_id INTEGER NOT NULL REFERENCES objects(id) ON DELETE CASCADE,"
+                             "  view_id INTEGER NOT NULL,"
+                             "  from_user INTEGER NOT NULL,"
+                             "  data BLOB NOT NULL,"
+                             "  PRIMARY KEY (object_id, view_id))",
+                             where + ": migrate: create the schema-2 views table"));
+  Stmt select(db, kSelectSchema1Views);
+  REACQ_RETURN_IF_ERROR(select.Prepared(where + ": migrate: read schema-1 views"));
+  int rc;
+  while ((rc = select.Step()) == SQLITE_ROW) {
+    const std::string what = where + ": migrate " + ObjectLabel(select.Int(0)) + " view " +
+                             std::to_string(select.Int(1));
+    StatusOr<View> view = ReadSchema1View(select, what);
+    if (!view.ok()) return view.status();
+    Status storable = view_blob::CheckStorable(what, *view);
+    if (!storable.ok()) return FailedPrecondition(storable.message());
+    Stmt insert(db,
+                "INSERT INTO views_v2 (object_id, view_id, from_user, data) VALUES (?1, ?2, ?3, ?4)");
+    REACQ_RETURN_IF_ERROR(insert.Prepared(what));
+    insert.Bind(1, select.Int(0));
+    insert.Bind(2, view->id);
+    insert.Bind(3, static_cast<int64_t>(view->from_user ? 1 : 0));
+    insert.BindBlob(4, SerializeView(*view));
+    Status inserted = insert.Run(what);
+    if (!inserted.ok()) return DataLoss(inserted.message() + " (a view of no object?)");
+    ++*num_views;
+  }
+  if (rc != SQLITE_DONE) return FromSqlite(db, rc, where + ": migrate: read schema-1 views");
+  return Exec(db,
+              "DROP TABLE views; ALTER TABLE views_v2 RENAME TO views; "
+              "UPDATE schema_version SET version = 2;",
+              where + ": migrate: replace the views table");
+}
 
 // ---- the process lock ------------------------------------------------------------------------
 
@@ -362,6 +444,7 @@ Status SqliteObjectStore::InitSchema(bool create_if_missing) {
   // Read what is there before changing anything: a file of another version or another
   // application is refused untouched.
   bool has_version_table = false;
+  bool migrate_from_1 = false;
   int num_tables = 0;
   {
     Stmt stmt(db_, "SELECT name FROM sqlite_master WHERE type = 'table'");
@@ -395,7 +478,9 @@ Status SqliteObjectStore::InitSchema(bool create_if_missing) {
       return DataLoss(where + ": the schema_version table is empty");
     }
     const int64_t version = stmt.Int(0);
-    if (version != kSchemaVersion) {
+    if (version == 1) {
+      migrate_from_1 = true;
+    } else if (version != kSchemaVersion) {
       return FailedPrecondition(
           where + " has schema version " + std::to_string(version) +
           "; this reacq-server reads schema version " + std::to_string(kSchemaVersion) +
@@ -427,10 +512,39 @@ Status SqliteObjectStore::InitSchema(bool create_if_missing) {
     REACQ_RETURN_IF_ERROR(Exec(db_, stamp.c_str(), where + ": stamp schema version"));
     REACQ_RETURN_IF_ERROR(tx.Commit());
   }
+  if (migrate_from_1) REACQ_RETURN_IF_ERROR(MigrateFromSchema1());
   // Object ids are never reused, even after the newest object is deleted: the next id is kept
   // here (added in place to schema 1 files, initialised from their largest id; a server that
   // predates it ignores the table and InsertObject catches up with the ids it wrote).
   REACQ_RETURN_IF_ERROR(Exec(db_, kCreateCounter, where + ": create the id counter"));
+  return Status::Ok();
+}
+
+Status SqliteObjectStore::MigrateFromSchema1() {
+  const std::string where = "database " + path_;
+  // A copy of the schema-1 file first, for going back to an older reacq-server.
+  std::string backup = path_ + ".schema1.bak";
+  std::error_code ec;
+  for (int i = 2; std::filesystem::exists(backup, ec); ++i) {
+    backup = path_ + ".schema1." + std::to_string(i) + ".bak";
+  }
+  Stmt copy(db_, "VACUUM INTO ?1");
+  REACQ_RETURN_IF_ERROR(copy.Prepared(where + ": migrate: back up"));
+  copy.Bind(1, backup);
+  Status copied = copy.Run(where + ": migrate: back up to " + backup);
+  if (!copied.ok()) {
+    return Status(copied.code(), copied.message() + "; the file is left at schema 1");
+  }
+  int64_t num_views = 0;
+  Transaction tx(db_);
+  REACQ_RETURN_IF_ERROR(tx.Begin());
+  Status migrated = MigrateSchema1To2(db_, where, &num_views);
+  if (!migrated.ok()) {
+    return Status(migrated.code(), migrated.message() + "; the file is left at schema 1");
+  }
+  REACQ_RETURN_IF_ERROR(tx.Commit());
+  spdlog::info("store: {} migrated from schema 1 to {} ({} views); the schema-1 file is kept as {}",
+               where, kSchemaVersion, num_views, backup);
   return Status::Ok();
 }
 
@@ -469,72 +583,18 @@ StatusOr<std::vector<Object>> SqliteObjectStore::LoadAll() {
     if (rc != SQLITE_DONE) return FromSqlite(db_, rc, "load objects");
   }
   {
-    Stmt stmt(db_,
-              "SELECT object_id, view_id, timestamp_ns, camera_id, from_user, image_width, "
-              "image_height, scale_to_teach, pose_x_m, pose_y_m, pose_z_m, pose_roll_rad, "
-              "pose_pitch_rad, pose_yaw_rad, gesture, teach_gesture_undistorted, "
-              "teach_from_view, num_keypoints, points, points_undistorted, descriptor_type, "
-              "descriptor_cols, descriptors FROM views ORDER BY object_id, view_id");
+    Stmt stmt(db_, "SELECT object_id, view_id, data FROM views ORDER BY object_id, view_id");
     REACQ_RETURN_IF_ERROR(stmt.Prepared("load views"));
     int rc;
     while ((rc = stmt.Step()) == SQLITE_ROW) {
       const int64_t object_id = stmt.Int(0);
+      const int64_t view_id = stmt.Int(1);
       auto it = index.find(object_id);
-      const std::string what = ObjectLabel(object_id) + " view " + std::to_string(stmt.Int(1));
+      const std::string what = ObjectLabel(object_id) + " view " + std::to_string(view_id);
       if (it == index.end()) return DataLoss(what + ": the object row is missing");
-      View v;
-      v.id = stmt.Int(1);
-      v.timestamp_ns = stmt.Int(2);
-      v.camera_id = stmt.Text(3);
-      v.from_user = stmt.Int(4) != 0;
-      v.image_width = static_cast<int>(stmt.Int(5));
-      v.image_height = static_cast<int>(stmt.Int(6));
-      v.scale_to_teach = stmt.Double(7);
-      StatusOr<std::optional<Pose6D>> pose = ReadPose(stmt, 8, what);
-      if (!pose.ok()) return pose.status();
-      v.robot_pose = *pose;
-      StatusOr<std::vector<cv::Point2d>> gesture = DecodePoints(stmt.Blob(14), what + " gesture");
-      if (!gesture.ok()) return gesture.status();
-      v.gesture = std::move(*gesture);
-      StatusOr<std::vector<cv::Point2d>> teach =
-          DecodePoints(stmt.Blob(15), what + " teach_gesture_undistorted");
-      if (!teach.ok()) return teach.status();
-      v.teach_gesture_undistorted = std::move(*teach);
-      StatusOr<Homography> h = DecodeHomography(stmt.Blob(16), what + " teach_from_view");
-      if (!h.ok()) return h.status();
-      v.teach_from_view = *h;
-      const int64_t n = stmt.Int(17);
-      StatusOr<std::vector<cv::Point2d>> points = DecodePoints(stmt.Blob(18), what + " points");
-      if (!points.ok()) return points.status();
-      StatusOr<std::vector<cv::Point2d>> undistorted =
-          DecodePoints(stmt.Blob(19), what + " points_undistorted");
-      if (!undistorted.ok()) return undistorted.status();
-      if (static_cast<int64_t>(points->size()) != n ||
-          static_cast<int64_t>(undistorted->size()) != n) {
-        return DataLoss(what + ": " + std::to_string(n) + " keypoints but " +
-                        std::to_string(points->size()) + " points and " +
-                        std::to_string(undistorted->size()) + " undistorted points");
-      }
-      v.points = std::move(*points);
-      v.points_undistorted = std::move(*undistorted);
-      const int type = static_cast<int>(stmt.Int(20));
-      const int64_t cols = stmt.Int(21);
-      const std::string descriptors = stmt.Blob(22);
-      if (type < 0 || type > CV_64FC4 || cols < 0) {
-        return DataLoss(what + ": bad descriptor type/size");
-      }
-      const int64_t row_bytes = cols * static_cast<int64_t>(CV_ELEM_SIZE(type));
-      if (static_cast<int64_t>(descriptors.size()) != n * row_bytes) {
-        return DataLoss(what + ": descriptor blob has " + std::to_string(descriptors.size()) +
-                        " bytes, expected " + std::to_string(n * row_bytes));
-      }
-      if (n > 0 && cols > 0) {
-        v.descriptors.create(static_cast<int>(n), static_cast<int>(cols), type);
-        std::memcpy(v.descriptors.data, descriptors.data(), descriptors.size());
-      } else {
-        v.descriptors = cv::Mat(0, static_cast<int>(cols), type);
-      }
-      objects[it->second].views.push_back(std::move(v));
+      StatusOr<View> view = view_blob::Decode(stmt.Blob(2), view_id, what);
+      if (!view.ok()) return view.status();
+      objects[it->second].views.push_back(std::move(*view));
     }
     if (rc != SQLITE_DONE) return FromSqlite(db_, rc, "load views");
   }
@@ -573,51 +633,13 @@ StatusOr<std::vector<Object>> SqliteObjectStore::LoadAll() {
 
 Status SqliteObjectStore::InsertViewLocked(int64_t object_id, const View& view) {
   const std::string what = ObjectLabel(object_id) + " view " + std::to_string(view.id);
-  const size_t n = view.points.size();
-  if (view.points_undistorted.size() != n) {
-    return InvalidArgument(what + ": " + std::to_string(n) + " points but " +
-                           std::to_string(view.points_undistorted.size()) + " undistorted points");
-  }
-  if (!view.descriptors.empty() && static_cast<size_t>(view.descriptors.rows) != n) {
-    return InvalidArgument(what + ": " + std::to_string(n) + " points but " +
-                           std::to_string(view.descriptors.rows) + " descriptor rows");
-  }
-  if (view.descriptors.empty() && n > 0) {
-    return InvalidArgument(what + ": " + std::to_string(n) + " points but no descriptors");
-  }
-  const cv::Mat descriptors =
-      view.descriptors.isContinuous() ? view.descriptors : view.descriptors.clone();
-  const std::string descriptor_bytes(
-      reinterpret_cast<const char*>(descriptors.data),
-      descriptors.empty() ? 0 : descriptors.total() * descriptors.elemSize());
-
-  Stmt stmt(db_,
-            "INSERT INTO views (object_id, view_id, timestamp_ns, camera_id, from_user, "
-            "image_width, image_height, scale_to_teach, pose_x_m, pose_y_m, pose_z_m, "
-            "pose_roll_rad, pose_pitch_rad, pose_yaw_rad, gesture, teach_gesture_undistorted, "
-            "teach_from_view, num_keypoints, points, points_undistorted, descriptor_type, "
-            "descriptor_cols, descriptors) "
-            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14, ?15, ?16, ?17, "
-            "?18, ?19, ?20, ?21, ?22, ?23)");
+  REACQ_RETURN_IF_ERROR(view_blob::CheckStorable(what, view));
+  Stmt stmt(db_, "INSERT INTO views (object_id, view_id, from_user, data) VALUES (?1, ?2, ?3, ?4)");
   REACQ_RETURN_IF_ERROR(stmt.Prepared(what));
   stmt.Bind(1, object_id);
   stmt.Bind(2, view.id);
-  stmt.Bind(3, view.timestamp_ns);
-  stmt.Bind(4, view.camera_id);
-  stmt.Bind(5, static_cast<int64_t>(view.from_user ? 1 : 0));
-  stmt.Bind(6, static_cast<int64_t>(view.image_width));
-  stmt.Bind(7, static_cast<int64_t>(view.image_height));
-  stmt.Bind(8, view.scale_to_teach);
-  BindPose(stmt, 9, view.robot_pose);
-  stmt.BindBlob(15, EncodePoints(view.gesture));
-  stmt.BindBlob(16, EncodePoints(view.teach_gesture_undistorted));
-  stmt.BindBlob(17, EncodeHomography(view.teach_from_view));
-  stmt.Bind(18, static_cast<int64_t>(n));
-  stmt.BindBlob(19, EncodePoints(view.points));
-  stmt.BindBlob(20, EncodePoints(view.points_undistorted));
-  stmt.Bind(21, static_cast<int64_t>(descriptors.empty() ? CV_8U : descriptors.type()));
-  stmt.Bind(22, static_cast<int64_t>(descriptors.empty() ? 0 : descriptors.cols));
-  stmt.BindBlob(23, descriptor_bytes);
+  stmt.Bind(3, static_cast<int64_t>(view.from_user ? 1 : 0));
+  stmt.BindBlob(4, SerializeView(view));
   const int rc = stmt.Step();
   if (rc == SQLITE_CONSTRAINT_PRIMARYKEY || rc == SQLITE_CONSTRAINT_UNIQUE) {
     return AlreadyExists(what + " is already stored");

@@ -1,13 +1,17 @@
 // The SQLite implementation of the engine's ObjectStore: one database file holds every object,
-// every view (keypoints, descriptors, gestures, timestamp, camera, pose) and each object's
-// last-seen record, as columns and little-endian blobs (inspectable with the sqlite3 shell).
+// every view and each object's last-seen record: objects and last-seen records as columns and
+// little-endian blobs (inspectable with the sqlite3 shell), views as core/model's SerializeView
+// blob, the PostgreSQL store's format (server/store/view_blob.h).
 //
 // Durability: journal_mode=WAL with synchronous=FULL, so every call's transaction is on disk
 // (the WAL fsynced) before the call returns OK; a crash or kill -9 loses nothing that was
 // acknowledged. (synchronous=NORMAL would survive a process crash but not a power loss.)
 //
-// Versioning: the schema_version table holds kSchemaVersion; opening a file of another version
-// fails with FAILED_PRECONDITION naming both versions, never touching the file.
+// Versioning: the schema_version table holds kSchemaVersion. A schema-1 file (views as 23
+// columns, reacq-server up to 2026-12) is migrated when opened: copied first to
+// "<path>.schema1.bak" (VACUUM INTO), then rewritten in one transaction, so that a failure or a
+// crash leaves it at schema 1. Opening a file of any other version fails with
+// FAILED_PRECONDITION naming both versions, never touching the file.
 //
 // One process at a time: Open takes an exclusive advisory lock (flock) on "<path>.lock" so that
 // two servers never serve diverging copies of one database (UNAVAILABLE when it is held).
@@ -42,7 +46,7 @@ struct SqliteStoreOptions {
 
 class SqliteObjectStore : public ObjectStore {
  public:
-  static constexpr int kSchemaVersion = 1;
+  static constexpr int kSchemaVersion = 2;
 
   // Opens or creates the database at `path`. Errors: NOT_FOUND (missing, create_if_missing off),
   // FAILED_PRECONDITION (another schema version, or a file that is not a Reacq database),
@@ -78,6 +82,7 @@ class SqliteObjectStore : public ObjectStore {
  private:
   SqliteObjectStore(std::string path, sqlite3* db, int lock_fd);
   Status InitSchema(bool create_if_missing);
+  Status MigrateFromSchema1();
   // The *Locked helpers run inside a transaction with mutex_ held.
   Status InsertViewLocked(int64_t object_id, const View& view);
   Status CheckObjectExistsLocked(int64_t object_id);

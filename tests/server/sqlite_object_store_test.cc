@@ -10,8 +10,10 @@
 
 #include <cmath>
 #include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include "core/engine/reacquirer.h"
 #include "server/store/postgres_object_store.h"
@@ -127,8 +129,10 @@ class Backend {
   // Raw SQL on the database through a connection of its own (as a shell would).
   virtual void Exec(const std::string& sql) = 0;
   virtual int64_t QueryInt(const std::string& sql) = 0;
-  // SQL that breaks the stored descriptors of one view.
+  // SQL that breaks the stored blob of one view.
   virtual std::string CorruptViewSql(int64_t object_id, int64_t view_id) const = 0;
+  // The schema version this build's store writes.
+  virtual int SchemaVersion() const = 0;
 };
 
 class SqliteBackend : public Backend {
@@ -151,9 +155,10 @@ class SqliteBackend : public Backend {
     return v;
   }
   std::string CorruptViewSql(int64_t object_id, int64_t view_id) const override {
-    return "UPDATE views SET descriptors = x'0102' WHERE object_id = " +
+    return "UPDATE views SET data = x'0102' WHERE object_id = " +
            std::to_string(object_id) + " AND view_id = " + std::to_string(view_id);
   }
+  int SchemaVersion() const override { return SqliteObjectStore::kSchemaVersion; }
 
  private:
   TempDir dir_;
@@ -176,6 +181,7 @@ class PostgresBackend : public Backend {
     return "UPDATE views SET data = '\\x0102'::bytea WHERE object_id = " +
            std::to_string(object_id) + " AND view_id = " + std::to_string(view_id);
   }
+  int SchemaVersion() const override { return PostgresObjectStore::kSchemaVersion; }
 
  private:
   testing::PgDatabase db_;
@@ -387,14 +393,16 @@ TEST_P(ObjectStoreConformance, OtherSchemaVersionFailsClearlyAndLeavesTheDatabas
     ASSERT_NE(store, nullptr);
     ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
   }
-  backend_->Exec("UPDATE schema_version SET version = 2");
+  const int newer = backend_->SchemaVersion() + 1;
+  backend_->Exec("UPDATE schema_version SET version = " + std::to_string(newer));
   auto store = backend_->TryOpen();
   ASSERT_FALSE(store.ok());
   EXPECT_EQ(store.status().code(), StatusCode::kFailedPrecondition);
-  EXPECT_THAT(store.status().message(), HasSubstr("schema version 2"));
-  EXPECT_THAT(store.status().message(), HasSubstr("reads schema version 1"));
+  EXPECT_THAT(store.status().message(), HasSubstr("schema version " + std::to_string(newer)));
+  EXPECT_THAT(store.status().message(),
+              HasSubstr("reads schema version " + std::to_string(backend_->SchemaVersion())));
   EXPECT_THAT(store.status().message(), HasSubstr("newer reacq-server"));
-  EXPECT_EQ(backend_->QueryInt("SELECT version FROM schema_version"), 2);
+  EXPECT_EQ(backend_->QueryInt("SELECT version FROM schema_version"), newer);
   EXPECT_EQ(backend_->QueryInt("SELECT COUNT(*) FROM objects"), 1);
 }
 
@@ -562,6 +570,104 @@ TEST(SqliteObjectStore, TheIdCounterIsAddedToOlderFiles) {
   ExecRaw(path, "DROP TABLE object_id_counter");
   auto store = OpenOrDie(path);
   EXPECT_EQ(*store->NextObjectId(), 5);
+}
+
+// ---- schema 1 -> 2 ---------------------------------------------------------------------------
+
+// tests/server/data/schema1-objects.db was written by the schema-1 store (main at 711559f):
+// "tire pallet" (3 views, last seen, world estimate), "Red Crate" (2 views) and "box" (taught
+// through the engine from box.png, 655 SIFT keypoints), object 2 deleted. Next to it,
+// schema1-objects.expected holds what that store's LoadAll returned from it, each object
+// SerializeObject'ed behind a uint32 length.
+const std::string kSchema1Fixture =
+    std::string(REACQ_SOURCE_DIR) + "/tests/server/data/schema1-objects.db";
+
+std::vector<std::string> ExpectedSchema1Objects() {
+  std::ifstream in(std::string(REACQ_SOURCE_DIR) + "/tests/server/data/schema1-objects.expected",
+                   std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<std::string> objects;
+  for (size_t at = 0; at + 4 <= bytes.size();) {
+    uint32_t n;
+    std::memcpy(&n, bytes.data() + at, 4);
+    objects.push_back(bytes.substr(at + 4, n));
+    at += 4 + n;
+  }
+  return objects;
+}
+
+int64_t QueryIntRaw(const std::string& path, const std::string& sql) {
+  sqlite3* db = nullptr;
+  EXPECT_EQ(sqlite3_open(path.c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* stmt = nullptr;
+  int64_t v = -1;
+  if (sqlite3_prepare_v2(db, sql.c_str(), -1, &stmt, nullptr) == SQLITE_OK &&
+      sqlite3_step(stmt) == SQLITE_ROW) {
+    v = sqlite3_column_int64(stmt, 0);
+  }
+  sqlite3_finalize(stmt);
+  sqlite3_close(db);
+  return v;
+}
+
+TEST(SqliteObjectStore, ASchemaOneFileIsMigratedAndLoadsIdentically) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  std::filesystem::copy_file(kSchema1Fixture, path);
+  ASSERT_EQ(QueryIntRaw(path, "SELECT version FROM schema_version"), 1);
+  const std::vector<std::string> expected = ExpectedSchema1Objects();
+  ASSERT_EQ(expected.size(), 3u);
+  {
+    auto store = OpenOrDie(path);
+    ASSERT_NE(store, nullptr);
+    auto loaded = store->LoadAll();
+    ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+    ASSERT_EQ(loaded->size(), expected.size());
+    for (size_t i = 0; i < expected.size(); ++i) {
+      EXPECT_TRUE(SerializeObject((*loaded)[i]) == expected[i])
+          << "object " << (*loaded)[i].id << " '" << (*loaded)[i].name
+          << "' loads differently after the migration";
+    }
+    EXPECT_EQ(*store->NextObjectId(), 5);  // deleted object 2's id stays used
+    // It is a schema-2 store now: views are written and read in the new table.
+    ASSERT_TRUE(store->InsertView(1, MakeView(4, 12, 9, true)).ok());
+  }
+  EXPECT_EQ(QueryIntRaw(path, "SELECT version FROM schema_version"), 2);
+  EXPECT_EQ(QueryIntRaw(path, "SELECT COUNT(*) FROM views"), 7);
+  EXPECT_EQ(QueryIntRaw(path, "SELECT COUNT(*) FROM pragma_table_info('views')"), 4);
+  // The backup is the schema-1 file as it was.
+  const std::string backup = path + ".schema1.bak";
+  ASSERT_TRUE(std::filesystem::exists(backup));
+  EXPECT_EQ(QueryIntRaw(backup, "SELECT version FROM schema_version"), 1);
+  EXPECT_EQ(QueryIntRaw(backup, "SELECT SUM(num_keypoints) FROM views"), 37 + 44 + 51 + 37 + 44 + 655);
+  // Opened again: nothing more to migrate, no second backup.
+  {
+    auto store = OpenOrDie(path);
+    ASSERT_NE(store, nullptr);
+    auto loaded = store->LoadAll();
+    ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+    EXPECT_EQ((*loaded)[0].views.size(), 4u);
+  }
+  EXPECT_FALSE(std::filesystem::exists(path + ".schema1.2.bak"));
+}
+
+// A schema-1 view that cannot be read refuses the migration, naming it, and the file stays at
+// schema 1 with its old views table. (What a crash in the middle leaves is SQLite's
+// transaction guarantee, which this test does not exercise.)
+TEST(SqliteObjectStore, AFailedMigrationLeavesTheFileAtSchemaOne) {
+  TempDir dir;
+  const std::string path = dir.File("objects.db");
+  std::filesystem::copy_file(kSchema1Fixture, path);
+  ExecRaw(path, "UPDATE views SET descriptors = x'0102' WHERE object_id = 3 AND view_id = 2");
+  auto store = SqliteObjectStore::Open(path);
+  ASSERT_FALSE(store.ok());
+  EXPECT_EQ(store.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(store.status().message(), HasSubstr("object 3 view 2"));
+  EXPECT_THAT(store.status().message(), HasSubstr("left at schema 1"));
+  EXPECT_EQ(QueryIntRaw(path, "SELECT version FROM schema_version"), 1);
+  EXPECT_EQ(QueryIntRaw(path, "SELECT COUNT(*) FROM views"), 6);
+  EXPECT_EQ(QueryIntRaw(path, "SELECT SUM(num_keypoints) FROM views"), 37 + 44 + 51 + 37 + 44 + 655);
+  EXPECT_EQ(QueryIntRaw(path, "SELECT COUNT(*) FROM sqlite_master WHERE name = 'views_v2'"), 0);
 }
 
 TEST(DefaultDatabasePath, FollowsXdgThenHome) {
