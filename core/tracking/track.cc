@@ -128,24 +128,40 @@ TrackFrame MakeTrackFrame(const cv::Mat& image, int64_t timestamp_ns, const Trac
   return f;
 }
 
+namespace {
+
+// The local mean of `src` over a window_px square window and the local standard deviation,
+// floored at kNormaliseMinStdDev, both CV_32F: the one statistics step of the two contrast
+// normalisations (of frames and of appearance patches). The standard deviation is computed in
+// place over the mean square, so the pair costs 8 B per pixel.
+void LocalMeanAndStdDev(const cv::Mat& src, int window_px, cv::Mat* mean, cv::Mat* sd) {
+  const cv::Size win(window_px, window_px);
+  cv::boxFilter(src, *mean, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  cv::sqrBoxFilter(src, *sd, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  constexpr float kMinVar = static_cast<float>(kNormaliseMinStdDev * kNormaliseMinStdDev);
+  for (int y = 0; y < src.rows; ++y) {
+    const float* m = mean->ptr<float>(y);
+    float* q = sd->ptr<float>(y);
+    for (int x = 0; x < src.cols; ++x) q[x] = std::sqrt(std::max(q[x] - m[x] * m[x], kMinVar));
+  }
+}
+
+}  // namespace
+
 cv::Mat NormaliseLocalContrast(const cv::Mat& grey, int window_px) {
   CV_Assert(grey.type() == CV_8UC1);
-  // Two float images (the local mean and mean square) besides the result: 9 B per pixel.
-  const cv::Size win(window_px, window_px);
-  cv::Mat mean, sq;
-  cv::boxFilter(grey, mean, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
-  cv::sqrBoxFilter(grey, sq, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
+  // Two float images (the local mean and standard deviation) besides the result: 9 B per pixel.
+  cv::Mat mean, sd;
+  LocalMeanAndStdDev(grey, window_px, &mean, &sd);
   cv::Mat out(grey.size(), CV_8U);
-  constexpr float kMinVar = static_cast<float>(kNormaliseMinStdDev * kNormaliseMinStdDev);
   for (int y = 0; y < grey.rows; ++y) {
     const uchar* g = grey.ptr<uchar>(y);
     const float* m = mean.ptr<float>(y);
-    const float* q = sq.ptr<float>(y);
+    const float* d = sd.ptr<float>(y);
     uchar* o = out.ptr<uchar>(y);
     for (int x = 0; x < grey.cols; ++x) {
-      const float sd = std::sqrt(std::max(q[x] - m[x] * m[x], kMinVar));
       // +-3.2 standard deviations span the 8 bits Lucas-Kanade works on.
-      o[x] = cv::saturate_cast<uchar>(128.0f + 40.0f * (static_cast<float>(g[x]) - m[x]) / sd);
+      o[x] = cv::saturate_cast<uchar>(128.0f + 40.0f * (static_cast<float>(g[x]) - m[x]) / d[x]);
     }
   }
   return out;
@@ -356,14 +372,8 @@ constexpr int kPatchNormaliseWindow = 7;
 AppearancePatch NormalisedPatch(const AppearancePatch& a) {
   AppearancePatch out;
   if (a.empty()) return out;
-  const cv::Size win(kPatchNormaliseWindow, kPatchNormaliseWindow);
-  cv::Mat mean, sq;
-  cv::boxFilter(a.patch, mean, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
-  cv::sqrBoxFilter(a.patch, sq, CV_32F, win, cv::Point(-1, -1), true, cv::BORDER_REPLICATE);
-  cv::Mat var = sq - mean.mul(mean);
-  cv::max(var, kNormaliseMinStdDev * kNormaliseMinStdDev, var);
-  cv::Mat sd;
-  cv::sqrt(var, sd);
+  cv::Mat mean, sd;
+  LocalMeanAndStdDev(a.patch, kPatchNormaliseWindow, &mean, &sd);
   out.patch = (a.patch - mean) / sd;
   out.mask = a.mask;
   return out;
