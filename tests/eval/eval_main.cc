@@ -215,6 +215,18 @@ int Main(int argc, char** argv) {
     }
     sequences.push_back(std::move(seq).value());
   }
+  // The runs' sequences: each loaded one and its robustness variants (--tre, --reverse, --sre).
+  std::vector<Sequence> variants;
+  for (const Sequence& s : sequences) {
+    cv::Size size;
+    if (config.sre) {
+      auto image = ReadFrame(s, s.teach_frame);
+      if (image.ok()) size = image->size();
+    }
+    for (Sequence& v : ProtocolVariants(s, config.tre, config.reverse, config.sre, size)) {
+      variants.push_back(std::move(v));
+    }
+  }
   SiteOptions site_options;
   if (config.site) {
     site_options.distractors = config.distractors;
@@ -265,13 +277,15 @@ int Main(int argc, char** argv) {
   std::vector<Task> tasks;
   int64_t total_frames = 0;
   std::map<const Sequence*, double> pixels;
-  for (const Sequence& s : sequences) {
-    auto image = ReadFrame(s, s.teach_frame);
-    pixels[&s] = image.ok() ? static_cast<double>(image->total()) : 1e5;
+  for (const std::vector<Sequence>* list : {&sequences, &variants}) {
+    for (const Sequence& s : *list) {
+      auto image = ReadFrame(s, s.teach_frame);
+      pixels[&s] = image.ok() ? static_cast<double>(image->total()) : 1e5;
+    }
   }
   for (const MethodSpec& m : config.methods) {
     for (int stride : config.strides) {
-      for (const Sequence& s : sequences) {
+      for (const Sequence& s : variants) {
         Task t;
         t.sequence = &s;
         t.method = &m;
@@ -420,6 +434,9 @@ int Main(int argc, char** argv) {
   const std::vector<RunGroup> groups = GroupRuns(out_config, results);
   nlohmann::json summary = BuildSummary(out_config, groups, wall_s);
   if (config.site) AddSiteSummary(config, site_summaries, &summary);
+  if (config.tre > 1 || config.reverse || config.sre) {
+    summary["robustness"] = RobustnessJson(Robustness(groups));
+  }
   {
     const std::string path = config.out_dir + "/summary.json";
     std::ofstream out(path);
@@ -430,6 +447,7 @@ int Main(int argc, char** argv) {
     }
   }
   PrintTable(groups, std::cout);
+  if (config.tre > 1 || config.reverse || config.sre) PrintRobustnessTable(groups, std::cout);
   std::string site_table;
   if (config.site) {
     std::ostringstream text;
@@ -439,7 +457,7 @@ int Main(int argc, char** argv) {
   }
   if (config.write_report) {
     const std::string path = config.out_dir + "/report.html";
-    const Status s = WriteReport(path, out_config, groups, sequences, wall_s, site_table);
+    const Status s = WriteReport(path, out_config, groups, variants, wall_s, site_table);
     if (!s.ok()) {
       std::cerr << "reacq-eval: " << s.message() << "\n";
       exit_code = 1;

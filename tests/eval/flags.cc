@@ -29,7 +29,8 @@ const std::vector<std::string>& ToolFlags() {
   static const std::vector<std::string> kFlags = {
       "method", "stride",    "max_frames",  "out",   "preset",    "jobs",
       "strip",  "no_report", "no_progress", "revisit", "check", "log_level", "help",
-      "site",   "distractors", "distractor_seed", "distractor_pool", "check_set"};
+      "site",   "distractors", "distractor_seed", "distractor_pool", "check_set",
+      "tre",    "reverse",   "sre"};
   return kFlags;
 }
 
@@ -127,6 +128,9 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
   app.add_flag(names("no_report"), [&config](int64_t) { config.write_report = false; });
   app.add_flag(names("no_progress"), [&config](int64_t) { config.progress = false; });
   app.add_flag(names("revisit"), config.revisit);
+  app.add_option(names("tre"), config.tre)->check(flags::IntInRange(1, 20));
+  app.add_flag(names("reverse"), config.reverse);
+  app.add_flag(names("sre"), config.sre);
   app.add_flag(names("site"), config.site);
   app.add_option(names("distractors"), config.distractors)->check(flags::IntInRange(0, 100000));
   app.add_option(names("distractor_seed"), config.distractor_seed)
@@ -302,13 +306,25 @@ std::string HelpText() {
          "                    again on every 10th frame with the grown model, as from another\n"
          "                    camera after a cut (no tracks, no augmentation): method\n"
          "                    <label>@revisit, stride 10, recall by scale bin in the outputs\n"
+         "  --tre N           temporal robustness (OTB's TRE): teach at N starts spread over\n"
+         "                    each sequence, from the ground truth there, and run forward from\n"
+         "                    each; start 1 is teach.txt's (default 1). Each start is a sequence\n"
+         "                    of its own, <seq>~f<k>, and the robustness table gives the mean\n"
+         "                    and the worst start per sequence\n"
+         "  --reverse         also play each sequence backward, from the same spread of starts\n"
+         "                    over the reversed frames (<seq>~b<k>): a receding object\n"
+         "                    approaches. Variant frames are numbered from their start\n"
+         "  --sre             spatial robustness: also teach with the gesture shifted by 10% of\n"
+         "                    its size left, right, up and down, and scaled 0.9 and 1.1\n"
+         "                    (<seq>~sre-l, ~sre-r, ~sre-u, ~sre-d, ~sre-0.9, ~sre-1.1)\n"
          "  --site            also the site protocol: for each engine method and stride, ONE\n"
          "                    database holds every listed sequence's object plus the\n"
          "                    distractors; the sequences are streamed in turn (each as its own\n"
          "                    camera, augmentation carrying over) and each is scored on its own\n"
          "                    object: method <label>@site, with cross-detections (detections\n"
          "                    of any other object, false by construction) and the exclusivity\n"
-         "                    rule's decisions\n"
+         "                    rule's decisions; on the loaded sequences only (not the\n"
+         "                    --tre, --reverse or --sre variants, whose objects are the same)\n"
          "  --distractors N   distractor objects in the site database (default 100): random\n"
          "                    rectangles of the pool images, drawn again when too flat to teach\n"
          "  --distractor-seed S  the draw's seed (default 1): the same seed, the same database\n"

@@ -25,6 +25,13 @@ struct EvalConfig {
   // After each engine method's stride-1 pass, detect again on every 10th frame with the grown
   // model, no tracks and no augmentation (RunSequence's revisit pass).
   bool revisit = false;
+  // The robustness protocols (ProtocolVariants): TRE starts per sequence (1 = the teach frame
+  // only), each start also played backward, and the perturbed teach gestures of SRE. Each
+  // variant is a sequence of its own ("<seq>~<tag>") in every output; the site protocol runs
+  // the loaded sequences only.
+  int tre = 1;
+  bool reverse = false;
+  bool sre = false;
   // The site protocol (tests/eval/site.h): besides the one-object runs, each engine method runs
   // every sequence against one database holding all their objects plus `distractors` others
   // cut from `distractor_pool` (method "<label>@site").

@@ -25,6 +25,21 @@ TEST(FlagsTest, DefaultsAreReacqEveryFrame) {
   EXPECT_EQ(RunDir(*c, "reacq", 1), "results");
 }
 
+TEST(FlagsTest, RobustnessProtocols) {
+  auto c = Parse({"--tre", "3", "--reverse", "--sre", "seq"});
+  ASSERT_TRUE(c.ok()) << c.status().ToString();
+  EXPECT_EQ(c->tre, 3);
+  EXPECT_TRUE(c->reverse);
+  EXPECT_TRUE(c->sre);
+  auto d = Parse({"seq"});
+  ASSERT_TRUE(d.ok());
+  EXPECT_EQ(d->tre, 1);
+  EXPECT_FALSE(d->reverse || d->sre);
+  auto bad = Parse({"--tre", "0", "seq"});
+  EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(bad.status().message(), HasSubstr("--tre"));
+}
+
 TEST(FlagsTest, EngineOptionsWithUnderscoresDashesAndEquals) {
   auto c = Parse({"--s_min", "0.85", "--t-d=7.5", "--N", "300", "a", "b"});
   ASSERT_TRUE(c.ok()) << c.status().ToString();

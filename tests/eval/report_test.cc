@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include "tests/eval/eval_test_util.h"
+#include "tests/eval/summary.h"
 
 namespace reacq::eval {
 namespace {
@@ -134,6 +135,63 @@ TEST(SummaryTest, JsonHoldsEveryRunAndTheOverall) {
   EXPECT_THAT(missing->lines[0], HasSubstr("not in this run"));
   testing::WriteText(path, "{not json");
   EXPECT_THAT(CheckThresholds(j, path).status().message(), HasSubstr("is not valid JSON"));
+}
+
+// ---- the robustness table -------------------------------------------------------------------
+
+SequenceRun Scored(const std::string& name, int64_t truth, int64_t tp, int64_t fp) {
+  SequenceRun run;
+  run.sequence = name;
+  run.method = "m";
+  run.counts.frames = truth + 5;
+  run.counts.truth = truth;
+  run.counts.tp = tp;
+  run.counts.fp = fp;
+  return run;
+}
+
+TEST(RobustnessTest, MeansAndWorstPerProtocolAndSequence) {
+  std::vector<SequenceRun> runs = {
+      Scored("car", 10, 10, 0),       // F1 1
+      Scored("car~f2", 10, 5, 0),     // F1 2/3
+      Scored("car~b1", 10, 0, 0),     // F1 0
+      Scored("car~sre-l", 10, 8, 2),  // P 0.8 R 0.8
+      Scored("box", 4, 2, 2),         // P 0.5 R 0.5
+  };
+  SequenceRun empty = Scored("box~b1", 0, 0, 0);  // neither truth nor detection: left out
+  empty.counts.frames = 3;
+  runs.push_back(empty);
+  RunGroup g;
+  g.method = "m";
+  g.stride = 10;
+  for (const SequenceRun& r : runs) g.runs.push_back(&r);
+  const std::vector<RobustnessRow> rows = Robustness({g});
+  ASSERT_EQ(rows.size(), 2u);
+  const RobustnessRow& car = rows[0];
+  EXPECT_EQ(car.sequence, "car");
+  EXPECT_EQ(car.stride, 10);
+  EXPECT_EQ(car.forward.runs, 2);
+  EXPECT_NEAR(car.forward.mean_f1, (1.0 + 2.0 / 3.0) / 2, 1e-9);
+  EXPECT_EQ(car.backward.runs, 1);
+  EXPECT_EQ(car.starts.runs, 3);
+  EXPECT_NEAR(car.starts.mean_f1, (1.0 + 2.0 / 3.0 + 0.0) / 3, 1e-9);
+  EXPECT_EQ(car.starts.worst, "b1");
+  EXPECT_DOUBLE_EQ(car.starts.worst_f1, 0.0);
+  // b1 has no detection: its precision counts as 1.
+  EXPECT_NEAR(car.starts.mean_precision, 1.0, 1e-9);
+  EXPECT_EQ(car.sre.runs, 1);
+  EXPECT_NEAR(car.sre.mean_f1, 0.8, 1e-9);
+  const RobustnessRow& box = rows[1];
+  EXPECT_EQ(box.starts.runs, 1);
+  EXPECT_EQ(box.starts.worst, "");
+  EXPECT_EQ(box.backward.runs, 0);
+  std::ostringstream table;
+  PrintRobustnessTable({g}, table);
+  EXPECT_THAT(table.str(), HasSubstr("MEAN"));
+  EXPECT_THAT(table.str(), HasSubstr("b1"));
+  const nlohmann::json j = RobustnessJson(rows);
+  EXPECT_EQ(j[0]["starts"]["worst"], "b1");
+  EXPECT_TRUE(j[1]["backward"].is_null());
 }
 
 }  // namespace

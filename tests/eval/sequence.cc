@@ -135,6 +135,7 @@ StatusOr<Sequence> LoadSequence(const std::string& dir_arg) {
   Sequence seq;
   seq.dir = dir;
   seq.name = fs::path(dir).filename().string();
+  seq.base = seq.name;
 
   // Frames: NNNNNN.jpg (or .png), 1-based and contiguous.
   const std::string frames_dir = dir + "/frames";
@@ -268,6 +269,114 @@ std::vector<int> EvaluatedFrames(const Sequence& sequence, int stride, int max_f
     frames.push_back(f);
   }
   return frames;
+}
+
+namespace {
+
+std::vector<Point> BoxPolygon(const Box& b) {
+  return {{b.x, b.y}, {b.x + b.w, b.y}, {b.x + b.w, b.y + b.h}, {b.x, b.y + b.h}};
+}
+
+// The sequence played in `order` (loaded frame numbers) and taught on its first frame from the
+// ground truth there.
+Sequence Reordered(const Sequence& s, const std::vector<int>& order, const std::string& tag) {
+  Sequence v;
+  v.name = s.name + "~" + tag;
+  v.dir = s.dir;
+  v.base = s.name;
+  v.variant = tag;
+  v.source_frames = order;
+  for (int f : order) {
+    v.frame_paths.push_back(s.frame_paths[f - 1]);
+    v.truth.push_back(s.truth[f - 1]);
+    if (!s.truth_polygons.empty()) v.truth_polygons.push_back(s.truth_polygons[f - 1]);
+  }
+  v.teach_frame = 1;
+  if (!v.truth_polygons.empty() && v.truth_polygons[0].size() >= 3) {
+    v.teach_polygon = v.truth_polygons[0];
+  } else if (v.truth[0]) {
+    v.teach_polygon = BoxPolygon(*v.truth[0]);
+  }
+  return v;
+}
+
+// From `order`'s index `from`, the first index with truth; -1 when none.
+int FirstWithTruth(const Sequence& s, const std::vector<int>& order, int from) {
+  for (int i = std::max(from, 0); i < static_cast<int>(order.size()); ++i) {
+    if (s.truth[order[i] - 1]) return i;
+  }
+  return -1;
+}
+
+}  // namespace
+
+std::vector<Sequence> ProtocolVariants(const Sequence& sequence, int tre, bool reverse, bool sre,
+                                       const cv::Size& frame_size) {
+  std::vector<Sequence> out;
+  Sequence self = sequence;
+  self.base = sequence.name;
+  out.push_back(self);
+  const int n = sequence.num_frames();
+  const int starts = std::max(tre, 1);
+  // Forward: the loaded sequence's frames from each start.
+  std::vector<int> forward;
+  for (int f = 1; f <= n; ++f) forward.push_back(f);
+  int previous = sequence.teach_frame - 1;  // index of the previous start
+  for (int k = 1; k < starts; ++k) {
+    const int at = FirstWithTruth(sequence, forward,
+                                  std::max(previous + 1, static_cast<int>(std::lround(
+                                                             static_cast<double>(k) * n / starts))));
+    if (at < 0 || at >= n - 1) break;
+    previous = at;
+    out.push_back(Reordered(sequence, std::vector<int>(forward.begin() + at, forward.end()),
+                            "f" + std::to_string(k + 1)));
+  }
+  if (reverse) {
+    const std::vector<int> backward(forward.rbegin(), forward.rend());
+    previous = -1;
+    for (int k = 0; k < starts; ++k) {
+      const int at = FirstWithTruth(
+          sequence, backward,
+          std::max(previous + 1, static_cast<int>(std::lround(static_cast<double>(k) * n / starts))));
+      if (at < 0 || at >= n - 1) break;
+      previous = at;
+      out.push_back(Reordered(sequence, std::vector<int>(backward.begin() + at, backward.end()),
+                              "b" + std::to_string(k + 1)));
+    }
+  }
+  if (sre && !sequence.teach_polygon.empty()) {
+    const Box b = sequence.teach_box();
+    Point c{0, 0};
+    for (const Point& p : sequence.teach_polygon) {
+      c.x += p.x;
+      c.y += p.y;
+    }
+    c.x /= static_cast<double>(sequence.teach_polygon.size());
+    c.y /= static_cast<double>(sequence.teach_polygon.size());
+    struct Perturbation {
+      const char* tag;
+      double dx, dy, scale;  // dx, dy in units of the gesture's width and height
+    };
+    const Perturbation perturbations[] = {{"sre-l", -0.1, 0, 1},  {"sre-r", 0.1, 0, 1},
+                                          {"sre-u", 0, -0.1, 1},  {"sre-d", 0, 0.1, 1},
+                                          {"sre-0.9", 0, 0, 0.9}, {"sre-1.1", 0, 0, 1.1}};
+    for (const Perturbation& q : perturbations) {
+      Sequence v = sequence;
+      v.name = sequence.name + "~" + q.tag;
+      v.base = sequence.name;
+      v.variant = q.tag;
+      for (Point& p : v.teach_polygon) {
+        p.x = c.x + (p.x - c.x) * q.scale + q.dx * b.w;
+        p.y = c.y + (p.y - c.y) * q.scale + q.dy * b.h;
+        if (frame_size.width > 0) {
+          p.x = std::clamp(p.x, 0.0, static_cast<double>(frame_size.width - 1));
+          p.y = std::clamp(p.y, 0.0, static_cast<double>(frame_size.height - 1));
+        }
+      }
+      out.push_back(std::move(v));
+    }
+  }
+  return out;
 }
 
 StatusOr<std::vector<std::string>> ExpandSequenceDirs(const std::vector<std::string>& args) {

@@ -25,6 +25,13 @@ struct Sequence {
                                                    // (empty where absent), else empty
   int teach_frame = 1;                             // 1-based
   std::vector<Point> teach_polygon;
+  // A protocol variant (ProtocolVariants) is a sequence of its own, its frames renumbered from
+  // its start: `base` is the sequence it was made from (= name for a loaded one), `variant` its
+  // tag ("" for the sequence itself, "f2", "b1", "sre-l", ...) and source_frames[i] the loaded
+  // sequence's frame that is its frame i + 1 (empty for a loaded sequence).
+  std::string base;
+  std::string variant;
+  std::vector<int> source_frames;
 
   int num_frames() const { return static_cast<int>(frame_paths.size()); }
   Box teach_box() const { return BoundingBoxOf(teach_polygon); }
@@ -44,6 +51,20 @@ int64_t NominalTimestampNs(int frame);
 // The frames detection runs on: teach + stride, teach + 2 stride, ... up to the last frame, or
 // to frame `max_frames` when > 0 (the teach frame itself is not evaluated).
 std::vector<int> EvaluatedFrames(const Sequence& sequence, int stride, int max_frames);
+
+// The robustness protocols' variants of a loaded sequence, the sequence itself first:
+// - TRE (`tre` >= 2): teaching at `tre` starts spread over the sequence, from the ground truth
+//   there, and running forward to its end: starts k = 1..tre-1 at the first frame with truth at
+//   or after frame round(k N / tre) + 1 (after the teach frame), tags "f2".."f<tre>"; start 1 is
+//   the sequence itself (teach.txt).
+// - `reverse`: the sequence played backward, from its last frame with truth, and (with TRE) at
+//   the same spread of starts over the reversed order: tags "b1".."b<tre>".
+// - SRE (`sre`): the sequence's own teach gesture shifted by 10% of its size left, right, up and
+//   down, and scaled 0.9 and 1.1 about its centroid, clipped to the frame (`frame_size`): tags
+//   "sre-l", "sre-r", "sre-u", "sre-d", "sre-0.9", "sre-1.1".
+// A variant is named "<base>~<tag>". Starts with no truth are left out.
+std::vector<Sequence> ProtocolVariants(const Sequence& sequence, int tre, bool reverse, bool sre,
+                                       const cv::Size& frame_size);
 
 // Command-line sequence arguments: a folder holding teach.txt is a sequence; a folder without
 // one but with sequence sub-folders (e.g. shared/data/sequences) stands for all of them, sorted.

@@ -189,5 +189,100 @@ TEST(ExpandSequenceDirsTest, AFolderOfSequencesStandsForAllOfThem) {
               HasSubstr("is neither a sequence"));
 }
 
+// ---- the robustness protocols ---------------------------------------------------------------
+
+// 12 frames, the box moving 4 px right per frame, absent on frame 5.
+Sequence TwelveFrames(TempDir* tmp) {
+  std::vector<cv::Rect> boxes;
+  for (int i = 0; i < 12; ++i) boxes.push_back(i == 4 ? cv::Rect() : cv::Rect(20 + 4 * i, 30, 80, 60));
+  const std::string dir = tmp->path() + "/toy";
+  WriteSequence(dir, boxes);
+  auto seq = LoadSequence(dir);
+  EXPECT_TRUE(seq.ok()) << seq.status().ToString();
+  return seq.ok() ? *seq : Sequence();
+}
+
+const Sequence* Variant(const std::vector<Sequence>& variants, const std::string& tag) {
+  for (const Sequence& v : variants) {
+    if (v.variant == tag) return &v;
+  }
+  return nullptr;
+}
+
+TEST(ProtocolVariantsTest, WithoutProtocolsTheSequenceIsItsOwnOnlyVariant) {
+  TempDir tmp;
+  const Sequence seq = TwelveFrames(&tmp);
+  const std::vector<Sequence> v = ProtocolVariants(seq, 1, false, false, {});
+  ASSERT_EQ(v.size(), 1u);
+  EXPECT_EQ(v[0].name, "toy");
+  EXPECT_EQ(v[0].base, "toy");
+  EXPECT_EQ(v[0].variant, "");
+  EXPECT_EQ(v[0].frame_paths, seq.frame_paths);
+}
+
+TEST(ProtocolVariantsTest, TreStartsAreSpreadAndTaughtFromTheTruthThere) {
+  TempDir tmp;
+  const Sequence seq = TwelveFrames(&tmp);
+  const std::vector<Sequence> v = ProtocolVariants(seq, 3, false, false, {});
+  ASSERT_EQ(v.size(), 3u);
+  // Start 2 at frame round(12/3)+1 = 5, absent there: frame 6. Start 3 at frame 9.
+  const Sequence* f2 = Variant(v, "f2");
+  ASSERT_NE(f2, nullptr);
+  EXPECT_EQ(f2->name, "toy~f2");
+  EXPECT_EQ(f2->base, "toy");
+  ASSERT_FALSE(f2->source_frames.empty());
+  EXPECT_EQ(f2->source_frames.front(), 6);
+  EXPECT_EQ(f2->source_frames.back(), 12);
+  EXPECT_EQ(f2->num_frames(), 7);
+  EXPECT_EQ(f2->frame_paths[0], seq.frame_paths[5]);
+  EXPECT_EQ(f2->teach_frame, 1);
+  EXPECT_DOUBLE_EQ(f2->teach_box().x, 20 + 4 * 5);
+  EXPECT_DOUBLE_EQ(f2->teach_box().w, 80);
+  ASSERT_TRUE(f2->truth[1].has_value());
+  EXPECT_DOUBLE_EQ(f2->truth[1]->x, 20 + 4 * 6);
+  const Sequence* f3 = Variant(v, "f3");
+  ASSERT_NE(f3, nullptr);
+  EXPECT_EQ(f3->source_frames.front(), 9);
+}
+
+TEST(ProtocolVariantsTest, ReversePlaysBackwardFromTheLastFrameWithTruth) {
+  TempDir tmp;
+  const Sequence seq = TwelveFrames(&tmp);
+  const std::vector<Sequence> v = ProtocolVariants(seq, 3, true, false, {});
+  const Sequence* b1 = Variant(v, "b1");
+  const Sequence* b2 = Variant(v, "b2");
+  const Sequence* b3 = Variant(v, "b3");
+  ASSERT_NE(b1, nullptr);
+  ASSERT_NE(b2, nullptr);
+  ASSERT_NE(b3, nullptr);
+  EXPECT_EQ(b1->source_frames, (std::vector<int>{12, 11, 10, 9, 8, 7, 6, 5, 4, 3, 2, 1}));
+  EXPECT_DOUBLE_EQ(b1->teach_box().x, 20 + 4 * 11);
+  EXPECT_FALSE(b1->truth[7].has_value());  // frame 5
+  EXPECT_EQ(b2->source_frames.front(), 8);
+  EXPECT_EQ(b3->source_frames.front(), 4);
+  EXPECT_EQ(b3->source_frames.back(), 1);
+}
+
+TEST(ProtocolVariantsTest, SreShiftsAndScalesTheTeachGestureWithinTheFrame) {
+  TempDir tmp;
+  Sequence seq = TwelveFrames(&tmp);
+  const Box teach = seq.teach_box();  // 20, 30, 80 x 60
+  const std::vector<Sequence> v = ProtocolVariants(seq, 1, false, true, cv::Size(320, 240));
+  ASSERT_EQ(v.size(), 7u);
+  auto box = [&](const std::string& tag) { return Variant(v, tag)->teach_box(); };
+  EXPECT_DOUBLE_EQ(box("sre-l").x, teach.x - 8);
+  EXPECT_DOUBLE_EQ(box("sre-r").x, teach.x + 8);
+  EXPECT_DOUBLE_EQ(box("sre-u").y, teach.y - 6);
+  EXPECT_DOUBLE_EQ(box("sre-d").y, teach.y + 6);
+  EXPECT_DOUBLE_EQ(box("sre-0.9").w, teach.w * 0.9);
+  EXPECT_DOUBLE_EQ(box("sre-1.1").h, teach.h * 1.1);
+  EXPECT_NEAR(box("sre-1.1").centre_x(), teach.centre_x(), 1e-9);
+  EXPECT_EQ(Variant(v, "sre-l")->frame_paths, seq.frame_paths);
+  // Clipped to the frame: a gesture at the left edge shifted left stays inside.
+  for (Point& p : seq.teach_polygon) p.x -= 20;
+  const std::vector<Sequence> edge = ProtocolVariants(seq, 1, false, true, cv::Size(320, 240));
+  EXPECT_DOUBLE_EQ(Variant(edge, "sre-l")->teach_box().x, 0);
+}
+
 }  // namespace
 }  // namespace reacq::eval

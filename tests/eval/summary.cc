@@ -540,4 +540,157 @@ StatusOr<CheckResult> CheckThresholds(const json& summary, const std::string& pa
   return result;
 }
 
+namespace {
+
+// "otb_car4~b2" -> ("otb_car4", "b2"); a loaded sequence's name has no tag.
+std::pair<std::string, std::string> SplitVariant(const std::string& name) {
+  const size_t at = name.find('~');
+  if (at == std::string::npos) return {name, ""};
+  return {name.substr(0, at), name.substr(at + 1)};
+}
+
+void AddToStat(const std::string& tag, const Rates& r, ProtocolStat* stat) {
+  // Precision without detections counts as 1 (nothing wrong was said), recall without truth 1.
+  const double f1 = r.f1;
+  const double p = std::isfinite(r.precision) ? r.precision : 1.0;
+  const double rc = std::isfinite(r.recall) ? r.recall : 1.0;
+  if (stat->runs == 0 || f1 < stat->worst_f1) {
+    stat->worst_f1 = f1;
+    stat->worst = tag;
+  }
+  stat->mean_f1 += f1;
+  stat->mean_precision += p;
+  stat->mean_recall += rc;
+  ++stat->runs;
+}
+
+void Finish(ProtocolStat* stat) {
+  if (stat->runs == 0) return;
+  stat->mean_f1 /= stat->runs;
+  stat->mean_precision /= stat->runs;
+  stat->mean_recall /= stat->runs;
+}
+
+json StatJson(const ProtocolStat& s) {
+  if (s.runs == 0) return nullptr;
+  return {{"runs", s.runs},           {"mean_f1", s.mean_f1},
+          {"mean_precision", s.mean_precision}, {"mean_recall", s.mean_recall},
+          {"worst_f1", s.worst_f1},   {"worst", s.worst.empty() ? "teach" : s.worst}};
+}
+
+}  // namespace
+
+std::vector<RobustnessRow> Robustness(const std::vector<RunGroup>& groups) {
+  std::vector<RobustnessRow> rows;
+  for (const RunGroup& g : groups) {
+    std::vector<RobustnessRow> group_rows;
+    for (const SequenceRun* r : g.runs) {
+      const auto [base, tag] = SplitVariant(r->sequence);
+      auto it = std::find_if(group_rows.begin(), group_rows.end(),
+                             [&](const RobustnessRow& row) { return row.sequence == base; });
+      if (it == group_rows.end()) {
+        RobustnessRow row;
+        row.method = g.method;
+        row.stride = g.stride;
+        row.sequence = base;
+        group_rows.push_back(row);
+        it = group_rows.end() - 1;
+      }
+      const Rates rates = ComputeRates(r->counts);
+      // A run with no evaluated frame, or with neither truth nor detection, says nothing.
+      if (r->counts.frames == 0 || !std::isfinite(rates.f1)) continue;
+      if (tag.rfind("sre-", 0) == 0) {
+        AddToStat(tag, rates, &it->sre);
+        continue;
+      }
+      AddToStat(tag, rates, tag.rfind("b", 0) == 0 ? &it->backward : &it->forward);
+      AddToStat(tag, rates, &it->starts);
+    }
+    for (RobustnessRow& row : group_rows) {
+      for (ProtocolStat* st : {&row.forward, &row.backward, &row.starts, &row.sre}) Finish(st);
+      rows.push_back(row);
+    }
+  }
+  return rows;
+}
+
+json RobustnessJson(const std::vector<RobustnessRow>& rows) {
+  json out = json::array();
+  for (const RobustnessRow& r : rows) {
+    out.push_back({{"method", r.method},
+                   {"stride", r.stride},
+                   {"sequence", r.sequence},
+                   {"forward", StatJson(r.forward)},
+                   {"backward", StatJson(r.backward)},
+                   {"starts", StatJson(r.starts)},
+                   {"sre", StatJson(r.sre)}});
+  }
+  return out;
+}
+
+void PrintRobustnessTable(const std::vector<RunGroup>& groups, std::ostream& out) {
+  const std::vector<RobustnessRow> rows = Robustness(groups);
+  size_t mw = 6, sw = 8;
+  for (const RobustnessRow& r : rows) {
+    mw = std::max(mw, r.method.size());
+    sw = std::max(sw, r.sequence.size());
+  }
+  const size_t aw = std::max<size_t>(9, sw + 1);
+  out << "\nRobustness: F1 mean over the runs of each protocol, and the worst run (its variant:\n"
+         "teach = teach.txt's start, f<k> forward start k, b<k> backward start k, sre-* a\n"
+         "perturbed gesture); starts = forward and backward together; P: mean precision;\n"
+         "runs with no evaluated frame or neither truth nor detection are left out; MEAN: the\n"
+         "mean over sequences of their means, the worst sequence\n";
+  out << Pad("method", mw, true) << " " << Pad("stride", 6) << "  " << Pad("sequence", sw, true)
+      << Pad("starts", 7) << Pad("mean", 7) << Pad("P", 7) << Pad("worst", 7) << Pad("at", aw)
+      << Pad("fwd", 7) << Pad("back", 7) << Pad("sre", 7) << Pad("worst", 7) << Pad("at", aw)
+      << "\n";
+  auto cell = [](const ProtocolStat& s, double v) { return s.runs ? Fixed(v) : std::string("-"); };
+  std::string last_group;
+  ProtocolStat overall_starts, overall_sre;
+  auto flush_overall = [&](const std::string& method, int stride) {
+    Finish(&overall_starts);
+    Finish(&overall_sre);
+    out << Pad(method, mw, true) << " " << Pad(std::to_string(stride), 6) << "  "
+        << Pad("MEAN", sw, true) << Pad(std::to_string(overall_starts.runs), 7)
+        << Pad(cell(overall_starts, overall_starts.mean_f1), 7)
+        << Pad(cell(overall_starts, overall_starts.mean_precision), 7)
+        << Pad(cell(overall_starts, overall_starts.worst_f1), 7) << Pad(overall_starts.worst, aw)
+        << Pad("", 14) << Pad(cell(overall_sre, overall_sre.mean_f1), 7)
+        << Pad(cell(overall_sre, overall_sre.worst_f1), 7) << Pad(overall_sre.worst, aw) << "\n";
+    overall_starts = ProtocolStat();
+    overall_sre = ProtocolStat();
+  };
+  std::string method;
+  int stride = 0;
+  for (const RobustnessRow& r : rows) {
+    const std::string group = r.method + "/" + std::to_string(r.stride);
+    if (!last_group.empty() && group != last_group) flush_overall(method, stride);
+    last_group = group;
+    method = r.method;
+    stride = r.stride;
+    out << Pad(r.method, mw, true) << " " << Pad(std::to_string(r.stride), 6) << "  "
+        << Pad(r.sequence, sw, true) << Pad(std::to_string(r.starts.runs), 7)
+        << Pad(cell(r.starts, r.starts.mean_f1), 7) << Pad(cell(r.starts, r.starts.mean_precision), 7)
+        << Pad(cell(r.starts, r.starts.worst_f1), 7)
+        << Pad(r.starts.runs ? (r.starts.worst.empty() ? "teach" : r.starts.worst) : "-", aw)
+        << Pad(cell(r.forward, r.forward.mean_f1), 7) << Pad(cell(r.backward, r.backward.mean_f1), 7)
+        << Pad(cell(r.sre, r.sre.mean_f1), 7) << Pad(cell(r.sre, r.sre.worst_f1), 7)
+        << Pad(r.sre.runs ? r.sre.worst : "-", aw) << "\n";
+    // The MEAN row: the mean over sequences of each sequence's mean; worst over sequences.
+    for (auto [from, to] : {std::pair{&r.starts, &overall_starts}, std::pair{&r.sre, &overall_sre}}) {
+      if (from->runs == 0) continue;
+      if (to->runs == 0 || from->worst_f1 < to->worst_f1) {
+        to->worst_f1 = from->worst_f1;
+        to->worst = r.sequence;
+      }
+      to->mean_f1 += from->mean_f1;
+      to->mean_precision += from->mean_precision;
+      to->mean_recall += from->mean_recall;
+      ++to->runs;
+    }
+  }
+  if (!last_group.empty()) flush_overall(method, stride);
+}
+
 }  // namespace reacq::eval

@@ -37,6 +37,26 @@ nlohmann::json BuildSummary(const EvalConfig& config, const std::vector<RunGroup
 // The table of every (method, stride, sequence) and overall, then recall by scale bin.
 void PrintTable(const std::vector<RunGroup>& groups, std::ostream& out);
 
+// The robustness protocols (--tre, --reverse, --sre): per (method, stride) and loaded
+// sequence, the F1 of each variant run grouped by protocol, with the mean and the worst:
+// "forward" (the teach start and the TRE starts), "backward" (--reverse), "starts" (both: the
+// mean over starts the targets use) and "sre" (the perturbed gestures).
+struct ProtocolStat {
+  int runs = 0;
+  double mean_f1 = 0, mean_precision = 0, mean_recall = 0;
+  double worst_f1 = 0;
+  std::string worst;  // the variant's tag ("" = the teach start)
+};
+struct RobustnessRow {
+  std::string method;
+  int stride = 1;
+  std::string sequence;  // the loaded sequence
+  ProtocolStat forward, backward, starts, sre;
+};
+std::vector<RobustnessRow> Robustness(const std::vector<RunGroup>& groups);
+nlohmann::json RobustnessJson(const std::vector<RobustnessRow>& rows);
+void PrintRobustnessTable(const std::vector<RunGroup>& groups, std::ostream& out);
+
 // One site run (method "<label>@site" at a stride): how its database was built.
 struct SiteSummary {
   std::string method;  // "<label>@site"
