@@ -373,7 +373,10 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     std::lock_guard<std::mutex> reported_lock(reported_mutex_);
     last_reported_[frame.camera_id] = std::move(reported);
   }
-  if (ct) result.tracks_ended = ct->ended;
+  if (ct) {
+    result.tracks_ended = ct->ended;
+    result.track_states = TrackManager::States(*ct, frame.timestamp_ns);
+  }
   result.detections = detections;
   return result;
 }

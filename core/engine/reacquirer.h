@@ -66,6 +66,9 @@ struct DetectResult {
   bool reacquisition_skipped = false;  // reacquire_every_n: tracked only on this frame
   // The tracks that ended on this frame, each with the check or rule that ended it (TrackEnd).
   std::vector<TrackEnd> tracks_ended;
+  // Each object's track state on this camera after the frame (TrackState): confirmed, coasting
+  // or lost; objects without a track are not listed.
+  std::map<int64_t, TrackState> track_states;
   // Detections of one object dropped because another object's more confident detection claimed
   // the same region (the exclusivity rule, ResolveOverlaps).
   int overlaps_resolved = 0;

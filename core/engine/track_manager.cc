@@ -87,6 +87,30 @@ void LimitTrackFrames(std::map<int64_t, Track>* tracks, const uchar* keep,
 
 TrackManager::TrackManager(const EngineOptions& options) : options_(options) {}
 
+const char* TrackStateName(TrackState state) {
+  switch (state) {
+    case TrackState::kConfirmed:
+      return "confirmed";
+    case TrackState::kCoasting:
+      return "coasting";
+    case TrackState::kLost:
+      return "lost";
+  }
+  return "?";
+}
+
+std::map<int64_t, TrackState> TrackManager::States(const CameraTracks& ct, int64_t now_ns) {
+  std::map<int64_t, TrackState> out;
+  for (const TrackEnd& e : ct.ended) out[e.object_id] = TrackState::kLost;
+  for (const auto& [id, t] : ct.tracks) {
+    if (t.frame.timestamp_ns == now_ns) out[id] = TrackState::kCoasting;
+  }
+  if (ct.pending_ns == now_ns) {
+    for (const auto& [id, p] : ct.pending) out[id] = TrackState::kConfirmed;
+  }
+  return out;
+}
+
 std::shared_ptr<CameraTracks> TrackManager::TracksFor(const std::string& camera_id) {
   std::lock_guard<std::mutex> lock(mutex_);
   std::shared_ptr<CameraTracks>& slot = cameras_[camera_id];

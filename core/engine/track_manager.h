@@ -38,6 +38,19 @@ struct TrackEnd {
   std::string reason;  // for logs
 };
 
+// The state of an object's track on one camera after a Detect, one per container that holds it
+// (TrackManager::States):
+//   confirmed: verified on this frame (CameraTracks::pending): its track starts, or restarts,
+//              from this verification on the camera's next frame, unless that frame is a cut;
+//   coasting:  reported from its track alone on this frame (CameraTracks::tracks, TRACKED),
+//              while the failure test accepts it;
+//   lost:      its track ended on this frame (CameraTracks::ended, with the check that ended it).
+// There is no tentative state: a track starts only from a verification that passes the seed bar
+// (min_seed_confidence and min_seed_inliers, or a chain followed within track_max_gap_s); a
+// weaker first sight starts nothing, which is the tentative stage's role.
+enum class TrackState { kConfirmed, kCoasting, kLost };
+const char* TrackStateName(TrackState state);  // "confirmed", "coasting", "lost"
+
 // The short-term tracks of one camera's objects, and what else the engine keeps per camera.
 struct CameraTracks {
   std::mutex mutex;                 // held for a whole Detect of this camera's frame
@@ -123,6 +136,9 @@ class TrackManager {
   // scale change accumulated.
   TrackPredictions Predict(CameraTracks& ct, const Frame& frame,
                            const CameraCalibration& camera) const;
+  // After Update on the frame at `now_ns`: each object's track state (TrackState), by object id.
+  // Tracks left alone on an older frame are not listed.
+  static std::map<int64_t, TrackState> States(const CameraTracks& ct, int64_t now_ns);
   // reacquire_every_n: true when this frame is tracked only (counts the camera's frames).
   bool SkipReacquisition(CameraTracks& ct, const TrackPredictions& predictions) const;
   // The objects followed on this camera now (their views are matched first by the index).

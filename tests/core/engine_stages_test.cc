@@ -330,6 +330,8 @@ TEST_F(TaughtTrackManagerTest, UpdateReportsTheUnreacquiredTrackAndSeedsTheVerif
   EXPECT_EQ(tracked[0].source, DetectionSource::kTracked);
   EXPECT_EQ(tracked[0].view_index, -1);
   EXPECT_TRUE(s.state->pending.empty());
+  EXPECT_EQ(TrackManager::States(*s.state, FrameOf(next, 1).timestamp_ns),
+            (std::map<int64_t, TrackState>{{7, TrackState::kCoasting}}));
   // Reacquired on the next frame: no tracked result, the track ends and a seed is left.
   const testing::Scene third = SceneAt(0.4, 12.0);
   p = manager.Predict(*s.state, FrameOf(third, 2), CameraCalibration{});
@@ -344,6 +346,18 @@ TEST_F(TaughtTrackManagerTest, UpdateReportsTheUnreacquiredTrackAndSeedsTheVerif
   EXPECT_EQ(s.state->tracks.count(7), 0u);
   ASSERT_EQ(s.state->pending.count(7), 1u);
   EXPECT_DOUBLE_EQ(s.state->pending.at(7).identity.confidence, 1.0);  // the teach's, kept
+  EXPECT_EQ(TrackManager::States(*s.state, FrameOf(third, 2).timestamp_ns),
+            (std::map<int64_t, TrackState>{{7, TrackState::kConfirmed}}));
+  // Gone from the next frame: the seed's track fails its failure test, and is lost.
+  const testing::Scene empty = SceneAt(0.4, 12.0);
+  cv::Mat blank(empty.image.size(), empty.image.type(), cv::Scalar::all(128));
+  Frame gone = FrameOf(empty, 3);
+  gone.image = blank;
+  p = manager.Predict(*s.state, gone, CameraCalibration{});
+  manager.Update(*s.state, gone, CameraCalibration{}, {}, p, {{7, teach.true_polygon}});
+  EXPECT_EQ(TrackManager::States(*s.state, gone.timestamp_ns),
+            (std::map<int64_t, TrackState>{{7, TrackState::kLost}}));
+  EXPECT_STREQ(TrackStateName(TrackState::kLost), "lost");
 }
 
 // Every track that ends says which check or rule ended it (TrackEnd), on the frame it ended.

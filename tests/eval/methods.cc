@@ -113,6 +113,9 @@ class EngineMethod : public Method {
       if (e.object_id != object_id_) continue;
       step.track_end += (step.track_end.empty() ? "" : " ") + e.check;
     }
+    if (auto s = result->track_states.find(object_id_); s != result->track_states.end()) {
+      step.track_state = TrackStateName(s->second);
+    }
     return step;
   }
 

@@ -74,6 +74,7 @@ struct MethodStep {
   std::vector<MethodDetection> cross;  // those detections, with MethodDetection::object set
   int overlaps_resolved = 0;  // DetectResult::overlaps_resolved (engine methods)
   std::string track_end;  // the taught object's track ended on this frame: why (TrackEnd::check)
+  std::string track_state;  // its track's state after the frame (TrackStateName), "" = none
 };
 
 struct TeachInput {

@@ -112,6 +112,7 @@ SequenceRun Run(Method* shared, const Sequence& sequence, const MethodSpec& meth
         record.match_ms = step->match_ms;
         record.track_ms = step->track_ms;
         record.track_end = step->track_end;
+        record.track_state = step->track_state;
         record.views_added = std::move(step->views_added);
         record.cross_detections = step->cross_detections;
         record.cross = std::move(step->cross);
@@ -273,7 +274,7 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
   if (!out) return InvalidArgument("cannot write " + path);
   out << "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms,"
          "inliers,matches,view,features,extract_ms,match_ms,source,track_ms,views_added,guided,anisotropy,"
-         "bridged,track_end\n";
+         "bridged,track_end,track_state\n";
   char buf[256];
   for (const FrameRecord& record : run.frames) {
     const std::optional<Box>& truth = sequence.truth[record.frame - 1];
@@ -323,7 +324,7 @@ Status WriteFramesCsv(const SequenceRun& run, const Sequence& sequence, const st
       out << buf;
     }
     out << "," << (best && best->source == "tracked" ? (best->bridged ? "1" : "0") : "") << ","
-        << record.track_end << "\n";
+        << record.track_end << "," << record.track_state << "\n";
   }
   out.flush();
   if (!out) return Internal("error while writing " + path);

@@ -32,6 +32,9 @@ struct FrameRecord {
   // The engine's track of the sequence's object ended on this frame: the check or rule that ended
   // it (TrackEnd::check; frames.csv's track_end). Empty otherwise.
   std::string track_end;
+  // Its track's state after the frame: confirmed, coasting or lost (frames.csv's track_state);
+  // empty without a track.
+  std::string track_state;
 };
 
 // Sources of the engine's results and the views it added, with the drift check: a view added

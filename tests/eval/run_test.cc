@@ -169,7 +169,7 @@ TEST_F(RunTest, FramesCsvHasOneRowPerEvaluatedFrame) {
   EXPECT_EQ(lines[0],
             "frame,truth_x,truth_y,truth_w,truth_h,outcome,detections,best_iou,confidence,views,ms,"
             "inliers,matches,view,features,extract_ms,match_ms,source,track_ms,views_added,guided,"
-            "anisotropy,bridged,track_end");
+            "anisotropy,bridged,track_end,track_state");
   EXPECT_THAT(lines[1], ::testing::StartsWith("2,66.00,52.00,160.00,120.00,TP,1,1.0000,1,-1,"));
   EXPECT_THAT(lines[5], ::testing::StartsWith("6,,,,,absent,0,0.0000,,-1,"));
   EXPECT_THAT(lines[1], ::testing::EndsWith(",,,,,,,,,,,"));  // the oracle says nothing more
