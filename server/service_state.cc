@@ -16,6 +16,17 @@ std::string ForLog(const std::string& text) {
   return text.size() > 80 ? out + "..." : out;
 }
 
+std::string UserForLog(const grpc::ServerContext& context) {
+  const auto& metadata = context.client_metadata();
+  const auto it = metadata.find("reacq-user");
+  if (it == metadata.end() || it->second.empty()) return "-";
+  std::string user = ForLog(std::string(it->second.data(), it->second.size()));
+  for (char& c : user) {
+    if (c == ' ') c = '?';
+  }
+  return user;
+}
+
 bool ServiceState::AdmitStream(bool detect, grpc::Status* refusal) {
   std::lock_guard<std::mutex> lock(stats_mutex);
   if (shutting_down) {

@@ -31,6 +31,10 @@ double MsSince(std::chrono::steady_clock::time_point t0);
 // A client's string as it may appear in a log line: control characters (a refused name may
 // hold some) become '?', and it is cut at 80 bytes.
 std::string ForLog(const std::string& text);
+// The person a call is made for, as a gateway (reacq-tablet) names them in the metadata
+// reacq-user, for the log lines of mutations: "-" when absent. The name is the client's claim,
+// as trustworthy as the client's token; ForLog'd, and with no spaces.
+std::string UserForLog(const grpc::ServerContext& context);
 
 // Everything the handlers and reactors share.
 struct ServiceState {

@@ -76,12 +76,12 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
     }
     spdlog::info(
         "teach: object={} name=\"{}\" view={} keypoints={} views={} camera={} source={} "
-        "size={}x{} add_view={} peer={} ms={:.1f}",
+        "size={}x{} add_view={} peer={} user={} ms={:.1f}",
         result->object_id, result->name, result->view_id, result->num_keypoints, result->num_views,
         frame->camera_id,
         request->source_case() == v1::TeachRequest::kFrame ? "frame" : "frame_ref",
         frame->image.cols, frame->image.rows, request->add_view_to_existing(), context->peer(),
-        MsSince(t0));
+        UserForLog(*context), MsSince(t0));
     return Status::Ok();
   };
   Status status;
@@ -101,8 +101,9 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
   }
   --state_->teaching;
   if (!status.ok()) {
-    spdlog::warn("teach refused: name=\"{}\" peer={} error=\"{}\"", ForLog(request->name()),
-                 context->peer(), ForLog(status.ToString()));
+    spdlog::warn("teach refused: name=\"{}\" peer={} user={} error=\"{}\"",
+                 ForLog(request->name()), context->peer(), UserForLog(*context),
+                 ForLog(status.ToString()));
   }
   return ToGrpcStatus(status);
 }
@@ -169,8 +170,8 @@ grpc::Status ReacquisitionService::RenameObject(grpc::ServerContext* context,
   if (!status.ok()) return ToGrpcStatus(status);
   StatusOr<Object> object = state_->engine->GetObject(request->id());
   if (object.ok()) ObjectToProto(*object, response, state_->engine->options().min_model_keypoints);
-  spdlog::info("rename: object={} new_name=\"{}\" peer={}", request->id(),
-               ForLog(request->new_name()), context->peer());
+  spdlog::info("rename: object={} new_name=\"{}\" peer={} user={}", request->id(),
+               ForLog(request->new_name()), context->peer(), UserForLog(*context));
   return grpc::Status::OK;
 }
 
@@ -186,8 +187,8 @@ grpc::Status ReacquisitionService::DeleteObject(grpc::ServerContext* context,
   Status removed = state_->engine->RemoveObject(request->id());
   if (!removed.ok()) return ToGrpcStatus(removed);
   SummaryToProto(*summary, response->mutable_object());
-  spdlog::info("delete: object={} name=\"{}\" peer={}", summary->id, summary->name,
-               context->peer());
+  spdlog::info("delete: object={} name=\"{}\" peer={} user={}", summary->id, summary->name,
+               context->peer(), UserForLog(*context));
   return grpc::Status::OK;
 }
 

@@ -1,20 +1,22 @@
-# client/tablet: reacq-tablet, the web gateway serving the tablet page (index.html, embedded in
-# the binary) and talking gRPC to the server.
+# client/tablet: reacq-tablet, the web gateway serving the tablet page (index.html, app.js and
+# app.css, embedded in the binary) and talking gRPC to the server.
 if(NOT TARGET reacq_proto)
   return()
 endif()
 find_package(nlohmann_json 3 REQUIRED)
-# Debian's libcpp-httplib-dev is the compiled flavour of the header (a shared library).
-find_package(PkgConfig REQUIRED)
-# It is built with CPPHTTPLIB_OPENSSL_SUPPORT (its pkg-config Cflags define it, and the library
-# links libssl): httplib::SSLServer serves HTTPS.
-pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
-find_package(OpenSSL REQUIRED)  # RAND_bytes for session ids and CSRF tokens
+# HTTP(S) on Boost.Beast and Asio SSL (Debian 12's libboost-dev 1.74: header-only; issue 32 says
+# why not cpp-httplib any more); OpenSSL for TLS and RAND_bytes (session ids, CSRF tokens).
+find_package(Boost 1.74 REQUIRED)
+find_package(OpenSSL REQUIRED)
 
-# Embed the page: re-configured whenever index.html changes.
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/index.html)
+# Embed the page: re-configured whenever one of its files changes.
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/index.html
+  ${CMAKE_CURRENT_SOURCE_DIR}/app.js ${CMAKE_CURRENT_SOURCE_DIR}/app.css)
 file(READ ${CMAKE_CURRENT_SOURCE_DIR}/index.html REACQ_TABLET_PAGE)
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/app.js REACQ_TABLET_JS)
+file(READ ${CMAKE_CURRENT_SOURCE_DIR}/app.css REACQ_TABLET_CSS)
 configure_file(page.h.in ${PROJECT_BINARY_DIR}/client/tablet/page.h @ONLY)
 
-reacq_program(reacq-tablet SOURCES tablet_main.cc
-  DEPS reacq_proto reacq_client_common PkgConfig::CPP_HTTPLIB OpenSSL::Crypto nlohmann_json::nlohmann_json Threads::Threads)
+reacq_program(reacq-tablet SOURCES tablet_main.cc http_server.cc
+  DEPS reacq_proto reacq_client_common Boost::headers OpenSSL::SSL OpenSSL::Crypto
+       nlohmann_json::nlohmann_json Threads::Threads)

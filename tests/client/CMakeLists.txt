@@ -34,3 +34,10 @@ add_test(NAME client_exit_codes_test
           ${PROJECT_SOURCE_DIR})
 set_tests_properties(client_json_shape_test client_exit_codes_test PROPERTIES LABELS client
   TIMEOUT 300)
+
+# The tablet gateway under hostile HTTP clients (issue 32): header flood, 1 GB chunked body, idle
+# and slowloris sockets, DNS rebinding, cross-site POSTs, login backoff, bad users files.
+add_test(NAME tablet_hostile_test
+  COMMAND ${REACQ_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/tablet_hostile_test.py ${PROJECT_BINARY_DIR}
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(tablet_hostile_test PROPERTIES LABELS client TIMEOUT 300)

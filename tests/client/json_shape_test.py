@@ -110,7 +110,7 @@ with tempfile.TemporaryDirectory(prefix="reacq-json-") as tmp:
         base = f"http://127.0.0.1:{m.group(1)}"
         login = urllib.request.Request(
             base + "/api/login", data=json.dumps({"token": "json-shape-test-login-token"}).encode(),
-            headers={"Content-Type": "application/json"}, method="POST")
+            headers={"Content-Type": "application/json", "Origin": base}, method="POST")
         with urllib.request.urlopen(login, timeout=30) as r:
             cookie = r.headers["Set-Cookie"].split(";")[0]
         req = urllib.request.Request(base + "/api/objects", headers={"Cookie": cookie})

@@ -247,7 +247,8 @@ done
 [[ -n $URL ]] || fail "reacq-tablet did not start"
 CURL=(curl -s --max-time 20 --cacert "$A/ca.crt" -c "$TMP/jar" -b "$TMP/jar" -o "$TMP/curl.out" -w '%{http_code}')
 HOSTPORT=${URL#https://}; HOSTPORT=${HOSTPORT%/}
-code=$("${CURL[@]}" -X POST "${URL}api/login" -H 'Content-Type: application/json' -d "{\"token\":\"$(cat "$TMP/login.token")\"}")
+code=$("${CURL[@]}" -X POST "${URL}api/login" -H 'Content-Type: application/json' \
+  -H "Origin: https://$HOSTPORT" -d "{\"token\":\"$(cat "$TMP/login.token")\"}")
 [[ $code == 200 ]] || fail "tablet login: HTTP $code $(cat "$TMP/curl.out")"
 CSRF=$(grep -o '"csrf":"[0-9a-f]*"' "$TMP/curl.out" | cut -d'"' -f4)
 [[ -n $CSRF ]] || fail "tablet login: no csrf in $(cat "$TMP/curl.out")"

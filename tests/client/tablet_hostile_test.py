@@ -1,0 +1,472 @@
+#!/usr/bin/env python3
+"""reacq-tablet under hostile HTTP clients (issue 32), in the style of metrics_hostile_test.py.
+
+Starts reacq-server (SQLite in a temporary directory, loopback, port 0) and reacq-tablet (plain
+HTTP on loopback, port 0, a users file of two people, an audit log, default bounds: 16 KB of
+header, 64 fields, 1 MB of body, 128 connections, 10 s per request) and, against the tablet:
+  - a header flood (64 MB of header lines on one GET) and 200 header fields: 431 or closed;
+  - a 1 GB chunked body to /api/login: 413 after about 1 MB, the rest not read;
+  - 200 idle sockets held open; 50 slowloris sockets trickling one header byte each 0.5 s;
+  - a request whose Host is not allowed (DNS rebinding): 421, login included;
+  - cross-site POSTs: another Origin, no Origin, Sec-Fetch-Site cross-site, a form's
+    Content-Type: 403/415;
+  - wrong logins: a backoff per client address (429 with Retry-After; another address is not
+    held back);
+  - the users file: a short token, a token reused between users or equal to the gateway's own
+    server token, an "admin TOKEN" line: each refused at start-up, the token never printed;
+and, while each of the first four attacks runs, a login and a page load must still work, and
+the tablet's RSS must stay within RSS_BOUND_MB of its value before. Each attack's figures (time
+to refusal, RSS before, peak and after) are printed. A rename is then checked in the audit log
+(user, client address, object) and in the server's log (the user, from gRPC metadata).
+What it cannot show: a flood from many hosts, a real network's loss, or TLS-specific attacks
+(renegotiation, slow handshakes are covered only by the same request timeout).
+  usage: tablet_hostile_test.py BUILD_DIR SOURCE_DIR
+"""
+import http.client
+import json
+import os
+import re
+import signal
+import socket
+import stat
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+BUILD, SOURCE = sys.argv[1], sys.argv[2]
+SERVER = f"{BUILD}/server/reacq-server"
+TABLET = f"{BUILD}/client/tablet/reacq-tablet"
+CTL = f"{BUILD}/client/cli/reacqctl"
+BOX = f"{SOURCE}/samples/box.png"
+RSS_BOUND_MB = 40  # the most any one attack may add to the tablet's RSS (its peak)
+REQUEST_TIMEOUT_S = 10  # the tablet's default --request-timeout
+failures = []
+ALICE = "alice-token-" + os.urandom(8).hex()
+BOB = "bob-token-" + os.urandom(8).hex()
+
+
+def check(condition, what):
+    print(("ok   " if condition else "FAIL ") + what, flush=True)
+    if not condition:
+        failures.append(what)
+
+
+def rss_mb(pid):
+    with open(f"/proc/{pid}/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+class PeakRss:
+    """Samples a process's RSS every 20 ms while in the `with` block."""
+
+    def __init__(self, pid):
+        self.pid, self.before, self.peak, self.after = pid, rss_mb(pid), 0.0, 0.0
+        self.stop = threading.Event()
+
+    def __enter__(self):
+        self.peak = self.before
+        self.thread = threading.Thread(target=self._run)
+        self.thread.start()
+        return self
+
+    def _run(self):
+        while not self.stop.is_set():
+            self.peak = max(self.peak, rss_mb(self.pid))
+            time.sleep(0.02)
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join()
+        self.after = rss_mb(self.pid)
+
+    def text(self):
+        return f"RSS {self.before:.0f} -> peak {self.peak:.0f} -> {self.after:.0f} MB"
+
+    def ok(self):
+        return self.peak - self.before < RSS_BOUND_MB
+
+
+def request(port, method, path, body=None, headers=None, timeout=5.0, source=None):
+    """(status, headers dict, body bytes) of one request on a new connection."""
+    conn = http.client.HTTPConnection("127.0.0.1", port, timeout=timeout,
+                                      source_address=(source, 0) if source else None)
+    try:
+        h = {"Host": f"127.0.0.1:{port}"}
+        h.update(headers or {})
+        conn.request(method, path, body=body, headers=h)
+        r = conn.getresponse()
+        return r.status, {k.lower(): v for k, v in r.getheaders()}, r.read()
+    finally:
+        conn.close()
+
+
+def login(port, token, origin=None, source=None, extra=None):
+    headers = {"Content-Type": "application/json",
+               "Origin": origin if origin is not None else f"http://127.0.0.1:{port}"}
+    if origin == "":
+        del headers["Origin"]
+    headers.update(extra or {})
+    return request(port, "POST", "/api/login", json.dumps({"token": token}), headers,
+                   source=source)
+
+
+def still_serves(port, what):
+    """A login and a page load, each within 5 s; the check names `what` is running."""
+    start = time.monotonic()
+    try:
+        status, _, body = request(port, "GET", "/")
+        page = status == 200 and b"/app.js" in body
+        lstatus, _, lbody = login(port, ALICE)
+        logged = lstatus == 200 and b"csrf" in lbody
+    except OSError as e:
+        page = logged = False
+        lstatus = str(e)
+    check(page and logged, f"during {what}: a page load and a login work "
+          f"(login {lstatus}, both in {time.monotonic() - start:.2f} s)")
+
+
+def exchange(port, payload, timeout=15.0):
+    """Sends `payload`; (status or None, seconds) once the tablet answers or closes."""
+    start = time.monotonic()
+    with socket.create_connection(("127.0.0.1", port), timeout=timeout) as s:
+        try:
+            s.sendall(payload)
+        except OSError:
+            pass  # closed while we send: a refusal too
+        data = b""
+        try:
+            while b"\r\n" not in data:
+                chunk = s.recv(4096)
+                if not chunk:
+                    break
+                data += chunk
+        except OSError:
+            pass
+    m = re.match(rb"HTTP/1\.[01] (\d{3})", data)
+    return (int(m.group(1)) if m else None), time.monotonic() - start
+
+
+def closed_within(sock, seconds):
+    """Seconds until the peer closes `sock` (reading everything), or None if still open."""
+    start = time.monotonic()
+    sock.settimeout(0.5)
+    while time.monotonic() - start < seconds:
+        try:
+            if not sock.recv(65536):
+                return time.monotonic() - start
+        except socket.timeout:
+            continue
+        except OSError:
+            return time.monotonic() - start
+    return None
+
+
+def start_tablet(server_addr, tmp, *args, name="tablet"):
+    out = open(f"{tmp}/{name}.log", "w")
+    p = subprocess.Popen([TABLET, "--server", server_addr, "--listen", "127.0.0.1:0", *args],
+                         stdout=out, stderr=subprocess.STDOUT)
+    for _ in range(300):
+        text = open(f"{tmp}/{name}.log").read()
+        m = re.search(r"serving http://127\.0\.0\.1:(\d+)/", text)
+        if m:
+            return p, int(m.group(1))
+        if p.poll() is not None:
+            break
+        time.sleep(0.05)
+    p.kill()
+    sys.exit(f"reacq-tablet did not start: {open(f'{tmp}/{name}.log').read()}")
+
+
+def refused_at_start(server_addr, tmp, what, args, expect, secret):
+    r = subprocess.run([TABLET, "--server", server_addr, "--listen", "127.0.0.1:0", *args],
+                       capture_output=True, text=True, timeout=30)
+    out = r.stdout + r.stderr
+    check(r.returncode != 0 and expect in out and secret not in out,
+          f"{what}: refused at start ({r.returncode}: {out.strip()[:160]!r}), token not printed")
+
+
+with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
+    port_file, server_log = f"{tmp}/port", f"{tmp}/server.log"
+    server = subprocess.Popen([SERVER, "--listen", "127.0.0.1:0", f"--port-file={port_file}",
+                               "--db", f"{tmp}/objects.db"],
+                              stdout=subprocess.DEVNULL, stderr=open(server_log, "w"))
+    for _ in range(600):
+        if os.path.exists(port_file) or server.poll() is not None:
+            break
+        time.sleep(0.05)
+    if not os.path.exists(port_file):
+        server.kill()
+        sys.exit("reacq-server did not start: " + open(server_log).read())
+    addr = "127.0.0.1:" + open(port_file).read().strip()
+    users = f"{tmp}/users.txt"
+    with open(users, "w") as f:
+        f.write(f"# the people of this site\nalice {ALICE}\nbob {BOB}\n")
+    tablet = None
+    try:
+        # ---- the users file and the login token, at start-up ----------------------------------
+        short = "short-token-15c"
+        with open(f"{tmp}/short.txt", "w") as f:
+            f.write(f"alice {ALICE}\ncarol {short}\n")
+        refused_at_start(addr, tmp, "a 15-character token", ["--users-file", f"{tmp}/short.txt"],
+                         "at least 16", short)
+        with open(f"{tmp}/reused.txt", "w") as f:
+            f.write(f"alice {ALICE}\ncarol {ALICE}\n")
+        refused_at_start(addr, tmp, "a token reused by two users",
+                         ["--users-file", f"{tmp}/reused.txt"], "another user's", ALICE)
+        gateway = "gateway-admin-token-" + os.urandom(8).hex()
+        with open(f"{tmp}/gateway.token", "w") as f:
+            f.write(gateway + "\n")
+        with open(f"{tmp}/same.txt", "w") as f:
+            f.write(f"alice {gateway}\n")
+        refused_at_start(addr, tmp, "a login token equal to the gateway's server token",
+                         ["--users-file", f"{tmp}/same.txt", "--token-file",
+                          f"{tmp}/gateway.token"], "gateway's own token", gateway)
+        with open(f"{tmp}/adminline.txt", "w") as f:
+            f.write(f"admin {gateway}\n")
+        refused_at_start(addr, tmp, "an 'admin TOKEN' line as --login-token-file",
+                         ["--login-token-file", f"{tmp}/adminline.txt"], "auth-tokens", gateway)
+        refused_at_start(addr, tmp, "an 'admin TOKEN' line in --users-file",
+                         ["--users-file", f"{tmp}/adminline.txt"], "auth-tokens", gateway)
+
+        # Without a token file: a random token in a 0600 file, the path printed, not the token.
+        rand_tablet, rand_port = start_tablet(addr, tmp, name="random")
+        text = open(f"{tmp}/random.log").read()
+        m = re.search(r"login token \(user \"tablet\"\) in (\S+) \(mode 0600", text)
+        token_path = m.group(1) if m else ""
+        token = open(token_path).read().strip() if token_path else ""
+        mode = stat.S_IMODE(os.stat(token_path).st_mode) if token_path else 0
+        status = login(rand_port, token)[0] if token else None
+        rand_tablet.send_signal(signal.SIGTERM)
+        rand_tablet.wait(timeout=20)
+        check(len(token) >= 16 and token not in open(f"{tmp}/random.log").read() and
+              mode == 0o600 and status == 200 and not os.path.exists(token_path),
+              f"no token file: a random token in {token_path} (mode {mode:o}), not printed, "
+              f"logs in ({status}), the file removed on exit")
+
+        tablet, port = start_tablet(addr, tmp, "--users-file", users, "--audit-log",
+                                    f"{tmp}/audit.log", "--allowed-host", "tablet.test")
+        status, headers, body = request(port, "GET", "/")
+        check(status == 200 and "'unsafe-inline'" not in headers.get("content-security-policy", "x"),
+              f"the page answers ({status}); its CSP has no 'unsafe-inline'")
+        check(request(port, "GET", "/app.js")[0] == 200, "the page's script is /app.js")
+        still_serves(port, "nothing")
+        rss0 = rss_mb(tablet.pid)
+
+        # ---- header flood: 64 MB of 1 KB header lines on one connection ------------------------
+        line = b"X-Flood: " + b"f" * 1000 + b"\r\n"
+        result = {}
+
+        def flood():
+            start = time.monotonic()
+            sent = 0
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+                    s.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n")
+                    block = line * 1024
+                    while sent < 64 << 20:
+                        s.sendall(block)
+                        sent += len(block)
+            except OSError:
+                pass  # closed by the tablet: the refusal
+            result["flood"] = (sent, time.monotonic() - start)
+
+        with PeakRss(tablet.pid) as rss:
+            t = threading.Thread(target=flood)
+            t.start()
+            still_serves(port, "a header flood")
+            t.join()
+        sent, seconds = result["flood"]
+        check(sent < 8 << 20 and rss.ok(),
+              f"header flood: cut after {sent >> 10} KB sent, in {seconds:.2f} s; {rss.text()}")
+        code, seconds = exchange(port, b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n" +
+                                 b"".join(b"X-F%d: v\r\n" % i for i in range(200)) + b"\r\n")
+        check(code == 431 and seconds < 5, f"200 header fields: {code} in {seconds:.2f} s")
+
+        # ---- a 1 GB chunked body to /api/login -------------------------------------------------
+        def chunked():
+            start = time.monotonic()
+            sent, code = 0, None
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+                    s.sendall(b"POST /api/login HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                              b"Content-Type: application/json\r\nTransfer-Encoding: chunked\r\n"
+                              b"Origin: http://127.0.0.1:%d\r\n\r\n" % port)
+                    chunk = b"10000\r\n" + b"z" * 0x10000 + b"\r\n"
+                    try:
+                        while sent < 1 << 30:
+                            s.sendall(chunk)
+                            sent += 0x10000
+                    except OSError:
+                        pass
+                    try:
+                        m = re.match(rb"HTTP/1\.[01] (\d{3})", s.recv(4096))
+                        code = int(m.group(1)) if m else None
+                    except OSError:
+                        pass
+            except OSError:
+                pass
+            result["chunked"] = (sent, code, time.monotonic() - start)
+
+        with PeakRss(tablet.pid) as rss:
+            t = threading.Thread(target=chunked)
+            t.start()
+            still_serves(port, "a 1 GB chunked body")
+            t.join()
+        sent, code, seconds = result["chunked"]
+        check(sent < 64 << 20 and code in (413, None) and rss.ok(),
+              f"1 GB chunked body: refused ({code}) after {sent >> 20} MB sent, in {seconds:.2f} s;"
+              f" {rss.text()}")
+        code, seconds = exchange(port, b"POST /api/login HTTP/1.1\r\nHost: 127.0.0.1\r\n"
+                                 b"Content-Length: 1073741824\r\n\r\n" + b"z" * (1 << 16))
+        check(code == 413 and seconds < 5, f"1 GB Content-Length: {code} in {seconds:.2f} s")
+
+        # ---- 200 idle sockets ------------------------------------------------------------------
+        with PeakRss(tablet.pid) as rss:
+            idle = [socket.create_connection(("127.0.0.1", port), timeout=30) for _ in range(200)]
+            time.sleep(0.5)
+            still_serves(port, "200 idle sockets")
+            start = time.monotonic()
+            closed = [closed_within(s, REQUEST_TIMEOUT_S + 5 - (time.monotonic() - start))
+                      for s in idle]
+            for s in idle:
+                s.close()
+        open_left = sum(1 for c in closed if c is None)
+        check(open_left == 0 and rss.ok(),
+              f"200 idle sockets: all closed by the tablet within {REQUEST_TIMEOUT_S + 5} s "
+              f"({open_left} left open; the last after "
+              f"{max(c for c in closed if c is not None) if open_left < 200 else 0:.1f} s "
+              f"of waiting); {rss.text()}")
+
+        # ---- slowloris: 50 sockets, one header byte each 0.5 s ---------------------------------
+        slow = [socket.create_connection(("127.0.0.1", port), timeout=30) for _ in range(50)]
+        payload = b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\nX-Slow: " + b"s" * 1000
+        cut = [None] * len(slow)
+        start = time.monotonic()
+        with PeakRss(tablet.pid) as rss:
+            probed = False
+            for i in range(len(payload)):
+                for k, s in enumerate(slow):
+                    if cut[k] is None:
+                        try:
+                            s.send(payload[i:i + 1])
+                        except OSError:
+                            cut[k] = time.monotonic() - start
+                if all(c is not None for c in cut) or time.monotonic() - start > 30:
+                    break
+                if not probed and time.monotonic() - start > 3:
+                    still_serves(port, "50 slowloris sockets")
+                    probed = True
+                time.sleep(0.5)
+                for k, s in enumerate(slow):  # a refusal: a 408, or the socket closed
+                    if cut[k] is None:
+                        s.setblocking(False)
+                        try:
+                            s.recv(4096)
+                            cut[k] = time.monotonic() - start
+                        except BlockingIOError:
+                            pass  # still open, nothing said: not cut yet
+                        except OSError:
+                            cut[k] = time.monotonic() - start
+                        s.setblocking(True)
+        for s in slow:
+            s.close()
+        done = [c for c in cut if c is not None]
+        check(len(done) == len(slow) and max(done) < REQUEST_TIMEOUT_S + 3 and rss.ok(),
+              f"slowloris: {len(done)}/{len(slow)} cut off, the last after "
+              f"{max(done) if done else float('nan'):.1f} s; {rss.text()}")
+        still_serves(port, "nothing (after the attacks)")
+        check(rss_mb(tablet.pid) - rss0 < RSS_BOUND_MB,
+              f"after the attacks: RSS {rss0:.0f} -> {rss_mb(tablet.pid):.0f} MB")
+
+        # ---- Host: DNS rebinding ---------------------------------------------------------------
+        start = time.monotonic()
+        status = request(port, "GET", "/", headers={"Host": "evil.example"})[0]
+        lstatus = login(port, ALICE, origin="http://evil.example",
+                        extra={"Host": "evil.example"})[0]
+        check(status == 421 and lstatus == 421,
+              f"Host: evil.example: the page {status}, a login with a matching Origin {lstatus}, "
+              f"in {time.monotonic() - start:.2f} s")
+        status = request(port, "GET", "/", headers={"Host": f"tablet.test:{port}"})[0]
+        lstatus = login(port, ALICE, origin=f"http://tablet.test:{port}",
+                        extra={"Host": f"tablet.test:{port}"})[0]
+        check(status == 200 and lstatus == 200,
+              f"Host: an --allowed-host: the page {status}, a login {lstatus}")
+
+        # ---- cross-site POSTs ------------------------------------------------------------------
+        check(login(port, ALICE, origin="http://evil.example")[0] == 403,
+              "a login from another Origin: 403")
+        check(login(port, ALICE, origin="")[0] == 403, "a login with no Origin: 403")
+        check(login(port, ALICE, extra={"Sec-Fetch-Site": "cross-site"})[0] == 403,
+              "a login reported cross-site: 403")
+        check(login(port, ALICE, extra={"Content-Type": "application/x-www-form-urlencoded"})[0]
+              == 415, "a login posted as a form: 415")
+        status, headers, body = login(port, ALICE)
+        cookie = headers.get("set-cookie", "").split(";")[0]
+        csrf = json.loads(body).get("csrf", "")
+        good = {"Cookie": cookie, "X-CSRF-Token": csrf, "Content-Type": "application/json",
+                "Origin": f"http://127.0.0.1:{port}"}
+        for what, change in (("another Origin", {"Origin": "http://evil.example"}),
+                             ("no Origin", {"Origin": None}),
+                             ("a wrong CSRF token", {"X-CSRF-Token": "x" * 64})):
+            h = {k: v for k, v in {**good, **change}.items() if v is not None}
+            check(request(port, "POST", "/api/objects/1/rename", '{"name":"evil"}', h)[0] == 403,
+                  f"a rename with {what}: 403")
+        status, _, body = request(port, "POST", "/api/objects/12345/rename", '{"name":"x"}', good)
+        check(status == 404 and b"NOT_FOUND" in body,
+              f"a rename of no object reaches the server ({status}: NOT_FOUND there)")
+        taught = json.loads(subprocess.run(
+            [CTL, "--server", addr, "--json", "teach", "--image", BOX, "--polygon",
+             "4,4 319,4 319,218 4,218", "--name", "box"], capture_output=True, text=True,
+            timeout=120, check=True).stdout)
+        status, _, body = request(port, "POST", f"/api/objects/{taught['id']}/rename",
+                                  '{"name":"crate"}', good)
+        check(status == 200 and b"crate" in body, f"a proper rename: {status}")
+        time.sleep(0.5)
+        audit = [json.loads(x) for x in open(f"{tmp}/audit.log").read().splitlines()]
+        check(len(audit) >= 2 and audit[-2].get("result") == "NOT_FOUND" and
+              audit[-2].get("object", {}).get("id") == 12345,
+              f"the refused rename is in the audit log: {audit[-2] if len(audit) > 1 else None}")
+        last = audit[-1] if audit else {}
+        check(last.get("action") == "rename" and last.get("user") == "alice" and
+              last.get("client") == "127.0.0.1" and
+              last.get("object", {}).get("id") == taught["id"] and
+              last.get("object", {}).get("name") == "crate" and
+              last.get("result") == "OK" and "time" in last,
+              f"the rename is in the audit log: {last}")
+        check(re.search(r"rename.*user=alice", open(server_log).read()) is not None,
+              "the server logs the rename with the user (gRPC metadata reacq-user)")
+        check(ALICE not in open(f"{tmp}/tablet.log").read() and
+              ALICE not in open(f"{tmp}/audit.log").read(), "no token in the tablet's logs")
+
+        # ---- wrong logins: backoff per address -------------------------------------------------
+        codes = [login(port, "wrong-token-of-16+chars")[0] for _ in range(5)]
+        status, headers, _ = login(port, ALICE)
+        retry = int(headers.get("retry-after", "0"))
+        other = login(port, BOB, source="127.0.0.2")[0]
+        check(codes[:4] == [401] * 4 and codes[4] == 429 and status == 429 and retry >= 1 and
+              other == 200,
+              f"wrong logins: {codes}, then the right token {status} (Retry-After {retry}); "
+              f"from another address {other}")
+        time.sleep(retry + 0.2)
+        check(login(port, ALICE)[0] == 200, f"after Retry-After the right token logs in")
+
+        check(tablet.poll() is None, "the tablet is still running")
+    finally:
+        for p, name in ((tablet, "reacq-tablet"), (server, "reacq-server")):
+            if p is not None and p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+                try:
+                    rc = p.wait(timeout=30)
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    rc = "killed"
+                check(rc == 0, f"{name} exits 0 on SIGTERM (got {rc})")
+
+if failures:
+    sys.exit(f"{len(failures)} check(s) failed: {failures}")
+print("tablet_hostile_test: all checks passed")
