@@ -23,6 +23,7 @@
 #include <map>
 #include <optional>
 #include <sstream>
+#include <vector>
 
 namespace reacq::tablet {
 namespace {
@@ -189,7 +190,8 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
     if (ec == http::error::body_limit) {
       return Refuse(http::status::payload_too_large, "RESOURCE_EXHAUSTED",
                     "the request body is larger than " +
-                        std::to_string(server_->options.max_body_bytes) + " bytes");
+                        std::to_string(server_->options.max_body_bytes) + " bytes",
+                  /*drain=*/true);
     }
     if (ec.category() == http::make_error_code(http::error::end_of_stream).category()) {
       return Refuse(http::status::bad_request, "INVALID_ARGUMENT", "malformed HTTP request");
@@ -223,9 +225,42 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
     }
   }
 
-  void Refuse(http::status status, const char* code, const std::string& message) {
+  // Answers and closes. With `drain`, for a body over the limit that the client (a browser) may
+  // still be sending, the rest is read and discarded, up to kDrainBytes or kDrainTime, so that
+  // closing with unread data does not reset the connection before the client has read the
+  // answer. A draining connection is the first to be closed at the connection limit.
+  void Refuse(http::status status, const char* code, const std::string& message,
+              bool drain = false) {
     keep_alive_ = false;
+    drain_ = drain;
     Write(ErrorResponse(status, code, message));
+  }
+
+  static constexpr size_t kDrainBytes = 32 << 20;
+  static constexpr std::chrono::seconds kDrainTime{5};
+
+  void Drain() {
+    auto& tcp_stream = beast::get_lowest_layer(stream_);
+    beast::error_code ignored;
+    tcp_stream.socket().shutdown(tcp::socket::shutdown_send, ignored);
+    if (drain_buffer_.empty()) {
+      drain_buffer_.resize(65536);
+      tcp_stream.expires_after(kDrainTime);
+      waiting = true;
+      waiting_since = Clock::time_point::min();
+    }
+    tcp_stream.async_read_some(
+        asio::buffer(drain_buffer_),
+        [self = this->shared_from_this()](beast::error_code ec, size_t n) {
+          self->drained_ += n;
+          if (ec || self->drained_ >= kDrainBytes || self->closed) {
+            self->closed = true;
+            beast::error_code ignored2;
+            beast::get_lowest_layer(self->stream_).socket().close(ignored2);
+            return;
+          }
+          self->Drain();
+        });
   }
 
   void Write(HttpResponse res) {
@@ -239,6 +274,7 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
                         const bool again = !ec && self->response_->keep_alive();
                         self->response_.reset();
                         if (again) return self->ReadRequest();
+                        if (self->drain_ && !ec) return self->Drain();
                         self->Close();
                       });
   }
@@ -265,6 +301,9 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
   std::optional<http::request_parser<http::string_body>> parser_;
   std::optional<HttpResponse> response_;
   bool keep_alive_ = false;
+  bool drain_ = false;  // after the answer, read and discard what the client still sends
+  std::vector<char> drain_buffer_;
+  size_t drained_ = 0;
   std::shared_ptr<HttpServer::Impl> server_;
   std::string remote_;
 };
