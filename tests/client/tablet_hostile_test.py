@@ -42,6 +42,7 @@ CTL = f"{BUILD}/client/cli/reacqctl"
 BOX = f"{SOURCE}/samples/box.png"
 RSS_BOUND_MB = 40  # the most any one attack may add to the tablet's RSS (its peak)
 REQUEST_TIMEOUT_S = 10  # the tablet's default --request-timeout
+ATTACK_S = 3  # how long the repeated attacks (header flood, chunked body) run
 failures = []
 ALICE = "alice-token-" + os.urandom(8).hex()
 BOB = "bob-token-" + os.urandom(8).hex()
@@ -257,9 +258,18 @@ with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
         still_serves(port, "nothing")
         rss0 = rss_mb(tablet.pid)
 
-        # ---- header flood: 64 MB of 1 KB header lines on one connection ------------------------
+        # ---- header flood: 64 MB of 1 KB header lines per connection, connection after
+        # connection for ATTACK_S, while a login and a page load are tried -------------------------
         line = b"X-Flood: " + b"f" * 1000 + b"\r\n"
         result = {}
+
+        def repeat(name, attack):
+            """Runs attack() (-> (bytes sent, seconds to refusal, status)) for ATTACK_S."""
+            runs = []
+            start = time.monotonic()
+            while time.monotonic() - start < ATTACK_S:
+                runs.append(attack())
+            result[name] = runs
 
         def flood():
             start = time.monotonic()
@@ -273,21 +283,24 @@ with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
                         sent += len(block)
             except OSError:
                 pass  # closed by the tablet: the refusal
-            result["flood"] = (sent, time.monotonic() - start)
+            return sent, time.monotonic() - start, None
 
         with PeakRss(tablet.pid) as rss:
-            t = threading.Thread(target=flood)
+            t = threading.Thread(target=repeat, args=("flood", flood))
             t.start()
-            still_serves(port, "a header flood")
+            time.sleep(1)
+            still_serves(port, "header floods")
             t.join()
-        sent, seconds = result["flood"]
-        check(sent < 8 << 20 and rss.ok(),
-              f"header flood: cut after {sent >> 10} KB sent, in {seconds:.2f} s; {rss.text()}")
+        runs = result["flood"]
+        check(max(r[0] for r in runs) < 8 << 20 and rss.ok(),
+              f"header flood: {len(runs)} connections in {ATTACK_S} s, each cut after at most "
+              f"{max(r[0] for r in runs) >> 10} KB sent, in at most {max(r[1] for r in runs):.2f} s;"
+              f" {rss.text()}")
         code, seconds = exchange(port, b"GET / HTTP/1.1\r\nHost: 127.0.0.1\r\n" +
                                  b"".join(b"X-F%d: v\r\n" % i for i in range(200)) + b"\r\n")
         check(code == 431 and seconds < 5, f"200 header fields: {code} in {seconds:.2f} s")
 
-        # ---- a 1 GB chunked body to /api/login -------------------------------------------------
+        # ---- a 1 GB chunked body to /api/login, connection after connection for ATTACK_S -------
         def chunked():
             start = time.monotonic()
             sent, code = 0, None
@@ -310,16 +323,22 @@ with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
                         pass
             except OSError:
                 pass
-            result["chunked"] = (sent, code, time.monotonic() - start)
+            return sent, time.monotonic() - start, code
 
         with PeakRss(tablet.pid) as rss:
-            t = threading.Thread(target=chunked)
+            t = threading.Thread(target=repeat, args=("chunked", chunked))
             t.start()
-            still_serves(port, "a 1 GB chunked body")
+            time.sleep(1)
+            still_serves(port, "1 GB chunked bodies")
             t.join()
-        sent, code, seconds = result["chunked"]
-        check(sent < 64 << 20 and code in (413, None) and rss.ok(),
-              f"1 GB chunked body: refused ({code}) after {sent >> 20} MB sent, in {seconds:.2f} s;"
+        runs = result["chunked"]
+        # The tablet reads up to 1 MB (the limit), answers 413, then discards up to 32 MB more
+        # (so that a browser still uploading reads the 413) and closes.
+        check(max(r[0] for r in runs) < 64 << 20 and all(r[2] in (413, None) for r in runs) and
+              rss.ok(),
+              f"1 GB chunked body: {len(runs)} connections in {ATTACK_S} s, each refused "
+              f"({sorted(set(str(r[2]) for r in runs))}) after at most "
+              f"{max(r[0] for r in runs) >> 20} MB sent, in at most {max(r[1] for r in runs):.2f} s;"
               f" {rss.text()}")
         code, seconds = exchange(port, b"POST /api/login HTTP/1.1\r\nHost: 127.0.0.1\r\n"
                                  b"Content-Length: 1073741824\r\n\r\n" + b"z" * (1 << 16))
