@@ -4,9 +4,12 @@
 Starts reacq-server (SQLite in a temporary directory, loopback, port 0) and reacq-tablet (plain
 HTTP on loopback, port 0, a users file of two people, an audit log, default bounds: 16 KB of
 header, 64 fields, 1 MB of body, 128 connections, 10 s per request) and, against the tablet:
-  - a header flood (64 MB of header lines on one GET) and 200 header fields: 431 or closed;
-  - a 1 GB chunked body to /api/login: 413 after about 1 MB, the rest not read;
-  - 200 idle sockets held open; 50 slowloris sockets trickling one header byte each 0.5 s;
+  - header floods (64 MB of header lines on one GET, connection after connection for 3 s) and
+    200 header fields: closed or 431 after at most the 16 KB;
+  - 1 GB chunked bodies to /api/login (repeated for 3 s): 413 after the 1 MB limit, then up to
+    32 MB more read and discarded (so a browser reads the 413), then closed;
+  - 200 idle sockets held open (over the 128 limit: the longest waiting are closed at once, the
+    rest at the request timeout); 50 slowloris sockets trickling one header byte each 0.5 s;
   - a request whose Host is not allowed (DNS rebinding): 421, login included;
   - cross-site POSTs: another Origin, no Origin, Sec-Fetch-Site cross-site, a form's
     Content-Type: 403/415;
@@ -14,12 +17,17 @@ header, 64 fields, 1 MB of body, 128 connections, 10 s per request) and, against
     held back);
   - the users file: a short token, a token reused between users or equal to the gateway's own
     server token, an "admin TOKEN" line: each refused at start-up, the token never printed;
-and, while each of the first four attacks runs, a login and a page load must still work, and
-the tablet's RSS must stay within RSS_BOUND_MB of its value before. Each attack's figures (time
-to refusal, RSS before, peak and after) are printed. A rename is then checked in the audit log
-(user, client address, object) and in the server's log (the user, from gRPC metadata).
-What it cannot show: a flood from many hosts, a real network's loss, or TLS-specific attacks
-(renegotiation, slow handshakes are covered only by the same request timeout).
+while each of the first four attacks runs, a login and a page load must still work, and the
+tablet's RSS (sampled every 20 ms) must stay within RSS_BOUND_MB of its value before; each
+attack's figures (time to refusal, RSS before, peak and after) are printed. A rename is then
+checked in the audit log (user, client address, object) and in the server's log (the user, from
+gRPC metadata). Over HTTPS (a second tablet, --tls-reload-interval 1): a TLS 1.1 client is
+refused (this client can offer 1.1: seclevel 0), 1.2 is served, HSTS is sent, replaced
+certificate files are served to new connections, a broken file is logged and the last good one
+kept, a socket that never handshakes is cut at the request timeout.
+What it cannot show: a flood from many hosts (every attack here comes from 127.0.0.1), a real
+network's loss, attacks inside TLS (renegotiation, many slow handshakes at once), or a browser's
+own handling of the headers (the browser test covers the page under its CSP).
   usage: tablet_hostile_test.py BUILD_DIR SOURCE_DIR
 """
 import http.client
@@ -475,6 +483,106 @@ with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
         check(login(port, ALICE)[0] == 200, f"after Retry-After the right token logs in")
 
         check(tablet.poll() is None, "the tablet is still running")
+
+        # ---- TLS: 1.2 or later, HSTS, the certificate reloaded, a silent handshake cut off ------
+        for d in ("a", "b"):
+            subprocess.run([f"{SOURCE}/scripts/make-dev-certs.sh", "--out", f"{tmp}/certs-{d}"],
+                           check=True, capture_output=True, timeout=120)
+        live_crt, live_key = f"{tmp}/live.crt", f"{tmp}/live.key"
+
+        def install(d):
+            for src, dst in (("server.crt", live_crt), ("server.key", live_key)):
+                with open(f"{tmp}/certs-{d}/{src}", "rb") as f:
+                    data = f.read()
+                with open(dst + ".new", "wb") as f:
+                    f.write(data)
+                os.replace(dst + ".new", dst)
+
+        def der(d):
+            import ssl
+            return ssl.PEM_cert_to_DER_cert(open(f"{tmp}/certs-{d}/server.crt").read())
+
+        install("a")
+        log = open(f"{tmp}/tls.log", "w")
+        tls_tablet = subprocess.Popen([TABLET, "--server", addr, "--listen", "127.0.0.1:0",
+                                       "--users-file", users, "--https-cert", live_crt,
+                                       "--https-key", live_key, "--tls-reload-interval", "1"],
+                                      stdout=log, stderr=subprocess.STDOUT)
+        try:
+            tport = None
+            for _ in range(300):
+                m = re.search(r"serving https://127\.0\.0\.1:(\d+)/", open(f"{tmp}/tls.log").read())
+                if m:
+                    tport = int(m.group(1))
+                    break
+                time.sleep(0.05)
+            check(tport is not None, "reacq-tablet serves HTTPS")
+            import ssl
+            import warnings
+
+            def tls_get(max_version=None):
+                """(TLS version, peer certificate DER, response head) of GET / over TLS."""
+                ctx = ssl.SSLContext(ssl.PROTOCOL_TLS_CLIENT)
+                ctx.check_hostname = False
+                ctx.verify_mode = ssl.CERT_NONE
+                if max_version is not None:
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore", DeprecationWarning)
+                        ctx.minimum_version = ssl.TLSVersion.TLSv1
+                        ctx.maximum_version = max_version
+                    ctx.set_ciphers("DEFAULT:@SECLEVEL=0")  # this client may offer TLS 1.1
+                with socket.create_connection(("127.0.0.1", tport), timeout=10) as raw:
+                    with ctx.wrap_socket(raw) as t:
+                        t.sendall(b"GET / HTTP/1.1\r\nHost: 127.0.0.1:%d\r\nConnection: close"
+                                  b"\r\n\r\n" % tport)
+                        head = b""
+                        while b"\r\n\r\n" not in head:
+                            chunk = t.recv(4096)
+                            if not chunk:
+                                break
+                            head += chunk
+                        return t.version(), t.getpeercert(binary_form=True), head
+
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", DeprecationWarning)
+                    tls11 = tls_get(ssl.TLSVersion.TLSv1_1)[0]
+            except (ssl.SSLError, OSError) as e:
+                tls11 = f"refused ({type(e).__name__})"
+            check(tls11.startswith("refused"), f"a TLS 1.1 client: {tls11}")
+            check(tls_get(ssl.TLSVersion.TLSv1_2)[0] == "TLSv1.2", "a TLS 1.2 client is served")
+            version, cert, head = tls_get()
+            check(version in ("TLSv1.2", "TLSv1.3") and b"200" in head.split(b"\r\n")[0] and
+                  b"strict-transport-security: max-age=" in head.lower() and cert == der("a"),
+                  f"a TLS client: {version}, {head.splitlines()[0] if head else None}, HSTS, "
+                  f"the first certificate")
+            silent = socket.create_connection(("127.0.0.1", tport), timeout=30)
+            start = time.monotonic()
+            install("b")
+            time.sleep(2.5)
+            version, cert, head = tls_get()
+            check(cert == der("b") and b"200" in head,
+                  "the certificate files replaced: a new connection gets the new certificate")
+            with open(live_crt, "w") as f:
+                f.write("not a certificate\n")
+            time.sleep(2.5)
+            version, cert, head = tls_get()
+            check(cert == der("b") and b"200" in head and
+                  "are not loaded" in open(f"{tmp}/tls.log").read(),
+                  "a broken certificate file: logged, the last good certificate stays")
+            cut = closed_within(silent, REQUEST_TIMEOUT_S + 5 - (time.monotonic() - start))
+            waited = time.monotonic() - start
+            silent.close()
+            check(cut is not None and waited < REQUEST_TIMEOUT_S + 3,
+                  f"a connection that never starts its TLS handshake: closed after {waited:.1f} s")
+        finally:
+            tls_tablet.send_signal(signal.SIGTERM)
+            try:
+                rc = tls_tablet.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                tls_tablet.kill()
+                rc = "killed"
+            check(rc == 0, f"the HTTPS reacq-tablet exits 0 on SIGTERM (got {rc})")
     finally:
         for p, name in ((tablet, "reacq-tablet"), (server, "reacq-server")):
             if p is not None and p.poll() is None:
