@@ -163,20 +163,24 @@ Status ApplyKey(const std::string& section, const std::string& key_raw, const st
         if (!valid.ok()) return InvalidArgument(where + ": " + valid.message());
       }
       config->metrics_listen = value;
-    } else if (key == "allow_insecure_network") {
+    } else if (key == "allow_insecure_network" || key == "allow_no_auth" ||
+               key == "metrics_allow_network") {
+      bool* flag = key == "allow_insecure_network" ? &config->allow_insecure_network
+                   : key == "allow_no_auth"        ? &config->allow_no_auth
+                                                   : &config->metrics_allow_network;
       if (value == "true" || value == "1" || value == "yes") {
-        config->allow_insecure_network = true;
+        *flag = true;
       } else if (value == "false" || value == "0" || value == "no") {
-        config->allow_insecure_network = false;
+        *flag = false;
       } else {
-        return InvalidArgument(where + ": allow_insecure_network must be true or false, got '" +
-                               value + "'");
+        return InvalidArgument(where + ": " + key + " must be true or false, got '" + value + "'");
       }
     } else {
       return InvalidArgument(where + ": unknown key '" + key_raw +
                              "' in [server] (listen, db, log_level, shutdown_grace_s, tls_cert, "
                              "tls_key, tls_client_ca, tls_reload_interval_s, auth_tokens, "
-                             "allow_insecure_network, metrics_listen)");
+                             "allow_insecure_network, allow_no_auth, metrics_listen, "
+                             "metrics_allow_network)");
     }
     return Status::Ok();
   }
@@ -342,10 +346,14 @@ Options (flags override the configuration file, which overrides the defaults):
                             Rename, Delete, RegisterCamera need admin; the other reacq.v1
                             calls detect or admin; health and reflection stay open)
   --allow-insecure-network  allow a non-loopback --listen without TLS (trusted networks only)
+  --allow-no-auth           allow a non-loopback --listen without --auth-tokens (trusted
+                            networks only)
   --metrics-listen HOST:PORT
                             serve Prometheus metrics at http://HOST:PORT/metrics (off by
                             default; ":PORT" or "PORT" = 127.0.0.1; plain HTTP without
-                            authentication: counts, timings and camera ids, no images)
+                            authentication: counts, timings and camera ids, no images); a
+                            non-loopback HOST needs --metrics-allow-network
+  --metrics-allow-network   allow a non-loopback --metrics-listen (trusted networks only)
   --db PATH                 SQLite object database (default $XDG_DATA_HOME/reacq/objects.db or
                             ~/.local/share/reacq/objects.db; created with its directory);
                             ':memory:' = no persistence;
@@ -415,7 +423,8 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
                                            "--metrics-listen",
                                            "--port-file"};
   static const char* const kWithoutValue[] = {"--version", "--print-config", "--list-options",
-                                              "--allow-insecure-network"};
+                                              "--allow-insecure-network", "--allow-no-auth",
+                                              "--metrics-allow-network"};
   flags::Parser parser("reacq-server", UsageText());
   CLI::App& app = parser.app();
   std::map<std::string, std::vector<std::string>> values;
@@ -482,6 +491,10 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
       result.port_file = v;
     } else if (f.name == "--allow-insecure-network") {
       c.allow_insecure_network = true;
+    } else if (f.name == "--allow-no-auth") {
+      c.allow_no_auth = true;
+    } else if (f.name == "--metrics-allow-network") {
+      c.metrics_allow_network = true;
     } else if (f.name == "--preset") {
       REACQ_RETURN_IF_ERROR(ApplyKey("engine", "preset", v, what, &c));
     } else if (f.name == "--set") {
@@ -535,8 +548,10 @@ std::string ConfigToText(const ServerConfig& config, const EngineOptions& engine
       << (config.auth_tokens_path.empty() ? "# " : "")
       << "auth_tokens = " << config.auth_tokens_path << "\n"
       << "allow_insecure_network = " << (config.allow_insecure_network ? "true" : "false") << "\n"
+      << "allow_no_auth = " << (config.allow_no_auth ? "true" : "false") << "\n"
       << (config.metrics_listen.empty() ? "# " : "") << "metrics_listen = " << config.metrics_listen
-      << "\n\n"
+      << "\n"
+      << "metrics_allow_network = " << (config.metrics_allow_network ? "true" : "false") << "\n\n"
       << "[limits]\n"
       << "max_detect_streams = " << l.max_detect_streams << "\n"
       << "max_watch_streams = " << l.max_watch_streams << "\n"

@@ -3,7 +3,8 @@
 //
 //   # comment
 //   [server]   listen, db, log_level, shutdown_grace_s, tls_cert, tls_key, tls_client_ca,
-//              tls_reload_interval_s, auth_tokens, allow_insecure_network, metrics_listen
+//              tls_reload_interval_s, auth_tokens, allow_insecure_network, allow_no_auth,
+//              metrics_listen, metrics_allow_network
 //   [limits]   the fields of ServerLimits (max_detect_streams, queue_depth, ...)
 //   [engine]   preset ("default" or "paper"), then any engine option by name (s_min, t_d, ...)
 //
@@ -32,6 +33,8 @@ struct ServerConfig {
   TlsOptions tls;
   std::string auth_tokens_path;  // "" = no authentication
   bool allow_insecure_network = false;
+  bool allow_no_auth = false;          // ServerOptions::allow_no_auth
+  bool metrics_allow_network = false;  // ServerOptions::metrics_allow_network
   std::string metrics_listen;  // "" = no metrics endpoint (ServerOptions::metrics_listen)
   std::string preset = "default";
   // Engine options by name, applied in order on top of the preset.

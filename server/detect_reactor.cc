@@ -30,7 +30,11 @@ namespace {
 class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1::DetectResponse> {
  public:
   DetectReactor(ServiceState* state, grpc::CallbackServerContext* context)
-      : state_(state), context_(context), id_(state->next_stream_id++), peer_(context->peer()) {
+      : state_(state),
+        context_(context),
+        id_(state->next_stream_id++),
+        peer_(context->peer()),
+        may_calibrate_(state->HasAdminScope(*context)) {
     spdlog::info("detect stream opened: stream={} peer={} queue_depth={}", id_, peer_,
                  state_->options.limits.queue_depth);
     StartRead(&request_);
@@ -205,7 +209,8 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
     bool failed = false;
     const auto t0 = std::chrono::steady_clock::now();
     Status status = CatchFaults("frame", [&] {
-      return state_->ProcessFrame(pending.frame, pending.receive_ns, id_, &response);
+      return state_->ProcessFrame(pending.frame, pending.receive_ns, id_, may_calibrate_,
+                                  &response);
     });
     {
       const std::string camera = CameraLabel(pending.frame.camera_id());
@@ -260,6 +265,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
   grpc::CallbackServerContext* const context_;  // valid until OnDone
   const uint64_t id_;
   const std::string peer_;
+  const bool may_calibrate_;  // the token has the admin scope: Frame.calibration is honoured
   v1::DetectRequest request_;   // owned by gRPC between StartRead and OnReadDone
   v1::DetectResponse writing_;  // owned by gRPC between StartWrite and OnWriteDone
 

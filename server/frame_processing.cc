@@ -31,8 +31,15 @@ Status FrameContext(const Status& status, const v1::Frame& frame) {
 }  // namespace
 
 Status ServiceState::ProcessFrame(const v1::Frame& proto, int64_t receive_ns, uint64_t stream_id,
-                                  v1::DetectResponse* out) {
+                                  bool may_calibrate, v1::DetectResponse* out) {
   const auto t0 = std::chrono::steady_clock::now();
+  if (proto.has_calibration() && !may_calibrate) {
+    return FrameContext(
+        PermissionDenied("frame.calibration replaces the camera's calibration and needs an admin "
+                         "token (as RegisterCamera does); send frames without it, or register "
+                         "the camera once with an admin token"),
+        proto);
+  }
   StatusOr<Frame> frame = FrameFromProto(proto, frame_limits, receive_ns);
   if (!frame.ok()) return FrameContext(frame.status(), proto);
   if (options.fault_hook) options.fault_hook("frame");

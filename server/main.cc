@@ -68,6 +68,8 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
   options.shutdown_grace_s = config.shutdown_grace_s;
   options.tls = config.tls;
   options.allow_insecure_network = config.allow_insecure_network;
+  options.allow_no_auth = config.allow_no_auth;
+  options.metrics_allow_network = config.metrics_allow_network;
   options.metrics_listen = config.metrics_listen;
   if (!config.auth_tokens_path.empty()) {
     auto tokens = reacq::server::TokenTable::Load(config.auth_tokens_path);
@@ -120,7 +122,7 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
         return 1;
       }
       if (!starting) {
-        auto placeholder = reacq::server::StartingUpServer::Start(config.listen_address);
+        auto placeholder = reacq::server::StartingUpServer::Start(config.listen_address, config.tls);
         if (!placeholder.ok()) {
           spdlog::critical("cannot start: {}", placeholder.status().ToString());
           return 1;

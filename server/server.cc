@@ -142,6 +142,29 @@ Status TlsOptions::Check() const {
   return Status::Ok();
 }
 
+namespace {
+// Plaintext, or TLS from the files of `tls` watched every reload_interval_s (the provider is kept
+// in `*certificates` for the server's lifetime).
+std::shared_ptr<grpc::ServerCredentials> MakeServerCredentials(
+    const TlsOptions& tls,
+    std::shared_ptr<grpc::experimental::CertificateProviderInterface>* certificates) {
+  if (!tls.enabled()) return grpc::InsecureServerCredentials();
+  *certificates = std::make_shared<grpc::experimental::FileWatcherCertificateProvider>(
+      tls.key_file, tls.cert_file, tls.client_ca_file,
+      static_cast<unsigned>(tls.reload_interval_s));
+  grpc::experimental::TlsServerCredentialsOptions tls_options(*certificates);
+  tls_options.watch_identity_key_cert_pairs();
+  if (!tls.client_ca_file.empty()) {
+    tls_options.watch_root_certs();
+    tls_options.set_cert_request_type(GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  } else {
+    tls_options.set_cert_request_type(GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE);
+  }
+  return grpc::experimental::TlsServerCredentials(tls_options);
+}
+
+}  // namespace
+
 Status CheckSecurity(const ServerOptions& options) {
   REACQ_RETURN_IF_ERROR(options.tls.Check());
   if (!options.tls.enabled() && !options.allow_insecure_network &&
@@ -152,6 +175,29 @@ Status CheckSecurity(const ServerOptions& options) {
         "tokens would cross it in clear text. Give --tls-cert/--tls-key (scripts/"
         "make-dev-certs.sh makes a test set), listen on 127.0.0.1, or pass "
         "--allow-insecure-network on a network you trust");
+  }
+  if (options.tokens == nullptr && !options.allow_no_auth &&
+      !IsLoopbackAddress(options.listen_address)) {
+    return InvalidArgument(
+        "refusing to listen on " + options.listen_address +
+        " without tokens: anyone who reaches that address could teach, rename and delete "
+        "objects. Give --auth-tokens FILE (scripts/make-dev-certs.sh makes one), listen on "
+        "127.0.0.1, or pass --allow-no-auth on a network you trust");
+  }
+  if (!options.metrics_listen.empty()) {
+    std::string host;
+    int port = 0;
+    REACQ_RETURN_IF_ERROR(ParseMetricsListen(options.metrics_listen, &host, &port));
+    const std::string address =
+        (host.find(':') != std::string::npos ? "[" + host + "]" : host) + ":" +
+        std::to_string(port);
+    if (!options.metrics_allow_network && !IsLoopbackAddress(address)) {
+      return InvalidArgument(
+          "refusing to serve metrics on " + options.metrics_listen +
+          ": the endpoint is plain HTTP without authentication (counts, timings, camera ids). "
+          "Listen on 127.0.0.1 (e.g. behind a reverse proxy with TLS and authentication), or pass "
+          "--metrics-allow-network on a network you trust");
+    }
   }
   return Status::Ok();
 }
@@ -397,21 +443,8 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
       grpc::health::v1::HealthCheckRequest::descriptor()->file();
   (void)health_file;
 
-  std::shared_ptr<grpc::ServerCredentials> credentials = grpc::InsecureServerCredentials();
-  if (options.tls.enabled()) {
-    const TlsOptions& t = options.tls;
-    impl->certificates = std::make_shared<grpc::experimental::FileWatcherCertificateProvider>(
-        t.key_file, t.cert_file, t.client_ca_file, static_cast<unsigned>(t.reload_interval_s));
-    grpc::experimental::TlsServerCredentialsOptions tls_options(impl->certificates);
-    tls_options.watch_identity_key_cert_pairs();
-    if (!t.client_ca_file.empty()) {
-      tls_options.watch_root_certs();
-      tls_options.set_cert_request_type(GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
-    } else {
-      tls_options.set_cert_request_type(GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE);
-    }
-    credentials = grpc::experimental::TlsServerCredentials(tls_options);
-  }
+  const std::shared_ptr<grpc::ServerCredentials> credentials =
+      MakeServerCredentials(options.tls, &impl->certificates);
   grpc::ServerBuilder builder;
   builder.AddListeningPort(options.listen_address, credentials, &impl->port);
   builder.RegisterService(impl->service.get());
@@ -490,6 +523,7 @@ int ReacqServer::metrics_port() const {
 Reacquirer* ReacqServer::engine() const { return impl_->engine.get(); }
 
 struct StartingUpServer::Impl {
+  std::shared_ptr<grpc::experimental::CertificateProviderInterface> certificates;
   std::unique_ptr<grpc::Server> server;
 };
 
@@ -501,12 +535,13 @@ StartingUpServer::~StartingUpServer() {
   impl_->server->Wait();
 }
 
-StatusOr<std::unique_ptr<StartingUpServer>> StartingUpServer::Start(const std::string& address) {
+StatusOr<std::unique_ptr<StartingUpServer>> StartingUpServer::Start(const std::string& address,
+                                                                    const TlsOptions& tls) {
   grpc::EnableDefaultHealthCheckService(true);
   auto impl = std::make_unique<Impl>();
   int port = 0;
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(address, grpc::InsecureServerCredentials(), &port);
+  builder.AddListeningPort(address, MakeServerCredentials(tls, &impl->certificates), &port);
   impl->server = builder.BuildAndStart();
   if (impl->server == nullptr || port == 0) {
     if (impl->server) impl->server->Shutdown();

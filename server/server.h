@@ -126,6 +126,12 @@ struct ServerOptions {
   // Start() refuses a non-loopback listen address without TLS unless this is set: tokens and
   // images would cross the network in clear text.
   bool allow_insecure_network = false;
+  // Start() refuses a non-loopback listen address without tokens unless this is set: anyone who
+  // reaches it could teach, rename and delete (issue 32).
+  bool allow_no_auth = false;
+  // Start() refuses a non-loopback metrics_listen unless this is set: the endpoint is plain HTTP
+  // without authentication (counts, timings, camera ids).
+  bool metrics_allow_network = false;
   // "" = no metrics endpoint; else HOST:PORT (":PORT" or "PORT" = 127.0.0.1:PORT; port 0 = any
   // free port) serving GET /metrics in the Prometheus text format (server/server_metrics.h).
   std::string metrics_listen;
@@ -199,17 +205,20 @@ class ReacqServer {
 // True for addresses only this machine can reach: localhost, 127.0.0.0/8, [::1], unix: sockets.
 bool IsLoopbackAddress(const std::string& listen_address);
 
-// What Start() checks first: the TLS files (readable PEM, the key matching the certificate)
-// and that a non-loopback address has TLS or allow_insecure_network. INVALID_ARGUMENT saying
-// why and what to do.
+// What Start() checks first: the TLS files (readable PEM, the key matching the certificate),
+// that a non-loopback address has TLS or allow_insecure_network and tokens or allow_no_auth, and
+// that a non-loopback metrics_listen has metrics_allow_network. INVALID_ARGUMENT saying why and
+// what to do.
 Status CheckSecurity(const ServerOptions& options);
 
 // While the object database cannot be reached at start: listens on `address` with only
 // grpc.health.v1, which says NOT_SERVING, so that probes and clients see the server is starting.
+// With the same TLS as the real server (`tls`, when enabled): no plaintext port meanwhile.
 // The real server then binds the same port (gRPC sets SO_REUSEPORT) before this one stops.
 class StartingUpServer {
  public:
-  static StatusOr<std::unique_ptr<StartingUpServer>> Start(const std::string& address);
+  static StatusOr<std::unique_ptr<StartingUpServer>> Start(const std::string& address,
+                                                           const TlsOptions& tls = {});
   ~StartingUpServer();
   StartingUpServer(const StartingUpServer&) = delete;
   StartingUpServer& operator=(const StartingUpServer&) = delete;

@@ -48,6 +48,17 @@ bool ServiceState::AdmitStream(bool detect, grpc::Status* refusal) {
   return true;
 }
 
+bool ServiceState::HasAdminScope(const grpc::ServerContextBase& context) const {
+  const std::shared_ptr<const TokenTable> table = std::atomic_load(&tokens);
+  if (table == nullptr) return true;
+  const auto& metadata = context.client_metadata();
+  const auto it = metadata.find("authorization");
+  const bool present = it != metadata.end();
+  const std::string_view value =
+      present ? std::string_view(it->second.data(), it->second.size()) : std::string_view();
+  return table->Check(present, value, Scope::kAdmin) == TokenTable::Outcome::kAllowed;
+}
+
 grpc::Status ServiceState::Authorize(const grpc::ServerContextBase& context,
                                      const char* method) const {
   const std::shared_ptr<const TokenTable> table = std::atomic_load(&tokens);

@@ -49,8 +49,10 @@ struct ServiceState {
         tokens(options_in.tokens) {}
 
   // Decodes, validates and detects one frame; fills everything of `out` but the drop counts.
+  // A frame carrying a calibration (which replaces the camera's) is PERMISSION_DENIED unless
+  // `may_calibrate` (the stream's token has the admin scope, as RegisterCamera needs).
   Status ProcessFrame(const v1::Frame& proto, int64_t receive_ns, uint64_t stream_id,
-                      v1::DetectResponse* out);
+                      bool may_calibrate, v1::DetectResponse* out);
 
   // Stream bookkeeping: false (with the status to finish with) when the stream is refused.
   bool AdmitStream(bool detect, grpc::Status* refusal);
@@ -58,6 +60,9 @@ struct ServiceState {
   // OK when the call may run `method` (its name in reacq.v1.Reacquisition): always when no
   // token file is set; else UNAUTHENTICATED / PERMISSION_DENIED (server/auth.h).
   grpc::Status Authorize(const grpc::ServerContextBase& context, const char* method) const;
+  // Whether the call's token has the admin scope (true when the server has no tokens). Logs
+  // nothing.
+  bool HasAdminScope(const grpc::ServerContextBase& context) const;
   template <typename Fn>
   void UpdateStats(Fn fn) {
     std::lock_guard<std::mutex> lock(stats_mutex);

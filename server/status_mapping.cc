@@ -22,6 +22,8 @@ grpc::StatusCode ToGrpcCode(StatusCode code) {
       return grpc::StatusCode::DATA_LOSS;
     case StatusCode::kInternal:
       return grpc::StatusCode::INTERNAL;
+    case StatusCode::kPermissionDenied:
+      return grpc::StatusCode::PERMISSION_DENIED;
   }
   // A code added to reacq::StatusCode without a row here: a bug, but the client still gets an
   // error rather than OK.

@@ -20,6 +20,7 @@ enum class StatusCode {
   kUnavailable,         // store temporarily unavailable; a retry may work
   kDataLoss,            // corrupt serialised data or database
   kInternal,            // a bug or an unexpected library failure
+  kPermissionDenied,    // the caller may not do this (server: its token's scope)
 };
 
 const char* StatusCodeName(StatusCode code);
@@ -53,6 +54,9 @@ inline Status ResourceExhausted(std::string m) {
 inline Status Unavailable(std::string m) { return {StatusCode::kUnavailable, std::move(m)}; }
 inline Status DataLoss(std::string m) { return {StatusCode::kDataLoss, std::move(m)}; }
 inline Status Internal(std::string m) { return {StatusCode::kInternal, std::move(m)}; }
+inline Status PermissionDenied(std::string m) {
+  return {StatusCode::kPermissionDenied, std::move(m)};
+}
 
 template <typename T>
 class [[nodiscard]] StatusOr {

@@ -103,6 +103,14 @@ Status Reacquirer::RegisterCamera(const std::string& camera_id,
   return Status::Ok();
 }
 
+std::optional<CameraCalibration> Reacquirer::CameraCalibrationOf(
+    const std::string& camera_id) const {
+  std::shared_lock lock(mutex_);
+  const auto it = cameras_.find(camera_id);
+  if (it == cameras_.end()) return std::nullopt;
+  return it->second;
+}
+
 StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gesture,
                                         const std::string& raw_name,
                                         const TeachOptions& teach_options) {

@@ -103,6 +103,8 @@ class Reacquirer {
   StatusOr<DetectResult> Detect(const Frame& frame);
 
   Status RegisterCamera(const std::string& camera_id, const CameraCalibration& calibration);
+  // The calibration registered for `camera_id` (RegisterCamera, or a frame's), if any.
+  std::optional<CameraCalibration> CameraCalibrationOf(const std::string& camera_id) const;
   std::vector<ObjectSummary> ListObjects() const;
   StatusOr<Object> GetObject(int64_t id) const;
   StatusOr<ObjectSummary> GetSummary(int64_t id) const;

@@ -15,6 +15,7 @@
 
 #include "client/common/channel.h"
 #include "client/common/status.h"
+#include "core/engine/reacquirer.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server/config.h"
 #include "server/server.h"
@@ -163,8 +164,10 @@ TEST(NetworkSafetyTest, NonLoopbackNeedsTlsOrTheExplicitFlag) {
   EXPECT_THAT(s.message(), HasSubstr("refusing to listen on 0.0.0.0:0 without TLS"));
   EXPECT_THAT(s.message(), HasSubstr("--allow-insecure-network"));
   options.allow_insecure_network = true;
+  options.allow_no_auth = true;  // tokens are the next rule (below)
   EXPECT_TRUE(server::CheckSecurity(options).ok());
   options.allow_insecure_network = false;
+  options.allow_no_auth = false;
   options.listen_address = "127.0.0.1:0";
   EXPECT_TRUE(server::CheckSecurity(options).ok());
   // Start() applies the same rule.
@@ -172,6 +175,55 @@ TEST(NetworkSafetyTest, NonLoopbackNeedsTlsOrTheExplicitFlag) {
   auto started = server::ReacqServer::Start(options, nullptr);
   ASSERT_FALSE(started.ok());
   EXPECT_THAT(started.status().message(), HasSubstr("without TLS"));
+}
+
+// Issue 32: tokens are required on a network address (TLS alone only logged a warning).
+TEST(NetworkSafetyTest, NonLoopbackNeedsTokensOrAllowNoAuth) {
+  server::ServerOptions options;
+  options.listen_address = "0.0.0.0:0";
+  options.allow_insecure_network = true;
+  Status s = server::CheckSecurity(options);
+  ASSERT_FALSE(s.ok());
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("refusing to listen on 0.0.0.0:0 without tokens"));
+  EXPECT_THAT(s.message(), HasSubstr("--allow-no-auth"));
+  options.tokens = std::make_shared<const TokenTable>(Table());
+  EXPECT_TRUE(server::CheckSecurity(options).ok());
+  options.tokens = nullptr;
+  options.allow_no_auth = true;
+  EXPECT_TRUE(server::CheckSecurity(options).ok());
+  options.allow_no_auth = false;
+  options.listen_address = "127.0.0.1:0";
+  EXPECT_TRUE(server::CheckSecurity(options).ok()) << "loopback needs no tokens";
+  options.listen_address = "0.0.0.0:0";
+  auto started = server::ReacqServer::Start(options, nullptr);
+  ASSERT_FALSE(started.ok());
+  EXPECT_THAT(started.status().message(), HasSubstr("without tokens"));
+}
+
+// Issue 32: the metrics endpoint is plain HTTP without authentication: loopback unless
+// metrics_allow_network.
+TEST(NetworkSafetyTest, NonLoopbackMetricsNeedTheExplicitFlag) {
+  server::ServerOptions options;
+  options.listen_address = "127.0.0.1:0";
+  for (const char* m : {"0.0.0.0:9464", "[::]:9464", "192.168.1.20:0"}) {
+    options.metrics_listen = m;
+    Status s = server::CheckSecurity(options);
+    ASSERT_FALSE(s.ok()) << m;
+    EXPECT_THAT(s.message(), HasSubstr(std::string("refusing to serve metrics on ") + m));
+    EXPECT_THAT(s.message(), HasSubstr("--metrics-allow-network"));
+  }
+  for (const char* m : {"127.0.0.1:0", ":9464", "9464", "[::1]:0", "localhost:0"}) {
+    options.metrics_listen = m;
+    EXPECT_TRUE(server::CheckSecurity(options).ok()) << m;
+  }
+  options.metrics_listen = "0.0.0.0:0";
+  options.metrics_allow_network = true;
+  EXPECT_TRUE(server::CheckSecurity(options).ok());
+  options.metrics_allow_network = false;
+  auto started = server::ReacqServer::Start(options, nullptr);
+  ASSERT_FALSE(started.ok());
+  EXPECT_THAT(started.status().message(), HasSubstr("--metrics-allow-network"));
 }
 
 TEST(NetworkSafetyTest, TlsFilesAreCheckedAtStart) {
@@ -222,6 +274,25 @@ TEST(SecurityConfigTest, FileKeysAndFlags) {
   EXPECT_EQ(cl->config.tls.reload_interval_s, 2);
   EXPECT_THAT(server::ConfigToText(cl->config, EngineOptions::Defaults()),
               HasSubstr("auth_tokens = t.txt"));
+  EXPECT_FALSE(cl->config.allow_no_auth);
+  EXPECT_FALSE(cl->config.metrics_allow_network);
+
+  // Issue 32's two switches: flags and file keys, printed back by --print-config.
+  auto open = server::ParseCommandLine({"--allow-no-auth", "--metrics-allow-network"});
+  ASSERT_TRUE(open.ok()) << open.status().ToString();
+  EXPECT_TRUE(open->config.allow_no_auth);
+  EXPECT_TRUE(open->config.metrics_allow_network);
+  const std::string text = server::ConfigToText(open->config, EngineOptions::Defaults());
+  EXPECT_THAT(text, HasSubstr("allow_no_auth = true"));
+  EXPECT_THAT(text, HasSubstr("metrics_allow_network = true"));
+  server::ServerConfig file;
+  ASSERT_TRUE(server::ApplyConfigText("[server]\nallow_no_auth = yes\nmetrics_allow_network = 1\n",
+                                      "f.conf", &file)
+                  .ok());
+  EXPECT_TRUE(file.allow_no_auth);
+  EXPECT_TRUE(file.metrics_allow_network);
+  bad = server::ApplyConfigText("[server]\nallow_no_auth = maybe\n", "f.conf", &file);
+  EXPECT_THAT(bad.message(), HasSubstr("allow_no_auth must be true or false"));
 }
 
 TEST(ClientTokenTest, TokenFileAndEnvironment) {
@@ -398,6 +469,61 @@ TEST_F(ScopeServerTest, AnAdminTokenTeachesAndADetectTokenDetects) {
   ASSERT_EQ(r.detections_size(), 1);
   EXPECT_EQ(r.detections(0).name(), "box");
   EXPECT_TRUE(stream->Finish().ok());
+}
+
+// Issue 32: Frame.calibration replaces the camera's calibration, which RegisterCamera guards with
+// the admin scope; a detect token's frame carrying one is refused and changes nothing.
+TEST_F(ScopeServerTest, ADetectTokenCannotChangeACalibration) {
+  auto admin = v1::Reacquisition::NewStub(Channel(kAdmin));
+  v1::RegisterCameraRequest camera;
+  camera.set_camera_id("cam");
+  camera.mutable_calibration()->set_fx(500);
+  camera.mutable_calibration()->set_fy(500);
+  camera.mutable_calibration()->set_cx(160);
+  camera.mutable_calibration()->set_cy(110);
+  v1::RegisterCameraResponse registered;
+  auto rctx = testing::ContextWithDeadline();
+  ASSERT_TRUE(admin->RegisterCamera(rctx.get(), camera, &registered).ok());
+
+  const std::string box = testing::ReadFileBytes(testing::SamplePath("box.png"));
+  // Sends one frame of camera "cam" with fx = `fx` (0: no calibration); the stream's status.
+  auto detect_one = [&](const std::string& token, double fx) {
+    auto stub = v1::Reacquisition::NewStub(Channel(token));
+    auto ctx = testing::ContextWithDeadline();
+    auto stream = stub->Detect(ctx.get());
+    v1::DetectRequest request = testing::DetectRequestFor(box, 1, "cam");
+    if (fx > 0) {
+      v1::CameraCalibration* c = request.mutable_frame()->mutable_calibration();
+      c->set_fx(fx);
+      c->set_fy(fx);
+      c->set_cx(100);
+      c->set_cy(100);
+    }
+    EXPECT_TRUE(stream->Write(request));
+    stream->WritesDone();
+    v1::DetectResponse r;
+    while (stream->Read(&r)) {
+    }
+    return stream->Finish();
+  };
+  auto fx_of_cam = [&] {
+    const auto c = server_->server->engine()->CameraCalibrationOf("cam");
+    return c ? c->fx : -1.0;
+  };
+
+  const grpc::Status refused = detect_one(kDetect, 900);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::PERMISSION_DENIED);
+  EXPECT_THAT(refused.error_message(), HasSubstr("frame.calibration"));
+  EXPECT_THAT(refused.error_message(), HasSubstr("admin"));
+  EXPECT_EQ(fx_of_cam(), 500) << "a detect token's frame changed the calibration";
+
+  // The same token without a calibration detects as before; an admin token's frame may set one.
+  const grpc::Status plain = detect_one(kDetect, 0);
+  EXPECT_TRUE(plain.ok()) << plain.error_message();
+  EXPECT_EQ(fx_of_cam(), 500);
+  const grpc::Status by_admin = detect_one(kAdmin, 900);
+  EXPECT_TRUE(by_admin.ok()) << by_admin.error_message();
+  EXPECT_EQ(fx_of_cam(), 900);
 }
 
 }  // namespace

@@ -30,7 +30,8 @@ INSTANTIATE_TEST_SUITE_P(
                       Row{StatusCode::kResourceExhausted, grpc::StatusCode::RESOURCE_EXHAUSTED},
                       Row{StatusCode::kUnavailable, grpc::StatusCode::UNAVAILABLE},
                       Row{StatusCode::kDataLoss, grpc::StatusCode::DATA_LOSS},
-                      Row{StatusCode::kInternal, grpc::StatusCode::INTERNAL}));
+                      Row{StatusCode::kInternal, grpc::StatusCode::INTERNAL},
+                      Row{StatusCode::kPermissionDenied, grpc::StatusCode::PERMISSION_DENIED}));
 
 TEST(StatusMapping, OkIsOkWithoutMessage) {
   const grpc::Status mapped = ToGrpcStatus(Status::Ok());
