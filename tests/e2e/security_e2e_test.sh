@@ -103,6 +103,29 @@ run tablet-insecure timeout 20 "$TABLET" --listen 0.0.0.0:0
 [[ $RC -ne 0 ]] && grep -q "refusing to serve 0.0.0.0 without HTTPS" "$TMP/tablet-insecure.err" ||
   fail "reacq-tablet on 0.0.0.0 without HTTPS: exit $RC: $(cat "$TMP/tablet-insecure.err")"
 ok "reacq-tablet on 0.0.0.0 without HTTPS is refused"
+# Issue 32: TLS alone is not enough on a network address (tokens, or --allow-no-auth), and the
+# metrics endpoint stays on loopback unless --metrics-allow-network.
+run notokens timeout 20 "$SERVER_BIN" --listen 0.0.0.0:0 --db :memory: \
+  --tls-cert "$A/server.crt" --tls-key "$A/server.key"
+[[ $RC -eq 2 ]] && grep -q "without tokens" "$TMP/notokens.err" && grep -q -- "--allow-no-auth" "$TMP/notokens.err" ||
+  fail "0.0.0.0 with TLS and no tokens: exit $RC: $(cat "$TMP/notokens.err")"
+ok "--listen 0.0.0.0 with TLS but no --auth-tokens is refused (exit 2), naming --allow-no-auth"
+run netmetrics timeout 20 "$SERVER_BIN" --listen 127.0.0.1:0 --db :memory: --metrics-listen 0.0.0.0:0
+[[ $RC -eq 2 ]] && grep -q -- "--metrics-allow-network" "$TMP/netmetrics.err" ||
+  fail "--metrics-listen 0.0.0.0: exit $RC: $(cat "$TMP/netmetrics.err")"
+ok "--metrics-listen 0.0.0.0 without --metrics-allow-network is refused (exit 2)"
+# The start-up placeholder (PostgreSQL not reachable yet) listens with the configured TLS: a
+# plaintext client cannot connect (UNAVAILABLE); a TLS client reaches it, and it serves only
+# health (UNIMPLEMENTED for reacq.v1).
+start_server placeholder --db "postgresql://reacq@127.0.0.1:1/none" \
+  --tls-cert "$A/server.crt" --tls-key "$A/server.key" --auth-tokens "$A/tokens.txt"
+PLACEHOLDER_PID=${PIDS[-1]}
+expect_code "plaintext client against the placeholder" UNAVAILABLE placeholder-plain \
+  "$CTL" --server "$ADDR" --timeout 5 --token-file "$A/detect.token" info
+expect_code "TLS client against the placeholder" UNIMPLEMENTED placeholder-tls \
+  "$CTL" --server "$ADDR" --timeout 5 --tls-ca "$A/ca.crt" --token-file "$A/detect.token" info
+kill "$PLACEHOLDER_PID" 2>/dev/null || true
+ok "the start-up placeholder serves TLS only (plaintext: UNAVAILABLE; TLS: UNIMPLEMENTED, health only)"
 
 # ---- TLS + tokens --------------------------------------------------------------------------
 mkdir -p "$TMP/live"
