@@ -13,7 +13,7 @@ packages=(
   libopencv-dev libopencv-contrib-dev libeigen3-dev libspdlog-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
-  libsqlite3-dev sqlite3 libcpp-httplib-dev libboost-dev nlohmann-json3-dev
+  libsqlite3-dev sqlite3 libboost-dev nlohmann-json3-dev
   libssl-dev openssl
   libpqxx-dev postgresql python3-yaml
   python3-grpcio python3-grpc-tools python3-pytest python3-prometheus-client libcli11-dev
