@@ -422,9 +422,9 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
                                            "--auth-tokens",
                                            "--metrics-listen",
                                            "--port-file"};
-  static const char* const kWithoutValue[] = {"--version", "--print-config", "--list-options",
-                                              "--allow-insecure-network", "--allow-no-auth",
-                                              "--metrics-allow-network"};
+  static const char* const kWithoutValue[] = {"--version",       "--print-config",
+                                              "--list-options",  "--allow-insecure-network",
+                                              "--allow-no-auth", "--metrics-allow-network"};
   flags::Parser parser("reacq-server", UsageText());
   CLI::App& app = parser.app();
   std::map<std::string, std::vector<std::string>> values;

@@ -265,7 +265,7 @@ class DetectReactor final : public grpc::ServerBidiReactor<v1::DetectRequest, v1
   grpc::CallbackServerContext* const context_;  // valid until OnDone
   const uint64_t id_;
   const std::string peer_;
-  const bool may_calibrate_;  // the token has the admin scope: Frame.calibration is honoured
+  const bool may_calibrate_;    // the token has the admin scope: Frame.calibration is honoured
   v1::DetectRequest request_;   // owned by gRPC between StartRead and OnReadDone
   v1::DetectResponse writing_;  // owned by gRPC between StartWrite and OnWriteDone
 

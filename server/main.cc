@@ -122,7 +122,8 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
         return 1;
       }
       if (!starting) {
-        auto placeholder = reacq::server::StartingUpServer::Start(config.listen_address, config.tls);
+        auto placeholder =
+            reacq::server::StartingUpServer::Start(config.listen_address, config.tls);
         if (!placeholder.ok()) {
           spdlog::critical("cannot start: {}", placeholder.status().ToString());
           return 1;

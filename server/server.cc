@@ -188,9 +188,8 @@ Status CheckSecurity(const ServerOptions& options) {
     std::string host;
     int port = 0;
     REACQ_RETURN_IF_ERROR(ParseMetricsListen(options.metrics_listen, &host, &port));
-    const std::string address =
-        (host.find(':') != std::string::npos ? "[" + host + "]" : host) + ":" +
-        std::to_string(port);
+    const std::string address = (host.find(':') != std::string::npos ? "[" + host + "]" : host) +
+                                ":" + std::to_string(port);
     if (!options.metrics_allow_network && !IsLoopbackAddress(address)) {
       return InvalidArgument(
           "refusing to serve metrics on " + options.metrics_listen +

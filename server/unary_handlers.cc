@@ -101,9 +101,8 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
   }
   --state_->teaching;
   if (!status.ok()) {
-    spdlog::warn("teach refused: name=\"{}\" peer={} user={} error=\"{}\"",
-                 ForLog(request->name()), context->peer(), UserForLog(*context),
-                 ForLog(status.ToString()));
+    spdlog::warn("teach refused: name=\"{}\" peer={} user={} error=\"{}\"", ForLog(request->name()),
+                 context->peer(), UserForLog(*context), ForLog(status.ToString()));
   }
   return ToGrpcStatus(status);
 }

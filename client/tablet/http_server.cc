@@ -191,7 +191,7 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
       return Refuse(http::status::payload_too_large, "RESOURCE_EXHAUSTED",
                     "the request body is larger than " +
                         std::to_string(server_->options.max_body_bytes) + " bytes",
-                  /*drain=*/true);
+                    /*drain=*/true);
     }
     if (ec.category() == http::make_error_code(http::error::end_of_stream).category()) {
       return Refuse(http::status::bad_request, "INVALID_ARGUMENT", "malformed HTTP request");
@@ -249,18 +249,17 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
       waiting = true;
       waiting_since = Clock::time_point::min();
     }
-    tcp_stream.async_read_some(
-        asio::buffer(drain_buffer_),
-        [self = this->shared_from_this()](beast::error_code ec, size_t n) {
-          self->drained_ += n;
-          if (ec || self->drained_ >= kDrainBytes || self->closed) {
-            self->closed = true;
-            beast::error_code ignored2;
-            beast::get_lowest_layer(self->stream_).socket().close(ignored2);
-            return;
-          }
-          self->Drain();
-        });
+    tcp_stream.async_read_some(asio::buffer(drain_buffer_),
+                               [self = this->shared_from_this()](beast::error_code ec, size_t n) {
+                                 self->drained_ += n;
+                                 if (ec || self->drained_ >= kDrainBytes || self->closed) {
+                                   self->closed = true;
+                                   beast::error_code ignored2;
+                                   beast::get_lowest_layer(self->stream_).socket().close(ignored2);
+                                   return;
+                                 }
+                                 self->Drain();
+                               });
   }
 
   void Write(HttpResponse res) {
