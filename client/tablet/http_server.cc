@@ -419,10 +419,20 @@ std::string HttpServer::Listen(const HttpServerOptions& options, HttpHandler han
     }
   }
   beast::error_code ec;
+  tcp::endpoint endpoint;
   const auto address =
       asio::ip::make_address(options.host == "localhost" ? "127.0.0.1" : options.host, ec);
-  if (ec) return "cannot listen on " + options.host + ": not an IP address";
-  const tcp::endpoint endpoint(address, static_cast<unsigned short>(options.port));
+  if (!ec) {
+    endpoint = tcp::endpoint(address, static_cast<unsigned short>(options.port));
+  } else {  // a host name: its first address
+    tcp::resolver resolver(s.ioc);
+    const auto found = resolver.resolve(options.host, std::to_string(options.port), ec);
+    if (ec || found.empty()) {
+      return "cannot listen on " + options.host + ": " +
+             (ec ? ec.message() : std::string("no address"));
+    }
+    endpoint = found.begin()->endpoint();
+  }
   s.acceptor.open(endpoint.protocol(), ec);
   if (!ec) s.acceptor.set_option(asio::socket_base::reuse_address(true), ec);
   if (!ec) s.acceptor.bind(endpoint, ec);

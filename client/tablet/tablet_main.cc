@@ -630,7 +630,7 @@ class AuditLog {
     gmtime_r(&now, &utc);
     std::strftime(when, sizeof(when), "%Y-%m-%dT%H:%M:%SZ", &utc);
     entry["time"] = when;
-    const std::string line = entry.dump();
+    const std::string line = entry.dump(-1, ' ', false, json::error_handler_t::replace);
     std::lock_guard<std::mutex> lock(mutex_);
     if (file_.is_open()) {
       file_ << line << std::endl;
@@ -782,7 +782,9 @@ class Gateway {
   }
 
   HttpResponse Json(const json& body, http::status status = http::status::ok) const {
-    HttpResponse res = Response(status, "application/json", body.dump());
+    // Invalid UTF-8 (in a header quoted back, say) is replaced rather than thrown on.
+    HttpResponse res = Response(status, "application/json",
+                                body.dump(-1, ' ', false, json::error_handler_t::replace));
     res.set(http::field::cache_control, "no-store");
     return res;
   }
@@ -898,7 +900,7 @@ class Gateway {
     const std::string query =
         target.find('?') == std::string::npos ? "" : target.substr(target.find('?') + 1);
     const http::verb method = req.message.method();
-    const bool get = method == http::verb::get || method == http::verb::head;
+    const bool get = method == http::verb::get;
     static const std::regex kFrameJpeg(R"(/api/frame/(\d{1,19})\.jpg)");
     static const std::regex kObject(R"(/api/objects/(\d{1,18}))");
     static const std::regex kRename(R"(/api/objects/(\d{1,18})/rename)");

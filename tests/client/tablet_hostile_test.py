@@ -365,7 +365,8 @@ with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
         open_left = sum(1 for c in closed if c is None)
         check(open_left == 0 and rss.ok(),
               f"200 idle sockets: all closed by the tablet within {REQUEST_TIMEOUT_S + 5} s "
-              f"({open_left} left open; the last after "
+              f"({sum(1 for c in closed if c is not None and c < 1)} at once, over the "
+              f"connection limit; {open_left} left open; the last after "
               f"{max(c for c in closed if c is not None) if open_left < 200 else 0:.1f} s "
               f"of waiting); {rss.text()}")
 
