@@ -175,6 +175,25 @@ def closed_within(sock, seconds):
     return None
 
 
+def closed_at(socks, since, seconds):
+    """For each socket, the seconds from `since` until the peer closed it (or sent something: a
+    refusal), watched together; None for those still open after `seconds`."""
+    import selectors
+    sel = selectors.DefaultSelector()
+    out = [None] * len(socks)
+    for i, s in enumerate(socks):
+        s.setblocking(False)
+        sel.register(s, selectors.EVENT_READ, i)
+    while sel.get_map() and time.monotonic() - since < seconds:
+        for key, _ in sel.select(timeout=0.2):
+            out[key.data] = time.monotonic() - since
+            sel.unregister(key.fileobj)
+    sel.close()
+    for s in socks:
+        s.setblocking(True)
+    return out
+
+
 def start_tablet(server_addr, tmp, *args, name="tablet"):
     out = open(f"{tmp}/{name}.log", "w")
     p = subprocess.Popen([TABLET, "--server", server_addr, "--listen", "127.0.0.1:0", *args],
@@ -354,21 +373,20 @@ with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
 
         # ---- 200 idle sockets ------------------------------------------------------------------
         with PeakRss(tablet.pid) as rss:
+            opened = time.monotonic()
             idle = [socket.create_connection(("127.0.0.1", port), timeout=30) for _ in range(200)]
             time.sleep(0.5)
             still_serves(port, "200 idle sockets")
-            start = time.monotonic()
-            closed = [closed_within(s, REQUEST_TIMEOUT_S + 5 - (time.monotonic() - start))
-                      for s in idle]
+            closed = closed_at(idle, opened, REQUEST_TIMEOUT_S + 5)
             for s in idle:
                 s.close()
         open_left = sum(1 for c in closed if c is None)
-        check(open_left == 0 and rss.ok(),
-              f"200 idle sockets: all closed by the tablet within {REQUEST_TIMEOUT_S + 5} s "
-              f"({sum(1 for c in closed if c is not None and c < 1)} at once, over the "
-              f"connection limit; {open_left} left open; the last after "
-              f"{max(c for c in closed if c is not None) if open_left < 200 else 0:.1f} s "
-              f"of waiting); {rss.text()}")
+        done = [c for c in closed if c is not None]
+        check(open_left == 0 and max(done) < REQUEST_TIMEOUT_S + 3 and rss.ok(),
+              f"200 idle sockets: {sum(1 for c in done if c < 1)} closed within 1 s (over the "
+              f"128-connection limit, the longest waiting), the rest at the request timeout, the "
+              f"last {max(done) if done else float('nan'):.1f} s after opening; {open_left} left "
+              f"open; {rss.text()}")
 
         # ---- slowloris: 50 sockets, one header byte each 0.5 s ---------------------------------
         slow = [socket.create_connection(("127.0.0.1", port), timeout=30) for _ in range(50)]
