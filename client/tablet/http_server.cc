@@ -162,11 +162,52 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
     parser_.emplace();
     parser_->header_limit(static_cast<std::uint32_t>(server_->options.max_header_bytes));
     parser_->body_limit(server_->options.max_body_bytes);
+    body_limit_ = server_->options.max_body_bytes;
     Wait();
     beast::get_lowest_layer(stream_).expires_after(server_->timeout());
+    http::async_read_header(
+        stream_, buffer_, *parser_,
+        [self = this->shared_from_this()](beast::error_code ec, size_t) { self->OnHeader(ec); });
+  }
+
+  // The header is in: its fields counted, then the body (if any) read under the limit that
+  // body_policy gives this request, within the same request timeout.
+  void OnHeader(beast::error_code ec) {
+    if (ec || closed) return OnRead(ec);
+    const auto& header = parser_->get();
+    const auto fields = static_cast<size_t>(std::distance(header.begin(), header.end()));
+    if (fields > server_->options.max_header_count) {
+      waiting = false;
+      return Refuse(http::status::request_header_fields_too_large, "RESOURCE_EXHAUSTED",
+                    "the request has more than " +
+                        std::to_string(server_->options.max_header_count) + " header fields",
+                    /*drain=*/true);
+    }
+    if (parser_->is_done()) return OnRead(ec);
+    size_t limit = server_->options.max_body_bytes;
+    if (server_->options.body_policy) {
+      HttpResponse refusal;
+      limit = std::min(limit, server_->options.body_policy(header, &refusal));
+      if (limit == 0) {
+        waiting = false;
+        keep_alive_ = false;
+        drain_ = true;
+        return Write(std::move(refusal));
+      }
+    }
+    // The parser checked Content-Length against the limit it had when the header ended.
+    const auto length = parser_->content_length();
+    if (length && *length > limit) {
+      waiting = false;
+      return Refuse(http::status::payload_too_large, "RESOURCE_EXHAUSTED",
+                    "the request body is larger than " + std::to_string(limit) + " bytes",
+                    /*drain=*/true);
+    }
+    parser_->body_limit(limit);
+    body_limit_ = limit;
     http::async_read(
         stream_, buffer_, *parser_,
-        [self = this->shared_from_this()](beast::error_code ec, size_t) { self->OnRead(ec); });
+        [self = this->shared_from_this()](beast::error_code ec2, size_t) { self->OnRead(ec2); });
   }
 
   void OnRead(beast::error_code ec) {
@@ -189,8 +230,7 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
     }
     if (ec == http::error::body_limit) {
       return Refuse(http::status::payload_too_large, "RESOURCE_EXHAUSTED",
-                    "the request body is larger than " +
-                        std::to_string(server_->options.max_body_bytes) + " bytes",
+                    "the request body is larger than " + std::to_string(body_limit_) + " bytes",
                     /*drain=*/true);
     }
     if (ec.category() == http::make_error_code(http::error::end_of_stream).category()) {
@@ -201,13 +241,6 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
     auto request = std::make_shared<HttpRequest>();
     request->message = parser_->release();
     request->remote_address = remote_;
-    const auto fields =
-        static_cast<size_t>(std::distance(request->message.begin(), request->message.end()));
-    if (fields > server_->options.max_header_count) {
-      return Refuse(http::status::request_header_fields_too_large, "RESOURCE_EXHAUSTED",
-                    "the request has more than " +
-                        std::to_string(server_->options.max_header_count) + " header fields");
-    }
     keep_alive_ = request->message.keep_alive();
     // The handler's time is the handler's (its own deadlines); the socket waits for the reply.
     beast::get_lowest_layer(stream_).expires_never();
@@ -300,7 +333,8 @@ class Connection : public ConnectionBase, public std::enable_shared_from_this<Co
   std::optional<http::request_parser<http::string_body>> parser_;
   std::optional<HttpResponse> response_;
   bool keep_alive_ = false;
-  bool drain_ = false;  // after the answer, read and discard what the client still sends
+  size_t body_limit_ = 0;  // of the request being read
+  bool drain_ = false;     // after the answer, read and discard what the client still sends
   std::vector<char> drain_buffer_;
   size_t drained_ = 0;
   std::shared_ptr<HttpServer::Impl> server_;

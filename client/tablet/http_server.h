@@ -30,6 +30,15 @@ namespace reacq::tablet {
 
 namespace http = boost::beast::http;
 
+struct HttpRequest {
+  http::request<http::string_body> message;
+  std::string remote_address;  // the client's IP address, without port
+};
+using HttpResponse = http::response<http::string_body>;
+// Sends the response; call it exactly once, from any thread.
+using HttpReply = std::function<void(HttpResponse)>;
+using HttpHandler = std::function<void(std::shared_ptr<const HttpRequest>, HttpReply)>;
+
 struct HttpServerOptions {
   std::string host = "127.0.0.1";   // the address to listen on
   int port = 0;                     // 0: any free port (port() tells which)
@@ -41,16 +50,11 @@ struct HttpServerOptions {
   std::string https_cert;           // PEM chain; "" = plain HTTP
   std::string https_key;            // PEM key of https_cert
   int tls_reload_interval_s = 60;   // how often the TLS files are checked for changes
+  // Called (on the server's thread) when a request's header has arrived and a body follows:
+  // that body's limit in bytes (max_body_bytes still caps it), or 0 to answer `*refusal`
+  // without reading the body. Unset: max_body_bytes for every request.
+  std::function<size_t(const http::request_header<>& header, HttpResponse* refusal)> body_policy;
 };
-
-struct HttpRequest {
-  http::request<http::string_body> message;
-  std::string remote_address;  // the client's IP address, without port
-};
-using HttpResponse = http::response<http::string_body>;
-// Sends the response; call it exactly once, from any thread.
-using HttpReply = std::function<void(HttpResponse)>;
-using HttpHandler = std::function<void(std::shared_ptr<const HttpRequest>, HttpReply)>;
 
 class HttpServer {
  public:

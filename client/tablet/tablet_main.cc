@@ -113,7 +113,8 @@ Options:
   --allowed-origin O another origin allowed to call the API (repeatable), e.g. the
                      https://name:port of a reverse proxy in front of the gateway
   --max-body-bytes N largest request body accepted, chunked too; larger get 413 (default
-                     1048576)
+                     1048576). A login's body is limited to 4096 bytes, and any other body
+                     needs a session (else 401 before it is read)
   --max-header-bytes N
                      largest request line + header accepted; larger get 431 (default 16384)
   --max-header-count N
@@ -644,17 +645,19 @@ class AuditLog {
   std::ofstream file_;
 };
 
-std::string Header(const HttpRequest& req, http::field field) {
-  const auto it = req.message.find(field);
-  return it == req.message.end() ? "" : std::string(it->value());
+std::string Header(const http::fields& fields, http::field field) {
+  const auto it = fields.find(field);
+  return it == fields.end() ? "" : std::string(it->value());
 }
-std::string Header(const HttpRequest& req, const char* name) {
-  const auto it = req.message.find(name);
-  return it == req.message.end() ? "" : std::string(it->value());
+std::string Header(const http::fields& fields, const char* name) {
+  const auto it = fields.find(name);
+  return it == fields.end() ? "" : std::string(it->value());
 }
+std::string Header(const HttpRequest& req, http::field field) { return Header(req.message, field); }
+std::string Header(const HttpRequest& req, const char* name) { return Header(req.message, name); }
 
-std::string CookieValue(const HttpRequest& req, const std::string& name) {
-  const std::string cookies = Header(req, http::field::cookie);
+std::string CookieValue(const http::fields& fields, const std::string& name) {
+  const std::string cookies = Header(fields, http::field::cookie);
   size_t pos = 0;
   while (pos < cookies.size()) {
     size_t end = cookies.find(';', pos);
@@ -724,6 +727,9 @@ class Gateway {
     options.https_cert = flags_.https_cert;
     options.https_key = flags_.https_key;
     options.tls_reload_interval_s = flags_.tls_reload_interval_s;
+    options.body_policy = [this](const http::request_header<>& header, HttpResponse* refusal) {
+      return BodyLimit(header, refusal);
+    };
     const std::string err =
         server_.Listen(options, [this](std::shared_ptr<const HttpRequest> req, HttpReply reply) {
           Handle(*req, std::move(reply));
@@ -812,7 +818,7 @@ class Gateway {
 
   // The request's session, or nullptr when it has none (expired, unknown, absent). Sessions are
   // touched on the HTTP server's one thread only.
-  const Session* FindSession(const HttpRequest& req) {
+  const Session* FindSession(const http::fields& req) {
     const std::string id = CookieValue(req, kCookie);
     if (id.empty()) return nullptr;
     const auto now = std::chrono::steady_clock::now();
@@ -830,7 +836,7 @@ class Gateway {
 
   // Host is an IP address, localhost or an --allowed-host: a page reached by another name is
   // one a DNS rebinding pointed here, and is refused whatever it asks.
-  std::optional<HttpResponse> HostRefused(const HttpRequest& req) const {
+  std::optional<HttpResponse> HostRefused(const http::fields& req) const {
     const std::string host = Lower(Header(req, http::field::host));
     if (host.empty()) return Error(400, "INVALID_ARGUMENT", "no Host header", "");
     const std::string name = HostName(host);
@@ -892,9 +898,27 @@ class Gateway {
     }
   }
 
+  // The most a request's body may hold, decided from its header before the body is read: a
+  // login's is small, and any other body needs a session, so that a client that has not logged
+  // in can make the gateway hold at most kLoginBodyBytes per connection.
+  static constexpr size_t kLoginBodyBytes = 4096;
+  size_t BodyLimit(const http::request_header<>& header, HttpResponse* refusal) {
+    if (auto refused = HostRefused(header)) {
+      *refusal = std::move(*refused);
+      return 0;
+    }
+    const std::string target(header.target());
+    if (target.substr(0, target.find('?')) == "/api/login") return kLoginBodyBytes;
+    if (FindSession(header) == nullptr) {
+      *refusal = NeedLogin();
+      return 0;
+    }
+    return flags_.max_body_bytes;
+  }
+
   // ---- routing ---------------------------------------------------------------------------------
   void Handle(const HttpRequest& req, const HttpReply& reply) {
-    if (auto refused = HostRefused(req)) return reply(std::move(*refused));
+    if (auto refused = HostRefused(req.message)) return reply(std::move(*refused));
     const std::string target(req.message.target());
     const std::string path = target.substr(0, target.find('?'));
     const std::string query =
@@ -934,7 +958,7 @@ class Gateway {
         if (auto refused = NotJson(req)) return reply(std::move(*refused));
       }
     }
-    const Session* session = FindSession(req);
+    const Session* session = FindSession(req.message);
     if (session == nullptr) return reply(NeedLogin());
     if (mutation && !ConstantTimeEquals(Header(req, "X-CSRF-Token"), session->csrf)) {
       return reply(
@@ -955,7 +979,7 @@ class Gateway {
     }
     if (get && path == "/api/objects") return ListObjects(user, reply);
     if (method == http::verb::post && path == "/api/logout") {
-      sessions_.erase(CookieValue(req, kCookie));
+      sessions_.erase(CookieValue(req.message, kCookie));
       HttpResponse res = Json(json{{"logged_out", true}});
       res.set(http::field::set_cookie, std::string(kCookie) + "=; Path=/; Max-Age=0");
       return reply(std::move(res));

@@ -6,8 +6,10 @@ HTTP on loopback, port 0, a users file of two people, an audit log, default boun
 header, 64 fields, 1 MB of body, 128 connections, 10 s per request) and, against the tablet:
   - header floods (64 MB of header lines on one GET, connection after connection for 3 s) and
     200 header fields: closed or 431 after at most the 16 KB;
-  - 1 GB chunked bodies to /api/login (repeated for 3 s): 413 after the 1 MB limit, then up to
-    32 MB more read and discarded (so a browser reads the 413), then closed;
+  - 1 GB chunked bodies to /api/login (repeated for 3 s): 413 after the login's 4 KB limit
+    (--max-body-bytes applies to requests with a session), then up to 32 MB more read and
+    discarded (so a browser reads the 413), then closed; 120 connections each holding a 1 MB
+    body to /api/login (413) and /api/teach without a session (401), the bodies not read;
   - 200 idle sockets held open (over the 128 limit: the longest waiting are closed at once, the
     rest at the request timeout); 50 slowloris sockets trickling one header byte each 0.5 s;
   - a request whose Host is not allowed (DNS rebinding): 421, login included;
@@ -359,7 +361,7 @@ with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
             still_serves(port, "1 GB chunked bodies")
             t.join()
         runs = result["chunked"]
-        # The tablet reads up to 1 MB (the limit), answers 413, then discards up to 32 MB more
+        # The tablet reads up to 4 KB (a login's limit), answers 413, then discards up to 32 MB more
         # (so that a browser still uploading reads the 413) and closes.
         check(max(r[0] for r in runs) < 64 << 20 and all(r[2] in (413, None) for r in runs) and
               rss.ok(),
@@ -370,6 +372,41 @@ with tempfile.TemporaryDirectory(prefix="reacq-tablet-hostile-") as tmp:
         code, seconds = exchange(port, b"POST /api/login HTTP/1.1\r\nHost: 127.0.0.1\r\n"
                                  b"Content-Length: 1073741824\r\n\r\n" + b"z" * (1 << 16))
         check(code == 413 and seconds < 5, f"1 GB Content-Length: {code} in {seconds:.2f} s")
+
+        # ---- 120 connections holding a 1 MB body each, before any login ------------------------
+        def held_bodies(path):
+            """120 connections each send a header announcing 1 MB and 1 MB less one byte;
+            (status codes, seconds until the last answer)."""
+            socks, codes = [], []
+            start = time.monotonic()
+            for _ in range(120):
+                s = socket.create_connection(("127.0.0.1", port), timeout=10)
+                s.sendall(b"POST %s HTTP/1.1\r\nHost: 127.0.0.1\r\nOrigin: http://127.0.0.1:%d\r\n"
+                          b"Content-Type: application/json\r\nContent-Length: 1048576\r\n\r\n"
+                          % (path.encode(), port))
+                try:
+                    s.sendall(b"x" * (1048576 - 1))
+                except OSError:
+                    pass
+                socks.append(s)
+            for s in socks:
+                try:
+                    m = re.match(rb"HTTP/1\.[01] (\d{3})", s.recv(4096))
+                    codes.append(int(m.group(1)) if m else None)
+                except OSError:
+                    codes.append(None)
+            seconds = time.monotonic() - start
+            for s in socks:
+                s.close()
+            return codes, seconds
+
+        for path, expect in (("/api/login", 413), ("/api/teach", 401)):
+            with PeakRss(tablet.pid) as rss:
+                codes, seconds = held_bodies(path)
+            check(all(c == expect for c in codes) and rss.ok(),
+                  f"120 connections each holding a 1 MB body to {path} before login: "
+                  f"{sorted(set(str(c) for c in codes))} in {seconds:.2f} s (the body not read: a "
+                  f"login's may hold 4 KB, any other body needs a session); {rss.text()}")
 
         # ---- 200 idle sockets ------------------------------------------------------------------
         with PeakRss(tablet.pid) as rss:
