@@ -8,6 +8,9 @@
 #                         tree of an existing build (cmake -P DIR/.../cmake_install.cmake, as the
 #                         build stage does). Without it, the full two-stage build: the toolchain
 #                         from scripts/install-deps.sh and a Release build inside the container.
+#     --postgres          also build localhost/reacq-postgres:15 (deploy/postgres/Containerfile:
+#                         Debian's PostgreSQL 15 with the official image's environment), for
+#                         deploy/compose.yaml where docker.io/library/postgres cannot be pulled
 #     --rebase            make the base again even if localhost/reacq-base:bookworm exists
 #
 # Needs podman, runc and mmdebstrap (scripts/install-deps.sh --containers installs them) and
@@ -22,12 +25,14 @@ cd "$(dirname "$0")/.."
 TAG=localhost/reacq-server:dev
 FROM_INSTALL=
 REBASE=0
+POSTGRES=0
 while (($#)); do
   case $1 in
     --tag) TAG=${2:?--tag needs a name}; shift 2 ;;
     --from-install) FROM_INSTALL=${2:?--from-install needs a build directory}; shift 2 ;;
     --rebase) REBASE=1; shift ;;
-    -h|--help) sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    --postgres) POSTGRES=1; shift ;;
+    -h|--help) sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "build-image: unknown argument $1 (see --help)" >&2; exit 2 ;;
   esac
 done
@@ -95,3 +100,12 @@ fi
 took "the image"
 if [[ -n "$FROM_INSTALL" ]]; then "${PODMAN[@]}" rmi --force "$install_image" >/dev/null 2>&1 || true; fi
 echo "build-image: $TAG built ($("${PODMAN[@]}" image inspect -f '{{.Size}}' "$TAG" | awk '{printf "%.0f MB", $1 / 1e6}'))"
+
+if ((POSTGRES)); then
+  step "building localhost/reacq-postgres:15 (deploy/postgres/Containerfile)"
+  "${PODMAN[@]}" build --pull=never --network=host "${ULIMITS[@]}" \
+    --build-arg "REACQ_RUN_BASE=$BASE" -f deploy/postgres/Containerfile \
+    -t localhost/reacq-postgres:15 . >"$tmp/build-pg.log" 2>&1 ||
+    { tail -40 "$tmp/build-pg.log" >&2; echo "build-image: the PostgreSQL image failed" >&2; exit 1; }
+  took "the PostgreSQL image"
+fi

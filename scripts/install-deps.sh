@@ -4,6 +4,9 @@
 #   scripts/install-deps.sh            build + run dependencies (clang-14 and its runtime
 #                                      libraries for the libFuzzer harnesses, scripts/fuzz.sh)
 #   scripts/install-deps.sh --browser  also Chromium and Node.js for the tablet browser test
+#   scripts/install-deps.sh --containers  also podman, runc, mmdebstrap, podman-compose and the
+#                                      CNI name plugin: scripts/build-image.sh and the container
+#                                      test (ctest label `container`)
 #   scripts/install-deps.sh --site-pool  also Debian's opencv-doc sample images: the default
 #                                      distractor pool of `reacq-eval --site` (about 95 MB)
 set -euo pipefail
@@ -23,7 +26,9 @@ for arg in "$@"; do
   case "$arg" in
     --browser) packages+=(chromium nodejs npm) ;;
     --site-pool) packages+=(opencv-doc) ;;
-    *) echo "install-deps: unknown option $arg (--browser, --site-pool)" >&2; exit 2 ;;
+    --containers) packages+=(podman runc mmdebstrap podman-compose
+                             golang-github-containernetworking-plugin-dnsname curl) ;;
+    *) echo "install-deps: unknown option $arg (--browser, --containers, --site-pool)" >&2; exit 2 ;;
   esac
 done
 

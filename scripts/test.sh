@@ -3,15 +3,18 @@
 # the tablet's browser test), builds everything warning-free, and runs every test with ctest:
 # unit tests, server tests through a real stub, end-to-end tests with the real binaries, the
 # evaluation on a small real subset (label `eval`), the planner corpus, the browser test, the
-# 1-minute soak (label `soak`), and, in builds of their own, the server's stream and watch tests
-# under TSan and a short run of every fuzz harness (label `fuzz`); see the end.
+# 1-minute soak (label `soak`), the fleet in containers with podman (label `container`), and, in
+# builds of their own, the server's stream and watch tests under TSan and a short run of every
+# fuzz harness (label `fuzz`); see the end.
 #   scripts/test.sh [ctest args...]      e.g. scripts/test.sh -L unit
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-# Chromium and Node only when the browser test can be among those run: not for a run restricted
-# to labels without it (e.g. -L unit, -L server).
+# Chromium and Node only when the browser test can be among those run, podman and its tools only
+# when the container test can (label `container`): not for a run restricted to labels without
+# them (e.g. -L unit, -L server), nor for one excluding them.
 want_browser=1
+want_containers=1
 args=("$@")
 for ((i = 0; i < ${#args[@]}; i++)); do
   case "${args[i]}" in
@@ -20,16 +23,21 @@ for ((i = 0; i < ${#args[@]}; i++)); do
     --label-regex=*) label="${args[i]#--label-regex=}" ;;
     -LE | --label-exclude) exclude="${args[i + 1]:-}"
       if [[ "browser" =~ $exclude ]]; then want_browser=0; fi
+      if [[ "container" =~ $exclude ]]; then want_containers=0; fi
       continue ;;
     *) continue ;;
   esac
   if ! [[ "browser" =~ $label ]]; then want_browser=0; fi
+  if ! [[ "container" =~ $label ]]; then want_containers=0; fi
 done
-if ((want_browser)); then
-  scripts/install-deps.sh --browser
-else
-  scripts/install-deps.sh
-fi
+deps_args=()
+if ((want_browser)); then deps_args+=(--browser); fi
+if ((want_containers)); then deps_args+=(--containers); fi
+scripts/install-deps.sh "${deps_args[@]}"
+# The container test (tests/container/fleet_container_test.sh, ctest label `container`) builds
+# the image from this build's install tree and brings up deploy/compose.yaml with podman-compose
+# (about 1.5 min warm, a few minutes from a cold image cache). It skips, saying why, where podman
+# cannot run containers (not root, a tool missing, podman refused to start a container).
 
 # ccache keyed on paths relative to the checkout, so a fresh clone elsewhere reuses the cache.
 export CCACHE_BASEDIR="$PWD"
