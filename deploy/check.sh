@@ -56,14 +56,22 @@ cm = docs[("ConfigMap", "reacq-server-conf")]
 (tmp / "k8s-args").write_text("\n".join(a.replace("$(REACQ_DB_URI)",
     docs[("Secret", "reacq-db")]["stringData"]["uri"]) for a in c["args"]))
 compose = yaml.safe_load((here / "compose.yaml").read_text())
-need(len([s for s in compose["services"] if s.startswith("reacq")]) == 2, "compose: two servers")
-(tmp / "compose-args").write_text("\n".join(compose["services"]["reacq-a"]["command"]))
+servers = [s for s in compose["services"] if s.startswith("reacq-")]
+need(len(servers) == 3, "compose: three servers")
+need("tablet" in compose["services"] and "postgres" in compose["services"],
+     "compose: PostgreSQL and the tablet")
+for s in servers:
+    vols = [v.split(":")[-2] for v in compose["services"][s].get("volumes", [])]
+    need("/etc/reacq-tls" in vols and "/etc/reacq-auth" in vols,
+         f"compose: {s} mounts the TLS files and tokens")
+    need("--auth-tokens" in compose["services"][s]["command"], f"compose: {s} requires tokens")
+(tmp / "compose-args").write_text("\n".join(compose["services"]["reacq-1"]["command"]))
 sys.exit(1 if errors else 0)
 PY
 
 # 3: the entry command from an install tree.
 prefix=$tmp/prefix
-for dir in server client/cli; do
+for dir in server client/cli client/tablet; do
   cmake -DCMAKE_INSTALL_PREFIX="$prefix" -P "$build/$dir/cmake_install.cmake" >/dev/null
 done
 mapfile -t entry < <(python3 - "$here/Containerfile" <<'PY'
@@ -76,12 +84,23 @@ PY
 )
 IFS=$'\t' read -r -a entrypoint <<<"${entry[0]#ENTRYPOINT$'\t'}"
 IFS=$'\t' read -r -a cmd <<<"${entry[1]#CMD$'\t'}"
-# The image's paths, mapped into the install tree and this checkout.
+# The image's paths, mapped into the install tree, this checkout and a development set of TLS
+# files and tokens (scripts/make-dev-certs.sh) laid out as the image expects them mounted. The
+# listening port 50051 becomes 0 (any free port, written to --port-file): the address stays
+# 0.0.0.0, which the server serves only with TLS.
+certs=$tmp/certs
+"$here/../scripts/make-dev-certs.sh" --out "$certs" >/dev/null
+mkdir -p "$tmp/tls" "$tmp/auth"
+cp "$certs/server.crt" "$tmp/tls/tls.crt"; cp "$certs/server.key" "$tmp/tls/tls.key"
+cp "$certs/ca.crt" "$tmp/tls/ca.crt"; cp "$certs/tokens.txt" "$tmp/auth/tokens.txt"
 map() {
   local a=$1
   a=${a/#\/usr\/local\/bin/$prefix/bin}
   a=${a/#\/etc\/reacq\/reacq-server.conf/$here/reacq-server.conf}
+  a=${a/#\/etc\/reacq-tls/$tmp/tls}
+  a=${a/#\/etc\/reacq-auth/$tmp/auth}
   a=${a/#\/var\/lib\/reacq/$tmp/state}
+  a=${a/%:50051/:0}
   echo "$a"
 }
 run=()
@@ -98,6 +117,60 @@ if "${run[@]}" "${cmdargs[@]}" --print-config >"$tmp/pc" 2>&1; then
 else
   bad "entry command + CMD"; cat "$tmp/pc"
 fi
+# The entry with its CMD started for real: it must serve (grpc.health.v1 SERVING over TLS, a
+# call with the detect token answered, one without a token refused). This is the check that
+# would have caught the entry that refused to start (0.0.0.0 without TLS, exit 2).
+ctl=$prefix/bin/reacqctl
+"${run[@]}" "${cmdargs[@]}" --port-file "$tmp/port" >"$tmp/entry.log" 2>&1 &
+entry_pid=$!
+started=$(date +%s%N)
+for _ in $(seq 300); do
+  [[ -s $tmp/port ]] && "$ctl" --server "127.0.0.1:$(cat "$tmp/port")" --tls-ca "$certs/ca.crt" \
+    --timeout 2 health >/dev/null 2>&1 && break
+  kill -0 "$entry_pid" 2>/dev/null || break
+  sleep 0.1
+done
+if ! kill -0 "$entry_pid" 2>/dev/null; then
+  rc=0; wait "$entry_pid" || rc=$?
+  bad "the entry command + CMD exited with status $rc instead of serving:"; cat "$tmp/entry.log"
+elif ! [[ -s $tmp/port ]] ||
+     ! "$ctl" --server "127.0.0.1:$(cat "$tmp/port")" --tls-ca "$certs/ca.crt" health >/dev/null 2>&1; then
+  bad "the entry command + CMD is not SERVING after 30 s:"; cat "$tmp/entry.log"
+else
+  addr=127.0.0.1:$(cat "$tmp/port")
+  ok "the entry command + CMD serves: grpc.health.v1 SERVING over TLS on $addr after $((($(date +%s%N) - started) / 1000000)) ms"
+  if "$ctl" --server "$addr" --tls-ca "$certs/ca.crt" --token-file "$certs/detect.token" info \
+       >"$tmp/info" 2>&1 && grep -q "objects: 0" "$tmp/info"; then
+    ok "the entry's server answers GetServerInfo with the detect token (SQLite in its state directory)"
+  else
+    bad "GetServerInfo on the entry's server:"; cat "$tmp/info"
+  fi
+  if "$ctl" --server "$addr" --tls-ca "$certs/ca.crt" info >"$tmp/info" 2>&1 ||
+     ! grep -q UNAUTHENTICATED "$tmp/info"; then
+    bad "GetServerInfo without a token was not refused UNAUTHENTICATED:"; cat "$tmp/info"
+  else
+    ok "the entry's server refuses a call without a token (UNAUTHENTICATED)"
+  fi
+fi
+kill "$entry_pid" 2>/dev/null || true
+wait "$entry_pid" 2>/dev/null || true
+# Without the TLS files mounted, the entry refuses to start and names the file.
+mv "$tmp/tls" "$tmp/tls.away"
+"${run[@]}" "${cmdargs[@]}" >"$tmp/entry.log" 2>&1 </dev/null & entry_pid=$!
+for _ in $(seq 100); do kill -0 "$entry_pid" 2>/dev/null || break; sleep 0.1; done
+if kill -0 "$entry_pid" 2>/dev/null; then
+  kill "$entry_pid" || true
+  wait "$entry_pid" 2>/dev/null || true
+  bad "the entry without its TLS files started anyway"
+else
+  rc=0; wait "$entry_pid" || rc=$?
+  if [[ $rc -ne 0 ]] && grep -qF -e /tls.crt -e /tls.key "$tmp/entry.log"; then
+    ok "the entry without its TLS files refuses to start (status $rc) naming the file"
+  else
+    bad "the entry without its TLS files: status $rc:"; cat "$tmp/entry.log"
+  fi
+fi
+mv "$tmp/tls.away" "$tmp/tls"
 mapfile -t compose_args <"$tmp/compose-args"
 if "${run[@]}" "${compose_args[@]}" --print-config >"$tmp/pc" 2>&1; then
   ok "entry command + compose's command accepted"
@@ -118,7 +191,7 @@ else
 fi
 
 # 4: run-stage packages cover the programs' direct libraries.
-run_pkgs=$(awk '/^FROM .*12-slim/{r=1} r' "$here/Containerfile" | tr ' \\' '\n\n' | grep -E '^(lib|ca-|zlib)' | sort -u)
+run_pkgs=$(awk '/^FROM .* AS runtime/{r=1} r' "$here/Containerfile" | tr ' \\' '\n\n' | grep -E '^(lib|ca-|zlib)' | sort -u)
 declare -A owner=()
 paths=()
 for bin in "$prefix"/bin/*; do

@@ -73,9 +73,9 @@ fi
 
 build_args=(--build-arg "REACQ_BASE=$BASE" --build-arg "REACQ_RUN_BASE=$BASE")
 if [[ -n "$FROM_INSTALL" ]]; then
-  # 2a. The install tree of BUILD_DIR as an image of its own (/opt/reacq only), for the run stage.
+  # 2a. The install tree of BUILD_DIR, given to the run stage as the build context `install`.
   build=$(cd "$FROM_INSTALL" && pwd)
-  step "installing $build into an image of /opt/reacq"
+  step "installing $build into a temporary /opt/reacq"
   for dir in server client/cli client/tablet; do
     [[ -f "$build/$dir/cmake_install.cmake" ]] ||
       { echo "build-image: $build/$dir/cmake_install.cmake is missing (build $build first)" >&2; exit 1; }
@@ -85,9 +85,7 @@ if [[ -n "$FROM_INSTALL" ]]; then
     [[ -x "$tmp/root/opt/reacq/bin/$bin" ]] ||
       { echo "build-image: $bin is not in the install tree (build it in $build)" >&2; exit 1; }
   done
-  install_image=localhost/reacq-install:$(echo "$TAG" | tr -c 'a-zA-Z0-9_.\n-' '_' | tail -c 100)
-  tar -C "$tmp/root" -c opt | "${PODMAN[@]}" import --quiet - "$install_image" >/dev/null
-  build_args+=(--build-arg "REACQ_INSTALL_FROM=$install_image" --target runtime)
+  build_args+=(--build-context "install=$tmp/root" --target runtime)
   took "the install tree"
   step "building $TAG: the run stage over the install tree"
 else
@@ -98,7 +96,6 @@ fi
   -f deploy/Containerfile -t "$TAG" . >"$tmp/build.log" 2>&1 ||
   { tail -40 "$tmp/build.log" >&2; echo "build-image: podman build failed" >&2; exit 1; }
 took "the image"
-if [[ -n "$FROM_INSTALL" ]]; then "${PODMAN[@]}" rmi --force "$install_image" >/dev/null 2>&1 || true; fi
 echo "build-image: $TAG built ($("${PODMAN[@]}" image inspect -f '{{.Size}}' "$TAG" | awk '{printf "%.0f MB", $1 / 1e6}'))"
 
 if ((POSTGRES)); then

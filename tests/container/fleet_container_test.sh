@@ -63,6 +63,7 @@ fail() {
   echo "FAIL: $*"
   local c
   for c in postgres reacq-1 reacq-2 reacq-3 tablet; do
+    podman container exists "${PROJECT}_${c}_1" || continue
     echo "---- $c"; podman logs --tail 15 "${PROJECT}_${c}_1" 2>&1
   done
   exit 1
