@@ -38,9 +38,63 @@ def need(cond, what):
 dep = docs.get(("Deployment", "reacq-server"))
 need(dep is not None, "a Deployment reacq-server")
 c = dep["spec"]["template"]["spec"]["containers"][0]
-port = c["ports"][0]["containerPort"]
-for probe in ("livenessProbe", "readinessProbe"):
-    need(c.get(probe, {}).get("grpc", {}).get("port") == port, f"{probe} is grpc on port {port}")
+spec = dep["spec"]["template"]["spec"]
+ports = {p["name"]: p["containerPort"] for p in c["ports"]}
+port = ports["grpc"]
+# Probes: grpc.health.v1 through reacqctl over TLS (kubelet's grpc probe has no TLS); the
+# command is run against the started entry below (k8s-probe).
+for probe in ("startupProbe", "livenessProbe", "readinessProbe"):
+    cmd = c.get(probe, {}).get("exec", {}).get("command", [])
+    need(len(cmd) > 2 and cmd[0].endswith("/reacqctl") and cmd[-1] == "health" and
+         f"127.0.0.1:{port}" in cmd and "--tls-ca" in cmd,
+         f"{probe} is reacqctl health over TLS on port {port}")
+startup = c.get("startupProbe", {})
+need(startup.get("periodSeconds", 10) * startup.get("failureThreshold", 3) >= 300,
+     "the startupProbe allows at least 5 minutes (a database unreachable at start, a long load)")
+(tmp / "k8s-probe").write_text("\n".join(c["readinessProbe"]["exec"]["command"]))
+replicas = dep["spec"]["replicas"]
+need(replicas >= 3, f"{replicas} replicas (at least 3)")
+pdb = [d for (k, _), d in docs.items() if k == "PodDisruptionBudget"]
+need(len(pdb) == 1 and pdb[0]["spec"]["selector"]["matchLabels"] == dep["spec"]["selector"]["matchLabels"]
+     and 0 < pdb[0]["spec"].get("minAvailable", 0) < replicas,
+     "a PodDisruptionBudget over the pods, minAvailable between 1 and replicas - 1")
+spread = spec.get("topologySpreadConstraints", [])
+need(any(t["topologyKey"] == "kubernetes.io/hostname" and
+         t["labelSelector"]["matchLabels"] == dep["spec"]["selector"]["matchLabels"] for t in spread),
+     "replicas spread over nodes (topologySpreadConstraints on kubernetes.io/hostname)")
+need(dep["spec"].get("strategy", {}).get("rollingUpdate", {}).get("maxUnavailable") == 0,
+     "a rolling update takes no replica down before its successor is ready (maxUnavailable 0)")
+ann = dep["spec"]["template"]["metadata"].get("annotations", {})
+need(ann.get("prometheus.io/scrape") == "true" and ann.get("prometheus.io/port") == str(ports.get("metrics")),
+     f"scrape annotations on the metrics port {ports.get('metrics')}")
+vols = {v["name"]: v for v in spec["volumes"]}
+mounts0 = {m["mountPath"]: m["name"] for m in c["volumeMounts"]}
+need(vols.get(mounts0.get("/etc/reacq-tls"), {}).get("secret", {}).get("secretName") == "reacq-tls",
+     "the Secret reacq-tls mounted at /etc/reacq-tls (the entry's TLS files)")
+need(vols.get(mounts0.get("/etc/reacq-auth"), {}).get("secret", {}).get("secretName") == "reacq-auth"
+     and "tokens.txt" in docs.get(("Secret", "reacq-auth"), {}).get("stringData", {}),
+     "the Secret reacq-auth (tokens.txt) mounted at /etc/reacq-auth")
+res = c.get("resources", {})
+units = {"Ki": 2**10, "Mi": 2**20, "Gi": 2**30, "K": 10**3, "M": 10**6, "G": 10**9}
+def qty(v):
+    v = str(v)
+    for u, m in units.items():
+        if v.endswith(u): return int(float(v[:-len(u)]) * m)
+    return int(v)
+(tmp / "k8s-memory-limit").write_text(str(qty(res.get("limits", {}).get("memory", "0"))))
+(tmp / "k8s-cpu-request").write_text(str(res.get("requests", {}).get("cpu", "0")))
+# Images: pinned (a tag that is not latest, or a digest) everywhere; the server's tag is checked
+# against reacq-server --version below.
+images = []
+for (k, n), d in docs.items():
+    if k in ("Deployment", "StatefulSet"):
+        images += [(f"{k} {n}", x["image"]) for x in d["spec"]["template"]["spec"]["containers"]]
+for i in images:
+    name = i[1].split("@")[0]
+    tag = name.rsplit(":", 1)[1] if ":" in name.split("/")[-1] else ""
+    need("@sha256:" in i[1] or (tag and tag != "latest" and "." in tag),
+         f"{i[0]}: image {i[1]} pinned (a release tag or a digest)")
+(tmp / "k8s-image").write_text(c["image"])
 env = {e["name"]: e for e in c["env"]}
 need(env["PGPASSWORD"]["valueFrom"]["secretKeyRef"]["name"] == "reacq-db", "PGPASSWORD from the Secret")
 need("$(REACQ_DB_URI)" in c["args"] and env["REACQ_DB_URI"]["valueFrom"]["secretKeyRef"]["key"] in
@@ -89,7 +143,7 @@ IFS=$'\t' read -r -a cmd <<<"${entry[1]#CMD$'\t'}"
 # listening port 50051 becomes 0 (any free port, written to --port-file): the address stays
 # 0.0.0.0, which the server serves only with TLS.
 certs=$tmp/certs
-"$here/../scripts/make-dev-certs.sh" --out "$certs" >/dev/null
+"$here/../scripts/make-dev-certs.sh" --out "$certs" --san DNS:reacq-server >/dev/null
 mkdir -p "$tmp/tls" "$tmp/auth"
 cp "$certs/server.crt" "$tmp/tls/tls.crt"; cp "$certs/server.key" "$tmp/tls/tls.key"
 cp "$certs/ca.crt" "$tmp/tls/ca.crt"; cp "$certs/tokens.txt" "$tmp/auth/tokens.txt"
@@ -151,6 +205,19 @@ else
   else
     ok "the entry's server refuses a call without a token (UNAUTHENTICATED)"
   fi
+  # The Deployment's probe command (its paths mapped) against the same server.
+  mapfile -t probe <"$tmp/k8s-probe"
+  probe_run=()
+  for a in "${probe[@]}"; do
+    a=$(map "$a")
+    [[ $a == 127.0.0.1:0 ]] && a=$addr
+    probe_run+=("$a")
+  done
+  if "${probe_run[@]}" >"$tmp/probe" 2>&1 && grep -q SERVING "$tmp/probe"; then
+    ok "the Deployment's probe command (${probe[*]}) answers SERVING over TLS"
+  else
+    bad "the Deployment's probe command: ${probe_run[*]}:"; cat "$tmp/probe"
+  fi
 fi
 kill "$entry_pid" 2>/dev/null || true
 wait "$entry_pid" 2>/dev/null || true
@@ -184,6 +251,52 @@ if "$prefix/bin/reacq-server" --config "$tmp/configmap.conf" "${k8s_args[@]}" --
 else
   bad "ConfigMap configuration"; cat "$tmp/pc"
 fi
+# The Deployment's resources against docs/MEMORY.md's bound: the server started with the
+# ConfigMap's configuration reports reacq_memory_bound_bytes; the memory limit must cover it,
+# and the workers must be explicit (0 = one per core of the node) and within the CPU request.
+workers=$(sed -n 's/^ *workers *= *\([0-9]*\).*/\1/p' "$tmp/configmap.conf")
+cpu=$(cat "$tmp/k8s-cpu-request")
+if [[ -n $workers && $workers -gt 0 && ${cpu%m} =~ ^[0-9]+$ ]] &&
+   { [[ $cpu == *m ]] && ((workers * 1000 <= ${cpu%m})) || ((workers <= cpu)); }; then
+  ok "the ConfigMap sets workers = $workers explicitly, within the CPU request ($cpu)"
+else
+  bad "the ConfigMap's workers ('${workers:-unset}') must be set, above 0 and at most requests.cpu ($cpu)"
+fi
+mport=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
+rm -f "$tmp/port"
+"$prefix/bin/reacq-server" --config "$tmp/configmap.conf" --listen 127.0.0.1:0 --port-file "$tmp/port" \
+  --db :memory: --auth-tokens "$tmp/auth/tokens.txt" --metrics-listen "127.0.0.1:$mport" \
+  >"$tmp/cm.log" 2>&1 &
+cm_pid=$!
+bound=
+for _ in $(seq 300); do
+  bound=$(python3 - "$mport" 2>/dev/null <<'PY'
+import sys, urllib.request
+text = urllib.request.urlopen(f"http://127.0.0.1:{sys.argv[1]}/metrics", timeout=2).read().decode()
+print(next(int(float(l.split()[1])) for l in text.splitlines() if l.startswith("reacq_memory_bound_bytes")))
+PY
+) && [[ -n $bound ]] && break
+  kill -0 "$cm_pid" 2>/dev/null || break
+  sleep 0.1
+done
+kill "$cm_pid" 2>/dev/null || true
+wait "$cm_pid" 2>/dev/null || true
+limit=$(cat "$tmp/k8s-memory-limit")
+if [[ -z $bound ]]; then
+  bad "the server with the ConfigMap's configuration reported no reacq_memory_bound_bytes:"; cat "$tmp/cm.log"
+elif ((limit >= bound)); then
+  ok "the memory limit ($limit B) covers the bound of the ConfigMap's limits ($bound B, docs/MEMORY.md)"
+else
+  bad "the memory limit ($limit B) is below the bound of the ConfigMap's limits ($bound B, docs/MEMORY.md)"
+fi
+version=$("$prefix/bin/reacq-server" --version | awk '{print $2}')
+image=$(cat "$tmp/k8s-image")
+if [[ ${image%%@*} == *":$version" ]]; then
+  ok "the Deployment's image $image is this build's version ($version)"
+else
+  bad "the Deployment's image $image is not tagged with this build's version $version"
+fi
+
 if "$prefix/bin/reacqctl" --help >/dev/null 2>&1; then
   ok "reacqctl (compose's healthcheck) runs from the install tree"
 else

@@ -36,7 +36,7 @@ spec:
     spec:
       containers:
         - name: postgres
-          image: docker.io/library/postgres:15
+          image: docker.io/library/postgres:15.10  # pinned (a digest once mirrored: IMAGE@sha256:...)
           env:
             - name: POSTGRES_USER
               value: reacq

@@ -1,9 +1,13 @@
-# reacq-server: several replicas on one PostgreSQL database (the fleet), probed on
-# grpc.health.v1 (NOT_SERVING until the objects are loaded: the pod is not ready while the
-# database is unreachable at start; once loaded it stays SERVING when the database goes away,
-# because Detect goes on from memory and only changes fail with UNAVAILABLE).
-# Robots usually run a server next to their cameras; in a cluster, clients reach any replica
-# through the Service: every replica knows every object.
+# reacq-server: three replicas on one PostgreSQL database (the fleet), spread over nodes, TLS and
+# tokens from Secrets, metrics scraped on 9464.
+# Probes: grpc.health.v1 through reacqctl over TLS (kubelet's own grpc probe cannot speak TLS),
+# NOT_SERVING until the objects are loaded. The startupProbe gives a start (a database
+# unreachable at start, a large load) 10 minutes before liveness counts; once loaded the server
+# stays SERVING when the database goes away, because Detect goes on from memory and only changes
+# fail with UNAVAILABLE, so liveness does not restart pods for a database outage.
+# Objects, views and last-seen records are shared through the database: every replica knows
+# every object. What stays per pod (deploy/README.md): camera calibrations, the frame cache
+# behind Teach frame_ref, Watch frames and tracks; a camera's stream should stay on one pod.
 apiVersion: apps/v1
 kind: Deployment
 metadata:
@@ -12,7 +16,12 @@ metadata:
     app.kubernetes.io/name: reacq-server
     app.kubernetes.io/part-of: reacq
 spec:
-  replicas: 2
+  replicas: 3
+  strategy:
+    type: RollingUpdate
+    rollingUpdate:
+      maxUnavailable: 0
+      maxSurge: 1
   selector:
     matchLabels:
       app.kubernetes.io/name: reacq-server
@@ -20,14 +29,38 @@ spec:
     metadata:
       labels:
         app.kubernetes.io/name: reacq-server
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
     spec:
       securityContext:
         runAsNonRoot: true
         runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
       terminationGracePeriodSeconds: 15
+      topologySpreadConstraints:
+        - maxSkew: 1
+          topologyKey: kubernetes.io/hostname
+          whenUnsatisfiable: DoNotSchedule
+          labelSelector:
+            matchLabels:
+              app.kubernetes.io/name: reacq-server
+        - maxSkew: 1
+          topologyKey: topology.kubernetes.io/zone
+          whenUnsatisfiable: ScheduleAnyway
+          labelSelector:
+            matchLabels:
+              app.kubernetes.io/name: reacq-server
       containers:
         - name: reacq-server
-          image: localhost/reacq-server:latest
+          # Pinned: the release's version (reacq-server --version); pin the digest too once pushed
+          # (IMAGE@sha256:...). Built by scripts/build-image.sh --tag ...
+          image: registry.example.com/reacq/reacq-server:0.1.0
+          imagePullPolicy: IfNotPresent
+          # The entry adds --config /etc/reacq/reacq-server.conf --listen 0.0.0.0:50051 and TLS
+          # from /etc/reacq-tls; tokens and metrics are in the ConfigMap.
           args: ["--db", "$(REACQ_DB_URI)"]
           env:
             - name: REACQ_DB_URI
@@ -43,25 +76,38 @@ spec:
           ports:
             - name: grpc
               containerPort: 50051
-          readinessProbe:
-            grpc:
-              port: 50051
+            - name: metrics
+              containerPort: 9464
+          startupProbe:
+            exec:
+              command: &health ["/usr/local/bin/reacqctl", "--server", "127.0.0.1:50051",
+                                "--tls-ca", "/etc/reacq-tls/ca.crt",
+                                "--tls-server-name", "reacq-server", "--timeout", "4", "health"]
             periodSeconds: 5
+            timeoutSeconds: 5
+            failureThreshold: 120
+          readinessProbe:
+            exec:
+              command: *health
+            periodSeconds: 5
+            timeoutSeconds: 5
             failureThreshold: 2
           livenessProbe:
-            grpc:
-              port: 50051
-            # Loading a large database takes a while; the server retries an unreachable
-            # database for as long as it takes, NOT_SERVING meanwhile.
-            initialDelaySeconds: 30
+            exec:
+              command: *health
             periodSeconds: 10
-            failureThreshold: 30
+            timeoutSeconds: 5
+            failureThreshold: 6
+          # docs/MEMORY.md: with the ConfigMap's limits (workers = 2, the defaults otherwise) the
+          # worst case is 5.86 GB (reacq_memory_bound_bytes 5856075776; deploy/check.sh starts
+          # the server with the ConfigMap and checks the limit covers it). Measured under the
+          # heaviest load test: 1.77 GB peak, 61 MB idle.
           resources:
             requests:
               cpu: "2"
-              memory: 1Gi
+              memory: 2Gi
             limits:
-              memory: 4Gi
+              memory: 6Gi
           securityContext:
             allowPrivilegeEscalation: false
             readOnlyRootFilesystem: true
@@ -71,14 +117,44 @@ spec:
             - name: conf
               mountPath: /etc/reacq
               readOnly: true
+            - name: tls
+              mountPath: /etc/reacq-tls
+              readOnly: true
+            - name: auth
+              mountPath: /etc/reacq-auth
+              readOnly: true
             - name: tmp
               mountPath: /tmp
       volumes:
         - name: conf
           configMap:
             name: reacq-server-conf
+        # tls.crt and tls.key (the server's certificate, naming reacq-server and
+        # reacq-server.NAMESPACE.svc) and ca.crt (for the probes): deploy/kubernetes/secret.yaml.
+        - name: tls
+          secret:
+            secretName: reacq-tls
+            defaultMode: 0440
+        - name: auth
+          secret:
+            secretName: reacq-auth
+            defaultMode: 0440
         - name: tmp
           emptyDir: {}
+---
+# At most one replica down for a voluntary disruption (a node drain, an upgrade).
+apiVersion: policy/v1
+kind: PodDisruptionBudget
+metadata:
+  name: reacq-server
+  labels:
+    app.kubernetes.io/name: reacq-server
+    app.kubernetes.io/part-of: reacq
+spec:
+  minAvailable: 2
+  selector:
+    matchLabels:
+      app.kubernetes.io/name: reacq-server
 ---
 apiVersion: v1
 kind: Service

@@ -1,9 +1,17 @@
+# The Secrets of reacq-server.yaml. Replace every value; creating them with kubectl is better
+# than committing them:
+#   kubectl create secret generic reacq-db --from-literal=uri=postgresql://reacq@reacq-postgres:5432/reacq \
+#     --from-literal=password=...
+#   kubectl create secret generic reacq-tls --from-file=tls.crt=server.crt \
+#     --from-file=tls.key=server.key --from-file=ca.crt=ca.crt
+#   kubectl create secret generic reacq-auth --from-file=tokens.txt=tokens.txt
+# (or cert-manager, whose Certificate Secrets have the same three keys). The server certificate
+# must name reacq-server (the probes verify that name) and the names clients use, e.g.
+# reacq-server.NAMESPACE.svc. scripts/make-dev-certs.sh --san DNS:reacq-server,... makes a
+# development set, tokens.txt included.
+#
 # The database connection: the URI (no password in it) and the password, which libpq reads from
-# PGPASSWORD. reacq-server has no API tokens of its own today (no authentication on the gRPC
-# port: keep the Service inside the cluster, or put a proxy with TLS and tokens in front);
-# a proxy's tokens would go in a Secret like this one.
-# Replace the values (kubectl create secret generic reacq-db --from-literal=... is better than
-# committing them).
+# PGPASSWORD.
 apiVersion: v1
 kind: Secret
 metadata:
@@ -14,3 +22,17 @@ type: Opaque
 stringData:
   uri: postgresql://reacq@reacq-postgres:5432/reacq
   password: change-me
+---
+# The tokens reacq-server requires (--auth-tokens): lines "admin TOKEN" (Teach, Rename, Delete,
+# RegisterCamera) or "detect TOKEN" (the other calls). Re-read on SIGHUP.
+apiVersion: v1
+kind: Secret
+metadata:
+  name: reacq-auth
+  labels:
+    app.kubernetes.io/part-of: reacq
+type: Opaque
+stringData:
+  tokens.txt: |
+    admin REPLACE-WITH-A-RANDOM-ADMIN-TOKEN
+    detect REPLACE-WITH-A-RANDOM-DETECT-TOKEN
