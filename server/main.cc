@@ -151,7 +151,10 @@ int Run(const reacq::server::CommandLine& command_line, const sigset_t& signals,
         [running](const reacq::StoreChange& change) {
           reacq::server::ApplyStoreChange(running, change);
         },
-        nullptr, postgres->loaded_seq());
+        nullptr, postgres->loaded_seq(),
+        [running](std::vector<reacq::Object> objects) {
+          reacq::server::ReloadFromStore(running, std::move(objects));
+        });
   } else {
     if (config.db_path == reacq::server::kInMemoryDatabase) {
       store = std::make_unique<reacq::MemoryObjectStore>();

@@ -2,6 +2,8 @@
 
 #include <spdlog/spdlog.h>
 
+#include <set>
+
 namespace reacq::server {
 
 void ApplyStoreChange(Reacquirer* engine, const StoreChange& c) {
@@ -32,6 +34,22 @@ void ApplyStoreChange(Reacquirer* engine, const StoreChange& c) {
   if (!s.ok() && s.code() != StatusCode::kNotFound) {
     spdlog::warn("sync: change {} not applied: {}", c.seq, s.ToString());
   }
+}
+
+void ReloadFromStore(Reacquirer* engine, std::vector<Object> objects) {
+  std::set<int64_t> ids;
+  for (const Object& o : objects) ids.insert(o.id);
+  int removed = 0;
+  for (const ObjectSummary& held : engine->ListObjects()) {
+    if (ids.count(held.id) == 0) {
+      engine->ApplyExternalDelete(held.id);
+      ++removed;
+    }
+  }
+  const size_t n = objects.size();
+  for (Object& o : objects) engine->ApplyExternalObject(std::move(o));
+  spdlog::info("sync: reloaded {} objects from the database, removed {} it no longer has", n,
+               removed);
 }
 
 }  // namespace reacq::server

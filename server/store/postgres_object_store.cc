@@ -12,6 +12,7 @@
 #include <map>
 #include <pqxx/pqxx>
 #include <random>
+#include <stdexcept>
 #include <utility>
 
 namespace reacq {
@@ -315,7 +316,18 @@ std::string WithConnectionBounds(const std::string& uri, int connect_timeout_s) 
   add("keepalives_interval", "2");
   add("keepalives_count", "3");
   add("tcp_user_timeout", "10000");
+  // Only a primary: a hot standby (or a server being demoted) is refused at connection time, so
+  // that a reconnect after a failover finds the new primary among the URI's hosts instead of
+  // staying on a read-only server whose every write fails.
+  add("target_session_attrs", "read-write");
   return out;
+}
+
+// statement_timeout and lock_timeout for every statement of a session (0 = none).
+void ApplySessionBounds(pqxx::connection_base& c, const PostgresStoreOptions& options) {
+  pqxx::nontransaction n(c);
+  n.exec("SET statement_timeout = " + std::to_string(std::max(0, options.statement_timeout_ms)));
+  n.exec("SET lock_timeout = " + std::to_string(std::max(0, options.lock_timeout_ms)));
 }
 
 }  // namespace
@@ -378,6 +390,7 @@ StatusOr<std::unique_ptr<PostgresObjectStore>> PostgresObjectStore::Open(
 Status PostgresObjectStore::Connect() {
   try {
     conn_ = std::make_unique<Connection>(conninfo_);
+    ApplySessionBounds(conn_->c, options_);
     connected_ = true;
     return Status::Ok();
   } catch (const std::exception& e) {
@@ -458,6 +471,23 @@ Status PostgresObjectStore::Write(const std::string& what,
       connected_ = false;
       return Unavailable(what + ": PostgreSQL is unavailable: " + FirstLine(e.what()));
     }
+    if (state == "25006") {
+      // A read-only server (a standby, or a primary demoted under us): reconnect, which
+      // target_session_attrs=read-write sends to a primary (or refuses until there is one).
+      connected_ = false;
+      return Unavailable(what + ": the PostgreSQL server is read-only (a standby?); reconnecting "
+                         "to a primary: " + FirstLine(e.what()));
+    }
+    if (state == "57014" || state == "55P03") {
+      // Rolled back: nothing of it happened.
+      return Unavailable(what + ": PostgreSQL did not finish in time (" +
+                         (state == "55P03"
+                              ? "lock_timeout " + std::to_string(options_.lock_timeout_ms) +
+                                    " ms: a lock held by another session"
+                              : "statement_timeout " +
+                                    std::to_string(options_.statement_timeout_ms) + " ms") +
+                         "), retry: " + FirstLine(e.what()));
+    }
     if (state == "40001" || state == "40P01") {
       return Unavailable(what +
                          ": conflict with a concurrent change, retry: " + FirstLine(e.what()));
@@ -477,6 +507,7 @@ StatusOr<std::vector<Object>> PostgresObjectStore::LoadAll() {
   Status s = Write("load objects", [&](pqxx::transaction_base& tx) -> Status {
     // One snapshot for the data and the change sequence number it includes.
     tx.exec("SET TRANSACTION ISOLATION LEVEL REPEATABLE READ, READ ONLY");
+    tx.exec("SET LOCAL statement_timeout = 0");  // a large database takes as long as it takes
     const int64_t seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
     out = ReadObjects(tx, std::nullopt);
     if (out.ok()) {
@@ -682,10 +713,12 @@ class Receiver : public pqxx::notification_receiver {
 
 void PostgresObjectStore::StartFollowing(std::function<void(const StoreChange&)> apply,
                                          std::function<void(bool connected)> on_state,
-                                         std::optional<int64_t> after_seq) {
+                                         std::optional<int64_t> after_seq,
+                                         std::function<void(std::vector<Object>)> reload) {
   if (follower_.joinable()) return;
   apply_ = std::move(apply);
   on_state_ = std::move(on_state);
+  reload_ = std::move(reload);
   if (after_seq) applied_seq_ = *after_seq;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -697,12 +730,15 @@ void PostgresObjectStore::StartFollowing(std::function<void(const StoreChange&)>
 bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
   for (;;) {
     std::vector<StoreChange> batch;
+    bool gap = false;
+    int64_t pruned_up_to = 0;
     {
       pqxx::work tx(conn);
       const pqxx::result rows = tx.exec_params(
           "SELECT seq, origin, kind, object_id, view_id, replaced_view_id, name FROM changes "
           "WHERE seq > $1 ORDER BY seq LIMIT 500",
           applied_seq_.load());
+      int64_t position = applied_seq_.load();  // the last change seen, in this batch or before
       for (const pqxx::row& r : rows) {
         StoreChange c;
         c.seq = r[0].as<int64_t>();
@@ -712,6 +748,20 @@ bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
         c.view_id = r[4].as<int64_t>();
         c.replaced_view_id = r[5].as<int64_t>();
         if (!r[6].is_null()) c.name = r[6].as<std::string>();
+        if (kind == "pruned") {
+          // The changes up to object_id were deleted (PruneChanges). Some after our position
+          // among them: they are lost to us, so the whole database is read again.
+          if (c.object_id > position) {
+            gap = true;
+            pruned_up_to = c.object_id;
+            break;
+          }
+          c.object_id = -1;  // pruned behind us: only the sequence number advances
+          position = c.seq;
+          batch.push_back(std::move(c));
+          continue;
+        }
+        position = c.seq;
         if (origin == origin_) {
           batch.push_back(std::move(c));
           batch.back().kind = StoreChange::Kind::kObjectAdded;
@@ -755,12 +805,63 @@ bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
       }
       tx.commit();
     }
+    if (gap) {
+      FullReload(conn, pruned_up_to);
+      continue;
+    }
     for (const StoreChange& c : batch) {
       if (c.object_id >= 0 && apply_) apply_(c);
       applied_seq_ = c.seq;
     }
     if (batch.size() < 500) return true;
   }
+}
+
+void PostgresObjectStore::FullReload(pqxx::connection_base& conn, int64_t pruned_up_to) {
+  const int64_t behind = applied_seq_.load();
+  int64_t seq = 0;
+  StatusOr<std::vector<Object>> objects = Internal("not read");
+  {
+    pqxx::work tx(conn);
+    tx.exec("SET TRANSACTION ISOLATION LEVEL REPEATABLE READ, READ ONLY");
+    tx.exec("SET LOCAL statement_timeout = 0");
+    seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
+    objects = ReadObjects(tx, std::nullopt);
+    tx.commit();
+  }
+  if (!objects.ok()) {
+    // Not applied: the follower stays where it was and tries again after a reconnect.
+    throw std::runtime_error("full reload after a pruned change log: " +
+                             objects.status().ToString());
+  }
+  spdlog::warn(
+      "store: the change log was pruned up to change {} while this server was at change {}: "
+      "reloading all {} objects (as of change {})",
+      pruned_up_to, behind, objects->size(), seq);
+  if (reload_) reload_(std::move(*objects));
+  ++full_reloads_;
+  if (applied_seq_ < seq) applied_seq_ = seq;
+}
+
+StatusOr<int64_t> PostgresObjectStore::PruneChanges(int64_t older_than_s) {
+  int64_t deleted = 0;
+  Status s = Write("prune the change log", [&](pqxx::transaction_base& tx) -> Status {
+    // In change order with the writers (they append under the same lock).
+    tx.exec_params("SELECT pg_advisory_xact_lock($1)", kChangeLockKey);
+    const pqxx::row r = tx.exec_params1(
+        "SELECT max(seq) FROM changes WHERE committed_at < now() - make_interval(secs => $1)",
+        static_cast<double>(std::max<int64_t>(0, older_than_s)));
+    if (r[0].is_null()) return Status::Ok();
+    const int64_t up_to = r[0].as<int64_t>();
+    deleted = tx.exec_params("DELETE FROM changes WHERE seq <= $1", up_to).affected_rows();
+    // The marker: a follower that meets it with a position below up_to has missed changes.
+    tx.exec_params(
+        "INSERT INTO changes (origin, kind, object_id) VALUES ($1, 'pruned', $2)", origin_, up_to);
+    return Status::Ok();
+  });
+  if (!s.ok()) return s;
+  if (deleted > 0) spdlog::info("store: pruned {} changes from the change log", deleted);
+  return deleted;
 }
 
 void PostgresObjectStore::FollowLoop() {
@@ -770,10 +871,13 @@ void PostgresObjectStore::FollowLoop() {
   };
   std::chrono::milliseconds backoff(100);
   bool was_connected = connected_.load();
+  // The first prune a while after the start: not every server of a rollout at once.
+  auto next_prune = std::chrono::steady_clock::now() + std::chrono::seconds(30);
   while (!stopping(std::chrono::milliseconds(0))) {
     std::unique_ptr<pqxx::connection> conn;
     try {
       conn = std::make_unique<pqxx::connection>(conninfo_);
+      ApplySessionBounds(*conn, options_);
       bool notified = false;
       Receiver receiver(*conn, &notified);
       // The missed changes first (LISTEN is already on: nothing falls between), then the writer.
@@ -800,6 +904,13 @@ void PostgresObjectStore::FollowLoop() {
         // Poll every 200 ms too: cheap, and it notices a dead connection.
         CatchUp(*conn);
         if (!connected_) throw pqxx::broken_connection("the write connection broke");
+        if (options_.change_retention_s > 0 &&
+            std::chrono::steady_clock::now() >= next_prune) {
+          next_prune = std::chrono::steady_clock::now() +
+                       std::chrono::seconds(std::max(1, options_.prune_interval_s));
+          StatusOr<int64_t> pruned = PruneChanges(options_.change_retention_s);
+          if (!pruned.ok()) spdlog::warn("store: {}", pruned.status().ToString());
+        }
       }
       return;
     } catch (const std::exception& e) {

@@ -54,6 +54,17 @@ struct PostgresStoreOptions {
   std::string origin;
   // Seconds a connection attempt may take (added to the URI unless it has connect_timeout).
   int connect_timeout_s = 3;
+  // Bounds on one statement and on one wait for a lock (SET on every connection; 0 = none), so
+  // that an operator's ALTER TABLE or a stuck peer holding the change lock makes a write fail
+  // UNAVAILABLE instead of stalling the engine. Loading (LoadAll, a follower's full reload) has
+  // no statement bound: a large database takes as long as it takes.
+  int statement_timeout_ms = 5000;
+  int lock_timeout_ms = 2000;
+  // The change log is pruned of changes older than this (0 = never), every prune_interval_s, by
+  // the follower thread. A follower whose position was pruned (it was away longer) reloads every
+  // object instead of resuming.
+  int64_t change_retention_s = 7 * 24 * 3600;
+  int prune_interval_s = 600;
 };
 
 // One committed change of another server, as StartFollowing hands it over.
@@ -104,10 +115,19 @@ class PostgresObjectStore : public ObjectStore {
   // sequence number LoadAll saw) through `apply`, in commit order, and that reconnects after a
   // lost connection (writes are refused with UNAVAILABLE until it has reconnected and applied
   // what it missed). `on_state(true/false)` is told when the connection is back / lost.
+  // `reload(objects)` is called instead when the changes after the follower's position were
+  // pruned from the log: `objects` is the whole database at the sequence number it goes on from
+  // (the caller replaces what it holds).
   // Call once; the thread stops in the destructor.
   void StartFollowing(std::function<void(const StoreChange&)> apply,
                       std::function<void(bool connected)> on_state = nullptr,
-                      std::optional<int64_t> after_seq = std::nullopt);
+                      std::optional<int64_t> after_seq = std::nullopt,
+                      std::function<void(std::vector<Object>)> reload = nullptr);
+
+  // Deletes the changes committed more than `older_than_s` ago, leaving a marker of the highest
+  // sequence number deleted (a follower behind it reloads fully). Returns how many were deleted.
+  // The follower calls it every prune_interval_s with change_retention_s.
+  StatusOr<int64_t> PruneChanges(int64_t older_than_s);
 
   // Stops the follower thread (before the engine it applies to goes). Idempotent.
   void StopFollowing();
@@ -116,6 +136,8 @@ class PostgresObjectStore : public ObjectStore {
   int64_t loaded_seq() const { return loaded_seq_.load(); }
   int64_t applied_seq() const { return applied_seq_.load(); }
   bool connected() const { return connected_.load(); }
+  // How often the follower reloaded fully because its position had been pruned.
+  int64_t full_reloads() const { return full_reloads_.load(); }
   const std::string& origin() const { return origin_; }
   const std::string& uri() const { return uri_; }
 
@@ -130,6 +152,9 @@ class PostgresObjectStore : public ObjectStore {
   void FollowLoop();
   // Applies the changes after applied_seq_ on `conn`; false when the connection broke.
   bool CatchUp(pqxx::connection_base& conn);
+  // Reads every object in one snapshot and hands them to reload_ (the change log was pruned
+  // past applied_seq_, up to `pruned_up_to`); throws when it cannot.
+  void FullReload(pqxx::connection_base& conn, int64_t pruned_up_to);
 
   const std::string uri_;
   const std::string conninfo_;
@@ -145,6 +170,8 @@ class PostgresObjectStore : public ObjectStore {
 
   std::function<void(const StoreChange&)> apply_;
   std::function<void(bool)> on_state_;
+  std::function<void(std::vector<Object>)> reload_;
+  std::atomic<int64_t> full_reloads_{0};
   std::thread follower_;
   std::mutex stop_mutex_;
   std::condition_variable stop_cv_;

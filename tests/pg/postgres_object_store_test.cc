@@ -1,11 +1,14 @@
 // The PostgreSQL store's own cases, on a real server (the cases shared with SQLite are in
 // tests/server/sqlite_object_store_test.cc): two stores on one database as two servers would be,
 // racing on a name and on the view cap; ids from the sequence; last-seen merged by time; the
-// change log and its follower; a lost connection.
+// change log and its follower; a lost connection; statement_timeout and lock_timeout; the change
+// log pruned, and a follower behind the prune reloading fully; a read-only database refused.
 #include "server/store/postgres_object_store.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <pqxx/pqxx>
 
 #include <atomic>
 #include <chrono>
@@ -388,6 +391,204 @@ TEST_F(PostgresStore, LostConnectionRefusesWritesThenResynchronises) {
   std::lock_guard<std::mutex> lock(got.mutex);
   EXPECT_EQ(got.changes[0].kind, StoreChange::Kind::kObjectAdded);
   EXPECT_EQ(got.changes[0].object_id, 1);
+}
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// An operator's ALTER TABLE (an ACCESS EXCLUSIVE lock held by another session): a write waits at
+// most lock_timeout, then fails UNAVAILABLE saying why, and works again once the lock is gone.
+TEST_F(PostgresStore, ALockHeldByAnotherSessionFailsAWriteWithinLockTimeout) {
+  PostgresStoreOptions options;
+  options.lock_timeout_ms = 400;
+  auto a = Open(options);
+  ASSERT_NE(a, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  pqxx::connection other(db_.uri());
+  auto tx = std::make_unique<pqxx::work>(other);
+  tx->exec("LOCK TABLE objects IN ACCESS EXCLUSIVE MODE");
+  const auto t0 = std::chrono::steady_clock::now();
+  Status s = a->RenameObject(1, "crate");
+  const double ms = MsSince(t0);
+  std::printf("rename under another session's ACCESS EXCLUSIVE lock: %s after %.0f ms\n",
+              s.ToString().c_str(), ms);
+  EXPECT_EQ(s.code(), StatusCode::kUnavailable) << s.ToString();
+  EXPECT_THAT(s.message(), HasSubstr("lock_timeout"));
+  EXPECT_GE(ms, 350);
+  EXPECT_LT(ms, 3000);
+  tx->abort();
+  tx.reset();
+  EXPECT_TRUE(a->RenameObject(1, "crate").ok());
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM objects WHERE name = 'crate'"), 1);
+}
+
+// With lock_timeout off, statement_timeout bounds the same wait.
+TEST_F(PostgresStore, StatementTimeoutBoundsAWriteWhenLockTimeoutIsOff) {
+  PostgresStoreOptions options;
+  options.lock_timeout_ms = 0;
+  options.statement_timeout_ms = 500;
+  auto a = Open(options);
+  ASSERT_NE(a, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  pqxx::connection other(db_.uri());
+  auto tx = std::make_unique<pqxx::work>(other);
+  tx->exec("LOCK TABLE objects IN ACCESS EXCLUSIVE MODE");
+  const auto t0 = std::chrono::steady_clock::now();
+  Status s = a->RenameObject(1, "crate");
+  const double ms = MsSince(t0);
+  EXPECT_EQ(s.code(), StatusCode::kUnavailable) << s.ToString();
+  EXPECT_THAT(s.message(), HasSubstr("statement_timeout"));
+  EXPECT_GE(ms, 450);
+  EXPECT_LT(ms, 3000);
+  tx->abort();
+  tx.reset();
+  EXPECT_TRUE(a->RenameObject(1, "crate").ok());
+}
+
+// A stuck peer holding the change lock (every writer appends to the change log under it): the
+// other servers' writes fail UNAVAILABLE within lock_timeout instead of queueing behind it.
+TEST_F(PostgresStore, AStuckPeerHoldingTheChangeLockFailsWritesWithinLockTimeout) {
+  PostgresStoreOptions options;
+  options.lock_timeout_ms = 300;
+  auto a = Open(options);
+  ASSERT_NE(a, nullptr);
+  pqxx::connection peer(db_.uri());
+  pqxx::nontransaction n(peer);
+  n.exec("SELECT pg_advisory_lock(5931597235610994481)");  // kChangeLockKey, "RQDBCHG1"
+  const auto t0 = std::chrono::steady_clock::now();
+  Status s = a->InsertObject(MakeObject(1, "box"));
+  const double ms = MsSince(t0);
+  EXPECT_EQ(s.code(), StatusCode::kUnavailable) << s.ToString();
+  EXPECT_LT(ms, 3000);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM objects"), 0);  // rolled back whole
+  n.exec("SELECT pg_advisory_unlock(5931597235610994481)");
+  EXPECT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+}
+
+// Pruning deletes only changes older than the retention; a follower whose position was pruned
+// (it was away) reloads every object instead of resuming with a gap, then follows again.
+TEST_F(PostgresStore, AFollowerBehindAPrunedChangeLogReloadsFully) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  ASSERT_TRUE(b->LoadAll().ok());  // b holds box, at this position
+  ASSERT_TRUE(a->InsertObject(MakeObject(2, "crate")).ok());
+  ASSERT_TRUE(a->RenameObject(1, "big box").ok());
+  ASSERT_TRUE(a->DeleteObject(2).ok());
+  ASSERT_TRUE(a->InsertObject(MakeObject(3, "cup")).ok());
+  const int64_t before = db_.QueryInt("SELECT count(*) FROM changes");
+  // A retention of an hour keeps them all.
+  StatusOr<int64_t> kept = a->PruneChanges(3600);
+  ASSERT_TRUE(kept.ok()) << kept.status().ToString();
+  EXPECT_EQ(*kept, 0);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM changes"), before);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  StatusOr<int64_t> pruned = a->PruneChanges(1);
+  ASSERT_TRUE(pruned.ok()) << pruned.status().ToString();
+  EXPECT_EQ(*pruned, before);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM changes WHERE kind <> 'pruned'"), 0);
+
+  Collected got;
+  std::mutex m;
+  std::vector<std::vector<Object>> reloads;
+  b->StartFollowing(
+      [&](const StoreChange& c) {
+        std::lock_guard<std::mutex> lock(got.mutex);
+        got.changes.push_back(c);
+      },
+      nullptr, std::nullopt,
+      [&](std::vector<Object> objects) {
+        std::lock_guard<std::mutex> lock(m);
+        reloads.push_back(std::move(objects));
+      });
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (b->full_reloads() == 0 && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(b->full_reloads(), 1);
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(reloads.size(), 1u);
+    std::vector<std::string> names;
+    for (const Object& o : reloads[0]) names.push_back(o.name);
+    EXPECT_THAT(names, ::testing::ElementsAre("big box", "cup"));  // crate deleted meanwhile
+  }
+  EXPECT_EQ(got.size(), 0u);  // nothing handed over as changes: they were lost
+  // Following goes on from the reload's position.
+  ASSERT_TRUE(a->InsertObject(MakeObject(4, "mug")).ok());
+  ASSERT_TRUE(got.WaitFor(1, 5.0));
+  {
+    std::lock_guard<std::mutex> lock(got.mutex);
+    ASSERT_TRUE(got.changes[0].object.has_value());
+    EXPECT_EQ(got.changes[0].object->name, "mug");
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(b->full_reloads(), 1);
+}
+
+// A follower that has applied everything does not reload when older changes are pruned, and a
+// server that loads after a prune starts from the marker without reloading either.
+TEST_F(PostgresStore, AnUpToDateFollowerDoesNotReloadAfterAPrune) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(b->LoadAll().ok());
+  Collected got;
+  b->StartFollowing(
+      [&](const StoreChange& c) {
+        std::lock_guard<std::mutex> lock(got.mutex);
+        got.changes.push_back(c);
+      },
+      nullptr, std::nullopt, [](std::vector<Object>) {});
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  ASSERT_TRUE(a->InsertObject(MakeObject(2, "crate")).ok());
+  ASSERT_TRUE(got.WaitFor(2, 5.0));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  ASSERT_TRUE(a->PruneChanges(1).ok());
+  ASSERT_TRUE(a->InsertObject(MakeObject(3, "cup")).ok());
+  ASSERT_TRUE(got.WaitFor(3, 5.0));
+  EXPECT_EQ(b->full_reloads(), 0);
+  auto c = Open();
+  ASSERT_NE(c, nullptr);
+  StatusOr<std::vector<Object>> loaded = c->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  EXPECT_EQ(loaded->size(), 3u);
+  c->StartFollowing([](const StoreChange&) {}, nullptr, std::nullopt, [](std::vector<Object>) {});
+  ASSERT_TRUE(a->InsertObject(MakeObject(4, "mug")).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  EXPECT_EQ(c->full_reloads(), 0);
+  EXPECT_EQ(c->applied_seq(), db_.QueryInt("SELECT max(seq) FROM changes"));
+}
+
+// target_session_attrs=read-write: a read-only server (as a hot standby is) is refused when
+// connecting, UNAVAILABLE, instead of being accepted and failing every write; once it is
+// writable again (a promotion), the store connects and writes.
+TEST_F(PostgresStore, AReadOnlyServerIsRefusedAtConnectionUntilItIsWritable) {
+  auto a = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  db_.Exec("ALTER DATABASE " + db_.name() + " SET default_transaction_read_only = on");
+  auto refused = PostgresObjectStore::Open(db_.uri());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kUnavailable) << refused.status().ToString();
+  EXPECT_THAT(refused.status().message(), HasSubstr("read-only"));
+  // The running store's session is cut (as a failover does): its reconnect is refused too, and
+  // its writes fail UNAVAILABLE, not INTERNAL.
+  db_.Exec(
+      "SET TRANSACTION READ WRITE; SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+      "WHERE datname = current_database() AND pid <> pg_backend_pid()");
+  for (int i = 0; i < 2; ++i) {
+    Status s = a->RenameObject(1, "crate");
+    EXPECT_EQ(s.code(), StatusCode::kUnavailable) << s.ToString();
+  }
+  db_.Exec("SET TRANSACTION READ WRITE; ALTER DATABASE " + db_.name() +
+           " RESET default_transaction_read_only");
+  EXPECT_TRUE(a->RenameObject(1, "crate").ok());
+  EXPECT_TRUE(PostgresObjectStore::Open(db_.uri()).ok());
 }
 
 }  // namespace
