@@ -29,6 +29,9 @@ reacq_test(reacq_auth_test SOURCES auth_test.cc
 # Metrics: the exposition writer's rules (unit), and a scrape of a running reacq-server parsed
 # with an independent parser (Debian's python3-prometheus-client) plus the format's line grammar.
 reacq_test(reacq_metrics_test SOURCES metrics_test.cc DEPS reacq_server LABELS unit)
+# A fleet server's full reload after the change log was pruned past it (server/store_sync).
+reacq_test(reacq_store_sync_test SOURCES store_sync_test.cc
+  DEPS reacq_server reacq_testlib LABELS server)
 # The service's parts that had no tests of their own: the worker pool and the watch hub.
 reacq_test(reacq_service_parts_test SOURCES worker_pool_test.cc watch_hub_test.cc
   DEPS reacq_server LABELS unit)
