@@ -74,6 +74,11 @@ need(vols.get(mounts0.get("/etc/reacq-tls"), {}).get("secret", {}).get("secretNa
 need(vols.get(mounts0.get("/etc/reacq-auth"), {}).get("secret", {}).get("secretName") == "reacq-auth"
      and "tokens.txt" in docs.get(("Secret", "reacq-auth"), {}).get("stringData", {}),
      "the Secret reacq-auth (tokens.txt) mounted at /etc/reacq-auth")
+from urllib.parse import urlsplit, parse_qs
+q = parse_qs(urlsplit(docs[("Secret", "reacq-db")]["stringData"]["uri"]).query)
+root = q.get("sslrootcert", [""])[0]
+need(q.get("sslmode") == ["verify-full"] and any(root.startswith(m + "/") for m in mounts0),
+     "the database URI has sslmode=verify-full, its sslrootcert in a mounted Secret")
 res = c.get("resources", {})
 units = {"Ki": 2**10, "Mi": 2**20, "Gi": 2**30, "K": 10**3, "M": 10**6, "G": 10**9}
 def qty(v):

@@ -37,6 +37,11 @@ spec:
       containers:
         - name: postgres
           image: docker.io/library/postgres:15.10  # pinned (a digest once mirrored: IMAGE@sha256:...)
+          # TLS (the servers connect with sslmode=verify-full): the Secret reacq-postgres-tls,
+          # whose certificate names reacq-postgres. The key is root's, group-readable (0640 with
+          # fsGroup), which PostgreSQL accepts.
+          args: ["-c", "ssl=on", "-c", "ssl_cert_file=/etc/postgres-tls/tls.crt",
+                 "-c", "ssl_key_file=/etc/postgres-tls/tls.key"]
           env:
             - name: POSTGRES_USER
               value: reacq
@@ -59,6 +64,16 @@ spec:
           volumeMounts:
             - name: data
               mountPath: /var/lib/postgresql/data
+            - name: tls
+              mountPath: /etc/postgres-tls
+              readOnly: true
+      securityContext:
+        fsGroup: 999  # the image's postgres group
+      volumes:
+        - name: tls
+          secret:
+            secretName: reacq-postgres-tls
+            defaultMode: 0640
   volumeClaimTemplates:
     - metadata:
         name: data

@@ -123,6 +123,9 @@ spec:
             - name: auth
               mountPath: /etc/reacq-auth
               readOnly: true
+            - name: pg-ca
+              mountPath: /etc/reacq-pg-tls
+              readOnly: true
             - name: tmp
               mountPath: /tmp
       volumes:
@@ -139,6 +142,13 @@ spec:
           secret:
             secretName: reacq-auth
             defaultMode: 0440
+        # The CA of PostgreSQL's certificate (sslrootcert in the Secret reacq-db's uri).
+        - name: pg-ca
+          secret:
+            secretName: reacq-postgres-tls
+            items:
+              - key: ca.crt
+                path: ca.crt
         - name: tmp
           emptyDir: {}
 ---

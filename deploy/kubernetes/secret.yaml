@@ -5,13 +5,17 @@
 #   kubectl create secret generic reacq-tls --from-file=tls.crt=server.crt \
 #     --from-file=tls.key=server.key --from-file=ca.crt=ca.crt
 #   kubectl create secret generic reacq-auth --from-file=tokens.txt=tokens.txt
+#   kubectl create secret generic reacq-postgres-tls --from-file=tls.crt=pg.crt \
+#     --from-file=tls.key=pg.key --from-file=ca.crt=ca.crt    (PostgreSQL's, naming reacq-postgres)
 # (or cert-manager, whose Certificate Secrets have the same three keys). The server certificate
 # must name reacq-server (the probes verify that name) and the names clients use, e.g.
 # reacq-server.NAMESPACE.svc. scripts/make-dev-certs.sh --san DNS:reacq-server,... makes a
 # development set, tokens.txt included.
 #
 # The database connection: the URI (no password in it) and the password, which libpq reads from
-# PGPASSWORD.
+# PGPASSWORD. sslmode=verify-full: TLS, the database's certificate checked against the CA in
+# the Secret reacq-postgres-tls (mounted at /etc/reacq-pg-tls) and its name against the host
+# (tests/pg/pg_tls_test.sh runs this form against a PostgreSQL with ssl=on).
 apiVersion: v1
 kind: Secret
 metadata:
@@ -20,7 +24,7 @@ metadata:
     app.kubernetes.io/part-of: reacq
 type: Opaque
 stringData:
-  uri: postgresql://reacq@reacq-postgres:5432/reacq
+  uri: postgresql://reacq@reacq-postgres:5432/reacq?sslmode=verify-full&sslrootcert=/etc/reacq-pg-tls/ca.crt
   password: change-me
 ---
 # The tokens reacq-server requires (--auth-tokens): lines "admin TOKEN" (Teach, Rename, Delete,

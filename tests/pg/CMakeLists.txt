@@ -20,3 +20,9 @@ reacq_test(reacq_fleet_e2e_test SOURCES fleet_e2e_test.cc
 target_compile_definitions(reacq_fleet_e2e_test PRIVATE
   REACQ_SERVER_BIN="$<TARGET_FILE:reacq-server>")
 add_dependencies(reacq_fleet_e2e_test reacq-server)
+
+# reacq-server on a TLS-only PostgreSQL (ssl=on, the development certificates): sslmode=verify-full
+# with the right CA serves, another CA and plain TCP are refused.
+add_test(NAME reacq_pg_tls_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pg_tls_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(reacq_pg_tls_test PROPERTIES LABELS pg TIMEOUT 300 SKIP_RETURN_CODE 77)

@@ -6,6 +6,8 @@
 #   tests/pg/start-pg.sh stop DIR     stop the cluster and remove DIR
 #   tests/pg/start-pg.sh halt DIR     stop the server only (the data stays: a PostgreSQL outage)
 #   tests/pg/start-pg.sh resume DIR   start it again on the same port
+# With REACQ_PG_SSL_DIR=DIR (server.crt, server.key, e.g. from scripts/make-dev-certs.sh), start
+# serves TLS only (ssl=on; pg_hba: hostssl, plain TCP rejected).
 # Exit 0 on success; non-zero (with a message on stderr) when PostgreSQL cannot be installed or
 # started, so that the caller can let the tests skip.
 set -euo pipefail
@@ -39,10 +41,13 @@ as_owner() {
 }
 
 pg_ctl_start() {
-  local bin=$1 port
+  local bin=$1 port ssl=""
   port=$(cat "$dir/port")
+  if [[ -f $dir/ssl/server.crt ]]; then
+    ssl="-c ssl=on -c ssl_cert_file=$dir/ssl/server.crt -c ssl_key_file=$dir/ssl/server.key"
+  fi
   as_owner "$bin/pg_ctl" -D "$dir/data" -l "$dir/postgres.log" -w -t 30 \
-    -o "-p $port -k $dir/sock -c listen_addresses=127.0.0.1" start >/dev/null
+    -o "-p $port -k $dir/sock -c listen_addresses=127.0.0.1 $ssl" start >/dev/null
 }
 
 case "$cmd" in
@@ -61,6 +66,11 @@ case "$cmd" in
       bin=$(find_bin) || { echo "start-pg: no initdb after installing" >&2; exit 1; }
     fi
     mkdir -p "$dir/sock"
+    if [[ -n ${REACQ_PG_SSL_DIR:-} ]]; then
+      mkdir -p "$dir/ssl"
+      cp "$REACQ_PG_SSL_DIR/server.crt" "$REACQ_PG_SSL_DIR/server.key" "$dir/ssl/"
+      chmod 0600 "$dir/ssl/server.key"
+    fi
     if [[ $(id -u) -eq 0 ]]; then
       id postgres >/dev/null 2>&1 || { echo "start-pg: no postgres user" >&2; exit 1; }
       chown -R postgres: "$dir"
@@ -70,6 +80,11 @@ case "$cmd" in
       echo "start-pg: initdb failed:" >&2
       cat "$dir/initdb.log" >&2
       exit 1
+    fi
+    if [[ -d $dir/ssl ]]; then
+      # TLS only over TCP: the socket for the tests' own administration stays.
+      { echo "local all all trust"; echo "hostssl all all 127.0.0.1/32 trust"
+        echo "host all all 127.0.0.1/32 reject"; } >"$dir/data/pg_hba.conf"
     fi
     port=$(python3 -c 'import socket; s=socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
     echo "$port" >"$dir/port"
