@@ -26,3 +26,9 @@ add_dependencies(reacq_fleet_e2e_test reacq-server)
 add_test(NAME reacq_pg_tls_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pg_tls_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(reacq_pg_tls_test PROPERTIES LABELS pg TIMEOUT 300 SKIP_RETURN_CODE 77)
+
+# A failover under two streaming servers: a hot standby made with pg_basebackup (synchronous),
+# the primary stopped and the standby promoted while a Detect stream and a writer run.
+add_test(NAME reacq_pg_failover_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pg_failover_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(reacq_pg_failover_test PROPERTIES LABELS pg TIMEOUT 300 SKIP_RETURN_CODE 77)
