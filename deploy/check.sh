@@ -2,12 +2,18 @@
 # What of deploy/ can be checked without a container engine or a cluster (ctest: deploy_check).
 #   deploy/check.sh BUILD_DIR
 # 1. Every YAML file parses (python3 yaml), and the Kubernetes objects have what the fleet needs:
-#    grpc liveness/readiness probes on the server's port, the Secret feeding --db and PGPASSWORD,
-#    the ConfigMap mounted where the entry command reads it.
-# 2. The ConfigMap's reacq-server.conf is accepted by reacq-server (--print-config).
-# 3. The Containerfile's entry command runs from an install tree (cmake --install of the server
-#    and reacqctl into a temporary prefix): --help, and --print-config with its CMD and with the
-#    compose and Kubernetes arguments.
+#    3 replicas, a PodDisruptionBudget, spread over nodes, startup/readiness/liveness probes that
+#    are reacqctl health over TLS, the Secrets feeding --db, PGPASSWORD, TLS and tokens, the
+#    ConfigMap mounted where the entry command reads it, scrape annotations, pinned images,
+#    sslmode=verify-full; compose has three servers with their secrets, PostgreSQL, the tablet.
+# 2. The ConfigMap's reacq-server.conf is accepted by reacq-server (--print-config), its workers
+#    are explicit, and the Deployment's memory limit covers the reacq_memory_bound_bytes of a
+#    server started with it (docs/MEMORY.md); the image tag is the build's version.
+# 3. The Containerfile's entry command runs from an install tree (cmake --install of the server,
+#    reacqctl and reacq-tablet into a temporary prefix): --help; started for real with its CMD
+#    and a development set of TLS files and tokens, it serves (health over TLS, a call with a
+#    token, none without, the Deployment's probe command), and without the TLS files it refuses
+#    to start; --print-config with the compose and Kubernetes arguments.
 # 4. Every shared library the installed programs link directly comes from a package that the
 #    Containerfile's run stage installs (readelf NEEDED -> dpkg -S).
 set -euo pipefail
