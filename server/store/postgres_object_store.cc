@@ -225,6 +225,17 @@ void UpdateWorld(pqxx::transaction_base& tx, int64_t object_id, int64_t timestam
       timestamp_ns);
 }
 
+constexpr int kViewsPerFetch = 256;
+
+// A bigint of a binary-format result (network byte order); nullopt when it is not 8 bytes.
+std::optional<int64_t> BinaryInt64(const pqxx::field& f) {
+  if (f.is_null() || f.size() != 8) return std::nullopt;
+  const auto* b = reinterpret_cast<const unsigned char*>(f.c_str());
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i) v = (v << 8) | b[i];
+  return static_cast<int64_t>(v);
+}
+
 // Reads objects (all, or one) with their views and last-seen records.
 StatusOr<std::vector<Object>> ReadObjects(pqxx::transaction_base& tx, std::optional<int64_t> only) {
   const std::string where = only ? " WHERE id = " + std::to_string(*only) : "";
@@ -247,22 +258,36 @@ StatusOr<std::vector<Object>> ReadObjects(pqxx::transaction_base& tx, std::optio
     index[o.id] = objects.size();
     objects.push_back(std::move(o));
   }
-  for (const pqxx::row& r : tx.exec("SELECT object_id, view_id, data FROM views" + where_object +
-                                    " ORDER BY object_id, view_id")) {
-    const int64_t object_id = r[0].as<int64_t>();
-    const int64_t view_id = r[1].as<int64_t>();
-    const std::string what = ObjectLabel(object_id) + " view " + std::to_string(view_id);
-    auto it = index.find(object_id);
-    if (it == index.end()) return DataLoss(what + ": the object row is missing");
-    StatusOr<View> view = DeserializeView(ReadBytes(r[2]));
-    if (!view.ok()) return Status(view.status().code(), what + ": " + view.status().message());
-    if (view->id != view_id) {
-      return DataLoss(what + ": the blob holds view " + std::to_string(view->id));
+  // The views (nearly all of the bytes) through a cursor, kViewsPerFetch rows at a time, in
+  // binary: the client holds one batch, not the whole database in one result, and bytea comes
+  // as its bytes instead of twice as many hex digits. (A unique name: one transaction may read
+  // several objects.)
+  static std::atomic<uint64_t> cursors{0};
+  const std::string cursor = "reacq_views_" + std::to_string(++cursors);
+  tx.exec("DECLARE " + cursor +
+          " BINARY NO SCROLL CURSOR FOR SELECT object_id, view_id, data FROM views" +
+          where_object + " ORDER BY object_id, view_id");
+  for (;;) {
+    const pqxx::result rows = tx.exec("FETCH " + std::to_string(kViewsPerFetch) + " FROM " + cursor);
+    if (rows.empty()) break;
+    for (const pqxx::row& r : rows) {
+      const std::optional<int64_t> object_id = BinaryInt64(r[0]);
+      const std::optional<int64_t> view_id = BinaryInt64(r[1]);
+      if (!object_id || !view_id) return DataLoss("views: a row's ids are not 8-byte integers");
+      const std::string what = ObjectLabel(*object_id) + " view " + std::to_string(*view_id);
+      auto it = index.find(*object_id);
+      if (it == index.end()) return DataLoss(what + ": the object row is missing");
+      StatusOr<View> view = DeserializeView(std::string(r[2].c_str(), r[2].size()));
+      if (!view.ok()) return Status(view.status().code(), what + ": " + view.status().message());
+      if (view->id != *view_id) {
+        return DataLoss(what + ": the blob holds view " + std::to_string(view->id));
+      }
+      Object& o = objects[it->second];
+      o.next_view_id = std::max(o.next_view_id, *view_id + 1);
+      o.views.push_back(std::move(*view));
     }
-    Object& o = objects[it->second];
-    o.next_view_id = std::max(o.next_view_id, view_id + 1);
-    o.views.push_back(std::move(*view));
   }
+  tx.exec("CLOSE " + cursor);
   for (const pqxx::row& r :
        tx.exec("SELECT object_id, timestamp_ns, camera_id, polygon, confidence, view_id, pose_x_m, "
                "pose_y_m, pose_z_m, pose_roll_rad, pose_pitch_rad, pose_yaw_rad FROM last_seen" +
