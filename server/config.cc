@@ -369,6 +369,10 @@ Options (flags override the configuration file, which overrides the defaults):
   --log-level LEVEL         trace, debug (per-frame lines), info (default), warn, error, off
   --shutdown-grace S        on SIGINT/SIGTERM, let running calls finish for S seconds (5)
   --print-config            print the effective configuration as a file, and exit
+  --migrate                 bring the PostgreSQL database of --db to this server's schema
+                            version (create it, or apply the versioned migrations), and exit;
+                            run it as the database's owner, so that the serving role needs no
+                            DDL rights (deploy/README.md)
   --port-file FILE          once listening, write the port to FILE (for scripts; port 0)
   --version                 print the version, and exit
   -h, --help                this help
@@ -415,7 +419,7 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
                                            "--metrics-listen",
                                            "--port-file"};
   static const char* const kWithoutValue[] = {"--version", "--print-config", "--list-options",
-                                              "--allow-insecure-network"};
+                                              "--allow-insecure-network", "--migrate"};
   flags::Parser parser("reacq-server", UsageText());
   CLI::App& app = parser.app();
   std::map<std::string, std::vector<std::string>> values;
@@ -457,6 +461,8 @@ StatusOr<CommandLine> ParseCommandLine(const std::vector<std::string>& args) {
       result.action = ServerAction::kPrintConfig;
     } else if (f.name == "--list-options") {
       result.action = ServerAction::kListOptions;
+    } else if (f.name == "--migrate") {
+      result.action = ServerAction::kMigrate;
     } else if (f.name == "--listen") {
       REACQ_RETURN_IF_ERROR(ApplyKey("server", "listen", v, what, &c));
     } else if (f.name == "--db") {

@@ -50,7 +50,7 @@ StatusOr<EngineOptions> EngineOptionsFromConfig(const ServerConfig& config);
 // The database path with the default applied and a leading "~/" expanded.
 std::string ResolveDatabasePath(const ServerConfig& config);
 
-enum class ServerAction { kRun, kHelp, kVersion, kPrintConfig, kListOptions };
+enum class ServerAction { kRun, kHelp, kVersion, kPrintConfig, kListOptions, kMigrate };
 
 struct CommandLine {
   ServerAction action = ServerAction::kRun;

@@ -257,6 +257,29 @@ int main(int argc, char** argv) {
       std::fputs(reacq::server::ConfigToText(command_line->config, *engine).c_str(), stdout);
       return 0;
     }
+    case ServerAction::kMigrate: {
+      const std::string& db = command_line->config.db_path;
+      if (!reacq::IsPostgresUri(db)) {
+        std::fprintf(stderr,
+                     "reacq-server: --migrate needs --db postgresql://... (a SQLite database "
+                     "is created and checked by the server itself)\n");
+        return 2;
+      }
+      auto migrated = reacq::PostgresObjectStore::Migrate(db);
+      if (!migrated.ok()) {
+        std::fprintf(stderr, "reacq-server: --migrate: %s\n",
+                     migrated.status().ToString().c_str());
+        return 1;
+      }
+      if (migrated->from == migrated->to) {
+        std::printf("migrate: %s is at schema version %d already; nothing to do\n",
+                    reacq::RedactPostgresUri(db).c_str(), migrated->to);
+      } else {
+        std::printf("migrate: %s brought from schema version %d to %d\n",
+                    reacq::RedactPostgresUri(db).c_str(), migrated->from, migrated->to);
+      }
+      return 0;
+    }
     case ServerAction::kRun:
       break;
   }

@@ -74,6 +74,11 @@ CREATE TABLE changes (
 );
 )sql";
 
+// The versioned migrations: kMigrations[v] brings the schema from version v to v + 1 (version 1
+// is the whole schema above). A new schema version appends its step here and bumps
+// PostgresObjectStore::kSchemaVersion; reacq-server --migrate applies what a database lacks.
+constexpr const char* kMigrations[] = {kCreateSchema};
+
 constexpr const char* kOurTables[] = {"schema_version", "objects", "views", "last_seen", "changes"};
 
 std::string ObjectLabel(int64_t id) { return "object " + std::to_string(id); }
@@ -426,36 +431,107 @@ Status PostgresObjectStore::Connect() {
   }
 }
 
+StatusOr<int> PostgresObjectStore::SchemaVersion(pqxx::transaction_base& tx) {
+  const std::string where = "PostgreSQL database " + RedactPostgresUri(uri_);
+  tx.exec_params("SELECT pg_advisory_xact_lock($1)", kSchemaLockKey);
+  if (!tx.exec1("SELECT to_regclass('schema_version') IS NOT NULL")[0].as<bool>()) {
+    for (const char* t : kOurTables) {
+      if (tx.exec_params1("SELECT to_regclass($1) IS NOT NULL", std::string(t))[0].as<bool>()) {
+        return FailedPrecondition(where + " is not a Reacq object database (it has a table '" +
+                                  t + "' but no schema_version table)");
+      }
+    }
+    return 0;
+  }
+  const pqxx::result r = tx.exec("SELECT version FROM schema_version");
+  if (r.empty()) return DataLoss(where + ": the schema_version table is empty");
+  return r[0][0].as<int>();
+}
+
+namespace {
+
+// Applies the versioned steps after `from` up to `to`, and records the version.
+void ApplyMigrations(pqxx::transaction_base& tx, int from, int to) {
+  for (int v = from; v < to; ++v) tx.exec(kMigrations[v]);
+  if (from == 0) {
+    tx.exec_params("INSERT INTO schema_version (version) VALUES ($1)", to);
+  } else {
+    tx.exec_params("UPDATE schema_version SET version = $1", to);
+  }
+}
+
+}  // namespace
+
+static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) ==
+                  static_cast<size_t>(PostgresObjectStore::kSchemaVersion),
+              "one migration step per schema version");
+
 Status PostgresObjectStore::InitSchema() {
   const std::string where = "PostgreSQL database " + RedactPostgresUri(uri_);
   return Write("initialise schema", [&](pqxx::transaction_base& tx) -> Status {
-    tx.exec_params("SELECT pg_advisory_xact_lock($1)", kSchemaLockKey);
-    const bool has_version =
-        !tx.exec1("SELECT to_regclass('schema_version') IS NOT NULL")[0].as<bool>() ? false : true;
-    if (!has_version) {
-      for (const char* t : kOurTables) {
-        if (tx.exec_params1("SELECT to_regclass($1) IS NOT NULL", std::string(t))[0].as<bool>()) {
-          return FailedPrecondition(where + " is not a Reacq object database (it has a table '" +
-                                    t + "' but no schema_version table)");
-        }
+    StatusOr<int> version = SchemaVersion(tx);
+    if (!version.ok()) return version.status();
+    if (*version == 0) {
+      // An empty database: created here when this role may (a single server, the tests); a
+      // serving role without DDL rights is told to run --migrate (the transaction is rolled
+      // back whole).
+      try {
+        ApplyMigrations(tx, 0, kSchemaVersion);
+      } catch (const pqxx::insufficient_privilege& e) {
+        return FailedPrecondition(where + " has no Reacq schema, and this role may not create it (" +
+                                  FirstLine(e.what()) +
+                                  "): run reacq-server --migrate --db ... as the database's owner");
       }
-      tx.exec(kCreateSchema);
-      tx.exec_params("INSERT INTO schema_version (version) VALUES ($1)", kSchemaVersion);
       spdlog::info("store: created the Reacq schema (version {}) in {}", kSchemaVersion, where);
       return Status::Ok();
     }
-    const pqxx::result r = tx.exec("SELECT version FROM schema_version");
-    if (r.empty()) return DataLoss(where + ": the schema_version table is empty");
-    const int64_t version = r[0][0].as<int64_t>();
-    if (version != kSchemaVersion) {
+    if (*version != kSchemaVersion) {
       return FailedPrecondition(
-          where + " has schema version " + std::to_string(version) +
+          where + " has schema version " + std::to_string(*version) +
           "; this reacq-server reads schema version " + std::to_string(kSchemaVersion) +
-          (version > kSchemaVersion ? " (written by a newer reacq-server; upgrade this one)"
-                                    : " (an older schema; no migration exists)"));
+          (*version > kSchemaVersion
+               ? " (written by a newer reacq-server; upgrade this one)"
+               : " (an older schema: run reacq-server --migrate as the database's owner)"));
     }
     return Status::Ok();
   });
+}
+
+StatusOr<PostgresObjectStore::Migrated> PostgresObjectStore::Migrate(
+    const std::string& uri, const PostgresStoreOptions& options) {
+  if (!IsPostgresUri(uri)) {
+    return InvalidArgument("'" + uri + "' is not a postgresql:// or postgres:// URI");
+  }
+  std::unique_ptr<PostgresObjectStore> store(
+      new PostgresObjectStore(uri, WithConnectionBounds(uri, options.connect_timeout_s), options,
+                              options.origin.empty() ? OriginMadeUp() : options.origin));
+  {
+    std::lock_guard<std::mutex> lock(store->mutex_);
+    REACQ_RETURN_IF_ERROR(store->Connect());
+  }
+  const std::string where = "PostgreSQL database " + RedactPostgresUri(uri);
+  Migrated m;
+  Status s = store->Write("migrate the schema", [&](pqxx::transaction_base& tx) -> Status {
+    // A migration may take long; its lock waits stay bounded (lock_timeout), so that it never
+    // queues the serving servers behind it.
+    tx.exec("SET LOCAL statement_timeout = 0");
+    StatusOr<int> version = store->SchemaVersion(tx);
+    if (!version.ok()) return version.status();
+    if (*version > kSchemaVersion) {
+      return FailedPrecondition(where + " has schema version " + std::to_string(*version) +
+                                ", newer than this reacq-server's " +
+                                std::to_string(kSchemaVersion) + ": upgrade reacq-server");
+    }
+    m.from = *version;
+    m.to = kSchemaVersion;
+    if (m.from < m.to) ApplyMigrations(tx, m.from, m.to);
+    return Status::Ok();
+  });
+  if (!s.ok()) return s;
+  if (m.from < m.to) {
+    spdlog::info("store: migrated {} from schema version {} to {}", where, m.from, m.to);
+  }
+  return m;
 }
 
 Status PostgresObjectStore::Write(const std::string& what,

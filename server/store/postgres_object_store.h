@@ -89,11 +89,23 @@ class PostgresObjectStore : public ObjectStore {
  public:
   static constexpr int kSchemaVersion = 1;
 
-  // Connects, creates the tables when the database has none, checks the schema version.
+  // Connects, creates the tables when the database has none (and the role may: else
+  // FAILED_PRECONDITION saying to run --migrate), checks the schema version.
   // Errors: UNAVAILABLE (cannot connect), FAILED_PRECONDITION (another schema version, or tables
   // that are not Reacq's), INVALID_ARGUMENT (not a postgres URI).
   static StatusOr<std::unique_ptr<PostgresObjectStore>> Open(
       const std::string& uri, const PostgresStoreOptions& options = {});
+
+  // reacq-server --migrate: brings the database to kSchemaVersion, applying the versioned steps
+  // (kMigrations: version 1 creates the schema) after the one it is at, in one transaction with
+  // the version it reaches (from = 0: there was no schema). Refuses a newer version and tables that
+  // are not Reacq's. Run as the database's owner; serving then needs no DDL rights.
+  struct Migrated {
+    int from = 0;
+    int to = 0;
+  };
+  static StatusOr<Migrated> Migrate(const std::string& uri,
+                                    const PostgresStoreOptions& options = {});
   ~PostgresObjectStore() override;
   PostgresObjectStore(const PostgresObjectStore&) = delete;
   PostgresObjectStore& operator=(const PostgresObjectStore&) = delete;
@@ -146,6 +158,8 @@ class PostgresObjectStore : public ObjectStore {
                       std::string origin);
   Status Connect();  // the write connection; mutex_ held
   Status InitSchema();
+  // The schema version (0 = none) under the schema lock; FAILED_PRECONDITION for foreign tables.
+  StatusOr<int> SchemaVersion(pqxx::transaction_base& tx);
   // Runs `body` in one transaction on the write connection, committing when it returns OK.
   Status Write(const std::string& what,
                const std::function<Status(pqxx::transaction_base& tx)>& body);

@@ -78,7 +78,7 @@ done
   fail "the standby is not in recovery"
 ok "primary on $P1, hot standby on $P2 (pg_basebackup -R), synchronous replication"
 
-# Two servers, the standby first in the URI: target_session_attrs=read-write skips it.
+# The standby first in the URI: target_session_attrs=read-write skips it.
 URI=postgresql://postgres@127.0.0.1:$P2,127.0.0.1:$P1/reacq
 start_server() {  # start_server NAME: sets ADDR_NAME
   rm -f "$TMP/$1.port"
@@ -89,6 +89,15 @@ start_server() {  # start_server NAME: sets ADDR_NAME
   [[ -s $TMP/$1.port ]] || fail "reacq-server $1 did not listen"
   printf -v "ADDR_$1" '%s' "127.0.0.1:$(cat "$TMP/$1.port")"
 }
+# The schema first, by reacq-server --migrate (as the servers would be run in a cluster); a second
+# run has nothing to do; --migrate without a PostgreSQL URI is a usage error.
+"$SERVER" --migrate --db "$URI" >"$TMP/migrate.out" 2>&1 || fail "--migrate: $(cat "$TMP/migrate.out")"
+grep -q "brought from schema version 0 to 1" "$TMP/migrate.out" || fail "--migrate said: $(cat "$TMP/migrate.out")"
+"$SERVER" --migrate --db "$URI" >"$TMP/migrate.out" 2>&1 && grep -q "nothing to do" "$TMP/migrate.out" ||
+  fail "a second --migrate: $(cat "$TMP/migrate.out")"
+"$SERVER" --migrate --db "$TMP/x.db" >"$TMP/migrate.out" 2>&1
+[[ $? -eq 2 ]] || fail "--migrate with a SQLite path did not exit 2: $(cat "$TMP/migrate.out")"
+ok "reacq-server --migrate created schema version 1 on the primary through the two-host URI; again: nothing to do; with a SQLite path: usage error"
 start_server A
 start_server B
 serving() { [[ $(timeout 10 "$CTL" --server "$1" --timeout 3 health 2>/dev/null) == SERVING ]]; }

@@ -648,5 +648,72 @@ TEST_F(PostgresStore, LoadAllStreamsEveryViewExactlyThroughABinaryCursor) {
               hex_ms);
 }
 
+// reacq-server --migrate: the owner brings an empty database to the schema version (again: a
+// no-op); a serving role with only DML rights (granted as default privileges, as
+// deploy/README.md says) cannot create the schema and is told to run --migrate, and serves once
+// it ran. A newer schema is refused by both.
+TEST_F(PostgresStore, MigrateAsTheOwnerThenServeAsARoleWithoutDdlRights) {
+  const std::string role = "srv_" + db_.name();
+  db_.Exec("CREATE ROLE " + role + " LOGIN");
+  db_.Exec("ALTER DEFAULT PRIVILEGES IN SCHEMA public GRANT SELECT, INSERT, UPDATE, DELETE ON "
+           "TABLES TO " + role + "; ALTER DEFAULT PRIVILEGES IN SCHEMA public GRANT USAGE, "
+           "SELECT ON SEQUENCES TO " + role);
+  std::string serving = db_.uri();
+  const size_t at = serving.find("postgres@");
+  ASSERT_NE(at, std::string::npos) << serving;
+  serving.replace(at, std::string("postgres@").size(), role + "@");
+
+  auto refused = PostgresObjectStore::Open(serving);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kFailedPrecondition) << refused.status().ToString();
+  EXPECT_THAT(refused.status().message(), HasSubstr("--migrate"));
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM pg_tables WHERE schemaname = 'public'"), 0);
+
+  StatusOr<PostgresObjectStore::Migrated> m = PostgresObjectStore::Migrate(db_.uri());
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->from, 0);
+  EXPECT_EQ(m->to, PostgresObjectStore::kSchemaVersion);
+  m = PostgresObjectStore::Migrate(db_.uri());
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->from, PostgresObjectStore::kSchemaVersion);
+  EXPECT_EQ(m->to, PostgresObjectStore::kSchemaVersion);
+
+  {
+    auto a = PostgresObjectStore::Open(serving);
+    ASSERT_TRUE(a.ok()) << a.status().ToString();
+    auto b = PostgresObjectStore::Open(serving);
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    ASSERT_TRUE((*b)->LoadAll().ok());
+    Collected got;
+    (*b)->StartFollowing([&](const StoreChange& c) {
+      std::lock_guard<std::mutex> lock(got.mutex);
+      got.changes.push_back(c);
+    });
+    StatusOr<int64_t> id = (*a)->NewObjectId(0);
+    ASSERT_TRUE(id.ok()) << id.status().ToString();
+    EXPECT_TRUE((*a)->InsertObject(MakeObject(*id, "box")).ok());
+    EXPECT_TRUE((*a)->InsertView(*id, MakeView(2, 12, 3, false)).ok());
+    EXPECT_TRUE((*a)->RenameObject(*id, "crate").ok());
+    EXPECT_TRUE(got.WaitFor(3, 5.0));
+    StatusOr<int64_t> pruned = (*a)->PruneChanges(3600);
+    EXPECT_TRUE(pruned.ok()) << pruned.status().ToString();
+    EXPECT_TRUE((*a)->DeleteObject(*id).ok());
+    // The serving role cannot change the schema.
+    EXPECT_THROW(
+        {
+          pqxx::connection c(serving);
+          pqxx::work tx(c);
+          tx.exec("ALTER TABLE objects ADD COLUMN x integer");
+        },
+        pqxx::insufficient_privilege);
+  }
+  db_.Exec("UPDATE schema_version SET version = 99");
+  EXPECT_EQ(PostgresObjectStore::Migrate(db_.uri()).status().code(),
+            StatusCode::kFailedPrecondition);
+  EXPECT_EQ(PostgresObjectStore::Open(serving).status().code(), StatusCode::kFailedPrecondition);
+  db_.Exec("DROP OWNED BY " + role);
+  db_.Exec("DROP ROLE " + role);
+}
+
 }  // namespace
 }  // namespace reacq

@@ -128,6 +128,8 @@ TEST(CommandLine, DefaultsActionsAndErrors) {
   EXPECT_EQ(ParseCommandLine({"--help"})->action, ServerAction::kHelp);
   EXPECT_EQ(ParseCommandLine({"--version"})->action, ServerAction::kVersion);
   EXPECT_EQ(ParseCommandLine({"--print-config"})->action, ServerAction::kPrintConfig);
+  EXPECT_EQ(ParseCommandLine({"--migrate", "--db", "postgresql://u@h/d"})->action,
+            ServerAction::kMigrate);
   EXPECT_EQ(ParseCommandLine({"--list-options"})->action, ServerAction::kListOptions);
   EXPECT_THAT(ParseCommandLine({"--bogus"}).status().message(), HasSubstr("unknown argument"));
   EXPECT_THAT(ParseCommandLine({"--listen"}).status().message(), HasSubstr("needs a value"));
