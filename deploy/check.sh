@@ -85,6 +85,20 @@ q = parse_qs(urlsplit(docs[("Secret", "reacq-db")]["stringData"]["uri"]).query)
 root = q.get("sslrootcert", [""])[0]
 need(q.get("sslmode") == ["verify-full"] and any(root.startswith(m + "/") for m in mounts0),
      "the database URI has sslmode=verify-full, its sslrootcert in a mounted Secret")
+inits = spec.get("initContainers", [])
+secret_db = docs[("Secret", "reacq-db")]["stringData"]
+mig = [i for i in inits if "--migrate" in i.get("args", [])]
+if mig:
+    menv = {e["name"]: e for e in mig[0].get("env", [])}
+    owner_key = menv.get("REACQ_OWNER_URI", {}).get("valueFrom", {}).get("secretKeyRef", {}).get("key")
+    owner_user = urlsplit(secret_db.get(owner_key or "", "")).username
+    serving_user = urlsplit(secret_db["uri"]).username
+    need(owner_user is not None and serving_user not in (None, owner_user),
+         f"an init container runs --migrate as the owner ({owner_user}); the server runs as "
+         f"another role ({serving_user})")
+    need(mig[0]["image"] == c["image"], "the migrate init container runs the server's image")
+else:
+    need(False, "an init container runs reacq-server --migrate")
 res = c.get("resources", {})
 units = {"Ki": 2**10, "Mi": 2**20, "Gi": 2**30, "K": 10**3, "M": 10**6, "G": 10**9}
 def qty(v):

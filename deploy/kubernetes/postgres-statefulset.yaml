@@ -1,6 +1,7 @@
 # A single PostgreSQL for the fleet. In production prefer a managed instance (or an operator with
 # replication and backups): delete this file and point the Secret's uri at it; reacq-server only
-# needs a database it may create its tables in (schema version checked on start).
+# needs the roles of the init script below: the owner (POSTGRES_USER, who runs reacq-server
+# --migrate) and reacq_serving (DML only).
 apiVersion: v1
 kind: Service
 metadata:
@@ -54,6 +55,12 @@ spec:
                   key: password
             - name: PGDATA
               value: /var/lib/postgresql/data/pgdata
+            # The serving role's password, for the init script below.
+            - name: REACQ_SERVING_PASSWORD
+              valueFrom:
+                secretKeyRef:
+                  name: reacq-db
+                  key: password
           ports:
             - name: postgres
               containerPort: 5432
@@ -67,6 +74,9 @@ spec:
             - name: tls
               mountPath: /etc/postgres-tls
               readOnly: true
+            - name: init
+              mountPath: /docker-entrypoint-initdb.d
+              readOnly: true
       securityContext:
         fsGroup: 999  # the image's postgres group
       volumes:
@@ -74,6 +84,9 @@ spec:
           secret:
             secretName: reacq-postgres-tls
             defaultMode: 0640
+        - name: init
+          configMap:
+            name: reacq-postgres-init
   volumeClaimTemplates:
     - metadata:
         name: data
@@ -82,3 +95,25 @@ spec:
         resources:
           requests:
             storage: 10Gi
+---
+# Run once, when the data directory is first initialised (the image's /docker-entrypoint-initdb.d):
+# the serving role, with DML rights on what the owner creates later (reacq-server --migrate).
+# The same grants are what tests/pg's MigrateAsTheOwnerThenServeAsARoleWithoutDdlRights gives.
+apiVersion: v1
+kind: ConfigMap
+metadata:
+  name: reacq-postgres-init
+  labels:
+    app.kubernetes.io/part-of: reacq
+data:
+  10-reacq-serving-role.sh: |
+    #!/bin/sh
+    set -e
+    psql -v ON_ERROR_STOP=1 -v pw="$REACQ_SERVING_PASSWORD" -v owner="$POSTGRES_USER" \
+      --username "$POSTGRES_USER" --dbname "$POSTGRES_DB" <<'SQL'
+    CREATE ROLE reacq_serving LOGIN PASSWORD :'pw';
+    ALTER DEFAULT PRIVILEGES FOR ROLE :"owner" IN SCHEMA public
+      GRANT SELECT, INSERT, UPDATE, DELETE ON TABLES TO reacq_serving;
+    ALTER DEFAULT PRIVILEGES FOR ROLE :"owner" IN SCHEMA public
+      GRANT USAGE, SELECT ON SEQUENCES TO reacq_serving;
+    SQL

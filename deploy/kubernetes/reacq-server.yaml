@@ -53,6 +53,41 @@ spec:
           labelSelector:
             matchLabels:
               app.kubernetes.io/name: reacq-server
+      # The schema first: reacq-server --migrate as the database's owner (idempotent, serialised
+      # between pods by an advisory lock); the server itself runs as reacq_serving, which has no
+      # DDL rights.
+      initContainers:
+        - name: migrate
+          image: registry.example.com/reacq/reacq-server:0.1.0
+          imagePullPolicy: IfNotPresent
+          command: ["/usr/local/bin/reacq-server"]
+          args: ["--migrate", "--db", "$(REACQ_OWNER_URI)"]
+          env:
+            - name: REACQ_OWNER_URI
+              valueFrom:
+                secretKeyRef:
+                  name: reacq-db
+                  key: owner-uri
+            - name: PGPASSWORD
+              valueFrom:
+                secretKeyRef:
+                  name: reacq-db
+                  key: owner-password
+          resources:
+            requests:
+              cpu: 100m
+              memory: 128Mi
+            limits:
+              memory: 512Mi
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - name: pg-ca
+              mountPath: /etc/reacq-pg-tls
+              readOnly: true
       containers:
         - name: reacq-server
           # Pinned: the release's version (reacq-server --version); pin the digest too once pushed

@@ -32,3 +32,9 @@ set_tests_properties(reacq_pg_tls_test PROPERTIES LABELS pg TIMEOUT 300 SKIP_RET
 add_test(NAME reacq_pg_failover_test
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pg_failover_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
 set_tests_properties(reacq_pg_failover_test PROPERTIES LABELS pg TIMEOUT 300 SKIP_RETURN_CODE 77)
+
+# The manifests' database roles: the StatefulSet's init script, --migrate as the owner, a server
+# as reacq_serving (DML only).
+add_test(NAME reacq_pg_roles_test
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pg_roles_test.sh ${PROJECT_BINARY_DIR} ${PROJECT_SOURCE_DIR})
+set_tests_properties(reacq_pg_roles_test PROPERTIES LABELS pg TIMEOUT 300 SKIP_RETURN_CODE 77)
