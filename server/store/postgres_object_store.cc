@@ -77,9 +77,16 @@ CREATE TABLE changes (
 // The versioned migrations: kMigrations[v] brings the schema from version v to v + 1 (version 1
 // is the whole schema above). A new schema version appends its step here and bumps
 // PostgresObjectStore::kSchemaVersion; reacq-server --migrate applies what a database lacks.
-constexpr const char* kMigrations[] = {kCreateSchema};
+constexpr const char* kMigrationToVersion2 = R"sql(
+CREATE TABLE database_epoch (
+  epoch text NOT NULL                    -- changed on every restore (deploy/README.md)
+);
+INSERT INTO database_epoch (epoch) VALUES (gen_random_uuid()::text);
+)sql";
+constexpr const char* kMigrations[] = {kCreateSchema, kMigrationToVersion2};
 
-constexpr const char* kOurTables[] = {"schema_version", "objects", "views", "last_seen", "changes"};
+constexpr const char* kOurTables[] = {"schema_version", "objects",        "views",
+                                      "last_seen",      "changes",        "database_epoch"};
 
 std::string ObjectLabel(int64_t id) { return "object " + std::to_string(id); }
 
@@ -231,6 +238,11 @@ void UpdateWorld(pqxx::transaction_base& tx, int64_t object_id, int64_t timestam
 }
 
 constexpr int kViewsPerFetch = 256;
+
+std::string ReadEpoch(pqxx::transaction_base& tx) {
+  const pqxx::result r = tx.exec("SELECT epoch FROM database_epoch");
+  return r.empty() ? std::string() : r[0][0].as<std::string>();
+}
 
 // A bigint of a binary-format result (network byte order); nullopt when it is not 8 bytes.
 std::optional<int64_t> BinaryInt64(const pqxx::field& f) {
@@ -606,14 +618,17 @@ Status PostgresObjectStore::Write(const std::string& what,
 StatusOr<std::vector<Object>> PostgresObjectStore::LoadAll() {
   StatusOr<std::vector<Object>> out = Internal("not loaded");
   Status s = Write("load objects", [&](pqxx::transaction_base& tx) -> Status {
-    // One snapshot for the data and the change sequence number it includes.
+    // One snapshot for the data, the change sequence number it includes and the epoch.
     tx.exec("SET TRANSACTION ISOLATION LEVEL REPEATABLE READ, READ ONLY");
     tx.exec("SET LOCAL statement_timeout = 0");  // a large database takes as long as it takes
     const int64_t seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
+    const std::string epoch = ReadEpoch(tx);
     out = ReadObjects(tx, std::nullopt);
     if (out.ok()) {
       loaded_seq_ = seq;
       if (applied_seq_ < seq) applied_seq_ = seq;
+      std::lock_guard<std::mutex> lock(epoch_mutex_);
+      epoch_ = epoch;
     }
     return out.status();
   });
@@ -907,7 +922,9 @@ bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
       tx.commit();
     }
     if (gap) {
-      FullReload(conn, pruned_up_to);
+      FullReload(conn, "the change log was pruned up to change " + std::to_string(pruned_up_to) +
+                           " while this server was at change " +
+                           std::to_string(applied_seq_.load()));
       continue;
     }
     for (const StoreChange& c : batch) {
@@ -918,30 +935,56 @@ bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
   }
 }
 
-void PostgresObjectStore::FullReload(pqxx::connection_base& conn, int64_t pruned_up_to) {
-  const int64_t behind = applied_seq_.load();
+void PostgresObjectStore::FullReload(pqxx::connection_base& conn, const std::string& why) {
   int64_t seq = 0;
+  std::string epoch;
   StatusOr<std::vector<Object>> objects = Internal("not read");
   {
     pqxx::work tx(conn);
     tx.exec("SET TRANSACTION ISOLATION LEVEL REPEATABLE READ, READ ONLY");
     tx.exec("SET LOCAL statement_timeout = 0");
     seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
+    epoch = ReadEpoch(tx);
     objects = ReadObjects(tx, std::nullopt);
     tx.commit();
   }
   if (!objects.ok()) {
     // Not applied: the follower stays where it was and tries again after a reconnect.
-    throw std::runtime_error("full reload after a pruned change log: " +
-                             objects.status().ToString());
+    throw std::runtime_error("full reload (" + why + "): " + objects.status().ToString());
   }
-  spdlog::warn(
-      "store: the change log was pruned up to change {} while this server was at change {}: "
-      "reloading all {} objects (as of change {})",
-      pruned_up_to, behind, objects->size(), seq);
+  spdlog::warn("store: {}: reloading all {} objects (as of change {})", why, objects->size(), seq);
   if (reload_) reload_(std::move(*objects));
   ++full_reloads_;
-  if (applied_seq_ < seq) applied_seq_ = seq;
+  // From the reload's position, even below the old one (a restore that lost commits).
+  applied_seq_ = seq;
+  std::lock_guard<std::mutex> lock(epoch_mutex_);
+  epoch_ = epoch;
+}
+
+void PostgresObjectStore::CheckEpoch(pqxx::connection_base& conn) {
+  int64_t max_seq = 0;
+  std::string epoch;
+  {
+    pqxx::work tx(conn);
+    max_seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
+    epoch = ReadEpoch(tx);
+    tx.commit();
+  }
+  std::string held;
+  {
+    std::lock_guard<std::mutex> lock(epoch_mutex_);
+    held = epoch_;
+  }
+  if (!held.empty() && epoch != held) {
+    FullReload(conn, "the database epoch changed from " + held + " to " + epoch +
+                         " (a restore from a backup)");
+  } else if (max_seq < applied_seq_.load()) {
+    // The log ends before what this server applied: commits it saw are gone (a failover to a
+    // standby that lacked them, a restore whose epoch was not changed).
+    FullReload(conn, "the change log ends at change " + std::to_string(max_seq) +
+                         ", before this server's change " + std::to_string(applied_seq_.load()) +
+                         " (commits lost by a failover or a restore)");
+  }
 }
 
 StatusOr<int64_t> PostgresObjectStore::PruneChanges(int64_t older_than_s) {
@@ -974,6 +1017,7 @@ void PostgresObjectStore::FollowLoop() {
   bool was_connected = connected_.load();
   // The first prune a while after the start: not every server of a rollout at once.
   auto next_prune = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  auto next_epoch_check = std::chrono::steady_clock::now() + std::chrono::seconds(5);
   while (!stopping(std::chrono::milliseconds(0))) {
     std::unique_ptr<pqxx::connection> conn;
     try {
@@ -981,7 +1025,9 @@ void PostgresObjectStore::FollowLoop() {
       ApplySessionBounds(*conn, options_);
       bool notified = false;
       Receiver receiver(*conn, &notified);
-      // The missed changes first (LISTEN is already on: nothing falls between), then the writer.
+      // The epoch first (a restored database is reloaded, not followed), then the missed changes
+      // (LISTEN is already on: nothing falls between), then the writer.
+      CheckEpoch(*conn);
       CatchUp(*conn);
       {
         std::lock_guard<std::mutex> lock(mutex_);
@@ -1005,6 +1051,10 @@ void PostgresObjectStore::FollowLoop() {
         // Poll every 200 ms too: cheap, and it notices a dead connection.
         CatchUp(*conn);
         if (!connected_) throw pqxx::broken_connection("the write connection broke");
+        if (std::chrono::steady_clock::now() >= next_epoch_check) {
+          next_epoch_check = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+          CheckEpoch(*conn);
+        }
         if (options_.change_retention_s > 0 &&
             std::chrono::steady_clock::now() >= next_prune) {
           next_prune = std::chrono::steady_clock::now() +

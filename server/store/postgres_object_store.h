@@ -87,7 +87,8 @@ std::string RedactPostgresUri(const std::string& uri);
 
 class PostgresObjectStore : public ObjectStore {
  public:
-  static constexpr int kSchemaVersion = 1;
+  // 1: the schema; 2: database_epoch.
+  static constexpr int kSchemaVersion = 2;
 
   // Connects, creates the tables when the database has none (and the role may: else
   // FAILED_PRECONDITION saying to run --migrate), checks the schema version.
@@ -148,7 +149,8 @@ class PostgresObjectStore : public ObjectStore {
   int64_t loaded_seq() const { return loaded_seq_.load(); }
   int64_t applied_seq() const { return applied_seq_.load(); }
   bool connected() const { return connected_.load(); }
-  // How often the follower reloaded fully because its position had been pruned.
+  // How often the follower reloaded fully (its position pruned, the epoch changed, the log
+  // went backwards).
   int64_t full_reloads() const { return full_reloads_.load(); }
   const std::string& origin() const { return origin_; }
   const std::string& uri() const { return uri_; }
@@ -166,9 +168,13 @@ class PostgresObjectStore : public ObjectStore {
   void FollowLoop();
   // Applies the changes after applied_seq_ on `conn`; false when the connection broke.
   bool CatchUp(pqxx::connection_base& conn);
-  // Reads every object in one snapshot and hands them to reload_ (the change log was pruned
-  // past applied_seq_, up to `pruned_up_to`); throws when it cannot.
-  void FullReload(pqxx::connection_base& conn, int64_t pruned_up_to);
+  // Reads every object in one snapshot and hands them to reload_ (`why`: the change log was
+  // pruned past applied_seq_, the epoch changed, the log went backwards); the follower goes on
+  // from that snapshot's position and epoch. Throws when it cannot.
+  void FullReload(pqxx::connection_base& conn, const std::string& why);
+  // A full reload when the database's epoch is not the one loaded (a restore), or when its
+  // change log ends before applied_seq_ (commits lost).
+  void CheckEpoch(pqxx::connection_base& conn);
 
   const std::string uri_;
   const std::string conninfo_;
@@ -186,6 +192,8 @@ class PostgresObjectStore : public ObjectStore {
   std::function<void(bool)> on_state_;
   std::function<void(std::vector<Object>)> reload_;
   std::atomic<int64_t> full_reloads_{0};
+  std::mutex epoch_mutex_;
+  std::string epoch_;  // of the last load or reload; "" = unknown
   std::thread follower_;
   std::mutex stop_mutex_;
   std::condition_variable stop_cv_;

@@ -92,12 +92,12 @@ start_server() {  # start_server NAME: sets ADDR_NAME
 # The schema first, by reacq-server --migrate (as the servers would be run in a cluster); a second
 # run has nothing to do; --migrate without a PostgreSQL URI is a usage error.
 "$SERVER" --migrate --db "$URI" >"$TMP/migrate.out" 2>&1 || fail "--migrate: $(cat "$TMP/migrate.out")"
-grep -q "brought from schema version 0 to 1" "$TMP/migrate.out" || fail "--migrate said: $(cat "$TMP/migrate.out")"
+grep -q "brought from schema version 0 to [0-9]" "$TMP/migrate.out" || fail "--migrate said: $(cat "$TMP/migrate.out")"
 "$SERVER" --migrate --db "$URI" >"$TMP/migrate.out" 2>&1 && grep -q "nothing to do" "$TMP/migrate.out" ||
   fail "a second --migrate: $(cat "$TMP/migrate.out")"
 "$SERVER" --migrate --db "$TMP/x.db" >"$TMP/migrate.out" 2>&1
 [[ $? -eq 2 ]] || fail "--migrate with a SQLite path did not exit 2: $(cat "$TMP/migrate.out")"
-ok "reacq-server --migrate created schema version 1 on the primary through the two-host URI; again: nothing to do; with a SQLite path: usage error"
+ok "reacq-server --migrate created the schema on the primary through the two-host URI; again: nothing to do; with a SQLite path: usage error"
 start_server A
 start_server B
 serving() { [[ $(timeout 10 "$CTL" --server "$1" --timeout 3 health 2>/dev/null) == SERVING ]]; }

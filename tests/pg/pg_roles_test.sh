@@ -57,7 +57,7 @@ ok "the manifest's init script made reacq_serving (login only; a password with q
 
 owner=postgresql://reacq@127.0.0.1:$port/reacq
 serving=postgresql://reacq_serving@127.0.0.1:$port/reacq
-"$SERVER" --migrate --db "$owner" >"$TMP/migrate.out" 2>&1 && grep -q "from schema version 0 to 1" "$TMP/migrate.out" ||
+"$SERVER" --migrate --db "$owner" >"$TMP/migrate.out" 2>&1 && grep -q "from schema version 0 to [0-9]" "$TMP/migrate.out" ||
   fail "--migrate as the owner: $(cat "$TMP/migrate.out")"
 ok "reacq-server --migrate as the owner: $(cat "$TMP/migrate.out")"
 rm -f "$TMP/s.port"

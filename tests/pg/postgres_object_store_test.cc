@@ -2,7 +2,8 @@
 // tests/server/sqlite_object_store_test.cc): two stores on one database as two servers would be,
 // racing on a name and on the view cap; ids from the sequence; last-seen merged by time; the
 // change log and its follower; a lost connection; statement_timeout and lock_timeout; the change
-// log pruned, and a follower behind the prune reloading fully; a read-only database refused.
+// log pruned, and a follower behind the prune reloading fully; a read-only database refused;
+// --migrate and a role without DDL rights; the views' binary cursor; a restored database.
 #include "server/store/postgres_object_store.h"
 
 #include <gmock/gmock.h>
@@ -713,6 +714,101 @@ TEST_F(PostgresStore, MigrateAsTheOwnerThenServeAsARoleWithoutDdlRights) {
   EXPECT_EQ(PostgresObjectStore::Open(serving).status().code(), StatusCode::kFailedPrecondition);
   db_.Exec("DROP OWNED BY " + role);
   db_.Exec("DROP ROLE " + role);
+}
+
+// The versioned step to schema version 2 (database_epoch) on a database at version 1 (made here
+// as the version-2 schema without its epoch table, which is what version 1 was): a server is
+// refused saying to run --migrate; --migrate brings it from 1 to 2 with an epoch; it then opens.
+TEST_F(PostgresStore, MigrateBringsAVersionOneDatabaseToVersionTwo) {
+  ASSERT_TRUE(PostgresObjectStore::Migrate(db_.uri()).ok());
+  {
+    auto a = Open();
+    ASSERT_NE(a, nullptr);
+    ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  }
+  db_.Exec("DROP TABLE database_epoch; UPDATE schema_version SET version = 1");
+  auto old = PostgresObjectStore::Open(db_.uri());
+  ASSERT_FALSE(old.ok());
+  EXPECT_EQ(old.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(old.status().message(), HasSubstr("--migrate"));
+  StatusOr<PostgresObjectStore::Migrated> m = PostgresObjectStore::Migrate(db_.uri());
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->from, 1);
+  EXPECT_EQ(m->to, 2);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM database_epoch WHERE length(epoch) = 36"), 1);
+  auto a = Open();
+  ASSERT_NE(a, nullptr);
+  StatusOr<std::vector<Object>> loaded = a->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_EQ(loaded->size(), 1u);  // the data came through the step
+  EXPECT_EQ((*loaded)[0].name, "box");
+}
+
+// A restore that lost commits: with the epoch changed (as deploy/README.md says to do after a
+// restore), a following server reloads and drops what the database no longer has; without it,
+// a change log that ends before the server's position makes it reload all the same.
+TEST_F(PostgresStore, ARestoredDatabaseIsReloadedNotFollowed) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(b->LoadAll().ok());
+  Collected got;
+  std::mutex m;
+  std::vector<std::vector<Object>> reloads;
+  b->StartFollowing(
+      [&](const StoreChange& c) {
+        std::lock_guard<std::mutex> lock(got.mutex);
+        got.changes.push_back(c);
+      },
+      nullptr, std::nullopt,
+      [&](std::vector<Object> objects) {
+        std::lock_guard<std::mutex> lock(m);
+        reloads.push_back(std::move(objects));
+      });
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  ASSERT_TRUE(a->InsertObject(MakeObject(2, "crate")).ok());
+  ASSERT_TRUE(got.WaitFor(2, 5.0));
+  const auto wait_reloads = [&](int64_t n) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+    while (b->full_reloads() < n && std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return b->full_reloads() >= n;
+  };
+  // 1. "Restored" to before crate, the epoch changed, every connection cut (as a restore does).
+  db_.Exec("DELETE FROM objects WHERE id = 2; DELETE FROM changes WHERE object_id = 2; "
+           "UPDATE database_epoch SET epoch = gen_random_uuid()::text");
+  db_.Exec(
+      "SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = "
+      "current_database() AND pid <> pg_backend_pid()");
+  ASSERT_TRUE(wait_reloads(1));
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(reloads.size(), 1u);
+    ASSERT_EQ(reloads[0].size(), 1u);
+    EXPECT_EQ(reloads[0][0].name, "box");
+  }
+  // Following goes on after the reload. (A, with no follower, finds its connection cut on its
+  // first write, UNAVAILABLE, and reconnects on the next.)
+  Status cut = a->InsertObject(MakeObject(3, "cup"));
+  if (!cut.ok()) {
+    EXPECT_EQ(cut.code(), StatusCode::kUnavailable) << cut.ToString();
+    ASSERT_TRUE(a->InsertObject(MakeObject(3, "cup")).ok());
+  }
+  ASSERT_TRUE(got.WaitFor(3, 5.0));
+  // 2. The same without changing the epoch, and with no connection cut: the change log now ends
+  //    before b's position, noticed by the periodic check (every 5 s).
+  db_.Exec("DELETE FROM objects WHERE id = 3; DELETE FROM changes WHERE object_id = 3");
+  ASSERT_TRUE(wait_reloads(2));
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(reloads.size(), 2u);
+    ASSERT_EQ(reloads[1].size(), 1u);
+    EXPECT_EQ(reloads[1][0].name, "box");
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  EXPECT_EQ(b->full_reloads(), 2);  // and not again and again
 }
 
 }  // namespace
