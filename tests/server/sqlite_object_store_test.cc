@@ -387,14 +387,15 @@ TEST_P(ObjectStoreConformance, OtherSchemaVersionFailsClearlyAndLeavesTheDatabas
     ASSERT_NE(store, nullptr);
     ASSERT_TRUE(store->InsertObject(MakeObject(1, "box", 1)).ok());
   }
-  backend_->Exec("UPDATE schema_version SET version = 2");
+  // Newer than either backend's (SQLite 1, PostgreSQL 2).
+  backend_->Exec("UPDATE schema_version SET version = 99");
   auto store = backend_->TryOpen();
   ASSERT_FALSE(store.ok());
   EXPECT_EQ(store.status().code(), StatusCode::kFailedPrecondition);
-  EXPECT_THAT(store.status().message(), HasSubstr("schema version 2"));
-  EXPECT_THAT(store.status().message(), HasSubstr("reads schema version 1"));
+  EXPECT_THAT(store.status().message(), HasSubstr("schema version 99"));
+  EXPECT_THAT(store.status().message(), HasSubstr("reads schema version"));
   EXPECT_THAT(store.status().message(), HasSubstr("newer reacq-server"));
-  EXPECT_EQ(backend_->QueryInt("SELECT version FROM schema_version"), 2);
+  EXPECT_EQ(backend_->QueryInt("SELECT version FROM schema_version"), 99);
   EXPECT_EQ(backend_->QueryInt("SELECT COUNT(*) FROM objects"), 1);
 }
 
