@@ -92,10 +92,16 @@ else
   step "building $TAG: the full two-stage build (toolchain and a Release build inside)"
 fi
 # 2b. The image. --pull=never: everything comes from the local base; --network=host for apt.
+# The image that had the tag before is removed once replaced (it would be left dangling).
+previous=$("${PODMAN[@]}" image inspect -f '{{.Id}}' "$TAG" 2>/dev/null || true)
 "${PODMAN[@]}" build --pull=never --network=host "${ULIMITS[@]}" "${build_args[@]}" \
   -f deploy/Containerfile -t "$TAG" . >"$tmp/build.log" 2>&1 ||
   { tail -40 "$tmp/build.log" >&2; echo "build-image: podman build failed" >&2; exit 1; }
 took "the image"
+current=$("${PODMAN[@]}" image inspect -f '{{.Id}}' "$TAG")
+if [[ -n $previous && $previous != "$current" ]]; then
+  "${PODMAN[@]}" rmi "$previous" >/dev/null 2>&1 || true  # still used by a container: kept
+fi
 echo "build-image: $TAG built ($("${PODMAN[@]}" image inspect -f '{{.Size}}' "$TAG" | awk '{printf "%.0f MB", $1 / 1e6}'))"
 
 if ((POSTGRES)); then
