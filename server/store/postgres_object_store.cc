@@ -13,6 +13,7 @@
 #include <map>
 #include <pqxx/pqxx>
 #include <random>
+#include <stdexcept>
 #include <utility>
 
 namespace reacq {
@@ -74,7 +75,19 @@ CREATE TABLE changes (
 );
 )sql";
 
-constexpr const char* kOurTables[] = {"schema_version", "objects", "views", "last_seen", "changes"};
+// The versioned migrations: kMigrations[v] brings the schema from version v to v + 1 (version 1
+// is the whole schema above). A new schema version appends its step here and bumps
+// PostgresObjectStore::kSchemaVersion; reacq-server --migrate applies what a database lacks.
+constexpr const char* kMigrationToVersion2 = R"sql(
+CREATE TABLE database_epoch (
+  epoch text NOT NULL                    -- changed on every restore (deploy/README.md)
+);
+INSERT INTO database_epoch (epoch) VALUES (gen_random_uuid()::text);
+)sql";
+constexpr const char* kMigrations[] = {kCreateSchema, kMigrationToVersion2};
+
+constexpr const char* kOurTables[] = {"schema_version", "objects",        "views",
+                                      "last_seen",      "changes",        "database_epoch"};
 
 std::string ObjectLabel(int64_t id) { return "object " + std::to_string(id); }
 
@@ -208,6 +221,22 @@ void UpdateWorld(pqxx::transaction_base& tx, int64_t object_id, int64_t timestam
       timestamp_ns);
 }
 
+constexpr int kViewsPerFetch = 256;
+
+std::string ReadEpoch(pqxx::transaction_base& tx) {
+  const pqxx::result r = tx.exec("SELECT epoch FROM database_epoch");
+  return r.empty() ? std::string() : r[0][0].as<std::string>();
+}
+
+// A bigint of a binary-format result (network byte order); nullopt when it is not 8 bytes.
+std::optional<int64_t> BinaryInt64(const pqxx::field& f) {
+  if (f.is_null() || f.size() != 8) return std::nullopt;
+  const auto* b = reinterpret_cast<const unsigned char*>(f.c_str());
+  uint64_t v = 0;
+  for (int i = 0; i < 8; ++i) v = (v << 8) | b[i];
+  return static_cast<int64_t>(v);
+}
+
 // Reads objects (all, or one) with their views and last-seen records.
 StatusOr<std::vector<Object>> ReadObjects(pqxx::transaction_base& tx, std::optional<int64_t> only) {
   const std::string where = only ? " WHERE id = " + std::to_string(*only) : "";
@@ -230,19 +259,34 @@ StatusOr<std::vector<Object>> ReadObjects(pqxx::transaction_base& tx, std::optio
     index[o.id] = objects.size();
     objects.push_back(std::move(o));
   }
-  for (const pqxx::row& r : tx.exec("SELECT object_id, view_id, data FROM views" + where_object +
-                                    " ORDER BY object_id, view_id")) {
-    const int64_t object_id = r[0].as<int64_t>();
-    const int64_t view_id = r[1].as<int64_t>();
-    const std::string what = ObjectLabel(object_id) + " view " + std::to_string(view_id);
-    auto it = index.find(object_id);
-    if (it == index.end()) return DataLoss(what + ": the object row is missing");
-    StatusOr<View> view = view_blob::Decode(ReadBytes(r[2]), view_id, what);
-    if (!view.ok()) return view.status();
-    Object& o = objects[it->second];
-    o.next_view_id = std::max(o.next_view_id, view_id + 1);
-    o.views.push_back(std::move(*view));
+  // The views (nearly all of the bytes) through a cursor, kViewsPerFetch rows at a time, in
+  // binary: the client holds one batch, not the whole database in one result, and bytea comes
+  // as its bytes instead of twice as many hex digits. (A unique name: one transaction may read
+  // several objects.)
+  static std::atomic<uint64_t> cursors{0};
+  const std::string cursor = "reacq_views_" + std::to_string(++cursors);
+  tx.exec("DECLARE " + cursor +
+          " BINARY NO SCROLL CURSOR FOR SELECT object_id, view_id, data FROM views" +
+          where_object + " ORDER BY object_id, view_id");
+  for (;;) {
+    const pqxx::result rows = tx.exec("FETCH " + std::to_string(kViewsPerFetch) + " FROM " + cursor);
+    if (rows.empty()) break;
+    for (const pqxx::row& r : rows) {
+      const std::optional<int64_t> object_id = BinaryInt64(r[0]);
+      const std::optional<int64_t> view_id = BinaryInt64(r[1]);
+      if (!object_id || !view_id) return DataLoss("views: a row's ids are not 8-byte integers");
+      const std::string what = ObjectLabel(*object_id) + " view " + std::to_string(*view_id);
+      auto it = index.find(*object_id);
+      if (it == index.end()) return DataLoss(what + ": the object row is missing");
+      StatusOr<View> view =
+          view_blob::Decode(std::string(r[2].c_str(), r[2].size()), *view_id, what);
+      if (!view.ok()) return view.status();
+      Object& o = objects[it->second];
+      o.next_view_id = std::max(o.next_view_id, *view_id + 1);
+      o.views.push_back(std::move(*view));
+    }
   }
+  tx.exec("CLOSE " + cursor);
   for (const pqxx::row& r :
        tx.exec("SELECT object_id, timestamp_ns, camera_id, polygon, confidence, view_id, pose_x_m, "
                "pose_y_m, pose_z_m, pose_roll_rad, pose_pitch_rad, pose_yaw_rad FROM last_seen" +
@@ -296,7 +340,18 @@ std::string WithConnectionBounds(const std::string& uri, int connect_timeout_s) 
   add("keepalives_interval", "2");
   add("keepalives_count", "3");
   add("tcp_user_timeout", "10000");
+  // Only a primary: a hot standby (or a server being demoted) is refused at connection time, so
+  // that a reconnect after a failover finds the new primary among the URI's hosts instead of
+  // staying on a read-only server whose every write fails.
+  add("target_session_attrs", "read-write");
   return out;
+}
+
+// statement_timeout and lock_timeout for every statement of a session (0 = none).
+void ApplySessionBounds(pqxx::connection_base& c, const PostgresStoreOptions& options) {
+  pqxx::nontransaction n(c);
+  n.exec("SET statement_timeout = " + std::to_string(std::max(0, options.statement_timeout_ms)));
+  n.exec("SET lock_timeout = " + std::to_string(std::max(0, options.lock_timeout_ms)));
 }
 
 }  // namespace
@@ -359,6 +414,7 @@ StatusOr<std::unique_ptr<PostgresObjectStore>> PostgresObjectStore::Open(
 Status PostgresObjectStore::Connect() {
   try {
     conn_ = std::make_unique<Connection>(conninfo_);
+    ApplySessionBounds(conn_->c, options_);
     connected_ = true;
     return Status::Ok();
   } catch (const std::exception& e) {
@@ -369,36 +425,107 @@ Status PostgresObjectStore::Connect() {
   }
 }
 
+StatusOr<int> PostgresObjectStore::SchemaVersion(pqxx::transaction_base& tx) {
+  const std::string where = "PostgreSQL database " + RedactPostgresUri(uri_);
+  tx.exec_params("SELECT pg_advisory_xact_lock($1)", kSchemaLockKey);
+  if (!tx.exec1("SELECT to_regclass('schema_version') IS NOT NULL")[0].as<bool>()) {
+    for (const char* t : kOurTables) {
+      if (tx.exec_params1("SELECT to_regclass($1) IS NOT NULL", std::string(t))[0].as<bool>()) {
+        return FailedPrecondition(where + " is not a Reacq object database (it has a table '" +
+                                  t + "' but no schema_version table)");
+      }
+    }
+    return 0;
+  }
+  const pqxx::result r = tx.exec("SELECT version FROM schema_version");
+  if (r.empty()) return DataLoss(where + ": the schema_version table is empty");
+  return r[0][0].as<int>();
+}
+
+namespace {
+
+// Applies the versioned steps after `from` up to `to`, and records the version.
+void ApplyMigrations(pqxx::transaction_base& tx, int from, int to) {
+  for (int v = from; v < to; ++v) tx.exec(kMigrations[v]);
+  if (from == 0) {
+    tx.exec_params("INSERT INTO schema_version (version) VALUES ($1)", to);
+  } else {
+    tx.exec_params("UPDATE schema_version SET version = $1", to);
+  }
+}
+
+}  // namespace
+
+static_assert(sizeof(kMigrations) / sizeof(kMigrations[0]) ==
+                  static_cast<size_t>(PostgresObjectStore::kSchemaVersion),
+              "one migration step per schema version");
+
 Status PostgresObjectStore::InitSchema() {
   const std::string where = "PostgreSQL database " + RedactPostgresUri(uri_);
   return Write("initialise schema", [&](pqxx::transaction_base& tx) -> Status {
-    tx.exec_params("SELECT pg_advisory_xact_lock($1)", kSchemaLockKey);
-    const bool has_version =
-        !tx.exec1("SELECT to_regclass('schema_version') IS NOT NULL")[0].as<bool>() ? false : true;
-    if (!has_version) {
-      for (const char* t : kOurTables) {
-        if (tx.exec_params1("SELECT to_regclass($1) IS NOT NULL", std::string(t))[0].as<bool>()) {
-          return FailedPrecondition(where + " is not a Reacq object database (it has a table '" +
-                                    t + "' but no schema_version table)");
-        }
+    StatusOr<int> version = SchemaVersion(tx);
+    if (!version.ok()) return version.status();
+    if (*version == 0) {
+      // An empty database: created here when this role may (a single server, the tests); a
+      // serving role without DDL rights is told to run --migrate (the transaction is rolled
+      // back whole).
+      try {
+        ApplyMigrations(tx, 0, kSchemaVersion);
+      } catch (const pqxx::insufficient_privilege& e) {
+        return FailedPrecondition(where + " has no Reacq schema, and this role may not create it (" +
+                                  FirstLine(e.what()) +
+                                  "): run reacq-server --migrate --db ... as the database's owner");
       }
-      tx.exec(kCreateSchema);
-      tx.exec_params("INSERT INTO schema_version (version) VALUES ($1)", kSchemaVersion);
       spdlog::info("store: created the Reacq schema (version {}) in {}", kSchemaVersion, where);
       return Status::Ok();
     }
-    const pqxx::result r = tx.exec("SELECT version FROM schema_version");
-    if (r.empty()) return DataLoss(where + ": the schema_version table is empty");
-    const int64_t version = r[0][0].as<int64_t>();
-    if (version != kSchemaVersion) {
+    if (*version != kSchemaVersion) {
       return FailedPrecondition(
-          where + " has schema version " + std::to_string(version) +
+          where + " has schema version " + std::to_string(*version) +
           "; this reacq-server reads schema version " + std::to_string(kSchemaVersion) +
-          (version > kSchemaVersion ? " (written by a newer reacq-server; upgrade this one)"
-                                    : " (an older schema; no migration exists)"));
+          (*version > kSchemaVersion
+               ? " (written by a newer reacq-server; upgrade this one)"
+               : " (an older schema: run reacq-server --migrate as the database's owner)"));
     }
     return Status::Ok();
   });
+}
+
+StatusOr<PostgresObjectStore::Migrated> PostgresObjectStore::Migrate(
+    const std::string& uri, const PostgresStoreOptions& options) {
+  if (!IsPostgresUri(uri)) {
+    return InvalidArgument("'" + uri + "' is not a postgresql:// or postgres:// URI");
+  }
+  std::unique_ptr<PostgresObjectStore> store(
+      new PostgresObjectStore(uri, WithConnectionBounds(uri, options.connect_timeout_s), options,
+                              options.origin.empty() ? OriginMadeUp() : options.origin));
+  {
+    std::lock_guard<std::mutex> lock(store->mutex_);
+    REACQ_RETURN_IF_ERROR(store->Connect());
+  }
+  const std::string where = "PostgreSQL database " + RedactPostgresUri(uri);
+  Migrated m;
+  Status s = store->Write("migrate the schema", [&](pqxx::transaction_base& tx) -> Status {
+    // A migration may take long; its lock waits stay bounded (lock_timeout), so that it never
+    // queues the serving servers behind it.
+    tx.exec("SET LOCAL statement_timeout = 0");
+    StatusOr<int> version = store->SchemaVersion(tx);
+    if (!version.ok()) return version.status();
+    if (*version > kSchemaVersion) {
+      return FailedPrecondition(where + " has schema version " + std::to_string(*version) +
+                                ", newer than this reacq-server's " +
+                                std::to_string(kSchemaVersion) + ": upgrade reacq-server");
+    }
+    m.from = *version;
+    m.to = kSchemaVersion;
+    if (m.from < m.to) ApplyMigrations(tx, m.from, m.to);
+    return Status::Ok();
+  });
+  if (!s.ok()) return s;
+  if (m.from < m.to) {
+    spdlog::info("store: migrated {} from schema version {} to {}", where, m.from, m.to);
+  }
+  return m;
 }
 
 Status PostgresObjectStore::Write(const std::string& what,
@@ -439,6 +566,23 @@ Status PostgresObjectStore::Write(const std::string& what,
       connected_ = false;
       return Unavailable(what + ": PostgreSQL is unavailable: " + FirstLine(e.what()));
     }
+    if (state == "25006") {
+      // A read-only server (a standby, or a primary demoted under us): reconnect, which
+      // target_session_attrs=read-write sends to a primary (or refuses until there is one).
+      connected_ = false;
+      return Unavailable(what + ": the PostgreSQL server is read-only (a standby?); reconnecting "
+                         "to a primary: " + FirstLine(e.what()));
+    }
+    if (state == "57014" || state == "55P03") {
+      // Rolled back: nothing of it happened.
+      return Unavailable(what + ": PostgreSQL did not finish in time (" +
+                         (state == "55P03"
+                              ? "lock_timeout " + std::to_string(options_.lock_timeout_ms) +
+                                    " ms: a lock held by another session"
+                              : "statement_timeout " +
+                                    std::to_string(options_.statement_timeout_ms) + " ms") +
+                         "), retry: " + FirstLine(e.what()));
+    }
     if (state == "40001" || state == "40P01") {
       return Unavailable(what +
                          ": conflict with a concurrent change, retry: " + FirstLine(e.what()));
@@ -456,13 +600,17 @@ Status PostgresObjectStore::Write(const std::string& what,
 StatusOr<std::vector<Object>> PostgresObjectStore::LoadAll() {
   StatusOr<std::vector<Object>> out = Internal("not loaded");
   Status s = Write("load objects", [&](pqxx::transaction_base& tx) -> Status {
-    // One snapshot for the data and the change sequence number it includes.
+    // One snapshot for the data, the change sequence number it includes and the epoch.
     tx.exec("SET TRANSACTION ISOLATION LEVEL REPEATABLE READ, READ ONLY");
+    tx.exec("SET LOCAL statement_timeout = 0");  // a large database takes as long as it takes
     const int64_t seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
+    const std::string epoch = ReadEpoch(tx);
     out = ReadObjects(tx, std::nullopt);
     if (out.ok()) {
       loaded_seq_ = seq;
       if (applied_seq_ < seq) applied_seq_ = seq;
+      std::lock_guard<std::mutex> lock(epoch_mutex_);
+      epoch_ = epoch;
     }
     return out.status();
   });
@@ -663,10 +811,12 @@ class Receiver : public pqxx::notification_receiver {
 
 void PostgresObjectStore::StartFollowing(std::function<void(const StoreChange&)> apply,
                                          std::function<void(bool connected)> on_state,
-                                         std::optional<int64_t> after_seq) {
+                                         std::optional<int64_t> after_seq,
+                                         std::function<void(std::vector<Object>)> reload) {
   if (follower_.joinable()) return;
   apply_ = std::move(apply);
   on_state_ = std::move(on_state);
+  reload_ = std::move(reload);
   if (after_seq) applied_seq_ = *after_seq;
   {
     std::lock_guard<std::mutex> lock(mutex_);
@@ -678,12 +828,15 @@ void PostgresObjectStore::StartFollowing(std::function<void(const StoreChange&)>
 bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
   for (;;) {
     std::vector<StoreChange> batch;
+    bool gap = false;
+    int64_t pruned_up_to = 0;
     {
       pqxx::work tx(conn);
       const pqxx::result rows = tx.exec_params(
           "SELECT seq, origin, kind, object_id, view_id, replaced_view_id, name FROM changes "
           "WHERE seq > $1 ORDER BY seq LIMIT 500",
           applied_seq_.load());
+      int64_t position = applied_seq_.load();  // the last change seen, in this batch or before
       for (const pqxx::row& r : rows) {
         StoreChange c;
         c.seq = r[0].as<int64_t>();
@@ -693,6 +846,20 @@ bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
         c.view_id = r[4].as<int64_t>();
         c.replaced_view_id = r[5].as<int64_t>();
         if (!r[6].is_null()) c.name = r[6].as<std::string>();
+        if (kind == "pruned") {
+          // The changes up to object_id were deleted (PruneChanges). Some after our position
+          // among them: they are lost to us, so the whole database is read again.
+          if (c.object_id > position) {
+            gap = true;
+            pruned_up_to = c.object_id;
+            break;
+          }
+          c.object_id = -1;  // pruned behind us: only the sequence number advances
+          position = c.seq;
+          batch.push_back(std::move(c));
+          continue;
+        }
+        position = c.seq;
         if (origin == origin_) {
           batch.push_back(std::move(c));
           batch.back().kind = StoreChange::Kind::kObjectAdded;
@@ -736,12 +903,91 @@ bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
       }
       tx.commit();
     }
+    if (gap) {
+      FullReload(conn, "the change log was pruned up to change " + std::to_string(pruned_up_to) +
+                           " while this server was at change " +
+                           std::to_string(applied_seq_.load()));
+      continue;
+    }
     for (const StoreChange& c : batch) {
       if (c.object_id >= 0 && apply_) apply_(c);
       applied_seq_ = c.seq;
     }
     if (batch.size() < 500) return true;
   }
+}
+
+void PostgresObjectStore::FullReload(pqxx::connection_base& conn, const std::string& why) {
+  int64_t seq = 0;
+  std::string epoch;
+  StatusOr<std::vector<Object>> objects = Internal("not read");
+  {
+    pqxx::work tx(conn);
+    tx.exec("SET TRANSACTION ISOLATION LEVEL REPEATABLE READ, READ ONLY");
+    tx.exec("SET LOCAL statement_timeout = 0");
+    seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
+    epoch = ReadEpoch(tx);
+    objects = ReadObjects(tx, std::nullopt);
+    tx.commit();
+  }
+  if (!objects.ok()) {
+    // Not applied: the follower stays where it was and tries again after a reconnect.
+    throw std::runtime_error("full reload (" + why + "): " + objects.status().ToString());
+  }
+  spdlog::warn("store: {}: reloading all {} objects (as of change {})", why, objects->size(), seq);
+  if (reload_) reload_(std::move(*objects));
+  ++full_reloads_;
+  // From the reload's position, even below the old one (a restore that lost commits).
+  applied_seq_ = seq;
+  std::lock_guard<std::mutex> lock(epoch_mutex_);
+  epoch_ = epoch;
+}
+
+void PostgresObjectStore::CheckEpoch(pqxx::connection_base& conn) {
+  int64_t max_seq = 0;
+  std::string epoch;
+  {
+    pqxx::work tx(conn);
+    max_seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
+    epoch = ReadEpoch(tx);
+    tx.commit();
+  }
+  std::string held;
+  {
+    std::lock_guard<std::mutex> lock(epoch_mutex_);
+    held = epoch_;
+  }
+  if (!held.empty() && epoch != held) {
+    FullReload(conn, "the database epoch changed from " + held + " to " + epoch +
+                         " (a restore from a backup)");
+  } else if (max_seq < applied_seq_.load()) {
+    // The log ends before what this server applied: commits it saw are gone (a failover to a
+    // standby that lacked them, a restore whose epoch was not changed).
+    FullReload(conn, "the change log ends at change " + std::to_string(max_seq) +
+                         ", before this server's change " + std::to_string(applied_seq_.load()) +
+                         " (commits lost by a failover or a restore)");
+  }
+}
+
+StatusOr<int64_t> PostgresObjectStore::PruneChanges(int64_t older_than_s) {
+  int64_t deleted = 0;
+  Status s = Write("prune the change log", [&](pqxx::transaction_base& tx) -> Status {
+    // In change order with the writers (they append under the same lock).
+    tx.exec_params("SELECT pg_advisory_xact_lock($1)", kChangeLockKey);
+    const pqxx::row r = tx.exec_params1(
+        "SELECT max(seq) FROM changes WHERE committed_at < now() - make_interval(secs => $1)",
+        static_cast<double>(std::max<int64_t>(0, older_than_s)));
+    if (r[0].is_null()) return Status::Ok();
+    const int64_t up_to = r[0].as<int64_t>();
+    deleted = tx.exec_params("DELETE FROM changes WHERE seq <= $1", up_to).affected_rows();
+    // The marker: a follower that meets it with a position below up_to has missed changes.
+    tx.exec_params(
+        "INSERT INTO changes (origin, kind, object_id) VALUES ($1, 'pruned', $2)", origin_, up_to);
+    return Status::Ok();
+  });
+  if (!s.ok()) return s;
+  if (deleted > 0) spdlog::info("store: pruned {} changes from the change log", deleted);
+  return deleted;
 }
 
 void PostgresObjectStore::FollowLoop() {
@@ -751,13 +997,19 @@ void PostgresObjectStore::FollowLoop() {
   };
   std::chrono::milliseconds backoff(100);
   bool was_connected = connected_.load();
+  // The first prune a while after the start: not every server of a rollout at once.
+  auto next_prune = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+  auto next_epoch_check = std::chrono::steady_clock::now() + std::chrono::seconds(5);
   while (!stopping(std::chrono::milliseconds(0))) {
     std::unique_ptr<pqxx::connection> conn;
     try {
       conn = std::make_unique<pqxx::connection>(conninfo_);
+      ApplySessionBounds(*conn, options_);
       bool notified = false;
       Receiver receiver(*conn, &notified);
-      // The missed changes first (LISTEN is already on: nothing falls between), then the writer.
+      // The epoch first (a restored database is reloaded, not followed), then the missed changes
+      // (LISTEN is already on: nothing falls between), then the writer.
+      CheckEpoch(*conn);
       CatchUp(*conn);
       {
         std::lock_guard<std::mutex> lock(mutex_);
@@ -781,6 +1033,17 @@ void PostgresObjectStore::FollowLoop() {
         // Poll every 200 ms too: cheap, and it notices a dead connection.
         CatchUp(*conn);
         if (!connected_) throw pqxx::broken_connection("the write connection broke");
+        if (std::chrono::steady_clock::now() >= next_epoch_check) {
+          next_epoch_check = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+          CheckEpoch(*conn);
+        }
+        if (options_.change_retention_s > 0 &&
+            std::chrono::steady_clock::now() >= next_prune) {
+          next_prune = std::chrono::steady_clock::now() +
+                       std::chrono::seconds(std::max(1, options_.prune_interval_s));
+          StatusOr<int64_t> pruned = PruneChanges(options_.change_retention_s);
+          if (!pruned.ok()) spdlog::warn("store: {}", pruned.status().ToString());
+        }
       }
       return;
     } catch (const std::exception& e) {

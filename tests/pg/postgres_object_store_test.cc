@@ -1,11 +1,15 @@
 // The PostgreSQL store's own cases, on a real server (the cases shared with SQLite are in
 // tests/server/sqlite_object_store_test.cc): two stores on one database as two servers would be,
 // racing on a name and on the view cap; ids from the sequence; last-seen merged by time; the
-// change log and its follower; a lost connection.
+// change log and its follower; a lost connection; statement_timeout and lock_timeout; the change
+// log pruned, and a follower behind the prune reloading fully; a read-only database refused;
+// --migrate and a role without DDL rights; the views' binary cursor; a restored database.
 #include "server/store/postgres_object_store.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <pqxx/pqxx>
 
 #include <atomic>
 #include <chrono>
@@ -388,6 +392,423 @@ TEST_F(PostgresStore, LostConnectionRefusesWritesThenResynchronises) {
   std::lock_guard<std::mutex> lock(got.mutex);
   EXPECT_EQ(got.changes[0].kind, StoreChange::Kind::kObjectAdded);
   EXPECT_EQ(got.changes[0].object_id, 1);
+}
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// An operator's ALTER TABLE (an ACCESS EXCLUSIVE lock held by another session): a write waits at
+// most lock_timeout, then fails UNAVAILABLE saying why, and works again once the lock is gone.
+TEST_F(PostgresStore, ALockHeldByAnotherSessionFailsAWriteWithinLockTimeout) {
+  PostgresStoreOptions options;
+  options.lock_timeout_ms = 400;
+  auto a = Open(options);
+  ASSERT_NE(a, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  pqxx::connection other(db_.uri());
+  auto tx = std::make_unique<pqxx::work>(other);
+  tx->exec("LOCK TABLE objects IN ACCESS EXCLUSIVE MODE");
+  const auto t0 = std::chrono::steady_clock::now();
+  Status s = a->RenameObject(1, "crate");
+  const double ms = MsSince(t0);
+  std::printf("rename under another session's ACCESS EXCLUSIVE lock: %s after %.0f ms\n",
+              s.ToString().c_str(), ms);
+  EXPECT_EQ(s.code(), StatusCode::kUnavailable) << s.ToString();
+  EXPECT_THAT(s.message(), HasSubstr("lock_timeout"));
+  EXPECT_GE(ms, 350);
+  EXPECT_LT(ms, 3000);
+  tx->abort();
+  tx.reset();
+  EXPECT_TRUE(a->RenameObject(1, "crate").ok());
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM objects WHERE name = 'crate'"), 1);
+}
+
+// With lock_timeout off, statement_timeout bounds the same wait.
+TEST_F(PostgresStore, StatementTimeoutBoundsAWriteWhenLockTimeoutIsOff) {
+  PostgresStoreOptions options;
+  options.lock_timeout_ms = 0;
+  options.statement_timeout_ms = 500;
+  auto a = Open(options);
+  ASSERT_NE(a, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  pqxx::connection other(db_.uri());
+  auto tx = std::make_unique<pqxx::work>(other);
+  tx->exec("LOCK TABLE objects IN ACCESS EXCLUSIVE MODE");
+  const auto t0 = std::chrono::steady_clock::now();
+  Status s = a->RenameObject(1, "crate");
+  const double ms = MsSince(t0);
+  EXPECT_EQ(s.code(), StatusCode::kUnavailable) << s.ToString();
+  EXPECT_THAT(s.message(), HasSubstr("statement_timeout"));
+  EXPECT_GE(ms, 450);
+  EXPECT_LT(ms, 3000);
+  tx->abort();
+  tx.reset();
+  EXPECT_TRUE(a->RenameObject(1, "crate").ok());
+}
+
+// A stuck peer holding the change lock (every writer appends to the change log under it): the
+// other servers' writes fail UNAVAILABLE within lock_timeout instead of queueing behind it.
+TEST_F(PostgresStore, AStuckPeerHoldingTheChangeLockFailsWritesWithinLockTimeout) {
+  PostgresStoreOptions options;
+  options.lock_timeout_ms = 300;
+  auto a = Open(options);
+  ASSERT_NE(a, nullptr);
+  pqxx::connection peer(db_.uri());
+  pqxx::nontransaction n(peer);
+  n.exec("SELECT pg_advisory_lock(5931597235610994481)");  // kChangeLockKey, "RQDBCHG1"
+  const auto t0 = std::chrono::steady_clock::now();
+  Status s = a->InsertObject(MakeObject(1, "box"));
+  const double ms = MsSince(t0);
+  EXPECT_EQ(s.code(), StatusCode::kUnavailable) << s.ToString();
+  EXPECT_LT(ms, 3000);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM objects"), 0);  // rolled back whole
+  n.exec("SELECT pg_advisory_unlock(5931597235610994481)");
+  EXPECT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+}
+
+// Pruning deletes only changes older than the retention; a follower whose position was pruned
+// (it was away) reloads every object instead of resuming with a gap, then follows again.
+TEST_F(PostgresStore, AFollowerBehindAPrunedChangeLogReloadsFully) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  ASSERT_TRUE(b->LoadAll().ok());  // b holds box, at this position
+  ASSERT_TRUE(a->InsertObject(MakeObject(2, "crate")).ok());
+  ASSERT_TRUE(a->RenameObject(1, "big box").ok());
+  ASSERT_TRUE(a->DeleteObject(2).ok());
+  ASSERT_TRUE(a->InsertObject(MakeObject(3, "cup")).ok());
+  const int64_t before = db_.QueryInt("SELECT count(*) FROM changes");
+  // A retention of an hour keeps them all.
+  StatusOr<int64_t> kept = a->PruneChanges(3600);
+  ASSERT_TRUE(kept.ok()) << kept.status().ToString();
+  EXPECT_EQ(*kept, 0);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM changes"), before);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  StatusOr<int64_t> pruned = a->PruneChanges(1);
+  ASSERT_TRUE(pruned.ok()) << pruned.status().ToString();
+  EXPECT_EQ(*pruned, before);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM changes WHERE kind <> 'pruned'"), 0);
+
+  Collected got;
+  std::mutex m;
+  std::vector<std::vector<Object>> reloads;
+  b->StartFollowing(
+      [&](const StoreChange& c) {
+        std::lock_guard<std::mutex> lock(got.mutex);
+        got.changes.push_back(c);
+      },
+      nullptr, std::nullopt,
+      [&](std::vector<Object> objects) {
+        std::lock_guard<std::mutex> lock(m);
+        reloads.push_back(std::move(objects));
+      });
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(5);
+  while (b->full_reloads() == 0 && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  ASSERT_EQ(b->full_reloads(), 1);
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(reloads.size(), 1u);
+    std::vector<std::string> names;
+    for (const Object& o : reloads[0]) names.push_back(o.name);
+    EXPECT_THAT(names, ::testing::ElementsAre("big box", "cup"));  // crate deleted meanwhile
+  }
+  EXPECT_EQ(got.size(), 0u);  // nothing handed over as changes: they were lost
+  // Following goes on from the reload's position.
+  ASSERT_TRUE(a->InsertObject(MakeObject(4, "mug")).ok());
+  ASSERT_TRUE(got.WaitFor(1, 5.0));
+  {
+    std::lock_guard<std::mutex> lock(got.mutex);
+    ASSERT_TRUE(got.changes[0].object.has_value());
+    EXPECT_EQ(got.changes[0].object->name, "mug");
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_EQ(b->full_reloads(), 1);
+}
+
+// A follower that has applied everything does not reload when older changes are pruned, and a
+// server that loads after a prune starts from the marker without reloading either.
+TEST_F(PostgresStore, AnUpToDateFollowerDoesNotReloadAfterAPrune) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(b->LoadAll().ok());
+  Collected got;
+  b->StartFollowing(
+      [&](const StoreChange& c) {
+        std::lock_guard<std::mutex> lock(got.mutex);
+        got.changes.push_back(c);
+      },
+      nullptr, std::nullopt, [](std::vector<Object>) {});
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  ASSERT_TRUE(a->InsertObject(MakeObject(2, "crate")).ok());
+  ASSERT_TRUE(got.WaitFor(2, 5.0));
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));
+  ASSERT_TRUE(a->PruneChanges(1).ok());
+  ASSERT_TRUE(a->InsertObject(MakeObject(3, "cup")).ok());
+  ASSERT_TRUE(got.WaitFor(3, 5.0));
+  EXPECT_EQ(b->full_reloads(), 0);
+  auto c = Open();
+  ASSERT_NE(c, nullptr);
+  StatusOr<std::vector<Object>> loaded = c->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  EXPECT_EQ(loaded->size(), 3u);
+  c->StartFollowing([](const StoreChange&) {}, nullptr, std::nullopt, [](std::vector<Object>) {});
+  ASSERT_TRUE(a->InsertObject(MakeObject(4, "mug")).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  EXPECT_EQ(c->full_reloads(), 0);
+  EXPECT_EQ(c->applied_seq(), db_.QueryInt("SELECT max(seq) FROM changes"));
+}
+
+// target_session_attrs=read-write: a read-only server (as a hot standby is) is refused when
+// connecting, UNAVAILABLE, instead of being accepted and failing every write; once it is
+// writable again (a promotion), the store connects and writes.
+TEST_F(PostgresStore, AReadOnlyServerIsRefusedAtConnectionUntilItIsWritable) {
+  auto a = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  db_.Exec("ALTER DATABASE " + db_.name() + " SET default_transaction_read_only = on");
+  auto refused = PostgresObjectStore::Open(db_.uri());
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kUnavailable) << refused.status().ToString();
+  EXPECT_THAT(refused.status().message(), HasSubstr("read-only"));
+  // The running store's session is cut (as a failover does): its reconnect is refused too, and
+  // its writes fail UNAVAILABLE, not INTERNAL.
+  db_.Exec(
+      "SET TRANSACTION READ WRITE; SELECT pg_terminate_backend(pid) FROM pg_stat_activity "
+      "WHERE datname = current_database() AND pid <> pg_backend_pid()");
+  for (int i = 0; i < 2; ++i) {
+    Status s = a->RenameObject(1, "crate");
+    EXPECT_EQ(s.code(), StatusCode::kUnavailable) << s.ToString();
+  }
+  db_.Exec("SET TRANSACTION READ WRITE; ALTER DATABASE " + db_.name() +
+           " RESET default_transaction_read_only");
+  EXPECT_TRUE(a->RenameObject(1, "crate").ok());
+  EXPECT_TRUE(PostgresObjectStore::Open(db_.uri()).ok());
+}
+
+// LoadAll reads the views through a binary cursor, 256 rows a fetch: more views than one fetch,
+// over several objects, come back exactly (ids, points, descriptors), and an object's own read
+// (the follower's) in the same transaction as another works too. Prints LoadAll's time next to
+// the old form's (one text result, bytea as hex) on the same rows: a figure, not asserted.
+TEST_F(PostgresStore, LoadAllStreamsEveryViewExactlyThroughABinaryCursor) {
+  auto a = Open();
+  ASSERT_NE(a, nullptr);
+  std::vector<Object> want;
+  int64_t total_views = 0;
+  for (int64_t id = 1; id <= 3; ++id) {
+    Object o = MakeObject(id, "object " + std::to_string(id));
+    o.views[0] = MakeView(1, 400, static_cast<uint64_t>(id * 1000), true);
+    ASSERT_TRUE(a->InsertObject(o).ok());
+    for (int64_t v = 2; v <= 110; ++v) {
+      View view = MakeView(v, 400, static_cast<uint64_t>(id * 1000 + v), false);
+      ASSERT_TRUE(a->InsertView(id, view).ok());
+      o.views.push_back(view);
+    }
+    total_views += static_cast<int64_t>(o.views.size());
+    want.push_back(o);
+  }
+  ASSERT_GT(total_views, 256);
+  auto b = Open();
+  ASSERT_NE(b, nullptr);
+  auto t0 = std::chrono::steady_clock::now();
+  StatusOr<std::vector<Object>> got = b->LoadAll();
+  const double load_ms = MsSince(t0);
+  ASSERT_TRUE(got.ok()) << got.status().ToString();
+  ASSERT_EQ(got->size(), want.size());
+  for (size_t i = 0; i < want.size(); ++i) {
+    const Object& w = want[i];
+    const Object& g = (*got)[i];
+    EXPECT_EQ(g.id, w.id);
+    EXPECT_EQ(g.name, w.name);
+    ASSERT_EQ(g.views.size(), w.views.size()) << g.name;
+    for (size_t v = 0; v < w.views.size(); ++v) {
+      EXPECT_EQ(g.views[v].id, w.views[v].id);
+      EXPECT_EQ(g.views[v].points, w.views[v].points);
+      EXPECT_EQ(cv::norm(g.views[v].descriptors, w.views[v].descriptors, cv::NORM_INF), 0);
+    }
+    EXPECT_EQ(g.next_view_id, w.views.back().id + 1);
+  }
+  // The old form, on the same rows: one result, bytea as hex text, decoded by libpqxx.
+  t0 = std::chrono::steady_clock::now();
+  pqxx::connection c(db_.uri());
+  pqxx::work tx(c);
+  size_t bytes = 0;
+  for (const pqxx::row& r : tx.exec("SELECT object_id, view_id, data FROM views ORDER BY 1, 2")) {
+    bytes += pqxx::binarystring(r[2]).size();
+  }
+  const double hex_ms = MsSince(t0);
+  std::printf("LoadAll of %lld views (%.1f MB of view blobs): %.0f ms (binary cursor); the same "
+              "rows as one hex result: %.0f ms (query and decode only)\n",
+              static_cast<long long>(total_views), static_cast<double>(bytes) / 1e6, load_ms,
+              hex_ms);
+}
+
+// reacq-server --migrate: the owner brings an empty database to the schema version (again: a
+// no-op); a serving role with only DML rights (granted as default privileges, as
+// deploy/README.md says) cannot create the schema and is told to run --migrate, and serves once
+// it ran. A newer schema is refused by both.
+TEST_F(PostgresStore, MigrateAsTheOwnerThenServeAsARoleWithoutDdlRights) {
+  const std::string role = "srv_" + db_.name();
+  db_.Exec("CREATE ROLE " + role + " LOGIN");
+  db_.Exec("ALTER DEFAULT PRIVILEGES IN SCHEMA public GRANT SELECT, INSERT, UPDATE, DELETE ON "
+           "TABLES TO " + role + "; ALTER DEFAULT PRIVILEGES IN SCHEMA public GRANT USAGE, "
+           "SELECT ON SEQUENCES TO " + role);
+  std::string serving = db_.uri();
+  const size_t at = serving.find("postgres@");
+  ASSERT_NE(at, std::string::npos) << serving;
+  serving.replace(at, std::string("postgres@").size(), role + "@");
+
+  auto refused = PostgresObjectStore::Open(serving);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_EQ(refused.status().code(), StatusCode::kFailedPrecondition) << refused.status().ToString();
+  EXPECT_THAT(refused.status().message(), HasSubstr("--migrate"));
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM pg_tables WHERE schemaname = 'public'"), 0);
+
+  StatusOr<PostgresObjectStore::Migrated> m = PostgresObjectStore::Migrate(db_.uri());
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->from, 0);
+  EXPECT_EQ(m->to, PostgresObjectStore::kSchemaVersion);
+  m = PostgresObjectStore::Migrate(db_.uri());
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->from, PostgresObjectStore::kSchemaVersion);
+  EXPECT_EQ(m->to, PostgresObjectStore::kSchemaVersion);
+
+  {
+    auto a = PostgresObjectStore::Open(serving);
+    ASSERT_TRUE(a.ok()) << a.status().ToString();
+    auto b = PostgresObjectStore::Open(serving);
+    ASSERT_TRUE(b.ok()) << b.status().ToString();
+    ASSERT_TRUE((*b)->LoadAll().ok());
+    Collected got;
+    (*b)->StartFollowing([&](const StoreChange& c) {
+      std::lock_guard<std::mutex> lock(got.mutex);
+      got.changes.push_back(c);
+    });
+    StatusOr<int64_t> id = (*a)->NewObjectId(0);
+    ASSERT_TRUE(id.ok()) << id.status().ToString();
+    EXPECT_TRUE((*a)->InsertObject(MakeObject(*id, "box")).ok());
+    EXPECT_TRUE((*a)->InsertView(*id, MakeView(2, 12, 3, false)).ok());
+    EXPECT_TRUE((*a)->RenameObject(*id, "crate").ok());
+    EXPECT_TRUE(got.WaitFor(3, 5.0));
+    StatusOr<int64_t> pruned = (*a)->PruneChanges(3600);
+    EXPECT_TRUE(pruned.ok()) << pruned.status().ToString();
+    EXPECT_TRUE((*a)->DeleteObject(*id).ok());
+    // The serving role cannot change the schema.
+    EXPECT_THROW(
+        {
+          pqxx::connection c(serving);
+          pqxx::work tx(c);
+          tx.exec("ALTER TABLE objects ADD COLUMN x integer");
+        },
+        pqxx::insufficient_privilege);
+  }
+  db_.Exec("UPDATE schema_version SET version = 99");
+  EXPECT_EQ(PostgresObjectStore::Migrate(db_.uri()).status().code(),
+            StatusCode::kFailedPrecondition);
+  EXPECT_EQ(PostgresObjectStore::Open(serving).status().code(), StatusCode::kFailedPrecondition);
+  db_.Exec("DROP OWNED BY " + role);
+  db_.Exec("DROP ROLE " + role);
+}
+
+// The versioned step to schema version 2 (database_epoch) on a database at version 1 (made here
+// as the version-2 schema without its epoch table, which is what version 1 was): a server is
+// refused saying to run --migrate; --migrate brings it from 1 to 2 with an epoch; it then opens.
+TEST_F(PostgresStore, MigrateBringsAVersionOneDatabaseToVersionTwo) {
+  ASSERT_TRUE(PostgresObjectStore::Migrate(db_.uri()).ok());
+  {
+    auto a = Open();
+    ASSERT_NE(a, nullptr);
+    ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  }
+  db_.Exec("DROP TABLE database_epoch; UPDATE schema_version SET version = 1");
+  auto old = PostgresObjectStore::Open(db_.uri());
+  ASSERT_FALSE(old.ok());
+  EXPECT_EQ(old.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_THAT(old.status().message(), HasSubstr("--migrate"));
+  StatusOr<PostgresObjectStore::Migrated> m = PostgresObjectStore::Migrate(db_.uri());
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->from, 1);
+  EXPECT_EQ(m->to, 2);
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM database_epoch WHERE length(epoch) = 36"), 1);
+  auto a = Open();
+  ASSERT_NE(a, nullptr);
+  StatusOr<std::vector<Object>> loaded = a->LoadAll();
+  ASSERT_TRUE(loaded.ok());
+  ASSERT_EQ(loaded->size(), 1u);  // the data came through the step
+  EXPECT_EQ((*loaded)[0].name, "box");
+}
+
+// A restore that lost commits: with the epoch changed (as deploy/README.md says to do after a
+// restore), a following server reloads and drops what the database no longer has; without it,
+// a change log that ends before the server's position makes it reload all the same.
+TEST_F(PostgresStore, ARestoredDatabaseIsReloadedNotFollowed) {
+  auto a = Open();
+  auto b = Open();
+  ASSERT_NE(a, nullptr);
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(b->LoadAll().ok());
+  Collected got;
+  std::mutex m;
+  std::vector<std::vector<Object>> reloads;
+  b->StartFollowing(
+      [&](const StoreChange& c) {
+        std::lock_guard<std::mutex> lock(got.mutex);
+        got.changes.push_back(c);
+      },
+      nullptr, std::nullopt,
+      [&](std::vector<Object> objects) {
+        std::lock_guard<std::mutex> lock(m);
+        reloads.push_back(std::move(objects));
+      });
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  ASSERT_TRUE(a->InsertObject(MakeObject(2, "crate")).ok());
+  ASSERT_TRUE(got.WaitFor(2, 5.0));
+  const auto wait_reloads = [&](int64_t n) {
+    const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+    while (b->full_reloads() < n && std::chrono::steady_clock::now() < until) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+    return b->full_reloads() >= n;
+  };
+  // 1. "Restored" to before crate, the epoch changed, every connection cut (as a restore does).
+  db_.Exec("DELETE FROM objects WHERE id = 2; DELETE FROM changes WHERE object_id = 2; "
+           "UPDATE database_epoch SET epoch = gen_random_uuid()::text");
+  db_.Exec(
+      "SELECT pg_terminate_backend(pid) FROM pg_stat_activity WHERE datname = "
+      "current_database() AND pid <> pg_backend_pid()");
+  ASSERT_TRUE(wait_reloads(1));
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(reloads.size(), 1u);
+    ASSERT_EQ(reloads[0].size(), 1u);
+    EXPECT_EQ(reloads[0][0].name, "box");
+  }
+  // Following goes on after the reload. (A, with no follower, finds its connection cut on its
+  // first write, UNAVAILABLE, and reconnects on the next.)
+  Status cut = a->InsertObject(MakeObject(3, "cup"));
+  if (!cut.ok()) {
+    EXPECT_EQ(cut.code(), StatusCode::kUnavailable) << cut.ToString();
+    ASSERT_TRUE(a->InsertObject(MakeObject(3, "cup")).ok());
+  }
+  ASSERT_TRUE(got.WaitFor(3, 5.0));
+  // 2. The same without changing the epoch, and with no connection cut: the change log now ends
+  //    before b's position, noticed by the periodic check (every 5 s).
+  db_.Exec("DELETE FROM objects WHERE id = 3; DELETE FROM changes WHERE object_id = 3");
+  ASSERT_TRUE(wait_reloads(2));
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(reloads.size(), 2u);
+    ASSERT_EQ(reloads[1].size(), 1u);
+    EXPECT_EQ(reloads[1][0].name, "box");
+  }
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  EXPECT_EQ(b->full_reloads(), 2);  // and not again and again
 }
 
 }  // namespace
