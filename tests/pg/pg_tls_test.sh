@@ -59,9 +59,9 @@ for _ in $(seq 100); do [[ $(health "$ADDR") == SERVING ]] && break; sleep 0.1; 
 timeout 60 "$CTL" --server "$ADDR" teach --image "$SRC/samples/box.png" \
   --polygon "4,4 319,4 319,218 4,218" --name box >"$TMP/teach.out" 2>&1 ||
   fail "teach over the TLS database connection: $(cat "$TMP/teach.out")"
-ssl_conns=$(runuser -u postgres -- psql -h "$TMP/pg/sock" -p "$port" -At -c \
+ssl_conns=$(cd / && runuser -u postgres -- psql -h "$TMP/pg/sock" -p "$port" -At -c \
   "SELECT count(*) FROM pg_stat_ssl s JOIN pg_stat_activity a USING (pid) WHERE a.client_addr IS NOT NULL AND s.ssl" postgres 2>&1)
-plain_conns=$(runuser -u postgres -- psql -h "$TMP/pg/sock" -p "$port" -At -c \
+plain_conns=$(cd / && runuser -u postgres -- psql -h "$TMP/pg/sock" -p "$port" -At -c \
   "SELECT count(*) FROM pg_stat_ssl s JOIN pg_stat_activity a USING (pid) WHERE a.client_addr IS NOT NULL AND NOT s.ssl" postgres 2>&1)
 [[ $ssl_conns =~ ^[0-9]+$ && $ssl_conns -ge 2 && $plain_conns == 0 ]] ||
   fail "pg_stat_ssl: $ssl_conns TLS and $plain_conns plain TCP connections (expected >= 2 and 0)"
