@@ -48,9 +48,10 @@ services:
       PGPASSWORD: ${REACQ_PG_PASSWORD:-change-me}
     # The entry adds --listen 0.0.0.0:50051 and TLS from /etc/reacq-tls (deploy/Containerfile).
     # Two workers each (docs/MEMORY.md: the memory bound counts them; 0 would be one per core of
-    # the machine, for each of the three). Metrics on 9464 inside the compose network.
+    # the machine, for each of the three). Metrics on 9464 inside the compose network: plain
+    # HTTP without authentication, so allowed explicitly (--metrics-allow-network, issue 32).
     command: ["--auth-tokens", "/etc/reacq-auth/tokens.txt", "--workers", "2",
-              "--metrics-listen", "0.0.0.0:9464",
+              "--metrics-listen", "0.0.0.0:9464", "--metrics-allow-network",
               "--db", "postgresql://reacq@postgres:5432/reacq"]
     volumes:
       - ${REACQ_SECRETS:-./reacq-secrets}/tls:/etc/reacq-tls:ro

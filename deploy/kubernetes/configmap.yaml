@@ -11,9 +11,12 @@ data:
     [server]
     listen = 0.0.0.0:50051
     # TLS comes from the image's entry (/etc/reacq-tls, the Secret reacq-tls); tokens from the
-    # Secret reacq-auth; metrics for the scrape annotations of reacq-server.yaml.
+    # Secret reacq-auth; metrics for the scrape annotations of reacq-server.yaml, on the pod
+    # network (plain HTTP without authentication: allowed explicitly, issue 32; restrict it to
+    # the scraper with a NetworkPolicy).
     auth_tokens = /etc/reacq-auth/tokens.txt
     metrics_listen = 0.0.0.0:9464
+    metrics_allow_network = true
     log_level = info
     shutdown_grace_s = 5
 

@@ -24,6 +24,7 @@
 #include <thread>
 #include <vector>
 
+#include "server/store/sqlite_object_store.h"
 #include "tests/server/test_util.h"
 
 namespace {
@@ -366,7 +367,8 @@ TEST_F(EndToEnd, RefusesADatabaseInUseOrOfAnotherSchemaVersion) {
   const Result newer = Run({kServer, "--listen", "127.0.0.1:0", "--db", db_});
   EXPECT_EQ(newer.code, 1);
   EXPECT_THAT(newer.err, HasSubstr("has schema version 99; this reacq-server reads schema "
-                                   "version 1"));
+                                   "version " +
+                                   std::to_string(reacq::SqliteObjectStore::kSchemaVersion)));
 }
 
 // What grpcurl needs, from the real binary: the services listed, and each one's file.
