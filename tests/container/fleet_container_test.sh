@@ -176,8 +176,9 @@ for _ in $(seq 50); do
   sleep 0.2
 done
 [[ $code == 200 ]] || fail "tablet page: HTTP $code"
+# A mutation needs an Origin that matches the gateway (issue 32), as a browser sends it.
 code=$("${CURL[@]}" -X POST "${URL}api/login" -H 'Content-Type: application/json' \
-  -d "{\"token\":\"$(cat "$TMP/secrets/auth/tablet-login.token")\"}")
+  -H "Origin: https://127.0.0.1:$PT" -d "{\"token\":\"$(cat "$TMP/secrets/auth/tablet-login.token")\"}")
 [[ $code == 200 ]] || fail "tablet login: HTTP $code $(cat "$TMP/curl.out")"
 code=$("${CURL[@]}" "${URL}api/objects")
 [[ $code == 200 ]] && grep -q '"name":"box"' "$TMP/curl.out" ||
