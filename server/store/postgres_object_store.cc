@@ -395,7 +395,7 @@ void PostgresObjectStore::StopFollowing() {
   if (follower_.joinable()) follower_.join();
 }
 
-StatusOr<std::unique_ptr<PostgresObjectStore>> PostgresObjectStore::Open(
+StatusOr<std::unique_ptr<PostgresObjectStore>> PostgresObjectStore::Connected(
     const std::string& uri, const PostgresStoreOptions& options) {
   if (!IsPostgresUri(uri)) {
     return InvalidArgument("'" + uri + "' is not a postgresql:// or postgres:// URI");
@@ -407,7 +407,14 @@ StatusOr<std::unique_ptr<PostgresObjectStore>> PostgresObjectStore::Open(
     std::lock_guard<std::mutex> lock(store->mutex_);
     REACQ_RETURN_IF_ERROR(store->Connect());
   }
-  REACQ_RETURN_IF_ERROR(store->InitSchema());
+  return store;
+}
+
+StatusOr<std::unique_ptr<PostgresObjectStore>> PostgresObjectStore::Open(
+    const std::string& uri, const PostgresStoreOptions& options) {
+  StatusOr<std::unique_ptr<PostgresObjectStore>> store = Connected(uri, options);
+  if (!store.ok()) return store.status();
+  REACQ_RETURN_IF_ERROR((*store)->InitSchema());
   return store;
 }
 
@@ -493,16 +500,9 @@ Status PostgresObjectStore::InitSchema() {
 
 StatusOr<PostgresObjectStore::Migrated> PostgresObjectStore::Migrate(
     const std::string& uri, const PostgresStoreOptions& options) {
-  if (!IsPostgresUri(uri)) {
-    return InvalidArgument("'" + uri + "' is not a postgresql:// or postgres:// URI");
-  }
-  std::unique_ptr<PostgresObjectStore> store(
-      new PostgresObjectStore(uri, WithConnectionBounds(uri, options.connect_timeout_s), options,
-                              options.origin.empty() ? OriginMadeUp() : options.origin));
-  {
-    std::lock_guard<std::mutex> lock(store->mutex_);
-    REACQ_RETURN_IF_ERROR(store->Connect());
-  }
+  StatusOr<std::unique_ptr<PostgresObjectStore>> connected = Connected(uri, options);
+  if (!connected.ok()) return connected.status();
+  std::unique_ptr<PostgresObjectStore> store = std::move(*connected);
   const std::string where = "PostgreSQL database " + RedactPostgresUri(uri);
   Migrated m;
   Status s = store->Write("migrate the schema", [&](pqxx::transaction_base& tx) -> Status {

@@ -156,6 +156,9 @@ class PostgresObjectStore : public ObjectStore {
   const std::string& uri() const { return uri_; }
 
  private:
+  // A store on `uri`, connected, its schema not yet checked (Open and Migrate).
+  static StatusOr<std::unique_ptr<PostgresObjectStore>> Connected(
+      const std::string& uri, const PostgresStoreOptions& options);
   PostgresObjectStore(std::string uri, std::string conninfo, PostgresStoreOptions options,
                       std::string origin);
   Status Connect();  // the write connection; mutex_ held
