@@ -10,25 +10,8 @@
 #   pg_roles_test.sh BUILD_DIR SOURCE_DIR
 set -uo pipefail
 BUILD=$1 SRC=$2
-SERVER=$BUILD/server/reacq-server CTL=$BUILD/client/cli/reacqctl
-TMP=$(mktemp -d /tmp/reacq-pg-roles.XXXXXX)
-chmod 755 "$TMP"
-PIDS=()
-cleanup() {
-  local pid
-  for pid in "${PIDS[@]}"; do kill "$pid" 2>/dev/null || true; done
-  for pid in "${PIDS[@]}"; do wait "$pid" 2>/dev/null || true; done
-  "$SRC/tests/pg/start-pg.sh" stop "$TMP/pg" >/dev/null 2>&1
-  rm -rf "$TMP"
-}
-trap cleanup EXIT
-N=0
-ok() { N=$((N + 1)); echo "ok $N - $*"; }
-fail() {
-  echo "FAIL: $*"
-  for f in "$TMP"/*.log "$TMP"/*.out; do [[ -f $f ]] && { echo "---- $(basename "$f")"; tail -n 15 "$f"; }; done
-  exit 1
-}
+# shellcheck source=script_lib.sh
+source "$SRC/tests/pg/script_lib.sh" roles
 if ! "$SRC/tests/pg/start-pg.sh" start "$TMP/pg" >"$TMP/start.log" 2>&1; then
   echo "SKIP: PostgreSQL could not be started: $(tail -3 "$TMP/start.log" | tr '\n' ' ')"
   exit 77

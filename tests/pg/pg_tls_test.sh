@@ -9,25 +9,8 @@
 #   pg_tls_test.sh BUILD_DIR SOURCE_DIR
 set -uo pipefail
 BUILD=$1 SRC=$2
-SERVER=$BUILD/server/reacq-server CTL=$BUILD/client/cli/reacqctl
-TMP=$(mktemp -d /tmp/reacq-pg-tls.XXXXXX)
-chmod 755 "$TMP"
-PIDS=()
-cleanup() {
-  local pid
-  for pid in "${PIDS[@]}"; do kill "$pid" 2>/dev/null || true; done
-  for pid in "${PIDS[@]}"; do wait "$pid" 2>/dev/null || true; done
-  "$SRC/tests/pg/start-pg.sh" stop "$TMP/pg" >/dev/null 2>&1
-  rm -rf "$TMP"
-}
-trap cleanup EXIT
-N=0
-ok() { N=$((N + 1)); echo "ok $N - $*"; }
-fail() {
-  echo "FAIL: $*"
-  for f in "$TMP"/*.log; do [[ -f $f ]] && { echo "---- $(basename "$f")"; tail -n 15 "$f"; }; done
-  exit 1
-}
+# shellcheck source=script_lib.sh
+source "$SRC/tests/pg/script_lib.sh" tls
 "$SRC/scripts/make-dev-certs.sh" --out "$TMP/certs" >/dev/null || fail "make-dev-certs"
 "$SRC/scripts/make-dev-certs.sh" --out "$TMP/other" >/dev/null || fail "make-dev-certs (other CA)"
 chmod 644 "$TMP/certs/ca.crt" "$TMP/other/ca.crt"
