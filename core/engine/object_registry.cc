@@ -26,18 +26,25 @@ void ObjectRegistry::CountFrame(const std::string& camera_id) {
   ++camera_frames_[camera_id];
 }
 
-void ObjectRegistry::MarkViewAdded(Entry* entry, const std::string& camera_id) {
+void ObjectRegistry::MarkViewAdded(Entry* entry, const std::string& camera_id, int64_t ns) {
   entry->last_view_counter = detect_counter_;
   entry->last_view_camera = camera_id;
+  entry->last_view_camera_ns = ns;
   const auto it = camera_frames_.find(camera_id);
   entry->last_view_camera_frames = it == camera_frames_.end() ? 0 : it->second;
 }
 
-int64_t ObjectRegistry::FramesSinceLastView(const Entry& entry,
-                                            const std::string& camera_id) const {
+int64_t ObjectRegistry::FramesSinceLastView(const Entry& entry, const std::string& camera_id,
+                                            int64_t now_ns) const {
   if (entry.last_view_camera && camera_id == *entry.last_view_camera) {
     const auto it = camera_frames_.find(camera_id);
-    return (it == camera_frames_.end() ? 0 : it->second) - entry.last_view_camera_frames;
+    const int64_t frames =
+        (it == camera_frames_.end() ? 0 : it->second) - entry.last_view_camera_frames;
+    // 1 ms of slack: frames 30 apart on a 30 fps clock are 1 s apart give or take a nanosecond.
+    const double seconds = (now_ns - entry.last_view_camera_ns) * 1e-9 + 1e-3;
+    const int64_t nominal =
+        seconds > 0.0 ? static_cast<int64_t>(std::floor(seconds / kNominalFrameS)) : 0;
+    return std::max(frames, nominal);
   }
   return detect_counter_ - entry.last_view_counter;
 }

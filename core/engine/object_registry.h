@@ -20,6 +20,7 @@
 #include "core/engine/frame.h"
 #include "core/matching/index.h"
 #include "core/model/model.h"
+#include "core/tracking/track.h"
 #include "core/reasoning/reasoning.h"
 #include "core/store/object_store.h"
 
@@ -37,6 +38,7 @@ class ObjectRegistry {
     // every frame counts.
     std::optional<std::string> last_view_camera;
     int64_t last_view_camera_frames = 0;
+    int64_t last_view_camera_ns = 0;  // that frame's timestamp
   };
   using Entries = std::map<int64_t, std::unique_ptr<Entry>>;
 
@@ -55,8 +57,13 @@ class ObjectRegistry {
 
   // One Detect frame of `camera_id` (the frame-gap guard's clocks).
   void CountFrame(const std::string& camera_id);
-  void MarkViewAdded(Entry* entry, const std::string& camera_id);
-  int64_t FramesSinceLastView(const Entry& entry, const std::string& camera_id) const;
+  void MarkViewAdded(Entry* entry, const std::string& camera_id, int64_t ns);
+  // The frame gap since the object's last view: on the camera that gave it, that camera's frames,
+  // or the time since, counted in frames of kNominalFrameS, when that is more (a 2 Hz stream's
+  // frame counts for 15: the gap guards were measured on 30 fps video, and a guard in frames
+  // would otherwise ask 15 times longer of a robot's stream); on another camera, every Detect.
+  int64_t FramesSinceLastView(const Entry& entry, const std::string& camera_id,
+                              int64_t now_ns) const;
 
   // The detection's last-seen record (and world estimate, with a pose) in memory; the update to
   // write is appended to `updates` when there is a store. False when the model changed since the

@@ -177,7 +177,7 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
     o.next_view_id = view.id + 1;
     registry_.index().AddView(o.id, view.id, view.descriptors);
     o.views.push_back(std::move(view));
-    registry_.MarkViewAdded(existing, frame.camera_id);
+    registry_.MarkViewAdded(existing, frame.camera_id, frame.timestamp_ns);
     result.object_id = o.id;
     result.view_id = o.views.back().id;
     result.num_views = static_cast<int>(o.views.size());
@@ -214,7 +214,7 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
   if (store_) REACQ_RETURN_IF_ERROR(store_->InsertObject(o));
   registry_.ReserveObjectId(o.id);
   registry_.index().AddView(o.id, o.views[0].id, o.views[0].descriptors);
-  registry_.MarkViewAdded(entry.get(), frame.camera_id);
+  registry_.MarkViewAdded(entry.get(), frame.camera_id, frame.timestamp_ns);
   result.object_id = o.id;
   result.view_id = o.views[0].id;
   result.num_views = 1;
@@ -356,7 +356,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     }
     const Object& o = entry->object;
     std::optional<ProposedView> proposed =
-        ProposeView(o, d, registry_.FramesSinceLastView(*entry, frame.camera_id), growth, options_);
+        ProposeView(o, d, registry_.FramesSinceLastView(*entry, frame.camera_id, frame.timestamp_ns), growth, options_);
     if (!proposed) continue;
     const int64_t view_id = proposed->view.id;
     const int num_keypoints = proposed->view.num_keypoints();
@@ -368,7 +368,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     }
     spdlog::info("augment: object {} '{}' +view {} ({} keypoints, scale {:.2f} to teach; {})", o.id,
                  o.name, view_id, num_keypoints, scale, proposed->reason);
-    registry_.MarkViewAdded(entry, frame.camera_id);
+    registry_.MarkViewAdded(entry, frame.camera_id, frame.timestamp_ns);
     ViewAddedOnCamera(ct, o.id);
     result.views_added.push_back(
         ViewAdded{o.id, view_id, replaced, scale, proposed->reason, d.guided, d.polygon});

@@ -83,6 +83,12 @@ void LimitTrackFrames(std::map<int64_t, Track>* tracks, const uchar* keep,
   }
 }
 
+// The region's centroid and linear size (observed px), for the motion prior.
+void ObserveRegion(ImageMotion* m, const Polygon& polygon, int64_t ns, const TrackOptions& options) {
+  if (polygon.size() < 3) return;
+  ObserveMotion(m, Centroid(polygon), std::sqrt(std::abs(Area(polygon))), ns, options);
+}
+
 }  // namespace
 
 TrackManager::TrackManager(const EngineOptions& options) : options_(options) {}
@@ -176,7 +182,14 @@ void TrackManager::SeedTeach(const Frame& frame, const CameraCalibration& camera
   SeedTrack(&t, seed_frame, camera, Homography::eye(), options_.track);
   // The teach's chain is followed from now: its renewal window starts here, not when its track
   // is first carried to a frame.
-  ct->followed[object_id] = {frame.timestamp_ns, t.identity};
+  CameraTracks::Followed& followed = ct->followed[object_id];
+  followed.ns = frame.timestamp_ns;
+  followed.identity = t.identity;
+  followed.motion = ImageMotion();
+  ObserveRegion(&followed.motion,
+                DistortPoints(camera, teach_gesture_undistorted),
+                frame.timestamp_ns, options_.track);
+  t.motion = followed.motion;
   std::vector<TrackEnd> ended;  // a Teach reports no ends (CameraTracks::ended)
   RoomForTrack(&ct->tracks, object_id, std::numeric_limits<double>::infinity(), frame.timestamp_ns,
                options_.track, &ended);
@@ -247,6 +260,13 @@ TrackPredictions TrackManager::Predict(CameraTracks& ct, const Frame& frame,
       continue;
     }
     if (out.current.empty()) out.current = MakeTrackFrame(frame.image, frame.timestamp_ns, topt);
+    // The constant-velocity prior, when the object was last seen on the track's own frame.
+    t.motion = ImageMotion();
+    if (auto f = ct.followed.find(t.object_id);
+        f != ct.followed.end() && f->second.motion.known &&
+        f->second.motion.ns == t.frame.timestamp_ns) {
+      t.motion = f->second.motion;
+    }
     TrackPrediction& p = out.by_object[t.object_id];
     p = PredictTrack(t, out.current, camera, frame.image.cols, frame.image.rows, topt, &normalised);
     if (p.geometry_ok && topt.guided_augment_min_track_scale > 0.0) {
@@ -399,8 +419,20 @@ std::vector<Detection> TrackManager::Update(
   // keeps its own time), never moved back.
   auto stamp = [&](int64_t id, int64_t ns, const TrackIdentity& identity) {
     CameraTracks::Followed& f = ct.followed[id];
-    if (ns >= f.ns) f = {ns, identity};
+    if (ns >= f.ns) {
+      f.ns = ns;
+      f.identity = identity;
+    }
   };
+  // Where each object was located on this frame, tracked or verified: the motion prior.
+  for (const Detection& d : tracked) {
+    ObserveRegion(&ct.followed[d.object_id].motion, d.polygon, frame.timestamp_ns, topt);
+  }
+  for (const Detection& d : detections) {
+    if (ct.pending.count(d.object_id)) {
+      ObserveRegion(&ct.followed[d.object_id].motion, d.polygon, frame.timestamp_ns, topt);
+    }
+  }
   for (const auto& [id, t] : ct.tracks) stamp(id, t.frame.timestamp_ns, t.identity);
   for (const auto& [id, p] : ct.pending) stamp(id, frame.timestamp_ns, p.identity);
   // Pruned past the window, and when far in this frame's future (the camera's clock was reset).

@@ -58,9 +58,9 @@ struct CameraTracks {
   std::map<int64_t, Track> tracks;  // by object id
   int64_t frames = 0;
   // The verified detections of this camera's last frame, whose tracks are seeded only when the
-  // camera's next frame follows within track_max_step_s: on a 2 Hz stream no track is ever used,
-  // and seeding one per detected object (corners, appearance, the frame's pyramid) cost as much
-  // as the reacquisition on a frame showing dozens of known objects.
+  // camera's next frame follows within track_max_step_s (not a cut): seeding one per detected
+  // object (corners, appearance, the frame's pyramid) cost as much as the reacquisition on a
+  // frame showing dozens of known objects, wasted when the next frame is a cut.
   struct PendingSeed {
     Homography frame_from_teach;
     Polygon teach_gesture_undistorted;
@@ -74,6 +74,7 @@ struct CameraTracks {
   struct Followed {
     int64_t ns = 0;
     TrackIdentity identity;
+    ImageMotion motion;  // where it was seen on this camera, and its image velocity
   };
   std::map<int64_t, Followed> followed;  // by object id
   TrackFrame pending_frame;              // built when the frame had tracks, else empty

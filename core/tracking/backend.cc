@@ -63,8 +63,8 @@ class LucasKanadeBackend final : public TrackBackend {
     const std::vector<cv::Mat>* prev_pyramid = &previous.pyramid;
     const std::vector<cv::Mat>* cur_pyramid = &current.pyramid;
     NormalisedFrames own;  // for this call alone, when the caller keeps none
-    if (!MotionOn(track, previous.pyramid, current.pyramid, camera, frame_width, frame_height,
-                  options, p, step, &reason)) {
+    if (!MotionOn(track, previous.pyramid, current.pyramid, current.timestamp_ns, camera,
+                  frame_width, frame_height, options, p, step, &reason)) {
       if (options.normalise_window_px <= 0) {
         p->reason = reason;
         return false;
@@ -73,8 +73,8 @@ class LucasKanadeBackend final : public TrackBackend {
       prev_pyramid = &cache.For(previous.grey, options);
       cur_pyramid = &cache.For(current.grey, options);
       std::string normalised_reason;
-      if (!MotionOn(track, *prev_pyramid, *cur_pyramid, camera, frame_width, frame_height, options,
-                    p, step, &normalised_reason)) {
+      if (!MotionOn(track, *prev_pyramid, *cur_pyramid, current.timestamp_ns, camera, frame_width,
+                    frame_height, options, p, step, &normalised_reason)) {
         p->reason = reason + "; on normalised contrast, " + normalised_reason;
         return false;
       }
@@ -85,8 +85,9 @@ class LucasKanadeBackend final : public TrackBackend {
       std::vector<cv::Point2f> at;
       at.reserve(track.ring.size());
       for (const RingPoint& r : track.ring) at.push_back(r.at);
-      const Flow flow =
-          FlowPoints(*prev_pyramid, *cur_pyramid, at, frame_width, frame_height, options);
+      const Flow flow = FlowPoints(
+          *prev_pyramid, *cur_pyramid, at, frame_width, frame_height, options,
+          PredictPoints(track.motion, at, (current.timestamp_ns - track.motion.ns) * 1e-9));
       for (size_t i = 0; i < flow.kept.size(); ++i) {
         RingPoint r = track.ring[flow.index[i]];
         r.at = flow.kept[i];
@@ -125,11 +126,14 @@ class LucasKanadeBackend final : public TrackBackend {
   // The per-frame motion of the region's points on these pyramids, fitted robustly in undistorted
   // px; false with the reason when it fails the test.
   static bool MotionOn(const Track& track, const std::vector<cv::Mat>& prev,
-                       const std::vector<cv::Mat>& cur, const CameraCalibration& camera,
+                       const std::vector<cv::Mat>& cur, int64_t cur_ns,
+                       const CameraCalibration& camera,
                        int frame_width, int frame_height, const TrackOptions& options,
                        TrackPrediction* p, Homography* step, std::string* reason) {
     std::ostringstream r;
-    const Flow flow = FlowPoints(prev, cur, track.points, frame_width, frame_height, options);
+    const double dt = (cur_ns - track.motion.ns) * 1e-9;
+    const Flow flow = FlowPoints(prev, cur, track.points, frame_width, frame_height, options,
+                                 PredictPoints(track.motion, track.points, dt));
     p->num_points = static_cast<int>(flow.kept.size());
     p->points.clear();
     if (p->num_points < options.min_points) {

@@ -281,7 +281,7 @@ void TopUpRing(std::vector<RingPoint>* ring, const cv::Mat& grey, const Polygon&
 
 Flow FlowPoints(const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cur,
                 const std::vector<cv::Point2f>& points, int frame_width, int frame_height,
-                const TrackOptions& options) {
+                const TrackOptions& options, const std::vector<cv::Point2f>& guess) {
   Flow out;
   if (points.empty()) return out;
   const cv::Size win(options.window_px, options.window_px);
@@ -289,7 +289,13 @@ Flow FlowPoints(const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cu
   std::vector<cv::Point2f> fwd, back;
   std::vector<uchar> st1, st2;
   std::vector<float> err;
-  cv::calcOpticalFlowPyrLK(prev, cur, points, fwd, st1, err, win, options.pyramid_levels, term);
+  if (guess.size() == points.size()) {
+    fwd = guess;
+    cv::calcOpticalFlowPyrLK(prev, cur, points, fwd, st1, err, win, options.pyramid_levels, term,
+                             cv::OPTFLOW_USE_INITIAL_FLOW);
+  } else {
+    cv::calcOpticalFlowPyrLK(prev, cur, points, fwd, st1, err, win, options.pyramid_levels, term);
+  }
   back = points;
   cv::calcOpticalFlowPyrLK(cur, prev, fwd, back, st2, err, win, options.pyramid_levels, term,
                            cv::OPTFLOW_USE_INITIAL_FLOW);
@@ -430,6 +436,51 @@ void AdvanceTrack(Track* track, const TrackPrediction& prediction, const TrackFr
   BackendFor(options.method).Advance(track, prediction, current, options);
 }
 
+// The weight of the newest displacement in the velocity estimate (ObserveMotion): an average
+// over about two steps, so that one noisy step does not throw the next frame's prior.
+constexpr double kMotionSmoothing = 0.5;
+
+void ObserveMotion(ImageMotion* m, const cv::Point2d& centre, double size, int64_t ns,
+                   const TrackOptions& options) {
+  const double dt = (ns - m->ns) * 1e-9;
+  if (!m->known || !(dt > 0.0) || dt > options.max_step_s || !(size > 0.0)) {
+    if (m->known && dt == 0.0) return;  // the same frame again
+    *m = ImageMotion();
+    m->known = size > 0.0;
+    m->centre = centre;
+    m->size = size;
+    m->ns = ns;
+    return;
+  }
+  const cv::Point2d v = (centre - m->centre) / dt;
+  const double rate = std::log(size / m->size) / dt;
+  if (m->has_velocity) {
+    m->velocity_px_s = kMotionSmoothing * v + (1.0 - kMotionSmoothing) * m->velocity_px_s;
+    m->log_scale_per_s = kMotionSmoothing * rate + (1.0 - kMotionSmoothing) * m->log_scale_per_s;
+  } else {
+    m->velocity_px_s = v;
+    m->log_scale_per_s = rate;
+    m->has_velocity = true;
+  }
+  m->centre = centre;
+  m->size = size;
+  m->ns = ns;
+}
+
+std::vector<cv::Point2f> PredictPoints(const ImageMotion& m, const std::vector<cv::Point2f>& points,
+                                       double dt_s) {
+  if (!m.has_velocity || !(dt_s > 0.0)) return {};
+  const double s = std::exp(m.log_scale_per_s * dt_s);
+  const cv::Point2d shift = m.velocity_px_s * dt_s;
+  std::vector<cv::Point2f> out;
+  out.reserve(points.size());
+  for (const cv::Point2f& q : points) {
+    const cv::Point2d moved = m.centre + s * (cv::Point2d(q.x, q.y) - m.centre) + shift;
+    out.emplace_back(static_cast<float>(moved.x), static_cast<float>(moved.y));
+  }
+  return out;
+}
+
 double DecayedConfidence(const Track& track, int64_t now_ns, const TrackOptions& options) {
   const double age_s = (static_cast<double>(now_ns) - static_cast<double>(track.verified_ns)) * 1e-9;
   return track.verified_confidence *
@@ -457,8 +508,11 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   p.frame_from_teach = step * track.frame_from_teach;
   const double s = SymmetricScale(step, Centroid(Apply(track.frame_from_teach,
                                                        track.teach_gesture_undistorted)));
-  if (!(s <= options.max_step_scale)) {
-    why << "scale changed " << s << "x in one frame";
+  const double step_s = (current.timestamp_ns - previous.timestamp_ns) * 1e-9;
+  const double max_scale =
+      std::pow(options.max_step_scale, std::max(1.0, step_s / kNominalFrameS));
+  if (!(s <= max_scale)) {
+    why << "scale changed " << s << "x in " << step_s << " s (at most " << max_scale << "x)";
     p.reason = why.str();
     p.check = "step_scale";
     return p;

@@ -27,8 +27,11 @@ struct TrackOptions {
   // Limits since the last verified detection (or the teach): whichever comes first ends the track.
   int max_frames = 150;
   double max_gap_s = 6.0;
-  // A frame more than this after the camera's previous frame breaks the track (a cut).
-  double max_step_s = 0.25;
+  // A frame more than this after the track's last frame is a cut: the track ends (and a verified
+  // detection seeds no track on a frame this much later). Frames 0.03 to 1 s apart (a robot's
+  // 2-3 Hz included) are tracked across; what ends a track within that is evidence, not the
+  // step (issue 30).
+  double max_step_s = 1.0;
   // Cameras whose tracks are kept (each keeps a frame and its pyramid): past it, the least
   // recently seen camera's tracks are dropped, as after a cut there.
   int max_cameras = 64;
@@ -57,7 +60,8 @@ struct TrackOptions {
   double min_inlier_fraction = 0.6;
   // Motion model of the per-frame update: "similarity", "affine" or "homography".
   std::string motion = "similarity";
-  // Per-frame scale change allowed (symmetric: 1.15 = 15% per frame).
+  // Scale change allowed per frame of kNominalFrameS (symmetric: 1.15 = 15%): over a step of dt
+  // the limit is max_step_scale^(dt / kNominalFrameS), at least one frame's.
   double max_step_scale = 1.15;
   // Normalised cross-correlation of the region, warped back to the teach frame, against the
   // appearance at the last verified detection.
@@ -155,6 +159,29 @@ struct TrackOptions {
   Status Check() const;
 };
 
+// The frame period the per-frame limits were measured at (30 fps video: max_step_scale).
+inline constexpr double kNominalFrameS = 1.0 / 30.0;
+
+// The region's image motion, per second, as last observed (ObserveMotion): the constant-velocity
+// prior of a track's next step.
+struct ImageMotion {
+  bool known = false;
+  cv::Point2d centre;             // the region's centroid at `ns`, observed px
+  double size = 0.0;              // its linear size there, px
+  int64_t ns = 0;
+  cv::Point2d velocity_px_s;      // centroid velocity
+  double log_scale_per_s = 0.0;   // d(ln size)/dt
+  bool has_velocity = false;
+};
+// Updates `m` with the region seen at `ns` (centroid and linear size): the velocity is the
+// displacement since the last observation over the time between, averaged with the previous
+// estimate (kMotionSmoothing). Observations more than max_step_s apart restart it.
+void ObserveMotion(ImageMotion* m, const cv::Point2d& centre, double size, int64_t ns,
+                   const TrackOptions& options);
+// Where the prior puts `points` (observed px, seen with the region at m.centre) `dt_s` later.
+std::vector<cv::Point2f> PredictPoints(const ImageMotion& m, const std::vector<cv::Point2f>& points,
+                                       double dt_s);
+
 // A grey frame's Lucas-Kanade pyramid, built once per frame and shared by every track of the
 // camera.
 struct TrackFrame {
@@ -217,6 +244,7 @@ struct Track {
   double verified_confidence = 1.0;
   TrackIdentity identity;
   bool trackable_only = false;        // no model to verify with
+  ImageMotion motion;                 // the constant-velocity prior (set by the track manager)
 };
 
 // The failure test's checks, in the order PredictTrack runs them: a track whose prediction fails

@@ -28,9 +28,11 @@ struct Flow {
   std::vector<cv::Point2f> kept;
   std::vector<size_t> index;
 };
+// `guess`, when not empty, is where each point is expected (the motion prior), the forward
+// flow's starting point.
 Flow FlowPoints(const std::vector<cv::Mat>& prev, const std::vector<cv::Mat>& cur,
                 const std::vector<cv::Point2f>& points, int frame_width, int frame_height,
-                const TrackOptions& options);
+                const TrackOptions& options, const std::vector<cv::Point2f>& guess = {});
 
 // The polygon's bounding box, rounded and clipped to `size`.
 cv::Rect ClippedBox(const Polygon& polygon, const cv::Size& size);

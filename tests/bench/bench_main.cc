@@ -456,11 +456,11 @@ int Main(int argc, char** argv) {
           if (flags.perf_phase == "detect") perf.Enable();
           Frame frame;
           frame.image = queries[q]->image;
-          // A second apart, as the 2 Hz streams of the paper's robot: past track_max_step_s,
-          // so no track joins the repeats (each Detect is a reacquisition; with 1 ms spacing
-          // every repeat was a tracked frame, with guided matching of every view of every
-          // object found in q0: 2.3x SIFT at 100x10 instead of 1.4x).
-          frame.timestamp_ns = 1000000000LL * (static_cast<int64_t>(q) * 1000 + r + 2);
+          // Two seconds apart: past track_max_step_s (a cut), so no track joins the repeats and
+          // each Detect is a reacquisition, the cost measured here (with 1 ms spacing every
+          // repeat was a tracked frame, with guided matching of every view of every object
+          // found in q0: 2.3x SIFT at 100x10 instead of 1.4x).
+          frame.timestamp_ns = 2000000000LL * (static_cast<int64_t>(q) * 1000 + r + 2);
           const auto t1 = Clock::now();
           const double c1 = ProcessCpuMs();
           const DetectResult res = OrDie(engine->Detect(frame), "Detect");

@@ -210,11 +210,17 @@ TEST(ObjectRegistryTest, TheFrameGapCountsTheCameraThatGaveTheLastView) {
   ObjectRegistry::Entry* e = entry.get();
   registry.entries()[1] = std::move(entry);
   registry.CountFrame("front");
-  registry.MarkViewAdded(e, "front");
+  const int64_t t0 = 1'000'000'000;
+  registry.MarkViewAdded(e, "front", t0);
   for (int i = 0; i < 3; ++i) registry.CountFrame("front");
   for (int i = 0; i < 5; ++i) registry.CountFrame("back");
-  EXPECT_EQ(registry.FramesSinceLastView(*e, "front"), 3);
-  EXPECT_EQ(registry.FramesSinceLastView(*e, "back"), 8);  // every frame counts
+  // Three frames of a 30 fps camera, 0.1 s later: 3.
+  EXPECT_EQ(registry.FramesSinceLastView(*e, "front", t0 + 100'000'000), 3);
+  EXPECT_EQ(registry.FramesSinceLastView(*e, "back", t0 + 100'000'000), 8);  // every frame counts
+  // The same three frames of a 2 Hz camera, 1.5 s later: 45 frames of 30 fps video.
+  EXPECT_EQ(registry.FramesSinceLastView(*e, "front", t0 + 1'500'000'000), 45);
+  // A clock that went back counts frames only.
+  EXPECT_EQ(registry.FramesSinceLastView(*e, "front", t0 - 5'000'000'000), 3);
 }
 
 TEST(ObjectRegistryTest, AViewIsAddedOnlyAfterTheStoreTookItAndReplacesInOneStep) {
@@ -309,9 +315,10 @@ TEST_F(TaughtTrackManagerTest, ATaughtTrackPredictsTheNextFrameAndEndsPastTheSte
     EXPECT_GT(HullIoU(p.by_object.at(7).polygon, next.true_polygon), 0.9);
     EXPECT_THAT(manager.FollowedIds(*s.state, kFrameNs), ::testing::Contains(7));
   }
-  // A frame a second later: past track_max_step_s, the track ends and nothing is predicted.
+  // A frame two seconds later: past track_max_step_s (a cut), the track ends and nothing is
+  // predicted.
   TrackManager::Session s = manager.Open("front", next.image);
-  Frame late = FrameOf(next, 31);
+  Frame late = FrameOf(next, 61);
   const TrackPredictions p = manager.Predict(*s.state, late, CameraCalibration{});
   EXPECT_TRUE(p.by_object.empty());
   EXPECT_TRUE(s.state->tracks.empty());
