@@ -41,7 +41,8 @@ std::vector<std::optional<ViewHypothesis>> MatchNearTracks(
         const Homography frame_from_view = prediction.frame_from_teach * view.teach_from_view;
         const std::vector<Correspondence> near = MatchGuided(
             view.descriptors, Apply(frame_from_view, view.points_undistorted), grid, gopt);
-        std::optional<ViewHypothesis> h = verify(o, vi, near, true);
+        const bool long_step = prediction.step_s > kGuidedLongStepS;
+        std::optional<ViewHypothesis> h = verify(o, vi, near, true, long_step);
         // A confirmation of the prediction, or nothing.
         if (!h || HullIoU(h->polygon, prediction.polygon) < topt.guided_min_iou) continue;
         if (topt.guided_refine_radius_px > 0) {
@@ -52,7 +53,7 @@ std::vector<std::optional<ViewHypothesis>> MatchNearTracks(
               verify(o, vi,
                      MatchGuided(view.descriptors,
                                  Apply(h->frame_from_view, view.points_undistorted), grid, fine),
-                     true);
+                     true, long_step);
           if (refined && refined->num_inliers > h->num_inliers &&
               HullIoU(refined->polygon, prediction.polygon) >= topt.guided_min_iou) {
             h = std::move(refined);

@@ -45,11 +45,15 @@ std::vector<std::optional<ViewHypothesis>> MatchNearTracks(
 
 // Multiple-view reasoning: one hypothesis per view (the global one unless the guided one has
 // more inliers), in (object, view id) order, into `hypotheses`; returns the most confident of
-// each object (BestPerModel) as detections, named.
+// each object (BestPerModel) as detections, named. `global_of_guided`, when given, receives for
+// each object whose detection is guided the same view's global verification, when there is one:
+// the geometry a view cut on the guided route takes (issue 30: a guided estimate is sought near
+// the track's prediction and carries its bias, which a view would keep for good).
 std::vector<Detection> ReasonOverViews(const ObjectRegistry& registry,
                                        std::vector<std::optional<ViewHypothesis>> global,
                                        std::vector<std::optional<ViewHypothesis>> guided,
                                        const ReasoningOptions& options,
-                                       std::vector<ViewHypothesis>* hypotheses);
+                                       std::vector<ViewHypothesis>* hypotheses,
+                                       std::map<int64_t, Detection>* global_of_guided = nullptr);
 
 }  // namespace reacq

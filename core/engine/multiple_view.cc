@@ -7,11 +7,14 @@ std::vector<Detection> ReasonOverViews(const ObjectRegistry& registry,
                                        std::vector<std::optional<ViewHypothesis>> global,
                                        std::vector<std::optional<ViewHypothesis>> guided,
                                        const ReasoningOptions& options,
-                                       std::vector<ViewHypothesis>* hypotheses) {
+                                       std::vector<ViewHypothesis>* hypotheses,
+                                       std::map<int64_t, Detection>* global_of_guided) {
   // One hypothesis per view: the global one unless the guided one has more inliers.
   std::map<std::pair<int64_t, int64_t>, ViewHypothesis> per_view;
+  std::map<std::pair<int64_t, int64_t>, ViewHypothesis> global_per_view;
   auto keep = [&](std::optional<ViewHypothesis>& h) {
     if (!h) return;
+    if (!h->guided) global_per_view.emplace(std::make_pair(h->object_id, h->view_id), *h);
     const auto key = std::make_pair(h->object_id, h->view_id);
     auto it = per_view.find(key);
     if (it == per_view.end() || h->num_inliers > it->second.num_inliers) {
@@ -22,8 +25,7 @@ std::vector<Detection> ReasonOverViews(const ObjectRegistry& registry,
   for (auto& h : guided) keep(h);
   for (auto& [key, h] : per_view) hypotheses->push_back(std::move(h));
 
-  std::vector<Detection> detections;
-  for (const ViewHypothesis& h : BestPerModel(*hypotheses, options)) {
+  auto to_detection = [&](const ViewHypothesis& h) {
     const Object& o = *registry.Find(h.object_id);
     const View& view = o.views[h.view_index];
     Detection d;
@@ -39,7 +41,16 @@ std::vector<Detection> ReasonOverViews(const ObjectRegistry& registry,
     d.num_matches = h.num_matches;
     d.guided = h.guided;
     d.anisotropy = h.anisotropy;
-    detections.push_back(std::move(d));
+    return d;
+  };
+  std::vector<Detection> detections;
+  for (const ViewHypothesis& h : BestPerModel(*hypotheses, options)) {
+    detections.push_back(to_detection(h));
+    if (h.guided && global_of_guided) {
+      if (auto g = global_per_view.find({h.object_id, h.view_id}); g != global_per_view.end()) {
+        (*global_of_guided)[h.object_id] = to_detection(g->second);
+      }
+    }
   }
   return detections;
 }

@@ -328,7 +328,8 @@ const std::vector<Entry>& Table() {
       DoubleEntry("track_max_step_s",
                   "track: a camera frame more than this after the track's last frame ends it, s",
                   &EngineOptions::track, &TrackOptions::max_step_s),
-      {"track_method", "track: how a track predicts: lk (Lucas-Kanade) or csrt (OpenCV CSRT)",
+      {"track_method",
+       "track: how a track predicts: lk (Lucas-Kanade), csrt or kcf (OpenCV's box trackers)",
        [](const EngineOptions& o) { return o.track.method; },
        [](EngineOptions* o, const std::string& v) {
          o->track.method = v;

@@ -283,6 +283,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   // 3-5. Global and guided matching, verified, reasoned over into one detection per object.
   std::vector<ViewHypothesis> hypotheses;
   std::vector<Detection> detections;
+  std::map<int64_t, Detection> global_of_guided;
   std::map<int64_t, Polygon> teach_gestures;  // of the objects whose tracks are (re)seeded
   if (!skip) {
     std::shared_lock lock(mutex_);
@@ -295,7 +296,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     std::vector<std::optional<ViewHypothesis>> guided = MatchNearTracks(
         registry_, predictions.by_object, features, frame_undistorted, verify, options_);
     detections = ReasonOverViews(registry_, std::move(global), std::move(guided),
-                                 options_.reasoning, &hypotheses);
+                                 options_.reasoning, &hypotheses, &global_of_guided);
     if (ct) {
       for (const Detection& d : detections) {
         teach_gestures[d.object_id] =
@@ -349,6 +350,13 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   GrowthContext growth{&frame, &camera, &features, &hypotheses, &predictions.by_object, ct};
   for (const Detection& d : detections) {
     if (d.source != DetectionSource::kReacquired) continue;
+    // A view inherits its region for good: on the guided route over a track's long step it is cut
+    // where the same view's global verification puts the object, when there is one
+    // (kGuidedLongStepS, ReasonOverViews).
+    auto g = global_of_guided.find(d.object_id);
+    auto p = predictions.by_object.find(d.object_id);
+    const bool long_step = p != predictions.by_object.end() && p->second.step_s > kGuidedLongStepS;
+    const Detection& cut_from = g != global_of_guided.end() && long_step ? g->second : d;
     ObjectRegistry::Entry* entry = registry_.FindEntry(d.object_id);
     if (entry == nullptr ||
         !registry_.RecordSighting(entry, d, frame, camera, store_ ? &last_seen_updates : nullptr)) {
@@ -356,7 +364,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     }
     const Object& o = entry->object;
     std::optional<ProposedView> proposed =
-        ProposeView(o, d, registry_.FramesSinceLastView(*entry, frame.camera_id, frame.timestamp_ns), growth, options_);
+        ProposeView(o, cut_from, registry_.FramesSinceLastView(*entry, frame.camera_id, frame.timestamp_ns), growth, options_);
     if (!proposed) continue;
     const int64_t view_id = proposed->view.id;
     const int num_keypoints = proposed->view.num_keypoints();
@@ -371,7 +379,7 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     registry_.MarkViewAdded(entry, frame.camera_id, frame.timestamp_ns);
     ViewAddedOnCamera(ct, o.id);
     result.views_added.push_back(
-        ViewAdded{o.id, view_id, replaced, scale, proposed->reason, d.guided, d.polygon});
+        ViewAdded{o.id, view_id, replaced, scale, proposed->reason, d.guided, cut_from.polygon});
   }
   ObjectRegistry::CommitSightings(store_, last_seen_updates);
   if (!skip) RecordStaticKeyframe(ct, frame, detections, std::move(features), options_);

@@ -6,6 +6,7 @@
 
 #include "core/geometry/homography.h"
 #include "core/geometry/polygon.h"
+#include "core/tracking/track.h"
 
 namespace reacq {
 
@@ -38,10 +39,12 @@ Verifier::Verifier(const FeatureSet& features, const std::vector<cv::Point2d>& f
       global_ransac_(options.ransac),
       guided_ransac_(options.ransac) {
   guided_ransac_.simpler_model_fraction = options.track.guided_simpler_model;
+  guided_long_step_ransac_ = guided_ransac_;
+  guided_long_step_ransac_.simpler_model_max_unexplained = kGuidedLongStepMaxUnexplained;
 }
 
 Verdict Verifier::Verify(const Object& o, int vi, const std::vector<Correspondence>& corr,
-                         bool guided) const {
+                         bool guided, bool long_step) const {
   const View& view = o.views[vi];
   const ConfidenceOptions& copt = options_.confidence;
   const int num_corr = static_cast<int>(corr.size());
@@ -68,7 +71,9 @@ Verdict Verifier::Verify(const Object& o, int vi, const std::vector<Corresponden
     e.frame_points.push_back(features_.points[c.frame_index]);
   }
   e.report = EstimateHomographyRansac(e.view_points, frame_undistorted, e.frame_points, camera_,
-                                      guided ? guided_ransac_ : global_ransac_);
+                                      !guided     ? global_ransac_
+                                      : long_step ? guided_long_step_ransac_
+                                                  : guided_ransac_);
   if (!e.report.success) return Refuse("estimator", "no homography");
 
   // min_inliers.
@@ -133,8 +138,8 @@ Verdict Verifier::Verify(const Object& o, int vi, const std::vector<Corresponden
 
 std::optional<ViewHypothesis> Verifier::operator()(const Object& object, int view_index,
                                                    const std::vector<Correspondence>& corr,
-                                                   bool guided) const {
-  Verdict v = Verify(object, view_index, corr, guided);
+                                                   bool guided, bool long_step) const {
+  Verdict v = Verify(object, view_index, corr, guided, long_step);
   // The pre-check and the estimator refuse most views of a crowded database on every frame: only
   // the refusals of an estimate are worth a line.
   if (!v.hypothesis && v.check != "view_can_reach_t_c" && v.check != "estimator") {

@@ -7,7 +7,7 @@
 // Which rule lives here: every rule that decides whether a view's correspondences verify the
 // object on this frame (min_model_keypoints for the view, min_correspondences, t_c, min_inliers,
 // min_distinct_inliers, the degeneracy tests of HomographyDegeneracy, the weak-evidence tests of
-// WeakEvidenceFailure). Guided verifications differ only in RANSAC's simpler-model fraction.
+// WeakEvidenceFailure). Guided verifications differ only in RANSAC's simpler-model rule.
 #pragma once
 
 #include <optional>
@@ -57,13 +57,16 @@ class Verifier {
 
   // Verifies view `view_index` of `object` from `correspondences` (view index -> frame index);
   // `guided` when they were sought near a track's prediction (logs, RANSAC's simpler model).
+  // `long_step`: guided over a track's long step (kGuidedLongStepS: RANSAC's simpler model
+  // leaves at most kGuidedLongStepMaxUnexplained tight inliers unexplained).
   Verdict Verify(const Object& object, int view_index,
-                 const std::vector<Correspondence>& correspondences, bool guided) const;
+                 const std::vector<Correspondence>& correspondences, bool guided,
+                 bool long_step = false) const;
 
   // Verify's hypothesis alone; a refusal is logged at debug level with its check and reason.
   std::optional<ViewHypothesis> operator()(const Object& object, int view_index,
                                            const std::vector<Correspondence>& correspondences,
-                                           bool guided) const;
+                                           bool guided, bool long_step = false) const;
 
  private:
   const FeatureSet& features_;
@@ -72,6 +75,7 @@ class Verifier {
   const EngineOptions& options_;
   RansacOptions global_ransac_;
   RansacOptions guided_ransac_;
+  RansacOptions guided_long_step_ransac_;
 };
 
 }  // namespace reacq

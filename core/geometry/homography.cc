@@ -37,6 +37,10 @@ Status RansacOptions::Check() const {
     m << "ransac.simpler_model_fraction = " << simpler_model_fraction << " must be in [0, 1]";
     return InvalidArgument(m.str());
   }
+  if (simpler_model_max_unexplained < -1) {
+    return InvalidArgument("ransac.simpler_model_max_unexplained = " +
+                           std::to_string(simpler_model_max_unexplained) + " must be >= -1");
+  }
   if (refit_rounds < 0) {
     return InvalidArgument("ransac.refit_rounds = " + std::to_string(refit_rounds) +
                            " must be >= 0");
@@ -632,7 +636,11 @@ RansacReport EstimateHomographyRansac(const std::vector<cv::Point2d>& view_point
     }
     const Score h_tight =
         ScoreHomography(best_h, view_points, frame_points, frame_camera, tight, 0, nullptr);
-    const double need = options.simpler_model_fraction * h_tight.inliers;
+    double need = options.simpler_model_fraction * h_tight.inliers;
+    if (options.simpler_model_max_unexplained >= 0) {
+      need = std::max(need,
+                      static_cast<double>(h_tight.inliers - options.simpler_model_max_unexplained));
+    }
     Homography candidates[2];
     const bool ok[2] = {FitSimilarity(from, to, &candidates[0]), FitAffine(from, to, &candidates[1])};
     for (int m = 0; m < 2; ++m) {

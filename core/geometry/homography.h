@@ -30,6 +30,11 @@ struct RansacOptions {
   // gesture badly; a lower-order model does not, and costs nothing where the homography is
   // really needed (a plane seen obliquely). 0 = always the homography (the paper's rule).
   double simpler_model_fraction = 0.0;
+  // ... and leaves at most this many of the homography's tight inliers unexplained, whatever the
+  // fraction (-1 = no such cap): 10% of a small car's 20 inliers is 2, within chance, but 10% of
+  // a close object's 700 is a perspective the simpler model cannot follow (the guided
+  // verifications of long steps, kGuidedLongStepS).
+  int simpler_model_max_unexplained = -1;
   Status Check() const;
 };
 

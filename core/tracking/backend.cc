@@ -14,7 +14,7 @@
 
 namespace reacq {
 
-// The csrt backend's state of one track.
+// A box tracker backend's state of one track (csrt, kcf).
 struct BoxTracker {
 #ifdef REACQ_HAVE_CV_TRACKING
   cv::Ptr<cv::Tracker> tracker;
@@ -182,14 +182,19 @@ class LucasKanadeBackend final : public TrackBackend {
 };
 
 // An OpenCV CSRT model: measured 1.6-1.8 MB on 640x480 frames (boxes 40 x 40 to 300 x 300) and
-// 6.5 MB for a 1500 x 1100 box on a 1600x1200 frame, rounded up.
-constexpr int64_t kCsrtBytesPerTrack = 8LL * 1024 * 1024;
-// The camera's last frame keeps its BGR image, from which CSRT seeds.
-constexpr int64_t kCsrtFrameBytesPerPixel = 3;
+// 6.5 MB for a 1500 x 1100 box on a 1600x1200 frame, rounded up. A KCF model holds a few of the
+// box's feature maps, less than CSRT's: the same bound is kept for both.
+constexpr int64_t kBoxTrackerBytesPerTrack = 8LL * 1024 * 1024;
+// The camera's last frame keeps its BGR image, from which a box tracker seeds.
+constexpr int64_t kBoxTrackerFrameBytesPerPixel = 3;
 
-class CsrtBackend final : public TrackBackend {
+// One of OpenCV's box trackers on the region's bounding box: CSRT (translation and scale) or KCF
+// (translation only: OpenCV's KCF keeps the box's size).
+class BoxTrackerBackend final : public TrackBackend {
  public:
-  const char* name() const override { return "csrt"; }
+  enum class Kind { kCsrt, kKcf };
+  explicit BoxTrackerBackend(Kind kind) : kind_(kind) {}
+  const char* name() const override { return kind_ == Kind::kCsrt ? "csrt" : "kcf"; }
 
   void Seed(Track* track, const TrackFrame& frame, const Polygon& polygon,
             const CameraCalibration& /*camera*/, const Homography& /*frame_from_teach*/,
@@ -201,7 +206,11 @@ class CsrtBackend final : public TrackBackend {
       if (!track->box || !track->box->tracker || RectIoU(track->box->box, box) < 0.7) {
         track->box = std::make_shared<BoxTracker>();
         if (box.width >= 8 && box.height >= 8) {
-          track->box->tracker = cv::TrackerCSRT::create();
+          if (kind_ == Kind::kCsrt) {
+            track->box->tracker = cv::TrackerCSRT::create();
+          } else {
+            track->box->tracker = cv::TrackerKCF::create();
+          }
           track->box->tracker->init(frame.image, box);
           track->box->box = box;
         }
@@ -219,12 +228,12 @@ class CsrtBackend final : public TrackBackend {
             NormalisedFrames* /*normalised*/, TrackPrediction* p, Homography* step) const override {
 #ifdef REACQ_HAVE_CV_TRACKING
     if (!track.box || !track.box->tracker || current.image.empty()) {
-      p->reason = "no csrt tracker";
+      p->reason = std::string("no ") + name() + " tracker";
       return false;
     }
     cv::Rect r;
     if (!track.box->tracker->update(current.image, r) || r.area() <= 0) {
-      p->reason = "csrt lost the region";
+      p->reason = std::string(name()) + " lost the region";
       return false;
     }
     const cv::Rect before = track.box->box;
@@ -241,7 +250,7 @@ class CsrtBackend final : public TrackBackend {
     (void)current;
     (void)camera;
     (void)step;
-    p->reason = "no csrt backend in this build";
+    p->reason = std::string("no ") + name() + " backend in this build";
     return false;
 #endif
   }
@@ -251,8 +260,11 @@ class CsrtBackend final : public TrackBackend {
 
   bool HasBridge() const override { return false; }
   bool SeedsFromImage() const override { return true; }
-  int64_t FrameBytesPerPixel() const override { return kCsrtFrameBytesPerPixel; }
-  int64_t BytesPerTrack() const override { return kCsrtBytesPerTrack; }
+  int64_t FrameBytesPerPixel() const override { return kBoxTrackerFrameBytesPerPixel; }
+  int64_t BytesPerTrack() const override { return kBoxTrackerBytesPerTrack; }
+
+ private:
+  Kind kind_;
 };
 
 }  // namespace
@@ -261,9 +273,11 @@ const TrackBackend* FindBackend(const std::string& method) {
   static const LucasKanadeBackend lk;
   // In a build without opencv_contrib's tracking module every csrt prediction fails ("no csrt
   // backend in this build"); TrackOptions::Check refuses the method there.
-  static const CsrtBackend csrt;
+  static const BoxTrackerBackend csrt(BoxTrackerBackend::Kind::kCsrt);
+  static const BoxTrackerBackend kcf(BoxTrackerBackend::Kind::kKcf);
   if (method == lk.name()) return &lk;
   if (method == csrt.name()) return &csrt;
+  if (method == kcf.name()) return &kcf;
   return nullptr;
 }
 

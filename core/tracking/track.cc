@@ -18,11 +18,12 @@ Status TrackOptions::Check() const {
   if (max_frames < 0) return bad("track_max_frames must be >= 0");
   if (!(max_gap_s >= 0.0) || !std::isfinite(max_gap_s)) return bad("track_max_gap_s must be >= 0");
   if (!(max_step_s > 0.0) || !std::isfinite(max_step_s)) return bad("track_max_step_s must be > 0");
-  if (method != "lk" && method != "csrt") {
-    return bad("track_method = '" + method + "' must be lk or csrt");
+  if (method != "lk" && method != "csrt" && method != "kcf") {
+    return bad("track_method = '" + method + "' must be lk, csrt or kcf");
   }
-  if (method == "csrt" && !HaveCsrtBackend()) {
-    return bad("track_method = csrt: this build has no OpenCV tracking module (libopencv-contrib-dev)");
+  if (method != "lk" && !HaveCsrtBackend()) {
+    return bad("track_method = " + method +
+               ": this build has no OpenCV tracking module (libopencv-contrib-dev)");
   }
   if (window_px < 5 || window_px > 101) return bad("track_window_px must be in [5, 101]");
   if (pyramid_levels < 0 || pyramid_levels > 8) return bad("track_pyramid_levels must be in [0, 8]");
@@ -493,6 +494,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
   TrackPrediction p;
   std::ostringstream why;
   const TrackFrame& previous = track.frame;
+  p.step_s = (current.timestamp_ns - previous.timestamp_ns) * 1e-9;
   if (previous.empty() || previous.grey.size() != current.grey.size()) {
     p.reason = "no previous frame of this size";
     p.check = "previous_frame";

@@ -162,6 +162,19 @@ struct TrackOptions {
 // The frame period the per-frame limits were measured at (30 fps video: max_step_scale).
 inline constexpr double kNominalFrameS = 1.0 / 30.0;
 
+// A track's step longer than this (3 frames of 30 fps video) is a long step: the robot's rate.
+// A guided verification there may report a similarity or affine only where it leaves at most
+// kGuidedLongStepMaxUnexplained of the homography's tight inliers unexplained, and a view cut on
+// the guided route takes the geometry of the same view's global verification, when there is
+// one. Over a long step the object's view changes as much as over many video frames, and the
+// guided estimate, sought near the prediction, carries the prediction's error: without the two
+// rules a 45-degree turn at 2 Hz drifted to 19.7 px (ApproachTest's turn; 2.1 px with them).
+// Video-rate streams keep the behaviour measured and tuned at stride 1: with the two rules at
+// every step, otb_liquor fell from F1 0.836 to 0.684 and otb_car4 from 0.989 to 0.898 there
+// (docs/TUNING-LOG.md, session 19).
+inline constexpr double kGuidedLongStepS = 0.1;
+inline constexpr int kGuidedLongStepMaxUnexplained = 5;
+
 // The region's image motion, per second, as last observed (ObserveMotion): the constant-velocity
 // prior of a track's next step.
 struct ImageMotion {
@@ -280,6 +293,7 @@ struct TrackPrediction {
   std::string photometric;      // the evidence of a photometric change (when the bridge was tried)
   int num_points = 0;
   double confidence = 0.0;
+  double step_s = 0.0;  // from the track's last frame to this one
 };
 
 // Seeds `track` on `frame` from a verified region: corners inside the polygon, the appearance;

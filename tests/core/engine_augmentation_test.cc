@@ -84,9 +84,12 @@ class Approach {
     return Pose6D{kTeachDistanceM - kTeachDistanceM / relative_scale, 0, 0, 0, 0, 0};
   }
 
-  SequenceResult Run(bool augmentation, bool with_poses) const {
+  // `tracking` false judges the model alone: at 2 Hz a track now follows the object between
+  // reacquisitions (TrackOptions::max_step_s), and its guided verifications hold a single view too.
+  SequenceResult Run(bool augmentation, bool with_poses, bool tracking = true) const {
     EngineOptions o = EngineOptions::Defaults();
     o.augmentation.enabled = augmentation;
+    o.track.enabled = tracking;
     StatusOr<std::unique_ptr<Reacquirer>> engine = Reacquirer::Create(o);
     EXPECT_OK(engine);
     SequenceResult result;
@@ -199,11 +202,13 @@ TEST(ApproachTest, To4xMultiViewDetectsAtLeastNinetyPercentAndGrows) {
 }
 
 // Longer, to 6x (the object taught smaller and farther): a single view loses the object over the
-// last part of the approach while the grown model keeps it.
+// last part of the approach while the grown model keeps it. The models alone, without tracks.
 TEST(ApproachTest, To6xSingleViewDropsWhereMultiViewHolds) {
   const Approach a({"6x", 0.15, 6.0, 1.5, 0.3, 0.0});
-  const SequenceResult multi = a.Run(/*augmentation=*/true, /*with_poses=*/true);
-  const SequenceResult single = a.Run(/*augmentation=*/false, /*with_poses=*/true);
+  const SequenceResult multi =
+      a.Run(/*augmentation=*/true, /*with_poses=*/true, /*tracking=*/false);
+  const SequenceResult single =
+      a.Run(/*augmentation=*/false, /*with_poses=*/true, /*tracking=*/false);
   Print(a, multi, &single);
   const int n = multi.frames;
   EXPECT_GE(multi.detected, static_cast<int>(std::ceil(0.9 * n)));

@@ -172,8 +172,19 @@ TEST(MultipleViewTest, OneHypothesisPerViewTheGuidedOneOnlyWithMoreInliers) {
                                                          Hyp(3, 1, 5, 0.2, 20, false)};
     std::vector<std::optional<ViewHypothesis>> guided = {Hyp(3, 0, 1, 0.35, guided_inliers, true)};
     std::vector<ViewHypothesis> hypotheses;
+    std::map<int64_t, Detection> global_of_guided;
     const std::vector<Detection> d = ReasonOverViews(registry, std::move(global), std::move(guided),
-                                                     ReasoningOptions{}, &hypotheses);
+                                                     ReasoningOptions{}, &hypotheses,
+                                                     &global_of_guided);
+    // The guided detection's view verified globally too: that is where a view would be cut.
+    if (guided_inliers > 30) {
+      ASSERT_EQ(global_of_guided.count(3), 1u);
+      EXPECT_FALSE(global_of_guided.at(3).guided);
+      EXPECT_EQ(global_of_guided.at(3).view_id, 1);
+      EXPECT_EQ(global_of_guided.at(3).num_inliers, 30);
+    } else {
+      EXPECT_TRUE(global_of_guided.empty());
+    }
     ASSERT_EQ(hypotheses.size(), 2u);  // one per view
     EXPECT_EQ(hypotheses[0].guided, guided_inliers > 30);
     ASSERT_EQ(d.size(), 1u);  // one per object

@@ -544,6 +544,147 @@ TEST_F(EngineTrackTest, ACutInTimeEndsTheTrack) {
   EXPECT_EQ(Find(*r), nullptr);
 }
 
+// Issue 30: the robot's rate. Frames 0.1 to 1 s apart, steadily and irregularly, the poster
+// moving at 24 px/s and every second frame blurred past reacquisition: the track
+// carries each blurred frame (a step of 1 s is within track_max_step_s; at 0.25 s, the limit
+// before issue 30, none of these steps but the first would be tracked).
+TEST_F(EngineTrackTest, TheTrackCarriesFramesUpToOneSecondApart) {
+  Init(EngineOptions::Defaults());
+  const std::vector<double> gaps_s = {0.1, 0.33, 0.5, 1.0, 0.7, 0.2, 1.0};
+  double t_s = 0.0;
+  double dx = 0.0;
+  int tracked = 0;
+  for (size_t k = 0; k < gaps_s.size(); ++k) {
+    t_s += gaps_s[k];
+    dx += 24.0 * gaps_s[k];
+    const bool blurred = k % 2 == 1;
+    const testing::Scene s = SceneAt(dx, blurred ? kHeavyBlur : 0.0);
+    Frame f = FrameOf(s, 0);
+    f.timestamp_ns = static_cast<int64_t>(std::llround(t_s * 1e9));
+    auto r = engine_->Detect(f);
+    ASSERT_TRUE(r.ok());
+    const Detection* d = Find(*r);
+    std::string ends;
+    for (const TrackEnd& e : r->tracks_ended) ends += " " + e.check + ": " + e.reason;
+    ASSERT_NE(d, nullptr) << "frame " << k << " at " << t_s << " s (" << gaps_s[k]
+                          << " s after the previous), " << (blurred ? "blurred" : "sharp")
+                          << "; tracks ended:" << ends;
+    EXPECT_LT(testing::MaxCornerError(d->polygon, s.true_polygon), 6.0) << "frame " << k;
+    if (blurred) {
+      EXPECT_EQ(d->source, DetectionSource::kTracked) << "frame " << k;
+      ++tracked;
+    }
+  }
+  EXPECT_EQ(tracked, 3);
+}
+
+// Issue 30: a cut that keeps the clock (a recording replayed fast, its frames stamped on
+// receipt 33 ms apart): the next frame shows another scene, blurred so that only a track could
+// report the poster there. The track's own evidence (its motion and appearance tests) ends it:
+// nothing is reported, and the track is lost.
+TEST_F(EngineTrackTest, ANewSceneOnTheNextFrameEndsTheTrack) {
+  Init(EngineOptions::Defaults());
+  ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);
+  testing::SceneOptions o;
+  o.frame_from_texture =
+      testing::SimilarityAbout(0.4, 0.3, {kTexW / 2.0, kTexH / 2.0}, {300.0, 250.0});
+  o.photometric.noise_sigma = 2.0;
+  o.photometric.blur_sigma = kHeavyBlur;
+  const testing::Scene other = testing::MakeScene(testing::ObjectTexture(7), Gesture(), o);
+  auto r = engine_->Detect(FrameOf(other, 2));
+  ASSERT_TRUE(r.ok());
+  EXPECT_EQ(Find(*r), nullptr) << "the poster's track was carried into another scene";
+  ASSERT_TRUE(r->track_states.count(id_));
+  EXPECT_EQ(r->track_states.at(id_), TrackState::kLost);
+}
+
+// Issue 30: lost, then found again. The poster leaves the view for 2 s (frames of another
+// scene, 0.5 s apart), comes back sharp and is reacquired, which starts a new track: the blurred
+// frame after it is tracked again.
+TEST_F(EngineTrackTest, AnObjectLostThenFoundAgainIsTrackedAgain) {
+  Init(EngineOptions::Defaults());
+  auto at = [](int step) { return static_cast<int64_t>(step) * 500'000'000; };
+  Frame f = FrameOf(SceneAt(4, 0), 0);
+  f.timestamp_ns = at(1);
+  ASSERT_NE(Find(*engine_->Detect(f)), nullptr);
+  testing::SceneOptions o;
+  o.frame_from_texture =
+      testing::SimilarityAbout(0.4, 0.0, {kTexW / 2.0, kTexH / 2.0}, {320.0, 240.0});
+  o.photometric.noise_sigma = 2.0;
+  for (int step = 2; step <= 5; ++step) {
+    Frame away = FrameOf(testing::MakeScene(testing::ObjectTexture(7), Gesture(), o), 0);
+    away.timestamp_ns = at(step);
+    auto r = engine_->Detect(away);
+    ASSERT_TRUE(r.ok());
+    EXPECT_EQ(Find(*r), nullptr) << "step " << step << ": the poster is out of view";
+  }
+  Frame back = FrameOf(SceneAt(40, 0), 0);
+  back.timestamp_ns = at(6);
+  auto found = engine_->Detect(back);
+  ASSERT_TRUE(found.ok());
+  const Detection* d = Find(*found);
+  ASSERT_NE(d, nullptr) << "the poster is back and sharp";
+  EXPECT_EQ(d->source, DetectionSource::kReacquired);
+  const testing::Scene blurred = SceneAt(52, kHeavyBlur);
+  Frame next = FrameOf(blurred, 0);
+  next.timestamp_ns = at(7);
+  auto r = engine_->Detect(next);
+  ASSERT_TRUE(r.ok());
+  const Detection* t = Find(*r);
+  ASSERT_NE(t, nullptr) << "the new track should carry the blurred frame";
+  EXPECT_EQ(t->source, DetectionSource::kTracked);
+  EXPECT_LT(testing::MaxCornerError(t->polygon, blurred.true_polygon), 6.0);
+}
+
+// Issue 30: a small object (its teach gesture under 50 px a side) at the robot's rate: taught at
+// 1/12 of the texture's size (a 45 x 33 px gesture), then moving 6 px and shrinking 2% every
+// 0.4 s, every other frame blurred. The object is reported on every frame, on the truth.
+TEST(EngineSmallObjectTest, ASmallObjectIsFollowedAtTheRobotsRate) {
+  constexpr double kScale = 1.0 / 12.0;
+  testing::TeachFrameOptions t;
+  t.scale = kScale;
+  const testing::TeachFrame teach = testing::MakeTeachFrame(Texture(), Gesture(), t);
+  const cv::Rect2d box = BoundingBox(teach.gesture_teach);
+  ASSERT_LT(std::max(box.width, box.height), 50.0);
+  auto engine = Reacquirer::Create(EngineOptions::Defaults());
+  ASSERT_TRUE(engine.ok()) << engine.status().ToString();
+  Frame tf;
+  tf.image = teach.image;
+  tf.camera_id = "front";
+  auto taught = (*engine)->Teach(tf, teach.gesture_teach, "small");
+  ASSERT_TRUE(taught.ok()) << taught.status().ToString();
+  int reported = 0;
+  constexpr int kFrames = 8;
+  for (int k = 1; k <= kFrames; ++k) {
+    testing::SceneOptions o;
+    o.frame_from_texture = testing::SimilarityAbout(kScale * std::pow(0.98, k), 0.0,
+                                                    {kTexW / 2.0, kTexH / 2.0},
+                                                    {320.0 + 6.0 * k, 240.0});
+    o.photometric.noise_sigma = 2.0;
+    o.photometric.blur_sigma = k % 2 == 0 ? 1.5 : 0.0;
+    const testing::Scene s = testing::MakeScene(Texture(), Gesture(), o);
+    Frame f;
+    f.image = s.image;
+    f.camera_id = "front";
+    f.timestamp_ns = static_cast<int64_t>(k) * 400'000'000;
+    auto r = (*engine)->Detect(f);
+    ASSERT_TRUE(r.ok());
+    const Detection* d = nullptr;
+    for (const Detection& x : r->detections) {
+      if (x.object_id == taught->object_id) d = &x;
+    }
+    if (d == nullptr) {
+      ADD_FAILURE() << "frame " << k << ": the small object is not reported";
+      continue;
+    }
+    EXPECT_GT(HullIoU(d->polygon, s.true_polygon), 0.6)
+        << "frame " << k << ": " << testing::ToString(d->polygon) << " vs "
+        << testing::ToString(s.true_polygon);
+    ++reported;
+  }
+  EXPECT_EQ(reported, kFrames);
+}
+
 TEST_F(EngineTrackTest, TracksArePerCamera) {
   Init(EngineOptions::Defaults());
   ASSERT_NE(Find(*engine_->Detect(FrameOf(SceneAt(4, 0), 1))), nullptr);
@@ -628,15 +769,16 @@ TEST_F(EngineTrackTest, GuidedViewsNeedATrackVerifiedGloballyAtTheDriftGuards) {
   EXPECT_GT(guided_views(true, 1), 0);
 }
 
-// guided_min_frame_gap: views from guided verifications at least that many frames apart. The
-// approach above grows the model by 2 guided views in its 12 frames with no gap, and by none at
-// the default 30 (counted from the teach).
+// guided_min_frame_gap: views from guided verifications at least that many frames apart (frames
+// of the camera, or the time since in frames of 30 fps when that is more). The approach above,
+// from the frame after the teach, grows the model by 2 guided views in its 12 frames with no
+// gap, and by none at the default 30 (counted from the teach: 0.4 s, 12 frames).
 TEST_F(EngineTrackTest, GuidedViewsAreAtLeastGuidedMinFrameGapFramesApart) {
   Init(EngineOptions::Defaults());  // for teach_
   auto guided_views = [&](int gap) {
     EngineOptions options = EngineOptions::Defaults();
     options.track.guided_augment_needs_identity = false;
-    return GuidedViewsOnApproach(options, 300, 0.0, gap);
+    return GuidedViewsOnApproach(options, 1, 0.0, gap);
   };
   // Measured at the default itself, whatever it is (a default below 12 frames fails here).
   const int gap = EngineOptions::Defaults().track.guided_min_frame_gap;
