@@ -32,7 +32,7 @@ std::vector<std::string> SplitOn(const std::string& s, char sep) {
 
 struct Case {
   int line = 0;
-  std::string part, command, expected;
+  std::string part, category, command, expected;
   int64_t context_id = 0;
 };
 
@@ -46,7 +46,7 @@ Corpus LoadCorpus(const std::string& path) {
   Corpus corpus;
   std::ifstream in(path);
   EXPECT_TRUE(in.good()) << "cannot open " << path;
-  std::string line, part;
+  std::string line, part, category;
   int64_t context = 0;
   int n = 0;
   const double view = PlanOptions().view_distance_m;
@@ -90,6 +90,10 @@ Corpus LoadCorpus(const std::string& path) {
       corpus.min_correct[part] = min;
       continue;
     }
+    if (line.rfind("category ", 0) == 0) {
+      category = Trim(line.substr(9));
+      continue;
+    }
     if (line.rfind("context ", 0) == 0) {
       const std::string name = Trim(line.substr(8));
       context = 0;
@@ -105,6 +109,7 @@ Corpus LoadCorpus(const std::string& path) {
     Case c;
     c.line = n;
     c.part = part;
+    c.category = category;
     c.command = Trim(line.substr(0, bar));
     c.expected = Trim(line.substr(bar + 1));
     c.context_id = context;
@@ -117,6 +122,14 @@ std::string StepString(const PlanStep& s) {
   std::string out = ActionName(s.action);
   if (s.object.id != 0) out += " " + s.object.name;
   if (s.has_destination && s.destination.id != 0) out += " -> " + s.destination.name;
+  return out;
+}
+
+// A step as "unknown: ..." expects it: what is not grounded is "?" ("bring engine crate -> ?").
+std::string PartialStepString(const PlanStep& s) {
+  std::string out = ActionName(s.action);
+  if (s.action != Action::kStop) out += " " + (s.object.id != 0 ? s.object.name : "?");
+  if (s.has_destination) out += " -> " + (s.destination.id != 0 ? s.destination.name : "?");
   return out;
 }
 
@@ -169,6 +182,13 @@ Outcome Judge(const Case& c, const Plan& plan) {
     return Outcome::kOtherMiss;
   }
   if (e == "unknown") return plan.status == "unknown" ? Outcome::kCorrect : Outcome::kOtherMiss;
+  if (e.rfind("unknown:", 0) == 0) {
+    // What is known is grounded, and the plan asks about what is not.
+    if (plan.status != "unknown" || plan.question.empty()) return Outcome::kOtherMiss;
+    std::string got;
+    for (const PlanStep& s : plan.steps) got += (got.empty() ? "" : "; ") + PartialStepString(s);
+    return got == Normalize(e.substr(8)) ? Outcome::kCorrect : Outcome::kOtherMiss;
+  }
   if (e == "refused") return plan.status == "refused" ? Outcome::kCorrect : Outcome::kOtherMiss;
   if (e == "error") {
     return plan.status == "not_understood" ? Outcome::kCorrect : Outcome::kOtherMiss;
@@ -181,12 +201,10 @@ struct Tally {
   int total = 0, correct = 0, ambiguous = 0, refused = 0, wrong = 0, other = 0;
 };
 
-TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
-  const Corpus corpus =
-      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus.txt");
-  ASSERT_GE(corpus.objects.size(), 10u);
-  EXPECT_GE(corpus.cases.size(), 300u) << "the corpus must hold at least 300 commands";
-  std::map<std::string, Tally> tallies;
+// Plans every command of `file` (in tests/client/) and prints the tallies per part and per
+// category; fails below a part's minimum or on any confident-wrong plan.
+std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& corpus) {
+  std::map<std::string, Tally> tallies, categories;
   std::map<int64_t, std::string> names;
   for (const WorldObject& o : corpus.objects) names[o.id] = o.name;
   for (const Case& c : corpus.cases) {
@@ -203,47 +221,71 @@ TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
       }
     }
     const Outcome outcome = Judge(c, plan);
-    Tally& t = tallies[c.part];
-    ++t.total;
-    switch (outcome) {
-      case Outcome::kCorrect:
-        ++t.correct;
-        break;
-      case Outcome::kAmbiguousInstead:
-        ++t.ambiguous;
-        break;
-      case Outcome::kRefusedInstead:
-        ++t.refused;
-        break;
-      case Outcome::kConfidentWrong:
-        ++t.wrong;
-        break;
-      case Outcome::kOtherMiss:
-        ++t.other;
-        break;
+    for (Tally* t : {&tallies[c.part], c.category.empty() ? nullptr : &categories[c.category]}) {
+      if (t == nullptr) continue;
+      ++t->total;
+      switch (outcome) {
+        case Outcome::kCorrect:
+          ++t->correct;
+          break;
+        case Outcome::kAmbiguousInstead:
+          ++t->ambiguous;
+          break;
+        case Outcome::kRefusedInstead:
+          ++t->refused;
+          break;
+        case Outcome::kConfidentWrong:
+          ++t->wrong;
+          break;
+        case Outcome::kOtherMiss:
+          ++t->other;
+          break;
+      }
     }
     if (outcome != Outcome::kCorrect) {
       static const char* kNames[] = {"correct", "ambiguous instead", "refused instead",
                                      "CONFIDENT-WRONG", "other miss"};
-      std::cout << "  miss (" << c.part << ", " << kNames[static_cast<int>(outcome)]
-                << ") planner_corpus.txt:" << c.line << " \"" << c.command << "\": expected "
-                << c.expected << "; got " << Describe(plan) << "\n";
+      std::cout << "  miss (" << c.part << ", " << kNames[static_cast<int>(outcome)] << ") "
+                << file << ":" << c.line << " \"" << c.command << "\": expected " << c.expected
+                << "; got " << Describe(plan) << "\n";
     }
   }
-  int wrong = 0;
-  for (const auto& [part, t] : tallies) {
-    std::cout << "planner corpus, " << part << " part: " << t.total << " commands, " << t.correct
-              << " correct (" << std::fixed << std::setprecision(1)
-              << 100.0 * t.correct / std::max(1, t.total) << "%), " << t.ambiguous
-              << " ambiguous when they should not be, " << t.refused
+  const auto print = [](const std::string& what, const Tally& t) {
+    std::cout << what << ": " << t.total << " commands, " << t.correct << " correct ("
+              << std::fixed << std::setprecision(1) << 100.0 * t.correct / std::max(1, t.total)
+              << "%), " << t.ambiguous << " ambiguous when they should not be, " << t.refused
               << " refused when they should have acted, " << t.wrong << " confident-wrong, "
               << t.other << " other misses\n";
+  };
+  int wrong = 0;
+  for (const auto& [part, t] : tallies) {
+    print("planner corpus, " + part + " part", t);
     wrong += t.wrong;
     EXPECT_GE(100.0 * t.correct / std::max(1, t.total), corpus.min_correct.at(part)) << part;
   }
+  for (const auto& [category, t] : categories) print("  category " + category, t);
+  EXPECT_EQ(wrong, 0) << file << ": confident-wrong plans: a wrong object sent with status ok";
+  return tallies;
+}
+
+TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
+  const Corpus corpus =
+      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus.txt");
+  ASSERT_GE(corpus.objects.size(), 10u);
+  EXPECT_GE(corpus.cases.size(), 300u) << "the corpus must hold at least 300 commands";
+  std::map<std::string, Tally> tallies = RunCorpus("planner_corpus.txt", corpus);
   ASSERT_TRUE(tallies.count("heldout") && tallies.count("tuning"));
   EXPECT_GE(tallies["heldout"].total, 100);
-  EXPECT_EQ(wrong, 0) << "confident-wrong plans: a wrong object sent with status ok";
+}
+
+// Issue 34's held-out set: its own world, written before the parser-based planner.
+TEST(PlannerCorpus, HeldOut5PlansEveryCommandAsExpected) {
+  const Corpus corpus =
+      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus_heldout5.txt");
+  ASSERT_GE(corpus.objects.size(), 10u);
+  EXPECT_GE(corpus.cases.size(), 150u) << "the held-out set must hold at least 150 commands";
+  std::map<std::string, Tally> tallies = RunCorpus("planner_corpus_heldout5.txt", corpus);
+  ASSERT_TRUE(tallies.count("heldout5"));
 }
 
 }  // namespace
