@@ -21,6 +21,7 @@ packages=(
   libpqxx-dev postgresql python3-yaml
   python3-grpcio python3-grpc-tools python3-pytest python3-prometheus-client libcli11-dev
   zlib1g-dev clang-14 libclang-rt-14-dev
+  liblink-grammar-dev link-grammar-dictionaries-en wordnet-base wordnet-dev
 )
 for arg in "$@"; do
   case "$arg" in

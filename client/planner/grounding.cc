@@ -1,4 +1,5 @@
 #include "client/planner/grounding.h"
+#include "client/planner/lexicon.h"
 #include "core/common/text.h"
 
 #include <algorithm>
@@ -293,6 +294,76 @@ WordScore ScoreWords(const std::vector<std::string>& query, const std::vector<st
   return {std::min(1.0, score), covers, exactly, matched};
 }
 
+// The normalised form of a WordNet lemma, as NormalizeWords gives a name ("trash_can").
+std::vector<std::string> NormalizeLemma(const std::vector<std::string>& lemma) {
+  std::vector<std::string> words;
+  for (const std::string& w : lemma) words.push_back(Singular(w));
+  return ApplySynonyms(words);
+}
+
+// `words` with words[begin, end) replaced by `with`.
+std::vector<std::string> Replaced(const std::vector<std::string>& words, size_t begin, size_t end,
+                                  const std::vector<std::string>& with) {
+  std::vector<std::string> out(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(begin));
+  out.insert(out.end(), with.begin(), with.end());
+  out.insert(out.end(), words.begin() + static_cast<std::ptrdiff_t>(end), words.end());
+  return out;
+}
+
+// Lexical evidence from WordNet: the best score of `query` against `name` once a phrase of the
+// query is replaced by a synonym ("the cask" -> "barrel"), or a phrase of the name by what it is
+// a kind of ("laptop" -> "computer": "the computer" may be the laptop). Weighted below an exact
+// match (kSynonymWeight < 1; hypernyms less, and less the further up), so that a taught name
+// said as taught always wins over one reached through the lexicon. Only phrases of up to three
+// words that the other side lacks are replaced.
+WordScore LexicalScore(const std::vector<std::string>& query, const std::vector<std::string>& name,
+                       bool* synonym) {
+  constexpr double kSynonymWeight = 0.85;
+  constexpr double kHypernymWeight = 0.8, kHypernymWeightPerLevel = 0.04;
+  constexpr size_t kMaxPhrase = 3;
+  WordScore best;
+  const Lexicon& lexicon = Lexicon::Get();
+  if (!lexicon.Available() || query.empty() || name.empty()) return best;
+  *synonym = false;
+  auto consider = [&best, synonym](WordScore w, double weight, bool is_synonym) {
+    w.score *= weight;
+    w.matched *= weight;
+    if (w.score > best.score) {
+      best = w;
+      *synonym = is_synonym;
+    }
+  };
+  const std::set<std::string> name_set(name.begin(), name.end());
+  const std::set<std::string> query_set(query.begin(), query.end());
+  for (size_t n = 1; n <= kMaxPhrase; ++n) {
+    for (size_t i = 0; i + n <= query.size(); ++i) {
+      const std::vector<std::string> phrase(query.begin() + static_cast<std::ptrdiff_t>(i),
+                                            query.begin() + static_cast<std::ptrdiff_t>(i + n));
+      if (std::all_of(phrase.begin(), phrase.end(),
+                      [&](const std::string& w) { return name_set.count(w) > 0; })) {
+        continue;
+      }
+      for (const LexicalAlternative& alt : lexicon.Synonyms(phrase)) {
+        consider(ScoreWords(Replaced(query, i, i + n, NormalizeLemma(alt.words)), name),
+                 kSynonymWeight, true);
+      }
+    }
+    for (size_t i = 0; i + n <= name.size(); ++i) {
+      const std::vector<std::string> phrase(name.begin() + static_cast<std::ptrdiff_t>(i),
+                                            name.begin() + static_cast<std::ptrdiff_t>(i + n));
+      if (std::all_of(phrase.begin(), phrase.end(),
+                      [&](const std::string& w) { return query_set.count(w) > 0; })) {
+        continue;
+      }
+      for (const LexicalAlternative& alt : lexicon.Hypernyms(phrase)) {
+        consider(ScoreWords(query, Replaced(name, i, i + n, NormalizeLemma(alt.words))),
+                 kHypernymWeight - kHypernymWeightPerLevel * alt.depth, false);
+      }
+    }
+  }
+  return best;
+}
+
 // The other objects whose names hold a word of `words` that `chosen`'s name lacks (not an
 // attribute: "the blue truck" for "truck" does not name the blue barrel).
 std::vector<Candidate> NamedByTheRest(const std::vector<std::string>& words,
@@ -382,6 +453,22 @@ GroundingResult Ground(std::string_view expression, const std::vector<NamedObjec
     scored.push_back({{object.id, object.name, w.score},
                       w,
                       w.score > 0.0 && (w.score >= options.min_score || w.covers_exactly)});
+  }
+  // The lexicon only when no taught name matches the words as said: it is evidence, never an
+  // authority over a name ("the machine" is the washing machine, not the generator that WordNet
+  // calls a machine). A synonym may cover the expression as a word of the name does ("the cask"
+  // for "blue barrel"); a hypernym must score min_score on its own.
+  if (std::none_of(scored.begin(), scored.end(), [](const Scored& s) { return s.plausible; })) {
+    for (size_t i = 0; i < objects.size(); ++i) {
+      Scored& s = scored[i];
+      bool synonym = false;
+      const WordScore lexical =
+          LexicalScore(result.expression_words, NormalizeWords(objects[i].name), &synonym);
+      if (lexical.score <= s.words.score) continue;
+      s.words = lexical;
+      s.candidate.score = lexical.score;
+      s.plausible = lexical.score >= options.min_score || (synonym && lexical.covers_exactly);
+    }
   }
   std::stable_sort(scored.begin(), scored.end(), [](const Scored& a, const Scored& b) {
     if (a.candidate.score != b.candidate.score) return a.candidate.score > b.candidate.score;
