@@ -310,6 +310,14 @@ std::vector<std::string> Replaced(const std::vector<std::string>& words, size_t 
   return out;
 }
 
+// A phrase the lexicon may replace: no number ("box 3" is not "box three" nor a "trio"), no
+// attribute ("red" is not "loss"): those must match as said.
+bool Replaceable(const std::vector<std::string>& phrase) {
+  return std::none_of(phrase.begin(), phrase.end(), [](const std::string& w) {
+    return HasDigit(w) || AttributeClass(w) != 0;
+  });
+}
+
 // Lexical evidence from WordNet: the best score of `query` against `name` once a phrase of the
 // query is replaced by a synonym ("the cask" -> "barrel"), or a phrase of the name by what it is
 // a kind of ("laptop" -> "computer": "the computer" may be the laptop). Weighted below an exact
@@ -324,6 +332,7 @@ WordScore LexicalScore(const std::vector<std::string>& query, const std::vector<
   WordScore best;
   const Lexicon& lexicon = Lexicon::Get();
   if (!lexicon.Available() || query.empty() || name.empty()) return best;
+  if (std::any_of(query.begin(), query.end(), HasDigit)) return best;
   *synonym = false;
   auto consider = [&best, synonym](WordScore w, double weight, bool is_synonym) {
     w.score *= weight;
@@ -340,7 +349,8 @@ WordScore LexicalScore(const std::vector<std::string>& query, const std::vector<
       const std::vector<std::string> phrase(query.begin() + static_cast<std::ptrdiff_t>(i),
                                             query.begin() + static_cast<std::ptrdiff_t>(i + n));
       if (std::all_of(phrase.begin(), phrase.end(),
-                      [&](const std::string& w) { return name_set.count(w) > 0; })) {
+                      [&](const std::string& w) { return name_set.count(w) > 0; }) ||
+          !Replaceable(phrase)) {
         continue;
       }
       for (const LexicalAlternative& alt : lexicon.Synonyms(phrase)) {
@@ -352,7 +362,8 @@ WordScore LexicalScore(const std::vector<std::string>& query, const std::vector<
       const std::vector<std::string> phrase(name.begin() + static_cast<std::ptrdiff_t>(i),
                                             name.begin() + static_cast<std::ptrdiff_t>(i + n));
       if (std::all_of(phrase.begin(), phrase.end(),
-                      [&](const std::string& w) { return query_set.count(w) > 0; })) {
+                      [&](const std::string& w) { return query_set.count(w) > 0; }) ||
+          !Replaceable(phrase)) {
         continue;
       }
       for (const LexicalAlternative& alt : lexicon.Hypernyms(phrase)) {
@@ -464,10 +475,14 @@ GroundingResult Ground(std::string_view expression, const std::vector<NamedObjec
       bool synonym = false;
       const WordScore lexical =
           LexicalScore(result.expression_words, NormalizeWords(objects[i].name), &synonym);
-      if (lexical.score <= s.words.score) continue;
+      // Only evidence that makes the name plausible counts; the closest names of an unknown
+      // expression stay those of its words.
+      const bool plausible =
+          lexical.score >= options.min_score || (synonym && lexical.covers_exactly);
+      if (lexical.score <= s.words.score || !plausible) continue;
       s.words = lexical;
       s.candidate.score = lexical.score;
-      s.plausible = lexical.score >= options.min_score || (synonym && lexical.covers_exactly);
+      s.plausible = true;
     }
   }
   std::stable_sort(scored.begin(), scored.end(), [](const Scored& a, const Scored& b) {

@@ -1,4 +1,5 @@
 #include "client/planner/language.h"
+#include "client/planner/syntax.h"
 
 #include <algorithm>
 #include <cctype>
@@ -344,7 +345,7 @@ const std::vector<Template>& Templates() {
       // pick up
       {"pick up X", Action::kPickUp},
       {"pick X up", Action::kPickUp},
-      {"go get X", Action::kPickUp},
+      {"go get X", Action::kBring},  // go and fetch it
       {"go grab X", Action::kPickUp},
       {"grab X", Action::kPickUp},
       {"grasp X", Action::kPickUp},
@@ -1458,7 +1459,118 @@ bool LooksLikeNounPhrase(const Words& words) {
   static const std::set<std::string> kDeterminers = {
       "the", "a",   "an",   "that", "this", "those", "these", "my",     "your",
       "our", "its", "both", "all",  "any",  "some",  "one",   "either", "not"};
-  return !words.empty() && Contains(kDeterminers, words.front());
+  if (words.empty()) return false;
+  if (Contains(kDeterminers, words.front())) return true;
+  // No determiner ("wood pallet, grab it", "go to generator then ladder"): a noun phrase when
+  // the parser reads it as one after "the": a noun, and no verb.
+  Words np = {"the"};
+  np.insert(np.end(), words.begin(), words.end());
+  const std::optional<Syntax> syntax = LinkParser::Get().Parse(np);
+  if (!syntax || syntax->null_count > 0) return false;
+  bool noun = false;
+  for (size_t i = 1; i < syntax->words.size(); ++i) {
+    if (syntax->IsVerb(i)) return false;
+    noun = noun || syntax->IsNoun(i);
+  }
+  return noun;
+}
+
+// ---------------------------------------------------------------------------------------------
+// What the parser reads where the templates do not (Link Grammar, syntax.h).
+
+// Words before the content verb that make what follows not a plain command: a negation (then the
+// clause is refused by the rules, not here) or a condition ("if you see the graffiti, ...").
+bool PrefixForbidsAction(const Words& prefix) {
+  static const std::set<std::string> kNegations = {"not", "never", "no", "stop", "without",
+                                                   "nobody", "nothing"};
+  static const std::set<std::string> kConditions = {"if",    "when",  "unless", "once",
+                                                    "until", "before", "after", "while"};
+  for (size_t i = 0; i < prefix.size(); ++i) {
+    if (Contains(kNegations, prefix[i])) return true;
+    // A condition, unless it is a polite one: "if you could", "if you would", "if you can".
+    if (Contains(kConditions, prefix[i])) {
+      static const std::set<std::string> kPoliteModals = {"could", "would", "can", "will"};
+      const bool polite = prefix[i] == "if" && i + 2 < prefix.size() + 1 &&
+                          i + 1 < prefix.size() && prefix[i + 1] == "you" &&
+                          i + 2 < prefix.size() && Contains(kPoliteModals, prefix[i + 2]);
+      if (!polite) return true;
+    }
+  }
+  return false;
+}
+
+// The action of a clause whose verb is not first: the parser's verbs, in order, each tried as
+// the start of the clause proper. "may I ask you to go to the generator" -> "go to the
+// generator"; serial verbs: "go pick up the red crate" -> "pick up the red crate", "hurry and
+// fetch X", "help me find X", "start by going to X". A verbless clause that goes somewhere: "to
+// the forklift", "over to the water tank", "back to the generator" -> "go to ...". A verbless
+// question: "where laptop", "laptop, where?" -> "where is ...".
+std::vector<Clause> ReadBySyntax(const Words& words, bool negated, std::string* error) {
+  std::vector<Clause> readings;
+  const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
+  if (!syntax) return readings;
+  bool has_verb = false;
+  for (size_t k = 0; k < words.size(); ++k) has_verb = has_verb || syntax->IsVerb(k);
+  // A condition anywhere ("only pick up X if it is next to Y") is not a command to act on.
+  if (PrefixForbidsAction(words)) return readings;
+  for (size_t k = 1; k < words.size() && readings.empty(); ++k) {
+    if (!syntax->IsVerb(k) && words[k] != "where") continue;
+    // A noun before the verb is its subject or an instrument ("the red crate has to go to X",
+    // "use the forklift to pick up X"): not a command to do that verb.
+    if (syntax->IsNoun(k - 1) || (k >= 2 && syntax->IsNoun(k - 2))) break;
+    bool subject = false;
+    for (size_t j = 0; j < k; ++j) subject = subject || syntax->IsNoun(j);
+    if (subject) break;
+    // "roger, picking up the red crate" reports; "start by going to X" asks.
+    const std::string& verb = words[k];
+    if (verb.size() > 4 && verb.compare(verb.size() - 3, 3, "ing") == 0 && words[k - 1] != "by") {
+      continue;
+    }
+    Words rest = Slice(words, k, words.size());
+    NormalizeVerb(&rest);
+    std::string e;
+    readings = ReadClause(rest, negated, &e);
+  }
+  if (!readings.empty() || has_verb) return readings;
+  static const std::set<std::string> kTo = {"to", "towards", "toward"};
+  for (size_t k = 0; k < words.size() && k < 3; ++k) {
+    if (!Contains(kTo, words[k])) continue;
+    if (k > 0 && syntax->IsNoun(k - 1)) break;  // "laptop to the sofa": what goes where
+    Words go = {"go", "to"};
+    go.insert(go.end(), words.begin() + static_cast<std::ptrdiff_t>(k + 1), words.end());
+    return ReadClause(go, negated, error);
+  }
+  if (std::find(words.begin(), words.end(), "where") != words.end()) {
+    Words where = {"where", "is"};
+    for (const std::string& w : words) {
+      if (w != "where" && w != "," && w != ".") where.push_back(w);
+    }
+    if (where.size() > 2) return ReadClause(where, negated, error);
+  }
+  return readings;
+}
+
+// A clause that only sets the tone ("hurry up", "excuse me", "sorry to bother you", "come",
+// "thank you so much"): the parser finds no noun in it that could name an object, and it holds
+// no negation. Dropped when another clause says what to do.
+bool IsDiscourseOnly(const Words& words) {
+  static const std::set<std::string> kNegations = {"not", "never", "no", "do", "stop", "don"};
+  for (const std::string& w : words) {
+    if (Contains(kNegations, w)) return false;
+  }
+  const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
+  if (!syntax) return false;
+  static const std::set<std::string> kNotObjects = {"you", "me", "it", "chance", "bother",
+                                                    "hurry", "sec", "second", "moment"};
+  static const std::set<std::string> kDeterminers = {"the", "a", "an", "this", "that", "my",
+                                                     "your", "our", "those", "these"};
+  for (size_t k = 0; k < words.size(); ++k) {
+    if (Contains(kNotObjects, words[k])) continue;
+    // A noun, or what a determiner introduces ("if you see the graffiti": the parser's
+    // dictionary calls "graffiti" an adjective).
+    if (syntax->IsNoun(k) || (k > 0 && Contains(kDeterminers, words[k - 1]))) return false;
+  }
+  return true;
 }
 
 StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
@@ -1473,6 +1585,32 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
   }
   std::vector<Words> clauses = SplitClauses(all);
   if (clauses.empty()) return InvalidArgument("empty command");
+  // A tour said without verbs: "first the generator, then the washing machine", "generator,
+  // then forklift, then water tank": two or more clauses, each only a noun phrase (once its
+  // sequence words are gone), are places to go to, in order.
+  if (clauses.size() >= 2) {
+    static const std::set<std::string> kSequenceWords = {"first", "next", "then", "last",
+                                                         "finally", "after", "that", ","};
+    std::vector<Words> tour;
+    for (const Words& c : clauses) {
+      Words np;
+      for (const std::string& w : c) {
+        if (!Contains(kSequenceWords, w) && w != "and" && w != "<after>" && w != "<before>") {
+          np.push_back(w);
+        }
+      }
+      if (np.empty()) continue;
+      std::string e;
+      if (!ReadClause(np, false, &e).empty() || !LooksLikeNounPhrase(np)) {
+        tour.clear();
+        break;
+      }
+      Words go = {"go", "to"};
+      go.insert(go.end(), np.begin(), np.end());
+      tour.push_back(go);
+    }
+    if (tour.size() >= 2) clauses = tour;
+  }
   ParsedCommand command;
   std::string first_error;
   std::vector<std::string> order;  // per parsed clause: "<before>", "<after>" or ""
@@ -1508,6 +1646,19 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         break;
       }
     }
+    // "don't forget to pick up X" asks for X: a negation that is not one.
+    static const std::vector<Words> kNotNegations = {{"do", "not", "forget", "to"},
+                                                     {"please", "do", "not", "forget", "to"},
+                                                     {"remember", "to"},
+                                                     {"please", "remember", "to"},
+                                                     {"be", "sure", "to"},
+                                                     {"make", "sure", "to"}};
+    for (const Words& p : kNotNegations) {
+      if (words.size() > p.size() && StartsWith(words, 0, p)) {
+        words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(p.size()));
+        break;
+      }
+    }
     // "no need to go to the forklift", "you don't have to ...": nothing to do.
     bool negated = false;
     static const std::vector<Words> kNoNeed = {{"there", "is", "no", "need", "to"},
@@ -1537,6 +1688,12 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         StripPoliteness(&words);
       }
     }
+    // What a hurried speaker adds at the end: "fetch the extinguisher quick", "... asap".
+    static const std::set<std::string> kHurry = {"quick", "quickly", "fast", "asap",
+                                                 "immediately", "now", "pronto"};
+    if (!IsStop(words)) {
+      while (words.size() > 1 && Contains(kHurry, words.back())) words.pop_back();
+    }
     NormalizeVerb(&words);
     // "leave the red crate alone", "stay away from X", "avoid X": negations of acting on X.
     if (words.size() > 2 && words.front() == "leave" && words.back() == "alone") {
@@ -1562,6 +1719,36 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     ParsedClause parsed;
     parsed.text = JoinWords(words);
     parsed.readings = ReadClause(words, negated, &error);
+    if (parsed.readings.empty()) {
+      // The parser's reading where no template matched.
+      std::string syntax_error;
+      parsed.readings = ReadBySyntax(words, negated, &syntax_error);
+      // A verb without its object after a topic: "wood pallet, grab", "the ladder, go there".
+      const bool after_topic = !command.clauses.empty() &&
+                               command.clauses.back().readings.front().action == Action::kTopic;
+      if (parsed.readings.empty() && after_topic && words.size() <= 3) {
+        Words with_it = words;
+        if (with_it.back() == "there") with_it.pop_back();
+        if (with_it.size() == 1 && with_it[0] == "go") {
+          with_it.insert(with_it.end(), {"to", "it"});
+        } else {
+          with_it.push_back("it");
+        }
+        NormalizeVerb(&with_it);
+        std::string e;
+        parsed.readings = ReadClause(with_it, negated, &e);
+      }
+      if (!parsed.readings.empty()) error.clear();
+      // A preamble that only sets the tone, before the clause that acts.
+      // ("roger, picking up the red crate" is a report, not a preamble and a command.)
+      const bool report = k + 1 < clauses.size() && !clauses[k + 1].empty() &&
+                          clauses[k + 1][0].size() > 4 &&
+                          clauses[k + 1][0].compare(clauses[k + 1][0].size() - 3, 3, "ing") == 0;
+      if (parsed.readings.empty() && !negated && command.clauses.empty() &&
+          k + 1 < clauses.size() && !report && IsDiscourseOnly(words)) {
+        continue;
+      }
+    }
     if (parsed.readings.empty()) {
       // A noun phrase on its own: what a later "it" refers to ("the crate by the generator,
       // pick it up"), or what a negation refuses ("not the generator").

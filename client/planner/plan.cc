@@ -74,6 +74,15 @@ NpGrounding Unknown(const std::string& message, std::vector<Candidate> closest =
   return g;
 }
 
+// The question for a part of a command that names nothing known while the rest is grounded:
+// "where should the engine crate go? I know no "the truck" (closest: ...)".
+std::string UnknownQuestion(const std::string& expression, const std::vector<Candidate>& closest,
+                            const std::string& what) {
+  std::string q = what + "? no known object matches \"" + expression + "\"";
+  if (!closest.empty()) q += "; the closest: " + OrList(closest);
+  return q;
+}
+
 NpGrounding Ok(const Candidate& object, std::vector<Candidate> candidates) {
   NpGrounding g;
   g.status = GroundingStatus::kOk;
@@ -494,6 +503,11 @@ ClauseResult PlanClause(const Clause& clause, const Grounder& grounder,
         step.question = destination->question;
         step.message = "destination: " + destination->message;
         step.unresolved = "destination";
+        // The object is grounded, where it goes is not known: ask about that part only.
+        if (destination->status == GroundingStatus::kUnknown) {
+          step.question = UnknownQuestion(clause.destination[0].text, destination->candidates,
+                                          "where should the " + step.object.name + " go");
+        }
       }
       step.status = Worst(step.status, destination->status);
       if (step.status == GroundingStatus::kOk && step.destination.id == step.object.id) {
@@ -723,11 +737,27 @@ Plan MakePlan(std::string_view command, const std::vector<WorldObject>& objects,
     return plan;
   }
   GroundingStatus worst = GroundingStatus::kOk;
+  // A step naming nothing known after others that are grounded ("go to the ladder and then to
+  // the truck"): the plan keeps what it grounded and asks about that step.
+  const bool some_grounded = std::any_of(plan.steps.begin(), plan.steps.end(), [](const PlanStep& s) {
+    return s.status == GroundingStatus::kOk && s.object.id != 0;
+  });
+  for (PlanStep& s : plan.steps) {
+    if (some_grounded && s.status == GroundingStatus::kUnknown && s.question.empty() &&
+        s.unresolved == "object" && !s.expression.empty()) {
+      s.question = UnknownQuestion(s.expression, s.candidates,
+                                   std::string("which object for ") + ActionName(s.action));
+    }
+  }
   for (const PlanStep& s : plan.steps) {
     worst = Worst(worst, s.status);
     if (s.status != GroundingStatus::kOk && plan.message.empty()) plan.message = s.message;
     if (s.status == GroundingStatus::kAmbiguous && plan.question.empty())
       plan.question = s.question;
+  }
+  // No ambiguity to ask about first: the question about the unknown part, if any.
+  for (const PlanStep& s : plan.steps) {
+    if (s.status == GroundingStatus::kUnknown && plan.question.empty()) plan.question = s.question;
   }
   plan.status = GroundingStatusName(worst);
   const PlanStep& last = plan.steps.back();

@@ -2,8 +2,6 @@
 
 #include <link-grammar/link-includes.h>
 
-#include <clocale>
-#include <cstdlib>
 #include <mutex>
 
 namespace reacq::planner {
@@ -27,6 +25,13 @@ SyntaxWord FromLinkWord(const char* text) {
     w.tag = s.substr(dot + 1);
     s = s.substr(0, dot);
   }
+  for (const char* mark : {"[?]", "[~]", "[!]"}) {
+    const size_t at = s.find(mark);
+    if (at != std::string::npos) {
+      w.guessed = true;
+      s.erase(at, 3);
+    }
+  }
   w.word = s;
   return w;
 }
@@ -41,9 +46,8 @@ const LinkParser& LinkParser::Get() {
 LinkParser::LinkParser() {
   std::lock_guard<std::mutex> lock(ParserMutex());
   // The dictionary is UTF-8; without a UTF-8 locale in the environment Link Grammar sets
-  // C.UTF-8 itself, and says so on stderr: keep it quiet (verbosity 0 covers the parses only).
-  parse_options_set_verbosity(nullptr, 0);
-  setenv("LINK_GRAMMAR_QUIET", "1", 0);
+  // C.UTF-8 itself and says so on stderr, as it reports its other notes: keep them off the
+  // planner's output (verbosity 0 covers the parses only).
   lg_error_set_handler([](lg_errinfo*, void*) {}, nullptr);
   Dictionary dict = dictionary_create_lang("en");
   if (dict == nullptr) return;
@@ -56,7 +60,9 @@ LinkParser::LinkParser() {
 }
 
 std::optional<Syntax> LinkParser::Parse(const std::vector<std::string>& words) const {
-  if (!Available() || words.empty()) return std::nullopt;
+  if (!Available() || words.empty() || words.size() > syntax_options_.max_words) {
+    return std::nullopt;
+  }
   std::string text;
   for (const std::string& w : words) text += (text.empty() ? "" : " ") + w;
   std::lock_guard<std::mutex> lock(ParserMutex());

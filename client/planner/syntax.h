@@ -20,13 +20,19 @@ struct SyntaxOptions {
   int max_parse_time_s = 1;
   // Words the parser may leave unlinked (null links) before giving up: a hurried command is
   // rarely a grammatical sentence.
-  int max_null_count = 3;
+  int max_null_count = 2;
+  // Longer word sequences are not parsed (Parse returns nothing): commands are short, and the
+  // parser's time grows fast with length when words must be left unlinked.
+  size_t max_words = 16;
 };
 
 struct SyntaxWord {
   std::string word;  // as given, lower case
   std::string tag;   // the dictionary's subscript: "v", "n", "a", "r", "p", ... ("" none)
   bool linked = true;  // false: a null link (the parser skipped the word)
+  // Not in the dictionary: the parser guessed its part of speech ("pallet[?].v"). Taken as a
+  // noun: in a command, an unknown word is most likely part of a name.
+  bool guessed = false;
 };
 
 struct SyntaxLink {
@@ -38,8 +44,12 @@ struct Syntax {
   std::vector<SyntaxWord> words;  // one per input word, in order
   std::vector<SyntaxLink> links;  // of the best linkage; links to the walls are left out
   int null_count = 0;             // words the best linkage leaves unlinked
-  bool IsVerb(size_t i) const { return i < words.size() && words[i].tag.rfind("v", 0) == 0; }
-  bool IsNoun(size_t i) const { return i < words.size() && words[i].tag.rfind("n", 0) == 0; }
+  bool IsVerb(size_t i) const {
+    return i < words.size() && !words[i].guessed && words[i].tag.rfind("v", 0) == 0;
+  }
+  bool IsNoun(size_t i) const {
+    return i < words.size() && (words[i].guessed || words[i].tag.rfind("n", 0) == 0);
+  }
 };
 
 class LinkParser {
