@@ -202,6 +202,14 @@ bool HasDigit(const std::string& w) {
 int AllowedEdits(const std::string& a, const std::string& b) {
   if (HasDigit(a) || HasDigit(b)) return 0;
   const size_t n = std::min(a.size(), b.size());
+  // A three-letter word that is a four-letter one less a letter ("wod", "blu"): one edit.
+  if (n == 3 && std::max(a.size(), b.size()) == 4) {
+    const std::string& shorter = a.size() < b.size() ? a : b;
+    const std::string& longer = a.size() < b.size() ? b : a;
+    for (size_t i = 0; i < longer.size(); ++i) {
+      if (longer.substr(0, i) + longer.substr(i + 1) == shorter) return 1;
+    }
+  }
   if (n <= 3) return 0;
   if (n <= 5) return 1;
   return 2;

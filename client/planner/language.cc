@@ -1,4 +1,5 @@
 #include "client/planner/language.h"
+#include "client/planner/lexicon.h"
 #include "client/planner/syntax.h"
 
 #include <algorithm>
@@ -665,6 +666,35 @@ void SplitExclusions(Words* words, std::vector<Words>* excluded) {
 NounPhrase ParseNp(Words words, int depth) {
   NounPhrase np;
   TrimEdges(&words);
+  // What a thing holds names it: "the crate with the engine in it", "the box that has the
+  // engine inside" are "the engine crate" (the "it" is the head itself, not a landmark).
+  static const std::vector<Words> kHoldsSuffixes = {{"in", "it"}, {"inside", "it"}, {"inside"}};
+  static const std::set<std::string> kHolds = {"with", "has", "holding", "containing", "having"};
+  for (const Words& suffix : kHoldsSuffixes) {
+    if (words.size() <= suffix.size() + 2 ||
+        !StartsWith(words, words.size() - suffix.size(), suffix)) {
+      continue;
+    }
+    const auto holds = std::find_if(words.begin(), words.end(),
+                                    [](const std::string& w) { return Contains(kHolds, w); });
+    if (holds == words.end() || holds == words.begin()) continue;
+    Words head(words.begin(), holds);
+    if (!head.empty() && head.back() == "that") head.pop_back();
+    Words contents(holds + 1, words.end() - static_cast<std::ptrdiff_t>(suffix.size()));
+    static const std::set<std::string> kArticles = {"the", "a", "an", "some"};
+    while (!contents.empty() && Contains(kArticles, contents.front())) {
+      contents.erase(contents.begin());
+    }
+    if (head.empty() || contents.empty()) break;
+    // "the crate" + "engine" -> "the engine crate": the contents before the head noun.
+    Words named;
+    size_t article = Contains(kArticles, head.front()) ? 1 : 0;
+    named.insert(named.end(), head.begin(), head.begin() + static_cast<std::ptrdiff_t>(article));
+    named.insert(named.end(), contents.begin(), contents.end());
+    named.insert(named.end(), head.begin() + static_cast<std::ptrdiff_t>(article), head.end());
+    words = named;
+    break;
+  }
   // A correction replaces what came before: "the red crate, no, the engine crate".
   static const std::vector<Words> kCorrections = {{",", "no", ","}, {"no", ","},    {",", "no"},
                                                   {"i", "mean"},    {"i", "meant"}, {"sorry"},
@@ -1444,6 +1474,60 @@ std::vector<std::string> SupportedPhrasings() {
           "  \"bot,\", \"please\", \"could you\", \"thanks\" are ignored"};
 }
 
+// No determiner ("wood pallet, grab it", "go to generator then ladder"): a noun phrase when the
+// parser reads it as the object of a verb ("find the wood pallet"): a noun, no verb, no word
+// left unlinked.
+bool IsNounPhraseBySyntax(const Words& words) {
+  static const std::set<std::string> kDeterminers = {"the", "a", "an", "that", "this", "those",
+                                                     "these", "my", "your", "our", "its"};
+  Words framed = {"find"};
+  if (!words.empty() && !Contains(kDeterminers, words.front())) framed.push_back("the");
+  const size_t first = framed.size();
+  // A noun compound WordNet knows is one noun to the parser ("the trash can": not "can.v").
+  for (size_t i = 0; i < words.size(); ++i) {
+    if (i + 1 < words.size() && Lexicon::Get().IsNoun({words[i], words[i + 1]})) {
+      framed.push_back("thing");
+      ++i;
+    } else {
+      framed.push_back(words[i]);
+    }
+  }
+  const std::optional<Syntax> syntax = LinkParser::Get().Parse(framed);
+  if (!syntax || syntax->null_count > 0) return false;
+  bool noun = false;
+  for (size_t i = first; i < syntax->words.size(); ++i) {
+    const std::string& w = syntax->words[i].word;
+    const bool gerund = w.size() > 4 && w.compare(w.size() - 3, 3, "ing") == 0 &&
+                        (syntax->words[i].tag.empty() || syntax->words[i].tag[0] == 'g');
+    if (syntax->IsVerb(i) || gerund) return false;  // "picking up the red crate"
+    noun = noun || syntax->IsNoun(i);
+  }
+  return noun;
+}
+
+// Starts with a determiner: "the blue truck", "a crate", "that one".
+bool StartsAsNounPhrase(const Words& words) {
+  static const std::set<std::string> kDeterminers = {
+      "the", "a",   "an",   "that", "this", "those", "these", "my",     "your",
+      "our", "its", "both", "all",  "any",  "some",  "one",   "either", "not"};
+  return !words.empty() && Contains(kDeterminers, words.front());
+}
+
+// A topic said without a determiner counts only when the next clause points back to it ("wood
+// pallet, grab it", "red crate, pick up"); else "roger, picking up the red crate" would make a
+// topic of "roger".
+bool ReferredBackTo(const std::vector<Words>& clauses, size_t k) {
+  if (k + 1 >= clauses.size()) return false;
+  const Words& next = clauses[k + 1];
+  static const std::set<std::string> kBack = {"it", "them", "there", "that", "one"};
+  size_t content = 0;
+  for (const std::string& w : next) {
+    if (Contains(kBack, w)) return true;
+    content += w != "," && w != "." && w != "<before>" && w != "<after>";
+  }
+  return content <= 2;
+}
+
 // A noun phrase, not a sentence the grammar does not know ("before you go to X").
 bool LooksLikeNounPhrase(const Words& words) {
   static const std::set<std::string> kNotInNounPhrases = {
@@ -1452,8 +1536,11 @@ bool LooksLikeNounPhrase(const Words& words) {
   // Clause starters that also occur in noun phrases ("the crate that is ...", "any crate").
   static const std::set<std::string> kAlsoInNounPhrases = {"is", "not", "any", "do", "see"};
   for (const std::string& w : words) {
-    if (Contains(kNotInNounPhrases, w)) return false;
-    if (Contains(ClauseStarters(), w) && !Contains(kAlsoInNounPhrases, w)) return false;
+    // A word that starts clauses may still be a noun: "the trash can".
+    if (Contains(kNotInNounPhrases, w) || (Contains(ClauseStarters(), w) &&
+                                           !Contains(kAlsoInNounPhrases, w))) {
+      return IsNounPhraseBySyntax(words);
+    }
   }
   // It starts as noun phrases do: "the blue truck", "a crate", "that one".
   static const std::set<std::string> kDeterminers = {
@@ -1461,18 +1548,7 @@ bool LooksLikeNounPhrase(const Words& words) {
       "our", "its", "both", "all",  "any",  "some",  "one",   "either", "not"};
   if (words.empty()) return false;
   if (Contains(kDeterminers, words.front())) return true;
-  // No determiner ("wood pallet, grab it", "go to generator then ladder"): a noun phrase when
-  // the parser reads it as one after "the": a noun, and no verb.
-  Words np = {"the"};
-  np.insert(np.end(), words.begin(), words.end());
-  const std::optional<Syntax> syntax = LinkParser::Get().Parse(np);
-  if (!syntax || syntax->null_count > 0) return false;
-  bool noun = false;
-  for (size_t i = 1; i < syntax->words.size(); ++i) {
-    if (syntax->IsVerb(i)) return false;
-    noun = noun || syntax->IsNoun(i);
-  }
-  return noun;
+  return IsNounPhraseBySyntax(words);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1505,8 +1581,19 @@ bool PrefixForbidsAction(const Words& prefix) {
 // fetch X", "help me find X", "start by going to X". A verbless clause that goes somewhere: "to
 // the forklift", "over to the water tank", "back to the generator" -> "go to ...". A verbless
 // question: "where laptop", "laptop, where?" -> "where is ...".
-std::vector<Clause> ReadBySyntax(const Words& words, bool negated, std::string* error) {
+std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* error) {
   std::vector<Clause> readings;
+  // "next stop, the ladder": where to go next.
+  static const std::vector<Words> kGoalMarkers = {{"next", "stop", ","}, {"next", "stop"},
+                                                  {"next", "stop", "is"}};
+  Words words = said;
+  for (const Words& marker : kGoalMarkers) {
+    if (words.size() > marker.size() && StartsWith(words, 0, marker)) {
+      words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(marker.size()));
+      words.insert(words.begin(), {"to"});
+      break;
+    }
+  }
   const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
   if (!syntax) return readings;
   bool has_verb = false;
@@ -1515,6 +1602,15 @@ std::vector<Clause> ReadBySyntax(const Words& words, bool negated, std::string* 
   if (PrefixForbidsAction(words)) return readings;
   for (size_t k = 1; k < words.size() && readings.empty(); ++k) {
     if (!syntax->IsVerb(k) && words[k] != "where") continue;
+    // "(go check) where the water tank is" asks "where is the water tank".
+    if (words[k] == "where" && words.back() == "is" && words.size() > k + 2) {
+      if (PrefixForbidsAction(Slice(words, 0, k))) break;
+      Words where = {"where", "is"};
+      for (size_t j = k + 1; j + 1 < words.size(); ++j) where.push_back(words[j]);
+      std::string e;
+      readings = ReadClause(where, negated, &e);
+      continue;
+    }
     // A noun before the verb is its subject or an instrument ("the red crate has to go to X",
     // "use the forklift to pick up X"): not a command to do that verb.
     if (syntax->IsNoun(k - 1) || (k >= 2 && syntax->IsNoun(k - 2))) break;
@@ -1531,11 +1627,17 @@ std::vector<Clause> ReadBySyntax(const Words& words, bool negated, std::string* 
     std::string e;
     readings = ReadClause(rest, negated, &e);
   }
-  if (!readings.empty() || has_verb) return readings;
+  if (!readings.empty()) return readings;
   static const std::set<std::string> kTo = {"to", "towards", "toward"};
+  // Before the "to": only words that say how ("back to", "straight to", "over to").
+  static const std::set<std::string> kManner = {"back",  "over", "off",    "straight", "up",
+                                                "down",  "right", "across", "along",    "on",
+                                                "out",   "then", "and",    "now",      "first"};
   for (size_t k = 0; k < words.size() && k < 3; ++k) {
-    if (!Contains(kTo, words[k])) continue;
-    if (k > 0 && syntax->IsNoun(k - 1)) break;  // "laptop to the sofa": what goes where
+    if (!Contains(kTo, words[k])) {
+      if (!Contains(kManner, words[k])) break;
+      continue;
+    }
     Words go = {"go", "to"};
     go.insert(go.end(), words.begin() + static_cast<std::ptrdiff_t>(k + 1), words.end());
     return ReadClause(go, negated, error);
@@ -1558,6 +1660,7 @@ bool IsDiscourseOnly(const Words& words) {
   for (const std::string& w : words) {
     if (Contains(kNegations, w)) return false;
   }
+  if (IsNounPhraseBySyntax(words)) return false;  // "box. pick it up."
   const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
   if (!syntax) return false;
   static const std::set<std::string> kNotObjects = {"you", "me", "it", "chance", "bother",
@@ -1674,6 +1777,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         break;
       }
     }
+    const Words said = words;  // before politeness goes ("to the forklift" loses its "to")
     StripPoliteness(&words);
     if (!IsStop(words)) {
       while (!words.empty()) {
@@ -1715,6 +1819,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         kInterjections.end()) {
       continue;
     }
+    while (words.size() > 1 && (words.back() == "," || words.back() == ".")) words.pop_back();
     std::string error;
     ParsedClause parsed;
     parsed.text = JoinWords(words);
@@ -1723,6 +1828,9 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       // The parser's reading where no template matched.
       std::string syntax_error;
       parsed.readings = ReadBySyntax(words, negated, &syntax_error);
+      if (parsed.readings.empty() && said != words && !negated) {
+        parsed.readings = ReadBySyntax(said, negated, &syntax_error);
+      }
       // A verb without its object after a topic: "wood pallet, grab", "the ladder, go there".
       const bool after_topic = !command.clauses.empty() &&
                                command.clauses.back().readings.front().action == Action::kTopic;
@@ -1731,6 +1839,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         if (with_it.back() == "there") with_it.pop_back();
         if (with_it.size() == 1 && with_it[0] == "go") {
           with_it.insert(with_it.end(), {"to", "it"});
+        } else if (with_it.size() == 1 && with_it[0] == "where") {
+          with_it.insert(with_it.end(), {"is", "it"});  // "laptop, where?"
         } else {
           with_it.push_back("it");
         }
@@ -1777,7 +1887,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         np = ParseNp(Slice(words, 1, words.size()), 0);
       }
       if (error.empty() && NamesSomething(np) && !np.pronoun && (later || negated) &&
-          words.size() <= 12 && (negated || LooksLikeNounPhrase(words))) {
+          words.size() <= 12 && (negated || LooksLikeNounPhrase(words)) &&
+          (negated || StartsAsNounPhrase(words) || ReferredBackTo(clauses, k))) {
         Clause topic;
         topic.action = Action::kTopic;
         topic.negated = negated;

@@ -99,6 +99,19 @@ std::vector<LexicalAlternative> Lexicon::Hypernyms(const std::vector<std::string
   return out;
 }
 
+bool Lexicon::IsNoun(const std::vector<std::string>& phrase) const {
+  if (!available_ || phrase.empty()) return false;
+  static std::map<std::string, bool> cache;
+  std::string key = Joined(phrase);
+  std::lock_guard<std::mutex> lock(WordNetMutex());
+  if (auto it = cache.find(key); it != cache.end()) return it->second;
+  SynsetPtr senses = findtheinfo_ds(key.data(), NOUN, SYNS, ALLSENSES);
+  const bool noun = senses != nullptr;
+  if (senses != nullptr) free_syns(senses);
+  cache[key] = noun;
+  return noun;
+}
+
 std::string Lexicon::BaseForm(const std::string& noun) const {
   if (!available_ || noun.empty()) return noun;
   static std::map<std::string, std::string> cache;

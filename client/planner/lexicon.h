@@ -40,6 +40,8 @@ class Lexicon {
   std::vector<LexicalAlternative> Synonyms(const std::vector<std::string>& phrase) const;
   // What `phrase` is a kind of, nearest first, to max_hypernym_depth.
   std::vector<LexicalAlternative> Hypernyms(const std::vector<std::string>& phrase) const;
+  // Whether WordNet knows `phrase` as a noun ("trash can", "washing machine").
+  bool IsNoun(const std::vector<std::string>& phrase) const;
   // The base form of a noun ("casks" -> "cask", "boxes" -> "box"), or the word itself.
   std::string BaseForm(const std::string& noun) const;
 

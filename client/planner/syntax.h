@@ -44,8 +44,9 @@ struct Syntax {
   std::vector<SyntaxWord> words;  // one per input word, in order
   std::vector<SyntaxLink> links;  // of the best linkage; links to the walls are left out
   int null_count = 0;             // words the best linkage leaves unlinked
-  bool IsVerb(size_t i) const {
-    return i < words.size() && !words[i].guessed && words[i].tag.rfind("v", 0) == 0;
+  bool IsVerb(size_t i) const {  // a verb, or a gerund ("g")
+    return i < words.size() && !words[i].guessed &&
+           (words[i].tag.rfind("v", 0) == 0 || words[i].tag.rfind("g", 0) == 0);
   }
   bool IsNoun(size_t i) const {
     return i < words.size() && (words[i].guessed || words[i].tag.rfind("n", 0) == 0);
