@@ -87,7 +87,11 @@ Words Tokenize(std::string_view text) {
   Words out;
   for (std::string w : Split(cleaned)) {
     auto whole = kWhole.find(w);
-    if (whole != kWhole.end()) {
+    // "the pickup truck" is a noun, "pickup the crate" a verb.
+    static const std::set<std::string> kBeforeNouns = {"the", "a", "an", "that", "this", "my",
+                                                       "your", "our"};
+    const bool noun = w == "pickup" && !out.empty() && Contains(kBeforeNouns, out.back());
+    if (whole != kWhole.end() && !noun) {
       out.insert(out.end(), whole->second.begin(), whole->second.end());
       continue;
     }
@@ -1525,7 +1529,7 @@ bool ReferredBackTo(const std::vector<Words>& clauses, size_t k) {
     if (Contains(kBack, w)) return true;
     content += w != "," && w != "." && w != "<before>" && w != "<after>";
   }
-  return content <= 2;
+  return content <= 3;  // a verb with no object: "pick up", "grab, quick"
 }
 
 // A noun phrase, not a sentence the grammar does not know ("before you go to X").
@@ -1660,6 +1664,9 @@ bool IsDiscourseOnly(const Words& words) {
   for (const std::string& w : words) {
     if (Contains(kNegations, w)) return false;
   }
+  // A motion before the verb that acts: "run and get X", "come and take X", "hurry, fetch X".
+  static const std::set<std::string> kMotions = {"run", "hurry", "come", "rush", "dash", "go"};
+  if (words.size() == 1 && Contains(kMotions, words[0])) return true;
   if (IsNounPhraseBySyntax(words)) return false;  // "box. pick it up."
   const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
   if (!syntax) return false;
@@ -1824,6 +1831,14 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     ParsedClause parsed;
     parsed.text = JoinWords(words);
     parsed.readings = ReadClause(words, negated, &error);
+    // "pick up" read as "pick [up]": a particle is no object ("red crate, pick up").
+    static const std::set<std::string> kParticles = {"up", "down", "out", "off", "over"};
+    const bool particle_object =
+        !parsed.readings.empty() &&
+        std::all_of(parsed.readings.begin(), parsed.readings.end(), [](const Clause& c) {
+          return c.objects.size() == 1 && Contains(kParticles, c.objects[0].text);
+        });
+    if (particle_object) parsed.readings.clear();
     if (parsed.readings.empty()) {
       // The parser's reading where no template matched.
       std::string syntax_error;
