@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -207,8 +208,13 @@ std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& co
   std::map<std::string, Tally> tallies, categories;
   std::map<int64_t, std::string> names;
   for (const WorldObject& o : corpus.objects) names[o.id] = o.name;
+  std::vector<double> ms;  // the planner's time per command: parse and grounding
   for (const Case& c : corpus.cases) {
+    const auto start = std::chrono::steady_clock::now();
     const Plan plan = MakePlan(c.command, corpus.objects, c.context_id);
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+            .count());
     // Invariants, whatever the outcome: only known objects; the landmark is never the target.
     for (const PlanStep& s : plan.steps) {
       EXPECT_TRUE(s.object.id == 0 || names.count(s.object.id)) << c.command;
@@ -264,6 +270,21 @@ std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& co
     EXPECT_GE(100.0 * t.correct / std::max(1, t.total), corpus.min_correct.at(part)) << part;
   }
   for (const auto& [category, t] : categories) print("  category " + category, t);
+  // Time per command, without the first (which loads the parser's dictionary and WordNet once
+  // per process): issue 34 asks for under 50 ms.
+  if (ms.size() > 1) {
+    const double first = ms.front();
+    std::vector<double> rest(ms.begin() + 1, ms.end());
+    std::sort(rest.begin(), rest.end());
+    double sum = 0;
+    for (double v : rest) sum += v;
+    const double p95 = rest[static_cast<size_t>(0.95 * static_cast<double>(rest.size() - 1))];
+    std::cout << file << ": planner time per command: mean " << std::setprecision(2)
+              << sum / static_cast<double>(rest.size()) << " ms, p95 " << p95 << " ms, max "
+              << rest.back() << " ms (first command, with the dictionaries loaded if not yet: "
+              << first << " ms)\n";
+    EXPECT_LT(p95, 50.0) << file << ": the planner takes too long per command";
+  }
   EXPECT_EQ(wrong, 0) << file << ": confident-wrong plans: a wrong object sent with status ok";
   return tallies;
 }
@@ -286,6 +307,16 @@ TEST(PlannerCorpus, HeldOut5PlansEveryCommandAsExpected) {
   EXPECT_GE(corpus.cases.size(), 150u) << "the held-out set must hold at least 150 commands";
   std::map<std::string, Tally> tallies = RunCorpus("planner_corpus_heldout5.txt", corpus);
   ASSERT_TRUE(tallies.count("heldout5"));
+}
+
+// Written after held-out set 5 had been used to develop the planner, and run as it was.
+TEST(PlannerCorpus, HeldOut6PlansEveryCommandAsExpected) {
+  const Corpus corpus =
+      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus_heldout6.txt");
+  ASSERT_GE(corpus.objects.size(), 10u);
+  EXPECT_GE(corpus.cases.size(), 100u);
+  std::map<std::string, Tally> tallies = RunCorpus("planner_corpus_heldout6.txt", corpus);
+  ASSERT_TRUE(tallies.count("heldout6"));
 }
 
 }  // namespace
