@@ -239,8 +239,21 @@ struct WordScore {
   double matched = 0.0;  // sum of the expression words' similarities
 };
 
-WordScore ScoreWords(const std::vector<std::string>& query, const std::vector<std::string>& name) {
-  if (query.empty() || name.empty()) return {};
+WordScore ScoreWords(const std::vector<std::string>& given, const std::vector<std::string>& name) {
+  if (given.empty() || name.empty()) return {};
+  // Two words said for one of the name ("the tool box on the right" for "red toolbox").
+  std::vector<std::string> query;
+  for (size_t i = 0; i < given.size(); ++i) {
+    if (i + 1 < given.size() &&
+        std::find(name.begin(), name.end(), given[i] + given[i + 1]) != name.end() &&
+        std::find(name.begin(), name.end(), given[i]) == name.end() &&
+        std::find(name.begin(), name.end(), given[i + 1]) == name.end()) {
+      query.push_back(given[i] + given[i + 1]);
+      ++i;
+    } else {
+      query.push_back(given[i]);
+    }
+  }
   // Greedy one-to-one assignment, most similar pairs first.
   struct Pair {
     double sim;
@@ -362,21 +375,25 @@ WordScore LexicalScore(const std::vector<std::string>& query, const std::vector<
         continue;
       }
       for (const LexicalAlternative& alt : lexicon.Synonyms(phrase)) {
+        if (alt.sense_rank < 1 || alt.sense_rank > lexicon.options().max_synonym_rank) continue;
         consider(ScoreWords(Replaced(query, i, i + n, NormalizeLemma(alt.words)), name),
                  kSynonymWeight, true);
       }
     }
-    for (size_t i = 0; i + n <= name.size(); ++i) {
+    // What the name is a kind of is what its head is a kind of: only the phrases that end the
+    // name ("extinguisher", "fire extinguisher"; not "fire").
+    if (n <= name.size()) {
+      const size_t i = name.size() - n;
       const std::vector<std::string> phrase(name.begin() + static_cast<std::ptrdiff_t>(i),
-                                            name.begin() + static_cast<std::ptrdiff_t>(i + n));
-      if (std::all_of(phrase.begin(), phrase.end(),
-                      [&](const std::string& w) { return query_set.count(w) > 0; }) ||
-          !Replaceable(phrase)) {
-        continue;
-      }
-      for (const LexicalAlternative& alt : lexicon.Hypernyms(phrase)) {
-        consider(ScoreWords(query, Replaced(name, i, i + n, NormalizeLemma(alt.words))),
-                 kHypernymWeight - kHypernymWeightPerLevel * alt.depth, false);
+                                            name.end());
+      const bool said = std::all_of(phrase.begin(), phrase.end(), [&](const std::string& w) {
+        return query_set.count(w) > 0;
+      });
+      if (!said && Replaceable(phrase)) {
+        for (const LexicalAlternative& alt : lexicon.Hypernyms(phrase)) {
+          consider(ScoreWords(query, Replaced(name, i, i + n, NormalizeLemma(alt.words))),
+                   kHypernymWeight - kHypernymWeightPerLevel * alt.depth, false);
+        }
       }
     }
   }
@@ -485,8 +502,10 @@ GroundingResult Ground(std::string_view expression, const std::vector<NamedObjec
           LexicalScore(result.expression_words, NormalizeWords(objects[i].name), &synonym);
       // Only evidence that makes the name plausible counts; the closest names of an unknown
       // expression stay those of its words.
-      const bool plausible =
-          lexical.score >= options.min_score || (synonym && lexical.covers_exactly);
+      // Every word of the expression must be accounted for: "the tool box" is not the drill
+      // because a drill is a tool.
+      const bool plausible = lexical.covers && (lexical.score >= options.min_score ||
+                                                (synonym && lexical.covers_exactly));
       if (lexical.score <= s.words.score || !plausible) continue;
       s.words = lexical;
       s.candidate.score = lexical.score;

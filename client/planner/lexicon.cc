@@ -50,6 +50,19 @@ Lexicon::Lexicon() {
   available_ = wninit() == 0;
 }
 
+// The noun senses of `key` ("trash_can"), most common first: their synset offsets. libwordnet's
+// index and synset readers directly, not findtheinfo_ds, which walks every sense to the root
+// of its hierarchy (8-10 ms a word; these take well under 1 ms).
+static std::vector<long> NounSenses(const std::string& key) {
+  std::vector<long> offsets;
+  std::string word = key;
+  IndexPtr index = index_lookup(word.data(), NOUN);
+  if (index == nullptr) return offsets;
+  for (int i = 0; i < index->off_cnt; ++i) offsets.push_back(static_cast<long>(index->offset[i]));
+  free_index(index);
+  return offsets;
+}
+
 std::vector<LexicalAlternative> Lexicon::Synonyms(const std::vector<std::string>& phrase) const {
   std::vector<LexicalAlternative> out;
   if (!available_ || phrase.empty()) return out;
@@ -58,18 +71,31 @@ std::vector<LexicalAlternative> Lexicon::Synonyms(const std::vector<std::string>
   std::lock_guard<std::mutex> lock(WordNetMutex());
   if (auto it = cache.find(key); it != cache.end()) return it->second;
   std::set<std::vector<std::string>> seen = {phrase};
-  SynsetPtr senses = findtheinfo_ds(key.data(), NOUN, SYNS, ALLSENSES);
-  int sense = 0;
-  for (SynsetPtr s = senses; s != nullptr && sense < options_.max_synonym_senses;
-       s = s->nextss, ++sense) {
+  const std::vector<long> senses = NounSenses(key);
+  for (size_t k = 0; k < senses.size() && static_cast<int>(k) < options_.max_synonym_senses; ++k) {
+    SynsetPtr s = read_synset(NOUN, senses[k], nullptr);
+    if (s == nullptr) continue;
     for (int i = 0; i < s->wcount; ++i) {
       std::vector<std::string> words = SplitLemma(s->words[i]);
-      if (!words.empty() && seen.insert(words).second) out.push_back({words, 0});
+      if (words.empty() || !seen.insert(words).second) continue;
+      out.push_back({words, 0, SenseRankLocked(s->words[i], senses[k])});
     }
+    free_synset(s);
   }
-  if (senses != nullptr) free_syns(senses);
   cache[key] = out;
   return out;
+}
+
+int Lexicon::SenseRankLocked(const char* lemma, long offset) const {
+  std::string key;
+  for (const char* p = lemma; *p != '\0'; ++p) {
+    key.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(*p))));
+  }
+  const std::vector<long> senses = NounSenses(key);
+  for (size_t k = 0; k < senses.size(); ++k) {
+    if (senses[k] == offset) return static_cast<int>(k) + 1;
+  }
+  return 0;
 }
 
 std::vector<LexicalAlternative> Lexicon::Hypernyms(const std::vector<std::string>& phrase) const {
@@ -80,21 +106,33 @@ std::vector<LexicalAlternative> Lexicon::Hypernyms(const std::vector<std::string
   std::lock_guard<std::mutex> lock(WordNetMutex());
   if (auto it = cache.find(key); it != cache.end()) return it->second;
   std::set<std::vector<std::string>> seen = {phrase};
-  // -HYPERPTR: the hypernyms recursively, each sense's chain through ptrlist.
-  SynsetPtr senses = findtheinfo_ds(key.data(), NOUN, -HYPERPTR, ALLSENSES);
-  int sense = 0;
-  for (SynsetPtr s = senses; s != nullptr && sense < options_.max_hypernym_senses;
-       s = s->nextss, ++sense) {
-    int depth = 1;
-    for (SynsetPtr h = s->ptrlist; h != nullptr && depth <= options_.max_hypernym_depth;
-         h = h->ptrlist, ++depth) {
-      for (int i = 0; i < h->wcount; ++i) {
-        std::vector<std::string> words = SplitLemma(h->words[i]);
-        if (!words.empty() && seen.insert(words).second) out.push_back({words, depth});
-      }
-    }
+  const std::vector<long> senses = NounSenses(key);
+  // Breadth first from the common senses, level by level, to max_hypernym_depth; each synset is
+  // read once (its words for this level, its pointers for the next).
+  std::vector<long> level;
+  for (size_t k = 0; k < senses.size() && static_cast<int>(k) < options_.max_hypernym_senses; ++k) {
+    level.push_back(senses[k]);
   }
-  if (senses != nullptr) free_syns(senses);
+  std::set<long> visited(level.begin(), level.end());
+  for (int depth = 0; depth <= options_.max_hypernym_depth && !level.empty(); ++depth) {
+    std::vector<long> next;
+    for (long offset : level) {
+      SynsetPtr s = read_synset(NOUN, offset, nullptr);
+      if (s == nullptr) continue;
+      for (int i = 0; depth > 0 && i < s->wcount; ++i) {
+        std::vector<std::string> words = SplitLemma(s->words[i]);
+        if (!words.empty() && seen.insert(words).second) out.push_back({words, depth, 0});
+      }
+      for (int i = 0; depth < options_.max_hypernym_depth && i < s->ptrcount; ++i) {
+        if ((s->ptrtyp[i] == HYPERPTR || s->ptrtyp[i] == INSTANCE) && s->ppos[i] == NOUN &&
+            visited.insert(s->ptroff[i]).second) {
+          next.push_back(s->ptroff[i]);
+        }
+      }
+      free_synset(s);
+    }
+    level = next;
+  }
   cache[key] = out;
   return out;
 }
@@ -105,9 +143,7 @@ bool Lexicon::IsNoun(const std::vector<std::string>& phrase) const {
   std::string key = Joined(phrase);
   std::lock_guard<std::mutex> lock(WordNetMutex());
   if (auto it = cache.find(key); it != cache.end()) return it->second;
-  SynsetPtr senses = findtheinfo_ds(key.data(), NOUN, SYNS, ALLSENSES);
-  const bool noun = senses != nullptr;
-  if (senses != nullptr) free_syns(senses);
+  const bool noun = !NounSenses(key).empty();
   cache[key] = noun;
   return noun;
 }

@@ -15,6 +15,9 @@ namespace reacq::planner {
 struct LexiconOptions {
   // Noun senses of a word consulted for its synonyms (WordNet orders them by frequency).
   int max_synonym_senses = 4;
+  // A synonym counts only in one of the common senses of the word it gives ("tank" is a storage
+  // tank in its 2nd sense, "machine" a car only in its 4th).
+  int max_synonym_rank = 2;
   // ... and for its hypernyms: the common senses only ("crate" the box, not the crateful).
   int max_hypernym_senses = 2;
   // Levels of hypernyms followed ("laptop" -> portable computer -> personal computer ->
@@ -26,6 +29,10 @@ struct LexiconOptions {
 struct LexicalAlternative {
   std::vector<std::string> words;  // lower case, "trash can" as {"trash", "can"}
   int depth = 0;                   // 0: a synonym; n: a hypernym n levels up
+  // Synonyms: where `words` ranks the meaning it shares with the phrase among its own noun
+  // senses (1: its most common). "car" -> "machine" is machine's 4th sense (the automobile):
+  // not what a name "coffee machine" means by "machine".
+  int sense_rank = 0;
 };
 
 class Lexicon {
@@ -34,6 +41,7 @@ class Lexicon {
   static const Lexicon& Get();
 
   bool Available() const { return available_; }
+  const LexiconOptions& options() const { return options_; }
 
   // The nouns that mean the same as `phrase` (words joined as WordNet spells compounds), the
   // phrase itself excluded.
@@ -47,6 +55,8 @@ class Lexicon {
 
  private:
   Lexicon();
+  // The rank of synset `offset` among the noun senses of `lemma` (0: not one); the lock held.
+  int SenseRankLocked(const char* lemma, long offset) const;
   bool available_ = false;
   LexiconOptions options_;
 };

@@ -2,6 +2,7 @@
 
 #include <link-grammar/link-includes.h>
 
+#include <map>
 #include <mutex>
 
 namespace reacq::planner {
@@ -55,6 +56,9 @@ LinkParser::LinkParser() {
   parse_options_set_verbosity(opts, 0);
   parse_options_set_max_parse_time(opts, syntax_options_.max_parse_time_s);
   parse_options_set_linkage_limit(opts, 100);
+  // The planner has its own typo tolerance (grounding.cc); the parser's spelling guesses only
+  // cost time. A word it does not know is still guessed a part of speech ("pallet[?]").
+  parse_options_set_spell_guess(opts, 0);
   dictionary_ = dict;
   options_ = opts;
 }
@@ -66,6 +70,17 @@ std::optional<Syntax> LinkParser::Parse(const std::vector<std::string>& words) c
   std::string text;
   for (const std::string& w : words) text += (text.empty() ? "" : " ") + w;
   std::lock_guard<std::mutex> lock(ParserMutex());
+  // The planner asks about the same words more than once per command (a clause as said and
+  // without its politeness, a noun phrase test): the last parses are kept.
+  static std::map<std::string, std::optional<Syntax>> cache;
+  if (auto it = cache.find(text); it != cache.end()) return it->second;
+  if (cache.size() >= 256) cache.clear();
+  std::optional<Syntax> result = ParseLocked(text, words.size());
+  cache[text] = result;
+  return result;
+}
+
+std::optional<Syntax> LinkParser::ParseLocked(const std::string& text, size_t num_words) const {
   Parse_Options opts = static_cast<Parse_Options>(options_);
   Sentence sentence = sentence_create(text.c_str(), static_cast<Dictionary>(dictionary_));
   if (sentence == nullptr) return std::nullopt;
@@ -95,8 +110,7 @@ std::optional<Syntax> LinkParser::Parse(const std::vector<std::string>& words) c
         index[i] = next++;
         syntax.words.push_back(w);
       }
-      if (syntax.words.size() == words.size()) {
-        for (size_t i = 0; i < words.size(); ++i) syntax.words[i].word = words[i];
+      if (syntax.words.size() == num_words) {
         const size_t num_links = static_cast<size_t>(linkage_get_num_links(linkage));
         for (size_t k = 0; k < num_links; ++k) {
           const int l = index[static_cast<size_t>(linkage_get_link_lword(linkage, static_cast<LinkIdx>(k)))];

@@ -64,6 +64,7 @@ class LinkParser {
 
  private:
   LinkParser();
+  std::optional<Syntax> ParseLocked(const std::string& text, size_t num_words) const;
   void* dictionary_ = nullptr;  // a Link Grammar Dictionary
   void* options_ = nullptr;     // its Parse_Options
   SyntaxOptions syntax_options_;

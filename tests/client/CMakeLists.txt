@@ -8,6 +8,7 @@ endif()
 reacq_test(client_common_test SOURCES client_common_test.cc DEPS reacq_client_common LABELS unit)
 reacq_test(planner_test SOURCES planner_test.cc DEPS reacq_planner LABELS client)
 reacq_test(planner_corpus_test SOURCES planner_corpus_test.cc DEPS reacq_planner LABELS client)
+reacq_test(planner_syntax_test SOURCES planner_syntax_test.cc DEPS reacq_planner LABELS client)
 reacq_test(stream_source_test SOURCES stream_source_test.cc
   DEPS reacq_stream_source opencv_imgcodecs LABELS client)
 

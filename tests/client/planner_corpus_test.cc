@@ -274,6 +274,10 @@ std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& co
   // per process): issue 34 asks for under 50 ms.
   if (ms.size() > 1) {
     const double first = ms.front();
+    size_t slowest = 1;
+    for (size_t i = 1; i < ms.size(); ++i) slowest = ms[i] > ms[slowest] ? i : slowest;
+    std::cout << file << ": slowest command: \"" << corpus.cases[slowest].command << "\" "
+              << std::setprecision(2) << ms[slowest] << " ms\n";
     std::vector<double> rest(ms.begin() + 1, ms.end());
     std::sort(rest.begin(), rest.end());
     double sum = 0;

@@ -92,6 +92,34 @@ TEST(Ground, AmbiguousListsOnlyTheConfusableCandidates) {
   EXPECT_EQ(r.object.id, 0);
 }
 
+// Issue 34: WordNet is evidence with a score, never an authority over a taught name.
+TEST(Ground, TheLexiconIsEvidenceBelowATaughtName) {
+  // A synonym grounds when nothing else matches, with a score below an exact match.
+  const GroundingResult cask = Ground("the cask", {{1, "oil drum"}, {2, "kettle"}});
+  ASSERT_EQ(cask.status, GroundingStatus::kOk);  // cask -> barrel; drum -> barrel (table)
+  EXPECT_EQ(cask.object.id, 1);
+  EXPECT_LT(cask.object.score, 1.0);
+  EXPECT_EQ(Ground("the wastebin", {{1, "trash can"}, {2, "sofa"}}).object.id, 1);
+  // A hypernym grounds only at min_score on its own: "computer" is 4 levels above "laptop".
+  const GroundingResult computer = Ground("the computer", {{1, "laptop"}, {2, "sofa"}});
+  ASSERT_EQ(computer.status, GroundingStatus::kOk);
+  EXPECT_LT(computer.object.score, 0.7);
+  // ... but not "box" for "engine crate": a crate is a box, the name says more.
+  EXPECT_EQ(Ground("the box", {{1, "engine crate"}, {2, "sofa"}}).status,
+            GroundingStatus::kUnknown);
+  // An exact word of a taught name wins outright: WordNet calls a generator a machine.
+  const GroundingResult machine =
+      Ground("the machine", {{1, "washing machine"}, {2, "generator"}});
+  ASSERT_EQ(machine.status, GroundingStatus::kOk);
+  EXPECT_EQ(machine.object.id, 1);
+  // A rare sense is no synonym: "car" is "machine" only in machine's 4th sense.
+  EXPECT_EQ(Ground("the car", {{1, "coffee machine"}}).status, GroundingStatus::kUnknown);
+  // Every word must be accounted for: a drill is a tool, "the tool box" is not the drill.
+  EXPECT_EQ(Ground("the tool box", {{1, "drill"}}).status, GroundingStatus::kUnknown);
+  // Numbers and attributes are never replaced: "3" is not "three" nor a "trio".
+  EXPECT_EQ(Ground("box 3", {{1, "box"}}).status, GroundingStatus::kUnknown);
+}
+
 TEST(GroundingOptions, CheckNamesTheBadField) {
   GroundingOptions options;
   EXPECT_EQ(options.Check(), "");
@@ -293,6 +321,48 @@ TEST(IssueTable, BringMoveStop) {
   const Plan stop = MakePlan("stop", IssueWorld(true));
   EXPECT_EQ(stop.status, "ok");
   EXPECT_EQ(Steps(stop), "stop");
+}
+
+// Issue 34: phrasings the templates do not hold, read from the Link Grammar parse.
+TEST(MakePlan, SerialVerbsPolitePreamblesAndVerblessCommands) {
+  const auto world = IssueWorld(true);
+  EXPECT_EQ(Steps(MakePlan("go pick up the red crate", world)), "pick_up red crate");
+  EXPECT_EQ(Steps(MakePlan("may I ask you to go to the generator", world)), "go_to generator");
+  EXPECT_EQ(Steps(MakePlan("hurry and fetch the tire pallet", world)), "bring tire pallet");
+  EXPECT_EQ(Steps(MakePlan("first the generator, then the washing machine", world)),
+            "go_to generator; go_to washing machine");
+  EXPECT_EQ(Steps(MakePlan("back to the generator", world)), "go_to generator");
+  EXPECT_EQ(Steps(MakePlan("get the crate with the engine in it", world)), "pick_up engine crate");
+  EXPECT_EQ(Steps(MakePlan("red crate, pick up", world)), "pick_up red crate");
+  // Not commands to act on: a subject, a condition, a report.
+  EXPECT_EQ(MakePlan("the red crate has to go to the generator", world).status, "not_understood");
+  EXPECT_EQ(MakePlan("only pick up the red crate if it is next to the generator", world).status,
+            "not_understood");
+  EXPECT_EQ(MakePlan("roger, picking up the red crate", world).status, "not_understood");
+  // A negation in the preamble refuses.
+  EXPECT_EQ(MakePlan("please do not pick up the red crate", world).status, "refused");
+  EXPECT_EQ(Steps(MakePlan("please don't forget to pick up the red crate", world)),
+            "pick_up red crate");
+}
+
+TEST(MakePlan, AnUnknownDestinationIsAQuestionAboutItAlone) {
+  const Plan plan = MakePlan("take the engine crate to the truck", IssueWorld(true));
+  EXPECT_EQ(plan.status, "unknown");
+  ASSERT_EQ(plan.steps.size(), 1u);
+  EXPECT_EQ(plan.steps[0].object.name, "engine crate");  // the object stays grounded
+  EXPECT_EQ(plan.steps[0].unresolved, "destination");
+  EXPECT_EQ(plan.steps[0].destination.id, 0);
+  EXPECT_NE(plan.question.find("where should the engine crate go"), std::string::npos)
+      << plan.question;
+  EXPECT_NE(plan.question.find("the truck"), std::string::npos) << plan.question;
+  // A later step that names nothing known: the rest stays grounded, the plan asks.
+  const Plan two = MakePlan("go to the generator and then to the truck", IssueWorld(true));
+  EXPECT_EQ(two.status, "unknown");
+  ASSERT_EQ(two.steps.size(), 2u);
+  EXPECT_EQ(two.steps[0].object.name, "generator");
+  EXPECT_FALSE(two.question.empty());
+  // One unknown object alone: no question (nothing grounded to ask around), as before.
+  EXPECT_TRUE(MakePlan("go to the truck", IssueWorld(true)).question.empty());
 }
 
 TEST(MakePlan, TheLandmarkIsNeverTheTarget) {
