@@ -1,12 +1,13 @@
 #include "client/planner/grounding.h"
-#include "client/planner/lexicon.h"
-#include "core/common/text.h"
 
 #include <algorithm>
 #include <cctype>
 #include <map>
 #include <set>
 #include <sstream>
+
+#include "client/planner/lexicon.h"
+#include "core/common/text.h"
 
 namespace reacq::planner {
 namespace {
@@ -120,6 +121,11 @@ int AttributeClass(const std::string& word) {
   return it == classes.end() ? 0 : it->second;
 }
 
+bool HasDigitChar(const std::string& w) {
+  return std::any_of(w.begin(), w.end(),
+                     [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+}
+
 std::string Singular(const std::string& w) {
   auto irregular = IrregularPlurals().find(w);
   if (irregular != IrregularPlurals().end()) return irregular->second;
@@ -140,6 +146,18 @@ std::string Singular(const std::string& w) {
   if (ends_with("ss") || ends_with("us") || ends_with("is")) return w;
   if (ends_with("s")) return w.substr(0, w.size() - 1);
   return w;
+}
+
+// The singular of a noun: the suffix rules, else WordNet's morphology for the plurals they do
+// not know ("geese", "cacti", "criteria"): only when the rules' word is no noun WordNet knows and
+// WordNet's base form is.
+std::string BaseNoun(const std::string& w) {
+  const std::string singular = Singular(w);
+  if (singular != w || w.size() <= 3 || HasDigitChar(w)) return singular;
+  const Lexicon& lexicon = Lexicon::Get();
+  if (!lexicon.Available() || lexicon.IsNoun({w})) return singular;
+  const std::string base = lexicon.BaseForm(w);
+  return base != w && lexicon.IsNoun({base}) ? base : singular;
 }
 
 std::vector<std::string> Tokenize(std::string_view text) {
@@ -334,9 +352,8 @@ std::vector<std::string> Replaced(const std::vector<std::string>& words, size_t 
 // A phrase the lexicon may replace: no number ("box 3" is not "box three" nor a "trio"), no
 // attribute ("red" is not "loss"): those must match as said.
 bool Replaceable(const std::vector<std::string>& phrase) {
-  return std::none_of(phrase.begin(), phrase.end(), [](const std::string& w) {
-    return HasDigit(w) || AttributeClass(w) != 0;
-  });
+  return std::none_of(phrase.begin(), phrase.end(),
+                      [](const std::string& w) { return HasDigit(w) || AttributeClass(w) != 0; });
 }
 
 // Lexical evidence from WordNet: the best score of `query` against `name` once a phrase of the
@@ -386,9 +403,8 @@ WordScore LexicalScore(const std::vector<std::string>& query, const std::vector<
       const size_t i = name.size() - n;
       const std::vector<std::string> phrase(name.begin() + static_cast<std::ptrdiff_t>(i),
                                             name.end());
-      const bool said = std::all_of(phrase.begin(), phrase.end(), [&](const std::string& w) {
-        return query_set.count(w) > 0;
-      });
+      const bool said = std::all_of(phrase.begin(), phrase.end(),
+                                    [&](const std::string& w) { return query_set.count(w) > 0; });
       if (!said && Replaceable(phrase)) {
         for (const LexicalAlternative& alt : lexicon.Hypernyms(phrase)) {
           consider(ScoreWords(query, Replaced(name, i, i + n, NormalizeLemma(alt.words))),
@@ -457,7 +473,7 @@ const char* GroundingStatusName(GroundingStatus status) {
 
 std::vector<std::string> NormalizeWords(std::string_view text) {
   std::vector<std::string> words = Tokenize(text);
-  for (auto& w : words) w = Singular(w);
+  for (auto& w : words) w = BaseNoun(w);
   words = ApplySynonyms(words);
   std::vector<std::string> out;
   for (auto& w : words) {

@@ -6,7 +6,11 @@
 // and filler words dropped, plurals singularised, a small synonym table applied ("tyre" -> "tire",
 // "washer" -> "washing machine"). They are then compared as bags of words (word order does not
 // matter), each word matching its best partner within a small edit distance (typos), and also as
-// one joined string ("fork lift" = "forklift").
+// one joined string ("fork lift" = "forklift"). When no name matches the words as said, WordNet
+// (lexicon.h) is evidence: a synonym of a phrase of the expression ("wastebin" -> "trash can",
+// weight 0.85) or a hypernym of the name's head ("the computer" for "laptop", 0.8 less 0.04 a
+// level), scored below an exact match and never making a name plausible unless every word of
+// the expression is accounted for.
 #pragma once
 
 #include <cstdint>

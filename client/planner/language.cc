@@ -1,12 +1,13 @@
 #include "client/planner/language.h"
-#include "client/planner/lexicon.h"
-#include "client/planner/syntax.h"
 
 #include <algorithm>
 #include <cctype>
 #include <map>
 #include <set>
 #include <sstream>
+
+#include "client/planner/lexicon.h"
+#include "client/planner/syntax.h"
 
 namespace reacq::planner {
 namespace {
@@ -88,8 +89,8 @@ Words Tokenize(std::string_view text) {
   for (std::string w : Split(cleaned)) {
     auto whole = kWhole.find(w);
     // "the pickup truck" is a noun, "pickup the crate" a verb.
-    static const std::set<std::string> kBeforeNouns = {"the", "a", "an", "that", "this", "my",
-                                                       "your", "our"};
+    static const std::set<std::string> kBeforeNouns = {"the",  "a",  "an",   "that",
+                                                       "this", "my", "your", "our"};
     const bool noun = w == "pickup" && !out.empty() && Contains(kBeforeNouns, out.back());
     if (whole != kWhole.end() && !noun) {
       out.insert(out.end(), whole->second.begin(), whole->second.end());
@@ -1475,15 +1476,19 @@ std::vector<std::string> SupportedPhrasings() {
           "\"that",
           "  one\" is the previous clause's object, \"them\" all of its objects",
           "\"don't ...\" / \"not X\" is refused, never acted on, and rules X out of the rest;",
-          "  \"bot,\", \"please\", \"could you\", \"thanks\" are ignored"};
+          "  \"bot,\", \"please\", \"could you\", \"thanks\" are ignored",
+          "what these do not hold, an English parser (Link Grammar) reads: serial verbs (\"go",
+          "  pick up X\", \"hurry and fetch X\"), polite preambles (\"may I ask you to ...\"),",
+          "  verbless goals and tours (\"to the forklift\", \"first X, then Y\"), \"X, grab it\";",
+          "  names match through WordNet's synonyms and hypernyms too, below a taught name"};
 }
 
 // No determiner ("wood pallet, grab it", "go to generator then ladder"): a noun phrase when the
 // parser reads it as the object of a verb ("find the wood pallet"): a noun, no verb, no word
 // left unlinked.
 bool IsNounPhraseBySyntax(const Words& words) {
-  static const std::set<std::string> kDeterminers = {"the", "a", "an", "that", "this", "those",
-                                                     "these", "my", "your", "our", "its"};
+  static const std::set<std::string> kDeterminers = {"the",   "a",  "an",   "that", "this", "those",
+                                                     "these", "my", "your", "our",  "its"};
   Words framed = {"find"};
   if (!words.empty() && !Contains(kDeterminers, words.front())) framed.push_back("the");
   const size_t first = framed.size();
@@ -1541,8 +1546,8 @@ bool LooksLikeNounPhrase(const Words& words) {
   static const std::set<std::string> kAlsoInNounPhrases = {"is", "not", "any", "do", "see"};
   for (const std::string& w : words) {
     // A word that starts clauses may still be a noun: "the trash can".
-    if (Contains(kNotInNounPhrases, w) || (Contains(ClauseStarters(), w) &&
-                                           !Contains(kAlsoInNounPhrases, w))) {
+    if (Contains(kNotInNounPhrases, w) ||
+        (Contains(ClauseStarters(), w) && !Contains(kAlsoInNounPhrases, w))) {
       return IsNounPhraseBySyntax(words);
     }
   }
@@ -1561,18 +1566,18 @@ bool LooksLikeNounPhrase(const Words& words) {
 // Words before the content verb that make what follows not a plain command: a negation (then the
 // clause is refused by the rules, not here) or a condition ("if you see the graffiti, ...").
 bool PrefixForbidsAction(const Words& prefix) {
-  static const std::set<std::string> kNegations = {"not", "never", "no", "stop", "without",
-                                                   "nobody", "nothing"};
-  static const std::set<std::string> kConditions = {"if",    "when",  "unless", "once",
-                                                    "until", "before", "after", "while"};
+  static const std::set<std::string> kNegations = {"not",     "never",  "no",     "stop",
+                                                   "without", "nobody", "nothing"};
+  static const std::set<std::string> kConditions = {"if",    "when",   "unless", "once",
+                                                    "until", "before", "after",  "while"};
   for (size_t i = 0; i < prefix.size(); ++i) {
     if (Contains(kNegations, prefix[i])) return true;
     // A condition, unless it is a polite one: "if you could", "if you would", "if you can".
     if (Contains(kConditions, prefix[i])) {
       static const std::set<std::string> kPoliteModals = {"could", "would", "can", "will"};
-      const bool polite = prefix[i] == "if" && i + 2 < prefix.size() + 1 &&
-                          i + 1 < prefix.size() && prefix[i + 1] == "you" &&
-                          i + 2 < prefix.size() && Contains(kPoliteModals, prefix[i + 2]);
+      const bool polite = prefix[i] == "if" && i + 2 < prefix.size() + 1 && i + 1 < prefix.size() &&
+                          prefix[i + 1] == "you" && i + 2 < prefix.size() &&
+                          Contains(kPoliteModals, prefix[i + 2]);
       if (!polite) return true;
     }
   }
@@ -1588,8 +1593,8 @@ bool PrefixForbidsAction(const Words& prefix) {
 std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* error) {
   std::vector<Clause> readings;
   // "next stop, the ladder": where to go next.
-  static const std::vector<Words> kGoalMarkers = {{"next", "stop", ","}, {"next", "stop"},
-                                                  {"next", "stop", "is"}};
+  static const std::vector<Words> kGoalMarkers = {
+      {"next", "stop", ","}, {"next", "stop"}, {"next", "stop", "is"}};
   Words words = said;
   for (const Words& marker : kGoalMarkers) {
     if (words.size() > marker.size() && StartsWith(words, 0, marker)) {
@@ -1634,9 +1639,9 @@ std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* e
   if (!readings.empty()) return readings;
   static const std::set<std::string> kTo = {"to", "towards", "toward"};
   // Before the "to": only words that say how ("back to", "straight to", "over to").
-  static const std::set<std::string> kManner = {"back",  "over", "off",    "straight", "up",
-                                                "down",  "right", "across", "along",    "on",
-                                                "out",   "then", "and",    "now",      "first"};
+  static const std::set<std::string> kManner = {"back", "over",  "off",    "straight", "up",
+                                                "down", "right", "across", "along",    "on",
+                                                "out",  "then",  "and",    "now",      "first"};
   for (size_t k = 0; k < words.size() && k < 3; ++k) {
     if (!Contains(kTo, words[k])) {
       if (!Contains(kManner, words[k])) break;
@@ -1670,10 +1675,10 @@ bool IsDiscourseOnly(const Words& words) {
   if (IsNounPhraseBySyntax(words)) return false;  // "box. pick it up."
   const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
   if (!syntax) return false;
-  static const std::set<std::string> kNotObjects = {"you", "me", "it", "chance", "bother",
+  static const std::set<std::string> kNotObjects = {"you",   "me",  "it",     "chance", "bother",
                                                     "hurry", "sec", "second", "moment"};
-  static const std::set<std::string> kDeterminers = {"the", "a", "an", "this", "that", "my",
-                                                     "your", "our", "those", "these"};
+  static const std::set<std::string> kDeterminers = {"the", "a",    "an",  "this",  "that",
+                                                     "my",  "your", "our", "those", "these"};
   for (size_t k = 0; k < words.size(); ++k) {
     if (Contains(kNotObjects, words[k])) continue;
     // A noun, or what a determiner introduces ("if you see the graffiti": the parser's
@@ -1699,7 +1704,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
   // then forklift, then water tank": two or more clauses, each only a noun phrase (once its
   // sequence words are gone), are places to go to, in order.
   if (clauses.size() >= 2) {
-    static const std::set<std::string> kSequenceWords = {"first", "next", "then", "last",
+    static const std::set<std::string> kSequenceWords = {"first",   "next",  "then", "last",
                                                          "finally", "after", "that", ","};
     std::vector<Words> tour;
     for (const Words& c : clauses) {
@@ -1800,8 +1805,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       }
     }
     // What a hurried speaker adds at the end: "fetch the extinguisher quick", "... asap".
-    static const std::set<std::string> kHurry = {"quick", "quickly", "fast", "asap",
-                                                 "immediately", "now", "pronto"};
+    static const std::set<std::string> kHurry = {"quick",       "quickly", "fast",  "asap",
+                                                 "immediately", "now",     "pronto"};
     if (!IsStop(words)) {
       while (words.size() > 1 && Contains(kHurry, words.back())) words.pop_back();
     }

@@ -8,12 +8,18 @@
 //   "don't go to the red truck, go to the blue truck"
 //       -> (negated) go_to [red truck]; go_to [blue truck]
 //   "put it on the truck"   -> put [it] -> [truck]
-// A small hand-written grammar, not a general parser: the command is cut into clauses at
-// sequence words ("and then", "then", ", and", "after that", "and" before a verb); each clause
-// loses its vocative and politeness ("bot,", "please", "could you", "thanks"), its negation is
-// noted, and its verb is one of a list of templates; each argument is then parsed as a noun
-// phrase (head with adjectives and "of" phrases; exclusions; a spatial relation with its own
-// landmark noun phrase, recursively; pronouns). No gRPC here.
+// Two stages. First a hand-written grammar: the command is cut into clauses at sequence words
+// ("and then", "then", ", and", "after that", "and" before a verb); each clause loses its
+// vocative and politeness ("bot,", "please", "could you", "thanks"), its negation is noted, and
+// its verb is one of a list of templates; each argument is then parsed as a noun phrase (head
+// with adjectives and "of" phrases; exclusions; a spatial relation with its own landmark noun
+// phrase, recursively; pronouns). Then, for a clause no template reads, the Link Grammar parse
+// (syntax.h, issue 34): the content verb after serial verbs and preambles ("go pick up X",
+// "may I ask you to go to X"; never after a subject, a condition or a negation), verbless goals
+// ("to the forklift", "back to X") and tours ("first X, then Y"), verbless questions ("laptop,
+// where?"), noun phrases without a determiner ("wood pallet, grab it") and tone-only preambles
+// ("excuse me, ..."). The parser is consulted only where the templates fail, so that every
+// phrasing the corpora pinned keeps its reading. No gRPC here.
 #pragma once
 
 #include <string>

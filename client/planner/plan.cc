@@ -739,9 +739,9 @@ Plan MakePlan(std::string_view command, const std::vector<WorldObject>& objects,
   GroundingStatus worst = GroundingStatus::kOk;
   // A step naming nothing known after others that are grounded ("go to the ladder and then to
   // the truck"): the plan keeps what it grounded and asks about that step.
-  const bool some_grounded = std::any_of(plan.steps.begin(), plan.steps.end(), [](const PlanStep& s) {
-    return s.status == GroundingStatus::kOk && s.object.id != 0;
-  });
+  const bool some_grounded = std::any_of(
+      plan.steps.begin(), plan.steps.end(),
+      [](const PlanStep& s) { return s.status == GroundingStatus::kOk && s.object.id != 0; });
   for (PlanStep& s : plan.steps) {
     if (some_grounded && s.status == GroundingStatus::kUnknown && s.question.empty() &&
         s.unresolved == "object" && !s.expression.empty()) {

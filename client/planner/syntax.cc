@@ -113,11 +113,12 @@ std::optional<Syntax> LinkParser::ParseLocked(const std::string& text, size_t nu
       if (syntax.words.size() == num_words) {
         const size_t num_links = static_cast<size_t>(linkage_get_num_links(linkage));
         for (size_t k = 0; k < num_links; ++k) {
-          const int l = index[static_cast<size_t>(linkage_get_link_lword(linkage, static_cast<LinkIdx>(k)))];
-          const int r = index[static_cast<size_t>(linkage_get_link_rword(linkage, static_cast<LinkIdx>(k)))];
+          const int l =
+              index[static_cast<size_t>(linkage_get_link_lword(linkage, static_cast<LinkIdx>(k)))];
+          const int r =
+              index[static_cast<size_t>(linkage_get_link_rword(linkage, static_cast<LinkIdx>(k)))];
           if (l < 0 || r < 0) continue;
-          syntax.links.push_back(
-              {l, r, linkage_get_link_label(linkage, static_cast<LinkIdx>(k))});
+          syntax.links.push_back({l, r, linkage_get_link_label(linkage, static_cast<LinkIdx>(k))});
         }
         result = syntax;
       }

@@ -27,8 +27,8 @@ struct SyntaxOptions {
 };
 
 struct SyntaxWord {
-  std::string word;  // as given, lower case
-  std::string tag;   // the dictionary's subscript: "v", "n", "a", "r", "p", ... ("" none)
+  std::string word;    // as given, lower case
+  std::string tag;     // the dictionary's subscript: "v", "n", "a", "r", "p", ... ("" none)
   bool linked = true;  // false: a null link (the parser skipped the word)
   // Not in the dictionary: the parser guessed its part of speech ("pallet[?].v"). Taken as a
   // noun: in a command, an unknown word is most likely part of a name.
@@ -44,7 +44,7 @@ struct Syntax {
   std::vector<SyntaxWord> words;  // one per input word, in order
   std::vector<SyntaxLink> links;  // of the best linkage; links to the walls are left out
   int null_count = 0;             // words the best linkage leaves unlinked
-  bool IsVerb(size_t i) const {  // a verb, or a gerund ("g")
+  bool IsVerb(size_t i) const {   // a verb, or a gerund ("g")
     return i < words.size() && !words[i].guessed &&
            (words[i].tag.rfind("v", 0) == 0 || words[i].tag.rfind("g", 0) == 0);
   }

@@ -17,7 +17,9 @@
 #include <string>
 #include <vector>
 
+#include "client/planner/lexicon.h"
 #include "client/planner/plan.h"
+#include "client/planner/syntax.h"
 #include "core/common/text.h"
 
 namespace reacq::planner {
@@ -205,6 +207,22 @@ struct Tally {
 // Plans every command of `file` (in tests/client/) and prints the tallies per part and per
 // category; fails below a part's minimum or on any confident-wrong plan.
 std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& corpus) {
+  // The dictionaries load once per process (reacq-plan pays it at its first command that needs
+  // them): apart from the time per command.
+  static const bool loaded = [] {
+    const auto start = std::chrono::steady_clock::now();
+    const bool parser = LinkParser::Get().Available();
+    const auto parsed = std::chrono::steady_clock::now();
+    const bool lexicon = Lexicon::Get().Available();
+    const auto end = std::chrono::steady_clock::now();
+    std::cout << "dictionaries loaded once: Link Grammar " << (parser ? "" : "(NOT AVAILABLE) ")
+              << std::fixed << std::setprecision(1)
+              << std::chrono::duration<double, std::milli>(parsed - start).count()
+              << " ms, WordNet " << (lexicon ? "" : "(NOT AVAILABLE) ")
+              << std::chrono::duration<double, std::milli>(end - parsed).count() << " ms\n";
+    return parser && lexicon;
+  }();
+  EXPECT_TRUE(loaded) << "scripts/install-deps.sh installs Link Grammar's and WordNet's data";
   std::map<std::string, Tally> tallies, categories;
   std::map<int64_t, std::string> names;
   for (const WorldObject& o : corpus.objects) names[o.id] = o.name;
@@ -212,9 +230,8 @@ std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& co
   for (const Case& c : corpus.cases) {
     const auto start = std::chrono::steady_clock::now();
     const Plan plan = MakePlan(c.command, corpus.objects, c.context_id);
-    ms.push_back(
-        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-            .count());
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                     .count());
     // Invariants, whatever the outcome: only known objects; the landmark is never the target.
     for (const PlanStep& s : plan.steps) {
       EXPECT_TRUE(s.object.id == 0 || names.count(s.object.id)) << c.command;
@@ -251,15 +268,15 @@ std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& co
     if (outcome != Outcome::kCorrect) {
       static const char* kNames[] = {"correct", "ambiguous instead", "refused instead",
                                      "CONFIDENT-WRONG", "other miss"};
-      std::cout << "  miss (" << c.part << ", " << kNames[static_cast<int>(outcome)] << ") "
-                << file << ":" << c.line << " \"" << c.command << "\": expected " << c.expected
-                << "; got " << Describe(plan) << "\n";
+      std::cout << "  miss (" << c.part << ", " << kNames[static_cast<int>(outcome)] << ") " << file
+                << ":" << c.line << " \"" << c.command << "\": expected " << c.expected << "; got "
+                << Describe(plan) << "\n";
     }
   }
   const auto print = [](const std::string& what, const Tally& t) {
-    std::cout << what << ": " << t.total << " commands, " << t.correct << " correct ("
-              << std::fixed << std::setprecision(1) << 100.0 * t.correct / std::max(1, t.total)
-              << "%), " << t.ambiguous << " ambiguous when they should not be, " << t.refused
+    std::cout << what << ": " << t.total << " commands, " << t.correct << " correct (" << std::fixed
+              << std::setprecision(1) << 100.0 * t.correct / std::max(1, t.total) << "%), "
+              << t.ambiguous << " ambiguous when they should not be, " << t.refused
               << " refused when they should have acted, " << t.wrong << " confident-wrong, "
               << t.other << " other misses\n";
   };
@@ -270,8 +287,8 @@ std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& co
     EXPECT_GE(100.0 * t.correct / std::max(1, t.total), corpus.min_correct.at(part)) << part;
   }
   for (const auto& [category, t] : categories) print("  category " + category, t);
-  // Time per command, without the first (which loads the parser's dictionary and WordNet once
-  // per process): issue 34 asks for under 50 ms.
+  // Time per command (the first apart: the first lookups of a world's names in WordNet):
+  // issue 34 asks for under 50 ms.
   if (ms.size() > 1) {
     const double first = ms.front();
     size_t slowest = 1;
@@ -285,8 +302,7 @@ std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& co
     const double p95 = rest[static_cast<size_t>(0.95 * static_cast<double>(rest.size() - 1))];
     std::cout << file << ": planner time per command: mean " << std::setprecision(2)
               << sum / static_cast<double>(rest.size()) << " ms, p95 " << p95 << " ms, max "
-              << rest.back() << " ms (first command, with the dictionaries loaded if not yet: "
-              << first << " ms)\n";
+              << rest.back() << " ms (first command: " << first << " ms)\n";
     EXPECT_LT(p95, 50.0) << file << ": the planner takes too long per command";
   }
   EXPECT_EQ(wrong, 0) << file << ": confident-wrong plans: a wrong object sent with status ok";

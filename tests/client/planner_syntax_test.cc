@@ -29,9 +29,9 @@ TEST(LinkParser, TagsTheVerbsOfASerialVerbCommandAndLinksThem) {
   ASSERT_TRUE(s.has_value());
   ASSERT_EQ(s->words.size(), 6u);
   EXPECT_EQ(s->null_count, 0);
-  EXPECT_TRUE(s->IsVerb(0));   // go
-  EXPECT_TRUE(s->IsVerb(1));   // pick
-  EXPECT_TRUE(s->IsNoun(5));   // crate
+  EXPECT_TRUE(s->IsVerb(0));  // go
+  EXPECT_TRUE(s->IsVerb(1));  // pick
+  EXPECT_TRUE(s->IsNoun(5));  // crate
   EXPECT_FALSE(s->IsVerb(5));
   EXPECT_TRUE(HasLink(*s, 0, 1, "I"));  // go -I- pick: the verb after the motion
   EXPECT_TRUE(HasLink(*s, 1, 2, "K"));  // pick -K- up: the particle

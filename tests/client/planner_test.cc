@@ -19,7 +19,7 @@ TEST(EditDistance, CountsInsertionsDeletionsSubstitutionsAndTranspositions) {
   EXPECT_EQ(EditDistance("pallet", "pallet", true), 0);
   EXPECT_EQ(EditDistance("pallet", "palet", true), 1);
   EXPECT_EQ(EditDistance("forklift", "forklfit", true), 1);  // transposition
-  EXPECT_EQ(EditDistance("forklift", "forklfit"), 2);          // without: two substitutions
+  EXPECT_EQ(EditDistance("forklift", "forklfit"), 2);        // without: two substitutions
   EXPECT_EQ(EditDistance("kitten", "sitting", true), 3);
   EXPECT_EQ(EditDistance("kitten", "sitting"), 3);
   EXPECT_EQ(EditDistance("", "abc", true), 3);
@@ -33,6 +33,9 @@ TEST(NormalizeWords, LowercasesSingularisesDropsFillerAndAppliesSynonyms) {
   EXPECT_EQ(NormalizeWords("the washer"), (std::vector<std::string>{"washing", "machine"}));
   EXPECT_EQ(NormalizeWords("a glass"), (std::vector<std::string>{"glass"}));
   EXPECT_EQ(NormalizeWords("box 2"), (std::vector<std::string>{"box", "2"}));
+  // Plurals the suffix rules do not know, from WordNet's morphology.
+  EXPECT_EQ(NormalizeWords("the geese"), (std::vector<std::string>{"goose"}));
+  EXPECT_EQ(NormalizeWords("two cacti"), (std::vector<std::string>{"2", "cactus"}));
 }
 
 TEST(GroundingScore, IsOneForTheSameWordsInAnyOrder) {
@@ -108,8 +111,7 @@ TEST(Ground, TheLexiconIsEvidenceBelowATaughtName) {
   EXPECT_EQ(Ground("the box", {{1, "engine crate"}, {2, "sofa"}}).status,
             GroundingStatus::kUnknown);
   // An exact word of a taught name wins outright: WordNet calls a generator a machine.
-  const GroundingResult machine =
-      Ground("the machine", {{1, "washing machine"}, {2, "generator"}});
+  const GroundingResult machine = Ground("the machine", {{1, "washing machine"}, {2, "generator"}});
   ASSERT_EQ(machine.status, GroundingStatus::kOk);
   EXPECT_EQ(machine.object.id, 1);
   // A rare sense is no synonym: "car" is "machine" only in machine's 4th sense.
