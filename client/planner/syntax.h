@@ -23,7 +23,7 @@ struct SyntaxOptions {
   int max_null_count = 2;
   // Longer word sequences are not parsed (Parse returns nothing): commands are short, and the
   // parser's time grows fast with length when words must be left unlinked.
-  size_t max_words = 16;
+  size_t max_words = 12;
 };
 
 struct SyntaxWord {
