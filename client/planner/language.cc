@@ -668,6 +668,64 @@ void SplitExclusions(Words* words, std::vector<Words>* excluded) {
   }
 }
 
+// Corrections, one table: what a speaker says to replace what came before ("no", "sorry", "I
+// mean", ...), and where each may stand: as a clause of its own ("pick up the red crate. no.
+// the engine crate."), opening a clause ("no, pick up the engine crate"), or inside a noun
+// phrase ("the red crate, no, the engine crate").
+struct CorrectionTable {
+  std::vector<Words> clauses, openers, in_noun_phrase;
+};
+
+const CorrectionTable& Corrections() {
+  struct Row {
+    Words words;
+    bool clause, opener, in_noun_phrase;  // where it stands ("," after it: see below)
+  };
+  // opener: followed by "," ("no, pick up ..."), except the "I mean" kind, which needs none;
+  // in a noun phrase: as written (commas included).
+  static const std::vector<Row> kRows = {
+      {{"no"}, true, true, false},
+      {{"no", "no"}, true, true, false},
+      {{"no", ",", "no"}, false, true, false},
+      {{"sorry"}, true, true, true},
+      {{"no", "sorry"}, true, true, false},
+      {{"actually"}, true, true, true},
+      {{"i", "mean"}, true, true, true},
+      {{"i", "meant"}, true, true, true},
+      {{"wait", "no"}, true, false, false},
+      {{"no", "wait"}, true, true, false},
+      {{"oh", "no"}, true, false, false},
+      {{"no", "wait", "no"}, true, false, false},
+      {{"scratch", "that"}, true, true, false},
+      {{"correction"}, true, true, false},
+      {{"not", "that", "one"}, true, false, false},
+      {{"or", "rather"}, false, false, true},
+      {{",", "no", ","}, false, false, true},
+      {{"no", ","}, false, false, true},
+      {{",", "no"}, false, false, true},
+  };
+  static const CorrectionTable table = [] {
+    CorrectionTable t;
+    for (const Row& r : kRows) {
+      if (r.clause) t.clauses.push_back(r.words);
+      if (r.opener) {
+        Words opener = r.words;
+        const bool says_what_follows = r.words.front() == "i";  // "i mean X"
+        if (!says_what_follows) opener.push_back(",");
+        t.openers.push_back(opener);
+      }
+      if (r.in_noun_phrase) t.in_noun_phrase.push_back(r.words);
+    }
+    // Longest first: "no, no, pick up X" loses both.
+    for (std::vector<Words>* list : {&t.clauses, &t.openers, &t.in_noun_phrase}) {
+      std::stable_sort(list->begin(), list->end(),
+                       [](const Words& a, const Words& b) { return a.size() > b.size(); });
+    }
+    return t;
+  }();
+  return table;
+}
+
 NounPhrase ParseNp(Words words, int depth) {
   NounPhrase np;
   TrimEdges(&words);
@@ -701,12 +759,9 @@ NounPhrase ParseNp(Words words, int depth) {
     break;
   }
   // A correction replaces what came before: "the red crate, no, the engine crate".
-  static const std::vector<Words> kCorrections = {{",", "no", ","}, {"no", ","},    {",", "no"},
-                                                  {"i", "mean"},    {"i", "meant"}, {"sorry"},
-                                                  {"or", "rather"}, {"actually"}};
   for (size_t i = words.size(); i-- > 1;) {
     bool found = false;
-    for (const Words& m : kCorrections) {
+    for (const Words& m : Corrections().in_noun_phrase) {
       if (StartsWith(words, i, m) && i + m.size() < words.size()) {
         // "the crate, no, the red one": the red crate.
         std::string noun;
@@ -1731,12 +1786,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
   std::vector<std::string> order;  // per parsed clause: "<before>", "<after>" or ""
   // "pick up the red crate. no. the engine crate.": what follows replaces the clause before.
   bool correcting = false;
-  static const std::vector<Words> kCorrectionClauses = {
-      {"no"},          {"no", "no"},          {"sorry"},
-      {"i", "mean"},   {"i", "meant"},        {"actually"},
-      {"no", "sorry"}, {"wait", "no"},        {"no", "wait"},
-      {"oh", "no"},    {"no", "wait", "no"},  {"scratch", "that"},
-      {"correction"},  {"not", "that", "one"}};
+  const std::vector<Words>& kCorrectionClauses = Corrections().clauses;
   for (size_t k = 0; k < clauses.size(); ++k) {
     Words words = clauses[k];
     std::string marker;
@@ -1750,11 +1800,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       continue;
     }
     // "No, pick up the engine crate": the correction opens the clause.
-    static const std::vector<Words> kCorrectionOpeners = {
-        {"no", ",", "no", ","},   {"no", "no", ","},   {"no", ","},        {"no", "sorry", ","},
-        {"sorry", ","},           {"actually", ","},   {"i", "mean"},      {"i", "meant"},
-        {"scratch", "that", ","}, {"correction", ","}, {"no", "wait", ","}};
-    for (const Words& opener : kCorrectionOpeners) {
+    for (const Words& opener : Corrections().openers) {
       if (words.size() > opener.size() && StartsWith(words, 0, opener)) {
         words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(opener.size()));
         correcting = !command.clauses.empty();
