@@ -1639,6 +1639,52 @@ bool PrefixForbidsAction(const Words& prefix) {
   return false;
 }
 
+// The conditions that only ask politely: the listener's convenience, not a condition on the
+// world ("unless I say so", "if the ladder is free" are not in this table).
+const std::vector<Words>& PoliteConditions() {
+  static const std::vector<Words> kPoliteConditions = {
+      {"if", "you", "would", "be", "so", "kind"},
+      {"if", "you", "could"},
+      {"if", "you", "can"},
+      {"if", "you", "please"},
+      {"if", "possible"},
+      {"if", "you", "do", "not", "mind"},
+      {"if", "it", "is", "not", "too", "much", "trouble"},
+      {"when", "you", "are", "ready"},
+      {"when", "you", "can"},
+      {"when", "you", "get", "a", "chance"},
+      {"whenever", "you", "can"},
+      {"whenever", "you", "are", "ready"}};
+  return kPoliteConditions;
+}
+
+// "picking", "going": an -ing form, not a verb that ends so ("bring", "string").
+bool IsGerund(const std::string& w) {
+  return w.size() > 4 && w.compare(w.size() - 3, 3, "ing") == 0 && !Contains(ClauseStarters(), w);
+}
+
+// Whether the words before a verb ask for it to be done (see ReadBySyntax).
+bool AsksForTheVerb(const Words& prefix, const SyntaxWord& verb) {
+  // The parser's tag for a past or third-person form ("picked.v-d", "goes.v-s"); "put.v-d"
+  // is also the bare verb, so a past tag counts only for a word that is not a template verb.
+  if (verb.tag != "v" && verb.tag != "g" && !Contains(ClauseStarters(), verb.word)) return false;
+  static const std::set<std::string> kQuestions = {
+      "why", "did", "what", "how", "who", "whether", "have", "has", "had", "want", "wanted"};
+  for (const std::string& w : prefix) {
+    if (Contains(kQuestions, w)) return false;
+  }
+  if (prefix.empty()) return true;
+  static const std::set<std::string> kBefore = {
+      "to",  "and",   "please", "kindly", "just", "possibly", "then", ",",       "go",  "come",
+      "run", "hurry", "rush",   "me",     "us",   "by",       "now",  "quickly", "also"};
+  static const std::set<std::string> kModals = {"could", "would", "can", "will"};
+  const std::string& before = prefix.back();
+  if (Contains(kBefore, before)) return true;
+  // "could you grab X", "if you could grab X": a modal the listener is asked with.
+  if (Contains(kModals, before)) return prefix.size() >= 2 && prefix[prefix.size() - 2] == "you";
+  return false;
+}
+
 // The action of a clause whose verb is not first: the parser's verbs, in order, each tried as
 // the start of the clause proper. "may I ask you to go to the generator" -> "go to the
 // generator"; serial verbs: "go pick up the red crate" -> "pick up the red crate", "hurry and
@@ -1651,6 +1697,14 @@ std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* e
   static const std::vector<Words> kGoalMarkers = {
       {"next", "stop", ","}, {"next", "stop"}, {"next", "stop", "is"}};
   Words words = said;
+  // "if it's not too much trouble, bring me X": the polite condition goes.
+  for (const Words& polite : PoliteConditions()) {
+    if (words.size() > polite.size() + 1 && StartsWith(words, 0, polite) &&
+        words[polite.size()] == ",") {
+      words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(polite.size() + 1));
+      break;
+    }
+  }
   for (const Words& marker : kGoalMarkers) {
     if (words.size() > marker.size() && StartsWith(words, 0, marker)) {
       words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(marker.size()));
@@ -1682,10 +1736,12 @@ std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* e
     for (size_t j = 0; j < k; ++j) subject = subject || syntax->IsNoun(j);
     if (subject) break;
     // "roger, picking up the red crate" reports; "start by going to X" asks.
-    const std::string& verb = words[k];
-    if (verb.size() > 4 && verb.compare(verb.size() - 3, 3, "ing") == 0 && words[k - 1] != "by") {
-      continue;
-    }
+    if (IsGerund(words[k]) && words[k - 1] != "by") continue;
+    // A question or a statement is not a command: "why did you pick up X", "did you go to X",
+    // "I picked up X", "he will go to X". The verb must be asked for: after "to", "and", a
+    // motion ("go pick up"), "help me", a request's modal ("could you", "if you would"), or a
+    // softener ("please", "kindly").
+    if (!AsksForTheVerb(Slice(words, 0, k), syntax->words[k])) continue;
     Words rest = Slice(words, k, words.size());
     NormalizeVerb(&rest);
     std::string e;
@@ -1720,7 +1776,18 @@ std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* e
 // "thank you so much"): the parser finds no noun in it that could name an object, and it holds
 // no negation. Dropped when another clause says what to do.
 bool IsDiscourseOnly(const Words& words) {
-  static const std::set<std::string> kNegations = {"not", "never", "no", "do", "stop", "don"};
+  Words bare;
+  for (const std::string& w : words) {
+    if (w != "," && w != "." && w != "please") bare.push_back(w);
+  }
+  if (std::find(PoliteConditions().begin(), PoliteConditions().end(), bare) !=
+      PoliteConditions().end()) {
+    return true;
+  }
+  // Neither a negation nor another condition ("unless I say so") is only tone.
+  static const std::set<std::string> kNegations = {
+      "not",   "never", "no",   "do",    "stop",   "don",      "if",    "unless",
+      "until", "when",  "once", "after", "before", "whenever", "while", "wait"};
   for (const std::string& w : words) {
     if (Contains(kNegations, w)) return false;
   }
@@ -1917,9 +1984,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       if (!parsed.readings.empty()) error.clear();
       // A preamble that only sets the tone, before the clause that acts.
       // ("roger, picking up the red crate" is a report, not a preamble and a command.)
-      const bool report = k + 1 < clauses.size() && !clauses[k + 1].empty() &&
-                          clauses[k + 1][0].size() > 4 &&
-                          clauses[k + 1][0].compare(clauses[k + 1][0].size() - 3, 3, "ing") == 0;
+      const bool report =
+          k + 1 < clauses.size() && !clauses[k + 1].empty() && IsGerund(clauses[k + 1][0]);
       if (parsed.readings.empty() && !negated && command.clauses.empty() &&
           k + 1 < clauses.size() && !report && IsDiscourseOnly(words)) {
         continue;

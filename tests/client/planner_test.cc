@@ -341,6 +341,18 @@ TEST(MakePlan, SerialVerbsPolitePreamblesAndVerblessCommands) {
   EXPECT_EQ(MakePlan("only pick up the red crate if it is next to the generator", world).status,
             "not_understood");
   EXPECT_EQ(MakePlan("roger, picking up the red crate", world).status, "not_understood");
+  // Questions and statements are not commands, however the parser reads their verbs.
+  for (const char* said :
+       {"why did you pick up the red crate", "did you go to the generator",
+        "I picked up the red crate", "he will go to the generator",
+        "do you want to pick up the red crate", "unless I say so, go to the generator",
+        "if the red crate is free, go to the generator"}) {
+    EXPECT_EQ(MakePlan(said, world).status, "not_understood") << said;
+  }
+  // A polite condition is only tone; "bring" is no gerund.
+  EXPECT_EQ(Steps(MakePlan("if it's not too much trouble, bring me the red crate", world)),
+            "bring red crate");
+  EXPECT_EQ(Steps(MakePlan("when you are ready, go to the generator", world)), "go_to generator");
   // A negation in the preamble refuses.
   EXPECT_EQ(MakePlan("please do not pick up the red crate", world).status, "refused");
   EXPECT_EQ(Steps(MakePlan("please don't forget to pick up the red crate", world)),
