@@ -1825,7 +1825,13 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
   // A tour said without verbs: "first the generator, then the washing machine", "generator,
   // then forklift, then water tank": two or more clauses, each only a noun phrase (once its
   // sequence words are gone), are places to go to, in order.
-  if (clauses.size() >= 2) {
+  // Only with a word that says "in order" ("then", "first", "next"), and no negation.
+  const auto said_anywhere = [&all](const std::set<std::string>& any) {
+    return std::any_of(all.begin(), all.end(),
+                       [&any](const std::string& w) { return any.count(w) > 0; });
+  };
+  if (clauses.size() >= 2 && said_anywhere({"then", "first", "next", "after", "finally"}) &&
+      !said_anywhere({"not", "no", "never", "stop", "do", "don", "without", "except"})) {
     static const std::set<std::string> kSequenceWords = {"first",   "next",  "then", "last",
                                                          "finally", "after", "that", ","};
     std::vector<Words> tour;
@@ -1838,7 +1844,12 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
       }
       if (np.empty()) continue;
       std::string e;
-      if (!ReadClause(np, false, &e).empty() || !LooksLikeNounPhrase(np)) {
+      // A noun phrase and nothing else: "the ladder is broken" is not a place to go.
+      static const std::set<std::string> kFinite = {"is",  "are", "was",  "were", "has",  "have",
+                                                    "had", "be",  "been", "will", "must", "should"};
+      const bool finite = std::any_of(np.begin(), np.end(),
+                                      [](const std::string& w) { return Contains(kFinite, w); });
+      if (!ReadClause(np, false, &e).empty() || !LooksLikeNounPhrase(np) || finite) {
         tour.clear();
         break;
       }
@@ -1854,6 +1865,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
   // "pick up the red crate. no. the engine crate.": what follows replaces the clause before.
   bool correcting = false;
   const std::vector<Words>& kCorrectionClauses = Corrections().clauses;
+  bool dangling_negation = false;
   for (size_t k = 0; k < clauses.size(); ++k) {
     Words words = clauses[k];
     std::string marker;
@@ -1863,6 +1875,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     }
     if (std::find(kCorrectionClauses.begin(), kCorrectionClauses.end(), words) !=
         kCorrectionClauses.end()) {
+      // ... as does a correction with nothing after it: "go to the ladder. no."
+      if (k + 1 == clauses.size()) dangling_negation = true;
       correcting = !command.clauses.empty();
       continue;
     }
@@ -1935,6 +1949,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     } else if (words.size() > 1 && words.front() == "avoid") {
       negated = true;
     }
+    // "go to the ladder, don't": a negation with nothing after it takes back what came before.
+    if (words.empty() && negated) dangling_negation = true;
     if (words.empty() || IsOnlyPoliteness(words)) continue;
     static const std::vector<Words> kInterjections = {
         {"no", "wait"},          {"oh", "wait"},  {"wait", "no"}, {"hang", "on"},
@@ -2041,6 +2057,11 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     correcting = false;
     command.clauses.push_back(parsed);
     order.push_back(marker);
+  }
+  if (dangling_negation) {
+    for (ParsedClause& c : command.clauses) {
+      for (Clause& r : c.readings) r.negated = true;
+    }
   }
   // "before you go to X, pick up Y" is Y then X; "X after you Y" is Y then X.
   for (size_t k = 0; k < command.clauses.size(); ++k) {

@@ -349,6 +349,16 @@ TEST(MakePlan, SerialVerbsPolitePreamblesAndVerblessCommands) {
         "if the red crate is free, go to the generator"}) {
     EXPECT_EQ(MakePlan(said, world).status, "not_understood") << said;
   }
+  // A tour needs a word that says "in order", and takes no negation and no sentence.
+  for (const char* said : {"no red crate, then the generator", "the red crate? the generator?",
+                           "the generator is broken, then the washing machine"}) {
+    EXPECT_EQ(MakePlan(said, world).status, "not_understood") << said;
+  }
+  // A negation or a correction with nothing after it takes back what came before.
+  for (const char* said :
+       {"go to the generator, don't", "go to the generator. no.", "pick up the red crate, never"}) {
+    EXPECT_EQ(MakePlan(said, world).status, "refused") << said;
+  }
   // A polite condition is only tone; "bring" is no gerund.
   EXPECT_EQ(Steps(MakePlan("if it's not too much trouble, bring me the red crate", world)),
             "bring red crate");
