@@ -1792,8 +1792,23 @@ bool IsDiscourseOnly(const Words& words) {
     if (Contains(kNegations, w)) return false;
   }
   // A motion before the verb that acts: "run and get X", "come and take X", "hurry, fetch X".
-  static const std::set<std::string> kMotions = {"run", "hurry", "come", "rush", "dash", "go"};
-  if (words.size() == 1 && Contains(kMotions, words[0])) return true;
+  static const std::set<std::string> kMotions = {"run",  "hurry", "come", "rush",
+                                                 "dash", "go",    "try"};
+  static const std::set<std::string> kParticles = {"over",  "on",      "up",  "ahead", "along",
+                                                   "quick", "quickly", "now", "back"};
+  if (!words.empty() && words.size() <= 2 && Contains(kMotions, words[0]) &&
+      (words.size() == 1 || Contains(kParticles, words[1]))) {
+    return true;  // "run over and get X", "try and find X", "come on, ..."
+  }
+  // Greetings and thanks: "thanks a lot, and now ...", "hello robot, ...".
+  static const std::set<std::string> kSocial = {
+      "thanks", "thank", "you", "a",     "lot",   "so",    "much", "very",  "cheers", "ok",
+      "okay",   "hey",   "hi",  "hello", "there", "robot", "bot",  "great", "good",   "job"};
+  if (std::all_of(words.begin(), words.end(), [](const std::string& w) {
+        return Contains(kSocial, w) || w == "," || w == ".";
+      })) {
+    return true;
+  }
   if (IsNounPhraseBySyntax(words)) return false;  // "box. pick it up."
   const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
   if (!syntax) return false;
