@@ -1714,8 +1714,6 @@ std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* e
   }
   const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
   if (!syntax) return readings;
-  bool has_verb = false;
-  for (size_t k = 0; k < words.size(); ++k) has_verb = has_verb || syntax->IsVerb(k);
   // A condition anywhere ("only pick up X if it is next to Y") is not a command to act on.
   if (PrefixForbidsAction(words)) return readings;
   for (size_t k = 1; k < words.size() && readings.empty(); ++k) {
@@ -1762,6 +1760,8 @@ std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* e
     go.insert(go.end(), words.begin() + static_cast<std::ptrdiff_t>(k + 1), words.end());
     return ReadClause(go, negated, error);
   }
+  // A question about where something is ("laptop, where?", "where laptop"): only a query,
+  // never a motion, so the other words are kept as the noun phrase and grounded as they are.
   if (std::find(words.begin(), words.end(), "where") != words.end()) {
     Words where = {"where", "is"};
     for (const std::string& w : words) {
