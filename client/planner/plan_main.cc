@@ -623,7 +623,16 @@ class Planner {
       return;
     }
     if (status != "ok") {
-      std::cout << status << ": " << out.value("message", "") << "\n";
+      const std::string message = out.value("message", "");
+      std::cout << status << ": " << message << "\n";
+      // The question about the part not grounded, when the message does not already ask it
+      // ("where should the engine crate go? ..." for an unknown destination).
+      if (out["question"].is_string()) {
+        const std::string question = out["question"].get<std::string>();
+        if (!question.empty() && message.find(question) == std::string::npos) {
+          std::cout << "  question: " << question << "\n";
+        }
+      }
       for (const auto& s : out["steps"]) {
         std::cout << "  step " << s["action"].get<std::string>() << ": "
                   << s["status"].get<std::string>();
