@@ -1,11 +1,13 @@
 #include "client/planner/grounding.h"
-#include "core/common/text.h"
 
 #include <algorithm>
 #include <cctype>
 #include <map>
 #include <set>
 #include <sstream>
+
+#include "client/planner/lexicon.h"
+#include "core/common/text.h"
 
 namespace reacq::planner {
 namespace {
@@ -119,6 +121,11 @@ int AttributeClass(const std::string& word) {
   return it == classes.end() ? 0 : it->second;
 }
 
+bool HasDigitChar(const std::string& w) {
+  return std::any_of(w.begin(), w.end(),
+                     [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+}
+
 std::string Singular(const std::string& w) {
   auto irregular = IrregularPlurals().find(w);
   if (irregular != IrregularPlurals().end()) return irregular->second;
@@ -139,6 +146,18 @@ std::string Singular(const std::string& w) {
   if (ends_with("ss") || ends_with("us") || ends_with("is")) return w;
   if (ends_with("s")) return w.substr(0, w.size() - 1);
   return w;
+}
+
+// The singular of a noun: the suffix rules, else WordNet's morphology for the plurals they do
+// not know ("geese", "cacti", "criteria"): only when the rules' word is no noun WordNet knows and
+// WordNet's base form is.
+std::string BaseNoun(const std::string& w) {
+  const std::string singular = Singular(w);
+  if (singular != w || w.size() <= 3 || HasDigitChar(w)) return singular;
+  const Lexicon& lexicon = Lexicon::Get();
+  if (!lexicon.Available() || lexicon.IsNoun({w})) return singular;
+  const std::string base = lexicon.BaseForm(w);
+  return base != w && lexicon.IsNoun({base}) ? base : singular;
 }
 
 std::vector<std::string> Tokenize(std::string_view text) {
@@ -201,6 +220,14 @@ bool HasDigit(const std::string& w) {
 int AllowedEdits(const std::string& a, const std::string& b) {
   if (HasDigit(a) || HasDigit(b)) return 0;
   const size_t n = std::min(a.size(), b.size());
+  // A three-letter word that is a four-letter one less a letter ("wod", "blu"): one edit.
+  if (n == 3 && std::max(a.size(), b.size()) == 4) {
+    const std::string& shorter = a.size() < b.size() ? a : b;
+    const std::string& longer = a.size() < b.size() ? b : a;
+    for (size_t i = 0; i < longer.size(); ++i) {
+      if (longer.substr(0, i) + longer.substr(i + 1) == shorter) return 1;
+    }
+  }
   if (n <= 3) return 0;
   if (n <= 5) return 1;
   return 2;
@@ -230,8 +257,21 @@ struct WordScore {
   double matched = 0.0;  // sum of the expression words' similarities
 };
 
-WordScore ScoreWords(const std::vector<std::string>& query, const std::vector<std::string>& name) {
-  if (query.empty() || name.empty()) return {};
+WordScore ScoreWords(const std::vector<std::string>& given, const std::vector<std::string>& name) {
+  if (given.empty() || name.empty()) return {};
+  // Two words said for one of the name ("the tool box on the right" for "red toolbox").
+  std::vector<std::string> query;
+  for (size_t i = 0; i < given.size(); ++i) {
+    if (i + 1 < given.size() &&
+        std::find(name.begin(), name.end(), given[i] + given[i + 1]) != name.end() &&
+        std::find(name.begin(), name.end(), given[i]) == name.end() &&
+        std::find(name.begin(), name.end(), given[i + 1]) == name.end()) {
+      query.push_back(given[i] + given[i + 1]);
+      ++i;
+    } else {
+      query.push_back(given[i]);
+    }
+  }
   // Greedy one-to-one assignment, most similar pairs first.
   struct Pair {
     double sim;
@@ -293,6 +333,89 @@ WordScore ScoreWords(const std::vector<std::string>& query, const std::vector<st
   return {std::min(1.0, score), covers, exactly, matched};
 }
 
+// The normalised form of a WordNet lemma, as NormalizeWords gives a name ("trash_can").
+std::vector<std::string> NormalizeLemma(const std::vector<std::string>& lemma) {
+  std::vector<std::string> words;
+  for (const std::string& w : lemma) words.push_back(Singular(w));
+  return ApplySynonyms(words);
+}
+
+// `words` with words[begin, end) replaced by `with`.
+std::vector<std::string> Replaced(const std::vector<std::string>& words, size_t begin, size_t end,
+                                  const std::vector<std::string>& with) {
+  std::vector<std::string> out(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(begin));
+  out.insert(out.end(), with.begin(), with.end());
+  out.insert(out.end(), words.begin() + static_cast<std::ptrdiff_t>(end), words.end());
+  return out;
+}
+
+// A phrase the lexicon may replace: no number ("box 3" is not "box three" nor a "trio"), no
+// attribute ("red" is not "loss"): those must match as said.
+bool Replaceable(const std::vector<std::string>& phrase) {
+  return std::none_of(phrase.begin(), phrase.end(),
+                      [](const std::string& w) { return HasDigit(w) || AttributeClass(w) != 0; });
+}
+
+// Lexical evidence from WordNet: the best score of `query` against `name` once a phrase of the
+// query is replaced by a synonym ("the cask" -> "barrel"), or a phrase of the name by what it is
+// a kind of ("laptop" -> "computer": "the computer" may be the laptop). Weighted below an exact
+// match (kSynonymWeight < 1; hypernyms less, and less the further up), so that a taught name
+// said as taught always wins over one reached through the lexicon. Only phrases of up to three
+// words that the other side lacks are replaced.
+WordScore LexicalScore(const std::vector<std::string>& query, const std::vector<std::string>& name,
+                       bool* synonym) {
+  constexpr double kSynonymWeight = 0.85;
+  constexpr double kHypernymWeight = 0.8, kHypernymWeightPerLevel = 0.04;
+  constexpr size_t kMaxPhrase = 3;
+  WordScore best;
+  const Lexicon& lexicon = Lexicon::Get();
+  if (!lexicon.Available() || query.empty() || name.empty()) return best;
+  if (std::any_of(query.begin(), query.end(), HasDigit)) return best;
+  *synonym = false;
+  auto consider = [&best, synonym](WordScore w, double weight, bool is_synonym) {
+    w.score *= weight;
+    w.matched *= weight;
+    if (w.score > best.score) {
+      best = w;
+      *synonym = is_synonym;
+    }
+  };
+  const std::set<std::string> name_set(name.begin(), name.end());
+  const std::set<std::string> query_set(query.begin(), query.end());
+  for (size_t n = 1; n <= kMaxPhrase; ++n) {
+    for (size_t i = 0; i + n <= query.size(); ++i) {
+      const std::vector<std::string> phrase(query.begin() + static_cast<std::ptrdiff_t>(i),
+                                            query.begin() + static_cast<std::ptrdiff_t>(i + n));
+      if (std::all_of(phrase.begin(), phrase.end(),
+                      [&](const std::string& w) { return name_set.count(w) > 0; }) ||
+          !Replaceable(phrase)) {
+        continue;
+      }
+      for (const LexicalAlternative& alt : lexicon.Synonyms(phrase)) {
+        if (alt.sense_rank < 1 || alt.sense_rank > lexicon.options().max_synonym_rank) continue;
+        consider(ScoreWords(Replaced(query, i, i + n, NormalizeLemma(alt.words)), name),
+                 kSynonymWeight, true);
+      }
+    }
+    // What the name is a kind of is what its head is a kind of: only the phrases that end the
+    // name ("extinguisher", "fire extinguisher"; not "fire").
+    if (n <= name.size()) {
+      const size_t i = name.size() - n;
+      const std::vector<std::string> phrase(name.begin() + static_cast<std::ptrdiff_t>(i),
+                                            name.end());
+      const bool said = std::all_of(phrase.begin(), phrase.end(),
+                                    [&](const std::string& w) { return query_set.count(w) > 0; });
+      if (!said && Replaceable(phrase)) {
+        for (const LexicalAlternative& alt : lexicon.Hypernyms(phrase)) {
+          consider(ScoreWords(query, Replaced(name, i, i + n, NormalizeLemma(alt.words))),
+                   kHypernymWeight - kHypernymWeightPerLevel * alt.depth, false);
+        }
+      }
+    }
+  }
+  return best;
+}
+
 // The other objects whose names hold a word of `words` that `chosen`'s name lacks (not an
 // attribute: "the blue truck" for "truck" does not name the blue barrel).
 std::vector<Candidate> NamedByTheRest(const std::vector<std::string>& words,
@@ -350,7 +473,7 @@ const char* GroundingStatusName(GroundingStatus status) {
 
 std::vector<std::string> NormalizeWords(std::string_view text) {
   std::vector<std::string> words = Tokenize(text);
-  for (auto& w : words) w = Singular(w);
+  for (auto& w : words) w = BaseNoun(w);
   words = ApplySynonyms(words);
   std::vector<std::string> out;
   for (auto& w : words) {
@@ -382,6 +505,28 @@ GroundingResult Ground(std::string_view expression, const std::vector<NamedObjec
     scored.push_back({{object.id, object.name, w.score},
                       w,
                       w.score > 0.0 && (w.score >= options.min_score || w.covers_exactly)});
+  }
+  // The lexicon only when no taught name matches the words as said: it is evidence, never an
+  // authority over a name ("the machine" is the washing machine, not the generator that WordNet
+  // calls a machine). A synonym may cover the expression as a word of the name does ("the cask"
+  // for "blue barrel"); a hypernym must score min_score on its own.
+  if (std::none_of(scored.begin(), scored.end(), [](const Scored& s) { return s.plausible; })) {
+    for (size_t i = 0; i < objects.size(); ++i) {
+      Scored& s = scored[i];
+      bool synonym = false;
+      const WordScore lexical =
+          LexicalScore(result.expression_words, NormalizeWords(objects[i].name), &synonym);
+      // Only evidence that makes the name plausible counts; the closest names of an unknown
+      // expression stay those of its words.
+      // Every word of the expression must be accounted for: "the tool box" is not the drill
+      // because a drill is a tool.
+      const bool plausible = lexical.covers && (lexical.score >= options.min_score ||
+                                                (synonym && lexical.covers_exactly));
+      if (lexical.score <= s.words.score || !plausible) continue;
+      s.words = lexical;
+      s.candidate.score = lexical.score;
+      s.plausible = true;
+    }
   }
   std::stable_sort(scored.begin(), scored.end(), [](const Scored& a, const Scored& b) {
     if (a.candidate.score != b.candidate.score) return a.candidate.score > b.candidate.score;

@@ -6,6 +6,9 @@
 #include <set>
 #include <sstream>
 
+#include "client/planner/lexicon.h"
+#include "client/planner/syntax.h"
+
 namespace reacq::planner {
 namespace {
 
@@ -85,7 +88,11 @@ Words Tokenize(std::string_view text) {
   Words out;
   for (std::string w : Split(cleaned)) {
     auto whole = kWhole.find(w);
-    if (whole != kWhole.end()) {
+    // "the pickup truck" is a noun, "pickup the crate" a verb.
+    static const std::set<std::string> kBeforeNouns = {"the",  "a",  "an",   "that",
+                                                       "this", "my", "your", "our"};
+    const bool noun = w == "pickup" && !out.empty() && Contains(kBeforeNouns, out.back());
+    if (whole != kWhole.end() && !noun) {
       out.insert(out.end(), whole->second.begin(), whole->second.end());
       continue;
     }
@@ -344,7 +351,7 @@ const std::vector<Template>& Templates() {
       // pick up
       {"pick up X", Action::kPickUp},
       {"pick X up", Action::kPickUp},
-      {"go get X", Action::kPickUp},
+      {"go get X", Action::kBring},  // go and fetch it
       {"go grab X", Action::kPickUp},
       {"grab X", Action::kPickUp},
       {"grasp X", Action::kPickUp},
@@ -661,16 +668,100 @@ void SplitExclusions(Words* words, std::vector<Words>* excluded) {
   }
 }
 
+// Corrections, one table: what a speaker says to replace what came before ("no", "sorry", "I
+// mean", ...), and where each may stand: as a clause of its own ("pick up the red crate. no.
+// the engine crate."), opening a clause ("no, pick up the engine crate"), or inside a noun
+// phrase ("the red crate, no, the engine crate").
+struct CorrectionTable {
+  std::vector<Words> clauses, openers, in_noun_phrase;
+};
+
+const CorrectionTable& Corrections() {
+  struct Row {
+    Words words;
+    bool clause, opener, in_noun_phrase;  // where it stands ("," after it: see below)
+  };
+  // opener: followed by "," ("no, pick up ..."), except the "I mean" kind, which needs none;
+  // in a noun phrase: as written (commas included).
+  static const std::vector<Row> kRows = {
+      {{"no"}, true, true, false},
+      {{"no", "no"}, true, true, false},
+      {{"no", ",", "no"}, false, true, false},
+      {{"sorry"}, true, true, true},
+      {{"no", "sorry"}, true, true, false},
+      {{"actually"}, true, true, true},
+      {{"i", "mean"}, true, true, true},
+      {{"i", "meant"}, true, true, true},
+      {{"wait", "no"}, true, false, false},
+      {{"no", "wait"}, true, true, false},
+      {{"oh", "no"}, true, false, false},
+      {{"no", "wait", "no"}, true, false, false},
+      {{"scratch", "that"}, true, true, false},
+      {{"correction"}, true, true, false},
+      {{"not", "that", "one"}, true, false, false},
+      {{"or", "rather"}, false, false, true},
+      {{",", "no", ","}, false, false, true},
+      {{"no", ","}, false, false, true},
+      {{",", "no"}, false, false, true},
+  };
+  static const CorrectionTable table = [] {
+    CorrectionTable t;
+    for (const Row& r : kRows) {
+      if (r.clause) t.clauses.push_back(r.words);
+      if (r.opener) {
+        Words opener = r.words;
+        const bool says_what_follows = r.words.front() == "i";  // "i mean X"
+        if (!says_what_follows) opener.push_back(",");
+        t.openers.push_back(opener);
+      }
+      if (r.in_noun_phrase) t.in_noun_phrase.push_back(r.words);
+    }
+    // Longest first: "no, no, pick up X" loses both.
+    for (std::vector<Words>* list : {&t.clauses, &t.openers, &t.in_noun_phrase}) {
+      std::stable_sort(list->begin(), list->end(),
+                       [](const Words& a, const Words& b) { return a.size() > b.size(); });
+    }
+    return t;
+  }();
+  return table;
+}
+
 NounPhrase ParseNp(Words words, int depth) {
   NounPhrase np;
   TrimEdges(&words);
+  // What a thing holds names it: "the crate with the engine in it", "the box that has the
+  // engine inside" are "the engine crate" (the "it" is the head itself, not a landmark).
+  static const std::vector<Words> kHoldsSuffixes = {{"in", "it"}, {"inside", "it"}, {"inside"}};
+  static const std::set<std::string> kHolds = {"with", "has", "holding", "containing", "having"};
+  for (const Words& suffix : kHoldsSuffixes) {
+    if (words.size() <= suffix.size() + 2 ||
+        !StartsWith(words, words.size() - suffix.size(), suffix)) {
+      continue;
+    }
+    const auto holds = std::find_if(words.begin(), words.end(),
+                                    [](const std::string& w) { return Contains(kHolds, w); });
+    if (holds == words.end() || holds == words.begin()) continue;
+    Words head(words.begin(), holds);
+    if (!head.empty() && head.back() == "that") head.pop_back();
+    Words contents(holds + 1, words.end() - static_cast<std::ptrdiff_t>(suffix.size()));
+    static const std::set<std::string> kArticles = {"the", "a", "an", "some"};
+    while (!contents.empty() && Contains(kArticles, contents.front())) {
+      contents.erase(contents.begin());
+    }
+    if (head.empty() || contents.empty()) break;
+    // "the crate" + "engine" -> "the engine crate": the contents before the head noun.
+    Words named;
+    size_t article = Contains(kArticles, head.front()) ? 1 : 0;
+    named.insert(named.end(), head.begin(), head.begin() + static_cast<std::ptrdiff_t>(article));
+    named.insert(named.end(), contents.begin(), contents.end());
+    named.insert(named.end(), head.begin() + static_cast<std::ptrdiff_t>(article), head.end());
+    words = named;
+    break;
+  }
   // A correction replaces what came before: "the red crate, no, the engine crate".
-  static const std::vector<Words> kCorrections = {{",", "no", ","}, {"no", ","},    {",", "no"},
-                                                  {"i", "mean"},    {"i", "meant"}, {"sorry"},
-                                                  {"or", "rather"}, {"actually"}};
   for (size_t i = words.size(); i-- > 1;) {
     bool found = false;
-    for (const Words& m : kCorrections) {
+    for (const Words& m : Corrections().in_noun_phrase) {
       if (StartsWith(words, i, m) && i + m.size() < words.size()) {
         // "the crate, no, the red one": the red crate.
         std::string noun;
@@ -1440,7 +1531,65 @@ std::vector<std::string> SupportedPhrasings() {
           "\"that",
           "  one\" is the previous clause's object, \"them\" all of its objects",
           "\"don't ...\" / \"not X\" is refused, never acted on, and rules X out of the rest;",
-          "  \"bot,\", \"please\", \"could you\", \"thanks\" are ignored"};
+          "  \"bot,\", \"please\", \"could you\", \"thanks\" are ignored",
+          "what these do not hold, an English parser (Link Grammar) reads: serial verbs (\"go",
+          "  pick up X\", \"hurry and fetch X\"), polite preambles (\"may I ask you to ...\"),",
+          "  verbless goals and tours (\"to the forklift\", \"first X, then Y\"), \"X, grab it\";",
+          "  names match through WordNet's synonyms and hypernyms too, below a taught name"};
+}
+
+// No determiner ("wood pallet, grab it", "go to generator then ladder"): a noun phrase when the
+// parser reads it as the object of a verb ("find the wood pallet"): a noun, no verb, no word
+// left unlinked.
+bool IsNounPhraseBySyntax(const Words& words) {
+  static const std::set<std::string> kDeterminers = {"the",   "a",  "an",   "that", "this", "those",
+                                                     "these", "my", "your", "our",  "its"};
+  Words framed = {"find"};
+  if (!words.empty() && !Contains(kDeterminers, words.front())) framed.push_back("the");
+  const size_t first = framed.size();
+  // A noun compound WordNet knows is one noun to the parser ("the trash can": not "can.v").
+  for (size_t i = 0; i < words.size(); ++i) {
+    if (i + 1 < words.size() && Lexicon::Get().IsNoun({words[i], words[i + 1]})) {
+      framed.push_back("thing");
+      ++i;
+    } else {
+      framed.push_back(words[i]);
+    }
+  }
+  const std::optional<Syntax> syntax = LinkParser::Get().Parse(framed);
+  if (!syntax || syntax->null_count > 0) return false;
+  bool noun = false;
+  for (size_t i = first; i < syntax->words.size(); ++i) {
+    const std::string& w = syntax->words[i].word;
+    const bool gerund = w.size() > 4 && w.compare(w.size() - 3, 3, "ing") == 0 &&
+                        (syntax->words[i].tag.empty() || syntax->words[i].tag[0] == 'g');
+    if (syntax->IsVerb(i) || gerund) return false;  // "picking up the red crate"
+    noun = noun || syntax->IsNoun(i);
+  }
+  return noun;
+}
+
+// Starts with a determiner: "the blue truck", "a crate", "that one".
+bool StartsAsNounPhrase(const Words& words) {
+  static const std::set<std::string> kDeterminers = {
+      "the", "a",   "an",   "that", "this", "those", "these", "my",     "your",
+      "our", "its", "both", "all",  "any",  "some",  "one",   "either", "not"};
+  return !words.empty() && Contains(kDeterminers, words.front());
+}
+
+// A topic said without a determiner counts only when the next clause points back to it ("wood
+// pallet, grab it", "red crate, pick up"); else "roger, picking up the red crate" would make a
+// topic of "roger".
+bool ReferredBackTo(const std::vector<Words>& clauses, size_t k) {
+  if (k + 1 >= clauses.size()) return false;
+  const Words& next = clauses[k + 1];
+  static const std::set<std::string> kBack = {"it", "them", "there", "that", "one"};
+  size_t content = 0;
+  for (const std::string& w : next) {
+    if (Contains(kBack, w)) return true;
+    content += w != "," && w != "." && w != "<before>" && w != "<after>";
+  }
+  return content <= 3;  // a verb with no object: "pick up", "grab, quick"
 }
 
 // A noun phrase, not a sentence the grammar does not know ("before you go to X").
@@ -1451,14 +1600,229 @@ bool LooksLikeNounPhrase(const Words& words) {
   // Clause starters that also occur in noun phrases ("the crate that is ...", "any crate").
   static const std::set<std::string> kAlsoInNounPhrases = {"is", "not", "any", "do", "see"};
   for (const std::string& w : words) {
-    if (Contains(kNotInNounPhrases, w)) return false;
-    if (Contains(ClauseStarters(), w) && !Contains(kAlsoInNounPhrases, w)) return false;
+    // A word that starts clauses may still be a noun: "the trash can".
+    if (Contains(kNotInNounPhrases, w) ||
+        (Contains(ClauseStarters(), w) && !Contains(kAlsoInNounPhrases, w))) {
+      return IsNounPhraseBySyntax(words);
+    }
   }
   // It starts as noun phrases do: "the blue truck", "a crate", "that one".
   static const std::set<std::string> kDeterminers = {
       "the", "a",   "an",   "that", "this", "those", "these", "my",     "your",
       "our", "its", "both", "all",  "any",  "some",  "one",   "either", "not"};
-  return !words.empty() && Contains(kDeterminers, words.front());
+  if (words.empty()) return false;
+  if (Contains(kDeterminers, words.front())) return true;
+  return IsNounPhraseBySyntax(words);
+}
+
+// ---------------------------------------------------------------------------------------------
+// What the parser reads where the templates do not (Link Grammar, syntax.h).
+
+// Words before the content verb that make what follows not a plain command: a negation (then the
+// clause is refused by the rules, not here) or a condition ("if you see the graffiti, ...").
+bool PrefixForbidsAction(const Words& prefix) {
+  static const std::set<std::string> kNegations = {"not",     "never",  "no",     "stop",
+                                                   "without", "nobody", "nothing"};
+  static const std::set<std::string> kConditions = {"if",    "when",   "unless", "once",
+                                                    "until", "before", "after",  "while"};
+  for (size_t i = 0; i < prefix.size(); ++i) {
+    if (Contains(kNegations, prefix[i])) return true;
+    // A condition, unless it is a polite one: "if you could", "if you would", "if you can".
+    if (Contains(kConditions, prefix[i])) {
+      static const std::set<std::string> kPoliteModals = {"could", "would", "can", "will"};
+      const bool polite = prefix[i] == "if" && i + 2 < prefix.size() + 1 && i + 1 < prefix.size() &&
+                          prefix[i + 1] == "you" && i + 2 < prefix.size() &&
+                          Contains(kPoliteModals, prefix[i + 2]);
+      if (!polite) return true;
+    }
+  }
+  return false;
+}
+
+// The conditions that only ask politely: the listener's convenience, not a condition on the
+// world ("unless I say so", "if the ladder is free" are not in this table).
+const std::vector<Words>& PoliteConditions() {
+  static const std::vector<Words> kPoliteConditions = {
+      {"if", "you", "would", "be", "so", "kind"},
+      {"if", "you", "could"},
+      {"if", "you", "can"},
+      {"if", "you", "please"},
+      {"if", "possible"},
+      {"if", "you", "do", "not", "mind"},
+      {"if", "it", "is", "not", "too", "much", "trouble"},
+      {"when", "you", "are", "ready"},
+      {"when", "you", "can"},
+      {"when", "you", "get", "a", "chance"},
+      {"whenever", "you", "can"},
+      {"whenever", "you", "are", "ready"}};
+  return kPoliteConditions;
+}
+
+// "picking", "going": an -ing form, not a verb that ends so ("bring", "string").
+bool IsGerund(const std::string& w) {
+  return w.size() > 4 && w.compare(w.size() - 3, 3, "ing") == 0 && !Contains(ClauseStarters(), w);
+}
+
+// Whether the words before a verb ask for it to be done (see ReadBySyntax).
+bool AsksForTheVerb(const Words& prefix, const SyntaxWord& verb) {
+  // The parser's tag for a past or third-person form ("picked.v-d", "goes.v-s"); "put.v-d"
+  // is also the bare verb, so a past tag counts only for a word that is not a template verb.
+  if (verb.tag != "v" && verb.tag != "g" && !Contains(ClauseStarters(), verb.word)) return false;
+  static const std::set<std::string> kQuestions = {
+      "why", "did", "what", "how", "who", "whether", "have", "has", "had", "want", "wanted"};
+  for (const std::string& w : prefix) {
+    if (Contains(kQuestions, w)) return false;
+  }
+  if (prefix.empty()) return true;
+  static const std::set<std::string> kBefore = {
+      "to",  "and",   "please", "kindly", "just", "possibly", "then", ",",       "go",  "come",
+      "run", "hurry", "rush",   "me",     "us",   "by",       "now",  "quickly", "also"};
+  static const std::set<std::string> kModals = {"could", "would", "can", "will"};
+  const std::string& before = prefix.back();
+  if (Contains(kBefore, before)) return true;
+  // "could you grab X", "if you could grab X": a modal the listener is asked with.
+  if (Contains(kModals, before)) return prefix.size() >= 2 && prefix[prefix.size() - 2] == "you";
+  return false;
+}
+
+// The action of a clause whose verb is not first: the parser's verbs, in order, each tried as
+// the start of the clause proper. "may I ask you to go to the generator" -> "go to the
+// generator"; serial verbs: "go pick up the red crate" -> "pick up the red crate", "hurry and
+// fetch X", "help me find X", "start by going to X". A verbless clause that goes somewhere: "to
+// the forklift", "over to the water tank", "back to the generator" -> "go to ...". A verbless
+// question: "where laptop", "laptop, where?" -> "where is ...".
+std::vector<Clause> ReadBySyntax(const Words& said, bool negated, std::string* error) {
+  std::vector<Clause> readings;
+  // "next stop, the ladder": where to go next.
+  static const std::vector<Words> kGoalMarkers = {
+      {"next", "stop", ","}, {"next", "stop"}, {"next", "stop", "is"}};
+  Words words = said;
+  // "if it's not too much trouble, bring me X": the polite condition goes.
+  for (const Words& polite : PoliteConditions()) {
+    if (words.size() > polite.size() + 1 && StartsWith(words, 0, polite) &&
+        words[polite.size()] == ",") {
+      words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(polite.size() + 1));
+      break;
+    }
+  }
+  for (const Words& marker : kGoalMarkers) {
+    if (words.size() > marker.size() && StartsWith(words, 0, marker)) {
+      words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(marker.size()));
+      words.insert(words.begin(), {"to"});
+      break;
+    }
+  }
+  const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
+  if (!syntax) return readings;
+  // A condition anywhere ("only pick up X if it is next to Y") is not a command to act on.
+  if (PrefixForbidsAction(words)) return readings;
+  for (size_t k = 1; k < words.size() && readings.empty(); ++k) {
+    if (!syntax->IsVerb(k) && words[k] != "where") continue;
+    // "(go check) where the water tank is" asks "where is the water tank".
+    if (words[k] == "where" && words.back() == "is" && words.size() > k + 2) {
+      if (PrefixForbidsAction(Slice(words, 0, k))) break;
+      Words where = {"where", "is"};
+      for (size_t j = k + 1; j + 1 < words.size(); ++j) where.push_back(words[j]);
+      std::string e;
+      readings = ReadClause(where, negated, &e);
+      continue;
+    }
+    // A noun before the verb is its subject or an instrument ("the red crate has to go to X",
+    // "use the forklift to pick up X"): not a command to do that verb.
+    if (syntax->IsNoun(k - 1) || (k >= 2 && syntax->IsNoun(k - 2))) break;
+    bool subject = false;
+    for (size_t j = 0; j < k; ++j) subject = subject || syntax->IsNoun(j);
+    if (subject) break;
+    // "roger, picking up the red crate" reports; "start by going to X" asks.
+    if (IsGerund(words[k]) && words[k - 1] != "by") continue;
+    // A question or a statement is not a command: "why did you pick up X", "did you go to X",
+    // "I picked up X", "he will go to X". The verb must be asked for: after "to", "and", a
+    // motion ("go pick up"), "help me", a request's modal ("could you", "if you would"), or a
+    // softener ("please", "kindly").
+    if (!AsksForTheVerb(Slice(words, 0, k), syntax->words[k])) continue;
+    Words rest = Slice(words, k, words.size());
+    NormalizeVerb(&rest);
+    std::string e;
+    readings = ReadClause(rest, negated, &e);
+  }
+  if (!readings.empty()) return readings;
+  static const std::set<std::string> kTo = {"to", "towards", "toward"};
+  // Before the "to": only words that say how ("back to", "straight to", "over to").
+  static const std::set<std::string> kManner = {"back", "over",  "off",    "straight", "up",
+                                                "down", "right", "across", "along",    "on",
+                                                "out",  "then",  "and",    "now",      "first"};
+  for (size_t k = 0; k < words.size() && k < 3; ++k) {
+    if (!Contains(kTo, words[k])) {
+      if (!Contains(kManner, words[k])) break;
+      continue;
+    }
+    Words go = {"go", "to"};
+    go.insert(go.end(), words.begin() + static_cast<std::ptrdiff_t>(k + 1), words.end());
+    return ReadClause(go, negated, error);
+  }
+  // A question about where something is ("laptop, where?", "where laptop"): only a query,
+  // never a motion, so the other words are kept as the noun phrase and grounded as they are.
+  if (std::find(words.begin(), words.end(), "where") != words.end()) {
+    Words where = {"where", "is"};
+    for (const std::string& w : words) {
+      if (w != "where" && w != "," && w != ".") where.push_back(w);
+    }
+    if (where.size() > 2) return ReadClause(where, negated, error);
+  }
+  return readings;
+}
+
+// A clause that only sets the tone ("hurry up", "excuse me", "sorry to bother you", "come",
+// "thank you so much"): the parser finds no noun in it that could name an object, and it holds
+// no negation. Dropped when another clause says what to do.
+bool IsDiscourseOnly(const Words& words) {
+  Words bare;
+  for (const std::string& w : words) {
+    if (w != "," && w != "." && w != "please") bare.push_back(w);
+  }
+  if (std::find(PoliteConditions().begin(), PoliteConditions().end(), bare) !=
+      PoliteConditions().end()) {
+    return true;
+  }
+  // Neither a negation nor another condition ("unless I say so") is only tone.
+  static const std::set<std::string> kNegations = {
+      "not",   "never", "no",   "do",    "stop",   "don",      "if",    "unless",
+      "until", "when",  "once", "after", "before", "whenever", "while", "wait"};
+  for (const std::string& w : words) {
+    if (Contains(kNegations, w)) return false;
+  }
+  // A motion before the verb that acts: "run and get X", "come and take X", "hurry, fetch X".
+  static const std::set<std::string> kMotions = {"run",  "hurry", "come", "rush",
+                                                 "dash", "go",    "try"};
+  static const std::set<std::string> kParticles = {"over",  "on",      "up",  "ahead", "along",
+                                                   "quick", "quickly", "now", "back"};
+  if (!words.empty() && words.size() <= 2 && Contains(kMotions, words[0]) &&
+      (words.size() == 1 || Contains(kParticles, words[1]))) {
+    return true;  // "run over and get X", "try and find X", "come on, ..."
+  }
+  // Greetings and thanks: "thanks a lot, and now ...", "hello robot, ...".
+  static const std::set<std::string> kSocial = {
+      "thanks", "thank", "you", "a",     "lot",   "so",    "much", "very",  "cheers", "ok",
+      "okay",   "hey",   "hi",  "hello", "there", "robot", "bot",  "great", "good",   "job"};
+  if (std::all_of(words.begin(), words.end(), [](const std::string& w) {
+        return Contains(kSocial, w) || w == "," || w == ".";
+      })) {
+    return true;
+  }
+  if (IsNounPhraseBySyntax(words)) return false;  // "box. pick it up."
+  const std::optional<Syntax> syntax = LinkParser::Get().Parse(words);
+  if (!syntax) return false;
+  static const std::set<std::string> kNotObjects = {"you",   "me",  "it",     "chance", "bother",
+                                                    "hurry", "sec", "second", "moment"};
+  static const std::set<std::string> kDeterminers = {"the", "a",    "an",  "this",  "that",
+                                                     "my",  "your", "our", "those", "these"};
+  for (size_t k = 0; k < words.size(); ++k) {
+    if (Contains(kNotObjects, words[k])) continue;
+    // A noun, or what a determiner introduces ("if you see the graffiti": the parser's
+    // dictionary calls "graffiti" an adjective).
+    if (syntax->IsNoun(k) || (k > 0 && Contains(kDeterminers, words[k - 1]))) return false;
+  }
+  return true;
 }
 
 StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
@@ -1473,17 +1837,50 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
   }
   std::vector<Words> clauses = SplitClauses(all);
   if (clauses.empty()) return InvalidArgument("empty command");
+  // A tour said without verbs: "first the generator, then the washing machine", "generator,
+  // then forklift, then water tank": two or more clauses, each only a noun phrase (once its
+  // sequence words are gone), are places to go to, in order.
+  // Only with a word that says "in order" ("then", "first", "next"), and no negation.
+  const auto said_anywhere = [&all](const std::set<std::string>& any) {
+    return std::any_of(all.begin(), all.end(),
+                       [&any](const std::string& w) { return any.count(w) > 0; });
+  };
+  if (clauses.size() >= 2 && said_anywhere({"then", "first", "next", "after", "finally"}) &&
+      !said_anywhere({"not", "no", "never", "stop", "do", "don", "without", "except"})) {
+    static const std::set<std::string> kSequenceWords = {"first",   "next",  "then", "last",
+                                                         "finally", "after", "that", ","};
+    std::vector<Words> tour;
+    for (const Words& c : clauses) {
+      Words np;
+      for (const std::string& w : c) {
+        if (!Contains(kSequenceWords, w) && w != "and" && w != "<after>" && w != "<before>") {
+          np.push_back(w);
+        }
+      }
+      if (np.empty()) continue;
+      std::string e;
+      // A noun phrase and nothing else: "the ladder is broken" is not a place to go.
+      static const std::set<std::string> kFinite = {"is",  "are", "was",  "were", "has",  "have",
+                                                    "had", "be",  "been", "will", "must", "should"};
+      const bool finite = std::any_of(np.begin(), np.end(),
+                                      [](const std::string& w) { return Contains(kFinite, w); });
+      if (!ReadClause(np, false, &e).empty() || !LooksLikeNounPhrase(np) || finite) {
+        tour.clear();
+        break;
+      }
+      Words go = {"go", "to"};
+      go.insert(go.end(), np.begin(), np.end());
+      tour.push_back(go);
+    }
+    if (tour.size() >= 2) clauses = tour;
+  }
   ParsedCommand command;
   std::string first_error;
   std::vector<std::string> order;  // per parsed clause: "<before>", "<after>" or ""
   // "pick up the red crate. no. the engine crate.": what follows replaces the clause before.
   bool correcting = false;
-  static const std::vector<Words> kCorrectionClauses = {
-      {"no"},          {"no", "no"},          {"sorry"},
-      {"i", "mean"},   {"i", "meant"},        {"actually"},
-      {"no", "sorry"}, {"wait", "no"},        {"no", "wait"},
-      {"oh", "no"},    {"no", "wait", "no"},  {"scratch", "that"},
-      {"correction"},  {"not", "that", "one"}};
+  const std::vector<Words>& kCorrectionClauses = Corrections().clauses;
+  bool dangling_negation = false;
   for (size_t k = 0; k < clauses.size(); ++k) {
     Words words = clauses[k];
     std::string marker;
@@ -1493,18 +1890,29 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     }
     if (std::find(kCorrectionClauses.begin(), kCorrectionClauses.end(), words) !=
         kCorrectionClauses.end()) {
+      // ... as does a correction with nothing after it: "go to the ladder. no."
+      if (k + 1 == clauses.size()) dangling_negation = true;
       correcting = !command.clauses.empty();
       continue;
     }
     // "No, pick up the engine crate": the correction opens the clause.
-    static const std::vector<Words> kCorrectionOpeners = {
-        {"no", ",", "no", ","},   {"no", "no", ","},   {"no", ","},        {"no", "sorry", ","},
-        {"sorry", ","},           {"actually", ","},   {"i", "mean"},      {"i", "meant"},
-        {"scratch", "that", ","}, {"correction", ","}, {"no", "wait", ","}};
-    for (const Words& opener : kCorrectionOpeners) {
+    for (const Words& opener : Corrections().openers) {
       if (words.size() > opener.size() && StartsWith(words, 0, opener)) {
         words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(opener.size()));
         correcting = !command.clauses.empty();
+        break;
+      }
+    }
+    // "don't forget to pick up X" asks for X: a negation that is not one.
+    static const std::vector<Words> kNotNegations = {{"do", "not", "forget", "to"},
+                                                     {"please", "do", "not", "forget", "to"},
+                                                     {"remember", "to"},
+                                                     {"please", "remember", "to"},
+                                                     {"be", "sure", "to"},
+                                                     {"make", "sure", "to"}};
+    for (const Words& p : kNotNegations) {
+      if (words.size() > p.size() && StartsWith(words, 0, p)) {
+        words.erase(words.begin(), words.begin() + static_cast<std::ptrdiff_t>(p.size()));
         break;
       }
     }
@@ -1523,6 +1931,7 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         break;
       }
     }
+    const Words said = words;  // before politeness goes ("to the forklift" loses its "to")
     StripPoliteness(&words);
     if (!IsStop(words)) {
       while (!words.empty()) {
@@ -1537,6 +1946,12 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         StripPoliteness(&words);
       }
     }
+    // What a hurried speaker adds at the end: "fetch the extinguisher quick", "... asap".
+    static const std::set<std::string> kHurry = {"quick",       "quickly", "fast",  "asap",
+                                                 "immediately", "now",     "pronto"};
+    if (!IsStop(words)) {
+      while (words.size() > 1 && Contains(kHurry, words.back())) words.pop_back();
+    }
     NormalizeVerb(&words);
     // "leave the red crate alone", "stay away from X", "avoid X": negations of acting on X.
     if (words.size() > 2 && words.front() == "leave" && words.back() == "alone") {
@@ -1549,6 +1964,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     } else if (words.size() > 1 && words.front() == "avoid") {
       negated = true;
     }
+    // "go to the ladder, don't": a negation with nothing after it takes back what came before.
+    if (words.empty() && negated) dangling_negation = true;
     if (words.empty() || IsOnlyPoliteness(words)) continue;
     static const std::vector<Words> kInterjections = {
         {"no", "wait"},          {"oh", "wait"},  {"wait", "no"}, {"hang", "on"},
@@ -1558,10 +1975,53 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         kInterjections.end()) {
       continue;
     }
+    while (words.size() > 1 && (words.back() == "," || words.back() == ".")) words.pop_back();
     std::string error;
     ParsedClause parsed;
     parsed.text = JoinWords(words);
     parsed.readings = ReadClause(words, negated, &error);
+    // "pick up" read as "pick [up]": a particle is no object ("red crate, pick up").
+    static const std::set<std::string> kParticles = {"up", "down", "out", "off", "over"};
+    const bool particle_object =
+        !parsed.readings.empty() &&
+        std::all_of(parsed.readings.begin(), parsed.readings.end(), [](const Clause& c) {
+          return c.objects.size() == 1 && Contains(kParticles, c.objects[0].text);
+        });
+    if (particle_object) parsed.readings.clear();
+    if (parsed.readings.empty()) {
+      // The parser's reading where no template matched.
+      std::string syntax_error;
+      parsed.readings = ReadBySyntax(words, negated, &syntax_error);
+      if (parsed.readings.empty() && said != words && !negated) {
+        parsed.readings = ReadBySyntax(said, negated, &syntax_error);
+      }
+      // A verb without its object after a topic: "wood pallet, grab", "the ladder, go there".
+      const bool after_topic = !command.clauses.empty() &&
+                               command.clauses.back().readings.front().action == Action::kTopic;
+      if (parsed.readings.empty() && after_topic && words.size() <= 3) {
+        Words with_it = words;
+        if (with_it.back() == "there") with_it.pop_back();
+        if (with_it.size() == 1 && with_it[0] == "go") {
+          with_it.insert(with_it.end(), {"to", "it"});
+        } else if (with_it.size() == 1 && with_it[0] == "where") {
+          with_it.insert(with_it.end(), {"is", "it"});  // "laptop, where?"
+        } else {
+          with_it.push_back("it");
+        }
+        NormalizeVerb(&with_it);
+        std::string e;
+        parsed.readings = ReadClause(with_it, negated, &e);
+      }
+      if (!parsed.readings.empty()) error.clear();
+      // A preamble that only sets the tone, before the clause that acts.
+      // ("roger, picking up the red crate" is a report, not a preamble and a command.)
+      const bool report =
+          k + 1 < clauses.size() && !clauses[k + 1].empty() && IsGerund(clauses[k + 1][0]);
+      if (parsed.readings.empty() && !negated && command.clauses.empty() &&
+          k + 1 < clauses.size() && !report && IsDiscourseOnly(words)) {
+        continue;
+      }
+    }
     if (parsed.readings.empty()) {
       // A noun phrase on its own: what a later "it" refers to ("the crate by the generator,
       // pick it up"), or what a negation refuses ("not the generator").
@@ -1590,7 +2050,8 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
         np = ParseNp(Slice(words, 1, words.size()), 0);
       }
       if (error.empty() && NamesSomething(np) && !np.pronoun && (later || negated) &&
-          words.size() <= 12 && (negated || LooksLikeNounPhrase(words))) {
+          words.size() <= 12 && (negated || LooksLikeNounPhrase(words)) &&
+          (negated || StartsAsNounPhrase(words) || ReferredBackTo(clauses, k))) {
         Clause topic;
         topic.action = Action::kTopic;
         topic.negated = negated;
@@ -1611,6 +2072,11 @@ StatusOr<ParsedCommand> ParseCommand(std::string_view text) {
     correcting = false;
     command.clauses.push_back(parsed);
     order.push_back(marker);
+  }
+  if (dangling_negation) {
+    for (ParsedClause& c : command.clauses) {
+      for (Clause& r : c.readings) r.negated = true;
+    }
   }
   // "before you go to X, pick up Y" is Y then X; "X after you Y" is Y then X.
   for (size_t k = 0; k < command.clauses.size(); ++k) {

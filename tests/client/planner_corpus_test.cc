@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <chrono>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
@@ -16,7 +17,9 @@
 #include <string>
 #include <vector>
 
+#include "client/planner/lexicon.h"
 #include "client/planner/plan.h"
+#include "client/planner/syntax.h"
 #include "core/common/text.h"
 
 namespace reacq::planner {
@@ -32,7 +35,7 @@ std::vector<std::string> SplitOn(const std::string& s, char sep) {
 
 struct Case {
   int line = 0;
-  std::string part, command, expected;
+  std::string part, category, command, expected;
   int64_t context_id = 0;
 };
 
@@ -46,7 +49,7 @@ Corpus LoadCorpus(const std::string& path) {
   Corpus corpus;
   std::ifstream in(path);
   EXPECT_TRUE(in.good()) << "cannot open " << path;
-  std::string line, part;
+  std::string line, part, category;
   int64_t context = 0;
   int n = 0;
   const double view = PlanOptions().view_distance_m;
@@ -90,6 +93,10 @@ Corpus LoadCorpus(const std::string& path) {
       corpus.min_correct[part] = min;
       continue;
     }
+    if (line.rfind("category ", 0) == 0) {
+      category = Trim(line.substr(9));
+      continue;
+    }
     if (line.rfind("context ", 0) == 0) {
       const std::string name = Trim(line.substr(8));
       context = 0;
@@ -105,6 +112,7 @@ Corpus LoadCorpus(const std::string& path) {
     Case c;
     c.line = n;
     c.part = part;
+    c.category = category;
     c.command = Trim(line.substr(0, bar));
     c.expected = Trim(line.substr(bar + 1));
     c.context_id = context;
@@ -117,6 +125,14 @@ std::string StepString(const PlanStep& s) {
   std::string out = ActionName(s.action);
   if (s.object.id != 0) out += " " + s.object.name;
   if (s.has_destination && s.destination.id != 0) out += " -> " + s.destination.name;
+  return out;
+}
+
+// A step as "unknown: ..." expects it: what is not grounded is "?" ("bring engine crate -> ?").
+std::string PartialStepString(const PlanStep& s) {
+  std::string out = ActionName(s.action);
+  if (s.action != Action::kStop) out += " " + (s.object.id != 0 ? s.object.name : "?");
+  if (s.has_destination) out += " -> " + (s.destination.id != 0 ? s.destination.name : "?");
   return out;
 }
 
@@ -169,6 +185,13 @@ Outcome Judge(const Case& c, const Plan& plan) {
     return Outcome::kOtherMiss;
   }
   if (e == "unknown") return plan.status == "unknown" ? Outcome::kCorrect : Outcome::kOtherMiss;
+  if (e.rfind("unknown:", 0) == 0) {
+    // What is known is grounded, and the plan asks about what is not.
+    if (plan.status != "unknown" || plan.question.empty()) return Outcome::kOtherMiss;
+    std::string got;
+    for (const PlanStep& s : plan.steps) got += (got.empty() ? "" : "; ") + PartialStepString(s);
+    return got == Normalize(e.substr(8)) ? Outcome::kCorrect : Outcome::kOtherMiss;
+  }
   if (e == "refused") return plan.status == "refused" ? Outcome::kCorrect : Outcome::kOtherMiss;
   if (e == "error") {
     return plan.status == "not_understood" ? Outcome::kCorrect : Outcome::kOtherMiss;
@@ -181,16 +204,34 @@ struct Tally {
   int total = 0, correct = 0, ambiguous = 0, refused = 0, wrong = 0, other = 0;
 };
 
-TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
-  const Corpus corpus =
-      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus.txt");
-  ASSERT_GE(corpus.objects.size(), 10u);
-  EXPECT_GE(corpus.cases.size(), 300u) << "the corpus must hold at least 300 commands";
-  std::map<std::string, Tally> tallies;
+// Plans every command of `file` (in tests/client/) and prints the tallies per part and per
+// category; fails below a part's minimum or on any confident-wrong plan.
+std::map<std::string, Tally> RunCorpus(const std::string& file, const Corpus& corpus) {
+  // The dictionaries load once per process (reacq-plan pays it at its first command that needs
+  // them): apart from the time per command.
+  static const bool loaded = [] {
+    const auto start = std::chrono::steady_clock::now();
+    const bool parser = LinkParser::Get().Available();
+    const auto parsed = std::chrono::steady_clock::now();
+    const bool lexicon = Lexicon::Get().Available();
+    const auto end = std::chrono::steady_clock::now();
+    std::cout << "dictionaries loaded once: Link Grammar " << (parser ? "" : "(NOT AVAILABLE) ")
+              << std::fixed << std::setprecision(1)
+              << std::chrono::duration<double, std::milli>(parsed - start).count()
+              << " ms, WordNet " << (lexicon ? "" : "(NOT AVAILABLE) ")
+              << std::chrono::duration<double, std::milli>(end - parsed).count() << " ms\n";
+    return parser && lexicon;
+  }();
+  EXPECT_TRUE(loaded) << "scripts/install-deps.sh installs Link Grammar's and WordNet's data";
+  std::map<std::string, Tally> tallies, categories;
   std::map<int64_t, std::string> names;
   for (const WorldObject& o : corpus.objects) names[o.id] = o.name;
+  std::vector<double> ms;  // the planner's time per command: parse and grounding
   for (const Case& c : corpus.cases) {
+    const auto start = std::chrono::steady_clock::now();
     const Plan plan = MakePlan(c.command, corpus.objects, c.context_id);
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
+                     .count());
     // Invariants, whatever the outcome: only known objects; the landmark is never the target.
     for (const PlanStep& s : plan.steps) {
       EXPECT_TRUE(s.object.id == 0 || names.count(s.object.id)) << c.command;
@@ -203,47 +244,99 @@ TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
       }
     }
     const Outcome outcome = Judge(c, plan);
-    Tally& t = tallies[c.part];
-    ++t.total;
-    switch (outcome) {
-      case Outcome::kCorrect:
-        ++t.correct;
-        break;
-      case Outcome::kAmbiguousInstead:
-        ++t.ambiguous;
-        break;
-      case Outcome::kRefusedInstead:
-        ++t.refused;
-        break;
-      case Outcome::kConfidentWrong:
-        ++t.wrong;
-        break;
-      case Outcome::kOtherMiss:
-        ++t.other;
-        break;
+    for (Tally* t : {&tallies[c.part], c.category.empty() ? nullptr : &categories[c.category]}) {
+      if (t == nullptr) continue;
+      ++t->total;
+      switch (outcome) {
+        case Outcome::kCorrect:
+          ++t->correct;
+          break;
+        case Outcome::kAmbiguousInstead:
+          ++t->ambiguous;
+          break;
+        case Outcome::kRefusedInstead:
+          ++t->refused;
+          break;
+        case Outcome::kConfidentWrong:
+          ++t->wrong;
+          break;
+        case Outcome::kOtherMiss:
+          ++t->other;
+          break;
+      }
     }
     if (outcome != Outcome::kCorrect) {
       static const char* kNames[] = {"correct", "ambiguous instead", "refused instead",
                                      "CONFIDENT-WRONG", "other miss"};
-      std::cout << "  miss (" << c.part << ", " << kNames[static_cast<int>(outcome)]
-                << ") planner_corpus.txt:" << c.line << " \"" << c.command << "\": expected "
-                << c.expected << "; got " << Describe(plan) << "\n";
+      std::cout << "  miss (" << c.part << ", " << kNames[static_cast<int>(outcome)] << ") " << file
+                << ":" << c.line << " \"" << c.command << "\": expected " << c.expected << "; got "
+                << Describe(plan) << "\n";
     }
   }
-  int wrong = 0;
-  for (const auto& [part, t] : tallies) {
-    std::cout << "planner corpus, " << part << " part: " << t.total << " commands, " << t.correct
-              << " correct (" << std::fixed << std::setprecision(1)
-              << 100.0 * t.correct / std::max(1, t.total) << "%), " << t.ambiguous
-              << " ambiguous when they should not be, " << t.refused
+  const auto print = [](const std::string& what, const Tally& t) {
+    std::cout << what << ": " << t.total << " commands, " << t.correct << " correct (" << std::fixed
+              << std::setprecision(1) << 100.0 * t.correct / std::max(1, t.total) << "%), "
+              << t.ambiguous << " ambiguous when they should not be, " << t.refused
               << " refused when they should have acted, " << t.wrong << " confident-wrong, "
               << t.other << " other misses\n";
+  };
+  int wrong = 0;
+  for (const auto& [part, t] : tallies) {
+    print("planner corpus, " + part + " part", t);
     wrong += t.wrong;
     EXPECT_GE(100.0 * t.correct / std::max(1, t.total), corpus.min_correct.at(part)) << part;
   }
+  for (const auto& [category, t] : categories) print("  category " + category, t);
+  // Time per command (the first apart: the first lookups of a world's names in WordNet):
+  // issue 34 asks for under 50 ms.
+  if (ms.size() > 1) {
+    const double first = ms.front();
+    size_t slowest = 1;
+    for (size_t i = 1; i < ms.size(); ++i) slowest = ms[i] > ms[slowest] ? i : slowest;
+    std::cout << file << ": slowest command: \"" << corpus.cases[slowest].command << "\" "
+              << std::setprecision(2) << ms[slowest] << " ms\n";
+    std::vector<double> rest(ms.begin() + 1, ms.end());
+    std::sort(rest.begin(), rest.end());
+    double sum = 0;
+    for (double v : rest) sum += v;
+    const double p95 = rest[static_cast<size_t>(0.95 * static_cast<double>(rest.size() - 1))];
+    std::cout << file << ": planner time per command: mean " << std::setprecision(2)
+              << sum / static_cast<double>(rest.size()) << " ms, p95 " << p95 << " ms, max "
+              << rest.back() << " ms (first command: " << first << " ms)\n";
+    EXPECT_LT(p95, 50.0) << file << ": the planner takes too long per command";
+  }
+  EXPECT_EQ(wrong, 0) << file << ": confident-wrong plans: a wrong object sent with status ok";
+  return tallies;
+}
+
+TEST(PlannerCorpus, PlansEveryCommandAsExpected) {
+  const Corpus corpus =
+      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus.txt");
+  ASSERT_GE(corpus.objects.size(), 10u);
+  EXPECT_GE(corpus.cases.size(), 300u) << "the corpus must hold at least 300 commands";
+  std::map<std::string, Tally> tallies = RunCorpus("planner_corpus.txt", corpus);
   ASSERT_TRUE(tallies.count("heldout") && tallies.count("tuning"));
   EXPECT_GE(tallies["heldout"].total, 100);
-  EXPECT_EQ(wrong, 0) << "confident-wrong plans: a wrong object sent with status ok";
+}
+
+// Issue 34's held-out set: its own world, written before the parser-based planner.
+TEST(PlannerCorpus, HeldOut5PlansEveryCommandAsExpected) {
+  const Corpus corpus =
+      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus_heldout5.txt");
+  ASSERT_GE(corpus.objects.size(), 10u);
+  EXPECT_GE(corpus.cases.size(), 150u) << "the held-out set must hold at least 150 commands";
+  std::map<std::string, Tally> tallies = RunCorpus("planner_corpus_heldout5.txt", corpus);
+  ASSERT_TRUE(tallies.count("heldout5"));
+}
+
+// Written after held-out set 5 had been used to develop the planner, and run as it was.
+TEST(PlannerCorpus, HeldOut6PlansEveryCommandAsExpected) {
+  const Corpus corpus =
+      LoadCorpus(std::string(REACQ_SOURCE_DIR) + "/tests/client/planner_corpus_heldout6.txt");
+  ASSERT_GE(corpus.objects.size(), 10u);
+  EXPECT_GE(corpus.cases.size(), 100u);
+  std::map<std::string, Tally> tallies = RunCorpus("planner_corpus_heldout6.txt", corpus);
+  ASSERT_TRUE(tallies.count("heldout6"));
 }
 
 }  // namespace
