@@ -256,6 +256,37 @@ INSTANTIATE_TEST_SUITE_P(OutliersAndNoise, RansacSweepTest,
                                   "tenths_N" + std::to_string(c.iterations);
                          });
 
+// Model selection (simpler_model_fraction) with a cap on what the simpler model may leave
+// unexplained (simpler_model_max_unexplained, issue 30): a plane seen a little obliquely, with
+// many correspondences. At the fraction alone an affine explains enough of them and is
+// reported; with the cap at 5 the perspective's unexplained inliers are too many, and the
+// homography is reported, closer to the truth (4.3 px -> 0.1 px at the corners when written).
+// With few correspondences the cap changes nothing.
+TEST(RansacTest, TheSimplerModelLeavesAtMostTheCapUnexplained) {
+  constexpr double kTiltDeg = 6;  // at 1-4 degrees a similarity explains all 600, at 8 under 90%
+  const Homography truth = testing::TiltAbout(kTiltDeg, 0, 600, {320, 240}) *
+                           testing::SimilarityAbout(1.3, 10, {120, 90}, {320, 240});
+  const Correspondences many = MakeCorrespondences(600, 0.0, 0.5, 9, truth, {});
+  RansacOptions fraction;
+  fraction.inlier_threshold_px = 10.0;
+  fraction.simpler_model_fraction = 0.9;
+  RansacOptions capped = fraction;
+  capped.simpler_model_max_unexplained = 5;
+  const RansacReport a = RunRansac(many, {}, fraction);
+  const RansacReport b = RunRansac(many, {}, capped);
+  ASSERT_TRUE(a.success && b.success);
+  std::cout << "[simpler model] 600 correspondences: fraction alone dof " << a.model_dof
+            << " corner error " << HomographyCornerError(a.frame_from_view, truth, kViewBox)
+            << " px; capped dof " << b.model_dof << " corner error "
+            << HomographyCornerError(b.frame_from_view, truth, kViewBox) << " px\n";
+  EXPECT_LT(a.model_dof, 8);
+  EXPECT_EQ(b.model_dof, 8);
+  EXPECT_LT(HomographyCornerError(b.frame_from_view, truth, kViewBox),
+            HomographyCornerError(a.frame_from_view, truth, kViewBox));
+  const Correspondences few = MakeCorrespondences(20, 0.0, 0.5, 9, truth, {});
+  EXPECT_EQ(RunRansac(few, {}, fraction).model_dof, RunRansac(few, {}, capped).model_dof);
+}
+
 TEST(RansacTest, SameInputAndSeedGiveBitIdenticalOutput) {
   const Correspondences c = MakeCorrespondences(200, 0.5, 1.0, 5, TrueHomography(), {});
   RansacOptions o;
