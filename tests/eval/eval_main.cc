@@ -257,7 +257,9 @@ int Main(int argc, char** argv) {
   std::error_code ec;
   for (const MethodSpec& m : config.methods) {
     if (config.revisit && m.is_engine()) {
-      fs::create_directories(RunDir(config, RevisitLabel(m.label), 10), ec);
+      for (int stride : config.strides) {
+        fs::create_directories(RunDir(config, RevisitLabel(m.label, stride), 10), ec);
+      }
     }
     if (config.site && m.is_engine()) {
       for (int stride : config.strides) {
@@ -291,7 +293,7 @@ int Main(int argc, char** argv) {
         t.method = &m;
         t.stride = stride;
         t.frames = static_cast<int>(EvaluatedFrames(s, stride, config.max_frames).size());
-        t.revisit = config.revisit && stride == 1 && m.is_engine();
+        t.revisit = config.revisit && m.is_engine();
         if (t.revisit) t.frames += static_cast<int>(EvaluatedFrames(s, 10, config.max_frames).size());
         t.cost = t.frames * pixels[&s] * (m.is_engine() || m.kind == "sv-sift" ? 4.0 : 1.0);
         total_frames += t.frames;
@@ -397,14 +399,16 @@ int Main(int argc, char** argv) {
     std::cerr << "reacq-eval: " << e << "\n";
     exit_code = 1;
   }
-  // The revisit passes are runs of their own (method <label>@revisit, stride 10) in every output.
+  // The revisit passes are runs of their own (method RevisitLabel, stride 10) in every output.
   EvalConfig out_config = config;
   if (config.revisit) {
     for (const MethodSpec& m : config.methods) {
       if (!m.is_engine()) continue;
-      MethodSpec r = m;
-      r.label = RevisitLabel(m.label);
-      out_config.methods.push_back(r);
+      for (int stride : config.strides) {
+        MethodSpec r = m;
+        r.label = RevisitLabel(m.label, stride);
+        out_config.methods.push_back(r);
+      }
     }
     if (std::find(out_config.strides.begin(), out_config.strides.end(), 10) ==
         out_config.strides.end()) {

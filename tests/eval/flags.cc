@@ -209,11 +209,6 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
       config.strides.push_back(static_cast<int>(k));
     }
   }
-  if (config.revisit &&
-      std::find(config.strides.begin(), config.strides.end(), 1) == config.strides.end()) {
-    return InvalidArgument("--revisit follows the every-frame pass: --stride must include 1");
-  }
-
   // Base options: the preset, then the flags.
   auto base = PresetOptions(config.preset);
   if (!base.ok())
@@ -302,10 +297,12 @@ std::string HelpText() {
          "1;\n"
          "                    with N > 1 OpenCV's own threads are set to 1)\n"
          "  --strip N         annotated frames per sequence in the report (default 8; 0 = none)\n"
-         "  --revisit         after each engine method's every-frame pass (needs stride 1), detect\n"
+         "  --revisit         after each engine method's pass at each stride, detect\n"
          "                    again on every 10th frame with the grown model, as from another\n"
          "                    camera after a cut (no tracks, no augmentation): method\n"
-         "                    <label>@revisit, stride 10, recall by scale bin in the outputs\n"
+         "                    <label>@revisit (after stride 1) or <label>@revisit-s<K> (after\n"
+         "                    stride K: the model grown at the robot's rate), stride 10,\n"
+         "                    recall by scale bin in the outputs\n"
          "  --tre N           temporal robustness (OTB's TRE): teach at N starts spread over\n"
          "                    each sequence, from the ground truth there, and run forward from\n"
          "                    each; start 1 is teach.txt's (default 1). Each start is a sequence\n"
@@ -360,8 +357,8 @@ std::string HelpText() {
 }
 
 std::string RunDir(const EvalConfig& config, const std::string& method_label, int stride) {
-  // --site and --revisit add runs of their own (<label>@site, <label>@revisit): then every run
-  // has its folder, or the one-object run's files would be overwritten.
+  // --site and --revisit add runs of their own (<label>@site, <label>@revisit[-s<K>]): then every
+  // run has its folder, or the one-object run's files would be overwritten.
   if (config.methods.size() == 1 && config.strides.size() == 1 && !config.revisit &&
       !config.site) {
     return config.out_dir;

@@ -166,7 +166,7 @@ SequenceRun Run(Method* shared, const Sequence& sequence, const MethodSpec& meth
   if (revisit != nullptr && impl && impl->CanRevisit() && !run.aborted) {
     SequenceRun& r = *revisit;
     r.sequence = run.sequence;
-    r.method = RevisitLabel(method.label);
+    r.method = RevisitLabel(method.label, stride);
     r.kind = run.kind;
     r.stride = 10;
     r.views_after_teach = run.frames.empty() ? run.views_after_teach : run.frames.back().num_views;
@@ -198,7 +198,10 @@ SequenceRun RunSequenceWith(Method* method, const Sequence& sequence, const Meth
   return Run(method, sequence, spec, stride, max_frames, on_frame, cancel, nullptr);
 }
 
-std::string RevisitLabel(const std::string& method_label) { return method_label + "@revisit"; }
+std::string RevisitLabel(const std::string& method_label, int stride) {
+  return stride == 1 ? method_label + "@revisit"
+                     : method_label + "@revisit-s" + std::to_string(stride);
+}
 
 namespace {
 

@@ -96,9 +96,9 @@ struct SequenceRun {
 
 // `on_frame` is called after each evaluated frame (for the progress bar); `cancel` stops the
 // run early when set.
-// With `revisit` (engine methods at stride 1), the pass is followed by the revisit pass: every
-// 10th frame again (teach+10, +20, ...), through Method::BeginRevisit, recorded in *revisit as
-// method "<label>@revisit", stride 10.
+// With `revisit` (engine methods), the pass is followed by the revisit pass: every 10th frame
+// again (teach+10, +20, ...), through Method::BeginRevisit, recorded in *revisit as method
+// RevisitLabel(label, stride), stride 10: the model grown at the pass's stride, judged again.
 SequenceRun RunSequence(const Sequence& sequence, const MethodSpec& method, int stride,
                         int max_frames, const std::function<void()>& on_frame = {},
                         const std::atomic<bool>* cancel = nullptr,
@@ -110,8 +110,9 @@ SequenceRun RunSequenceWith(Method* method, const Sequence& sequence, const Meth
                             int stride, int max_frames, const std::function<void()>& on_frame = {},
                             const std::atomic<bool>* cancel = nullptr);
 
-// The label of a method's revisit pass.
-std::string RevisitLabel(const std::string& method_label);
+// The label of a method's revisit pass after its pass at `stride`: "<label>@revisit" after the
+// every-frame pass, "<label>@revisit-s<stride>" after the others.
+std::string RevisitLabel(const std::string& method_label, int stride);
 
 // OUT/<seq>.detections.csv: header `frame,object,confidence,x,y,w,h,polygon`, one row per
 // reported detection.
