@@ -25,15 +25,23 @@
 
 namespace reacq {
 
+// What global matching cost, by step (wall time, ms; DetectResult reports it).
+struct GlobalMatchStats {
+  IndexMatchStats index;   // the index's search and the exact rematch
+  double verify_ms = 0.0;  // RANSAC and the Verifier's checks on every candidate view
+  int candidates = 0;      // views handed to the Verifier
+};
+
 // Global matching: one pass over the shared index gives every view's correspondences; RANSAC
 // runs only on views with enough of them, in parallel, each with the same seed. `followed` are
 // the objects followed on this camera (IndexOptions::rematch_followed). One entry per candidate
-// view, verified or not.
+// view, verified or not. `stats`, when given, receives the cost by step.
 std::vector<std::optional<ViewHypothesis>> MatchGlobally(const ObjectRegistry& registry,
                                                          const FeatureSet& features,
                                                          const std::vector<int64_t>& followed,
                                                          const Verifier& verify,
-                                                         const EngineOptions& options);
+                                                         const EngineOptions& options,
+                                                         GlobalMatchStats* stats = nullptr);
 
 // Guided matching: each view of a tracked object, near where its prediction puts it; a
 // verification that does not confirm the prediction is dropped. Off with TrackOptions::guided.

@@ -316,6 +316,10 @@ const std::vector<Entry>& Table() {
       IntEntry("index_rematch_budget_pairs",
                "index: exact work per frame on shortlisted views, view x frame features",
                &EngineOptions::index, &IndexOptions::rematch_budget_pairs),
+      BoolEntry("index_past_budget_by_object",
+                "index: past the budget, an object's other views are verified only when a view "
+                "of it was verified among the exact views and each object's best-ranked one",
+                &EngineOptions::index, &IndexOptions::past_budget_by_object),
       IntEntry("index_branching", "index: children per tree node", &EngineOptions::index,
                &IndexOptions::branching),
       IntEntry("index_depth", "index: tree depth", &EngineOptions::index, &IndexOptions::depth),

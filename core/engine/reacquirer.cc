@@ -290,8 +290,15 @@ StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
     const Verifier verify(features, frame_undistorted, camera, options_);
     const std::vector<int64_t> followed =
         ct ? tracks_.FollowedIds(*ct, frame.timestamp_ns) : std::vector<int64_t>();
+    GlobalMatchStats global_stats;
     std::vector<std::optional<ViewHypothesis>> global =
-        MatchGlobally(registry_, features, followed, verify, options_);
+        MatchGlobally(registry_, features, followed, verify, options_, &global_stats);
+    result.index_ms = global_stats.index.query_ms;
+    result.rematch_ms = global_stats.index.rematch_ms;
+    result.verify_ms = global_stats.verify_ms;
+    result.index_shortlisted = global_stats.index.shortlisted;
+    result.index_rematched = global_stats.index.rematched;
+    result.views_verified = global_stats.candidates;
     std::vector<std::optional<ViewHypothesis>> guided = MatchNearTracks(
         registry_, predictions.by_object, features, frame_undistorted, verify, options_);
     detections = ReasonOverViews(registry_, std::move(global), std::move(guided),

@@ -62,6 +62,14 @@ struct DetectResult {
   int num_frame_features = 0;
   double extract_ms = 0.0;
   double match_ms = 0.0;
+  // Of match_ms: the index's search, its exact rematch of the shortlist, and the verification
+  // (RANSAC and the checks) of the global candidates; the rest is guided matching and reasoning.
+  double index_ms = 0.0;
+  double rematch_ms = 0.0;
+  double verify_ms = 0.0;
+  int index_shortlisted = 0;  // views the index nominated
+  int index_rematched = 0;    // of them, matched again by the exact rule
+  int views_verified = 0;     // global candidate views handed to the Verifier
   double track_ms = 0.0;            // Lucas-Kanade predictions and failure tests
   bool reacquisition_skipped = false;  // reacquire_every_n: tracked only on this frame
   // The tracks that ended on this frame, each with the check or rule that ended it (TrackEnd).

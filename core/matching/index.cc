@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -14,7 +15,8 @@ namespace reacq {
 
 Status IndexOptions::Check() const {
   if (branching < 2 || branching > 256) {
-    return InvalidArgument("index.branching = " + std::to_string(branching) + " must be in [2, 256]");
+    return InvalidArgument("index.branching = " + std::to_string(branching) +
+                           " must be in [2, 256]");
   }
   if (depth < 1 || depth > 6) {
     return InvalidArgument("index.depth = " + std::to_string(depth) + " must be in [1, 6]");
@@ -28,8 +30,9 @@ Status IndexOptions::Check() const {
         "index: shortlist_min_matches >= 1 and rematch_budget_pairs >= 0 are required");
   }
   if (min_descriptors < 0 || training_sample < branching || kmeans_iterations < 1) {
-    return InvalidArgument("index: min_descriptors >= 0, training_sample >= branching and "
-                           "kmeans_iterations >= 1 are required");
+    return InvalidArgument(
+        "index: min_descriptors >= 0, training_sample >= branching and "
+        "kmeans_iterations >= 1 are required");
   }
   return Status::Ok();
 }
@@ -38,8 +41,8 @@ struct DescriptorIndex::Slot {
   int64_t object_id = 0;
   int64_t view_id = 0;
   bool alive = false;
-  cv::Mat descriptors;           // shared with the view
-  uint32_t base = 0;             // global id of row 0
+  cv::Mat descriptors;  // shared with the view
+  uint32_t base = 0;    // global id of row 0
 };
 
 struct DescriptorIndex::Leaf {
@@ -68,6 +71,10 @@ class SplitMix64 {
 };
 
 float InverseNorm(const uint8_t* p) { return InverseNormU8(p); }
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
 
 std::vector<float> InverseNorms(const cv::Mat& d) {
   std::vector<float> out(d.rows);
@@ -472,16 +479,22 @@ struct Found {
 
 std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
                                                 const MatchOptions& options, int min_matches,
-                                                const std::vector<int64_t>& first) const {
+                                                const std::vector<int64_t>& first,
+                                                IndexMatchStats* stats) const {
   std::vector<ViewMatches> out;
+  IndexMatchStats local;
+  IndexMatchStats& st = stats != nullptr ? *stats : local;
+  st = IndexMatchStats();
   if (frame_u8.rows == 0) return out;
+  const auto t0 = std::chrono::steady_clock::now();
   if (options_.exhaustive || !trained()) {
     out = MatchExhaustiveAll(frame_u8, options, min_matches);
+    st.query_ms = MsSince(t0);
   } else {
     CV_Assert(frame_u8.type() == CV_8U && frame_u8.cols == kDescriptorSize);
     // With rematch the index only nominates views: a lower bar, the exact rule decides.
-    const int keep_at = options_.rematch ? std::min(min_matches, options_.shortlist_min_matches)
-                                         : min_matches;
+    const int keep_at =
+        options_.rematch ? std::min(min_matches, options_.shortlist_min_matches) : min_matches;
     const int nf = frame_u8.rows;
     const int per = options_.leaves_checked;
     const std::vector<float> frame_inv = InverseNorms(frame_u8);
@@ -596,8 +609,13 @@ std::vector<ViewMatches> DescriptorIndex::Match(const cv::Mat& frame_u8,
       }
       i = j;
     }
+    st.query_ms = MsSince(t0);
+    st.shortlisted = static_cast<int>(out.size());
     if (options_.rematch) {
-      out = Rematch(std::move(out), std::move(out_slots), frame_u8, options, min_matches, first);
+      const auto t1 = std::chrono::steady_clock::now();
+      out =
+          Rematch(std::move(out), std::move(out_slots), frame_u8, options, min_matches, first, &st);
+      st.rematch_ms = MsSince(t1);
     }
   }
   std::sort(out.begin(), out.end(), [](const ViewMatches& a, const ViewMatches& b) {
@@ -610,7 +628,8 @@ std::vector<ViewMatches> DescriptorIndex::Rematch(std::vector<ViewMatches> short
                                                   std::vector<const Slot*> slots,
                                                   const cv::Mat& frame_u8,
                                                   const MatchOptions& options, int min_matches,
-                                                  const std::vector<int64_t>& first) const {
+                                                  const std::vector<int64_t>& first,
+                                                  IndexMatchStats* stats) const {
   // The views of the objects named first (every live one: a view the index did not shortlist
   // joins with no correspondences of its own), then the views whose features found the largest
   // share of index correspondences (a share, as the confidence is: a large view collects more
@@ -662,6 +681,7 @@ std::vector<ViewMatches> DescriptorIndex::Rematch(std::vector<ViewMatches> short
   int64_t spent = 0;
   std::vector<size_t> exact_list;
   std::vector<ViewMatches> out;
+  int past_budget = 0;
   for (size_t i : order) {
     const int64_t cost = static_cast<int64_t>(slots[i]->descriptors.rows) * frame_rows;
     if (spent + cost <= options_.rematch_budget_pairs ||
@@ -669,9 +689,13 @@ std::vector<ViewMatches> DescriptorIndex::Rematch(std::vector<ViewMatches> short
       spent += cost;
       exact_list.push_back(i);
     } else if (static_cast<int>(shortlist[i].correspondences.size()) >= min_matches) {
+      shortlist[i].exact = false;
+      shortlist[i].rank = past_budget++;
       out.push_back(std::move(shortlist[i]));  // past the budget: the index's correspondences
     }
   }
+  stats->shortlisted = static_cast<int>(shortlist.size());
+  stats->rematched = static_cast<int>(exact_list.size());
   if (exact_list.empty()) return out;
   const ExactFrame frame(frame_u8);
   std::vector<ViewMatches> exact(exact_list.size());

@@ -26,9 +26,8 @@
 
 #include <cstdint>
 #include <memory>
-#include <vector>
-
 #include <opencv2/core.hpp>
+#include <vector>
 
 #include "core/common/status.h"
 #include "core/matching/matcher.h"
@@ -36,12 +35,12 @@
 namespace reacq {
 
 struct IndexOptions {
-  bool exhaustive = false;       // compare every view feature with every frame feature
-  int branching = 16;            // children per tree node
-  int depth = 3;                 // at most this many levels (branching^depth leaves); fewer when
-                                 // the database is small (about 64 descriptors per leaf or fewer)
-  int leaves_checked = 3;        // leaves visited per frame feature (best-bin-first)
-  int min_descriptors = 2000;    // below this many indexed descriptors, search exhaustively
+  bool exhaustive = false;     // compare every view feature with every frame feature
+  int branching = 16;          // children per tree node
+  int depth = 3;               // at most this many levels (branching^depth leaves); fewer when
+                               // the database is small (about 64 descriptors per leaf or fewer)
+  int leaves_checked = 3;      // leaves visited per frame feature (best-bin-first)
+  int min_descriptors = 2000;  // below this many indexed descriptors, search exhaustively
   // The index as a shortlist (ALGORITHM.md, "Many objects, one frame"): the views with at least
   // `shortlist_min_matches` index correspondences are ranked by the share of their features that
   // found one, and matched again by the exact rule against every frame feature, in that order,
@@ -57,16 +56,34 @@ struct IndexOptions {
   bool rematch_followed = true;
   int shortlist_min_matches = 1;
   int64_t rematch_budget_pairs = 10000000;
-  int training_sample = 50000;   // descriptors sampled to train the tree
+  // Coarse to fine past the budget (MatchGlobally, issue 33): of an object's views that keep the
+  // index's correspondences, the best-ranked is verified first, and the others only when a view
+  // of that object was verified in that first pass (with every exact view, and every view of a
+  // followed object). At 10,000 views most candidates are chance views of objects not in the
+  // frame, ten views each: RANSAC on 8,660 views per frame becomes about 2,000.
+  bool past_budget_by_object = true;
+  int training_sample = 50000;  // descriptors sampled to train the tree
   int kmeans_iterations = 8;
   uint64_t seed = 0;
   Status Check() const;
+};
+
+// What one Match cost, by step (wall time, ms), for reacq-bench's per-stage figures.
+struct IndexMatchStats {
+  double query_ms = 0.0;    // the index's own search (or the exhaustive search when untrained)
+  double rematch_ms = 0.0;  // the exact rule on the shortlist (IndexOptions::rematch)
+  int shortlisted = 0;      // views nominated by the index (with the followed objects' views)
+  int rematched = 0;        // of them, matched again by the exact rule
 };
 
 struct ViewMatches {
   int64_t object_id = 0;
   int64_t view_id = 0;
   std::vector<Correspondence> correspondences;  // view_index = row in the view's descriptors
+  // False for a view past the rematch budget, whose correspondences are the index's own; then
+  // `rank` is its place among those views (0 = the best-ranked).
+  bool exact = true;
+  int rank = 0;
 };
 
 class DescriptorIndex {
@@ -86,9 +103,11 @@ class DescriptorIndex {
   // Correspondences of every view with at least `min_matches` of them, ordered by (object, view).
   // `frame_u8` are the frame's 8-bit descriptors. Safe to call from several threads at once (not
   // concurrently with Add/Remove, which the engine serialises).
-  // `first`: object ids (any order) whose views are rematched first (IndexOptions::rematch_followed).
+  // `first`: object ids (any order) whose views are rematched first
+  // (IndexOptions::rematch_followed). `stats`, when given, receives what the call cost by step.
   std::vector<ViewMatches> Match(const cv::Mat& frame_u8, const MatchOptions& options,
-                                 int min_matches, const std::vector<int64_t>& first = {}) const;
+                                 int min_matches, const std::vector<int64_t>& first = {},
+                                 IndexMatchStats* stats = nullptr) const;
 
   size_t num_views() const { return slots_.size() - free_slots_; }
   size_t num_descriptors() const { return num_descriptors_; }
@@ -121,7 +140,7 @@ class DescriptorIndex {
   std::vector<ViewMatches> Rematch(std::vector<ViewMatches> shortlist,
                                    std::vector<const Slot*> slots, const cv::Mat& frame_u8,
                                    const MatchOptions& options, int min_matches,
-                                   const std::vector<int64_t>& first) const;
+                                   const std::vector<int64_t>& first, IndexMatchStats* stats) const;
   std::vector<ViewMatches> MatchExhaustiveAll(const cv::Mat& frame_u8, const MatchOptions& options,
                                               int min_matches) const;
 
@@ -129,9 +148,9 @@ class DescriptorIndex {
   std::vector<std::unique_ptr<Slot>> slots_;
   size_t free_slots_ = 0;
   size_t num_descriptors_ = 0;
-  size_t trained_at_ = 0;        // num_descriptors_ when last trained
+  size_t trained_at_ = 0;  // num_descriptors_ when last trained
   bool bulk_loading_ = false;
-  uint32_t next_base_ = 0;       // global feature ids handed out so far
+  uint32_t next_base_ = 0;  // global feature ids handed out so far
   // Tree: node n has a unit centre (row n of centres_; the root's is unused) and children
   // [first_child_[n], first_child_[n] + num_children_[n]); a leaf has no children and an id.
   cv::Mat centres_;

@@ -20,6 +20,7 @@
 #include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <optional>
+#include <set>
 #include <sstream>
 #include <string>
 #include <thread>
@@ -160,11 +161,19 @@ Usage: reacq-bench [flags]
                            the server figures over TLS: the in-process server serves cert/key,
                            the streams trust the CA (scripts/make-dev-certs.sh makes a set)
   --no-sqlite              skip loading through the SQLite store
+  --replicate K            also load K copies of the largest database (e.g. 1000x10 x 10 =
+                           100,000 views) through the SQLite store, for the memory per view
+                           and the load time at that size (the views repeat; the shared data
+                           holds fewer distinct cells)
   --pg URI                 also load through the PostgreSQL store (postgresql://...; default
                            $REACQ_BENCH_PG_URI): an EMPTY database, filled with the largest
                            database's objects and emptied again at the end
   --option NAME=VALUE      set an engine option (as reacq-eval's flags, e.g.
                            index_leaves_checked=6); repeatable
+  --variant NAME=VALUE[+NAME=VALUE...]
+                           also time Detect with the index matcher and these options, on the
+                           same databases and paired SIFT runs (row index+NAME=VALUE);
+                           repeatable
   --default-malloc         keep glibc's default malloc settings (the programs set one arena
                            and raise the mmap/trim thresholds, see core/common/allocator.h):
                            for measuring what that saves
@@ -199,6 +208,8 @@ struct Flags {
   bool server = true;
   BenchTls tls;
   bool sqlite = true;
+  int replicate = 0;
+  std::vector<std::string> variants;  // --variant
   std::string pg_uri;
   std::string data_dir = REACQ_DATA_DIR;
   std::string perf_ctl;
@@ -239,8 +250,8 @@ std::optional<int> ParseFlags(int argc, char** argv, Flags* out) {
   CLI::Option* frames =
       app.add_option("--stream-frames", f.stream_frames)->check(flags::IntAtLeast(2));
   app.add_option("--window", f.window)->check(flags::IntAtLeast(1));
-  CLI::Option* exhaustive = app.add_option("--exhaustive-max-views", f.exhaustive_max_views)
-                                ->check(flags::IntAtLeast(1));
+  CLI::Option* exhaustive =
+      app.add_option("--exhaustive-max-views", f.exhaustive_max_views)->check(flags::IntAtLeast(1));
   app.add_option("--fps-db", f.fps_db);
   app.add_option("--threads", f.threads)->check(flags::IntAtLeast(1));
   app.add_flag("--detect-only", f.detect_only);
@@ -250,10 +261,15 @@ std::optional<int> ParseFlags(int argc, char** argv, Flags* out) {
   app.add_option("--tls-key", f.tls.key_file);
   app.add_option("--tls-ca", f.tls.ca_file);
   app.add_flag("--no-sqlite", [&f](int64_t) { f.sqlite = false; });
+  app.add_option("--replicate", f.replicate)->check(flags::IntAtLeast(2));
+  app.add_option("--variant", f.variants)
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   app.add_option("--pg", f.pg_uri);
   std::vector<std::string> options;
-  app.add_option("--option", options)->expected(1)->multi_option_policy(
-      CLI::MultiOptionPolicy::TakeAll);
+  app.add_option("--option", options)
+      ->expected(1)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   app.add_flag("--default-malloc", f.default_malloc);
   app.add_option("--perf-ctl", f.perf_ctl);
   app.add_option("--perf-phase", f.perf_phase)
@@ -293,13 +309,24 @@ std::optional<int> ParseFlags(int argc, char** argv, Flags* out) {
 
 std::vector<std::pair<std::string, std::string>> g_engine_options;  // from --option
 
+// `matcher` is "index", "exhaustive", or a --variant: "index+NAME=VALUE+..." (the index
+// matcher with those options on top of --option's).
 EngineOptions OptionsFor(const std::string& matcher) {
   EngineOptions o = EngineOptions::Defaults();
   for (const auto& [name, value] : g_engine_options) {
     const Status s = SetOption(&o, name, value);
     if (!s.ok()) Die("--option " + name + "=" + value + ": " + s.message());
   }
-  o.matcher = matcher;
+  std::stringstream parts(matcher);
+  std::string kind, kv;
+  std::getline(parts, kind, '+');
+  while (std::getline(parts, kv, '+')) {
+    const size_t eq = kv.find('=');
+    if (eq == std::string::npos || eq == 0) Die("--variant " + matcher + ": want NAME=VALUE");
+    const Status s = SetOption(&o, kv.substr(0, eq), kv.substr(eq + 1));
+    if (!s.ok()) Die("--variant " + matcher + ": " + s.message());
+  }
+  o.matcher = kind;
   o.augmentation.enabled = false;  // keep the databases as built
   return o;
 }
@@ -328,10 +355,21 @@ struct DetectFigure {
   double cpu_ratio() const { return detect_cpu_ms / sift_cpu_ms; }
   double extract_ms = 0;  // DetectResult::extract_ms, same aggregation
   double match_ms = 0;    // DetectResult::match_ms
-  double load_ms = 0;     // Reacquirer::Create over the memory store (one run)
+  // Of the wall time, by stage (DetectResult, same aggregation): the index's search, its exact
+  // rematch of the shortlist, the global candidates' verification (RANSAC and its checks), and
+  // the rest (tracks, guided matching, reasoning, growth: detect_ms less the stages before).
+  double index_ms = 0;
+  double rematch_ms = 0;
+  double verify_ms = 0;
+  double shortlisted = 0;  // views per frame, same aggregation
+  double rematched = 0;
+  double verified = 0;
+  double rest_ms() const { return detect_ms - extract_ms - index_ms - rematch_ms - verify_ms; }
+  double load_ms = 0;  // Reacquirer::Create over the memory store (one run)
   int detections_q0 = 0;
-  int64_t rss_delta = 0;   // Create
-  int64_t heap_delta = 0;  // Create
+  std::set<int64_t> objects_q0;  // the objects detected in query 0 (first Detect, no followed)
+  int64_t rss_delta = 0;         // Create
+  int64_t heap_delta = 0;        // Create
   int64_t heap_after_detect_delta = 0;
 };
 
@@ -348,7 +386,7 @@ int Main(int argc, char** argv) {
   Flags flags;
   if (const std::optional<int> rc = ParseFlags(argc, argv, &flags)) return *rc;
   if (!flags.default_malloc) ConfigureAllocatorForFrames();
-  g_engine_options = flags.options;  // as reacq-server does
+  g_engine_options = flags.options;        // as reacq-server does
   spdlog::set_level(spdlog::level::warn);  // the engine logs each teach at info
   if (flags.threads > 0) cv::setNumThreads(flags.threads);
   const auto run_start = Clock::now();
@@ -402,13 +440,14 @@ int Main(int argc, char** argv) {
   std::vector<std::string> matchers;
   if (flags.matcher == "both" || flags.matcher == "index") matchers.push_back("index");
   if (flags.matcher == "both" || flags.matcher == "exhaustive") matchers.push_back("exhaustive");
+  for (const std::string& v : flags.variants) matchers.push_back("index+" + v);
   std::vector<DetectFigure> figures;
   std::vector<std::string> skipped;
   const Database* largest = nullptr;
   std::vector<std::unique_ptr<Database>> databases;
   for (const DatabaseSpec& spec : flags.sizes) {
-    databases.push_back(
-        std::make_unique<Database>(OrDie(BuildDatabase(spec, &pool, 50, query_paths), "database " + spec.Key())));
+    databases.push_back(std::make_unique<Database>(
+        OrDie(BuildDatabase(spec, &pool, 50, query_paths), "database " + spec.Key())));
     const Database& db = *databases.back();
     if (largest == nullptr || db.total_views > largest->total_views) largest = &db;
     for (const std::string& matcher : matchers) {
@@ -441,12 +480,15 @@ int Main(int argc, char** argv) {
       warm.image = queries[0]->image;
       const DetectResult first = OrDie(engine->Detect(warm), "Detect");
       fig.detections_q0 = static_cast<int>(first.detections.size());
+      for (const Detection& d : first.detections) fig.objects_q0.insert(d.object_id);
       fig.heap_after_detect_delta = HeapInUseBytes() - heap0;
       // Each Detect is paired with a SIFT extraction of the same frame just before it, so that the
       // ratio holds even when the load of a shared machine drifts during the run.
       std::vector<double> wall_q, cpu_q, extract_q, match_q, sift_q, sift_cpu_q;
+      std::vector<double> index_q, rematch_q, verify_q, shortlisted_q, rematched_q, verified_q;
       for (size_t q = 0; q < queries.size(); ++q) {
         std::vector<double> wall, cpu, extract, match, sift, sift_cpu;
+        std::vector<double> index, rematch, verify, shortlisted, rematched, verified;
         for (int r = 0; r < flags.repeats; ++r) {
           const auto t2 = Clock::now();
           const double c2 = ProcessCpuMs();
@@ -469,7 +511,19 @@ int Main(int argc, char** argv) {
           if (flags.perf_phase == "detect") perf.Disable();
           extract.push_back(res.extract_ms);
           match.push_back(res.match_ms);
+          index.push_back(res.index_ms);
+          rematch.push_back(res.rematch_ms);
+          verify.push_back(res.verify_ms);
+          shortlisted.push_back(res.index_shortlisted);
+          rematched.push_back(res.index_rematched);
+          verified.push_back(res.views_verified);
         }
+        index_q.push_back(Median(index));
+        rematch_q.push_back(Median(rematch));
+        verify_q.push_back(Median(verify));
+        shortlisted_q.push_back(Median(shortlisted));
+        rematched_q.push_back(Median(rematched));
+        verified_q.push_back(Median(verified));
         sift_q.push_back(Median(sift));
         sift_cpu_q.push_back(Median(sift_cpu));
         wall_q.push_back(Median(wall));
@@ -485,9 +539,24 @@ int Main(int argc, char** argv) {
       fig.per_query_ms = wall_q;
       fig.extract_ms = Mean(extract_q);
       fig.match_ms = Mean(match_q);
+      fig.index_ms = Mean(index_q);
+      fig.rematch_ms = Mean(rematch_q);
+      fig.verify_ms = Mean(verify_q);
+      fig.shortlisted = Mean(shortlisted_q);
+      fig.rematched = Mean(rematched_q);
+      fig.verified = Mean(verified_q);
+      std::string same;
+      for (const DetectFigure& f : figures) {
+        if (f.matcher == "index" && f.spec.Key() == spec.Key() && matcher != "index") {
+          int both = 0;
+          for (int64_t id : fig.objects_q0) both += f.objects_q0.count(id) > 0 ? 1 : 0;
+          same = " (" + std::to_string(both) + " of them among the index matcher's " +
+                 std::to_string(f.detections_q0) + ")";
+        }
+      }
       Log("detect " + matcher + " " + spec.Key() + ": " + Fmt(fig.detect_ms) + " ms (" +
           Fmt(fig.ratio(), 2) + "x SIFT), " + std::to_string(fig.detections_q0) +
-          " detection(s) in query 0");
+          " detection(s) in query 0" + same);
       figures.push_back(fig);
     }
   }
@@ -575,6 +644,9 @@ int Main(int argc, char** argv) {
   int64_t bytes_counted = 0, index_bytes = 0;
   double load_memory_ms = std::nan(""), load_sqlite_ms = std::nan("");
   double load_pg_ms = std::nan("");
+  int64_t replicate_views = 0, replicate_db_bytes = 0;  // --replicate
+  double replicate_load_ms = std::nan(""), replicate_rss_per_view = std::nan("");
+  double replicate_heap_per_view = std::nan("");
   std::string sqlite_note, pg_note = "not measured (--pg URI)";
   if (!flags.detect_only) {
     // Teach and add-view on query frame 0 (so the ratio is to that frame's SIFT), a different
@@ -682,6 +754,45 @@ int Main(int argc, char** argv) {
       std::filesystem::remove_all(dir, ec);
     } else {
       sqlite_note = "skipped (--no-sqlite)";
+    }
+    if (flags.replicate > 0) {
+      // K copies of the largest database through SQLite, one object in memory at a time, then
+      // one load as a server starts: open plus Reacquirer::Create, and the RSS it adds.
+      const std::string dir = (std::filesystem::temp_directory_path() /
+                               ("reacq-bench-replicate-" + std::to_string(getpid())))
+                                  .string();
+      std::filesystem::create_directories(dir);
+      const std::string path = dir + "/bench.db";
+      {
+        std::unique_ptr<ObjectStore> s = OrDie(OpenSqliteStore(path), "sqlite replicate");
+        int64_t next_id = 1;
+        for (int k = 0; k < flags.replicate; ++k) {
+          for (const Object& o : largest->objects) {
+            Object copy = o;
+            copy.id = next_id++;
+            copy.name = o.name + " #" + std::to_string(k);
+            OrDie(s->InsertObject(copy), "sqlite replicate insert");
+          }
+        }
+      }
+      replicate_views = static_cast<int64_t>(flags.replicate) * largest->total_views;
+      replicate_db_bytes = static_cast<int64_t>(std::filesystem::file_size(path));
+      TrimHeap();
+      const int64_t rss0 = ResidentBytes(), heap0 = HeapInUseBytes();
+      const auto t0 = Clock::now();
+      {
+        std::unique_ptr<ObjectStore> s = OrDie(OpenSqliteStore(path), "sqlite open");
+        auto engine = OrDie(Reacquirer::Create(OptionsFor(primary), s.get()), "engine");
+        replicate_load_ms = MsSince(t0);
+        s.reset();
+        TrimHeap();
+        replicate_rss_per_view =
+            static_cast<double>(ResidentBytes() - rss0) / static_cast<double>(replicate_views);
+        replicate_heap_per_view =
+            static_cast<double>(HeapInUseBytes() - heap0) / static_cast<double>(replicate_views);
+      }
+      std::error_code ec;
+      std::filesystem::remove_all(dir, ec);
     }
     std::string pg_uri = flags.pg_uri;
     if (pg_uri.empty()) {
@@ -857,6 +968,16 @@ int Main(int argc, char** argv) {
     }
     table << "; " << f.detections_q0 << " objects detected in q0\n";
   }
+  table << "  stages, ms per frame (features / index / rematch / RANSAC / rest; views nominated, "
+           "rematched, verified):\n";
+  for (const DetectFigure& f : figures) {
+    std::snprintf(line, sizeof(line), "    %-32s %7s %7s %7s %7s %7s   %6s %5s %5s\n",
+                  (f.matcher + " " + f.spec.Key()).c_str(), Fmt(f.extract_ms).c_str(),
+                  Fmt(f.index_ms).c_str(), Fmt(f.rematch_ms).c_str(), Fmt(f.verify_ms).c_str(),
+                  Fmt(f.rest_ms()).c_str(), Fmt(f.shortlisted, 0).c_str(),
+                  Fmt(f.rematched, 0).c_str(), Fmt(f.verified, 0).c_str());
+    table << line;
+  }
   for (const std::string& s : skipped) {
     std::snprintf(line, sizeof(line),
                   "  %-34s %9s  (linear in views: see --exhaustive-max-views)\n",
@@ -888,6 +1009,13 @@ int Main(int argc, char** argv) {
           << (std::isfinite(load_sqlite_ms) ? Fmt(load_sqlite_ms) + " ms" : sqlite_note)
           << ", PostgreSQL store "
           << (std::isfinite(load_pg_ms) ? Fmt(load_pg_ms) + " ms" : pg_note) << "\n";
+    if (replicate_views > 0) {
+      table << "  --replicate " << flags.replicate << ": " << replicate_views
+            << " views from SQLite (" << Fmt(static_cast<double>(replicate_db_bytes) / 1e6, 0)
+            << " MB file) load in " << Fmt(replicate_load_ms) << " ms, RSS delta "
+            << Fmt(replicate_rss_per_view / kb) << " KB per view (heap "
+            << Fmt(replicate_heap_per_view / kb) << " KB)\n";
+    }
   }
   if (!flags.detect_only && flags.server) {
     table << "  frames/s on " << fps_db->spec.Key() << " (" << flags.stream_frames
@@ -915,17 +1043,19 @@ int Main(int argc, char** argv) {
   };
   const DetectFigure* f100 = find_figure(primary, "100x10");
   const DetectFigure* f1 = find_figure(primary, "1x1");
-  table << "\n  targets (issue 6)\n";
-  target("Detect 100x10 / SIFT", f100 ? f100->ratio() : std::nan(""), 1.3, true);
+  const DetectFigure* f1000 = find_figure(primary, "1000x10");
+  table << "\n  targets (issues 6 and 33)\n";
+  target("Detect 1000x10 / SIFT", f1000 ? f1000->ratio() : std::nan(""), 1.5, true);
+  target("Detect 100x10 / SIFT", f100 ? f100->ratio() : std::nan(""), 1.15, true);
   target("Detect 100x10 / Detect 1x1 (each / its SIFT)",
-         f100 && f1 ? f100->ratio() / f1->ratio() : std::nan(""), 1.25, true);
+         f100 && f1 ? f100->ratio() / f1->ratio() : std::nan(""), 1.2, true);
   target("server fps 1 stream / in-process fps", server_fps_1 / inprocess_fps, 0.85, false);
   target("server fps 2 streams / 1 stream", server_fps_2 / server_fps_1, 1.6, false);
   target("KB per view (RSS delta, 1 KB = 1000 B)", bytes_per_view / kb, 80.0, true);
-  // Load of the largest database: issue 6's 2 s for 1,000 views, issue 11's aim of 5 s for the
-  // 10,000 views of 1000x10; smaller databases are not judged.
+  // Load of the largest database: issue 6's 2 s for 1,000 views, issue 33's 2 s for the 10,000
+  // views of 1000x10; smaller databases are not judged.
   const int load_views = largest->total_views;
-  const double load_limit = load_views >= 10000 ? 5.0 : 2.0;
+  const double load_limit = 2.0;
   const std::string load_label = "load " + std::to_string(load_views) + " views";
   target(load_label + " (memory store), s",
          load_views >= 1000 ? load_memory_ms / 1000.0 : std::nan(""), load_limit, true);
@@ -955,22 +1085,31 @@ int Main(int argc, char** argv) {
     json detect = json::object(), by_matcher = json::object();
     for (const DetectFigure& f : figures) {
       if (f.matcher == primary) detect[f.spec.Key()] = f.detect_ms;
-      by_matcher[f.matcher][f.spec.Key()] = {{"detect_ms", f.detect_ms},
-                                             {"ratio_to_sift", f.ratio()},
-                                             {"sift_ms_paired", f.sift_ms},
-                                             {"per_query_sift_ms", f.per_query_sift_ms},
-                                             {"detect_cpu_ms", f.detect_cpu_ms},
-                                             {"per_query_ms", f.per_query_ms},
-                                             {"cpu_ratio_to_sift", f.cpu_ratio()},
-                                             {"extract_ms", f.extract_ms},
-                                             {"match_ms", f.match_ms},
-                                             {"views", f.views},
-                                             {"descriptors", f.descriptors},
-                                             {"keypoints_per_view", f.keypoints_per_view},
-                                             {"load_ms", f.load_ms},
-                                             {"detections_query0", f.detections_q0},
-                                             {"rss_delta_bytes", f.rss_delta},
-                                             {"heap_delta_bytes", f.heap_delta}};
+      by_matcher[f.matcher][f.spec.Key()] = {
+          {"detect_ms", f.detect_ms},
+          {"ratio_to_sift", f.ratio()},
+          {"sift_ms_paired", f.sift_ms},
+          {"per_query_sift_ms", f.per_query_sift_ms},
+          {"detect_cpu_ms", f.detect_cpu_ms},
+          {"per_query_ms", f.per_query_ms},
+          {"cpu_ratio_to_sift", f.cpu_ratio()},
+          {"extract_ms", f.extract_ms},
+          {"match_ms", f.match_ms},
+          {"stages_ms",
+           {{"features", f.extract_ms},
+            {"index_query", f.index_ms},
+            {"rematch", f.rematch_ms},
+            {"ransac", f.verify_ms},
+            {"rest", f.rest_ms()}}},
+          {"views_per_frame",
+           {{"nominated", f.shortlisted}, {"rematched", f.rematched}, {"verified", f.verified}}},
+          {"views", f.views},
+          {"descriptors", f.descriptors},
+          {"keypoints_per_view", f.keypoints_per_view},
+          {"load_ms", f.load_ms},
+          {"detections_query0", f.detections_q0},
+          {"rss_delta_bytes", f.rss_delta},
+          {"heap_delta_bytes", f.heap_delta}};
     }
     j["detect_ms"] = detect;
     j["detect"] = by_matcher;
@@ -990,6 +1129,14 @@ int Main(int argc, char** argv) {
                     {"memory_store", num(load_memory_ms)},
                     {"sqlite_store", num(load_sqlite_ms)},
                     {"postgres_store", num(load_pg_ms)}};
+    if (replicate_views > 0) {
+      j["replicate"] = {{"copies", flags.replicate},
+                        {"views", replicate_views},
+                        {"sqlite_file_bytes", replicate_db_bytes},
+                        {"load_ms", num(replicate_load_ms)},
+                        {"rss_bytes_per_view", num(replicate_rss_per_view)},
+                        {"heap_bytes_per_view", num(replicate_heap_per_view)}};
+    }
     j["fps_db"] = fps_db->spec.Key();
     j["jpeg_decode_ms"] = num(decode_ms);
     j["inprocess_fps"] = num(inprocess_fps);
