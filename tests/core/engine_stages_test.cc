@@ -4,9 +4,11 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <optional>
+#include <random>
 #include <vector>
 
 #include "core/engine/growth_policy.h"
@@ -202,6 +204,55 @@ TEST(GlobalMatchingTest, FindsTheTaughtViewThroughTheIndex) {
   registry.entries().clear();
   const auto gone = MatchGlobally(registry, m.features, {}, verify, options);
   for (const auto& h : gone) EXPECT_FALSE(h);
+}
+
+// Issue 33: past the rematch budget, an object's other views are verified only when a view of it
+// was verified in the first pass (index_past_budget_by_object).
+TEST(GlobalMatchingTest, PastTheBudgetAnObjectsOtherViewsWaitForItsFirst) {
+  for (const bool by_object : {true, false}) {
+    EngineOptions options = EngineOptions::Defaults();
+    options.index.min_descriptors = 0;        // a trained tree, however small the database
+    options.index.rematch_budget_pairs = 1;   // only the first-ranked view gets the exact rule
+    options.index.past_budget_by_object = by_object;
+    ObjectRegistry registry(options.index);
+    const Object taught = TaughtObject(options);
+    // Object 7: the taught view twice. Object 9: the same descriptors three times at the wrong
+    // places (the points shuffled), so no homography verifies it.
+    auto add = [&](int64_t id, int views, bool scrambled) {
+      auto entry = std::make_unique<ObjectRegistry::Entry>();
+      entry->object = taught;
+      entry->object.id = id;
+      entry->object.views.clear();
+      for (int v = 1; v <= views; ++v) {
+        View view = taught.views[0];
+        view.id = v;
+        if (scrambled) {
+          std::mt19937 shuffle_a(v), shuffle_b(v);
+          std::shuffle(view.points.begin(), view.points.end(), shuffle_a);
+          std::shuffle(view.points_undistorted.begin(), view.points_undistorted.end(), shuffle_b);
+        }
+        registry.index().AddView(id, v, view.descriptors);
+        entry->object.views.push_back(std::move(view));
+      }
+      registry.entries()[id] = std::move(entry);
+    };
+    add(7, 2, false);
+    add(9, 3, true);
+    const MatchedFrame m = MatchFrame(taught.views[0], 0.4, -30.0, options);
+    const Verifier verify(m.features, m.undistorted, CameraCalibration{}, options);
+    GlobalMatchStats stats;
+    const std::vector<std::optional<ViewHypothesis>> found =
+        MatchGlobally(registry, m.features, {}, verify, options, &stats);
+    int verified7 = 0, verified9 = 0;
+    for (const auto& h : found) {
+      if (h && h->object_id == 7) ++verified7;
+      if (h && h->object_id == 9) ++verified9;
+    }
+    EXPECT_EQ(verified7, 2) << "by_object " << by_object;  // both views of the found object
+    EXPECT_EQ(verified9, 0) << "by_object " << by_object;
+    ASSERT_EQ(found.size(), 5u);
+    EXPECT_EQ(stats.candidates, by_object ? 3 : 5);  // 9's other two views wait, and are dropped
+  }
 }
 
 TEST(ObjectRegistryTest, TheFrameGapCountsTheCameraThatGaveTheLastView) {
