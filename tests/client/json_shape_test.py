@@ -131,6 +131,12 @@ with tempfile.TemporaryDirectory(prefix="reacq-json-") as tmp:
               "reacqctl detect finds the box")
         check([d["object_id"] for d in streamed["detections"]] == [oid],
               "reacq-stream finds the box")
+        # The first detect may add a view (the scene's box is at 0.8 of its teach scale and the
+        # frame gap counts time since issue 30), the second then does not: views_added is
+        # compared entry by entry, the rest as a whole.
+        added = detected.pop("views_added", []) + streamed.pop("views_added", [])
+        check(all(shape(v) == shape(added[0]) for v in added),
+              "reacqctl detect and reacq-stream: views_added entries of one shape")
         check(shape(detected) == shape(streamed),
               "reacqctl detect and reacq-stream: one shape: " + json.dumps(shape(detected)) +
               " vs " + json.dumps(shape(streamed)))
