@@ -33,6 +33,12 @@ case "$MODE" in
     SELECT=(-R '^ServerTest\..*(Stream|Watch)')
     export REACQ_TEST_DEADLINE_SCALE=${REACQ_TEST_DEADLINE_SCALE:-5}
     export TSAN_OPTIONS="suppressions=$SUPP/tsan.supp:second_deadlock_stack=1:history_size=7${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
+    # OpenCV's parallel loops on the calling thread (TestServer::Start): on TBB's workers a
+    # loop's reads of engine memory are joined by TBB's synchronisation, which TSan cannot see,
+    # and their stacks are often lost, so no suppression can match them. Seen since tracks run
+    # at 2 Hz (issue 30): a read of an object's entry that the test's server later freed. The
+    # races between our own threads (worker pool, streams, tests) stay checked.
+    export REACQ_TEST_SERIAL_OPENCV=1
     ;;
   *)
     echo "usage: scripts/sanitize.sh asan|tsan [ctest args...]" >&2

@@ -302,6 +302,12 @@ server::ServerOptions TestServerOptions() {
 
 std::unique_ptr<TestServer> TestServer::Start(const server::ServerOptions& options,
                                               ObjectStore* store) {
+  // scripts/sanitize.sh tsan: OpenCV's loops on the calling thread. On TBB's workers
+  // (uninstrumented) their reads of engine memory are joined by TBB's own synchronisation, which
+  // TSan cannot see, and the reads' stacks are often lost, so that no suppression can match them.
+  if (const char* serial = std::getenv("REACQ_TEST_SERIAL_OPENCV"); serial && *serial == '1') {
+    cv::setNumThreads(0);
+  }
   auto started = server::ReacqServer::Start(options, store);
   if (!started.ok()) throw std::runtime_error("server start: " + started.status().ToString());
   auto t = std::make_unique<TestServer>();
