@@ -215,9 +215,14 @@ int Main(int argc, char** argv) {
     }
     sequences.push_back(std::move(seq).value());
   }
-  // The runs' sequences: each loaded one and its robustness variants (--tre, --reverse, --sre).
+  // The runs' sequences: each loaded one and its robustness variants (--tre, --reverse, --sre),
+  // then each resized one (--scale) and its variants.
+  std::vector<Sequence> played = sequences;
+  for (double factor : config.scales) {
+    for (const Sequence& s : sequences) played.push_back(ScaledSequence(s, factor));
+  }
   std::vector<Sequence> variants;
-  for (const Sequence& s : sequences) {
+  for (const Sequence& s : played) {
     cv::Size size;
     if (config.sre) {
       auto image = ReadFrame(s, s.teach_frame);

@@ -30,7 +30,7 @@ const std::vector<std::string>& ToolFlags() {
       "method", "stride",    "max_frames",  "out",   "preset",    "jobs",
       "strip",  "no_report", "no_progress", "revisit", "check", "log_level", "help",
       "site",   "distractors", "distractor_seed", "distractor_pool", "check_set",
-      "tre",    "reverse",   "sre"};
+      "tre",    "reverse",   "sre",       "scale"};
   return kFlags;
 }
 
@@ -131,6 +131,12 @@ StatusOr<EvalConfig> ParseFlags(const std::vector<std::string>& args) {
   app.add_option(names("tre"), config.tre)->check(flags::IntInRange(1, 20));
   app.add_flag(names("reverse"), config.reverse);
   app.add_flag(names("sre"), config.sre);
+  app.add_option(names("scale"), config.scales)
+      ->delimiter(',')
+      ->check(CLI::Range(0.1, 4.0))
+      ->expected(1)
+      ->allow_extra_args(false)
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll);
   app.add_flag(names("site"), config.site);
   app.add_option(names("distractors"), config.distractors)->check(flags::IntInRange(0, 100000));
   app.add_option(names("distractor_seed"), config.distractor_seed)
@@ -314,6 +320,10 @@ std::string HelpText() {
          "  --sre             spatial robustness: also teach with the gesture shifted by 10% of\n"
          "                    its size left, right, up and down, and scaled 0.9 and 1.1\n"
          "                    (<seq>~sre-l, ~sre-r, ~sre-u, ~sre-d, ~sre-0.9, ~sre-1.1)\n"
+         "  --scale LIST      also play each sequence with its frames resized by each factor\n"
+         "                    (e.g. 0.5: the object as a camera twice as far sees it, a teach\n"
+         "                    region of half the side): a sequence of its own, <seq>@x0.5,\n"
+         "                    with every protocol's variants (not in --site)\n"
          "  --site            also the site protocol: for each engine method and stride, ONE\n"
          "                    database holds every listed sequence's object plus the\n"
          "                    distractors; the sequences are streamed in turn (each as its own\n"

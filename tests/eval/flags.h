@@ -32,6 +32,10 @@ struct EvalConfig {
   int tre = 1;
   bool reverse = false;
   bool sre = false;
+  // Each sequence also played with its frames resized by each of these factors (e.g. 0.5: the
+  // object as a camera twice as far sees it): a sequence of its own, "<seq>@x<f>", with every
+  // protocol's variants; never part of the site protocol (ScaledSequence).
+  std::vector<double> scales;
   // The site protocol (tests/eval/site.h): besides the one-object runs, each engine method runs
   // every sequence against one database holding all their objects plus `distractors` others
   // cut from `distractor_pool` (method "<label>@site").

@@ -35,6 +35,11 @@ TEST(FlagsTest, RobustnessProtocols) {
   ASSERT_TRUE(d.ok());
   EXPECT_EQ(d->tre, 1);
   EXPECT_FALSE(d->reverse || d->sre);
+  EXPECT_TRUE(d->scales.empty());
+  auto scaled = Parse({"--scale", "0.5,0.7", "seq"});
+  ASSERT_TRUE(scaled.ok()) << scaled.status().ToString();
+  EXPECT_EQ(scaled->scales, (std::vector<double>{0.5, 0.7}));
+  EXPECT_EQ(Parse({"--scale", "0", "seq"}).status().code(), StatusCode::kInvalidArgument);
   auto bad = Parse({"--tre", "0", "seq"});
   EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument);
   EXPECT_THAT(bad.status().message(), HasSubstr("--tre"));

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <map>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "core/common/numbers.h"
@@ -258,7 +259,30 @@ StatusOr<cv::Mat> ReadFrame(const Sequence& sequence, int frame) {
     return InvalidArgument("cannot decode frame " + path + " (unreadable or not an image; frame " +
                            std::to_string(frame) + " of " + sequence.name + ")");
   }
+  if (sequence.frame_scale != 1.0) {
+    cv::Mat resized;
+    cv::resize(image, resized, cv::Size(), sequence.frame_scale, sequence.frame_scale,
+               sequence.frame_scale < 1.0 ? cv::INTER_AREA : cv::INTER_LINEAR);
+    return resized;
+  }
   return image;
+}
+
+Sequence ScaledSequence(const Sequence& sequence, double factor) {
+  Sequence v = sequence;
+  std::ostringstream tag;
+  tag << "@x" << factor;
+  v.name = sequence.name + tag.str();
+  v.base = v.name;
+  v.frame_scale = sequence.frame_scale * factor;
+  for (std::optional<Box>& b : v.truth) {
+    if (b) *b = Box{b->x * factor, b->y * factor, b->w * factor, b->h * factor};
+  }
+  for (std::vector<Point>& polygon : v.truth_polygons) {
+    for (Point& p : polygon) p = Point{p.x * factor, p.y * factor};
+  }
+  for (Point& p : v.teach_polygon) p = Point{p.x * factor, p.y * factor};
+  return v;
 }
 
 std::vector<int> EvaluatedFrames(const Sequence& sequence, int stride, int max_frames) {
@@ -286,6 +310,7 @@ Sequence Reordered(const Sequence& s, const std::vector<int>& order, const std::
   v.base = s.name;
   v.variant = tag;
   v.source_frames = order;
+  v.frame_scale = s.frame_scale;
   for (int f : order) {
     v.frame_paths.push_back(s.frame_paths[f - 1]);
     v.truth.push_back(s.truth[f - 1]);

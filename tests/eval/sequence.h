@@ -32,6 +32,9 @@ struct Sequence {
   std::string base;
   std::string variant;
   std::vector<int> source_frames;
+  // Frames are resized by this factor when read (ScaledSequence); truth and teach are in the
+  // resized frame's pixels.
+  double frame_scale = 1.0;
 
   int num_frames() const { return static_cast<int>(frame_paths.size()); }
   Box teach_box() const { return BoundingBoxOf(teach_polygon); }
@@ -65,6 +68,11 @@ std::vector<int> EvaluatedFrames(const Sequence& sequence, int stride, int max_f
 // A variant is named "<base>~<tag>". Starts with no truth are left out.
 std::vector<Sequence> ProtocolVariants(const Sequence& sequence, int tre, bool reverse, bool sre,
                                        const cv::Size& frame_size);
+
+// The sequence with its frames resized by `factor` when read (ReadFrame, area interpolation),
+// its truth and teach gesture scaled with them: a loaded sequence of its own, named
+// "<name>@x<factor>" (e.g. tld_car@x0.5), on which the protocols' variants are made as on any.
+Sequence ScaledSequence(const Sequence& sequence, double factor);
 
 // Command-line sequence arguments: a folder holding teach.txt is a sequence; a folder without
 // one but with sequence sub-folders (e.g. shared/data/sequences) stands for all of them, sorted.

@@ -209,6 +209,33 @@ const Sequence* Variant(const std::vector<Sequence>& variants, const std::string
   return nullptr;
 }
 
+TEST(ScaledSequenceTest, FramesTruthAndTeachAreResizedTogether) {
+  TempDir tmp;
+  const std::string dir = tmp.path() + "/toy";
+  WriteSequence(dir, FourBoxes());
+  auto seq = LoadSequence(dir);
+  ASSERT_TRUE(seq.ok()) << seq.status().ToString();
+  const Sequence half = ScaledSequence(*seq, 0.5);
+  EXPECT_EQ(half.name, "toy@x0.5");
+  EXPECT_EQ(half.base, "toy@x0.5");
+  EXPECT_EQ(half.variant, "");
+  auto frame = ReadFrame(half, 2);
+  ASSERT_TRUE(frame.ok()) << frame.status().ToString();
+  EXPECT_EQ(frame->size(), cv::Size(160, 120));
+  EXPECT_EQ(ReadFrame(*seq, 2)->size(), cv::Size(320, 240));  // the loaded one is unchanged
+  ASSERT_TRUE(half.truth[1].has_value());
+  EXPECT_DOUBLE_EQ(half.truth[1]->x, 22);
+  EXPECT_DOUBLE_EQ(half.truth[1]->w, 40);
+  EXPECT_FALSE(half.truth[2].has_value());
+  EXPECT_DOUBLE_EQ(half.teach_box().w, 40);
+  EXPECT_DOUBLE_EQ(half.teach_box().h, 30);
+  // Its protocol variants keep the scale and are named after it.
+  const std::vector<Sequence> variants = ProtocolVariants(half, 1, true, false, cv::Size());
+  ASSERT_GE(variants.size(), 2u);
+  EXPECT_EQ(variants[1].name, "toy@x0.5~b1");
+  EXPECT_EQ(ReadFrame(variants[1], 1)->size(), cv::Size(160, 120));
+}
+
 TEST(ProtocolVariantsTest, WithoutProtocolsTheSequenceIsItsOwnOnlyVariant) {
   TempDir tmp;
   const Sequence seq = TwelveFrames(&tmp);
