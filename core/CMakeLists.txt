@@ -16,7 +16,7 @@ reacq_library(reacq_model SOURCES model/model.cc model/serialize.cc DEPS reacq_g
 reacq_library(reacq_reasoning SOURCES reasoning/reasoning.cc DEPS reacq_geometry)
 reacq_library(reacq_augmentation SOURCES augmentation/augmentation.cc DEPS reacq_model reacq_reasoning)
 reacq_library(reacq_tracking SOURCES tracking/track.cc tracking/backend.cc DEPS reacq_geometry opencv_core
-  PRIVATE_DEPS opencv_imgproc opencv_video opencv_calib3d)
+  PRIVATE_DEPS opencv_imgproc opencv_video opencv_calib3d spdlog::spdlog)
 # The CSRT track backend needs opencv_contrib's tracking module (libopencv-contrib-dev, which
 # scripts/install-deps.sh installs); without it only the Lucas-Kanade backend exists.
 if(OpenCV_tracking_FOUND AND TARGET opencv_tracking)

@@ -333,7 +333,9 @@ const std::vector<Entry>& Table() {
                   "track: a camera frame more than this after the track's last frame ends it, s",
                   &EngineOptions::track, &TrackOptions::max_step_s),
       {"track_method",
-       "track: how a track predicts: lk (Lucas-Kanade), csrt or kcf (OpenCV's box trackers)",
+       "track: how a track predicts: lk (Lucas-Kanade), csrt or kcf (OpenCV's box trackers), or "
+       "auto (per track at each seed: lk on a region with at least twice track_min_points "
+       "corners, else csrt)",
        [](const EngineOptions& o) { return o.track.method; },
        [](EngineOptions* o, const std::string& v) {
          o->track.method = v;

@@ -6,6 +6,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 #include <sstream>
+
+#include <spdlog/spdlog.h>
 #ifdef REACQ_HAVE_CV_TRACKING
 #include <opencv2/tracking.hpp>
 #endif
@@ -267,6 +269,54 @@ class BoxTrackerBackend final : public TrackBackend {
   Kind kind_;
 };
 
+// Under track_method auto, Lucas-Kanade follows a region seeded with at least this many times
+// the points a prediction needs (TrackOptions::min_points, 8): the forward-backward test and the
+// inlier share (0.6) each drop points, and a region seeded with fewer is lost within a few
+// frames. Derived, not tuned: 1.5x gave the same figures at strides 10 and 15 (session 20).
+constexpr int kAutoCornersPerPoint = 2;
+
+// Per track: Lucas-Kanade where the region holds enough corners, CSRT where it does not (a small
+// or plain region), chosen again at each seed.
+class AutoBackend final : public TrackBackend {
+ public:
+  AutoBackend(const TrackBackend& lk, const TrackBackend& box) : lk_(lk), box_(box) {}
+  const char* name() const override { return "auto"; }
+
+  void Seed(Track* track, const TrackFrame& frame, const Polygon& polygon,
+            const CameraCalibration& camera, const Homography& frame_from_teach,
+            const TrackOptions& options) const override {
+    const size_t min_corners = static_cast<size_t>(kAutoCornersPerPoint * options.min_points);
+    const TrackBackend& chosen = track->points.size() >= min_corners ? lk_ : box_;
+    if (track->backend != &chosen) {
+      spdlog::debug("track: object {} seeded with {} corner(s): {}", track->object_id,
+                    track->points.size(), chosen.name());
+    }
+    track->backend = &chosen;
+    chosen.Seed(track, frame, polygon, camera, frame_from_teach, options);
+  }
+  bool Move(Track& track, const TrackFrame& current, const CameraCalibration& camera,
+            int frame_width, int frame_height, const TrackOptions& options,
+            NormalisedFrames* normalised, TrackPrediction* p, Homography* step) const override {
+    return Of(track).Move(track, current, camera, frame_width, frame_height, options, normalised,
+                          p, step);
+  }
+  void Advance(Track* track, const TrackPrediction& prediction, const TrackFrame& current,
+               const TrackOptions& options) const override {
+    Of(*track).Advance(track, prediction, current, options);
+  }
+  bool HasBridge() const override { return lk_.HasBridge(); }
+  bool SeedsFromImage() const override { return true; }
+  int64_t FrameBytesPerPixel() const override { return box_.FrameBytesPerPixel(); }
+  int64_t BytesPerTrack() const override { return box_.BytesPerTrack(); }
+
+ private:
+  const TrackBackend& Of(const Track& track) const {
+    return track.backend != nullptr ? *track.backend : lk_;
+  }
+  const TrackBackend& lk_;
+  const TrackBackend& box_;
+};
+
 }  // namespace
 
 const TrackBackend* FindBackend(const std::string& method) {
@@ -275,10 +325,16 @@ const TrackBackend* FindBackend(const std::string& method) {
   // backend in this build"); TrackOptions::Check refuses the method there.
   static const BoxTrackerBackend csrt(BoxTrackerBackend::Kind::kCsrt);
   static const BoxTrackerBackend kcf(BoxTrackerBackend::Kind::kKcf);
+  static const AutoBackend automatic(lk, csrt);
   if (method == lk.name()) return &lk;
   if (method == csrt.name()) return &csrt;
   if (method == kcf.name()) return &kcf;
+  if (method == automatic.name()) return &automatic;
   return nullptr;
+}
+
+const TrackBackend& BackendOf(const Track& track, const TrackOptions& options) {
+  return track.backend != nullptr ? *track.backend : BackendFor(options.method);
 }
 
 const TrackBackend& BackendFor(const std::string& method) {

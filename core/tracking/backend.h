@@ -6,7 +6,11 @@
 //     back to contrast-normalised frames when the raw grey loses the region; keeps the ring of
 //     corners around the region that the appearance bridge reads.
 //   CsrtBackend ("csrt"): OpenCV's CSRT on the region's bounding box (a scale and a shift per
-//     frame); needs the frame's image to seed, and has no bridge.
+//     frame); needs the frame's image to seed, and has no bridge. KCF ("kcf") likewise, on
+//     translation alone.
+//   AutoBackend ("auto"): per track, at each seed, Lucas-Kanade on a region holding at least
+//     twice TrackOptions::min_points corners, CSRT on a smaller or plainer one (issue 30: small
+//     objects, which Lucas-Kanade loses within frames).
 #pragma once
 
 #include <cstdint>
@@ -57,5 +61,8 @@ class TrackBackend {
 const TrackBackend* FindBackend(const std::string& method);
 // FindBackend for a checked method; Lucas-Kanade for anything else.
 const TrackBackend& BackendFor(const std::string& method);
+// The backend `track` follows its region with: the one chosen at its seed (track_method auto),
+// else BackendFor(options.method).
+const TrackBackend& BackendOf(const Track& track, const TrackOptions& options);
 
 }  // namespace reacq

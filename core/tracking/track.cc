@@ -18,8 +18,8 @@ Status TrackOptions::Check() const {
   if (max_frames < 0) return bad("track_max_frames must be >= 0");
   if (!(max_gap_s >= 0.0) || !std::isfinite(max_gap_s)) return bad("track_max_gap_s must be >= 0");
   if (!(max_step_s > 0.0) || !std::isfinite(max_step_s)) return bad("track_max_step_s must be > 0");
-  if (method != "lk" && method != "csrt" && method != "kcf") {
-    return bad("track_method = '" + method + "' must be lk, csrt or kcf");
+  if (method != "lk" && method != "csrt" && method != "kcf" && method != "auto") {
+    return bad("track_method = '" + method + "' must be lk, csrt, kcf or auto");
   }
   if (method != "lk" && !HaveCsrtBackend()) {
     return bad("track_method = " + method +
@@ -500,7 +500,7 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
     p.check = "previous_frame";
     return p;
   }
-  const TrackBackend& backend = BackendFor(options.method);
+  const TrackBackend& backend = BackendOf(track, options);
   Homography step = Homography::eye();
   if (!backend.Move(track, current, camera, frame_width, frame_height, options, normalised, &p,
                     &step)) {
@@ -602,6 +602,19 @@ TrackPrediction PredictTrack(Track& track, const TrackFrame& current, const Came
         p.bridged = true;
       }
       if (!p.bridged) {
+        p.reason = why.str();
+        p.check = "appearance";
+        return p;
+      }
+    }
+    // Continuity: nor may it have changed at once since the track's previous frame (a box
+    // tracker's box sliding onto the scene still matches a plain verified patch; issue 30,
+    // session 20). The bridge carries a change it explains, and decides on its own bar.
+    if (!p.bridged && !track.previous_appearance.empty()) {
+      p.ncc_previous = PatchNcc(p.appearance, track.previous_appearance);
+      if (p.ncc_previous < options.min_ncc) {
+        why << "appearance NCC " << p.ncc_previous << " against the track's previous frame < "
+            << options.min_ncc << ": the region changed at once";
         p.reason = why.str();
         p.check = "appearance";
         return p;

@@ -40,8 +40,11 @@ struct TrackOptions {
   // less confident than the new one's verification (a teach always gets its track).
   int max_per_camera = 32;
   // How a track predicts the region: "lk" (pyramidal Lucas-Kanade on corners inside the region,
-  // forward-backward checked, robust similarity/affine/homography update) or "csrt" (OpenCV's
-  // discriminative correlation filter tracker on the region's box: translation and scale).
+  // forward-backward checked, robust similarity/affine/homography update), "csrt" (OpenCV's
+  // discriminative correlation filter tracker on the region's box: translation and scale),
+  // "kcf" (OpenCV's KCF: translation), or "auto": chosen per track at each seed, Lucas-Kanade on
+  // a region holding at least twice min_points corners, CSRT on a smaller or plainer one
+  // (AutoBackend, core/tracking/backend.cc).
   std::string method = "lk";
   // Lucas-Kanade: window side, px, and pyramid levels.
   int window_px = 21;
@@ -64,7 +67,8 @@ struct TrackOptions {
   // the limit is max_step_scale^(dt / kNominalFrameS), at least one frame's.
   double max_step_scale = 1.15;
   // Normalised cross-correlation of the region, warped back to the teach frame, against the
-  // appearance at the last verified detection.
+  // appearance at the last verified detection, and (the same bar) against the region on the
+  // track's previous frame.
   double min_ncc = 0.6;
   // Lucas-Kanade falls back to the two frames with their local contrast normalised (each pixel
   // minus the mean of a window of this side, over the window's standard deviation) when it fails
@@ -258,6 +262,9 @@ struct Track {
   TrackIdentity identity;
   bool trackable_only = false;        // no model to verify with
   ImageMotion motion;                 // the constant-velocity prior (set by the track manager)
+  // The backend this track follows its region with, when the method chooses per track
+  // (track_method auto, chosen at each seed); null: TrackOptions::method's.
+  const class TrackBackend* backend = nullptr;
 };
 
 // The failure test's checks, in the order PredictTrack runs them: a track whose prediction fails
@@ -268,6 +275,7 @@ inline constexpr const char* kTrackChecks[] = {
     "step_scale",      // the region's scale changed at most track_max_step_scale in one step
     "shape",           // the tracked region passes the shape checks (HomographyDegeneracy)
     "appearance",      // it still looks like the verified detection (or the bridge carries it)
+                       // and like itself on the track's previous frame
     "unverified",      // at most track_max_frames frames and track_max_gap_s since a verification
 };
 
@@ -284,7 +292,7 @@ struct TrackPrediction {
   AppearancePatch appearance;  // the predicted region's, on the current frame
   bool normalised = false;     // Lucas-Kanade fell back to the normalised frames
   bool bridged = false;        // reported by the appearance bridge
-  double ncc_previous = 0.0;   // against the track's previous frame (when the bridge was tried)
+  double ncc_previous = 0.0;   // against the track's previous frame (the continuity test, or the bridge)
   double ncc_normalised = 0.0;  // of the contrast-normalised patches (when the bridge needed it)
   std::vector<RingPoint> ring;  // the ring, moved to the current frame
   int ring_aged = 0;            // ring corners tracked for bridge_motion_frames or more

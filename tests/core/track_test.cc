@@ -14,6 +14,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/tracking/backend.h"
 #include "tests/testlib/synthetic_scene.h"
 
 namespace reacq {
@@ -114,6 +115,26 @@ TEST_F(TrackTest, AnotherTextureInThePlaceOfTheObjectFailsTheAppearanceTest) {
   const TrackPrediction p =
       PredictTrack(track_, MakeTrackFrame(image, Ns(1), options_), camera_, kW, kH, options_);
   EXPECT_FALSE(p.ok) << "ncc " << p.ncc;
+}
+
+TEST_F(TrackTest, ARegionWhoseAppearanceChangedAtOnceSinceThePreviousFrameEnds) {
+  // The region still matches the verified appearance, but not what the track showed on its
+  // previous frame: between two frames it moved from something else onto this (a box tracker
+  // sliding over the scene, an occluder leaving). The same frame with a consistent previous
+  // patch passes.
+  Homography h;
+  const cv::Mat other = Scene(MakeTexture(400, 300, 4242), background_, 0.5, {320, 240}, &h);
+  const TrackFrame current = MakeTrackFrame(teach_image_, Ns(1), options_);
+  Track jumped = track_;
+  jumped.previous_appearance =
+      WarpAppearance(MakeTrackFrame(other, 0, options_).grey, Homography::eye(), gesture_);
+  const TrackPrediction refused = PredictTrack(jumped, current, camera_, kW, kH, options_);
+  EXPECT_FALSE(refused.ok);
+  EXPECT_EQ(refused.check, "appearance");
+  EXPECT_NE(refused.reason.find("previous frame"), std::string::npos) << refused.reason;
+  EXPECT_GE(refused.ncc, options_.min_ncc);
+  const TrackPrediction kept = PredictTrack(track_, current, camera_, kW, kH, options_);
+  EXPECT_TRUE(kept.ok) << kept.reason;
 }
 
 TEST_F(TrackTest, AppearanceAgreesWithItselfAndNotWithAnotherObject) {
@@ -353,6 +374,55 @@ TEST_F(TrackTest, TheFallbacksNormalisedPyramidsAreBuiltOncePerFrameForAllTracks
     EXPECT_DOUBLE_EQ(c.polygon[i].y, b.polygon[i].y);
   }
   EXPECT_EQ(a.ok, b.ok);
+}
+
+// track_method auto: each track chooses at its seed, by the corners its region holds, Lucas-Kanade
+// (a region with plenty to follow) or CSRT (a small one, where Lucas-Kanade would lose it).
+TEST_F(TrackTest, AutoFollowsARegionWithManyCornersWithLucasKanade) {
+  TrackOptions options = options_;
+  options.method = "auto";
+  ASSERT_TRUE(options.Check().ok() || !HaveCsrtBackend());
+  Track t;
+  t.object_id = 1;
+  t.teach_gesture_undistorted = gesture_;
+  SeedTrack(&t, MakeTrackFrame(teach_image_, 0, options), camera_, Homography::eye(), options);
+  ASSERT_GE(static_cast<int>(t.points.size()), 2 * options.min_points);
+  EXPECT_STREQ(BackendOf(t, options).name(), "lk");
+}
+
+TEST_F(TrackTest, AutoFollowsASmallRegionWithCsrtAcrossTheRobotsSteps) {
+  if (!HaveCsrtBackend()) GTEST_SKIP() << "no OpenCV tracking module in this build";
+  TrackOptions options = options_;
+  options.method = "auto";
+  // The object at 0.08 of the texture (32 x 24 px): a handful of corners inside the region.
+  const Polygon texture_box{{20, 20}, {380, 20}, {380, 280}, {20, 280}};
+  Homography h;
+  const cv::Mat first = Scene(texture_, background_, 0.08, {200, 200}, &h);
+  Track t;
+  t.object_id = 2;
+  t.teach_gesture_undistorted = Apply(h, texture_box);
+  SeedTrack(&t, MakeTrackFrame(first, 0, options), camera_, Homography::eye(), options);
+  ASSERT_LT(static_cast<int>(t.points.size()), 2 * options.min_points);
+  ASSERT_STREQ(BackendOf(t, options).name(), "csrt");
+  // Lucas-Kanade alone cannot seed a track there; the same region under lk has no prediction.
+  Track lk = t;
+  lk.backend = nullptr;
+  // At the robot's rate (0.4 s steps), the object drifts 6 px a step and recedes 2% a step.
+  for (int step = 1; step <= 8; ++step) {
+    Homography frame_from_texture;
+    const cv::Mat image = Scene(texture_, background_, 0.08 * std::pow(0.98, step),
+                                {200.0 + 6.0 * step, 200.0 + 2.0 * step}, &frame_from_texture);
+    const TrackFrame current = MakeTrackFrame(image, step * 400'000'000LL, options);
+    const TrackPrediction p = PredictTrack(t, current, camera_, kW, kH, options);
+    ASSERT_TRUE(p.ok) << "step " << step << ": " << p.reason;
+    const double iou =
+        BoxIoU(BoundingBox(p.polygon), BoundingBox(Apply(frame_from_texture, texture_box)));
+    EXPECT_GT(iou, 0.6) << "step " << step;
+    AdvanceTrack(&t, p, current, options);
+    if (step == 1) {
+      EXPECT_FALSE(PredictTrack(lk, current, camera_, kW, kH, options_).ok);
+    }
+  }
 }
 
 TEST(TrackOptionsTest, ChecksNameTheBadField) {
