@@ -25,6 +25,7 @@
 
 #include "core/common/rpc_codes.h"
 #include "core/engine/reacquirer.h"
+#include "core/store/write_behind.h"
 #include "core/tracking/backend.h"
 #include "grpc/health/v1/health.pb.h"
 #include "server/metrics_http.h"
@@ -389,6 +390,7 @@ struct ReacqServer::Impl {
   ServerOptions options;
   Metrics metrics;
   std::unique_ptr<TimedStore> timed_store;
+  std::unique_ptr<WriteBehindStore> write_behind;  // Detect's writes, off the engine's lock
   std::unique_ptr<Reacquirer> engine;
   std::unique_ptr<ReacquisitionService> service;
   std::unique_ptr<grpc::Server> server;
@@ -401,6 +403,11 @@ struct ReacqServer::Impl {
   bool shutdown_started = false;
   bool shutdown_done = false;
   std::unique_ptr<MetricsHttpServer> metrics_http;  // --metrics-listen; last: stopped first
+
+  // The queued writes are committed (and their rollbacks made) while the engine is still there.
+  ~Impl() {
+    if (write_behind) write_behind->Stop();
+  }
 };
 
 ReacqServer::ReacqServer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -425,11 +432,37 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   DeclareServerMetrics(&impl->metrics);
   if (store != nullptr) {
     impl->timed_store = std::make_unique<TimedStore>(store, &impl->metrics);
-    store = impl->timed_store.get();
+    impl->write_behind = std::make_unique<WriteBehindStore>(impl->timed_store.get());
+    store = impl->write_behind.get();
   }
   StatusOr<std::unique_ptr<Reacquirer>> engine = Reacquirer::Create(options.engine, store);
   if (!engine.ok()) return engine.status();
   impl->engine = std::move(*engine);
+  if (impl->write_behind) {
+    WriteBehindStore* const writes = impl->write_behind.get();
+    writes->SetRollback([engine = impl->engine.get()](int64_t object_id, int64_t view_id,
+                                                      const std::optional<View>& restore) {
+      const Status s = restore ? engine->ApplyExternalView(object_id, *restore, view_id)
+                               : engine->ApplyExternalRemoveView(object_id, view_id);
+      if (s.ok()) {
+        spdlog::warn("store: object {}: view {} taken back from the model (not saved){}",
+                     object_id, view_id,
+                     restore ? ", view " + std::to_string(restore->id) + " restored" : "");
+      }
+    });
+    // Counters from the writer's totals: each scrape adds what happened since the last one.
+    auto last = std::make_shared<WriteBehindStore::Stats>();
+    impl->metrics.AddCollector([writes, last](Metrics& m) {
+      const WriteBehindStore::Stats now = writes->stats();
+      m.Set(kStoreQueuedWrites, {{"kind", "view"}}, static_cast<double>(now.queued_views));
+      m.Set(kStoreQueuedWrites, {{"kind", "last_seen"}},
+            static_cast<double>(now.queued_sightings));
+      m.Add(kStoreWritesDropped, {{"kind", "view"}},
+            static_cast<double>(now.dropped_views - last->dropped_views));
+      m.Add(kStoreBatches, {}, static_cast<double>(now.batches - last->batches));
+      *last = now;
+    });
+  }
   impl->service =
       std::make_unique<ReacquisitionService>(impl->engine.get(), options, &impl->metrics);
 

@@ -26,6 +26,11 @@ void DeclareServerMetrics(Metrics* m) {
   m->DeclareHistogram(kStoreWriteSeconds, "Object-database writes, seconds, per operation.",
                       store_s);
   m->DeclareCounter(kStoreErrors, "Object-database writes that failed, per operation.");
+  m->DeclareGauge(kStoreQueuedWrites,
+                  "Detect's writes (grown views, last-seen records) waiting for their commit.");
+  m->DeclareCounter(kStoreWritesDropped,
+                    "Grown views not added to the model because the write queue was full.");
+  m->DeclareCounter(kStoreBatches, "Commits of Detect's queued writes (one per writer pass).");
   m->DeclareGauge("reacq_active_streams", "Open streams, by kind (detect, watch).");
   m->DeclareGauge("reacq_queued_frames", "Frames waiting in all Detect streams' queues.");
   m->DeclareGauge("reacq_queued_bytes", "Request bytes of the frames waiting in the queues.");

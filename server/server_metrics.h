@@ -10,6 +10,10 @@
 //   reacq_rpc_seconds{method}               histogram: duration of unary calls (Teach, ...)
 //   reacq_store_write_seconds{op}           histogram: object-database writes
 //   reacq_store_errors_total{op}            object-database writes that failed
+//   reacq_store_queued_writes{kind}         Detect's writes waiting for their commit (view,
+//                                           last_seen: core/store/write_behind.h)
+//   reacq_store_writes_dropped_total{kind}  grown views not added: the write queue was full
+//   reacq_store_write_batches_total         commits of Detect's queued writes
 //   reacq_active_streams{kind}              open Detect / Watch streams
 //   reacq_queued_frames, reacq_queued_bytes frames waiting in all Detect queues
 //   reacq_objects, reacq_views              the model
@@ -35,6 +39,9 @@ inline constexpr const char* kRpcTotal = "reacq_rpc_total";
 inline constexpr const char* kRpcSeconds = "reacq_rpc_seconds";
 inline constexpr const char* kStoreWriteSeconds = "reacq_store_write_seconds";
 inline constexpr const char* kStoreErrors = "reacq_store_errors_total";
+inline constexpr const char* kStoreQueuedWrites = "reacq_store_queued_writes";
+inline constexpr const char* kStoreWritesDropped = "reacq_store_writes_dropped_total";
+inline constexpr const char* kStoreBatches = "reacq_store_write_batches_total";
 
 // Declares every series above (the gauges are set by a collector the server adds).
 void DeclareServerMetrics(Metrics* metrics);

@@ -83,7 +83,7 @@ bool ObjectRegistry::RecordSighting(Entry* entry, const Detection& d, const Fram
 void ObjectRegistry::CommitSightings(ObjectStore* store,
                                      const std::vector<LastSeenUpdate>& updates) {
   if (store == nullptr || updates.empty()) return;
-  Status s = store->UpdateLastSeenBatch(updates);
+  Status s = store->RecordSightings(updates);
   if (!s.ok()) {
     spdlog::warn("store: last-seen of {} object(s) not saved: {}", updates.size(), s.ToString());
   }
@@ -95,8 +95,9 @@ bool ObjectRegistry::AddView(ObjectStore* store, Entry* entry, View view, int re
   const bool replacing = replace_view_index >= 1;
   const int64_t replaced = replacing ? o.views[replace_view_index].id : 0;
   if (store) {
-    // One transaction for a replacement: memory changes only after the store said OK.
-    Status s = replacing ? store->ReplaceView(o.id, view, replaced) : store->InsertView(o.id, view);
+    // One transaction for a replacement: memory changes only after the store said OK (or, for a
+    // write-behind store, queued it: RESOURCE_EXHAUSTED when its queue is full).
+    Status s = store->AddGrownView(o.id, view, replacing ? &o.views[replace_view_index] : nullptr);
     if (!s.ok()) {
       spdlog::warn("store: new view of object {} not saved, not added: {}", o.id, s.ToString());
       return false;

@@ -127,6 +127,15 @@ Status ObjectStore::ReplaceView(int64_t object_id, const View& view, int64_t rep
   return DeleteView(object_id, replaced_view_id);
 }
 
+Status ObjectStore::AddGrownView(int64_t object_id, const View& view, const View* replaced) {
+  return replaced != nullptr ? ReplaceView(object_id, view, replaced->id)
+                             : InsertView(object_id, view);
+}
+
+Status ObjectStore::RecordSightings(const std::vector<LastSeenUpdate>& updates) {
+  return UpdateLastSeenBatch(updates);
+}
+
 Status ObjectStore::UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
                                         std::vector<int64_t>* not_found) {
   for (const LastSeenUpdate& u : updates) {

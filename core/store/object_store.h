@@ -1,6 +1,8 @@
-// The persistence interface the engine writes through. Implementations (SQLite in
-// server/store/, PostgreSQL later) must make each call durable before returning OK: the engine
-// acknowledges a Teach, and reports an added view, only after the store said OK.
+// The persistence interface the engine writes through. Implementations (SQLite and PostgreSQL in
+// server/store/) must make each call durable before returning OK: the engine acknowledges a
+// Teach, a rename or a delete only after the store said OK. Detect's own writes (a grown view,
+// last-seen) go through AddGrownView and RecordSightings, which a write-behind store
+// (write_behind.h, what reacq-server uses) commits off the engine's lock, after the fact.
 #pragma once
 
 #include <cstdint>
@@ -52,6 +54,14 @@ class ObjectStore {
   // appended to `not_found` when given. The default applies UpdateLastSeen to each.
   virtual Status UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
                                      std::vector<int64_t>* not_found = nullptr);
+
+  // Detect's own writes: a view grown by augmentation (replacing `replaced` when given, which the
+  // engine has just taken out of the object) and one frame's last-seen records. A write-behind
+  // store (WriteBehindStore) queues them and returns at once, so that no commit is made under the
+  // engine's lock; the defaults write them here and now (ReplaceView or InsertView, and
+  // UpdateLastSeenBatch).
+  virtual Status AddGrownView(int64_t object_id, const View& view, const View* replaced);
+  virtual Status RecordSightings(const std::vector<LastSeenUpdate>& updates);
 };
 
 // A store in memory (serialised bytes, so that round trips are exercised): for tests and for

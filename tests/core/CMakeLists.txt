@@ -9,6 +9,7 @@ reacq_test(features_test SOURCES features_test.cc
   DEPS reacq_features reacq_testlib opencv_imgcodecs opencv_imgproc LABELS unit)
 reacq_test(matcher_test SOURCES matcher_test.cc DEPS reacq_matching reacq_testlib LABELS unit)
 reacq_test(memory_store_test SOURCES memory_store_test.cc DEPS reacq_store reacq_testlib LABELS unit)
+reacq_test(write_behind_test SOURCES write_behind_test.cc DEPS reacq_store reacq_testlib LABELS unit)
 reacq_test(model_test SOURCES model_test.cc DEPS reacq_model reacq_testlib LABELS unit)
 reacq_test(reasoning_test SOURCES reasoning_test.cc DEPS reacq_reasoning reacq_testlib LABELS unit)
 reacq_test(augmentation_test SOURCES augmentation_test.cc

@@ -3,9 +3,14 @@
 // models grow (augmentation, with a small max_views so that most new views replace one).
 // Every client records what was acknowledged. After each kill, before restarting:
 // PRAGMA integrity_check is "ok" and no object has more than max_views views; after the restart:
-// every acknowledged object, name, deletion and view is there, and whatever unacknowledged work
-// the server had committed is there whole (an object with its teach view, a replacement with
-// its new view and without the old one). Each trial then becomes the next one's baseline.
+// every acknowledged object, name and deletion is there, every view the trial started with is
+// there unless a committed replacement took it out, and whatever unacknowledged work the server
+// had committed is there whole (an object with its teach view, a replacement with its new view
+// and without the old one). Each trial then becomes the next one's baseline.
+// Grown views are not acknowledged writes: Detect reports them when they join the model, and
+// they are committed off the engine's lock (core/store/write_behind.h), so a kill may lose
+// those still queued. The test counts them (bounded by the queue) and checks, once, that a
+// graceful stop (SIGTERM) commits every one.
 //
 // What kill -9 can and cannot show: SIGKILL ends the process but keeps the kernel's page cache,
 // so every write() the server made reaches the file even without fsync. This test therefore
@@ -39,6 +44,7 @@
 #include <thread>
 #include <vector>
 
+#include "core/store/write_behind.h"
 #include "reacq/v1/reacq.grpc.pb.h"
 #include "tests/server/test_util.h"
 
@@ -71,8 +77,12 @@ struct Ledger {
   std::set<int64_t> deleted;  // acknowledged deletions, all trials: their ids never come back
   int ids_reused = 0;         // teaches acknowledged with the id of a deleted object
   std::set<int64_t> deleting;                        // deletions in flight
-  std::map<int64_t, std::set<int64_t>> views;        // acknowledged views per object
-  std::map<int64_t, int64_t> max_view;               // largest acknowledged view id per object
+  // Views stored at the trial's start (durable: read back after the previous restart).
+  // Views that Detect reports grown are not acknowledged writes: they are committed off the
+  // engine's lock (core/store/write_behind.h), and a kill may take those still queued.
+  std::map<int64_t, std::set<int64_t>> views;
+  std::map<int64_t, int64_t> max_view;               // largest of those view ids per object
+  std::map<int64_t, std::set<int64_t>> reported;     // grown views Detect reported this trial
   int teaches_acked = 0, renames_acked = 0, deletes_acked = 0, views_added = 0, replaced = 0;
 
   void AckView(int64_t object, int64_t view) {
@@ -163,6 +173,15 @@ class CrashTest : public ::testing::Test {
     channel_ = grpc::CreateChannel("127.0.0.1:" + port.substr(0, port.find('\n')),
                                    grpc::InsecureChannelCredentials());
     stub_ = reacq::v1::Reacquisition::NewStub(channel_);
+  }
+
+  // SIGTERM: a graceful stop, which commits the queued writes before the process exits.
+  void StopServer() {
+    ASSERT_EQ(kill(server_pid_, SIGTERM), 0);
+    int status = 0;
+    ASSERT_EQ(waitpid(server_pid_, &status, 0), server_pid_);
+    ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << "status " << status;
+    server_pid_ = -1;
   }
 
   void KillServer() {
@@ -267,10 +286,10 @@ class CrashTest : public ::testing::Test {
           std::lock_guard<std::mutex> lock(ledger->mutex);
           for (const reacq::v1::ViewAdded& added : response.views_added()) {
             ++ledger->views_added;
-            ledger->AckView(added.object_id(), added.view_id());
+            ledger->reported[added.object_id()].insert(added.view_id());
             if (added.replaced_view_id() != 0) {
               ++ledger->replaced;
-              ledger->views[added.object_id()].erase(added.replaced_view_id());
+              ledger->reported[added.object_id()].erase(added.replaced_view_id());
             }
           }
         }
@@ -369,9 +388,16 @@ TEST_F(CrashTest, KillNineAtRandomMomentsLosesNothingAcknowledged) {
     stream->WritesDone();
     ASSERT_TRUE(stream->Finish().ok());
     ASSERT_EQ(ledger.views[anchor_id_].size(), static_cast<size_t>(kMaxViews));
+    // A graceful stop commits every view Detect reported (the write queue is flushed).
+    StopServer();
+    StartServer();
+    const std::map<int64_t, StoredObject> stored = Stored();
+    ASSERT_TRUE(stored.count(anchor_id_));
+    EXPECT_EQ(stored.at(anchor_id_).views, ledger.views[anchor_id_])
+        << "a graceful stop lost (or invented) grown views";
   }
   int total_views = 0, total_replaced = 0, total_teaches = 0, total_renames = 0,
-      total_deletes = 0, unacked_teaches_kept = 0;
+      total_deletes = 0, unacked_teaches_kept = 0, total_lost_views = 0;
   // Under load (a shared CI machine) a trial's few hundred ms may hold no view replacement:
   // past `trials`, trials go on (up to 8x) until every kind of change has been exercised, so
   // that the coverage checks at the end depend on the work done, not on the machine's speed.
@@ -405,7 +431,12 @@ TEST_F(CrashTest, KillNineAtRandomMomentsLosesNothingAcknowledged) {
       int missing = 0, newer = 0;
       for (int64_t v : ledger.views[id]) missing += have.count(v) ? 0 : 1;
       for (int64_t v : have) newer += v > ledger.max_view[id] ? 1 : 0;
-      EXPECT_LE(missing, newer) << "object " << id << " lost an acknowledged view";
+      EXPECT_LE(missing, newer) << "object " << id << " lost a view it held at the trial's start";
+      // Reported grown views lost with the kill: still queued, at most the queue's bound.
+      int lost = 0;
+      for (int64_t v : ledger.reported[id]) lost += have.count(v) ? 0 : 1;
+      EXPECT_LE(lost, 2 * static_cast<int>(reacq::WriteBehindStore::kDefaultViewCapacity));
+      total_lost_views += lost;
       EXPECT_TRUE(have.count(1)) << "object " << id << " lost its teach view";
       EXPECT_LE(static_cast<int>(have.size()), kMaxViews);
     }
@@ -442,6 +473,7 @@ TEST_F(CrashTest, KillNineAtRandomMomentsLosesNothingAcknowledged) {
     ledger.names = next.names;
     ledger.views = next.views;
     ledger.max_view = next.max_view;
+    ledger.reported.clear();
     ledger.renames.clear();
     ledger.teaches.clear();
     ledger.deleting.clear();
@@ -450,9 +482,10 @@ TEST_F(CrashTest, KillNineAtRandomMomentsLosesNothingAcknowledged) {
   }
   std::printf(
       "%d trials (%d asked): acknowledged %d teaches, %d renames, %d deletes, %d views added of "
-      "which %d replaced a view; %d unacknowledged teaches found committed whole\n",
+      "which %d replaced a view (%d reported views lost, still queued at the kill); %d "
+      "unacknowledged teaches found committed whole\n",
       trials_run, trials, total_teaches, total_renames, total_deletes, total_views, total_replaced,
-      unacked_teaches_kept);
+      total_lost_views, unacked_teaches_kept);
   // The trials did exercise every kind of change, replacements with the model full included.
   EXPECT_GT(total_teaches, 0);
   EXPECT_GT(total_renames + total_deletes, 0);
