@@ -432,8 +432,11 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   DeclareServerMetrics(&impl->metrics);
   if (store != nullptr) {
     impl->timed_store = std::make_unique<TimedStore>(store, &impl->metrics);
-    impl->write_behind = std::make_unique<WriteBehindStore>(impl->timed_store.get());
-    store = impl->write_behind.get();
+    store = impl->timed_store.get();
+    if (options.write_behind) {
+      impl->write_behind = std::make_unique<WriteBehindStore>(impl->timed_store.get());
+      store = impl->write_behind.get();
+    }
   }
   StatusOr<std::unique_ptr<Reacquirer>> engine = Reacquirer::Create(options.engine, store);
   if (!engine.ok()) return engine.status();

@@ -138,6 +138,11 @@ struct ServerOptions {
   // nullptr = no authentication; else every reacq.v1 call needs a token (server/auth.h).
   std::shared_ptr<const TokenTable> tokens;
 
+  // Detect's writes (grown views, last-seen) are queued and committed off the engine's lock
+  // (core/store/write_behind.h). false commits them under the lock, as before issue 31: only
+  // for reacq-bench --store-fps's comparison, not a deployer's setting.
+  bool write_behind = true;
+
   // Tests only (fault injection): called with "frame" before the engine processes a frame and
   // with "teach" before it teaches; it may throw, as an allocation inside SIFT might.
   std::function<void(const std::string& where)> fault_hook;

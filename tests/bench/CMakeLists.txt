@@ -31,7 +31,8 @@ function(reacq_bench_attach_server)
   if(server_lib AND TARGET reacq_proto)
     message(STATUS "reacq-bench: server figures through ${server_lib} (store: ${store_lib})")
     target_sources(reacq-bench PRIVATE ${REACQ_BENCH_DIR}/bench_server.cc
-                                       ${REACQ_BENCH_DIR}/bench_soak.cc)
+                                       ${REACQ_BENCH_DIR}/bench_soak.cc
+                                       ${REACQ_BENCH_DIR}/bench_store.cc)
     target_link_libraries(reacq-bench PRIVATE ${server_lib} ${store_lib} reacq_proto)
     if(TARGET reacq-server)
       target_compile_definitions(reacq-bench PRIVATE

@@ -35,6 +35,7 @@
 #include "tests/bench/bench_data.h"
 #include "tests/bench/bench_server.h"
 #include "tests/bench/bench_soak.h"
+#include "tests/bench/bench_store.h"
 
 #ifndef REACQ_DATA_DIR
 #define REACQ_DATA_DIR "../shared/data"
@@ -182,6 +183,9 @@ Usage: reacq-bench [flags]
                            inprocess or server (the frames/s runs)
   --soak MINUTES           instead: sustained load through a real reacq-server process
                            (reacq-bench --soak 1 --help)
+  --store-fps              instead: Detect throughput with each object store in the path
+                           (SQLite, PostgreSQL with --pg), writes queued or under the lock
+                           (reacq-bench --store-fps --help)
   --data DIR               shared data directory (default )" REACQ_DATA_DIR R"()
   --help                   this text
 
@@ -1161,5 +1165,7 @@ int Main(int argc, char** argv) {
 int main(int argc, char** argv) {
   // --soak MINUTES: sustained load through a real reacq-server (bench_soak.cc, its own flags).
   if (reacq::bench::WantsSoak(argc, argv)) return reacq::bench::SoakMain(argc, argv);
+  // --store-fps: Detect throughput with each object store in the path (bench_store.cc).
+  if (reacq::bench::WantsStoreFps(argc, argv)) return reacq::bench::StoreFpsMain(argc, argv);
   return reacq::bench::Main(argc, argv);
 }

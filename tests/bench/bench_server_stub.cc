@@ -3,6 +3,7 @@
 
 #include "tests/bench/bench_server.h"
 #include "tests/bench/bench_soak.h"
+#include "tests/bench/bench_store.h"
 
 namespace reacq::bench {
 
@@ -31,6 +32,18 @@ bool WantsSoak(int argc, char** argv) {
 
 int SoakMain(int, char**) {
   std::cerr << "reacq-bench --soak: this build has no server library\n";
+  return 1;
+}
+
+bool WantsStoreFps(int argc, char** argv) {
+  for (int i = 1; i < argc; ++i) {
+    if (std::string(argv[i]) == "--store-fps") return true;
+  }
+  return false;
+}
+
+int StoreFpsMain(int, char**) {
+  std::cerr << "reacq-bench --store-fps: this build has no server library\n";
   return 1;
 }
 
