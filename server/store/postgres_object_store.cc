@@ -544,6 +544,7 @@ Status PostgresObjectStore::Write(const std::string& what,
     Status s = body(tx);
     if (!s.ok()) return s;  // rolled back by the destructor
     tx.commit();
+    if (options_.after_commit_for_test) options_.after_commit_for_test(what);
     return Status::Ok();
   } catch (const Refused& r) {
     return r.status();
@@ -552,10 +553,14 @@ Status PostgresObjectStore::Write(const std::string& what,
   } catch (const pqxx::foreign_key_violation& e) {
     return NotFound(what + ": " + FirstLine(e.what()));
   } catch (const pqxx::in_doubt_error& e) {
+    // Memory was not changed (the caller saw a failure), but the database may have been: the
+    // follower reloads everything when it reconnects (in_doubt_), so that this server holds
+    // what the database holds either way.
+    in_doubt_ = true;
     connected_ = false;
     return Unavailable(what +
                        ": the connection broke during the commit; it may or may not have "
-                       "happened: " +
+                       "happened (this server reloads the database when it reconnects): " +
                        FirstLine(e.what()));
   } catch (const pqxx::broken_connection& e) {
     connected_ = false;
@@ -946,11 +951,22 @@ void PostgresObjectStore::FullReload(pqxx::connection_base& conn, const std::str
 void PostgresObjectStore::CheckEpoch(pqxx::connection_base& conn) {
   int64_t max_seq = 0;
   std::string epoch;
+  bool read_only = false;
   {
     pqxx::work tx(conn);
     max_seq = tx.exec1("SELECT COALESCE(max(seq), 0) FROM changes")[0].as<int64_t>();
     epoch = ReadEpoch(tx);
+    read_only = tx.exec1("SELECT current_setting('transaction_read_only')")[0].as<std::string>() ==
+                "on";
     tx.commit();
+  }
+  if (read_only) {
+    // A primary demoted (fenced with default_transaction_read_only) under this live
+    // connection: it no longer receives the fleet's changes. Reconnect, which
+    // target_session_attrs=read-write sends to the writable host, even if this server has
+    // nothing to write (a write would find it too: SQLSTATE 25006).
+    throw pqxx::broken_connection("the PostgreSQL server became read-only (a primary demoted "
+                                  "under this connection?); reconnecting to a writable host");
   }
   std::string held;
   {
@@ -1010,6 +1026,15 @@ void PostgresObjectStore::FollowLoop() {
       // The epoch first (a restored database is reloaded, not followed), then the missed changes
       // (LISTEN is already on: nothing falls between), then the writer.
       CheckEpoch(*conn);
+      if (in_doubt_.exchange(false)) {
+        try {
+          FullReload(*conn, "a commit of this server's was in doubt (the connection broke "
+                            "during it)");
+        } catch (...) {
+          in_doubt_ = true;  // still to do, at the next reconnect
+          throw;
+        }
+      }
       CatchUp(*conn);
       {
         std::lock_guard<std::mutex> lock(mutex_);

@@ -65,6 +65,11 @@ struct PostgresStoreOptions {
   // object instead of resuming.
   int64_t change_retention_s = 7 * 24 * 3600;
   int prune_interval_s = 600;
+
+  // Tests only: called after each write's COMMIT returned, with the write's name; it may throw
+  // pqxx::in_doubt_error, which is what libpq gives when the connection breaks before COMMIT's
+  // answer arrives (the commit then happened, and the server does not know it).
+  std::function<void(const std::string& what)> after_commit_for_test;
 };
 
 // One committed change of another server, as StartFollowing hands it over.
@@ -150,7 +155,7 @@ class PostgresObjectStore : public ObjectStore {
   int64_t applied_seq() const { return applied_seq_.load(); }
   bool connected() const { return connected_.load(); }
   // How often the follower reloaded fully (its position pruned, the epoch changed, the log
-  // went backwards).
+  // went backwards, a commit of this server's was in doubt).
   int64_t full_reloads() const { return full_reloads_.load(); }
   const std::string& origin() const { return origin_; }
   const std::string& uri() const { return uri_; }
@@ -195,6 +200,9 @@ class PostgresObjectStore : public ObjectStore {
   std::function<void(bool)> on_state_;
   std::function<void(std::vector<Object>)> reload_;
   std::atomic<int64_t> full_reloads_{0};
+  // A commit's outcome is unknown (the connection broke during it): the follower reloads every
+  // object at its reconnect, since this server's own changes are not applied from the log.
+  std::atomic<bool> in_doubt_{false};
   std::mutex epoch_mutex_;
   std::string epoch_;  // of the last load or reload; "" = unknown
   std::thread follower_;

@@ -8,7 +8,8 @@
 # start both servers chose the primary (the standby is read-only); the Detect stream finds the
 # object in every frame through the failover; Teaches fail UNAVAILABLE (nothing else) until the
 # new primary takes them; every acknowledged Teach, before and after, is on both servers at the
-# end. Prints "ok N - ...", the failover timing, or "FAIL: ..." (exit 1); exit 77 (skipped)
+# end. Then a switchover (phase 2, below): the primary demoted under the servers' live
+# connections. Prints "ok N - ...", the timings, or "FAIL: ..." (exit 1); exit 77 (skipped)
 # where PostgreSQL cannot be started.
 #   pg_failover_test.sh BUILD_DIR SOURCE_DIR
 set -uo pipefail
@@ -178,4 +179,102 @@ PY
   ((good)) || fail "server $s lacks acknowledged objects"
 done
 ok "all ${#acked[@]} acknowledged Teaches (before, during and after the failover) and box are on both servers"
+
+# Phase 2, a switchover: the primary is demoted under the servers' live connections. The old
+# primary is made a synchronous standby of the new one (pg_basebackup -R on its port, so the
+# servers' URI names it), then the current primary is fenced with default_transaction_read_only
+# (ALTER SYSTEM and a reload: its open sessions turn read-only at once, SQLSTATE 25006 on a
+# write) and the standby promoted, with a third server C that only follows. Checks: every
+# server's connections leave the fenced host (the writes' reconnect, and the follower's
+# read-only check every 5 s for C, which does not write),
+# Teaches fail only UNAVAILABLE until the new primary takes them, and every acknowledged Teach
+# is on both servers.
+psql2() { as_pg "$BIN/psql" -h 127.0.0.1 -p "$P2" -U postgres -At -v ON_ERROR_STOP=1 "$@"; }
+rm -rf "$TMP/primary/data"
+as_pg "$BIN/pg_basebackup" -h 127.0.0.1 -p "$P2" -U postgres -D "$TMP/primary/data" -R \
+  -X stream --checkpoint=fast >"$TMP/basebackup2.log" 2>&1 || fail "pg_basebackup from the new primary"
+sed -i "s/^primary_conninfo = '/primary_conninfo = 'application_name=standby1 /" \
+  "$TMP/primary/data/postgresql.auto.conf"
+as_pg "$BIN/pg_ctl" -D "$TMP/primary/data" -l "$TMP/primary/postgres2.log" -w -t 30 \
+  -o "-p $P1 -c listen_addresses=127.0.0.1" start >/dev/null || fail "the old primary did not start as a standby"
+psql2 -c "ALTER SYSTEM SET synchronous_standby_names = 'standby1'" -c "SELECT pg_reload_conf()" postgres >/dev/null
+for _ in $(seq 150); do
+  [[ $(psql2 -c "SELECT sync_state FROM pg_stat_replication" postgres) == sync ]] && break
+  sleep 0.1
+done
+[[ $(psql2 -c "SELECT sync_state FROM pg_stat_replication" postgres) == sync ]] ||
+  fail "the old primary is not a synchronous standby: $(psql2 -c 'SELECT * FROM pg_stat_replication' postgres)"
+# C: a third server that only follows (no stream, no writes): its follower must notice the fence.
+start_server C
+for _ in $(seq 150); do serving "$ADDR_C" && break; sleep 0.1; done
+serving "$ADDR_C" || fail "$ADDR_C not SERVING"
+live() { as_pg "$BIN/psql" -h 127.0.0.1 -p "$1" -U postgres -At -c \
+  "SELECT count(*) FROM pg_stat_activity WHERE datname = 'reacq' AND client_addr IS NOT NULL AND pid <> pg_backend_pid()" postgres; }
+conns=$(live "$P2")
+[[ $conns -ge 6 ]] || fail "the servers have $conns connections on the new primary before the switchover (expected 6)"
+ok "the old primary is a synchronous standby of the new one; the servers' $conns connections are live on the new primary"
+: >"$TMP/acked2"
+rm -f "$TMP/stop" "$TMP/bad"
+(
+  i=0
+  while [[ ! -e $TMP/stop ]]; do
+    i=$((i + 1))
+    if ((i % 2)); then a=$ADDR_A; else a=$ADDR_B; fi
+    if ctl "$a" teach --image "$SCENE" --polygon "$W_POLY" --name "s-$i" >"$TMP/w.out" 2>&1; then
+      echo "s-$i $(now_ms)" >>"$TMP/acked2"
+    elif ! grep -q UNAVAILABLE "$TMP/w.out"; then
+      echo "s-$i $(tr '\n' ' ' <"$TMP/w.out")" >>"$TMP/bad"
+    fi
+    sleep 0.1
+  done
+) &
+writer=$!
+PIDS+=($writer)
+ctl "$ADDR_B" detect "${frames[@]}" >"$TMP/stream2.out" 2>&1 &
+stream=$!
+PIDS+=($stream)
+sleep 1.5
+t0=$(now_ms)
+psql2 -c "ALTER SYSTEM SET default_transaction_read_only = on" -c "SELECT pg_reload_conf()" postgres >/dev/null ||
+  fail "fencing the primary"
+as_pg "$BIN/pg_ctl" -D "$TMP/primary/data" -w promote >/dev/null || fail "pg_ctl promote of the old primary"
+t_promoted=$(now_ms)
+back=0
+for _ in $(seq 300); do
+  if [[ -s $TMP/acked2 ]] && (( $(tail -1 "$TMP/acked2" | awk '{print $2}') > t_promoted )); then back=1; break; fi
+  sleep 0.1
+done
+((back)) || fail "no Teach acknowledged within 30 s of the switchover"
+t_back=$(tail -1 "$TMP/acked2" | awk '{print $2}')
+left=0
+for _ in $(seq 150); do [[ $(live "$P2") == 0 ]] && { left=1; break; }; sleep 0.1; done
+t_left=$(now_ms)
+((left)) || fail "$(live "$P2") connections of the servers stay on the fenced host"
+ok "primary fenced (read-only under live sessions) and the standby promoted in $((t_promoted - t0)) ms; a Teach acknowledged on the new primary $((t_back - t0)) ms after the fence; no server connection left on the fenced host $((t_left - t0)) ms after it"
+grep -h "read-only" "$TMP/A.log" "$TMP/B.log" | head -2 | sed 's/^/  server log: /'
+grep -q "read-only" "$TMP/A.log" "$TMP/B.log" || fail "the servers' logs do not say the host became read-only"
+grep -q "became read-only" "$TMP/C.log" || fail "C's follower did not notice the fence: $(tail -3 "$TMP/C.log")"
+wait "$stream" || fail "the Detect stream on B broke in the switchover: $(tail -3 "$TMP/stream2.out")"
+n=$(grep -c " box (id" "$TMP/stream2.out")
+[[ $n -eq 40 ]] || fail "the Detect stream on B found box in $n of 40 frames through the switchover"
+touch "$TMP/stop"
+wait "$writer"
+[[ ! -s $TMP/bad ]] || fail "Teaches failed other than UNAVAILABLE in the switchover: $(head -3 "$TMP/bad")"
+mapfile -t acked < <(awk '{print $1}' "$TMP/acked" "$TMP/acked2")
+for s in A B C; do
+  a=ADDR_$s
+  good=0
+  for _ in $(seq 50); do
+    ctl "${!a}" --json list >"$TMP/list.$s" 2>/dev/null &&
+      python3 - "$TMP/list.$s" box "${acked[@]}" <<'PY' && { good=1; break; }
+import json, sys
+have = {o["name"] for o in json.load(open(sys.argv[1]))}
+missing = sorted(set(sys.argv[2:]) - have)
+if missing: print("missing:", missing); sys.exit(1)
+PY
+    sleep 0.2
+  done
+  ((good)) || fail "server $s lacks acknowledged objects after the switchover"
+done
+ok "the Detect stream found box in 40 of 40 frames through the switchover; all ${#acked[@]} acknowledged Teaches are on A, B and C (which only follows)"
 echo "$N passed, 0 failed"

@@ -3,7 +3,8 @@
 // racing on a name and on the view cap; ids from the sequence; last-seen merged by time; the
 // change log and its follower; a lost connection; statement_timeout and lock_timeout; the change
 // log pruned, and a follower behind the prune reloading fully; a read-only database refused;
-// --migrate and a role without DDL rights; the views' binary cursor; a restored database.
+// --migrate and a role without DDL rights; the views' binary cursor; a restored database; an
+// in-doubt commit.
 #include "server/store/postgres_object_store.h"
 
 #include <gmock/gmock.h>
@@ -809,6 +810,58 @@ TEST_F(PostgresStore, ARestoredDatabaseIsReloadedNotFollowed) {
   }
   std::this_thread::sleep_for(std::chrono::milliseconds(600));
   EXPECT_EQ(b->full_reloads(), 2);  // and not again and again
+}
+
+// An in-doubt commit: the connection breaks after COMMIT was sent and before its answer came
+// (simulated by the test hook throwing pqxx::in_doubt_error right after a real commit). The
+// caller is told UNAVAILABLE and changes nothing in memory, but the database has the change:
+// the store's own follower skips its own changes, so without a reload this server would never
+// hold it. It reloads everything at its reconnect, once; a reload is what applies it.
+TEST_F(PostgresStore, AnInDoubtCommitIsReloadedAtTheReconnect) {
+  std::atomic<bool> break_next{false};
+  PostgresStoreOptions options;
+  options.after_commit_for_test = [&](const std::string&) {
+    if (break_next.exchange(false)) throw pqxx::in_doubt_error("connection lost during COMMIT");
+  };
+  auto a = Open(options);
+  ASSERT_NE(a, nullptr);
+  ASSERT_TRUE(a->LoadAll().ok());
+  std::mutex m;
+  std::vector<std::vector<Object>> reloads;
+  std::atomic<int> own_applied{0};
+  a->StartFollowing([&](const StoreChange&) { ++own_applied; }, nullptr, std::nullopt,
+                    [&](std::vector<Object> objects) {
+                      std::lock_guard<std::mutex> lock(m);
+                      reloads.push_back(std::move(objects));
+                    });
+  ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
+  break_next = true;
+  Status in_doubt = a->InsertView(1, MakeView(2, 20, 7, false));
+  EXPECT_EQ(in_doubt.code(), StatusCode::kUnavailable) << in_doubt.ToString();
+  EXPECT_THAT(in_doubt.message(), HasSubstr("may or may not have happened"));
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(15);
+  while (a->full_reloads() < 1 && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_EQ(a->full_reloads(), 1);
+  {
+    std::lock_guard<std::mutex> lock(m);
+    ASSERT_EQ(reloads.size(), 1u);
+    ASSERT_EQ(reloads[0].size(), 1u);
+    ASSERT_EQ(reloads[0][0].views.size(), 2u) << "the in-doubt view is not in the reload";
+    EXPECT_EQ(reloads[0][0].views[1].id, 2);
+  }
+  // Writes work again, and there is no second reload.
+  const auto writable = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  Status s = a->RenameObject(1, "left box");
+  while (!s.ok() && std::chrono::steady_clock::now() < writable) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    s = a->RenameObject(1, "left box");
+  }
+  EXPECT_TRUE(s.ok()) << s.ToString();
+  std::this_thread::sleep_for(std::chrono::milliseconds(600));
+  EXPECT_EQ(a->full_reloads(), 1);
+  EXPECT_EQ(own_applied.load(), 0);  // its own changes are still not applied from the log
 }
 
 }  // namespace
