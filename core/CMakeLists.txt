@@ -24,7 +24,7 @@ if(OpenCV_tracking_FOUND AND TARGET opencv_tracking)
   target_compile_definitions(reacq_tracking PRIVATE REACQ_HAVE_CV_TRACKING=1)
 endif()
 reacq_library(reacq_store SOURCES store/memory_store.cc store/write_behind.cc
-  DEPS reacq_model Threads::Threads PRIVATE_DEPS spdlog::spdlog)
+  DEPS reacq_model reacq_camera Threads::Threads PRIVATE_DEPS spdlog::spdlog)
 reacq_library(reacq_engine SOURCES engine/options.cc engine/reacquirer.cc engine/verification.cc
   engine/global_matching.cc engine/guided_matching.cc engine/multiple_view.cc
   engine/track_manager.cc engine/growth_policy.cc engine/object_registry.cc

@@ -310,6 +310,11 @@ class TimedStore final : public ObjectStore {
     return Timed("update_last_seen",
                  [&] { return store_->UpdateLastSeenBatch(updates, not_found); });
   }
+  Status SaveCamera(const std::string& camera_id, const CameraCalibration& calibration) override {
+    return Timed("save_camera", [&] { return store_->SaveCamera(camera_id, calibration); });
+  }
+  StatusOr<std::vector<CameraRecord>> LoadCameras() override { return store_->LoadCameras(); }
+  bool SharedWithOtherServers() const override { return store_->SharedWithOtherServers(); }
 
  private:
   static bool Ok(const Status& s) { return s.ok(); }
@@ -434,7 +439,9 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
     impl->timed_store = std::make_unique<TimedStore>(store, &impl->metrics);
     store = impl->timed_store.get();
     if (options.write_behind) {
-      impl->write_behind = std::make_unique<WriteBehindStore>(impl->timed_store.get());
+      impl->write_behind = std::make_unique<WriteBehindStore>(
+          impl->timed_store.get(), WriteBehindStore::kDefaultViewCapacity,
+          /*queue_views=*/!store->SharedWithOtherServers());
       store = impl->write_behind.get();
     }
   }

@@ -29,6 +29,9 @@ void ApplyStoreChange(Reacquirer* engine, const StoreChange& c) {
     case StoreChange::Kind::kObjectDeleted:
       engine->ApplyExternalDelete(c.object_id);
       break;
+    case StoreChange::Kind::kCameraRegistered:
+      if (c.camera) engine->ApplyExternalCamera(c.name, *c.camera);
+      break;
   }
   // NOT_FOUND: an object this server does not hold (deleted before its views' changes came).
   if (!s.ok() && s.code() != StatusCode::kNotFound) {

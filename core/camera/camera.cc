@@ -52,6 +52,11 @@ cv::Point2d DistortPoint(const CameraCalibration& camera, const cv::Point2d& und
   return {nd.x * camera.fx + camera.cx, nd.y * camera.fy + camera.cy};
 }
 
+bool SameCalibration(const CameraCalibration& a, const CameraCalibration& b) {
+  return a.fx == b.fx && a.fy == b.fy && a.cx == b.cx && a.cy == b.cy &&
+         a.distortion == b.distortion;
+}
+
 cv::Point2d UndistortPoint(const CameraCalibration& camera, const cv::Point2d& distorted) {
   if (camera.IsIdeal() || !camera.HasDistortion()) return distorted;
   const double xd = (distorted.x - camera.cx) / camera.fx;

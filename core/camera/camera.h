@@ -29,6 +29,9 @@ struct CameraCalibration {
   Status Check() const;
 };
 
+// Every parameter equal.
+bool SameCalibration(const CameraCalibration& a, const CameraCalibration& b);
+
 // Undistorted points stay in pixel units of the same camera (K applied back), so thresholds in
 // px mean the same before and after.
 cv::Point2d UndistortPoint(const CameraCalibration& camera, const cv::Point2d& distorted);

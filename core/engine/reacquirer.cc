@@ -92,15 +92,33 @@ Status Reacquirer::Load() {
     registry_.entries()[id] = std::move(entry);
   }
   registry_.index().EndBulkLoad();
+  StatusOr<std::vector<CameraRecord>> cameras = store_->LoadCameras();
+  if (!cameras.ok()) return cameras.status();
+  for (CameraRecord& c : *cameras) cameras_[c.camera_id] = c.calibration;
   return Status::Ok();
 }
 
 Status Reacquirer::RegisterCamera(const std::string& camera_id,
                                   const CameraCalibration& calibration) {
   REACQ_RETURN_IF_ERROR(calibration.Check());
+  {
+    std::shared_lock lock(mutex_);
+    const auto it = cameras_.find(camera_id);
+    // Frames may carry their camera's calibration every time: only a change is written.
+    if (it != cameras_.end() && SameCalibration(it->second, calibration)) return Status::Ok();
+  }
+  // Durable first (the store's own lock orders two registrations of one camera), then memory.
+  if (store_) REACQ_RETURN_IF_ERROR(store_->SaveCamera(camera_id, calibration));
   std::unique_lock lock(mutex_);
   cameras_[camera_id] = calibration;
   return Status::Ok();
+}
+
+void Reacquirer::ApplyExternalCamera(const std::string& camera_id,
+                                     const CameraCalibration& calibration) {
+  if (!calibration.Check().ok()) return;
+  std::unique_lock lock(mutex_);
+  cameras_[camera_id] = calibration;
 }
 
 std::optional<CameraCalibration> Reacquirer::CameraCalibrationOf(
@@ -246,7 +264,17 @@ StatusOr<TeachResult> Reacquirer::Teach(const Frame& frame, const Polygon& gestu
 //      frame's static-scene keyframe (RecordStaticKeyframe)
 StatusOr<DetectResult> Reacquirer::Detect(const Frame& frame) {
   REACQ_RETURN_IF_ERROR(CheckFrame(frame));
-  if (frame.calibration) REACQ_RETURN_IF_ERROR(RegisterCamera(frame.camera_id, *frame.calibration));
+  if (frame.calibration) {
+    // The frame's calibration is used for it whatever the store says: a database that is down
+    // does not stop detection (memory has it; the store gets the camera's next change).
+    REACQ_RETURN_IF_ERROR(frame.calibration->Check());
+    if (Status saved = RegisterCamera(frame.camera_id, *frame.calibration); !saved.ok()) {
+      spdlog::warn("camera {}: the frame's calibration is not saved: {}", frame.camera_id,
+                   saved.ToString());
+      std::unique_lock lock(mutex_);
+      cameras_[frame.camera_id] = *frame.calibration;
+    }
+  }
   DetectResult result;
 
   // 1. The camera's state, held for the whole frame, and its tracks' predictions.

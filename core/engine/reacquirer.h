@@ -113,6 +113,8 @@ class Reacquirer {
   // Errors: INVALID_ARGUMENT (empty image, NaN pose, bad calibration).
   StatusOr<DetectResult> Detect(const Frame& frame);
 
+  // Kept in the store (SaveCamera) when it changes, so that a restarted server and the other
+  // servers of a fleet have it; store errors are returned and memory is left as it was.
   Status RegisterCamera(const std::string& camera_id, const CameraCalibration& calibration);
   // The calibration registered for `camera_id` (RegisterCamera, or a frame's), if any.
   std::optional<CameraCalibration> CameraCalibrationOf(const std::string& camera_id) const;
@@ -139,6 +141,8 @@ class Reacquirer {
   Status ApplyExternalRename(int64_t object_id, const std::string& new_name);
   // No-op when unknown.
   void ApplyExternalDelete(int64_t object_id);
+  // A camera registered on another server (an invalid calibration is ignored).
+  void ApplyExternalCamera(const std::string& camera_id, const CameraCalibration& calibration);
 
  private:
   explicit Reacquirer(const EngineOptions& options, ObjectStore* store);

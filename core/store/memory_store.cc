@@ -136,6 +136,32 @@ Status ObjectStore::RecordSightings(const std::vector<LastSeenUpdate>& updates) 
   return UpdateLastSeenBatch(updates);
 }
 
+Status ObjectStore::SaveCamera(const std::string&, const CameraCalibration&) {
+  return Status::Ok();
+}
+
+StatusOr<std::vector<CameraRecord>> ObjectStore::LoadCameras() {
+  return std::vector<CameraRecord>{};
+}
+
+Status MemoryObjectStore::SaveCamera(const std::string& camera_id,
+                                     const CameraCalibration& calibration) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  for (CameraRecord& c : cameras_) {
+    if (c.camera_id == camera_id) {
+      c.calibration = calibration;
+      return Status::Ok();
+    }
+  }
+  cameras_.push_back({camera_id, calibration});
+  return Status::Ok();
+}
+
+StatusOr<std::vector<CameraRecord>> MemoryObjectStore::LoadCameras() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return cameras_;
+}
+
 Status ObjectStore::UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
                                         std::vector<int64_t>* not_found) {
   for (const LastSeenUpdate& u : updates) {

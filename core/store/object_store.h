@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "core/camera/camera.h"
 #include "core/common/status.h"
 #include "core/model/model.h"
 
@@ -20,6 +21,11 @@ struct LastSeenUpdate {
   int64_t object_id = 0;
   LastSeen last_seen;
   std::optional<WorldEstimate> world;  // unset: the previous estimate stands
+};
+
+struct CameraRecord {
+  std::string camera_id;
+  CameraCalibration calibration;
 };
 
 class ObjectStore {
@@ -62,6 +68,16 @@ class ObjectStore {
   // UpdateLastSeenBatch).
   virtual Status AddGrownView(int64_t object_id, const View& view, const View* replaced);
   virtual Status RecordSightings(const std::vector<LastSeenUpdate>& updates);
+
+  // Camera calibrations (RegisterCamera, or a frame's that changed), kept so that a restarted
+  // server, and every server of a fleet, have them. Saving replaces the camera's calibration.
+  // The defaults keep none (a store without cameras: they live in memory only).
+  virtual Status SaveCamera(const std::string& camera_id, const CameraCalibration& calibration);
+  virtual StatusOr<std::vector<CameraRecord>> LoadCameras();
+
+  // True for a store that other servers write too (PostgreSQL): a grown view's id and the
+  // per-object view cap are then decided by the store against their writes.
+  virtual bool SharedWithOtherServers() const { return false; }
 };
 
 // A store in memory (serialised bytes, so that round trips are exercised): for tests and for
@@ -80,9 +96,12 @@ class MemoryObjectStore : public ObjectStore {
   Status RenameObject(int64_t object_id, const std::string& new_name) override;
   Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
                         const std::optional<WorldEstimate>& world) override;
+  Status SaveCamera(const std::string& camera_id, const CameraCalibration& calibration) override;
+  StatusOr<std::vector<CameraRecord>> LoadCameras() override;
 
  private:
   std::mutex mutex_;
+  std::vector<CameraRecord> cameras_;
   int64_t next_object_id_ = 1;                            // ids below were handed out
   // An object as stored: serialised, except where it was last seen, which changes on every
   // detection and is kept beside it (re-serialising every view for it cost a frame with 35

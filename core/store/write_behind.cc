@@ -13,8 +13,10 @@ constexpr size_t kMaxLostRemembered = 4096;
 
 }  // namespace
 
-WriteBehindStore::WriteBehindStore(ObjectStore* store, size_t view_capacity)
-    : store_(store), view_capacity_(view_capacity == 0 ? 1 : view_capacity) {
+WriteBehindStore::WriteBehindStore(ObjectStore* store, size_t view_capacity, bool queue_views)
+    : store_(store),
+      view_capacity_(view_capacity == 0 ? 1 : view_capacity),
+      queue_views_(queue_views) {
   writer_ = std::thread([this] { Run(); });
   rollbacker_ = std::thread([this] { RunRollbacks(); });
 }
@@ -51,6 +53,10 @@ WriteBehindStore::Stats WriteBehindStore::stats() const {
 }
 
 Status WriteBehindStore::AddGrownView(int64_t object_id, const View& view, const View* replaced) {
+  if (!queue_views_) {
+    Flush();
+    return store_->AddGrownView(object_id, view, replaced);
+  }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stop_) return FailedPrecondition("the store's writer has stopped (shutting down)");
@@ -227,6 +233,15 @@ Status WriteBehindStore::UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& 
                                              std::vector<int64_t>* not_found) {
   Flush();
   return store_->UpdateLastSeenBatch(updates, not_found);
+}
+
+Status WriteBehindStore::SaveCamera(const std::string& camera_id,
+                                    const CameraCalibration& calibration) {
+  Flush();
+  return store_->SaveCamera(camera_id, calibration);
+}
+StatusOr<std::vector<CameraRecord>> WriteBehindStore::LoadCameras() {
+  return store_->LoadCameras();
 }
 
 }  // namespace reacq

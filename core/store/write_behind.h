@@ -18,6 +18,8 @@
 //    through the rollback callback (the view it replaced is restored), and counted in
 //    stats().failed.
 //  - Shutdown. Flush() and the destructor commit everything queued.
+// With a store shared by other servers (PostgreSQL) only last-seen is queued: grown views are
+// committed as before, on the caller's thread (see the constructor).
 // What it gives up: a grown view or a last-seen record reported by Detect but still queued when
 // the process is killed is lost. Neither is a user's acknowledged write: those are synchronous.
 #pragma once
@@ -60,7 +62,14 @@ class WriteBehindStore final : public ObjectStore {
     int64_t queued_sightings = 0;     // waiting now
   };
 
-  explicit WriteBehindStore(ObjectStore* store, size_t view_capacity = kDefaultViewCapacity);
+  // `queue_views` false: grown views are committed at once, on the caller's thread, after what
+  // is queued (only last-seen is queued). For a store shared with other servers (PostgreSQL):
+  // there the database decides a view's id and the object's view cap against the other
+  // servers' writes, and a queued view that loses that race would already be in the engine's
+  // model, and in what the other servers' changes were applied to (measured: the fleet's
+  // concurrent-augmentation test diverged by a view).
+  explicit WriteBehindStore(ObjectStore* store, size_t view_capacity = kDefaultViewCapacity,
+                            bool queue_views = true);
   ~WriteBehindStore() override;  // Stop()
   WriteBehindStore(const WriteBehindStore&) = delete;
   WriteBehindStore& operator=(const WriteBehindStore&) = delete;
@@ -92,6 +101,8 @@ class WriteBehindStore final : public ObjectStore {
                         const std::optional<WorldEstimate>& world) override;
   Status UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
                              std::vector<int64_t>* not_found = nullptr) override;
+  Status SaveCamera(const std::string& camera_id, const CameraCalibration& calibration) override;
+  StatusOr<std::vector<CameraRecord>> LoadCameras() override;
 
  private:
   struct GrownView {
@@ -107,6 +118,7 @@ class WriteBehindStore final : public ObjectStore {
 
   ObjectStore* const store_;
   const size_t view_capacity_;
+  const bool queue_views_;
 
   mutable std::mutex mutex_;
   std::condition_variable work_cv_;  // the writer waits here

@@ -84,10 +84,27 @@ CREATE TABLE database_epoch (
 );
 INSERT INTO database_epoch (epoch) VALUES (gen_random_uuid()::text);
 )sql";
-constexpr const char* kMigrations[] = {kCreateSchema, kMigrationToVersion2};
+// Version 3: camera calibrations (RegisterCamera), shared by the fleet; a change of kind
+// 'camera' (name = the camera id) announces each.
+constexpr const char* kMigrationToVersion3 = R"sql(
+CREATE TABLE cameras (
+  camera_id text PRIMARY KEY,
+  fx double precision NOT NULL,          -- px; all 0 = an ideal camera
+  fy double precision NOT NULL,
+  cx double precision NOT NULL,
+  cy double precision NOT NULL,
+  k1 double precision NOT NULL,          -- distortion, OpenCV's order
+  k2 double precision NOT NULL,
+  p1 double precision NOT NULL,
+  p2 double precision NOT NULL,
+  k3 double precision NOT NULL
+);
+)sql";
+constexpr const char* kMigrations[] = {kCreateSchema, kMigrationToVersion2, kMigrationToVersion3};
 
 constexpr const char* kOurTables[] = {"schema_version", "objects",        "views",
-                                      "last_seen",      "changes",        "database_epoch"};
+                                      "last_seen",      "changes",        "database_epoch",
+                                      "cameras"};
 
 std::string ObjectLabel(int64_t id) { return "object " + std::to_string(id); }
 
@@ -623,6 +640,43 @@ StatusOr<std::vector<Object>> PostgresObjectStore::LoadAll() {
   return out;
 }
 
+static CameraCalibration CalibrationFromRow(const pqxx::row& r, int first) {
+  CameraCalibration c;
+  c.fx = r[first].as<double>();
+  c.fy = r[first + 1].as<double>();
+  c.cx = r[first + 2].as<double>();
+  c.cy = r[first + 3].as<double>();
+  for (int k = 0; k < 5; ++k) c.distortion[static_cast<size_t>(k)] = r[first + 4 + k].as<double>();
+  return c;
+}
+
+Status PostgresObjectStore::SaveCamera(const std::string& camera_id,
+                                       const CameraCalibration& c) {
+  return Write("save camera '" + camera_id + "'", [&](pqxx::transaction_base& tx) -> Status {
+    tx.exec_params(
+        "INSERT INTO cameras (camera_id, fx, fy, cx, cy, k1, k2, p1, p2, k3) "
+        "VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10) ON CONFLICT (camera_id) DO UPDATE SET "
+        "fx = $2, fy = $3, cx = $4, cy = $5, k1 = $6, k2 = $7, p1 = $8, p2 = $9, k3 = $10",
+        camera_id, c.fx, c.fy, c.cx, c.cy, c.distortion[0], c.distortion[1], c.distortion[2],
+        c.distortion[3], c.distortion[4]);
+    RecordChange(tx, origin_, "camera", 0, 0, 0, camera_id);
+    return Status::Ok();
+  });
+}
+
+StatusOr<std::vector<CameraRecord>> PostgresObjectStore::LoadCameras() {
+  std::vector<CameraRecord> out;
+  Status s = Write("load cameras", [&](pqxx::transaction_base& tx) -> Status {
+    for (const pqxx::row& r :
+         tx.exec("SELECT camera_id, fx, fy, cx, cy, k1, k2, p1, p2, k3 FROM cameras ORDER BY 1")) {
+      out.push_back({r[0].as<std::string>(), CalibrationFromRow(r, 1)});
+    }
+    return Status::Ok();
+  });
+  if (!s.ok()) return s;
+  return out;
+}
+
 StatusOr<int64_t> PostgresObjectStore::NewObjectId(int64_t /*proposed*/) {
   int64_t id = 0;
   Status s = Write("allocate an object id", [&](pqxx::transaction_base& tx) -> Status {
@@ -900,6 +954,12 @@ bool PostgresObjectStore::CatchUp(pqxx::connection_base& conn) {
           c.kind = StoreChange::Kind::kRenamed;
         } else if (kind == "delete") {
           c.kind = StoreChange::Kind::kObjectDeleted;
+        } else if (kind == "camera") {
+          c.kind = StoreChange::Kind::kCameraRegistered;
+          const pqxx::result cam = tx.exec_params(
+              "SELECT fx, fy, cx, cy, k1, k2, p1, p2, k3 FROM cameras WHERE camera_id = $1",
+              c.name);
+          if (!cam.empty()) c.camera = CalibrationFromRow(cam[0], 0);
         } else {
           spdlog::warn("follow: change {} of unknown kind '{}' skipped", c.seq, kind);
           c.object_id = -1;

@@ -1,9 +1,10 @@
 // The PostgreSQL implementation of the engine's ObjectStore, for a fleet: several reacq-servers
 // share one database (selected by `--db postgresql://...` or `postgres://...`, a libpq URI).
 //
-// Tables (schema_version, objects, views, last_seen, changes) are created on first use. Views are
-// bytea in the versioned blob format of core/model (SerializeView); a database of another schema
-// version is refused with FAILED_PRECONDITION, untouched.
+// Tables (schema_version, objects, views, last_seen, changes, database_epoch, cameras) are
+// created on first use, or by --migrate. Views are bytea in the versioned blob format of
+// core/model (SerializeView); a database of another schema version is refused with
+// FAILED_PRECONDITION, untouched.
 //
 // Durability: every call is one transaction, committed before the call returns OK.
 // Concurrency between servers:
@@ -74,15 +75,23 @@ struct PostgresStoreOptions {
 
 // One committed change of another server, as StartFollowing hands it over.
 struct StoreChange {
-  enum class Kind { kObjectAdded, kViewAdded, kViewRemoved, kRenamed, kObjectDeleted };
+  enum class Kind {
+    kObjectAdded,
+    kViewAdded,
+    kViewRemoved,
+    kRenamed,
+    kObjectDeleted,
+    kCameraRegistered
+  };
   int64_t seq = 0;
   Kind kind = Kind::kObjectAdded;
   int64_t object_id = 0;
   int64_t view_id = 0;           // kViewAdded, kViewRemoved
   int64_t replaced_view_id = 0;  // kViewAdded: the view it replaced, 0 = none
-  std::string name;              // kRenamed
+  std::string name;              // kRenamed; kCameraRegistered: the camera id
   std::optional<Object> object;  // kObjectAdded: as stored now (unset when deleted since)
   std::optional<View> view;      // kViewAdded: as stored (unset when removed since)
+  std::optional<CameraCalibration> camera;  // kCameraRegistered: as stored now
 };
 
 // True for "postgresql://..." and "postgres://...": what selects this store.
@@ -92,8 +101,8 @@ std::string RedactPostgresUri(const std::string& uri);
 
 class PostgresObjectStore : public ObjectStore {
  public:
-  // 1: the schema; 2: database_epoch.
-  static constexpr int kSchemaVersion = 2;
+  // 1: the schema; 2: database_epoch; 3: cameras.
+  static constexpr int kSchemaVersion = 3;
 
   // Connects, creates the tables when the database has none (and the role may: else
   // FAILED_PRECONDITION saying to run --migrate), checks the schema version.
@@ -128,6 +137,9 @@ class PostgresObjectStore : public ObjectStore {
                         const std::optional<WorldEstimate>& world) override;
   Status UpdateLastSeenBatch(const std::vector<LastSeenUpdate>& updates,
                              std::vector<int64_t>* not_found = nullptr) override;
+  Status SaveCamera(const std::string& camera_id, const CameraCalibration& calibration) override;
+  StatusOr<std::vector<CameraRecord>> LoadCameras() override;
+  bool SharedWithOtherServers() const override { return true; }
 
   // Starts the thread that applies other servers' changes after `after_seq` (by default the
   // sequence number LoadAll saw) through `apply`, in commit order, and that reconnects after a

@@ -60,6 +60,16 @@ CREATE TABLE last_seen (
 );
 )sql";
 
+// Camera calibrations (RegisterCamera), added in place like the id counter: a server that
+// predates the table ignores it.
+constexpr const char* kCreateCameras = R"sql(
+CREATE TABLE IF NOT EXISTS cameras (
+  camera_id TEXT PRIMARY KEY,
+  fx REAL NOT NULL, fy REAL NOT NULL, cx REAL NOT NULL, cy REAL NOT NULL,  -- px; all 0 = ideal
+  k1 REAL NOT NULL, k2 REAL NOT NULL, p1 REAL NOT NULL, p2 REAL NOT NULL, k3 REAL NOT NULL
+);
+)sql";
+
 constexpr const char* kCreateCounter = R"sql(
 CREATE TABLE IF NOT EXISTS object_id_counter (
   next_object_id INTEGER NOT NULL            -- one row; ids below it were handed out
@@ -517,6 +527,7 @@ Status SqliteObjectStore::InitSchema(bool create_if_missing) {
   // here (added in place to schema 1 files, initialised from their largest id; a server that
   // predates it ignores the table and InsertObject catches up with the ids it wrote).
   REACQ_RETURN_IF_ERROR(Exec(db_, kCreateCounter, where + ": create the id counter"));
+  REACQ_RETURN_IF_ERROR(Exec(db_, kCreateCameras, where + ": create the cameras table"));
   return Status::Ok();
 }
 
@@ -777,6 +788,43 @@ Status SqliteObjectStore::DeleteObject(int64_t object_id) {
   REACQ_RETURN_IF_ERROR(stmt.Run("delete " + ObjectLabel(object_id)));
   if (sqlite3_changes(db_) == 0) return NotFound(ObjectLabel(object_id) + " is not stored");
   return Status::Ok();
+}
+
+Status SqliteObjectStore::SaveCamera(const std::string& camera_id,
+                                     const CameraCalibration& c) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt stmt(db_,
+            "INSERT INTO cameras (camera_id, fx, fy, cx, cy, k1, k2, p1, p2, k3) "
+            "VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10) ON CONFLICT (camera_id) DO UPDATE "
+            "SET fx = ?2, fy = ?3, cx = ?4, cy = ?5, k1 = ?6, k2 = ?7, p1 = ?8, p2 = ?9, k3 = ?10");
+  REACQ_RETURN_IF_ERROR(stmt.Prepared("save camera"));
+  stmt.Bind(1, camera_id);
+  stmt.Bind(2, c.fx);
+  stmt.Bind(3, c.fy);
+  stmt.Bind(4, c.cx);
+  stmt.Bind(5, c.cy);
+  for (int k = 0; k < 5; ++k) stmt.Bind(6 + k, c.distortion[static_cast<size_t>(k)]);
+  return stmt.Run("save camera '" + camera_id + "'");
+}
+
+StatusOr<std::vector<CameraRecord>> SqliteObjectStore::LoadCameras() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  Stmt stmt(db_, "SELECT camera_id, fx, fy, cx, cy, k1, k2, p1, p2, k3 FROM cameras ORDER BY 1");
+  REACQ_RETURN_IF_ERROR(stmt.Prepared("load cameras"));
+  std::vector<CameraRecord> out;
+  int rc;
+  while ((rc = stmt.Step()) == SQLITE_ROW) {
+    CameraRecord r;
+    r.camera_id = stmt.Text(0);
+    r.calibration.fx = stmt.Double(1);
+    r.calibration.fy = stmt.Double(2);
+    r.calibration.cx = stmt.Double(3);
+    r.calibration.cy = stmt.Double(4);
+    for (int k = 0; k < 5; ++k) r.calibration.distortion[static_cast<size_t>(k)] = stmt.Double(5 + k);
+    out.push_back(std::move(r));
+  }
+  if (rc != SQLITE_DONE) return FromSqlite(db_, rc, "load cameras");
+  return out;
 }
 
 Status SqliteObjectStore::RenameObject(int64_t object_id, const std::string& new_name) {

@@ -67,6 +67,8 @@ class SqliteObjectStore : public ObjectStore {
   // From the object_id_counter table: deleting the newest object does not free its id.
   StatusOr<int64_t> NextObjectId() override;
   Status DeleteObject(int64_t object_id) override;
+  Status SaveCamera(const std::string& camera_id, const CameraCalibration& calibration) override;
+  StatusOr<std::vector<CameraRecord>> LoadCameras() override;
   Status RenameObject(int64_t object_id, const std::string& new_name) override;
   Status UpdateLastSeen(int64_t object_id, const LastSeen& last_seen,
                         const std::optional<WorldEstimate>& world) override;

@@ -645,6 +645,48 @@ TEST(EngineObjectsTest, LastSeenAndWorldEstimateFollowDetections) {
   EXPECT_DOUBLE_EQ(s->world->y_m, 4);
 }
 
+// A camera's calibration goes to the store when it changes (RegisterCamera, or a frame's), and
+// a restarted engine has it. Frames that carry the same calibration again write nothing.
+TEST(EngineStoreTest, CameraCalibrationsAreSavedWhenTheyChangeAndSurviveARestart) {
+  class CountingStore : public MemoryObjectStore {
+   public:
+    Status SaveCamera(const std::string& id, const CameraCalibration& c) override {
+      ++saves;
+      return MemoryObjectStore::SaveCamera(id, c);
+    }
+    int saves = 0;
+  };
+  CountingStore store;
+  CameraCalibration c;
+  c.fx = 500;
+  c.fy = 500;
+  c.cx = 320;
+  c.cy = 240;
+  {
+    auto engine = NewEngine(EngineOptions::Defaults(), &store);
+    ASSERT_OK(engine->RegisterCamera("cam", c));
+    EXPECT_EQ(store.saves, 1);
+    const testing::Scene scene = testing::MakeScene(Texture(), Gesture(), ObjectAt(1.0, 0));
+    for (int i = 0; i < 3; ++i) {
+      Frame f = MakeFrame(scene.image, i);
+      f.camera_id = "cam";
+      f.calibration = c;
+      ASSERT_OK(engine->Detect(f));
+    }
+    EXPECT_EQ(store.saves, 1) << "an unchanged calibration was written again";
+    Frame f = MakeFrame(scene.image, 3);
+    f.camera_id = "cam";
+    c.fx = 520;
+    f.calibration = c;
+    ASSERT_OK(engine->Detect(f));
+    EXPECT_EQ(store.saves, 2);
+  }
+  auto restarted = NewEngine(EngineOptions::Defaults(), &store);
+  const std::optional<CameraCalibration> got = restarted->CameraCalibrationOf("cam");
+  ASSERT_TRUE(got.has_value());
+  EXPECT_TRUE(SameCalibration(*got, c));
+}
+
 TEST(EngineStoreTest, ObjectsAndAddedViewsSurviveARestart) {
   MemoryObjectStore store;
   int64_t id = 0;

@@ -12,6 +12,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -249,6 +250,50 @@ TEST_F(Fleet, RenameAndDeleteOnBReachA) {
   stream->WritesDone();
   EXPECT_TRUE(stream->Finish().ok());
   EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM objects"), 1);
+}
+
+// A camera registered on A is known to B (the change log) and to a server started afterwards
+// (loaded with the objects). Seen through what a calibration changes: the bearing in the world
+// estimate of a detection made with a robot pose (an ideal camera gives none, heading = yaw).
+TEST_F(Fleet, ACameraRegisteredOnAIsKnownToBAndToAServerStartedLater) {
+  Server* a = Start("A");
+  Server* b = Start("B");
+  ASSERT_TRUE(a->Teach(box_, "box").ok());
+  v1::RegisterCameraRequest camera;
+  camera.set_camera_id("cam");
+  camera.mutable_calibration()->set_fx(500);
+  camera.mutable_calibration()->set_fy(500);
+  camera.mutable_calibration()->set_cx(0);  // far left of the frame: a large bearing
+  camera.mutable_calibration()->set_cy(0);
+  v1::RegisterCameraResponse registered;
+  {
+    auto context = ContextWithDeadline(10.0);
+    ASSERT_TRUE(a->stub->RegisterCamera(context.get(), camera, &registered).ok());
+  }
+  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM cameras WHERE camera_id = 'cam' AND fx = 500"), 1);
+  // The box is near the frame's centre (x ~ 240 px), so the bearing is about -atan(240 / 500).
+  const auto heading_seen_by = [&](Server* s) -> double {
+    auto context = ContextWithDeadline(30.0);
+    auto stream = s->stub->Detect(context.get());
+    v1::DetectRequest request = DetectRequestFor(Frame(), 1, "cam");
+    request.mutable_frame()->mutable_robot_pose()->set_x_m(1.0);
+    v1::DetectResponse response;
+    if (!stream->Write(request) || !stream->Read(&response)) return 0.0;
+    stream->WritesDone();
+    stream->Finish();
+    if (response.detections_size() != 1) return 0.0;
+    for (const v1::ObjectInfo& o : s->List()) {
+      if (o.has_world()) return o.world().heading_rad();
+    }
+    return 0.0;
+  };
+  double on_b = 0.0;
+  ASSERT_TRUE(testing::WaitFor([&] { return std::abs(on_b = heading_seen_by(b)) > 0.2; }, 10.0))
+      << "B detects without A's calibration (heading " << on_b << ")";
+  EXPECT_NEAR(on_b, -std::atan(240.0 / 500.0), 0.15);
+  Server* c = Start("C");
+  const double on_c = heading_seen_by(c);
+  EXPECT_NEAR(on_c, on_b, 0.05) << "a server started later did not load the calibration";
 }
 
 TEST_F(Fleet, ConcurrentTeachOfOneNameOnAAndBGivesExactlyOneObject) {

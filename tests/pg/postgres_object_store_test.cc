@@ -14,6 +14,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <condition_variable>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -717,32 +718,92 @@ TEST_F(PostgresStore, MigrateAsTheOwnerThenServeAsARoleWithoutDdlRights) {
   db_.Exec("DROP ROLE " + role);
 }
 
-// The versioned step to schema version 2 (database_epoch) on a database at version 1 (made here
-// as the version-2 schema without its epoch table, which is what version 1 was): a server is
-// refused saying to run --migrate; --migrate brings it from 1 to 2 with an epoch; it then opens.
-TEST_F(PostgresStore, MigrateBringsAVersionOneDatabaseToVersionTwo) {
+// The versioned steps on older databases: version 1 (made here as the current schema without
+// its epoch and cameras tables, which is what version 1 was) and version 2 (without cameras). A
+// server is refused saying to run --migrate; --migrate brings each to the current version with
+// its data (an epoch made, the cameras table there); it then opens.
+TEST_F(PostgresStore, MigrateBringsOlderDatabasesToTheCurrentVersion) {
   ASSERT_TRUE(PostgresObjectStore::Migrate(db_.uri()).ok());
   {
     auto a = Open();
     ASSERT_NE(a, nullptr);
     ASSERT_TRUE(a->InsertObject(MakeObject(1, "box")).ok());
   }
-  db_.Exec("DROP TABLE database_epoch; UPDATE schema_version SET version = 1");
-  auto old = PostgresObjectStore::Open(db_.uri());
-  ASSERT_FALSE(old.ok());
-  EXPECT_EQ(old.status().code(), StatusCode::kFailedPrecondition);
-  EXPECT_THAT(old.status().message(), HasSubstr("--migrate"));
-  StatusOr<PostgresObjectStore::Migrated> m = PostgresObjectStore::Migrate(db_.uri());
-  ASSERT_TRUE(m.ok()) << m.status().ToString();
-  EXPECT_EQ(m->from, 1);
-  EXPECT_EQ(m->to, 2);
-  EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM database_epoch WHERE length(epoch) = 36"), 1);
+  struct Older {
+    int version;
+    const char* sql;
+  };
+  for (const Older& older :
+       {Older{1, "DROP TABLE database_epoch; DROP TABLE cameras; UPDATE schema_version SET "
+                 "version = 1"},
+        Older{2, "DROP TABLE cameras; UPDATE schema_version SET version = 2"}}) {
+    SCOPED_TRACE("from version " + std::to_string(older.version));
+    db_.Exec(older.sql);
+    auto old = PostgresObjectStore::Open(db_.uri());
+    ASSERT_FALSE(old.ok());
+    EXPECT_EQ(old.status().code(), StatusCode::kFailedPrecondition);
+    EXPECT_THAT(old.status().message(), HasSubstr("--migrate"));
+    StatusOr<PostgresObjectStore::Migrated> m = PostgresObjectStore::Migrate(db_.uri());
+    ASSERT_TRUE(m.ok()) << m.status().ToString();
+    EXPECT_EQ(m->from, older.version);
+    EXPECT_EQ(m->to, PostgresObjectStore::kSchemaVersion);
+    EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM database_epoch WHERE length(epoch) = 36"), 1);
+    EXPECT_EQ(db_.QueryInt("SELECT count(*) FROM cameras"), 0);
+    auto a = Open();
+    ASSERT_NE(a, nullptr);
+    StatusOr<std::vector<Object>> loaded = a->LoadAll();
+    ASSERT_TRUE(loaded.ok());
+    ASSERT_EQ(loaded->size(), 1u);  // the data came through the steps
+    EXPECT_EQ((*loaded)[0].name, "box");
+  }
+}
+
+// Camera calibrations are stored and shared: saved on one server (replacing the camera's
+// previous one), loaded by a server that starts, and announced to one that follows.
+TEST_F(PostgresStore, CameraCalibrationsAreSharedThroughTheDatabase) {
   auto a = Open();
+  auto b = Open();
   ASSERT_NE(a, nullptr);
-  StatusOr<std::vector<Object>> loaded = a->LoadAll();
-  ASSERT_TRUE(loaded.ok());
-  ASSERT_EQ(loaded->size(), 1u);  // the data came through the step
-  EXPECT_EQ((*loaded)[0].name, "box");
+  ASSERT_NE(b, nullptr);
+  ASSERT_TRUE(b->LoadAll().ok());
+  std::mutex m;
+  std::condition_variable cv;
+  std::vector<StoreChange> got;
+  b->StartFollowing([&](const StoreChange& c) {
+    std::lock_guard<std::mutex> lock(m);
+    got.push_back(c);
+    cv.notify_all();
+  });
+  CameraCalibration first;
+  first.fx = 500;
+  first.fy = 501;
+  first.cx = 320;
+  first.cy = 240;
+  CameraCalibration second = first;
+  second.fx = 610.5;
+  second.distortion = {-0.25, 0.1, 0.001, -0.002, 0.03};
+  ASSERT_TRUE(a->SaveCamera("front", first).ok());
+  ASSERT_TRUE(a->SaveCamera("front", second).ok());
+  ASSERT_TRUE(a->SaveCamera("rear", first).ok());
+  {
+    std::unique_lock<std::mutex> lock(m);
+    ASSERT_TRUE(cv.wait_for(lock, std::chrono::seconds(10), [&] { return got.size() >= 3; }));
+    for (const StoreChange& c : got) {
+      EXPECT_EQ(c.kind, StoreChange::Kind::kCameraRegistered);
+      ASSERT_TRUE(c.camera.has_value());
+    }
+    EXPECT_EQ(got[0].name, "front");
+    EXPECT_EQ(got[2].name, "rear");
+    // Read when applied: the calibration as stored then (the second, for both of front's).
+    EXPECT_TRUE(SameCalibration(*got[1].camera, second));
+  }
+  StatusOr<std::vector<CameraRecord>> cameras = Open()->LoadCameras();
+  ASSERT_TRUE(cameras.ok()) << cameras.status().ToString();
+  ASSERT_EQ(cameras->size(), 2u);
+  EXPECT_EQ((*cameras)[0].camera_id, "front");
+  EXPECT_TRUE(SameCalibration((*cameras)[0].calibration, second));
+  EXPECT_EQ((*cameras)[1].camera_id, "rear");
+  EXPECT_TRUE(SameCalibration((*cameras)[1].calibration, first));
 }
 
 // A restore that lost commits: with the epoch changed (as deploy/README.md says to do after a

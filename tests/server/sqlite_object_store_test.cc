@@ -269,6 +269,36 @@ TEST_P(ObjectStoreConformance, RoundTripsEveryFieldAcrossReopen) {
   EXPECT_FALSE(lb.views[0].robot_pose.has_value());
 }
 
+// Camera calibrations survive a reopen (a restarted server has them), the newest replacing
+// the camera's previous one, every parameter exact.
+TEST_P(ObjectStoreConformance, CameraCalibrationsRoundTripAcrossReopen) {
+  CameraCalibration front;
+  front.fx = 612.25;
+  front.fy = 611.75;
+  front.cx = 319.5;
+  front.cy = 241.125;
+  front.distortion = {-0.2875, 0.0915, 0.00125, -0.0005, -0.0123456789};
+  CameraCalibration rear;  // ideal: all zero
+  {
+    auto store = Open();
+    ASSERT_NE(store, nullptr);
+    CameraCalibration old = front;
+    old.fx = 100;
+    ASSERT_TRUE(store->SaveCamera("front", old).ok());
+    ASSERT_TRUE(store->SaveCamera("front", front).ok());
+    ASSERT_TRUE(store->SaveCamera("rear", rear).ok());
+  }
+  auto store = Open();
+  ASSERT_NE(store, nullptr);
+  StatusOr<std::vector<CameraRecord>> cameras = store->LoadCameras();
+  ASSERT_TRUE(cameras.ok()) << cameras.status().ToString();
+  ASSERT_EQ(cameras->size(), 2u);
+  EXPECT_EQ((*cameras)[0].camera_id, "front");
+  EXPECT_TRUE(SameCalibration((*cameras)[0].calibration, front));
+  EXPECT_EQ((*cameras)[1].camera_id, "rear");
+  EXPECT_TRUE((*cameras)[1].calibration.IsIdeal());
+}
+
 TEST_P(ObjectStoreConformance, LastSeenWithoutWorldKeepsThePreviousEstimate) {
   auto store = Open();
   ASSERT_NE(store, nullptr);
