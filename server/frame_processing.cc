@@ -46,6 +46,7 @@ Status ServiceState::ProcessFrame(const v1::Frame& proto, int64_t receive_ns, ui
   StatusOr<DetectResult> result = engine->Detect(*frame);
   if (!result.ok()) return FrameContext(result.status(), proto);
   const uint64_t frame_id = next_frame_id++;
+  NoteFrameReceived(frame->camera_id);
   auto shared = std::make_shared<const Frame>(std::move(*frame));
   cache.Put(frame_id, proto.sequence(), shared);
 

@@ -473,8 +473,9 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
       *last = now;
     });
   }
-  impl->service =
-      std::make_unique<ReacquisitionService>(impl->engine.get(), options, &impl->metrics);
+  impl->service = std::make_unique<ReacquisitionService>(
+      impl->engine.get(), options, &impl->metrics,
+      /*shared_store=*/store != nullptr && store->SharedWithOtherServers());
 
   // Process-wide switches; they apply to servers built after them.
   grpc::EnableDefaultHealthCheckService(true);

@@ -19,8 +19,9 @@ namespace reacq::server {
 // ---------------------------------------------------------------------------------------------
 
 ReacquisitionService::ReacquisitionService(Reacquirer* engine, const ServerOptions& options,
-                                           Metrics* metrics)
+                                           Metrics* metrics, bool shared_store)
     : state_(std::make_unique<ServiceState>(engine, options, metrics)) {
+  state_->shared_store = shared_store;
   metrics->AddCollector([state = state_.get()](Metrics& m) {
     const ServerStats s = [state] {
       std::lock_guard<std::mutex> lock(state->stats_mutex);
@@ -100,6 +101,20 @@ grpc::ServerWriteReactor<v1::WatchResponse>* ReacquisitionService::Watch(
         ToGrpcStatus(camera.status()));
   }
   grpc::Status refusal;
+  if (state_->shared_store && !state_->ReceivedRecently(*camera)) {
+    // In a fleet behind one address, the watcher may have reached a server the camera does not
+    // stream to: it would wait forever. Said at once instead.
+    refusal = grpc::Status(
+        grpc::StatusCode::FAILED_PRECONDITION,
+        "camera '" + *camera + "' has sent this server no frame in the last " +
+            std::to_string(static_cast<int>(kWatchRecentFrameS)) +
+            " s: Watch is served by the server that receives the camera's Detect stream (in a "
+            "fleet, connect the watcher to that server, e.g. with session affinity on the "
+            "camera), and only while it streams");
+    spdlog::warn("watch stream refused: peer={} camera={} reason=\"{}\"", context->peer(),
+                 *camera, refusal.error_message());
+    return new RefusedReactor<grpc::ServerWriteReactor<v1::WatchResponse>>(refusal);
+  }
   if (!state_->AdmitStream(/*detect=*/false, &refusal)) {
     spdlog::warn("watch stream refused: peer={} reason=\"{}\"", context->peer(),
                  refusal.error_message());

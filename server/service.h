@@ -24,7 +24,11 @@ class ReacquisitionService final : public ServiceBase {
  public:
   // `engine` and `metrics` (whose series it declares: server/server_metrics.h) must outlive the
   // service.
-  ReacquisitionService(Reacquirer* engine, const ServerOptions& options, Metrics* metrics);
+  // `shared_store`: the object store is shared with other servers (a fleet on PostgreSQL), where
+  // what is per server (Watch, the frame cache behind Teach frame_ref) is refused clearly when
+  // this server does not receive the camera's frames.
+  ReacquisitionService(Reacquirer* engine, const ServerOptions& options, Metrics* metrics,
+                       bool shared_store = false);
   ~ReacquisitionService() override;
 
   grpc::Status Teach(grpc::ServerContext* context, const v1::TeachRequest* request,

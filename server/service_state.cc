@@ -48,6 +48,31 @@ bool ServiceState::AdmitStream(bool detect, grpc::Status* refusal) {
   return true;
 }
 
+bool ServiceState::ReceivedRecently(const std::string& camera_id) const {
+  std::lock_guard<std::mutex> lock(recent_mutex);
+  const auto it = last_frame_at.find(camera_id);
+  return it != last_frame_at.end() &&
+         std::chrono::duration<double>(std::chrono::steady_clock::now() - it->second).count() <=
+             kWatchRecentFrameS;
+}
+
+void ServiceState::NoteFrameReceived(const std::string& camera_id) {
+  const auto now = std::chrono::steady_clock::now();
+  std::lock_guard<std::mutex> lock(recent_mutex);
+  last_frame_at[camera_id] = now;
+  // Bounded against clients inventing camera ids: the silent ones go when there are many.
+  constexpr size_t kMaxCameras = 4096;
+  if (last_frame_at.size() > kMaxCameras) {
+    for (auto it = last_frame_at.begin(); it != last_frame_at.end();) {
+      if (std::chrono::duration<double>(now - it->second).count() > kWatchRecentFrameS) {
+        it = last_frame_at.erase(it);
+      } else {
+        ++it;
+      }
+    }
+  }
+}
+
 bool ServiceState::HasAdminScope(const grpc::ServerContextBase& context) const {
   const std::shared_ptr<const TokenTable> table = std::atomic_load(&tokens);
   if (table == nullptr) return true;

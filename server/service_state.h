@@ -10,6 +10,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <string>
@@ -37,6 +38,10 @@ std::string ForLog(const std::string& text);
 std::string UserForLog(const grpc::ServerContext& context);
 
 // Everything the handlers and reactors share.
+// In a fleet (a shared store), Watch needs a frame of its camera on this server within this
+// long: a robot streams at 2-3 Hz, so 10 s of silence means its stream is elsewhere, or over.
+inline constexpr double kWatchRecentFrameS = 10.0;
+
 struct ServiceState {
   ServiceState(Reacquirer* engine_in, const ServerOptions& options_in, Metrics* metrics_in)
       : engine(engine_in),
@@ -69,8 +74,13 @@ struct ServiceState {
     fn(stats);
   }
 
+  // Whether a frame of `camera_id` was processed here in the last kWatchRecentFrameS.
+  bool ReceivedRecently(const std::string& camera_id) const;
+  void NoteFrameReceived(const std::string& camera_id);
+
   Reacquirer* const engine;
   const ServerOptions options;
+  bool shared_store = false;  // set once, before serving
   Metrics* const metrics;  // the server's (server/metrics_series.h names the series)
   const FrameLimits frame_limits;
   FrameCache cache;
@@ -85,6 +95,9 @@ struct ServiceState {
   std::atomic<int64_t> queued_frames{0};  // all Detect streams' waiting frames
   std::atomic<int> teaching{0};           // Teach calls admitted (running or waiting)
   std::atomic<uint64_t> next_stream_id{1};
+
+  mutable std::mutex recent_mutex;
+  std::map<std::string, std::chrono::steady_clock::time_point> last_frame_at;  // per camera
 
   mutable std::mutex stats_mutex;
   std::condition_variable streams_done;

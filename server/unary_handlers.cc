@@ -47,7 +47,13 @@ grpc::Status ReacquisitionService::Teach(grpc::ServerContext* context,
             break;
         }
         StatusOr<std::shared_ptr<const Frame>> found = state_->cache.Find(*camera, selector);
-        if (!found.ok()) return NotFound("frame_ref: " + found.status().message());
+        if (!found.ok()) {
+          return NotFound("frame_ref: " + found.status().message() +
+                          (state_->shared_store
+                               ? "; frames are cached by the server that received them: in a "
+                                 "fleet, send this Teach to the server the camera streams to"
+                               : ""));
+        }
         frame = *found;
         break;
       }

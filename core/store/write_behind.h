@@ -103,6 +103,7 @@ class WriteBehindStore final : public ObjectStore {
                              std::vector<int64_t>* not_found = nullptr) override;
   Status SaveCamera(const std::string& camera_id, const CameraCalibration& calibration) override;
   StatusOr<std::vector<CameraRecord>> LoadCameras() override;
+  bool SharedWithOtherServers() const override { return store_->SharedWithOtherServers(); }
 
  private:
   struct GrownView {

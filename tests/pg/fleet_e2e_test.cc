@@ -296,6 +296,64 @@ TEST_F(Fleet, ACameraRegisteredOnAIsKnownToBAndToAServerStartedLater) {
   EXPECT_NEAR(on_c, on_b, 0.05) << "a server started later did not load the calibration";
 }
 
+// What stays per server in a fleet is refused clearly on the others: Watch of a camera that
+// streams to A is FAILED_PRECONDITION on B at once (it would otherwise wait forever), and works
+// on A; a Teach by frame_ref of A's frame, sent to B, is NOT_FOUND saying where frames are.
+TEST_F(Fleet, WatchAndFrameRefOfACameraStreamingToAreRefusedClearlyOnB) {
+  Server* a = Start("A");
+  Server* b = Start("B");
+  ASSERT_TRUE(a->Teach(box_, "box").ok());
+  auto stream_context = ContextWithDeadline(60.0);
+  auto stream = a->stub->Detect(stream_context.get());
+  v1::DetectResponse response;
+  ASSERT_TRUE(stream->Write(DetectRequestFor(Frame(), 1, "cam")) && stream->Read(&response));
+
+  v1::WatchRequest watch;
+  watch.set_camera_id("cam");
+  watch.set_omit_image(true);
+  {
+    auto context = ContextWithDeadline(10.0);
+    auto reader = b->stub->Watch(context.get(), watch);
+    v1::WatchResponse got;
+    const auto t0 = std::chrono::steady_clock::now();
+    EXPECT_FALSE(reader->Read(&got));
+    const grpc::Status s = reader->Finish();
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << s.error_message();
+    EXPECT_THAT(s.error_message(), ::testing::HasSubstr("Detect stream"));
+    EXPECT_LT(SecondsSince(t0), 2.0);
+  }
+  {
+    // On A, the camera's next frame reaches the watcher.
+    auto context = ContextWithDeadline(20.0);
+    auto reader = a->stub->Watch(context.get(), watch);
+    std::thread more([&] {
+      for (uint64_t seq = 2; seq < 6; ++seq) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(300));
+        v1::DetectResponse r;
+        if (!stream->Write(DetectRequestFor(Frame(), seq, "cam")) || !stream->Read(&r)) break;
+      }
+    });
+    v1::WatchResponse got;
+    EXPECT_TRUE(reader->Read(&got));
+    EXPECT_EQ(got.result().camera_id(), "cam");
+    context->TryCancel();
+    reader->Finish();
+    more.join();
+  }
+  stream->WritesDone();
+  stream->Finish();
+  v1::TeachRequest by_ref;
+  by_ref.mutable_frame_ref()->set_camera_id("cam");
+  by_ref.mutable_frame_ref()->set_frame_id(response.frame_id());
+  by_ref.set_name("cup");
+  testing::SetGesture(testing::BoxGesture(), by_ref.mutable_gesture());
+  v1::TeachResponse taught;
+  auto context = ContextWithDeadline(10.0);
+  const grpc::Status s = b->stub->Teach(context.get(), by_ref, &taught);
+  EXPECT_EQ(s.error_code(), grpc::StatusCode::NOT_FOUND) << s.error_message();
+  EXPECT_THAT(s.error_message(), ::testing::HasSubstr("server the camera streams to"));
+}
+
 TEST_F(Fleet, ConcurrentTeachOfOneNameOnAAndBGivesExactlyOneObject) {
   Server* a = Start("A");
   Server* b = Start("B");
