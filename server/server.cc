@@ -232,7 +232,12 @@ int64_t WorstCaseRssBytes(const ServerLimits& limits, const EngineOptions& engin
   const double total =
       kBaseBytes + workers * per_worker + static_cast<double>(limits.max_queued_bytes) +
       (limits.max_detect_streams + limits.max_concurrent_teach) * request +
-      static_cast<double>(limits.frame_cache_bytes) + 450.0 * static_cast<double>(stored_keypoints);
+      static_cast<double>(limits.frame_cache_bytes) + 450.0 * static_cast<double>(stored_keypoints) +
+      // Grown views waiting for their commit, each with the view it replaced (write_behind.h).
+      2.0 * static_cast<double>(WriteBehindStore::kDefaultViewCapacity) * 450.0 *
+          static_cast<double>(engine.features.max_view_keypoints > 0
+                                  ? engine.features.max_view_keypoints
+                                  : engine.features.max_features);
   // Tracked frames are at most max_working_side_px on their longer side (a larger frame ends
   // its camera's tracks) and at most W x H.
   const double tracked_pixels =

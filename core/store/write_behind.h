@@ -10,7 +10,7 @@
 // What it guarantees:
 //  - Order. Every other write (Teach, add-view, rename, delete) first waits for what is queued
 //    before it, then goes straight to the store: a delete never overtakes a view of the object.
-//  - Bounds. At most `view_capacity` views wait; a view grown while they do is refused
+//  - Bounds. At most `view_capacity` views wait (16 in reacq-server); a view grown while they do is refused
 //    (RESOURCE_EXHAUSTED: the engine then does not add it, so memory and store agree) and
 //    counted in stats().dropped_views. Last-seen records are merged per object: at most one per
 //    object waits.
@@ -41,10 +41,11 @@ namespace reacq {
 
 class WriteBehindStore final : public ObjectStore {
  public:
-  // Views that may wait for their commit. A view is ~50 KB (docs/MEMORY.md), so 64 bound the
-  // queue at ~3 MB; at the default augmentation rate (a view per object per 5 frames at most)
-  // 64 cover seconds of a stalled database.
-  static constexpr size_t kDefaultViewCapacity = 64;
+  // Views that may wait for their commit. A queued view and the one it replaces hold up to
+  // max_view_keypoints (4000) keypoints each at ~450 B: 16 bound the queue at 58 MB in the worst
+  // case, counted in the server's memory bound (docs/MEMORY.md); typical views (~50 KB) make
+  // it under 2 MB. Grown views are rare (at most one per object every min_frame_gap frames).
+  static constexpr size_t kDefaultViewCapacity = 16;
 
   // Takes a grown view back after its commit failed: remove `view_id` from object `object_id`
   // and, when set, restore `restore` (the view it replaced). Called on a thread of its own (not the

@@ -211,6 +211,9 @@ metadata:
 spec:
   selector:
     app.kubernetes.io/name: reacq-server
+  # One client's calls on one pod: its Detect stream and its Teach by frame_ref of a frame that
+  # stream sent (the frame cache is per pod; deploy/README.md).
+  sessionAffinity: ClientIP
   ports:
     - name: grpc
       port: 50051
