@@ -282,6 +282,7 @@ class TimedStore final : public ObjectStore {
   TimedStore(ObjectStore* store, Metrics* metrics) : store_(store), metrics_(metrics) {}
 
   StatusOr<std::vector<Object>> LoadAll() override { return store_->LoadAll(); }
+  StatusOr<std::optional<Object>> LoadObject(int64_t id) override { return store_->LoadObject(id); }
   StatusOr<int64_t> NewObjectId(int64_t proposed) override {
     return Timed("new_object_id", [&] { return store_->NewObjectId(proposed); });
   }
@@ -444,9 +445,7 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
     impl->timed_store = std::make_unique<TimedStore>(store, &impl->metrics);
     store = impl->timed_store.get();
     if (options.write_behind) {
-      impl->write_behind = std::make_unique<WriteBehindStore>(
-          impl->timed_store.get(), WriteBehindStore::kDefaultViewCapacity,
-          /*queue_views=*/!store->SharedWithOtherServers());
+      impl->write_behind = std::make_unique<WriteBehindStore>(impl->timed_store.get());
       store = impl->write_behind.get();
     }
   }
@@ -455,8 +454,24 @@ StatusOr<std::unique_ptr<ReacqServer>> ReacqServer::Start(const ServerOptions& o
   impl->engine = std::move(*engine);
   if (impl->write_behind) {
     WriteBehindStore* const writes = impl->write_behind.get();
-    writes->SetRollback([engine = impl->engine.get()](int64_t object_id, int64_t view_id,
-                                                      const std::optional<View>& restore) {
+    writes->SetRollback([engine = impl->engine.get(), stored = impl->timed_store.get()](
+                            int64_t object_id, int64_t view_id,
+                            const std::optional<View>& restore) {
+      // The database is the authority: the object as stored now replaces the model's (in a
+      // fleet, another server may have taken the view's id or the last place under the cap,
+      // and its changes were applied around the queued view). By hand only when it cannot be
+      // read.
+      StatusOr<std::optional<Object>> now = stored->LoadObject(object_id);
+      if (now.ok()) {
+        spdlog::warn("store: object {}: view {} not saved; the object is reloaded as stored",
+                     object_id, view_id);
+        if (*now) {
+          engine->ApplyExternalObject(std::move(**now));
+        } else {
+          engine->ApplyExternalDelete(object_id);
+        }
+        return;
+      }
       const Status s = restore ? engine->ApplyExternalView(object_id, *restore, view_id)
                                : engine->ApplyExternalRemoveView(object_id, view_id);
       if (s.ok()) {

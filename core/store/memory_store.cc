@@ -136,6 +136,15 @@ Status ObjectStore::RecordSightings(const std::vector<LastSeenUpdate>& updates) 
   return UpdateLastSeenBatch(updates);
 }
 
+StatusOr<std::optional<Object>> ObjectStore::LoadObject(int64_t object_id) {
+  StatusOr<std::vector<Object>> all = LoadAll();
+  if (!all.ok()) return all.status();
+  for (Object& o : *all) {
+    if (o.id == object_id) return std::optional<Object>(std::move(o));
+  }
+  return std::optional<Object>();
+}
+
 Status ObjectStore::SaveCamera(const std::string&, const CameraCalibration&) {
   return Status::Ok();
 }

@@ -34,6 +34,8 @@ class ObjectStore {
 
   // Every stored object with all its views, ordered by id.
   virtual StatusOr<std::vector<Object>> LoadAll() = 0;
+  // One object as stored (nullopt when it is not). The default filters LoadAll.
+  virtual StatusOr<std::optional<Object>> LoadObject(int64_t object_id);
   // The id for a new object. `proposed` is the engine's next id (one past the largest it holds);
   // the default returns it. A store shared by several servers hands out ids from its own sequence
   // so that two servers never give one id to two objects, and no id is reused.

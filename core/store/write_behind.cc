@@ -13,10 +13,8 @@ constexpr size_t kMaxLostRemembered = 4096;
 
 }  // namespace
 
-WriteBehindStore::WriteBehindStore(ObjectStore* store, size_t view_capacity, bool queue_views)
-    : store_(store),
-      view_capacity_(view_capacity == 0 ? 1 : view_capacity),
-      queue_views_(queue_views) {
+WriteBehindStore::WriteBehindStore(ObjectStore* store, size_t view_capacity)
+    : store_(store), view_capacity_(view_capacity == 0 ? 1 : view_capacity) {
   writer_ = std::thread([this] { Run(); });
   rollbacker_ = std::thread([this] { RunRollbacks(); });
 }
@@ -53,10 +51,6 @@ WriteBehindStore::Stats WriteBehindStore::stats() const {
 }
 
 Status WriteBehindStore::AddGrownView(int64_t object_id, const View& view, const View* replaced) {
-  if (!queue_views_) {
-    Flush();
-    return store_->AddGrownView(object_id, view, replaced);
-  }
   {
     std::lock_guard<std::mutex> lock(mutex_);
     if (stop_) return FailedPrecondition("the store's writer has stopped (shutting down)");
@@ -194,6 +188,10 @@ std::vector<WriteBehindStore::GrownView> WriteBehindStore::Commit(
 StatusOr<std::vector<Object>> WriteBehindStore::LoadAll() {
   Flush();
   return store_->LoadAll();
+}
+StatusOr<std::optional<Object>> WriteBehindStore::LoadObject(int64_t object_id) {
+  Flush();
+  return store_->LoadObject(object_id);
 }
 StatusOr<int64_t> WriteBehindStore::NewObjectId(int64_t proposed) {
   return store_->NewObjectId(proposed);  // ids come from a sequence: no order with the queue

@@ -18,8 +18,12 @@
 //    through the rollback callback (the view it replaced is restored), and counted in
 //    stats().failed.
 //  - Shutdown. Flush() and the destructor commit everything queued.
-// With a store shared by other servers (PostgreSQL) only last-seen is queued: grown views are
-// committed as before, on the caller's thread (see the constructor).
+// With a store shared by other servers (PostgreSQL) the database decides a view's id and the
+// object's view cap against the other servers' writes: a queued view can lose that race after
+// the engine used it, and after other servers' changes were applied around it. reacq-server's
+// rollback therefore reloads the object as stored (LoadObject), the database being the
+// authority, instead of taking the view back by hand (measured: by hand, the fleet's
+// concurrent-augmentation test diverged by a view).
 // What it gives up: a grown view or a last-seen record reported by Detect but still queued when
 // the process is killed is lost. Neither is a user's acknowledged write: those are synchronous.
 #pragma once
@@ -63,14 +67,7 @@ class WriteBehindStore final : public ObjectStore {
     int64_t queued_sightings = 0;     // waiting now
   };
 
-  // `queue_views` false: grown views are committed at once, on the caller's thread, after what
-  // is queued (only last-seen is queued). For a store shared with other servers (PostgreSQL):
-  // there the database decides a view's id and the object's view cap against the other
-  // servers' writes, and a queued view that loses that race would already be in the engine's
-  // model, and in what the other servers' changes were applied to (measured: the fleet's
-  // concurrent-augmentation test diverged by a view).
-  explicit WriteBehindStore(ObjectStore* store, size_t view_capacity = kDefaultViewCapacity,
-                            bool queue_views = true);
+  explicit WriteBehindStore(ObjectStore* store, size_t view_capacity = kDefaultViewCapacity);
   ~WriteBehindStore() override;  // Stop()
   WriteBehindStore(const WriteBehindStore&) = delete;
   WriteBehindStore& operator=(const WriteBehindStore&) = delete;
@@ -90,6 +87,7 @@ class WriteBehindStore final : public ObjectStore {
 
   // After what is queued, on the store.
   StatusOr<std::vector<Object>> LoadAll() override;
+  StatusOr<std::optional<Object>> LoadObject(int64_t object_id) override;
   StatusOr<int64_t> NewObjectId(int64_t proposed) override;
   Status InsertObject(const Object& object) override;
   Status InsertView(int64_t object_id, const View& view) override;
@@ -120,7 +118,6 @@ class WriteBehindStore final : public ObjectStore {
 
   ObjectStore* const store_;
   const size_t view_capacity_;
-  const bool queue_views_;
 
   mutable std::mutex mutex_;
   std::condition_variable work_cv_;  // the writer waits here

@@ -640,6 +640,18 @@ StatusOr<std::vector<Object>> PostgresObjectStore::LoadAll() {
   return out;
 }
 
+StatusOr<std::optional<Object>> PostgresObjectStore::LoadObject(int64_t object_id) {
+  std::optional<Object> out;
+  Status s = Write("load " + ObjectLabel(object_id), [&](pqxx::transaction_base& tx) -> Status {
+    StatusOr<std::vector<Object>> objects = ReadObjects(tx, object_id);
+    if (!objects.ok()) return objects.status();
+    if (!objects->empty()) out = std::move((*objects)[0]);
+    return Status::Ok();
+  });
+  if (!s.ok()) return s;
+  return out;
+}
+
 static CameraCalibration CalibrationFromRow(const pqxx::row& r, int first) {
   CameraCalibration c;
   c.fx = r[first].as<double>();

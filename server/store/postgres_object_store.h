@@ -126,6 +126,7 @@ class PostgresObjectStore : public ObjectStore {
   PostgresObjectStore& operator=(const PostgresObjectStore&) = delete;
 
   StatusOr<std::vector<Object>> LoadAll() override;
+  StatusOr<std::optional<Object>> LoadObject(int64_t object_id) override;
   StatusOr<int64_t> NewObjectId(int64_t proposed) override;
   Status InsertObject(const Object& object) override;
   Status InsertView(int64_t object_id, const View& view) override;

@@ -233,20 +233,6 @@ TEST(WriteBehindStoreTest, AViewTheStoreRefusesIsTakenBackAndItsReplacedViewRest
   ASSERT_EQ((*all)[0].views.size(), 3u);  // 1, 2 and 4
 }
 
-// For a store shared with other servers: views are committed on the caller's thread, after the
-// last-seen records queued before them; last-seen is still queued.
-TEST(WriteBehindStoreTest, WithoutQueuedViewsAViewIsCommittedAtOnceAfterWhatIsQueued) {
-  RecordingStore store;
-  ASSERT_OK(store.InsertObject(SmallObject(1)));
-  WriteBehindStore writes(&store, WriteBehindStore::kDefaultViewCapacity, /*queue_views=*/false);
-  ASSERT_OK(writes.RecordSightings({SeenAt(1, 100)}));
-  ASSERT_OK(writes.AddGrownView(1, ViewWithId(2), nullptr));
-  EXPECT_EQ(store.log(), (std::vector<std::string>{"seen 1@100", "insert 1/2"}));
-  EXPECT_EQ(store.writer(), std::this_thread::get_id());
-  store.fail_views = true;
-  EXPECT_EQ(writes.AddGrownView(1, ViewWithId(3), nullptr).code(), StatusCode::kUnavailable);
-}
-
 TEST(WriteBehindStoreTest, StopCommitsWhatIsQueuedThenRefuses) {
   RecordingStore store;
   ASSERT_OK(store.InsertObject(SmallObject(1)));

@@ -428,6 +428,16 @@ TEST_F(Fleet, ConcurrentAugmentationFromBothNeverExceedsMaxViews) {
            lb[0].num_views() == stored;
   })) << "A "
       << a->List()[0].num_views() << " B " << b->List()[0].num_views() << " stored " << stored;
+  // Grown views are queued (core/store/write_behind.h): those that lost the database's race
+  // were taken back by reloading the object as stored. How often, for the record.
+  const auto count = [](const std::string& text, const std::string& what) {
+    int n = 0;
+    for (size_t at = text.find(what); at != std::string::npos; at = text.find(what, at + 1)) ++n;
+    return n;
+  };
+  std::printf("fleet: queued views the database refused, their object reloaded: A %d, B %d\n",
+              count(ReadFile(a->log), "reloaded as stored"),
+              count(ReadFile(b->log), "reloaded as stored"));
 }
 
 TEST_F(Fleet, KillMinus9OfAMidTeachLeavesBServingAndTheDatabaseConsistent) {
