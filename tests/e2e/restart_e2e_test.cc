@@ -253,6 +253,27 @@ TEST_F(EndToEnd, GrafTeachStreamKill9RestartReacquiresWithAugmentedViews) {
   const json before = CtlJson({"get", std::to_string(id)});
   ASSERT_EQ(before["views"], 1 + added);
   std::cout << "before kill -9: " << Describe(list_before, {before}) << "\n";
+  // Grown views are committed off the engine's lock, after the response that reports them
+  // (core/store/write_behind.h): what kill -9 must keep is what was committed. Read from the
+  // file (a connection of its own, as a shell would) until the writer's pass has them.
+  const auto stored_views = [&] {
+    sqlite3* db = nullptr;
+    int64_t n = -1;
+    if (sqlite3_open_v2(db_.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) == SQLITE_OK) {
+      sqlite3_stmt* stmt = nullptr;
+      const std::string sql = "SELECT count(*) FROM views WHERE object_id = " + 
+          std::to_string(id);
+      if (sqlite3_prepare_v2(db, sql.c_str(), -1, &stmt, nullptr) == SQLITE_OK &&
+          sqlite3_step(stmt) == SQLITE_ROW) {
+        n = sqlite3_column_int64(stmt, 0);
+      }
+      sqlite3_finalize(stmt);
+    }
+    sqlite3_close(db);
+    return n;
+  };
+  ASSERT_TRUE(reacq::testing::WaitFor([&] { return stored_views() == 1 + added; }, 10.0))
+      << "the file holds " << stored_views() << " views, " << 1 + added << " reported";
   const bool wal_present = fs::exists(db_ + "-wal") && fs::file_size(db_ + "-wal") > 0;
 
   ASSERT_NO_FATAL_FAILURE(KillServer());

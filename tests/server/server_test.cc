@@ -1000,7 +1000,9 @@ TEST_F(ServerTest, TeachOnAFrameTheServerProcessedByReference) {
       "camera 'tablet' has no recent frame with frame_id " + std::to_string(frame_id + 100));
 }
 
-TEST_F(ServerTest, AugmentedViewIsStoredBeforeTheResponseThatReportsIt) {
+// A grown view is committed off the engine's lock (core/store/write_behind.h): it reaches the
+// store after the response that reports it, within the writer's next pass.
+TEST_F(ServerTest, AugmentedViewReportedByDetectReachesTheStore) {
   server::ServerOptions options = testing::TestServerOptions();
   ASSERT_TRUE(SetOption(&options.engine, "min_frame_gap", "1").ok());
   StartServer(options);
@@ -1020,8 +1022,9 @@ TEST_F(ServerTest, AugmentedViewIsStoredBeforeTheResponseThatReportsIt) {
       ++views_added;
       EXPECT_EQ(added.object_id(), 1);
       EXPECT_EQ(added.name(), "box");
-      EXPECT_TRUE(store_.HasView(added.object_id(), added.view_id()))
-          << "view " << added.view_id() << " reported before it was stored";
+      EXPECT_TRUE(testing::WaitFor(
+          [&] { return store_.HasView(added.object_id(), added.view_id()); }, 10.0))
+          << "view " << added.view_id() << " reported, never stored";
       EXPECT_NEAR(added.scale_to_teach(), 0.6, 0.05);
     }
   }
