@@ -27,7 +27,7 @@ void WriteBehindStore::Stop() {
     stop_ = true;
   }
   work_cv_.notify_all();
-  if (writer_.joinable()) writer_.join();  // the writer empties the queue before it returns
+  if (writer_.joinable()) writer_.join();          // the writer empties the queue before it returns
   if (rollbacker_.joinable()) rollbacker_.join();  // then its rollbacks are made
 }
 
@@ -142,8 +142,7 @@ std::vector<WriteBehindStore::GrownView> WriteBehindStore::Commit(
   std::vector<GrownView> lost;
   int64_t views_ok = 0, failed = 0;
   for (GrownView& g : views) {
-    const bool replaced_lost =
-        g.replaced && lost_.count({g.object_id, g.replaced->id}) > 0;
+    const bool replaced_lost = g.replaced && lost_.count({g.object_id, g.replaced->id}) > 0;
     Status s = g.replaced && !replaced_lost
                    ? store_->ReplaceView(g.object_id, g.view, g.replaced->id)
                    : store_->InsertView(g.object_id, g.view);

@@ -10,7 +10,8 @@
 // What it guarantees:
 //  - Order. Every other write (Teach, add-view, rename, delete) first waits for what is queued
 //    before it, then goes straight to the store: a delete never overtakes a view of the object.
-//  - Bounds. At most `view_capacity` views wait (16 in reacq-server); a view grown while they do is refused
+//  - Bounds. At most `view_capacity` views wait (16 in reacq-server); a view grown while they do is
+//  refused
 //    (RESOURCE_EXHAUSTED: the engine then does not add it, so memory and store agree) and
 //    counted in stats().dropped_views. Last-seen records are merged per object: at most one per
 //    object waits.
@@ -120,8 +121,8 @@ class WriteBehindStore final : public ObjectStore {
   const size_t view_capacity_;
 
   mutable std::mutex mutex_;
-  std::condition_variable work_cv_;  // the writer waits here
-  std::condition_variable done_cv_;  // Flush waits here
+  std::condition_variable work_cv_;      // the writer waits here
+  std::condition_variable done_cv_;      // Flush waits here
   std::condition_variable rollback_cv_;  // the rollback thread waits here
   std::deque<GrownView> rollbacks_;
   bool writer_done_ = false;

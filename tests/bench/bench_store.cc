@@ -210,8 +210,8 @@ StatusOr<Run> RunOnce(const Sequence& seq, ObjectStore* store, bool write_behind
       grpc::ChannelArguments args;
       args.SetMaxReceiveMessageSize(-1);
       args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
-      auto ch = grpc::CreateCustomChannel((*srv)->address(), grpc::InsecureChannelCredentials(),
-                                          args);
+      auto ch =
+          grpc::CreateCustomChannel((*srv)->address(), grpc::InsecureChannelCredentials(), args);
       auto st = v1::Reacquisition::NewStub(ch);
       grpc::ClientContext context;
       auto stream = st->Detect(&context);
@@ -231,8 +231,8 @@ StatusOr<Run> RunOnce(const Sequence& seq, ObjectStore* store, bool write_behind
           request.mutable_frame()->set_camera_id("cam-" + std::to_string(k));
           request.mutable_frame()->set_sequence(i);
           // 30 fps video, as recorded: the tracks follow frame to frame.
-          request.mutable_frame()->set_timestamp_ns(1000000000LL + static_cast<int64_t>(i) *
-                                                                       33333333LL);
+          request.mutable_frame()->set_timestamp_ns(1000000000LL +
+                                                    static_cast<int64_t>(i) * 33333333LL);
           request.mutable_frame()->mutable_image()->set_encoded(seq.jpegs[i]);
           if (!stream->Write(request)) break;
         }
@@ -329,8 +329,8 @@ int StoreFpsMain(int argc, char** argv) {
       char* end = nullptr;
       const long n = std::strtol(v.c_str(), &end, 10);
       if (end == v.c_str() || *end != '\0' || n < lo || n > 100000) {
-        std::cerr << "reacq-bench --store-fps: " << a << " " << v << ": expected an integer >= "
-                  << lo << "\n";
+        std::cerr << "reacq-bench --store-fps: " << a << " " << v
+                  << ": expected an integer >= " << lo << "\n";
         std::exit(2);
       }
       return static_cast<int>(n);
@@ -416,8 +416,8 @@ int StoreFpsMain(int argc, char** argv) {
         const bool write_behind = (m + r) % 2 == 0;  // alternate which goes first
         StatusOr<std::unique_ptr<ObjectStore>> store = c.open();
         if (!store.ok()) {
-          std::cerr << "reacq-bench --store-fps: " << c.name << ": "
-                    << store.status().ToString() << "\n";
+          std::cerr << "reacq-bench --store-fps: " << c.name << ": " << store.status().ToString()
+                    << "\n";
           exit_code = 1;
           break;
         }
@@ -442,8 +442,8 @@ int StoreFpsMain(int argc, char** argv) {
     if (exit_code != 0) break;
     for (int k = 0; k < 2; ++k) {
       const std::string mode = k == 0 ? "queued" : "under lock";
-      table << "  " << c.name << std::string(22 - std::min<size_t>(21, c.name.size()), ' ')
-            << mode << std::string(12 - mode.size(), ' ') << Fmt(Median(fps[k]), 2) << "      "
+      table << "  " << c.name << std::string(22 - std::min<size_t>(21, c.name.size()), ' ') << mode
+            << std::string(12 - mode.size(), ' ') << Fmt(Median(fps[k]), 2) << "      "
             << Fmt(Median(proc[k]), 1) << "          " << Fmt(Median(lat[k]), 1) << " ("
             << Fmt(Median(p95[k]), 1) << ")         " << detected[k] << "                      "
             << views[k] << "\n";

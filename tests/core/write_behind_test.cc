@@ -142,8 +142,8 @@ TEST(WriteBehindStoreTest, CommitsDetectsWritesOnItsOwnThreadInOrderWithLastSeen
   store.Release();
   writes.Flush();
 
-  EXPECT_EQ(store.log(), (std::vector<std::string>{"insert 1/2", "replace 1/3<-2",
-                                                   "seen 1@300 2@100"}));
+  EXPECT_EQ(store.log(),
+            (std::vector<std::string>{"insert 1/2", "replace 1/3<-2", "seen 1@300 2@100"}));
   EXPECT_NE(store.writer(), std::this_thread::get_id());
   const WriteBehindStore::Stats s = writes.stats();
   EXPECT_EQ(s.views_committed, 2);
@@ -246,8 +246,7 @@ TEST(WriteBehindStoreTest, StopCommitsWhatIsQueuedThenRefuses) {
   store.Release();
   stopper.join();
   EXPECT_EQ(store.log(), (std::vector<std::string>{"insert 1/2", "insert 1/3"}));
-  EXPECT_EQ(writes.AddGrownView(1, ViewWithId(4), nullptr).code(),
-            StatusCode::kFailedPrecondition);
+  EXPECT_EQ(writes.AddGrownView(1, ViewWithId(4), nullptr).code(), StatusCode::kFailedPrecondition);
 }
 
 }  // namespace
