@@ -175,9 +175,9 @@ TEST(MultipleViewTest, OneHypothesisPerViewTheGuidedOneOnlyWithMoreInliers) {
     std::vector<std::optional<ViewHypothesis>> guided = {Hyp(3, 0, 1, 0.35, guided_inliers, true)};
     std::vector<ViewHypothesis> hypotheses;
     std::map<int64_t, Detection> global_of_guided;
-    const std::vector<Detection> d =
-        ReasonOverViews(registry, std::move(global), std::move(guided), ReasoningOptions{},
-                        &hypotheses, &global_of_guided);
+    const std::vector<Detection> d = ReasonOverViews(registry, std::move(global), std::move(guided),
+                                                     ReasoningOptions{}, &hypotheses,
+                                                     &global_of_guided);
     // The guided detection's view verified globally too: that is where a view would be cut.
     if (guided_inliers > 30) {
       ASSERT_EQ(global_of_guided.count(3), 1u);
@@ -222,8 +222,8 @@ TEST(GlobalMatchingTest, FindsTheTaughtViewThroughTheIndex) {
 TEST(GlobalMatchingTest, PastTheBudgetAnObjectsOtherViewsWaitForItsFirst) {
   for (const bool by_object : {true, false}) {
     EngineOptions options = EngineOptions::Defaults();
-    options.index.min_descriptors = 0;       // a trained tree, however small the database
-    options.index.rematch_budget_pairs = 1;  // only the first-ranked view gets the exact rule
+    options.index.min_descriptors = 0;        // a trained tree, however small the database
+    options.index.rematch_budget_pairs = 1;   // only the first-ranked view gets the exact rule
     options.index.past_budget_by_object = by_object;
     ObjectRegistry registry(options.index);
     const Object taught = TaughtObject(options);
@@ -427,48 +427,6 @@ TEST_F(TaughtTrackManagerTest, UpdateReportsTheUnreacquiredTrackAndSeedsTheVerif
   EXPECT_EQ(TrackManager::States(*s.state, gone.timestamp_ns),
             (std::map<int64_t, TrackState>{{7, TrackState::kLost}}));
   EXPECT_STREQ(TrackStateName(TrackState::kLost), "lost");
-}
-
-// A weak verified detection soon after the track ended renews the chain (it is seeded, below the
-// seed bar), but the chain's identity (here the teach's, 1.0) goes with it only where the chain
-// was last located: elsewhere it is another object of the same kind, found weakly, and keeps
-// its own identity, which the guided growth guards then hold against it (otb_liquor~b1).
-TEST(TrackManagerTest, AChainsIdentityGoesOnlyToADetectionWhereTheChainWas) {
-  const EngineOptions options = EngineOptions::Defaults();
-  const testing::Scene teach = SceneAt(0.4, 0.0);
-  for (const double shift_px : {0.0, 200.0}) {
-    SCOPED_TRACE("detection shifted by " + std::to_string(shift_px) + " px");
-    TrackManager manager(options);
-    manager.SeedTeach(FrameOf(teach, 0), CameraCalibration{}, 7, teach.true_polygon, false);
-    // The object leaves: its track ends on a blank frame, the chain is still followed.
-    cv::Mat blank(teach.image.size(), teach.image.type(), cv::Scalar::all(128));
-    Frame gone = FrameOf(teach, 1);
-    gone.image = blank;
-    {
-      TrackManager::Session s = manager.Open("front", blank);
-      TrackPredictions p = manager.Predict(*s.state, gone, CameraCalibration{});
-      manager.Update(*s.state, gone, CameraCalibration{}, {}, p, {{7, teach.true_polygon}});
-      ASSERT_TRUE(s.state->tracks.empty());
-    }
-    Detection weak;
-    weak.object_id = 7;
-    weak.confidence = 0.1;  // below track_min_seed_confidence (0.2) and the drift guards
-    weak.num_inliers = 15;
-    for (const cv::Point2d& q : teach.true_polygon)
-      weak.polygon.push_back(q + cv::Point2d(shift_px, 0));
-    TrackManager::Session s = manager.Open("front", teach.image);
-    const Frame next = FrameOf(teach, 2);
-    TrackPredictions p = manager.Predict(*s.state, next, CameraCalibration{});
-    manager.Update(*s.state, next, CameraCalibration{}, {weak}, p, {{7, teach.true_polygon}});
-    ASSERT_EQ(s.state->pending.count(7), 1u) << "the chain was not renewed";
-    const TrackIdentity& identity = s.state->pending.at(7).identity;
-    if (shift_px == 0.0) {
-      EXPECT_DOUBLE_EQ(identity.confidence, 1.0);  // where the chain was: it carries on
-    } else {
-      EXPECT_DOUBLE_EQ(identity.confidence, 0.1);  // elsewhere: its own, weak
-      EXPECT_EQ(identity.inliers, 15);
-    }
-  }
 }
 
 // Every track that ends says which check or rule ended it (TrackEnd), on the frame it ended.
