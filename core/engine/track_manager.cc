@@ -186,8 +186,9 @@ void TrackManager::SeedTeach(const Frame& frame, const CameraCalibration& camera
   followed.ns = frame.timestamp_ns;
   followed.identity = t.identity;
   followed.motion = ImageMotion();
-  followed.region = DistortPoints(camera, teach_gesture_undistorted);
-  ObserveRegion(&followed.motion, followed.region, frame.timestamp_ns, options_.track);
+  ObserveRegion(&followed.motion,
+                DistortPoints(camera, teach_gesture_undistorted),
+                frame.timestamp_ns, options_.track);
   t.motion = followed.motion;
   std::vector<TrackEnd> ended;  // a Teach reports no ends (CameraTracks::ended)
   RoomForTrack(&ct->tracks, object_id, std::numeric_limits<double>::infinity(), frame.timestamp_ns,
@@ -375,14 +376,7 @@ std::vector<Detection> TrackManager::Update(
       const double age_s = (frame.timestamp_ns - f->second.ns) * 1e-9;
       if (age_s >= 0.0 && age_s <= topt.max_gap_s) {
         continuing = true;
-        // The chain's identity goes with its region only: a detection elsewhere (another
-        // object of the same kind, found weakly after the track ended) renews the chain but
-        // earns its own identity. Carried by object id alone, otb_liquor played backward
-        // (~b1) put a guided view on the other bottle: 1,159 verified false positives.
-        if (f->second.region.size() >= 3 &&
-            HullIoU(d.polygon, f->second.region) >= options_.reasoning.overlap_iou) {
-          identity = f->second.identity;
-        }
+        identity = f->second.identity;
       }
     }
     // The identity is the best verification that passes the drift guards, else the best one.
@@ -433,12 +427,10 @@ std::vector<Detection> TrackManager::Update(
   // Where each object was located on this frame, tracked or verified: the motion prior.
   for (const Detection& d : tracked) {
     ObserveRegion(&ct.followed[d.object_id].motion, d.polygon, frame.timestamp_ns, topt);
-    ct.followed[d.object_id].region = d.polygon;
   }
   for (const Detection& d : detections) {
     if (ct.pending.count(d.object_id)) {
       ObserveRegion(&ct.followed[d.object_id].motion, d.polygon, frame.timestamp_ns, topt);
-      ct.followed[d.object_id].region = d.polygon;
     }
   }
   for (const auto& [id, t] : ct.tracks) stamp(id, t.frame.timestamp_ns, t.identity);

@@ -75,7 +75,6 @@ struct CameraTracks {
     int64_t ns = 0;
     TrackIdentity identity;
     ImageMotion motion;  // where it was seen on this camera, and its image velocity
-    Polygon region;      // where it was last located (tracked or verified), image px
   };
   std::map<int64_t, Followed> followed;  // by object id
   TrackFrame pending_frame;              // built when the frame had tracks, else empty
